@@ -1,0 +1,1 @@
+"""Sub-commands of the ``geoauv`` command line, one module each."""

@@ -1,0 +1,107 @@
+"""``geoauv vehicle show``: parameters and derived quantities of a vehicle."""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+from geoauv.allocation import AXES, AXIS_UNITS, axis_envelope
+from geoauv.cli import emit_json
+from geoauv.vehicle import Vehicle
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    vehicle = sub.add_parser("vehicle", help="inspect vehicle files",
+                             description="Inspect vehicle files (shipped: lauv).")
+    vsub = vehicle.add_subparsers(dest="vehicle_command", required=True, metavar="ACTION")
+    show = vsub.add_parser(
+        "show", help="print a vehicle's parameters and derived quantities",
+        description="Print a vehicle's parameters (thesis Table 4) and derived quantities: "
+        "net buoyancy B-W, the metric G, the thruster matrix T (rows surge, sway, heave, roll, "
+        "pitch, yaw) and its rank, and the thrust envelope (largest pure force or moment per "
+        "body axis within the thrust limits).",
+    )
+    show.add_argument("vehicle", nargs="?", default="lauv", metavar="NAME|FILE",
+                      help="shipped vehicle name or path to a vehicle TOML file (default: lauv)")
+    show.add_argument("--json", action="store_true", help="print one JSON object instead")
+    show.set_defaults(run=run_show)
+
+
+def vehicle_summary(vehicle: Vehicle) -> dict:
+    """Everything `vehicle show --json` prints, as plain Python data."""
+    tm = vehicle.thruster_matrix
+    envelope = axis_envelope(vehicle)
+    return {
+        "name": vehicle.name,
+        "description": vehicle.description,
+        "source": vehicle.source,
+        "file": vehicle.path,
+        "mass_kg": vehicle.mass,
+        "weight_N": vehicle.weight,
+        "buoyancy_N": vehicle.buoyancy,
+        "net_buoyancy_N": vehicle.net_buoyancy,
+        "center_of_gravity_m": list(vehicle.center_of_gravity),
+        "center_of_buoyancy_m": list(vehicle.center_of_buoyancy),
+        "dimensions_m": list(vehicle.dimensions),
+        "metric": vehicle.metric.tolist(),
+        "drag": vehicle.drag.tolist(),
+        "thruster_matrix": tm.tolist(),
+        "thruster_matrix_rank": int(np.linalg.matrix_rank(tm)),
+        "thrusters": [
+            {"name": t.name, "motor": t.motor.name, "port": t.port,
+             "position_m": list(t.position), "direction": list(t.direction),
+             "min_thrust_N": t.motor.min_thrust, "max_thrust_N": t.motor.max_thrust,
+             "limits_are_estimates": t.motor.estimate}
+            for t in vehicle.thrusters
+        ],
+        "thrust_envelope": {
+            axis: {"min": float(envelope[k, 0]), "max": float(envelope[k, 1]),
+                   "unit": AXIS_UNITS[k]}
+            for k, axis in enumerate(AXES)
+        },
+    }
+
+
+def _matrix_lines(matrix: np.ndarray, rows: tuple[str, ...] | None = None) -> list[str]:
+    lines = []
+    for k, row in enumerate(matrix):
+        label = f"{rows[k]:>6} " if rows else "  "
+        lines.append(label + " ".join(f"{v:9.4f}" for v in row))
+    return lines
+
+
+def run_show(args: argparse.Namespace) -> int:
+    vehicle = Vehicle.load(args.vehicle)
+    info = vehicle_summary(vehicle)
+    if args.json:
+        emit_json(info)
+        return 0
+    lines = [
+        f"vehicle {vehicle.name}: {vehicle.description}",
+        f"  file {vehicle.path}",
+        f"  source: {vehicle.source}",
+        f"  mass {vehicle.mass} kg, weight W {vehicle.weight} N, buoyancy B {vehicle.buoyancy} N",
+        f"  net buoyancy B - W = {vehicle.net_buoyancy:.4f} N"
+        + (" (positively buoyant: floats up)" if vehicle.net_buoyancy > 0 else ""),
+        f"  centre of gravity {list(vehicle.center_of_gravity)} m, "
+        f"centre of buoyancy {list(vehicle.center_of_buoyancy)} m (body axes)",
+        f"  dimensions {list(vehicle.dimensions)} m",
+        "  metric G (rigid body + added mass; kg, kg m^2):",
+        *_matrix_lines(vehicle.metric),
+        f"  drag D (kg/m x3, kg m^2 x3): {vehicle.drag.tolist()}",
+        "  thrusters (position m, direction, limits N):",
+    ]
+    for k, t in enumerate(info["thrusters"], start=1):
+        est = " (estimated)" if t["limits_are_estimates"] else ""
+        lines.append(f"    u{k} {t['name']:<26} {t['motor']:<4} port {t['port']:<6} "
+                     f"r={t['position_m']} d={t['direction']} "
+                     f"[{t['min_thrust_N']}, {t['max_thrust_N']}]{est}")
+    lines.append(f"  thruster matrix T (6 x {len(vehicle.thrusters)}), "
+                 f"rank {info['thruster_matrix_rank']}:")
+    lines += _matrix_lines(vehicle.thruster_matrix, AXES)
+    lines.append("  thrust envelope (pure force/moment per axis within the limits):")
+    for axis, e in info["thrust_envelope"].items():
+        lines.append(f"    {axis:<6} {e['min']:8.4f} .. {e['max']:8.4f} {e['unit']}")
+    print("\n".join(lines))
+    return 0

@@ -1,0 +1,105 @@
+"""Equations of motion of the submerged rigid body, in both forms of thesis section 2.
+
+Everything is in the body frame: xi = (nu, Omega) (m/s, rad/s), generalized forces
+sigma = (phi_1..3, tau_1..3) (N, N m). Both forms give the body acceleration xi_dot.
+
+* Coordinate (Fossen) form, eq. (2.2): M xi_dot + C(xi) xi + D(xi) xi + g(eta) = sigma, with
+  M = G (rigid body + added mass), Fossen's C(xi) for a general symmetric M, quadratic drag
+  D(xi) xi = D |xi| xi and restoring forces g(eta) = -P(R).
+* Geometric form, eqs. (2.3)-(2.6): nabla_{gamma'} gamma' = G#(F_drag) + G#(P) + G# sigma, with
+  the Levi-Civita connection of G from :mod:`geoauv.connection`.
+
+Differences from the printed equations are listed in ``docs/thesis-differences.md``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from geoauv.connection import covariant_derivative
+from geoauv.se3 import hat3
+from geoauv.vehicle import Vehicle
+
+Array = NDArray[np.float64]
+
+
+def restoring_force(vehicle: Vehicle, rot: ArrayLike) -> Array:
+    """P(R): gravity W at C_G and buoyancy B at C_B as a body-frame generalized force.
+
+    The inertial down axis s3 is k = R^T e3 in body axes; gravity is W k at r_G and buoyancy
+    -B k at r_B. This is -g(eta) of Fossen and G times eq. (2.5) of the thesis.
+    """
+    k = np.asarray(rot, dtype=float)[2, :]
+    force = (vehicle.weight - vehicle.buoyancy) * k
+    moment = vehicle.weight * np.cross(vehicle.center_of_gravity, k) - vehicle.buoyancy * np.cross(
+        vehicle.center_of_buoyancy, k
+    )
+    return np.concatenate((force, moment))
+
+
+def drag_force(vehicle: Vehicle, xi: ArrayLike) -> Array:
+    """F_drag = -D |xi| xi, componentwise (eq. 2.4 with |xi| xi in place of xi^2)."""
+    xi = np.asarray(xi, dtype=float)
+    return -vehicle.drag * np.abs(xi) * xi
+
+
+def coriolis_matrix(metric: ArrayLike, xi: ArrayLike) -> Array:
+    """Fossen's C(xi) for a symmetric 6x6 M (rigid body + added mass), skew-symmetric form.
+
+    C = [[0, -S(M11 v + M12 w)], [-S(M11 v + M12 w), -S(M21 v + M22 w)]].
+    """
+    m = np.asarray(metric, dtype=float)
+    momentum = m @ np.asarray(xi, dtype=float)
+    s_p, s_h = hat3(momentum[:3]), hat3(momentum[3:])
+    out = np.zeros((6, 6))
+    out[:3, 3:] = -s_p
+    out[3:, :3] = -s_p
+    out[3:, 3:] = -s_h
+    return out
+
+
+def acceleration_coordinate(
+    vehicle: Vehicle, rot: ArrayLike, xi: ArrayLike, sigma: ArrayLike
+) -> Array:
+    """xi_dot from the coordinate form (2.2): M^-1 (sigma - C xi - D|xi| xi + P)."""
+    xi = np.asarray(xi, dtype=float)
+    rhs = (
+        np.asarray(sigma, dtype=float)
+        - coriolis_matrix(vehicle.metric, xi) @ xi
+        + drag_force(vehicle, xi)
+        + restoring_force(vehicle, rot)
+    )
+    return np.linalg.solve(vehicle.metric, rhs)
+
+
+def acceleration_geometric(
+    vehicle: Vehicle, rot: ArrayLike, xi: ArrayLike, sigma: ArrayLike
+) -> Array:
+    """xi_dot from the geometric form (2.6).
+
+    nabla_{gamma'} gamma' = xi_dot + nabla_xi xi (xi read as a left-invariant field), so
+    xi_dot = -nabla_xi xi + G#(F_drag + P + sigma).
+    """
+    force = drag_force(vehicle, xi) + restoring_force(vehicle, rot) + np.asarray(sigma, float)
+    return -covariant_derivative(vehicle.metric, xi, xi) + np.linalg.solve(vehicle.metric, force)
+
+
+def kinetic_energy(metric: ArrayLike, xi: ArrayLike) -> float:
+    """1/2 xi^T G xi in J (fluid and body together)."""
+    xi = np.asarray(xi, dtype=float)
+    return 0.5 * float(xi @ np.asarray(metric, dtype=float) @ xi)
+
+
+def inertial_momentum(
+    metric: ArrayLike, position: ArrayLike, rot: ArrayLike, xi: ArrayLike
+) -> Array:
+    """Inertial linear and angular momentum (impulse) of body plus fluid, about the origin.
+
+    p_I = R p, h_I = r x R p + R h with (p, h) = G xi; constant without external forces.
+    """
+    rot = np.asarray(rot, dtype=float)
+    momentum = np.asarray(metric, dtype=float) @ np.asarray(xi, dtype=float)
+    p_inertial = rot @ momentum[:3]
+    h_inertial = np.cross(position, p_inertial) + rot @ momentum[3:]
+    return np.concatenate((p_inertial, h_inertial))

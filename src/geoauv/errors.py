@@ -1,0 +1,13 @@
+"""Error types for user mistakes. The CLI turns each into one line and exit code 2."""
+
+
+class GeoauvError(Exception):
+    """Base of every mistake a user can make (bad file, bad value, infeasible request)."""
+
+
+class VehicleFileError(GeoauvError):
+    """A vehicle file is missing, malformed, or has a field with a wrong value."""
+
+
+class InputError(GeoauvError):
+    """A value given on the command line or to the API is malformed or out of range."""

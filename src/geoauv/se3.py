@@ -1,0 +1,214 @@
+"""Rotations and rigid motions: SO(3), SE(3), and the kinematics of the body frame.
+
+Conventions (docs/conventions.md): body axes b1 fore, b2 starboard, b3 keel; inertial axis s3
+points down. Euler angles are zyx (roll phi, pitch theta, yaw psi) with
+R = Rz(psi) Ry(theta) Rx(phi) mapping body to inertial coordinates, so r_dot = R nu; theta > 0
+is bow up. Quaternions are unit and scalar-first, q = (w, x, y, z). A twist xi = (nu, Omega)
+holds the body-frame linear velocity (m/s) then the body-frame angular velocity (rad/s).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+Array = NDArray[np.float64]
+
+
+def rot_x(angle: float) -> Array:
+    """Active rotation by ``angle`` (rad) about the first axis."""
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+
+def rot_y(angle: float) -> Array:
+    """Active rotation by ``angle`` (rad) about the second axis."""
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def rot_z(angle: float) -> Array:
+    """Active rotation by ``angle`` (rad) about the third axis."""
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def euler_to_matrix(euler: ArrayLike) -> Array:
+    """Body-to-inertial rotation R = Rz(psi) Ry(theta) Rx(phi) from (phi, theta, psi) in rad.
+
+    This is the zyx matrix of Fossen; the thesis's eq. (2.1) prints a transposed xyz product.
+    """
+    phi, theta, psi = np.asarray(euler, dtype=float)
+    return rot_z(psi) @ rot_y(theta) @ rot_x(phi)
+
+
+def matrix_to_euler(rot: ArrayLike) -> Array:
+    """Euler angles (phi, theta, psi) in rad of a rotation matrix; theta in [-pi/2, pi/2]."""
+    r = np.asarray(rot, dtype=float)
+    theta = -np.arcsin(np.clip(r[2, 0], -1.0, 1.0))
+    phi = np.arctan2(r[2, 1], r[2, 2])
+    psi = np.arctan2(r[1, 0], r[0, 0])
+    return np.array([phi, theta, psi])
+
+
+def quat_to_matrix(q: ArrayLike) -> Array:
+    """Rotation matrix of a quaternion (w, x, y, z); the quaternion is normalised first."""
+    w, x, y, z = np.asarray(q, dtype=float) / np.linalg.norm(q)
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+def matrix_to_quat(rot: ArrayLike) -> Array:
+    """Unit quaternion (w, x, y, z) with w >= 0 of a rotation matrix (Shepperd's method)."""
+    r = np.asarray(rot, dtype=float)
+    trace = np.trace(r)
+    candidates = np.array([trace, r[0, 0], r[1, 1], r[2, 2]])
+    k = int(np.argmax(candidates))
+    if k == 0:
+        w = 0.5 * np.sqrt(1.0 + trace)
+        q = np.array([w, (r[2, 1] - r[1, 2]), (r[0, 2] - r[2, 0]), (r[1, 0] - r[0, 1])])
+        q[1:] /= 4.0 * w
+    else:
+        i, j, m = k - 1, k % 3, (k + 1) % 3
+        v = np.zeros(3)
+        v[i] = 0.5 * np.sqrt(1.0 + r[i, i] - r[j, j] - r[m, m])
+        v[j] = (r[j, i] + r[i, j]) / (4.0 * v[i])
+        v[m] = (r[m, i] + r[i, m]) / (4.0 * v[i])
+        w = (r[m, j] - r[j, m]) / (4.0 * v[i])
+        q = np.concatenate(([w], v))
+    return q if q[0] >= 0 else -q
+
+
+def euler_to_quat(euler: ArrayLike) -> Array:
+    """Unit quaternion (w, x, y, z) of zyx Euler angles (phi, theta, psi) in rad."""
+    return matrix_to_quat(euler_to_matrix(euler))
+
+
+def quat_to_euler(q: ArrayLike) -> Array:
+    """zyx Euler angles (phi, theta, psi) in rad of a quaternion (w, x, y, z)."""
+    return matrix_to_euler(quat_to_matrix(q))
+
+
+def quat_derivative(q: ArrayLike, omega: ArrayLike) -> Array:
+    """q_dot = 1/2 q * (0, Omega) for the body angular velocity Omega (rad/s)."""
+    w, x, y, z = q
+    p, r, s = omega
+    return 0.5 * np.array(
+        [-x * p - y * r - z * s, w * p + y * s - z * r,
+         w * r + z * p - x * s, w * s + x * r - y * p]
+    )
+
+
+def hat3(v: ArrayLike) -> Array:
+    """The skew matrix S(v) with S(v) a = v x a."""
+    x, y, z = v
+    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+
+
+def vee3(s: ArrayLike) -> Array:
+    """Inverse of :func:`hat3`."""
+    m = np.asarray(s, dtype=float)
+    return np.array([m[2, 1], m[0, 2], m[1, 0]])
+
+
+def hat(xi: ArrayLike) -> Array:
+    """4x4 matrix of the twist xi = (nu, Omega) in se(3)."""
+    xi = np.asarray(xi, dtype=float)
+    out = np.zeros((4, 4))
+    out[:3, :3] = hat3(xi[3:])
+    out[:3, 3] = xi[:3]
+    return out
+
+
+def vee(m: ArrayLike) -> Array:
+    """Inverse of :func:`hat`: the twist (nu, Omega) of a 4x4 se(3) matrix."""
+    m = np.asarray(m, dtype=float)
+    return np.concatenate((m[:3, 3], vee3(m[:3, :3])))
+
+
+def pose_matrix(position: ArrayLike, rot: ArrayLike) -> Array:
+    """Homogeneous 4x4 matrix [[R, r], [0, 1]] of a pose (r in m, R body to inertial)."""
+    g = np.eye(4)
+    g[:3, :3] = rot
+    g[:3, 3] = position
+    return g
+
+
+def _exp_coefficients(angle: float) -> tuple[float, float, float]:
+    """A = sin t / t, B = (1 - cos t)/t^2, C = (t - sin t)/t^3, by series near t = 0."""
+    if angle < 1e-4:
+        t2 = angle * angle
+        return 1.0 - t2 / 6.0, 0.5 - t2 / 24.0, 1.0 / 6.0 - t2 / 120.0
+    return (
+        np.sin(angle) / angle,
+        (1.0 - np.cos(angle)) / angle**2,
+        (angle - np.sin(angle)) / angle**3,
+    )
+
+
+def exp(xi: ArrayLike) -> Array:
+    """Group exponential exp(hat(xi)) in SE(3) (closed form: Rodrigues and its V matrix)."""
+    xi = np.asarray(xi, dtype=float)
+    w = xi[3:]
+    a, b, c = _exp_coefficients(float(np.linalg.norm(w)))
+    s = hat3(w)
+    s2 = s @ s
+    g = np.eye(4)
+    g[:3, :3] = np.eye(3) + a * s + b * s2
+    g[:3, 3] = (np.eye(3) + b * s + c * s2) @ xi[:3]
+    return g
+
+
+def log(g: ArrayLike) -> Array:
+    """Twist xi with exp(xi) = g, rotation angle in [0, pi); inverse of :func:`exp`."""
+    g = np.asarray(g, dtype=float)
+    rot = g[:3, :3]
+    cos_angle = np.clip((np.trace(rot) - 1.0) / 2.0, -1.0, 1.0)
+    angle = float(np.arccos(cos_angle))
+    if angle < 1e-4:
+        w = vee3(rot - rot.T) / 2.0 * (1.0 + angle**2 / 6.0)
+    elif np.pi - angle < 1e-6:
+        raise ValueError("log of a rotation by pi is not unique")
+    else:
+        w = vee3(rot - rot.T) * angle / (2.0 * np.sin(angle))
+    a, b, _ = _exp_coefficients(angle)
+    s = hat3(w)
+    v_inv = np.eye(3) - 0.5 * s
+    if angle >= 1e-4:
+        v_inv += (1.0 - a / (2.0 * b)) / angle**2 * (s @ s)
+    else:
+        v_inv += (s @ s) / 12.0
+    return np.concatenate((v_inv @ g[:3, 3], w))
+
+
+def ad(xi: ArrayLike) -> Array:
+    """6x6 matrix of ad_xi on se(3): ad_xi eta = [xi, eta] for left-invariant fields.
+
+    With xi = (v, w): [xi, eta] = (w x v_eta - w_eta x v, w x w_eta).
+    """
+    xi = np.asarray(xi, dtype=float)
+    out = np.zeros((6, 6))
+    out[:3, :3] = hat3(xi[3:])
+    out[:3, 3:] = hat3(xi[:3])
+    out[3:, 3:] = hat3(xi[3:])
+    return out
+
+
+def euler_rate_matrix(euler: ArrayLike) -> Array:
+    """T(Theta) with (phi, theta, psi)_dot = T(Theta) Omega (zyx; singular at theta = +-pi/2)."""
+    phi, theta, _ = np.asarray(euler, dtype=float)
+    sp, cp, ct, tt = np.sin(phi), np.cos(phi), np.cos(theta), np.tan(theta)
+    return np.array([[1.0, sp * tt, cp * tt], [0.0, cp, -sp], [0.0, sp / ct, cp / ct]])
+
+
+def kinematics_matrix(euler: ArrayLike) -> Array:
+    """J(eta) with eta_dot = J(eta) (nu, Omega): blockdiag(R, T(Theta)) (Fossen, eq. 2.40)."""
+    out = np.zeros((6, 6))
+    out[:3, :3] = euler_to_matrix(euler)
+    out[3:, 3:] = euler_rate_matrix(euler)
+    return out

@@ -1,0 +1,214 @@
+"""Integration of the full 6-DOF dynamics under thruster forces (the proof of every plan).
+
+State y = (r, q, xi): inertial position r (m, s3 down), unit quaternion q = (w, x, y, z) of
+the body-to-inertial rotation, body twist xi = (nu, Omega). Attitude lives on SO(3) through
+the quaternion, never on Euler angles. The right-hand side is the coordinate form (2.2) of
+:mod:`geoauv.dynamics`, unrolled into scalar arithmetic so that one evaluation allocates no
+6x6 matrix; ``tests/test_simulate.py`` checks it against both forms of the dynamics.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.integrate import solve_ivp
+
+from geoauv import se3
+from geoauv.errors import InputError
+from geoauv.vehicle import Vehicle
+
+Array = NDArray[np.float64]
+ThrustInput = Callable[[float], ArrayLike] | ArrayLike | tuple[ArrayLike, ArrayLike]
+
+TRAJECTORY_COLUMNS = (
+    "t", "x", "y", "z", "phi", "theta", "psi",
+    "nu_1", "nu_2", "nu_3", "omega_1", "omega_2", "omega_3",
+)
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    """Sampled trajectory: t (s), position (m), quaternion, body twist xi = (nu, Omega)."""
+
+    t: Array
+    position: Array
+    quaternion: Array
+    body_velocity: Array
+
+    @property
+    def rotation(self) -> Array:
+        """Body-to-inertial rotation matrices, shape (N, 3, 3)."""
+        return np.array([se3.quat_to_matrix(q) for q in self.quaternion])
+
+    @property
+    def euler(self) -> Array:
+        """zyx Euler angles (phi, theta, psi) in rad, shape (N, 3)."""
+        return np.array([se3.matrix_to_euler(r) for r in self.rotation])
+
+    @property
+    def inertial_velocity(self) -> Array:
+        """(R nu, R Omega): linear (m/s) and angular (rad/s) velocity in inertial axes."""
+        rot = self.rotation
+        lin = np.einsum("nij,nj->ni", rot, self.body_velocity[:, :3])
+        ang = np.einsum("nij,nj->ni", rot, self.body_velocity[:, 3:])
+        return np.hstack((lin, ang))
+
+    def table(self) -> Array:
+        """Rows in the order of :data:`TRAJECTORY_COLUMNS`."""
+        return np.column_stack((self.t, self.position, self.euler, self.body_velocity))
+
+    def write_csv(self, path: str | Path, prefix: str = "") -> None:
+        """Write ``trajectory.csv``: the columns of :data:`TRAJECTORY_COLUMNS`, angles in rad."""
+        write_table(path, [prefix + c if c != "t" else c for c in TRAJECTORY_COLUMNS], self.table())
+
+    def final_pose(self) -> dict[str, list[float]]:
+        """Final position (m) and Euler angles (deg) as plain lists."""
+        return {
+            "position": [float(v) for v in self.position[-1]],
+            "euler_deg": [float(v) for v in np.degrees(self.euler[-1])],
+        }
+
+
+def write_table(path: str | Path, header: list[str], rows: ArrayLike) -> None:
+    """Write a numeric table as CSV with a header row (full double precision)."""
+    with open(path, "w", newline="", encoding="utf-8") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(header)
+        writer.writerows([repr(float(v)) for v in row] for row in np.asarray(rows))
+
+
+def thrust_function(vehicle: Vehicle, thrust: ThrustInput) -> Callable[[float], Array]:
+    """Generalized force sigma(t) = T u(t) from a callable u(t), a constant u, or a table.
+
+    A table is ``(times, u_rows)``: u is interpolated linearly and held at its end values.
+    """
+    tm = vehicle.thruster_matrix
+    n = tm.shape[1]
+    if callable(thrust):
+        return lambda t: tm @ np.asarray(thrust(t), dtype=float)
+    if isinstance(thrust, tuple):
+        times, rows = np.asarray(thrust[0], float), np.atleast_2d(np.asarray(thrust[1], float))
+        if rows.shape != (times.size, n) or np.any(np.diff(times) <= 0):
+            raise InputError(
+                f"thrust table: expected strictly increasing times and {n} thrusts per row, "
+                f"got {times.size} times and rows of shape {rows.shape}"
+            )
+        sigmas = rows @ tm.T
+        return lambda t: np.array([np.interp(t, times, sigmas[:, k]) for k in range(6)])
+    u = np.asarray(thrust, dtype=float)
+    if u.shape != (n,):
+        raise InputError(f"thrust: expected {n} thruster forces (N), got {u.size}")
+    sigma = tuple((tm @ u).tolist())
+    return lambda t: sigma
+
+
+def make_rhs(vehicle: Vehicle, sigma_of_t: Callable[[float], Array]) -> Callable:
+    """dy/dt for y = (r, q, xi) under sigma(t): eq. (2.2) and the kinematics on SE(3).
+
+    Written in Python floats (one ``tolist`` per call): numpy scalar arithmetic on 3-vectors
+    costs more than the arithmetic itself.
+    """
+    m = np.array(vehicle.metric)
+    m_inv = np.linalg.inv(m)
+    d1, d2, d3, d4, d5, d6 = (float(v) for v in vehicle.drag)
+    wb = vehicle.weight - vehicle.buoyancy
+    # Moment arm sums r_G W - r_B B of the restoring couple.
+    mx, my, mz = (vehicle.weight * g - vehicle.buoyancy * b
+                  for g, b in zip(vehicle.center_of_gravity, vehicle.center_of_buoyancy,
+                                  strict=True))
+
+    def rhs(t: float, y: Array) -> list[float]:
+        _, _, _, qw, qx, qy, qz, v1, v2, v3, w1, w2, w3 = y.tolist()
+        s = 2.0 / (qw * qw + qx * qx + qy * qy + qz * qz)
+        k0 = s * (qx * qz - qw * qy)  # third row of R: s3 (down) in body axes
+        k1 = s * (qy * qz + qw * qx)
+        k2 = 1.0 - s * (qx * qx + qy * qy)
+        p1, p2, p3, h1, h2, h3 = (m @ y[7:]).tolist()
+        s1, s2, s3, s4, s5, s6 = sigma_of_t(t)
+        force = np.array((
+            s1 + p2 * w3 - p3 * w2 - d1 * abs(v1) * v1 + wb * k0,
+            s2 + p3 * w1 - p1 * w3 - d2 * abs(v2) * v2 + wb * k1,
+            s3 + p1 * w2 - p2 * w1 - d3 * abs(v3) * v3 + wb * k2,
+            s4 + p2 * v3 - p3 * v2 + h2 * w3 - h3 * w2 - d4 * abs(w1) * w1 + my * k2 - mz * k1,
+            s5 + p3 * v1 - p1 * v3 + h3 * w1 - h1 * w3 - d5 * abs(w2) * w2 + mz * k0 - mx * k2,
+            s6 + p1 * v2 - p2 * v1 + h1 * w2 - h2 * w1 - d6 * abs(w3) * w3 + mx * k1 - my * k0,
+        ))
+        return [
+            (1.0 - s * (qy * qy + qz * qz)) * v1 + s * (qx * qy - qw * qz) * v2
+            + s * (qx * qz + qw * qy) * v3,
+            s * (qx * qy + qw * qz) * v1 + (1.0 - s * (qx * qx + qz * qz)) * v2
+            + s * (qy * qz - qw * qx) * v3,
+            k0 * v1 + k1 * v2 + k2 * v3,
+            0.5 * (-qx * w1 - qy * w2 - qz * w3),
+            0.5 * (qw * w1 + qy * w3 - qz * w2),
+            0.5 * (qw * w2 + qz * w1 - qx * w3),
+            0.5 * (qw * w3 + qx * w2 - qy * w1),
+            *(m_inv @ force).tolist(),
+        ]
+
+    return rhs
+
+
+def simulate(
+    vehicle: Vehicle,
+    thrust: ThrustInput,
+    duration: float,
+    start_position: ArrayLike = (0.0, 0.0, 0.0),
+    start_euler: ArrayLike = (0.0, 0.0, 0.0),
+    start_velocity: ArrayLike = (0.0,) * 6,
+    rtol: float = 1e-9,
+    atol: float | None = None,
+    sample_rate: float = 10.0,
+    t_eval: ArrayLike | None = None,
+    stop_at_surface: bool = False,
+) -> SimulationResult:
+    """Integrate the full dynamics from a pose (m, rad zyx) and body twist for ``duration`` s.
+
+    Uses the adaptive 8th-order Dormand-Prince method (DOP853) with relative tolerance
+    ``rtol`` and absolute tolerance ``atol`` (default rtol * 1e-3). Samples at
+    ``sample_rate`` Hz, or at the times ``t_eval``, from the integrator's dense output.
+    With ``stop_at_surface`` the run ends when the centre of gravity reaches depth z = 0 (the
+    model has no free surface: above it, buoyancy would still act).
+    """
+    _check_run(duration, rtol, sample_rate)
+    q0 = se3.euler_to_quat(start_euler)
+    y0 = np.concatenate((np.asarray(start_position, float), q0, np.asarray(start_velocity, float)))
+    if t_eval is None:
+        count = max(2, int(math.floor(duration * sample_rate + 1e-9)) + 1)
+        t_eval = np.linspace(0.0, duration, count)
+    rhs = make_rhs(vehicle, thrust_function(vehicle, thrust))
+    sol = solve_ivp(rhs, (0.0, duration), y0, method="DOP853", rtol=rtol,
+                    atol=rtol * 1e-3 if atol is None else atol, t_eval=t_eval,
+                    events=_surface_event if stop_at_surface else None)
+    if not sol.success:
+        raise InputError(f"simulation failed at t = {sol.t[-1]:.6g} s: {sol.message}")
+    y = sol.y.T
+    if stop_at_surface and sol.t_events[0].size:
+        sol.t = np.append(sol.t, sol.t_events[0][0])
+        y = np.vstack((y, sol.y_events[0][0]))
+    quats = y[:, 3:7] / np.linalg.norm(y[:, 3:7], axis=1, keepdims=True)
+    return SimulationResult(t=sol.t, position=y[:, :3], quaternion=quats, body_velocity=y[:, 7:])
+
+
+def _surface_event(t: float, y: Array) -> float:
+    """Zero when the depth z of the centre of gravity crosses 0 going up."""
+    return y[2]
+
+
+_surface_event.terminal = True  # type: ignore[attr-defined]
+_surface_event.direction = -1.0  # type: ignore[attr-defined]
+
+
+def _check_run(duration: float, rtol: float, sample_rate: float) -> None:
+    if not (duration > 0 and math.isfinite(duration)):
+        raise InputError(f"duration = {duration}: expected a positive number of seconds")
+    if not 1e-14 <= rtol < 1:
+        raise InputError(f"rtol = {rtol}: expected a relative tolerance in [1e-14, 1)")
+    if not sample_rate > 0:
+        raise InputError(f"sample rate = {sample_rate}: expected a positive number of Hz")

@@ -1,0 +1,327 @@
+"""The vehicle: mass properties, kinetic-energy metric, drag, restoring forces, thrusters.
+
+A vehicle lives in a TOML file (``docs/vehicle-file.md``); ``Vehicle.load("lauv")`` reads the
+shipped Lego AUV of thesis Table 4, ``Vehicle.load(path)`` any other file. Every field is
+checked; a mistake raises :class:`~geoauv.errors.VehicleFileError` naming the file, the field,
+the value and what was expected.
+
+Frames and units: body axes b1 fore, b2 starboard, b3 keel, origin at the centre of gravity
+(the thesis's O_B at C_g); SI units throughout.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from geoauv.errors import VehicleFileError
+
+Array = NDArray[np.float64]
+GRAVITY = 9.80665  # m/s^2, standard gravity
+WEIGHT_TOLERANCE = 0.01  # relative mismatch allowed between weight_N and mass_kg * g
+
+
+@dataclass(frozen=True)
+class Motor:
+    """A motor type: thrust limits (N) and its thrust curve, NXT power (-100..100) -> N."""
+
+    name: str
+    kind: str
+    max_thrust: float
+    min_thrust: float
+    estimate: bool
+    estimate_source: str
+    curve_power: tuple[float, ...]
+    curve_thrust: tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class Thruster:
+    """One thruster: position (m) and unit direction in body axes, and the motor driving it."""
+
+    name: str
+    motor: Motor
+    port: str
+    position: tuple[float, float, float]
+    direction: tuple[float, float, float]
+
+    @property
+    def column(self) -> Array:
+        """Generalized force per newton of thrust: [d; r x d] (body frame, N and N m)."""
+        d = np.array(self.direction)
+        return np.concatenate((d, np.cross(self.position, d)))
+
+
+@dataclass(frozen=True)
+class Vehicle:
+    """A submerged rigid body with thrusters (thesis sections 2 and 4.2).
+
+    ``metric`` is G, the 6x6 kinetic-energy metric (rigid body + added mass) in the body basis
+    (nu, Omega); ``drag`` the six coefficients D_i of the drag force -D_i |xi_i| xi_i.
+    """
+
+    name: str
+    description: str
+    source: str
+    mass: float
+    weight: float
+    buoyancy: float
+    center_of_gravity: tuple[float, float, float]
+    center_of_buoyancy: tuple[float, float, float]
+    dimensions: tuple[float, float, float]
+    metric: Array
+    drag: Array
+    thrusters: tuple[Thruster, ...]
+    path: str = field(default="", compare=False)
+
+    @classmethod
+    def load(cls, name_or_path: str | Path) -> Vehicle:
+        """Load a shipped vehicle by name (``"lauv"``) or a vehicle file by path."""
+        path = resolve_vehicle_path(name_or_path)
+        try:
+            data = tomllib.loads(path.read_text(encoding="utf-8"))
+        except tomllib.TOMLDecodeError as exc:
+            raise VehicleFileError(f"{path}: not valid TOML: {exc}") from None
+        return _parse_vehicle(data, str(path))
+
+    @property
+    def net_buoyancy(self) -> float:
+        """B - W in N; positive means the vehicle floats up."""
+        return self.buoyancy - self.weight
+
+    @property
+    def metric_inverse(self) -> Array:
+        """G^-1, the map G# from generalized forces to body accelerations."""
+        return np.linalg.inv(self.metric)
+
+    @property
+    def is_diagonal(self) -> bool:
+        """True when G is diagonal (three planes of symmetry, as the thesis assumes)."""
+        return bool(np.all(self.metric == np.diag(np.diag(self.metric))))
+
+    @property
+    def thruster_matrix(self) -> Array:
+        """T, 6 x n: sigma = T u for thruster forces u (N); rows surge..yaw (section 4.2)."""
+        return np.column_stack([t.column for t in self.thrusters])
+
+    @property
+    def thrust_limits(self) -> tuple[Array, Array]:
+        """Per-thruster lower and upper thrust limits (N)."""
+        low = np.array([t.motor.min_thrust for t in self.thrusters])
+        high = np.array([t.motor.max_thrust for t in self.thrusters])
+        return low, high
+
+
+def available_vehicles() -> list[str]:
+    """Names of the vehicle files shipped with geoauv."""
+    folder = resources.files("geoauv") / "vehicles"
+    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
+
+
+def resolve_vehicle_path(name_or_path: str | Path) -> Path:
+    """The file behind a vehicle name or path; unknown names list the shipped ones."""
+    candidate = Path(name_or_path)
+    if candidate.suffix == ".toml" or candidate.exists():
+        if not candidate.is_file():
+            raise VehicleFileError(f"{candidate}: no such vehicle file")
+        return candidate
+    if str(name_or_path) in available_vehicles():
+        return Path(str(resources.files("geoauv") / "vehicles" / f"{name_or_path}.toml"))
+    known = ", ".join(available_vehicles())
+    raise VehicleFileError(f"unknown vehicle '{name_or_path}': expected a file or one of {known}")
+
+
+class _Reader:
+    """Reads typed fields from a TOML table, raising one clear error per mistake."""
+
+    def __init__(self, data: dict, file: str, prefix: str = "") -> None:
+        self.data, self.file, self.prefix = data, file, prefix
+        self.used: set[str] = set()
+
+    def _fail(self, key: str, value: object, expected: str) -> VehicleFileError:
+        return VehicleFileError(
+            f"{self.file}: field '{self.prefix}{key}' = {value!r}: expected {expected}"
+        )
+
+    def _get(self, key: str, default: object = ...) -> object:
+        self.used.add(key)
+        if key not in self.data:
+            if default is ...:
+                raise VehicleFileError(f"{self.file}: missing field '{self.prefix}{key}'")
+            return default
+        return self.data[key]
+
+    def has(self, key: str) -> bool:
+        return key in self.data
+
+    def text(self, key: str, default: object = ...) -> str:
+        value = self._get(key, default)
+        if not isinstance(value, str):
+            raise self._fail(key, value, "a string")
+        return value
+
+    def flag(self, key: str, default: object = ...) -> bool:
+        value = self._get(key, default)
+        if not isinstance(value, bool):
+            raise self._fail(key, value, "true or false")
+        return value
+
+    def number(self, key: str, unit: str, positive: bool = False, nonneg: bool = False) -> float:
+        value = self._get(key)
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise self._fail(key, value, f"a number ({unit})")
+        if positive and not value > 0:
+            raise self._fail(key, value, f"a positive number ({unit})")
+        if nonneg and value < 0:
+            raise self._fail(key, value, f"a number >= 0 ({unit})")
+        return float(value)
+
+    def vector(self, key: str, size: int | None, unit: str, **sign: bool) -> tuple[float, ...]:
+        value = self._get(key)
+        expected = f"a list of {size or 'some'} numbers ({unit})"
+        ok = isinstance(value, list) and (size is None or len(value) == size)
+        if not ok or any(isinstance(v, bool) or not isinstance(v, int | float) for v in value):
+            raise self._fail(key, value, expected)
+        if sign.get("positive") and not all(v > 0 for v in value):
+            raise self._fail(key, value, f"{size} positive numbers ({unit})")
+        if sign.get("nonneg") and not all(v >= 0 for v in value):
+            raise self._fail(key, value, f"{size} numbers >= 0 ({unit})")
+        return tuple(float(v) for v in value)
+
+    def table(self, key: str) -> _Reader:
+        value = self._get(key)
+        if not isinstance(value, dict):
+            raise self._fail(key, value, "a table")
+        return _Reader(value, self.file, f"{self.prefix}{key}.")
+
+    def finish(self) -> None:
+        unknown = sorted(set(self.data) - self.used)
+        if unknown:
+            allowed = ", ".join(sorted(self.used))
+            raise VehicleFileError(
+                f"{self.file}: unknown field '{self.prefix}{unknown[0]}': expected one of {allowed}"
+            )
+
+
+def _parse_vehicle(data: dict, file: str) -> Vehicle:
+    top = _Reader(data, file)
+    head, mass_t, metric_t, drag_t = (top.table(k) for k in ("vehicle", "mass", "metric", "drag"))
+    motors = _parse_motors(top.table("motor"))
+    thrusters = _parse_thrusters(top, motors, file)
+    mass = mass_t.number("mass_kg", "kg", positive=True)
+    weight = mass_t.number("weight_N", "N", positive=True)
+    if abs(weight - mass * GRAVITY) > WEIGHT_TOLERANCE * weight:
+        raise VehicleFileError(
+            f"{file}: field 'mass.weight_N' = {weight}: expected mass_kg * g = "
+            f"{mass * GRAVITY:.3f} N within 1 %"
+        )
+    vehicle = Vehicle(
+        name=head.text("name"),
+        description=head.text("description", ""),
+        source=head.text("source", ""),
+        mass=mass,
+        weight=weight,
+        buoyancy=mass_t.number("buoyancy_N", "N", positive=True),
+        center_of_gravity=mass_t.vector("center_of_gravity_m", 3, "m"),
+        center_of_buoyancy=mass_t.vector("center_of_buoyancy_m", 3, "m"),
+        dimensions=mass_t.vector("dimensions_m", 3, "m", positive=True),
+        metric=_parse_metric(metric_t, file),
+        drag=np.array(
+            drag_t.vector("translational_kg_per_m", 3, "kg/m", nonneg=True)
+            + drag_t.vector("rotational_kg_m2", 3, "kg m^2", nonneg=True)
+        ),
+        thrusters=thrusters,
+        path=file,
+    )
+    for reader in (top, head, mass_t, metric_t, drag_t):
+        reader.finish()
+    for array in (vehicle.metric, vehicle.drag):
+        array.flags.writeable = False
+    return vehicle
+
+
+def _parse_metric(table: _Reader, file: str) -> Array:
+    """G from either the diagonal (translational_kg, rotational_kg_m2) or a full matrix."""
+    if table.has("matrix"):
+        rows = table._get("matrix")
+        shaped = isinstance(rows, list) and len(rows) == 6
+        if not (shaped and all(isinstance(r, list) for r in rows)):
+            raise table._fail("matrix", rows, "6 rows of 6 numbers (kg, kg m, kg m^2)")
+        sub = _Reader({str(i): r for i, r in enumerate(rows)}, file, "metric.matrix.row")
+        metric = np.array([sub.vector(str(i), 6, "kg, kg m, kg m^2") for i in range(6)])
+        if not np.allclose(metric, metric.T, rtol=0, atol=1e-12 * np.abs(metric).max()):
+            raise table._fail("matrix", rows, "a symmetric matrix")
+        if np.linalg.eigvalsh(metric).min() <= 0:
+            raise table._fail("matrix", rows, "a positive-definite matrix")
+        return metric
+    translational = table.vector("translational_kg", 3, "kg", positive=True)
+    rotational = table.vector("rotational_kg_m2", 3, "kg m^2", positive=True)
+    return np.diag(translational + rotational)
+
+
+def _parse_motors(table: _Reader) -> dict[str, Motor]:
+    motors = {}
+    for name in table.data:
+        m = table.table(name)
+        power = m.vector("thrust_curve_power", None, "NXT power, -100..100")
+        thrust = m.vector("thrust_curve_N", None, "N")
+        motor = Motor(
+            name=name,
+            kind=m.text("kind", ""),
+            max_thrust=m.number("max_thrust_N", "N", positive=True),
+            min_thrust=m.number("min_thrust_N", "N"),
+            estimate=m.flag("estimate", False),
+            estimate_source=m.text("estimate_source", ""),
+            curve_power=power,
+            curve_thrust=thrust,
+        )
+        _check_curve(m, motor)
+        m.finish()
+        motors[name] = motor
+    return motors
+
+
+def _check_curve(m: _Reader, motor: Motor) -> None:
+    if motor.min_thrust >= 0:
+        raise m._fail("min_thrust_N", motor.min_thrust, "a negative number (N, reverse thrust)")
+    if len(motor.curve_power) != len(motor.curve_thrust) or len(motor.curve_power) < 2:
+        raise m._fail("thrust_curve_N", list(motor.curve_thrust),
+                      "as many values as thrust_curve_power, at least two")
+    if any(b <= a for a, b in zip(motor.curve_power, motor.curve_power[1:], strict=False)):
+        raise m._fail("thrust_curve_power", list(motor.curve_power), "strictly increasing powers")
+    if any(b < a for a, b in zip(motor.curve_thrust, motor.curve_thrust[1:], strict=False)):
+        raise m._fail("thrust_curve_N", list(motor.curve_thrust), "non-decreasing thrusts")
+
+
+def _parse_thrusters(top: _Reader, motors: dict[str, Motor], file: str) -> tuple[Thruster, ...]:
+    entries = top._get("thruster")
+    if not isinstance(entries, list) or not entries:
+        raise top._fail("thruster", entries, "one or more [[thruster]] tables")
+    thrusters = []
+    for k, entry in enumerate(entries, start=1):
+        if not isinstance(entry, dict):
+            raise top._fail("thruster", entry, "[[thruster]] tables")
+        t = _Reader(entry, file, f"thruster[{k}].")
+        motor_name = t.text("motor")
+        if motor_name not in motors:
+            raise t._fail("motor", motor_name, f"one of the [motor.*] tables: {sorted(motors)}")
+        direction = np.array(t.vector("direction", 3, "unit vector in body axes"))
+        norm = float(np.linalg.norm(direction))
+        if norm < 1e-9:
+            raise t._fail("direction", direction.tolist(), "a non-zero direction")
+        thrusters.append(
+            Thruster(
+                name=t.text("name", f"thruster{k}"),
+                motor=motors[motor_name],
+                port=t.text("port", ""),
+                position=t.vector("position_m", 3, "m"),
+                direction=tuple(float(x) for x in direction / norm),
+            )
+        )
+        t.finish()
+    return tuple(thrusters)

@@ -1,0 +1,87 @@
+"""SO(3)/SE(3) conventions, checked against scipy and matrix exponentials."""
+
+import numpy as np
+import pytest
+from scipy.linalg import expm
+from scipy.spatial.transform import Rotation
+
+from geoauv import se3
+
+
+def random_euler(rng, n=50):
+    return np.column_stack((rng.uniform(-np.pi, np.pi, n), rng.uniform(-1.5, 1.5, n),
+                            rng.uniform(-np.pi, np.pi, n)))
+
+
+def test_euler_matrix_is_intrinsic_zyx_of_scipy(rng):
+    for phi, theta, psi in random_euler(rng):
+        expected = Rotation.from_euler("ZYX", [psi, theta, phi]).as_matrix()
+        assert np.allclose(se3.euler_to_matrix([phi, theta, psi]), expected, atol=1e-14)
+
+
+def test_positive_pitch_is_bow_up():
+    # s3 points down: the fore axis b1 of a vehicle pitched +30 deg has a negative z component.
+    fore = se3.euler_to_matrix([0, np.radians(30), 0]) @ [1, 0, 0]
+    assert np.allclose(fore, [np.cos(np.radians(30)), 0, -0.5])
+
+
+def test_positive_roll_lowers_starboard():
+    starboard = se3.euler_to_matrix([np.radians(90), 0, 0]) @ [0, 1, 0]
+    assert np.allclose(starboard, [0, 0, 1])
+
+
+def test_euler_round_trip(rng):
+    for euler in random_euler(rng):
+        assert np.allclose(se3.matrix_to_euler(se3.euler_to_matrix(euler)), euler, atol=1e-12)
+
+
+def test_quaternions_match_scipy(rng):
+    for euler in random_euler(rng):
+        q = se3.euler_to_quat(euler)
+        x, y, z, w = Rotation.from_euler("ZYX", euler[::-1]).as_quat()
+        assert np.allclose(q, np.sign(w) * np.array([w, x, y, z]), atol=1e-12)
+        assert np.allclose(se3.quat_to_matrix(q), se3.euler_to_matrix(euler), atol=1e-14)
+        assert np.allclose(se3.quat_to_euler(q), euler, atol=1e-12)
+
+
+@pytest.mark.parametrize("angle", [0.0, 1e-6, 0.3, 2.0, 3.1])
+def test_exp_matches_matrix_exponential_and_log_inverts(rng, angle):
+    for _ in range(10):
+        axis = rng.normal(size=3)
+        xi = np.concatenate((rng.normal(size=3), angle * axis / np.linalg.norm(axis)))
+        g = se3.exp(xi)
+        assert np.allclose(g, expm(se3.hat(xi)), atol=1e-12)
+        assert np.allclose(se3.log(g), xi, atol=1e-9)
+
+
+def test_hat_vee_and_bracket(rng):
+    x, y = rng.normal(size=6), rng.normal(size=6)
+    assert np.allclose(se3.vee(se3.hat(x)), x)
+    commutator = se3.hat(x) @ se3.hat(y) - se3.hat(y) @ se3.hat(x)
+    assert np.allclose(se3.ad(x) @ y, se3.vee(commutator))
+
+
+def test_quaternion_derivative_matches_finite_difference(rng):
+    q = se3.euler_to_quat(rng.uniform(-1, 1, 3))
+    omega = rng.normal(size=3)
+    h = 1e-6
+    # q(t) for constant body rate: R(t) = R0 exp(t S(omega)).
+    rot = lambda t: se3.quat_to_matrix(q) @ expm(t * se3.hat3(omega))  # noqa: E731
+    rdot = (rot(h) - rot(-h)) / (2 * h)
+    qdot = se3.quat_derivative(q, omega)
+    # d/dt of quat_to_matrix along qdot, by finite differences in q.
+    rdot_q = (se3.quat_to_matrix(q + h * qdot) - se3.quat_to_matrix(q - h * qdot)) / (2 * h)
+    assert np.allclose(rdot_q, rdot, atol=1e-7)
+
+
+def test_euler_rates_match_rotation_derivative(rng):
+    for euler in random_euler(rng, 10):
+        omega = rng.normal(size=3)
+        h = 1e-6
+        rot = se3.euler_to_matrix(euler)
+        ahead = se3.matrix_to_euler(rot @ expm(h * se3.hat3(omega)))
+        behind = se3.matrix_to_euler(rot @ expm(-h * se3.hat3(omega)))
+        rates = np.angle(np.exp(1j * (ahead - behind))) / (2 * h)
+        jac = se3.kinematics_matrix(euler)
+        assert np.allclose(jac[3:, 3:] @ omega, rates, atol=1e-6)
+        assert np.allclose(jac[:3, :3], rot)

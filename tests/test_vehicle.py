@@ -1,0 +1,122 @@
+"""Vehicle files: the shipped LAUV reproduces the thesis, and every mistake is one clear line."""
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from geoauv import Vehicle
+from geoauv.errors import VehicleFileError
+from geoauv.vehicle import resolve_vehicle_path
+
+# Thruster matrix T printed in thesis section 4.2 (transcribed from the text).
+THESIS_T = np.array([
+    [0, 0, 0, 0, -1, -1],
+    [0, 0, 0, 0, 0, 0],
+    [-1, -1, -1, -1, 0, 0],
+    [-0.0805, -0.0805, 0.0805, 0.0805, 0, 0],
+    [0.0795, -0.0795, -0.0795, 0.0795, -0.08, -0.08],
+    [0, 0, 0, 0, 0.095, -0.095],
+])
+
+
+def test_lauv_geometry_reproduces_thesis_thruster_matrix(lauv):
+    assert np.allclose(lauv.thruster_matrix, THESIS_T, rtol=0, atol=1e-15)
+    assert np.linalg.matrix_rank(lauv.thruster_matrix) == 5
+
+
+def test_lauv_table4(lauv):
+    assert np.allclose(np.diag(lauv.metric), [4.0021, 4.3360, 7.4976, 0.0153, 0.2213, 0.0178])
+    assert np.allclose(lauv.drag, [7.569, 7.717, 11.764, 4, 4, 8])
+    assert lauv.net_buoyancy == pytest.approx(24.987 - 22.241)
+    assert lauv.is_diagonal
+    assert all(t.motor.estimate for t in lauv.thrusters)
+
+
+LAUV_TEXT = resolve_vehicle_path("lauv").read_text()
+
+
+def write_variant(tmp_path: Path, old: str, new: str) -> Path:
+    assert old in LAUV_TEXT, old
+    path = tmp_path / "variant.toml"
+    path.write_text(LAUV_TEXT.replace(old, new, 1))
+    return path
+
+
+MISTAKES = [
+    ("mass_kg = 2.268\n", "", r"missing field 'mass\.mass_kg'"),
+    ("mass_kg = 2.268", "mass_kg = -2.268", r"'mass\.mass_kg' = -2\.268: expected a positive"),
+    ("rotational_kg_m2 = [0.0153, 0.2213, 0.0178]", "rotational_kg_m2 = [0.0153, 0, 0.0178]",
+     r"'metric\.rotational_kg_m2'.*expected 3 positive numbers"),
+    ("translational_kg_per_m = [7.569, 7.717, 11.764]",
+     "translational_kg_per_m = [7.569, -7.717, 11.764]", r"'drag\.translational_kg_per_m'.*>= 0"),
+    ("direction = [0.0, 0.0, -1.0]", "direction = [0.0, 0.0, 0.0]",
+     r"'thruster\[1\]\.direction'.*non-zero direction"),
+    ("buoyancy_N = 24.987", "buoyancy_N = 24.987\nbuoyancy_kg = 3",
+     r"unknown field 'mass\.buoyancy_kg'"),
+    ("buoyancy_N = 24.987", 'buoyancy_N = "24.987 N"',
+     r"'mass\.buoyancy_N' = '24\.987 N': expected a number \(N\)"),
+    ("position_m = [0.0795, 0.0805, 0.0]", "position_m = [0.0795, 0.0805]",
+     r"'thruster\[1\]\.position_m'.*expected a list of 3 numbers \(m\)"),
+    ('motor = "rcx"', 'motor = "rcx2"', r"'thruster\[1\]\.motor' = 'rcx2'"),
+    ("weight_N = 22.241", "weight_N = 30.0", r"'mass\.weight_N' = 30\.0: expected mass_kg \* g"),
+    ("[drag]", "[drag\n", r"not valid TOML"),
+]
+
+
+@pytest.mark.parametrize(("old", "new", "message"), MISTAKES)
+def test_mistakes_raise_one_clear_error(tmp_path, old, new, message):
+    path = write_variant(tmp_path, old, new)
+    with pytest.raises(VehicleFileError, match=message) as info:
+        Vehicle.load(path)
+    text = str(info.value)
+    assert "\n" not in text and str(path) in text
+
+
+def test_mistake_on_the_command_line_is_one_line_and_exit_2(tmp_path):
+    path = write_variant(tmp_path, "mass_kg = 2.268", "mass_kg = 0")
+    proc = subprocess.run([sys.executable, "-m", "geoauv", "vehicle", "show", str(path)],
+                          capture_output=True, text=True)
+    assert proc.returncode == 2
+    assert proc.stderr.count("\n") == 1 and "mass.mass_kg" in proc.stderr
+    assert "Traceback" not in proc.stderr
+
+
+def test_unknown_vehicle_name_lists_the_shipped_ones():
+    with pytest.raises(VehicleFileError, match="unknown vehicle 'nope'.*lauv"):
+        Vehicle.load("nope")
+
+
+FULL = """[metric]
+matrix = [
+  [4.0, 0, 0, 0, 0.1, 0],
+  [0, 4.3, 0, -0.1, 0, 0],
+  [0, 0, 7.5, 0, 0, 0],
+  [0, -0.1, 0, 0.02, 0, 0],
+  [0.1, 0, 0, 0, 0.22, 0],
+  [0, 0, 0, 0, 0, 0.018],
+]
+"""
+DIAGONAL = """[metric]
+# Rigid body plus added mass (slender-body theory): m_i = m + M_f^i, j_i = I_b^i + J_f^i.
+translational_kg = [4.0021, 4.3360, 7.4976]
+rotational_kg_m2 = [0.0153, 0.2213, 0.0178]
+"""
+
+
+def test_full_mass_matrix_is_accepted(tmp_path):
+    vehicle = Vehicle.load(write_variant(tmp_path, DIAGONAL, FULL))
+    assert vehicle.metric[0, 4] == 0.1 and not vehicle.is_diagonal
+
+
+@pytest.mark.parametrize(("change", "message"), [
+    (("[0, 0, 0, 0, 0, 0.018]", "[0, 0, 0, 0, 0, -0.018]"), "positive-definite"),
+    (("[0.1, 0, 0, 0, 0.22, 0]", "[0.2, 0, 0, 0, 0.22, 0]"), "symmetric"),
+])
+def test_full_mass_matrix_is_checked(tmp_path, change, message):
+    path = write_variant(tmp_path, DIAGONAL, FULL.replace(*change))
+    with pytest.raises(VehicleFileError, match=re.escape(message)):
+        Vehicle.load(path)
