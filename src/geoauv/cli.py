@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -36,7 +37,7 @@ def parse_floats(text: str, count: int | None, what: str) -> list[float]:
 
 def build_parser() -> argparse.ArgumentParser:
     """The full command tree; each sub-command module adds its own parsers."""
-    from geoauv.commands import simulate_cmd, vehicle_cmd
+    from geoauv.commands import connection_cmd, dvf_cmd, simulate_cmd, vehicle_cmd
 
     parser = _Parser(
         prog="geoauv",
@@ -45,7 +46,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser,
                                 metavar="COMMAND")
-    for module in (vehicle_cmd, simulate_cmd):
+    for module in (vehicle_cmd, simulate_cmd, connection_cmd, dvf_cmd):
         module.register(sub)
     return parser
 
@@ -59,6 +60,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except GeoauvError as exc:
         sys.stderr.write(f"geoauv: error: {exc}\n")
         return 2
+    except BrokenPipeError:  # output piped into head and the like
+        sys.stdout = open(os.devnull, "w")  # noqa: SIM115
+        return 0
 
 
 def emit_json(data: object) -> None:

@@ -59,7 +59,8 @@ def christoffel(metric: ArrayLike) -> Array:
     """Gamma[i, j, k]: nabla_{X_i} X_j = sum_k Gamma[i, j, k] X_k, from the Koszul formula."""
     g = np.asarray(metric, dtype=float)
     c = bracket_constants()
-    # lowered[i, j, k] = G(nabla_{X_i} X_j, X_k) = 1/2 (G([Xi,Xj],Xk) - G([Xj,Xk],Xi) + G([Xk,Xi],Xj))
+    # lowered[i, j, k] = G(nabla_{X_i} X_j, X_k)
+    #                  = 1/2 (G([Xi,Xj],Xk) - G([Xj,Xk],Xi) + G([Xk,Xi],Xj))
     gc = np.einsum("ijl,lk->ijk", c, g)
     lowered = 0.5 * (gc - np.einsum("jki->ijk", gc) + np.einsum("kij->ijk", gc))
     return np.einsum("ijk,kl->ijl", lowered, np.linalg.inv(g))

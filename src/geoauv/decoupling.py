@@ -88,7 +88,7 @@ def pure_inputs(indices: tuple[int, ...] | list[int], metric: ArrayLike,
 
 
 def thruster_inputs(vehicle, failed: tuple[int, ...] | list[int] = ()) -> Inputs:
-    """The input distribution G^-1 T of a vehicle's thrusters, without the ``failed`` ones (1-based)."""
+    """The input distribution G^-1 T of a vehicle's thrusters, less the ``failed`` (1-based)."""
     n = len(vehicle.thrusters)
     bad = sorted(set(int(k) for k in failed))
     if any(k < 1 or k > n for k in bad):
@@ -336,8 +336,8 @@ def _drag_groups(state: _State) -> tuple[list[Array], Array]:
         k = next((k for k, u in enumerate(units) if np.allclose(u, unit, atol=1e-9)), len(units))
         if k == len(units):
             units.append(unit)
-        for l, a in enumerate(state.drag):
-            weights[l, k] += a[i] * scale * abs(scale)
+        for cond, a in enumerate(state.drag):
+            weights[cond, k] += a[i] * scale * abs(scale)
     return units, weights[:, : len(units)]
 
 
@@ -383,41 +383,58 @@ def _decompose(state: _State) -> list[Family]:
         i, branches = split
         rest = _State(state.span, quads[:i] + quads[i + 1:], state.drag)
         return [f for rows in branches for f in _decompose(rest.restrict(rows))]
-    if len(quads) > 1 and not stuck:
+    if len(quads) > 1 or stuck:
         return _linear_components(state)
     kind = ("linear subspace" if not quads and not stuck else
             "quadric cone" if len(quads) == 1 and not stuck else "intersection of quadrics")
     return [Family(kind, state.span, tuple(quads), tuple(stuck))]
 
 
-def _linear_components(state: _State, samples: int = 60) -> list[Family]:
-    """Real linear components of an intersection of quadrics that no pencil member splits.
+def _linear_components(state: _State, samples: int = 60, max_lines: int = 10) -> list[Family]:
+    """Real linear components of a set of quadrics and drag conditions that did not split.
 
-    Samples real points of the set (least squares from random starts); at each, the tangent
-    space (kernel of the quadrics' gradients) is a linear component exactly when every quadric
-    vanishes on it identically, which is checked. Points on no linear component leave the
-    whole intersection as one more family.
+    Samples real points of the set (least squares from random starts). At each, the tangent
+    space (kernel of the conditions' gradients) is a linear component when every condition
+    vanishes on it, which is checked. Where it does not (a singular point, where a drag
+    gradient 2 a_i |c_i| vanishes), the line through the point is taken: if the samples fall
+    on at most ``max_lines`` such lines the set is that finite union; otherwise it is
+    reported whole, as one "intersection of quadrics".
     """
-    whole = Family("intersection of quadrics", state.span, tuple(state.quadrics))
+    whole = Family("intersection of quadrics", state.span, tuple(state.quadrics),
+                   tuple(state.drag))
     rng = np.random.default_rng(2024)
-    found: list[Family] = []
-    nonlinear = False
+    planes: list[Family] = []
+    lines: list[Family] = []
     for _ in range(samples):
         try:
-            g = _point_on_intersection(Family("", np.eye(state.span.shape[1]),
-                                              tuple(state.quadrics)), rng)
+            g = _point_on_intersection(whole, rng)
         except RuntimeError:
             break
-        if any(f.contains(state.span @ g) for f in found):
+        c = state.span @ g
+        if any(f.contains(c, tol=1e-6) for f in planes + lines):
             continue
-        tangent = scipy.linalg.null_space(np.array([q @ g for q in state.quadrics]),
-                                          rcond=1e-8)
-        flat = all(np.abs(tangent.T @ q @ tangent).max() < 1e-9 for q in state.quadrics)
-        if flat:
-            found.append(Family("linear subspace", _snap(state.span @ tangent)))
+        gradients = [q @ g for q in state.quadrics]
+        gradients += [state.span.T @ (a * np.abs(c)) for a in state.drag]
+        tangent = scipy.linalg.null_space(np.array(gradients), rcond=1e-6)
+        candidate = Family("linear subspace", _snap(state.span @ tangent))
+        if tangent.shape[1] and all(whole.contains(candidate.sample(rng)) for _ in range(8)):
+            planes.append(candidate)
         else:
-            nonlinear = True
-    return found + ([whole] if nonlinear or not found else [])
+            lines.append(_snapped_line(whole, c))
+    if len(lines) > max_lines or not planes + lines:
+        return planes + [whole]
+    return planes + lines
+
+
+def _snapped_line(whole: Family, c: Array) -> Family:
+    """The line through a sampled point c, with entries below 1e-6 of it set to zero when the
+    snapped line still satisfies every condition to 1e-9 (least squares reaches a point of a
+    singular set only to about the square root of its tolerance)."""
+    c = c / np.linalg.norm(c)
+    snapped = np.where(np.abs(c) < 1e-6, 0.0, c)
+    snapped /= np.linalg.norm(snapped)
+    best = snapped if whole.contains(snapped, tol=1e-9) else c
+    return Family("linear subspace", best[:, None])
 
 
 def _snap(span: Array, tol: float = 1e-8) -> Array:
@@ -427,7 +444,7 @@ def _snap(span: Array, tol: float = 1e-8) -> Array:
     return _span_basis(projector)[0]
 
 
-def _is_subfamily(a: Family, b: Family) -> bool:
+def is_subfamily(a: Family, b: Family) -> bool:
     """Is family a contained in family b (checked on a's span and random members)?"""
     if a.drag_conditions or b.drag_conditions:
         return False
@@ -450,8 +467,56 @@ def families(inputs: Inputs) -> list[Family]:
     found = [f for f in _decompose(_State(inputs.basis, quadrics, drag)) if f.span_dimension]
     kept: list[Family] = []
     for k, fam in enumerate(found):
-        bigger = [o for m, o in enumerate(found) if m != k and _is_subfamily(fam, o)
-                  and not (_is_subfamily(o, fam) and m > k)]
+        bigger = [o for m, o in enumerate(found) if m != k and is_subfamily(fam, o)
+                  and not (is_subfamily(o, fam) and m > k)]
         if not bigger:
             kept.append(fam)
     return kept
+
+
+def format_linear(row: ArrayLike, digits: int = 6) -> str:
+    """'c1 - 0.5*c3 = 0' for a row w of w . c = 0."""
+    terms = []
+    for i, w in enumerate(np.asarray(row, dtype=float)):
+        if abs(w) > 1e-12:
+            coef = "" if abs(abs(w) - 1) < 1e-12 else f"{abs(w):.{digits}g}*"
+            terms.append(("-" if w < 0 else "+") + f" {coef}c{i + 1}")
+    text = " ".join(terms).lstrip("+ ")
+    return (text if not text.startswith("- ") else "-" + text[2:]) + " = 0"
+
+
+def format_quadric(form: ArrayLike, digits: int = 6) -> str:
+    """'c1*c6 - 1.87*c3*c4 = 0' for c^T S c = 0, scaled so the largest coefficient is 1."""
+    s = np.asarray(form, dtype=float)
+    coefs = {(i, j): (s[i, i] if i == j else 2 * s[i, j]) for i in range(6) for j in range(i, 6)}
+    scale = max(abs(v) for v in coefs.values())
+    first = next(v for v in coefs.values() if abs(v) > 1e-9 * scale)
+    terms = []
+    for (i, j), v in coefs.items():
+        v = v / (scale * np.sign(first))
+        if abs(v) > 1e-9:
+            mono = f"c{i + 1}^2" if i == j else f"c{i + 1}*c{j + 1}"
+            coef = "" if abs(abs(v) - 1) < 1e-9 else f"{abs(v):.{digits}g}*"
+            terms.append(("-" if v < 0 else "+") + f" {coef}{mono}")
+    text = " ".join(terms).lstrip("+ ")
+    return text + " = 0"
+
+
+def describe(family: Family, rng: np.random.Generator | None = None) -> dict:
+    """A family as plain data: kind, dimensions, equations in c, basis, one member."""
+    rng = rng or np.random.default_rng(0)
+    rows = family.linear_equations()
+    unit = [r for r in rows if np.count_nonzero(r) == 1]
+    eqs = [" = ".join(f"c{int(np.flatnonzero(r)[0]) + 1}" for r in unit) + " = 0"] if unit else []
+    eqs += [format_linear(r) for r in rows if np.count_nonzero(r) != 1]
+    eqs += [format_quadric(family.quadric_in_x(k)) for k in range(len(family.quadrics))]
+    eqs += [" + ".join(f"{a[i]:.6g}*|c{i + 1}|*c{i + 1}" for i in range(6) if abs(a[i]) > 1e-12)
+            + " = 0" for a in family.drag_conditions]
+    return {
+        "kind": family.kind,
+        "dimension": family.dimension if not family.drag_conditions else None,
+        "span_dimension": family.span_dimension,
+        "equations": eqs,
+        "basis": family.span.T.round(12).tolist(),
+        "example": family.sample(rng).round(12).tolist(),
+    }

@@ -19,7 +19,7 @@ import numpy as np
 import sympy as sp
 
 from geoauv.connection import METRIC_SYMBOLS, symbolic_christoffel
-from geoauv.decoupling import Family, _is_subfamily, pure_inputs
+from geoauv.decoupling import Family, is_subfamily
 
 C = sp.symbols("c1:7")
 H = sp.symbols("h1:7")
@@ -143,7 +143,7 @@ def symbolic_families(actuated: tuple[int, ...] | list[int]) -> list[SymbolicFam
     kept = []
     for k, fam in enumerate(found):
         redundant = any(
-            _is_subfamily(numeric[k], numeric[m]) and not (_is_subfamily(numeric[m], numeric[k])
+            is_subfamily(numeric[k], numeric[m]) and not (is_subfamily(numeric[m], numeric[k])
                                                          and m > k)
             for m in range(len(found)) if m != k)
         if not redundant:

@@ -61,3 +61,18 @@ def compare_table2() -> list[TableComparison]:
     table = symbolic_modified_table()
     return [TableComparison(i, j, printed_entry(i, j), table[i - 1][j - 1])
             for i in range(1, 7) for j in range(1, 7)]
+
+
+def table2_markdown() -> str:
+    """Computed beside printed Table 2, entry by entry, as a Markdown table."""
+    def show(vec: sp.Matrix) -> str:
+        terms = [f"({sp.factor(v)}) X{k + 1}" for k, v in enumerate(vec) if v != 0]
+        return " + ".join(terms).replace("*", "") if terms else "0"
+
+    lines = ["| (i, j) | printed | computed nabla~_{X_i} X_j | agree |", "|---|---|---|---|"]
+    for c in compare_table2():
+        mark = "yes" if c.agrees else "**no**"
+        text, k = PRINTED_TABLE2[(c.i, c.j)]
+        printed = "0" if k == 0 else f"{text} X{k}".replace("*", "")
+        lines.append(f"| ({c.i}, {c.j}) | {printed} | {show(c.computed)} | {mark} |")
+    return "\n".join(lines)
