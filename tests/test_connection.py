@@ -137,3 +137,12 @@ def test_cli_connection_input_basis():
     entries = {(e["i"], e["j"]): e for e in json.loads(out)["entries"]}
     # nabla_{I_1} I_3 = nabla_{X_1} X_3 / (m1 m3)
     assert entries[(1, 3)]["coefficients"][4] == pytest.approx((M1 - M3) / (2 * J2) / (M1 * M3))
+
+
+def test_docs_table2_is_current():
+    from pathlib import Path
+
+    from geoauv.thesis import table2_markdown
+
+    doc = (Path(__file__).parents[1] / "docs" / "table2.md").read_text()
+    assert table2_markdown() in doc
