@@ -13,15 +13,15 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/geoauv simulate --start 0,0,1,0,20,0 --thrust 0,0,0,0,0,0 --duration 30 \
-		--stop-at-surface --plot --out runs/demo
-	@echo "figures: runs/demo/pose.png runs/demo/velocity.png"
+	$(BIN)/geoauv mission run mission3 --out runs/mission3
+	@echo "figures: runs/mission3/{thrust,velocity_position,pose,tracking,path3d}.png"
 
 test: $(STAMP)
 	$(BIN)/python -m pytest
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_simulate.py
+	$(BIN)/python benchmarks/bench_missions.py
 
 lint: $(STAMP)
 	$(BIN)/ruff check src tests benchmarks

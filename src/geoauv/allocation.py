@@ -7,7 +7,7 @@ sigma = T u with T the 6 x n thruster matrix of :attr:`geoauv.vehicle.Vehicle.th
 from __future__ import annotations
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import linprog
 
 from geoauv.vehicle import Vehicle
@@ -34,3 +34,106 @@ def axis_envelope(vehicle: Vehicle) -> Array:
                           method="highs")
             out[k, col] = tm[k] @ res.x if res.status == 0 else 0.0
     return np.where(np.abs(out) < 1e-12, 0.0, out)
+
+
+class Allocator:
+    """Thruster allocation for one vehicle: sigma (6, N and N m) -> u (n, N).
+
+    ``pseudo_inverse`` is the thesis's u = T^+ sigma (section 4.2). ``bounded`` keeps the same
+    generalized force but moves along the null space of T (the LAUV's six thrusters span five
+    directions: a one-dimensional null space) to the allocation closest to T^+ sigma that
+    stays inside the thrust limits, when there is one.
+    """
+
+    def __init__(self, vehicle: Vehicle) -> None:
+        self.matrix = vehicle.thruster_matrix
+        # Rounded to 15 decimals: SVD leaves ~1e-17 differences between entries that are equal
+        # in exact arithmetic, which break the port/starboard and fore/aft symmetry of a
+        # symmetric vehicle. The LAUV is open-loop unstable in roll while it heaves (see
+        # docs/missions.md), so such a seed would grow to 1e-4 over mission 2.
+        self.pinv = np.round(np.linalg.pinv(self.matrix), 15)
+        _, s, vt = np.linalg.svd(self.matrix)
+        rank = int(np.sum(s > 1e-10 * s.max()))
+        self.null = vt[rank:].T  # n x k, orthonormal
+        self.low, self.high = vehicle.thrust_limits
+        self.names = [t.name for t in vehicle.thrusters]
+
+    def pseudo_inverse(self, sigma: ArrayLike) -> Array:
+        """u = T^+ sigma (least squares; the residual T u - sigma is what T cannot make)."""
+        return self.pinv @ np.asarray(sigma, dtype=float)
+
+    def residual(self, sigma: ArrayLike) -> Array:
+        """T T^+ sigma - sigma: the part of sigma outside the range of T."""
+        sigma = np.asarray(sigma, dtype=float)
+        return self.matrix @ (self.pinv @ sigma) - sigma
+
+    def bounded(self, sigma: ArrayLike) -> tuple[Array, bool]:
+        """(u, within_limits): T u = T T^+ sigma with u in the limits if possible.
+
+        Among the allocations u = T^+ sigma + N z the one nearest T^+ sigma inside the limits
+        (exact for a one-dimensional null space, a small QP otherwise); when none exists, the
+        one with the smallest worst violation, and False.
+        """
+        u0 = self.pseudo_inverse(sigma)
+        if np.all(u0 >= self.low - 1e-12) and np.all(u0 <= self.high + 1e-12):
+            return u0, True
+        if self.null.shape[1] == 0:
+            return u0, False
+        if self.null.shape[1] == 1:
+            return self._bounded_line(u0)
+        return self._bounded_qp(u0)
+
+    def _bounded_line(self, u0: Array) -> tuple[Array, bool]:
+        n = self.null[:, 0]
+        fixed = np.abs(n) <= 1e-12  # thrusters the null space does not move
+        out_of_range = (u0 > self.high + 1e-12) | (u0 < self.low - 1e-12)
+        if np.any(out_of_range & fixed):
+            return self._least_violation(u0), False
+        lo, hi = -np.inf, np.inf
+        for k in np.flatnonzero(~fixed):
+            a, b = (self.low[k] - u0[k]) / n[k], (self.high[k] - u0[k]) / n[k]
+            lo, hi = max(lo, min(a, b)), min(hi, max(a, b))
+        if lo <= hi:
+            return u0 + float(np.clip(0.0, lo, hi)) * n, True
+        return self._least_violation(u0), False
+
+    def _bounded_qp(self, u0: Array) -> tuple[Array, bool]:
+        from scipy.optimize import minimize
+
+        cons = [{"type": "ineq", "fun": lambda z: self.high - (u0 + self.null @ z)},
+                {"type": "ineq", "fun": lambda z: (u0 + self.null @ z) - self.low}]
+        res = minimize(lambda z: z @ z, np.zeros(self.null.shape[1]), jac=lambda z: 2 * z,
+                       constraints=cons, method="SLSQP")
+        u = u0 + self.null @ res.x
+        if res.success and np.all(u >= self.low - 1e-9) and np.all(u <= self.high + 1e-9):
+            return u, True
+        return self._least_violation(u0), False
+
+    def _least_violation(self, u0: Array) -> Array:
+        """The null-space move that minimises the largest thrust relative to its limit."""
+        k = self.null.shape[1]
+        scale = np.maximum(self.high, -self.low)
+        # minimise t subject to -t*scale <= u0 + N z <= t*scale (variables z, t)
+        a_ub = np.block([[self.null, -scale[:, None]], [-self.null, -scale[:, None]]])
+        b_ub = np.concatenate((-u0, u0))
+        res = linprog(np.r_[np.zeros(k), 1.0], A_ub=a_ub, b_ub=b_ub,
+                      bounds=[(None, None)] * k + [(0, None)], method="highs")
+        return u0 + self.null @ res.x[:k] if res.status == 0 else u0
+
+
+def thrust_to_power(curve_power: ArrayLike, curve_thrust: ArrayLike, thrust: ArrayLike) -> Array:
+    """NXT motor power (-100..100) for a thrust (N), inverting a thrust curve.
+
+    The curve may have a dead band (zero thrust over a range of powers): a positive thrust
+    maps onto the branch above it, a negative one below it, zero thrust to power 0.
+    """
+    power, force = np.asarray(curve_power, float), np.asarray(curve_thrust, float)
+    thrust = np.asarray(thrust, dtype=float)
+    forward = (power >= 0) & (force > 0)
+    reverse = (power <= 0) & (force < 0)
+    dead_up = power[(force == 0) & (power >= 0)].max(initial=0.0)  # dead band edges
+    dead_down = power[(force == 0) & (power <= 0)].min(initial=0.0)
+    up = np.interp(thrust, np.r_[0.0, force[forward]], np.r_[dead_up, power[forward]])
+    down = np.interp(thrust, np.r_[force[reverse], 0.0], np.r_[power[reverse], dead_down])
+    out = np.where(thrust > 0, up, down)
+    return np.where(thrust == 0, 0.0, out)

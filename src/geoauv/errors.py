@@ -11,3 +11,12 @@ class VehicleFileError(GeoauvError):
 
 class InputError(GeoauvError):
     """A value given on the command line or to the API is malformed or out of range."""
+
+
+class MissionFileError(GeoauvError):
+    """A mission file is missing, malformed, or has a field with a wrong value."""
+
+
+class PlanError(GeoauvError):
+    """A plan cannot be flown: a field is not decoupling, a motion is not realizable, or the
+    thrusters would saturate. The message names the segment and what to change."""

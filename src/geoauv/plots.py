@@ -13,6 +13,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from geoauv import se3  # noqa: E402
 from geoauv.simulate import SimulationResult  # noqa: E402
 
 POSE_LABELS = ("x (m)", "y (m)", "depth z (m, axis down)",
@@ -51,3 +52,169 @@ def plot_velocity(
     """Body-frame velocity xi = (nu, Omega) against time (m/s and deg/s)."""
     series = np.hstack((result.body_velocity[:, :3], np.degrees(result.body_velocity[:, 3:])))
     return _six_panel(result.t, series, VELOCITY_LABELS, title, Path(path))
+
+
+def _series_panel(t: np.ndarray, series: list[tuple[np.ndarray, str, dict]],
+                  labels: tuple[str, ...], title: str, path: Path, rows: int = 3,
+                  depth_panel: int | None = None, marks: np.ndarray | None = None) -> Path:
+    """Panels of several time series each (e.g. planned and simulated), one per column."""
+    fig, axes = plt.subplots(rows, len(labels) // rows, figsize=(12, 2.6 * rows + 1),
+                             sharex=True, squeeze=False)
+    for k, ax in enumerate(axes.T.flat):
+        for data, label, style in series:
+            ax.plot(t, data[:, k], label=label, **style)
+        ax.set_ylabel(labels[k])
+        ax.grid(True, alpha=0.3)
+        for m in marks if marks is not None else ():
+            ax.axvline(m, color="0.6", lw=0.8, ls=":")
+        if k == depth_panel:
+            ax.invert_yaxis()
+    for ax in axes[-1]:
+        ax.set_xlabel("time t (s)")
+    axes.flat[0].legend(loc="best", fontsize=8)
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+PLAN_STYLE = {"color": "tab:orange", "lw": 2.5, "alpha": 0.6}
+SIM_STYLE = {"color": "tab:blue", "lw": 1.0, "ls": "--"}
+
+
+def plot_thrust(flight, path: Path) -> Path:
+    """Thrust per motor against time with the thrust limits (as thesis figs. 4.2, 4.4, 4.6)."""
+    vehicle = flight.planned.vehicle
+    low, high = vehicle.thrust_limits
+    n = len(vehicle.thrusters)
+    cols = 2
+    fig, axes = plt.subplots((n + 1) // cols, cols, figsize=(12, 2.4 * ((n + 1) // cols) + 1),
+                             sharex=True, squeeze=False)
+    marks = flight.planned.plan.start_times[1:]
+    for k, ax in enumerate(axes.flat[:n]):
+        thruster = vehicle.thrusters[k]
+        ax.plot(flight.t, flight.thrust[:, k], color="tab:blue", label="allocated thrust")
+        for limit in (low[k], high[k]):
+            ax.axhline(limit, color="tab:red", ls="--", lw=1, label="thrust limit"
+                       if limit == high[k] else None)
+        for m in marks:
+            ax.axvline(m, color="0.6", lw=0.8, ls=":")
+        ax.set_title(f"u{k + 1}: {thruster.name} ({thruster.motor.name})", fontsize=9)
+        ax.set_ylabel("thrust (N)")
+        ax.grid(True, alpha=0.3)
+    for ax in axes.flat[n:]:
+        ax.set_visible(False)
+    for ax in axes[-1]:
+        ax.set_xlabel("time t (s)")
+    axes.flat[0].legend(loc="best", fontsize=8)
+    fig.suptitle(f"Thruster commands — {flight.planned.mission.name} on {vehicle.name} "
+                 "(segment boundaries dotted)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_mission_pose(flight, path: Path) -> Path:
+    """All six pose coordinates, planned and simulated."""
+    def six(poses_pos, rots):
+        return np.hstack((poses_pos, np.degrees([se3.matrix_to_euler(r) for r in rots])))
+
+    plan = six(flight.plan_pose[:, :3, 3], flight.plan_pose[:, :3, :3])
+    sim = six(flight.sim.position, flight.sim.rotation)
+    return _series_panel(flight.t, [(plan, "planned", PLAN_STYLE), (sim, "simulated", SIM_STYLE)],
+                         POSE_LABELS, f"Pose — {flight.planned.mission.name}", path,
+                         depth_panel=2, marks=flight.planned.plan.start_times[1:])
+
+
+def plot_velocity_position(flight, path: Path) -> Path:
+    """Inertial velocity and position, planned and simulated (as thesis figs. 4.3, 4.5)."""
+    plan_vel = np.einsum("nij,nj->ni", flight.plan_pose[:, :3, :3], flight.plan_velocity[:, :3])
+    sim_vel = flight.sim.inertial_velocity[:, :3]
+    labels = ("velocity ṙ1 (m/s)", "position r1 = x (m)", "velocity ṙ2 (m/s)",
+              "position r2 = y (m)", "velocity ṙ3 (m/s, down)", "depth r3 = z (m)")
+    plan = np.column_stack((plan_vel[:, 0], flight.plan_pose[:, 0, 3], plan_vel[:, 1],
+                            flight.plan_pose[:, 1, 3], plan_vel[:, 2], flight.plan_pose[:, 2, 3]))
+    sim = np.column_stack((sim_vel[:, 0], flight.sim.position[:, 0], sim_vel[:, 1],
+                           flight.sim.position[:, 1], sim_vel[:, 2], flight.sim.position[:, 2]))
+    order = [0, 2, 4, 1, 3, 5]  # velocities in the left column, positions in the right
+    return _series_panel(flight.t, [(plan[:, order], "planned", PLAN_STYLE),
+                                    (sim[:, order], "simulated", SIM_STYLE)],
+                         tuple(labels[k] for k in order),
+                         f"Inertial velocity and position — {flight.planned.mission.name}", path,
+                         depth_panel=5, marks=flight.planned.plan.start_times[1:])
+
+
+def plot_tracking(flight, path: Path) -> Path:
+    """Planned-minus-simulated position (m) and attitude (rad) error, log scale."""
+    fig, ax = plt.subplots(figsize=(10, 4))
+    tiny = 1e-17
+    ax.semilogy(flight.t, flight.position_error + tiny, label="position error |r_plan - r_sim| (m)")
+    ax.semilogy(flight.t, flight.attitude_error + tiny, label="attitude error angle (rad)")
+    ax.axhline(1e-6, color="tab:red", ls="--", lw=1, label="1e-6")
+    ax.set_xlabel("time t (s)")
+    ax.set_ylabel("error")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title(f"Tracking: full-dynamics simulation against the plan — "
+                 f"{flight.planned.mission.name} (rtol {flight.rtol:g})")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _box_faces(center: np.ndarray, rot: np.ndarray, dims: tuple[float, float, float]) -> list:
+    half = np.array(dims) / 2.0
+    corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
+    world = center + (rot @ (corners * half).T).T
+    faces = [[0, 1, 3, 2], [4, 5, 7, 6], [0, 1, 5, 4], [2, 3, 7, 6], [0, 2, 6, 4], [1, 3, 7, 5]]
+    return [world[f] for f in faces]
+
+
+def plot_path_3d(flight, path: Path, bodies: int = 9) -> Path:
+    """3-D path with the vehicle's body and heading drawn along it (as thesis fig. 4.1)."""
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    vehicle = flight.planned.vehicle
+    fig = plt.figure(figsize=(9, 8))
+    ax = fig.add_subplot(projection="3d")
+    plan, sim = flight.plan_pose[:, :3, 3], flight.sim.position
+    ax.plot(*plan.T, color="tab:orange", lw=3, alpha=0.5, label="planned path")
+    ax.plot(*sim.T, color="tab:blue", lw=1, ls="--", label="simulated path")
+    span = max(np.ptp(sim, axis=0).max(), 0.5)
+    scale = 0.12 * span / max(vehicle.dimensions)
+    dims = tuple(d * max(scale, 1.0) for d in vehicle.dimensions)
+    for k in np.linspace(0, len(flight.t) - 1, bodies).astype(int):
+        rot = flight.sim.rotation[k]
+        ax.add_collection3d(Poly3DCollection(_box_faces(sim[k], rot, dims), alpha=0.35,
+                                             facecolor="0.7", edgecolor="0.3", lw=0.5))
+        ax.quiver(*sim[k], *(rot[:, 0] * 1.6 * dims[0]), color="tab:red", lw=1.5)
+    ax.scatter(*sim[0], color="green", s=40, label="start")
+    ax.scatter(*sim[-1], color="black", s=40, label="end")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_zlabel("depth z (m)")
+    mid = (sim.max(axis=0) + sim.min(axis=0)) / 2
+    for setter, c in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), mid, strict=True):
+        setter(c - span / 1.6, c + span / 1.6)
+    ax.invert_zaxis()  # depth grows downwards
+    ax.plot(sim[:, 0], sim[:, 1], np.full(len(sim), mid[2] + span / 1.6), color="0.6", lw=1,
+            label="path seen from above")
+    ax.view_init(elev=22, azim=-35)
+    ax.set_title(f"{flight.planned.mission.name}: path, body and heading (red: bow b1)")
+    ax.legend(loc="upper left", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def mission_figures(flight, folder: Path) -> list[Path]:
+    """Every figure of a mission run, written into ``folder``."""
+    return [plot_thrust(flight, folder / "thrust.png"),
+            plot_velocity_position(flight, folder / "velocity_position.png"),
+            plot_mission_pose(flight, folder / "pose.png"),
+            plot_tracking(flight, folder / "tracking.png"),
+            plot_path_3d(flight, folder / "path3d.png")]

@@ -67,6 +67,10 @@ class SimulationResult:
         """Write ``trajectory.csv``: the columns of :data:`TRAJECTORY_COLUMNS`, angles in rad."""
         write_table(path, [prefix + c if c != "t" else c for c in TRAJECTORY_COLUMNS], self.table())
 
+    def state(self, k: int = -1) -> Array:
+        """The state vector (r, q, xi) at sample k, to continue an integration from."""
+        return np.concatenate((self.position[k], self.quaternion[k], self.body_velocity[k]))
+
     def final_pose(self) -> dict[str, list[float]]:
         """Final position (m) and Euler angles (deg) as plain lists."""
         return {
@@ -182,18 +186,25 @@ def simulate(
     if t_eval is None:
         count = max(2, int(math.floor(duration * sample_rate + 1e-9)) + 1)
         t_eval = np.linspace(0.0, duration, count)
-    rhs = make_rhs(vehicle, thrust_function(vehicle, thrust))
-    sol = solve_ivp(rhs, (0.0, duration), y0, method="DOP853", rtol=rtol,
-                    atol=rtol * 1e-3 if atol is None else atol, t_eval=t_eval,
-                    events=_surface_event if stop_at_surface else None)
+    return integrate(vehicle, thrust_function(vehicle, thrust), y0, 0.0, duration, t_eval,
+                     rtol, rtol * 1e-3 if atol is None else atol, stop_at_surface)
+
+
+def integrate(vehicle: Vehicle, sigma_of_t: Callable[[float], Array], y0: ArrayLike,
+              t0: float, t1: float, t_eval: ArrayLike, rtol: float, atol: float,
+              stop_at_surface: bool = False) -> SimulationResult:
+    """Integrate y = (r, q, xi) from y0 at t0 to t1 under sigma(t) (DOP853), sampled at t_eval."""
+    rhs = make_rhs(vehicle, sigma_of_t)
+    sol = solve_ivp(rhs, (t0, t1), np.asarray(y0, dtype=float), method="DOP853", rtol=rtol,
+                    atol=atol, t_eval=t_eval, events=_surface_event if stop_at_surface else None)
     if not sol.success:
         raise InputError(f"simulation failed at t = {sol.t[-1]:.6g} s: {sol.message}")
-    y = sol.y.T
+    t, y = sol.t, sol.y.T
     if stop_at_surface and sol.t_events[0].size:
-        sol.t = np.append(sol.t, sol.t_events[0][0])
+        t = np.append(t, sol.t_events[0][0])
         y = np.vstack((y, sol.y_events[0][0]))
     quats = y[:, 3:7] / np.linalg.norm(y[:, 3:7], axis=1, keepdims=True)
-    return SimulationResult(t=sol.t, position=y[:, :3], quaternion=quats, body_velocity=y[:, 7:])
+    return SimulationResult(t=t, position=y[:, :3], quaternion=quats, body_velocity=y[:, 7:])
 
 
 def _surface_event(t: float, y: Array) -> float:

@@ -20,6 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from geoauv.errors import VehicleFileError
+from geoauv.tomlread import Reader
 
 Array = NDArray[np.float64]
 GRAVITY = 9.80665  # m/s^2, standard gravity
@@ -136,80 +137,8 @@ def resolve_vehicle_path(name_or_path: str | Path) -> Path:
     raise VehicleFileError(f"unknown vehicle '{name_or_path}': expected a file or one of {known}")
 
 
-class _Reader:
-    """Reads typed fields from a TOML table, raising one clear error per mistake."""
-
-    def __init__(self, data: dict, file: str, prefix: str = "") -> None:
-        self.data, self.file, self.prefix = data, file, prefix
-        self.used: set[str] = set()
-
-    def _fail(self, key: str, value: object, expected: str) -> VehicleFileError:
-        return VehicleFileError(
-            f"{self.file}: field '{self.prefix}{key}' = {value!r}: expected {expected}"
-        )
-
-    def _get(self, key: str, default: object = ...) -> object:
-        self.used.add(key)
-        if key not in self.data:
-            if default is ...:
-                raise VehicleFileError(f"{self.file}: missing field '{self.prefix}{key}'")
-            return default
-        return self.data[key]
-
-    def has(self, key: str) -> bool:
-        return key in self.data
-
-    def text(self, key: str, default: object = ...) -> str:
-        value = self._get(key, default)
-        if not isinstance(value, str):
-            raise self._fail(key, value, "a string")
-        return value
-
-    def flag(self, key: str, default: object = ...) -> bool:
-        value = self._get(key, default)
-        if not isinstance(value, bool):
-            raise self._fail(key, value, "true or false")
-        return value
-
-    def number(self, key: str, unit: str, positive: bool = False, nonneg: bool = False) -> float:
-        value = self._get(key)
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            raise self._fail(key, value, f"a number ({unit})")
-        if positive and not value > 0:
-            raise self._fail(key, value, f"a positive number ({unit})")
-        if nonneg and value < 0:
-            raise self._fail(key, value, f"a number >= 0 ({unit})")
-        return float(value)
-
-    def vector(self, key: str, size: int | None, unit: str, **sign: bool) -> tuple[float, ...]:
-        value = self._get(key)
-        expected = f"a list of {size or 'some'} numbers ({unit})"
-        ok = isinstance(value, list) and (size is None or len(value) == size)
-        if not ok or any(isinstance(v, bool) or not isinstance(v, int | float) for v in value):
-            raise self._fail(key, value, expected)
-        if sign.get("positive") and not all(v > 0 for v in value):
-            raise self._fail(key, value, f"{size} positive numbers ({unit})")
-        if sign.get("nonneg") and not all(v >= 0 for v in value):
-            raise self._fail(key, value, f"{size} numbers >= 0 ({unit})")
-        return tuple(float(v) for v in value)
-
-    def table(self, key: str) -> _Reader:
-        value = self._get(key)
-        if not isinstance(value, dict):
-            raise self._fail(key, value, "a table")
-        return _Reader(value, self.file, f"{self.prefix}{key}.")
-
-    def finish(self) -> None:
-        unknown = sorted(set(self.data) - self.used)
-        if unknown:
-            allowed = ", ".join(sorted(self.used))
-            raise VehicleFileError(
-                f"{self.file}: unknown field '{self.prefix}{unknown[0]}': expected one of {allowed}"
-            )
-
-
 def _parse_vehicle(data: dict, file: str) -> Vehicle:
-    top = _Reader(data, file)
+    top = Reader(data, file)
     head, mass_t, metric_t, drag_t = (top.table(k) for k in ("vehicle", "mass", "metric", "drag"))
     motors = _parse_motors(top.table("motor"))
     thrusters = _parse_thrusters(top, motors, file)
@@ -245,26 +174,26 @@ def _parse_vehicle(data: dict, file: str) -> Vehicle:
     return vehicle
 
 
-def _parse_metric(table: _Reader, file: str) -> Array:
+def _parse_metric(table: Reader, file: str) -> Array:
     """G from either the diagonal (translational_kg, rotational_kg_m2) or a full matrix."""
     if table.has("matrix"):
-        rows = table._get("matrix")
+        rows = table.get("matrix")
         shaped = isinstance(rows, list) and len(rows) == 6
         if not (shaped and all(isinstance(r, list) for r in rows)):
-            raise table._fail("matrix", rows, "6 rows of 6 numbers (kg, kg m, kg m^2)")
-        sub = _Reader({str(i): r for i, r in enumerate(rows)}, file, "metric.matrix.row")
+            raise table.fail("matrix", rows, "6 rows of 6 numbers (kg, kg m, kg m^2)")
+        sub = Reader({str(i): r for i, r in enumerate(rows)}, file, "metric.matrix.row")
         metric = np.array([sub.vector(str(i), 6, "kg, kg m, kg m^2") for i in range(6)])
         if not np.allclose(metric, metric.T, rtol=0, atol=1e-12 * np.abs(metric).max()):
-            raise table._fail("matrix", rows, "a symmetric matrix")
+            raise table.fail("matrix", rows, "a symmetric matrix")
         if np.linalg.eigvalsh(metric).min() <= 0:
-            raise table._fail("matrix", rows, "a positive-definite matrix")
+            raise table.fail("matrix", rows, "a positive-definite matrix")
         return metric
     translational = table.vector("translational_kg", 3, "kg", positive=True)
     rotational = table.vector("rotational_kg_m2", 3, "kg m^2", positive=True)
     return np.diag(translational + rotational)
 
 
-def _parse_motors(table: _Reader) -> dict[str, Motor]:
+def _parse_motors(table: Reader) -> dict[str, Motor]:
     motors = {}
     for name in table.data:
         m = table.table(name)
@@ -286,34 +215,34 @@ def _parse_motors(table: _Reader) -> dict[str, Motor]:
     return motors
 
 
-def _check_curve(m: _Reader, motor: Motor) -> None:
+def _check_curve(m: Reader, motor: Motor) -> None:
     if motor.min_thrust >= 0:
-        raise m._fail("min_thrust_N", motor.min_thrust, "a negative number (N, reverse thrust)")
+        raise m.fail("min_thrust_N", motor.min_thrust, "a negative number (N, reverse thrust)")
     if len(motor.curve_power) != len(motor.curve_thrust) or len(motor.curve_power) < 2:
-        raise m._fail("thrust_curve_N", list(motor.curve_thrust),
+        raise m.fail("thrust_curve_N", list(motor.curve_thrust),
                       "as many values as thrust_curve_power, at least two")
     if any(b <= a for a, b in zip(motor.curve_power, motor.curve_power[1:], strict=False)):
-        raise m._fail("thrust_curve_power", list(motor.curve_power), "strictly increasing powers")
+        raise m.fail("thrust_curve_power", list(motor.curve_power), "strictly increasing powers")
     if any(b < a for a, b in zip(motor.curve_thrust, motor.curve_thrust[1:], strict=False)):
-        raise m._fail("thrust_curve_N", list(motor.curve_thrust), "non-decreasing thrusts")
+        raise m.fail("thrust_curve_N", list(motor.curve_thrust), "non-decreasing thrusts")
 
 
-def _parse_thrusters(top: _Reader, motors: dict[str, Motor], file: str) -> tuple[Thruster, ...]:
-    entries = top._get("thruster")
+def _parse_thrusters(top: Reader, motors: dict[str, Motor], file: str) -> tuple[Thruster, ...]:
+    entries = top.get("thruster")
     if not isinstance(entries, list) or not entries:
-        raise top._fail("thruster", entries, "one or more [[thruster]] tables")
+        raise top.fail("thruster", entries, "one or more [[thruster]] tables")
     thrusters = []
     for k, entry in enumerate(entries, start=1):
         if not isinstance(entry, dict):
-            raise top._fail("thruster", entry, "[[thruster]] tables")
-        t = _Reader(entry, file, f"thruster[{k}].")
+            raise top.fail("thruster", entry, "[[thruster]] tables")
+        t = Reader(entry, file, f"thruster[{k}].")
         motor_name = t.text("motor")
         if motor_name not in motors:
-            raise t._fail("motor", motor_name, f"one of the [motor.*] tables: {sorted(motors)}")
+            raise t.fail("motor", motor_name, f"one of the [motor.*] tables: {sorted(motors)}")
         direction = np.array(t.vector("direction", 3, "unit vector in body axes"))
         norm = float(np.linalg.norm(direction))
         if norm < 1e-9:
-            raise t._fail("direction", direction.tolist(), "a non-zero direction")
+            raise t.fail("direction", direction.tolist(), "a non-zero direction")
         thrusters.append(
             Thruster(
                 name=t.text("name", f"thruster{k}"),

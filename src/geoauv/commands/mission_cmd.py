@@ -1,0 +1,110 @@
+"""``geoauv mission list | check | run``: plan, check and fly missions in simulation."""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from geoauv.cli import emit_json
+from geoauv.errors import InputError
+from geoauv.feasibility import shortest_duration
+from geoauv.mission import builtin_missions, load_mission
+from geoauv.runner import fly, plan_mission, summary, write_outputs
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("mission", help="plan, check and simulate missions",
+                       description="Missions: a start pose and concatenated kinematic motions "
+                       "(decoupling fields flown rest to rest). Format: docs/missions.md.")
+    msub = p.add_subparsers(dest="mission_command", required=True, metavar="ACTION")
+    lst = msub.add_parser("list", help="list the built-in missions",
+                          description="List the built-in missions (the thesis's three).")
+    lst.set_defaults(run=run_list)
+    check = msub.add_parser(
+        "check", help="validate a mission and check it can be flown, without simulating",
+        description="Validate a mission file, check that every segment is a decoupling field "
+        "of the vehicle's thrusters, realizable against gravity and buoyancy (eq. 3.5) along "
+        "the whole motion, and inside the thrust limits; print each segment's peak thrust and "
+        "the shortest duration its thrust limits allow. Exit code 2 on the first problem.")
+    check.add_argument("mission", metavar="NAME|FILE")
+    check.add_argument("--json", action="store_true", help="print JSON")
+    check.set_defaults(run=run_check)
+    run = msub.add_parser(
+        "run", help="plan, allocate and simulate a mission; write results and figures",
+        description="Plan the mission, allocate the thrust, simulate the full dynamics under "
+        "the allocated thruster forces alone, and compare with the plan. Writes DIR/"
+        "summary.json, controls.csv (t, sigma_1..6, u_1..n), motor_commands.csv (NXT power), "
+        "trajectory.csv (plan_* and sim_* pose and body velocity) and figures thrust.png, "
+        "velocity_position.png, pose.png, tracking.png, path3d.png. Nothing is written when "
+        "the plan cannot be flown.",
+        epilog="example: geoauv mission run mission3 --out runs/mission3")
+    run.add_argument("mission", metavar="NAME|FILE", help="built-in mission or mission file")
+    run.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    run.add_argument("--rtol", type=float, default=1e-11,
+                     help="integrator relative tolerance (default 1e-11)")
+    run.add_argument("--sample-rate", type=float, default=10.0,
+                     help="output samples per second (default 10)")
+    run.add_argument("--no-figures", action="store_true", help="skip the figures")
+    run.set_defaults(run=run_run)
+
+
+def run_list(args: argparse.Namespace) -> int:
+    for name in builtin_missions():
+        mission = load_mission(name)
+        duration = sum(s.duration for s in mission.segments)
+        print(f"{name:<10} {len(mission.segments)} segment(s), {duration:g} s: "
+              f"{mission.description}")
+    return 0
+
+
+def run_check(args: argparse.Namespace) -> int:
+    planned = plan_mission(load_mission(args.mission))
+    rows = []
+    for motion, report in zip(planned.plan.motions, planned.reports, strict=True):
+        best = shortest_duration(planned.vehicle, motion)
+        rows.append({"segment": report.index + 1, "name": motion.name,
+                     "duration_s": motion.duration,
+                     "peak_thrust_N": float(report.peak_thrust.max()),
+                     "shortest_duration_s": best, "realizable": report.realizable,
+                     "saturated": report.saturated})
+    if args.json:
+        emit_json({"mission": planned.mission.name, "vehicle": planned.vehicle.name,
+                   "feasible": True, "segments": rows})
+        return 0
+    print(f"{planned.mission.name} on {planned.vehicle.name}: feasible "
+          f"(every field decoupling, realizable, within the thrust limits)")
+    for r in rows:
+        print(f"  {r['segment']}. {r['name']:<24} {r['duration_s']:7.2f} s  peak thrust "
+              f"{r['peak_thrust_N']:.3f} N  shortest in limits {r['shortest_duration_s']:.2f} s")
+    return 0
+
+
+def run_run(args: argparse.Namespace) -> int:
+    if not 1e-14 <= args.rtol < 1e-3:
+        raise InputError(f"--rtol {args.rtol}: expected a relative tolerance in [1e-14, 1e-3)")
+    if not args.sample_rate > 0:
+        raise InputError(f"--sample-rate {args.sample_rate}: expected a positive number of Hz")
+    clock = time.perf_counter()
+    planned = plan_mission(load_mission(args.mission))
+    planned_at = time.perf_counter()
+    flight = fly(planned, rtol=args.rtol, sample_rate=args.sample_rate)
+    flown_at = time.perf_counter()
+    written = write_outputs(flight, args.out, figures=not args.no_figures)
+    info = summary(flight)
+    low = min(lo for lo, _ in info["thrust_limits_N"])
+    high = max(hi for _, hi in info["thrust_limits_N"])
+    print(f"{info['mission']} on {info['vehicle']}: feasible, {info['duration_s']:g} s, "
+          f"{len(info['segments'])} segment(s); peak thrust {max(info['peak_thrust_N']):.3f} N "
+          f"(limits {low:g}..{high:g} N)")
+    print(f"  planned in {planned_at - clock:.2f} s, simulated in {flown_at - planned_at:.2f} s; "
+          f"plan vs simulation: max position error {info['max_position_error_m']:.2e} m, max "
+          f"attitude error {info['max_attitude_error_rad']:.2e} rad")
+    final = info["final_simulated"]
+    print(f"  final position {np.round(final['position'], 4).tolist()} m, attitude "
+          f"{np.round(final['euler_deg'], 3).tolist()} deg")
+    figures = [p.name for p in written if p.suffix == ".png"]
+    print(f"  wrote {args.out}/: " + ", ".join(p.name for p in written if p.suffix != ".png")
+          + (f"; figures: {', '.join(figures)}" if figures else ""))
+    return 0

@@ -1,0 +1,162 @@
+"""Is a plan flyable? Realizability against gravity and buoyancy (eq. 3.5) and thrust limits.
+
+Each motion is sampled densely; at every sample the generalized force sigma(t) of
+:mod:`geoauv.motion` must lie in the range of the thruster matrix (else the motion is not
+realizable: gravity and buoyancy push where no thruster can) and the bounded allocation must
+stay within the thrust limits (else the thrusters saturate).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from geoauv.allocation import AXES, Allocator
+from geoauv.motion import KinematicMotion, MotionForce, Plan
+from geoauv.vehicle import Vehicle
+
+Array = NDArray[np.float64]
+SAMPLES = 401
+REALIZABLE_TOL = 1e-9  # N (and N m) of sigma outside the range of T
+
+
+@dataclass(frozen=True)
+class Saturation:
+    """Thruster ``index`` (0-based) beyond its limit from t0 to t1 (s), by up to ``excess`` N."""
+
+    index: int
+    name: str
+    t0: float
+    t1: float
+    excess: float
+    peak: float
+    limit: float
+
+
+@dataclass(frozen=True)
+class MotionReport:
+    """Sampled checks of one motion; times are mission times (s)."""
+
+    index: int
+    name: str
+    t: Array
+    sigma: Array
+    thrust: Array
+    outside: Array
+    within_limits: Array
+    unrealizable: list[tuple[float, float]] = field(default_factory=list)
+    direction: str = ""
+    saturations: list[Saturation] = field(default_factory=list)
+
+    @property
+    def realizable(self) -> bool:
+        return not self.unrealizable
+
+    @property
+    def saturated(self) -> bool:
+        return bool(self.saturations)
+
+    @property
+    def peak_thrust(self) -> Array:
+        return np.abs(self.thrust).max(axis=0)
+
+
+def _intervals(t: Array, mask: Array) -> list[tuple[float, float]]:
+    """Maximal runs of True in mask, as (first, last) sample times."""
+    out, start = [], None
+    for k, flag in enumerate(mask):
+        if flag and start is None:
+            start = k
+        if start is not None and (not flag or k == len(mask) - 1):
+            end = k if flag else k - 1
+            out.append((float(t[start]), float(t[end])))
+            start = None
+    return out
+
+
+def direction_name(vector: Array) -> str:
+    """'sway' or '0.71 surge + 0.71 yaw': the body axes a generalized force points along."""
+    v = np.asarray(vector, dtype=float)
+    v = v / np.abs(v).max()
+    parts = [(abs(c), AXES[k], c) for k, c in enumerate(v) if abs(c) > 0.05]
+    parts.sort(reverse=True)
+    if len(parts) == 1:
+        return parts[0][1]
+    return " + ".join(f"{c:.2g} {name}" for _, name, c in parts)
+
+
+def check_motion(vehicle: Vehicle, allocator: Allocator, motion: KinematicMotion, index: int,
+                 t_start: float, samples: int = SAMPLES) -> MotionReport:
+    """Sample a motion: sigma, allocated thrust, what lies outside range(T), saturation."""
+    local = np.linspace(0.0, motion.duration, samples)
+    force = MotionForce(vehicle, motion)
+    sigma = np.array([force(t) for t in local])
+    outside = np.array([allocator.residual(s) for s in sigma])
+    allocs = [allocator.bounded(s) for s in sigma]
+    thrust = np.array([u for u, _ in allocs])
+    within = np.array([ok for _, ok in allocs])
+    t = t_start + local
+    size = np.linalg.norm(outside, axis=1)
+    bad = size > REALIZABLE_TOL * (1.0 + np.linalg.norm(sigma, axis=1))
+    worst = outside[int(np.argmax(size))]
+    return MotionReport(
+        index=index, name=motion.name, t=t, sigma=sigma, thrust=thrust, outside=outside,
+        within_limits=within, unrealizable=_intervals(t, bad),
+        direction=direction_name(worst) if bad.any() else "",
+        saturations=_saturations(allocator, t, thrust),
+    )
+
+
+def _saturations(allocator: Allocator, t: Array, thrust: Array) -> list[Saturation]:
+    out = []
+    for k, name in enumerate(allocator.names):
+        over = np.maximum(thrust[:, k] - allocator.high[k], allocator.low[k] - thrust[:, k])
+        for t0, t1 in _intervals(t, over > 1e-9):
+            run = (t >= t0) & (t <= t1)
+            peak_at = int(np.argmax(np.where(run, over, -np.inf)))
+            limit = allocator.high[k] if thrust[peak_at, k] > 0 else allocator.low[k]
+            out.append(Saturation(k, name, t0, t1, float(over[peak_at]),
+                                  float(thrust[peak_at, k]), float(limit)))
+    return out
+
+
+def check_plan(vehicle: Vehicle, plan: Plan, samples: int = SAMPLES) -> list[MotionReport]:
+    """:func:`check_motion` for every motion of a plan."""
+    allocator = Allocator(vehicle)
+    return [check_motion(vehicle, allocator, m, k, t0, samples)
+            for k, (m, t0) in enumerate(zip(plan.motions, plan.start_times, strict=True))]
+
+
+def fits(vehicle: Vehicle, allocator: Allocator, motion: KinematicMotion,
+         samples: int = SAMPLES) -> bool:
+    """Does the bounded allocation stay within every limit along the whole motion?"""
+    local = np.linspace(0.0, motion.duration, samples)
+    force = MotionForce(vehicle, motion)
+    return all(allocator.bounded(force(t))[1] for t in local)
+
+
+def shortest_duration(vehicle: Vehicle, motion: KinematicMotion, rel_tol: float = 1e-3,
+                      samples: int = SAMPLES, longest: float = 1e5) -> float | None:
+    """The shortest duration (s) for which the motion stays within the thrust limits.
+
+    Bisection on T, to a relative tolerance ``rel_tol``, on the sampled check of :func:`fits`
+    (thrust demand falls as T grows: the inertial and drag parts scale with 1/T^2, the
+    compensation of gravity and buoyancy does not depend on T). None when even ``longest``
+    seconds do not fit: holding the attitudes on the way exceeds the limits by itself.
+    """
+    allocator = Allocator(vehicle)
+    hi = max(motion.duration, 1.0)
+    while not fits(vehicle, allocator, motion.with_duration(hi), samples):
+        hi *= 2.0
+        if hi > longest:
+            return None
+    lo = hi / 2.0
+    while lo > 1e-3 and fits(vehicle, allocator, motion.with_duration(lo), samples):
+        hi, lo = lo, lo / 2.0
+    while hi - lo > rel_tol * hi:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if fits(vehicle, allocator, motion.with_duration(mid), samples) else (
+            mid, hi)
+    return hi

@@ -1,0 +1,191 @@
+"""Missions: a start configuration and an ordered list of kinematic motions (docs/missions.md).
+
+A mission file (TOML) names the vehicle, the start pose (metres, degrees zyx) and the
+segments; each segment is a decoupling field with its amount, a duration and a rest-to-rest
+reparameterization. The vehicle is at rest between segments (thesis section 3.1). Built-in
+missions (the thesis's three, section 4.2) ship as ``geoauv/missions/*.toml``.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from geoauv import se3
+from geoauv.decoupling import check_field, thruster_inputs
+from geoauv.errors import InputError, MissionFileError, PlanError
+from geoauv.feasibility import direction_name
+from geoauv.motion import KinematicMotion, Plan, Profile, profile
+from geoauv.tomlread import Reader
+from geoauv.vehicle import Vehicle
+
+Array = NDArray[np.float64]
+MOTIONS = ("surge", "sway", "heave", "roll", "pitch", "yaw")
+
+
+@dataclass(frozen=True)
+class Segment:
+    """One kinematic motion: the displacement twist (m, rad), its duration (s), its profile."""
+
+    name: str
+    twist: Array
+    duration: float
+    profile: Profile
+
+
+@dataclass(frozen=True)
+class Mission:
+    """A start pose and the segments flown from it, at rest in between."""
+
+    name: str
+    description: str
+    vehicle: str
+    start_position: Array
+    start_euler: Array  # rad
+    segments: tuple[Segment, ...]
+    path: str = ""
+
+    @property
+    def start_pose(self) -> Array:
+        return se3.pose_matrix(self.start_position, se3.euler_to_matrix(self.start_euler))
+
+    def plan(self) -> Plan:
+        """The concatenated kinematic motions, each starting where the last one ended."""
+        motions, pose = [], self.start_pose
+        for seg in self.segments:
+            motion = KinematicMotion(seg.name, seg.twist, pose, seg.duration, seg.profile)
+            motions.append(motion)
+            pose = motion.end
+        return Plan(tuple(motions))
+
+    def load_vehicle(self) -> Vehicle:
+        """The mission's vehicle: a shipped name, or a file relative to the mission file."""
+        candidate = Path(self.path).parent / self.vehicle if self.path else Path(self.vehicle)
+        return Vehicle.load(candidate if candidate.suffix == ".toml" else self.vehicle)
+
+
+def builtin_missions() -> list[str]:
+    folder = resources.files("geoauv") / "missions"
+    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
+
+
+def mission_path(name_or_path: str | Path) -> Path:
+    candidate = Path(name_or_path)
+    if candidate.suffix == ".toml" or candidate.exists():
+        if not candidate.is_file():
+            raise MissionFileError(f"{candidate}: no such mission file")
+        return candidate
+    if str(name_or_path) in builtin_missions():
+        return Path(str(resources.files("geoauv") / "missions" / f"{name_or_path}.toml"))
+    raise MissionFileError(f"unknown mission '{name_or_path}': expected a file or one of "
+                           f"{', '.join(builtin_missions())}")
+
+
+def load_mission(name_or_path: str | Path) -> Mission:
+    """Read and validate a mission file (or a built-in mission by name)."""
+    path = mission_path(name_or_path)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise MissionFileError(f"{path}: not valid TOML: {exc}") from None
+    return parse_mission(data, str(path))
+
+
+def parse_mission(data: dict, file: str) -> Mission:
+    top = Reader(data, file, error=MissionFileError)
+    head, start = top.table("mission"), top.table("start")
+    default_profile = head.text("reparameterization", "cubic")
+    entries = top.get("segment")
+    if not isinstance(entries, list) or not entries:
+        raise top.fail("segment", entries, "one or more [[segment]] tables")
+    segments = tuple(_parse_segment(Reader(e, file, f"segment[{k}].", MissionFileError)
+                                    if isinstance(e, dict) else None, default_profile, k)
+                     for k, e in enumerate(entries, start=1))
+    mission = Mission(
+        name=head.text("name"),
+        description=head.text("description", ""),
+        vehicle=head.text("vehicle", "lauv"),
+        start_position=np.array(start.vector("position_m", 3, "m")),
+        start_euler=np.radians(start.vector("euler_deg", 3, "degrees, roll pitch yaw")),
+        segments=segments,
+        path=file,
+    )
+    for reader in (top, head, start):
+        reader.finish()
+    return mission
+
+
+def _parse_segment(seg: Reader | None, default_profile: str, k: int) -> Segment:
+    if seg is None:
+        raise MissionFileError(f"segment {k}: expected a [[segment]] table")
+    twist = _segment_twist(seg)
+    duration = seg.number("duration_s", "s", positive=True)
+    spec = seg.text("reparameterization", default_profile)
+    try:
+        prof = profile(spec)
+    except InputError as exc:
+        raise seg.fail("reparameterization", spec, f"cubic, quintic or a formula in u ({exc})"
+                       ) from None
+    name = seg.text("name", describe_twist(twist))
+    seg.finish()
+    if not np.any(twist):
+        raise seg.fail("motion", twist.tolist(), "a non-zero motion")
+    return Segment(name, twist, duration, prof)
+
+
+def _segment_twist(seg: Reader) -> Array:
+    """The displacement twist from motion = "surge" + amount, motion = {surge = 1, ...}
+    (m, deg) or twist = [6 numbers] (m, rad)."""
+    given = [key for key in ("motion", "twist") if seg.has(key)]
+    if len(given) != 1:
+        raise MissionFileError(f"{seg.file}: {seg.prefix.rstrip('.')}: expected exactly one of "
+                               "'motion' (with 'amount') or 'twist'")
+    if given[0] == "twist":
+        return np.array(seg.vector("twist", 6, "m and rad, surge..yaw"))
+    motion = seg.get("motion")
+    if isinstance(motion, str):
+        amounts = {motion: seg.number("amount", "m or deg")}
+    elif isinstance(motion, dict):
+        amounts = motion
+    else:
+        raise seg.fail("motion", motion, f"a motion name ({', '.join(MOTIONS)}) or a table")
+    twist = np.zeros(6)
+    for name, amount in amounts.items():
+        if name not in MOTIONS:
+            raise seg.fail("motion", name, f"one of {', '.join(MOTIONS)}")
+        if isinstance(amount, bool) or not isinstance(amount, int | float):
+            raise seg.fail(f"motion.{name}", amount, "a number (m or deg)")
+        k = MOTIONS.index(name)
+        twist[k] = amount if k < 3 else np.radians(amount)
+    return twist
+
+
+def describe_twist(twist: Array) -> str:
+    """'surge 1 m + pitch -45 deg': a readable name for a displacement twist."""
+    parts = [f"{MOTIONS[k]} {v:g} m" if k < 3 else f"{MOTIONS[k]} {np.degrees(v):g} deg"
+             for k, v in enumerate(twist) if v]
+    return " + ".join(parts)
+
+
+def check_decoupling(mission: Mission, vehicle: Vehicle) -> None:
+    """Every segment's field must be decoupling for the vehicle's thrusters, else PlanError."""
+    inputs = thruster_inputs(vehicle)
+    for k, seg in enumerate(mission.segments, start=1):
+        result = check_field(inputs, seg.twist)
+        where = f"segment {k} '{seg.name}'"
+        hint = f"choose a field from `geoauv dvf --thrusters --vehicle {vehicle.name}`"
+        if not result.in_span:
+            off = inputs.outside(seg.twist)
+            raise PlanError(f"{where}: the field has a part along {direction_name(off)} that the "
+                            f"thrusters of {vehicle.name} cannot drive; {hint}")
+        if not result.decoupling:
+            raise PlanError(
+                f"{where}: the field is not decoupling: nabla~_V V has "
+                f"{np.abs(result.outside_component).max():.3g} along "
+                f"{direction_name(result.outside_component)}, which the thrusters cannot "
+                f"produce; {hint}")

@@ -1,0 +1,80 @@
+"""Typed reading of TOML tables with one clear error per mistake (file, field, value, expected)."""
+
+from __future__ import annotations
+
+from geoauv.errors import GeoauvError, VehicleFileError
+
+
+class Reader:
+    """Reads typed fields from a TOML table, raising one clear error per mistake."""
+
+    def __init__(self, data: dict, file: str, prefix: str = "",
+                 error: type[GeoauvError] = VehicleFileError) -> None:
+        self.data, self.file, self.prefix, self.error = data, file, prefix, error
+        self.used: set[str] = set()
+
+    def fail(self, key: str, value: object, expected: str) -> GeoauvError:
+        """The error for field ``key`` holding ``value`` where ``expected`` was wanted."""
+        return self.error(
+            f"{self.file}: field '{self.prefix}{key}' = {value!r}: expected {expected}"
+        )
+
+    def get(self, key: str, default: object = ...) -> object:
+        """The raw value of ``key`` (``default`` if absent; required when no default)."""
+        self.used.add(key)
+        if key not in self.data:
+            if default is ...:
+                raise self.error(f"{self.file}: missing field '{self.prefix}{key}'")
+            return default
+        return self.data[key]
+
+    def has(self, key: str) -> bool:
+        return key in self.data
+
+    def text(self, key: str, default: object = ...) -> str:
+        value = self.get(key, default)
+        if not isinstance(value, str):
+            raise self.fail(key, value, "a string")
+        return value
+
+    def flag(self, key: str, default: object = ...) -> bool:
+        value = self.get(key, default)
+        if not isinstance(value, bool):
+            raise self.fail(key, value, "true or false")
+        return value
+
+    def number(self, key: str, unit: str, positive: bool = False, nonneg: bool = False) -> float:
+        value = self.get(key)
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise self.fail(key, value, f"a number ({unit})")
+        if positive and not value > 0:
+            raise self.fail(key, value, f"a positive number ({unit})")
+        if nonneg and value < 0:
+            raise self.fail(key, value, f"a number >= 0 ({unit})")
+        return float(value)
+
+    def vector(self, key: str, size: int | None, unit: str, **sign: bool) -> tuple[float, ...]:
+        value = self.get(key)
+        expected = f"a list of {size or 'some'} numbers ({unit})"
+        ok = isinstance(value, list) and (size is None or len(value) == size)
+        if not ok or any(isinstance(v, bool) or not isinstance(v, int | float) for v in value):
+            raise self.fail(key, value, expected)
+        if sign.get("positive") and not all(v > 0 for v in value):
+            raise self.fail(key, value, f"{size} positive numbers ({unit})")
+        if sign.get("nonneg") and not all(v >= 0 for v in value):
+            raise self.fail(key, value, f"{size} numbers >= 0 ({unit})")
+        return tuple(float(v) for v in value)
+
+    def table(self, key: str) -> Reader:
+        value = self.get(key)
+        if not isinstance(value, dict):
+            raise self.fail(key, value, "a table")
+        return Reader(value, self.file, f"{self.prefix}{key}.", self.error)
+
+    def finish(self) -> None:
+        unknown = sorted(set(self.data) - self.used)
+        if unknown:
+            allowed = ", ".join(sorted(self.used))
+            raise self.error(
+                f"{self.file}: unknown field '{self.prefix}{unknown[0]}': expected one of {allowed}"
+            )
