@@ -59,10 +59,11 @@ def test_thrust_to_power_inverts_the_curve(lauv):
     moving = thrust != 0
     back = thrust_to_power(power, thrust, thrust[moving])
     assert back == pytest.approx(power[moving])
-    # Between the points: the documented law max sign(p) ((|p| - 10)/90)^2, within 2 % power.
+    # Between the points (25 apart) the linear interpolation of the documented law
+    # max sign(p) ((|p| - 10)/90)^2 is within 3 units of power.
     p = np.array([-90, -60, -40, 30, 60, 85.0])
     law = np.sign(p) * motor.max_thrust * ((np.abs(p) - 10) / 90) ** 2
-    assert thrust_to_power(power, thrust, law) == pytest.approx(p, abs=2.0)
+    assert thrust_to_power(power, thrust, law) == pytest.approx(p, abs=3.0)
     assert thrust_to_power(power, thrust, 0.0) == 0.0
     tiny = thrust_to_power(power, thrust, np.array([-1e-6, 1e-6]))
     assert tiny == pytest.approx([-10, 10], abs=0.01)  # the dead band's edges
