@@ -22,6 +22,12 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(2)
 
 
+def add_vehicle_argument(parser: argparse.ArgumentParser) -> None:
+    """The --vehicle option every command that needs a vehicle shares."""
+    parser.add_argument("--vehicle", default="lauv",
+                        help="shipped vehicle name or vehicle TOML file (default: lauv)")
+
+
 def parse_floats(text: str, count: int | None, what: str) -> list[float]:
     """Comma-separated numbers, e.g. ``0,0,1``; ``count`` of them when given."""
     try:

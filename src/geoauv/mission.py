@@ -8,9 +8,7 @@ missions (the thesis's three, section 4.2) ship as ``geoauv/missions/*.toml``.
 
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 
 import numpy as np
@@ -21,7 +19,7 @@ from geoauv.decoupling import check_field, thruster_inputs
 from geoauv.errors import InputError, MissionFileError, PlanError
 from geoauv.feasibility import direction_name
 from geoauv.motion import KinematicMotion, Plan, Profile, profile
-from geoauv.tomlread import Reader
+from geoauv.tomlread import Reader, read_toml, resolve, shipped_names
 from geoauv.vehicle import Vehicle
 
 Array = NDArray[np.float64]
@@ -70,30 +68,14 @@ class Mission:
 
 
 def builtin_missions() -> list[str]:
-    folder = resources.files("geoauv") / "missions"
-    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
-
-
-def mission_path(name_or_path: str | Path) -> Path:
-    candidate = Path(name_or_path)
-    if candidate.suffix == ".toml" or candidate.exists():
-        if not candidate.is_file():
-            raise MissionFileError(f"{candidate}: no such mission file")
-        return candidate
-    if str(name_or_path) in builtin_missions():
-        return Path(str(resources.files("geoauv") / "missions" / f"{name_or_path}.toml"))
-    raise MissionFileError(f"unknown mission '{name_or_path}': expected a file or one of "
-                           f"{', '.join(builtin_missions())}")
+    """Names of the missions shipped with geoauv (the thesis's three)."""
+    return shipped_names("missions")
 
 
 def load_mission(name_or_path: str | Path) -> Mission:
     """Read and validate a mission file (or a built-in mission by name)."""
-    path = mission_path(name_or_path)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        raise MissionFileError(f"{path}: not valid TOML: {exc}") from None
-    return parse_mission(data, str(path))
+    path = resolve(name_or_path, "missions", "mission", MissionFileError)
+    return parse_mission(read_toml(path, MissionFileError), str(path))
 
 
 def parse_mission(data: dict, file: str) -> Mission:

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import tomllib
+from pathlib import Path
+
 from geoauv.errors import GeoauvError, VehicleFileError
 
 
@@ -78,3 +81,35 @@ class Reader:
             raise self.error(
                 f"{self.file}: unknown field '{self.prefix}{unknown[0]}': expected one of {allowed}"
             )
+
+
+def shipped_names(folder: str) -> list[str]:
+    """Names of the TOML files shipped in the package folder ``folder`` (e.g. "vehicles")."""
+    from importlib import resources
+
+    root = resources.files("geoauv") / folder
+    return sorted(p.name[:-5] for p in root.iterdir() if p.name.endswith(".toml"))
+
+
+def resolve(name_or_path: str | Path, folder: str, kind: str,
+            error: type[GeoauvError]) -> Path:
+    """The file behind a shipped name or a path; an unknown name lists the shipped ones."""
+    from importlib import resources
+
+    candidate = Path(name_or_path)
+    if candidate.suffix == ".toml" or candidate.exists():
+        if not candidate.is_file():
+            raise error(f"{candidate}: no such {kind} file")
+        return candidate
+    names = shipped_names(folder)
+    if str(name_or_path) in names:
+        return Path(str(resources.files("geoauv") / folder / f"{name_or_path}.toml"))
+    raise error(f"unknown {kind} '{name_or_path}': expected a file or one of {', '.join(names)}")
+
+
+def read_toml(path: Path, error: type[GeoauvError]) -> dict:
+    """Parse a TOML file; a syntax error becomes one line naming the file."""
+    try:
+        return tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise error(f"{path}: not valid TOML: {exc}") from None

@@ -11,16 +11,14 @@ Frames and units: body axes b1 fore, b2 starboard, b3 keel, origin at the centre
 
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
 
 from geoauv.errors import VehicleFileError
-from geoauv.tomlread import Reader
+from geoauv.tomlread import Reader, read_toml, resolve, shipped_names
 
 Array = NDArray[np.float64]
 GRAVITY = 9.80665  # m/s^2, standard gravity
@@ -84,11 +82,7 @@ class Vehicle:
     def load(cls, name_or_path: str | Path) -> Vehicle:
         """Load a shipped vehicle by name (``"lauv"``) or a vehicle file by path."""
         path = resolve_vehicle_path(name_or_path)
-        try:
-            data = tomllib.loads(path.read_text(encoding="utf-8"))
-        except tomllib.TOMLDecodeError as exc:
-            raise VehicleFileError(f"{path}: not valid TOML: {exc}") from None
-        return _parse_vehicle(data, str(path))
+        return _parse_vehicle(read_toml(path, VehicleFileError), str(path))
 
     @property
     def net_buoyancy(self) -> float:
@@ -120,21 +114,12 @@ class Vehicle:
 
 def available_vehicles() -> list[str]:
     """Names of the vehicle files shipped with geoauv."""
-    folder = resources.files("geoauv") / "vehicles"
-    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
+    return shipped_names("vehicles")
 
 
 def resolve_vehicle_path(name_or_path: str | Path) -> Path:
     """The file behind a vehicle name or path; unknown names list the shipped ones."""
-    candidate = Path(name_or_path)
-    if candidate.suffix == ".toml" or candidate.exists():
-        if not candidate.is_file():
-            raise VehicleFileError(f"{candidate}: no such vehicle file")
-        return candidate
-    if str(name_or_path) in available_vehicles():
-        return Path(str(resources.files("geoauv") / "vehicles" / f"{name_or_path}.toml"))
-    known = ", ".join(available_vehicles())
-    raise VehicleFileError(f"unknown vehicle '{name_or_path}': expected a file or one of {known}")
+    return resolve(name_or_path, "vehicles", "vehicle", VehicleFileError)
 
 
 def _parse_vehicle(data: dict, file: str) -> Vehicle:

@@ -7,7 +7,7 @@ import argparse
 import numpy as np
 import sympy as sp
 
-from geoauv.cli import emit_json
+from geoauv.cli import add_vehicle_argument, emit_json
 from geoauv.connection import (
     METRIC_SYMBOLS,
     christoffel,
@@ -29,7 +29,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "D1..D6 for a diagonal metric. Diagonal entries carry the drag term +D_i/G_ii X_i, "
         "valid for a positive velocity component (it is D_i |v_i| v_i / G_ii in general).",
     )
-    p.add_argument("--vehicle", default="lauv", help="vehicle name or file (default: lauv)")
+    add_vehicle_argument(p)
     p.add_argument("--basis", choices=("standard", "input"), default="standard",
                    help="standard: nabla_{X_i} X_j; input: nabla_{I_i} I_j with I_i = G# pi_i "
                    "(coefficients still in X1..X6)")

@@ -6,7 +6,7 @@ import argparse
 
 import numpy as np
 
-from geoauv.cli import emit_json, parse_floats
+from geoauv.cli import add_vehicle_argument, emit_json, parse_floats
 from geoauv.decoupling import Inputs, check_field, describe, families, pure_inputs, thruster_inputs
 from geoauv.decoupling_symbolic import MOTION_NAMES, H, catalogue, symbolic_families
 from geoauv.errors import InputError
@@ -15,7 +15,7 @@ from geoauv.vehicle import Vehicle
 
 def _common() -> argparse.ArgumentParser:
     common = argparse.ArgumentParser(add_help=False)
-    common.add_argument("--vehicle", default="lauv", help="vehicle name or file (default: lauv)")
+    add_vehicle_argument(common)
     which = common.add_mutually_exclusive_group()
     which.add_argument("--actuated", metavar="LIST",
                        help="pure-motion inputs by index, e.g. 1,3,4,5,6 (1-3 surge, sway, "

@@ -9,7 +9,7 @@ import time
 
 import numpy as np
 
-from geoauv.cli import out_dir, parse_floats
+from geoauv.cli import add_vehicle_argument, out_dir, parse_floats
 from geoauv.errors import InputError
 from geoauv.simulate import simulate
 from geoauv.vehicle import Vehicle
@@ -26,7 +26,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         epilog="example: geoauv simulate --start 0,0,1,0,20,0 --thrust 0,0,0,0,0,0 "
         "--duration 30 --out runs/rise",
     )
-    p.add_argument("--vehicle", default="lauv", help="vehicle name or file (default: lauv)")
+    add_vehicle_argument(p)
     p.add_argument("--start", default="0,0,0,0,0,0", metavar="x,y,z,roll,pitch,yaw",
                    help="start pose: metres and degrees (zyx Euler); default at rest at origin")
     p.add_argument("--velocity", default="0,0,0,0,0,0", metavar="nu1,nu2,nu3,om1,om2,om3",
