@@ -14,7 +14,7 @@ from geoauv.runner import fly, plan_mission
 
 def main() -> None:
     print("built-in missions: plan (load, decoupling, 401-sample checks) and plan + simulate "
-          "(rtol 1e-11, 10 Hz samples), median of 3")
+          "(rtol 1e-12, 10 Hz samples), median of 3")
     for name in builtin_missions():
         plan_times, total_times = [], []
         for _ in range(3):

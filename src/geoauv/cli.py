@@ -43,7 +43,14 @@ def parse_floats(text: str, count: int | None, what: str) -> list[float]:
 
 def build_parser() -> argparse.ArgumentParser:
     """The full command tree; each sub-command module adds its own parsers."""
-    from geoauv.commands import connection_cmd, dvf_cmd, mission_cmd, simulate_cmd, vehicle_cmd
+    from geoauv.commands import (
+        connection_cmd,
+        dvf_cmd,
+        mission_cmd,
+        plan_cmd,
+        simulate_cmd,
+        vehicle_cmd,
+    )
 
     parser = _Parser(
         prog="geoauv",
@@ -52,7 +59,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser,
                                 metavar="COMMAND")
-    for module in (vehicle_cmd, simulate_cmd, connection_cmd, dvf_cmd, mission_cmd):
+    for module in (vehicle_cmd, simulate_cmd, connection_cmd, dvf_cmd, mission_cmd, plan_cmd):
         module.register(sub)
     return parser
 

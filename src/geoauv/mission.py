@@ -47,6 +47,7 @@ class Mission:
     start_euler: Array  # rad
     segments: tuple[Segment, ...]
     path: str = ""
+    failed_thrusters: tuple[int, ...] = ()
 
     @property
     def start_pose(self) -> Array:
@@ -64,7 +65,37 @@ class Mission:
     def load_vehicle(self) -> Vehicle:
         """The mission's vehicle: a shipped name, or a file relative to the mission file."""
         candidate = Path(self.path).parent / self.vehicle if self.path else Path(self.vehicle)
-        return Vehicle.load(candidate if candidate.suffix == ".toml" else self.vehicle)
+        vehicle = Vehicle.load(candidate if candidate.suffix == ".toml" else self.vehicle)
+        if self.failed_thrusters:
+            return vehicle.without_thrusters(self.failed_thrusters)
+        return vehicle
+
+    def to_toml(self) -> str:
+        """The mission as a mission file (twists written exactly, in m and rad)."""
+        lines = ["[mission]", f"name = {_q(self.name)}", f"description = {_q(self.description)}",
+                 f"vehicle = {_q(self.vehicle)}"]
+        if self.failed_thrusters:
+            lines.append(f"failed_thrusters = {list(self.failed_thrusters)}")
+        lines += ["", "[start]", f"position_m = {_floats(self.start_position)}",
+                  f"euler_deg = {_floats(np.degrees(self.start_euler))}"]
+        for seg in self.segments:
+            lines += ["", "[[segment]]", f"name = {_q(seg.name)}",
+                      f"twist = {_floats(seg.twist)}  # m and rad, surge..yaw",
+                      f"duration_s = {seg.duration!r}",
+                      f"reparameterization = {_q(_profile_spec(seg.profile))}"]
+        return "\n".join(lines) + "\n"
+
+
+def _profile_spec(prof: Profile) -> str:
+    return prof.expression if prof.name == "custom" else prof.name
+
+
+def _q(text: str) -> str:
+    return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+
+def _floats(values: Array) -> str:
+    return "[" + ", ".join(repr(float(v)) for v in values) + "]"
 
 
 def builtin_missions() -> list[str]:
@@ -96,10 +127,21 @@ def parse_mission(data: dict, file: str) -> Mission:
         start_euler=np.radians(start.vector("euler_deg", 3, "degrees, roll pitch yaw")),
         segments=segments,
         path=file,
+        failed_thrusters=_failed(head),
     )
     for reader in (top, head, start):
         reader.finish()
     return mission
+
+
+def _failed(head: Reader) -> tuple[int, ...]:
+    """[mission] failed_thrusters = [5, ...]: thrusters (1-based) the mission flies without."""
+    if not head.has("failed_thrusters"):
+        return ()
+    values = head.vector("failed_thrusters", None, "thruster numbers, 1-based")
+    if any(v != int(v) or v < 1 for v in values):
+        raise head.fail("failed_thrusters", list(values), "whole thruster numbers from 1")
+    return tuple(int(v) for v in values)
 
 
 def _parse_segment(seg: Reader | None, default_profile: str, k: int) -> Segment:

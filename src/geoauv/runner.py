@@ -27,6 +27,7 @@ from geoauv.simulate import TRAJECTORY_COLUMNS, SimulationResult, integrate, wri
 from geoauv.vehicle import Vehicle
 
 Array = NDArray[np.float64]
+DEFAULT_RTOL = 1e-12  # open-loop flights amplify integration error (docs/missions.md)
 
 
 @dataclass(frozen=True)
@@ -106,7 +107,7 @@ def _sample_times(plan: Plan, rate: float) -> list[Array]:
     return out
 
 
-def fly(planned: Planned, rtol: float = 1e-11, sample_rate: float = 10.0) -> Flight:
+def fly(planned: Planned, rtol: float = DEFAULT_RTOL, sample_rate: float = 10.0) -> Flight:
     """Simulate the full dynamics under the allocated thrusts, motion by motion."""
     vehicle, plan = planned.vehicle, planned.plan
     allocator = Allocator(vehicle)
@@ -120,7 +121,7 @@ def fly(planned: Planned, rtol: float = 1e-11, sample_rate: float = 10.0) -> Fli
         def sigma(t: float, force=force, t0=t0) -> list[float]:
             return (tm @ allocator.bounded(force(t - t0))[0]).tolist()
 
-        piece = integrate(vehicle, sigma, y, times[0], times[-1], times, rtol, rtol * 1e-2)
+        piece = integrate(vehicle, sigma, y, times[0], times[-1], times, rtol, rtol * 1e-3)
         pieces.append(piece)
         y = piece.state()
     keep = [slice(None)] + [slice(1, None)] * (len(pieces) - 1)  # boundaries once

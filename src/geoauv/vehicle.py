@@ -84,6 +84,19 @@ class Vehicle:
         path = resolve_vehicle_path(name_or_path)
         return _parse_vehicle(read_toml(path, VehicleFileError), str(path))
 
+    def without_thrusters(self, failed: tuple[int, ...] | list[int]) -> Vehicle:
+        """The same vehicle with the thrusters numbered ``failed`` (1-based) lost."""
+        from dataclasses import replace
+
+        bad = set(int(k) for k in failed)
+        if any(k < 1 or k > len(self.thrusters) for k in bad):
+            raise VehicleFileError(f"failed thrusters {sorted(bad)}: expected numbers from 1 to "
+                                   f"{len(self.thrusters)} (vehicle {self.name})")
+        keep = tuple(t for k, t in enumerate(self.thrusters, start=1) if k not in bad)
+        if not keep:
+            raise VehicleFileError(f"failed thrusters {sorted(bad)}: no thruster would be left")
+        return replace(self, thrusters=keep)
+
     @property
     def net_buoyancy(self) -> float:
         """B - W in N; positive means the vehicle floats up."""

@@ -11,7 +11,7 @@ from geoauv.cli import emit_json
 from geoauv.errors import InputError
 from geoauv.feasibility import shortest_duration
 from geoauv.mission import builtin_missions, load_mission
-from geoauv.runner import fly, plan_mission, summary, write_outputs
+from geoauv.runner import DEFAULT_RTOL, fly, plan_mission, summary, write_outputs
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -42,8 +42,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         epilog="example: geoauv mission run mission3 --out runs/mission3")
     run.add_argument("mission", metavar="NAME|FILE", help="built-in mission or mission file")
     run.add_argument("--out", required=True, metavar="DIR", help="output folder")
-    run.add_argument("--rtol", type=float, default=1e-11,
-                     help="integrator relative tolerance (default 1e-11)")
+    run.add_argument("--rtol", type=float, default=DEFAULT_RTOL,
+                     help=f"integrator relative tolerance (default {DEFAULT_RTOL:g})")
     run.add_argument("--sample-rate", type=float, default=10.0,
                      help="output samples per second (default 10)")
     run.add_argument("--no-figures", action="store_true", help="skip the figures")
