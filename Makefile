@@ -22,6 +22,7 @@ test: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_simulate.py
 	$(BIN)/python benchmarks/bench_missions.py
+	$(BIN)/python benchmarks/bench_planner.py
 
 lint: $(STAMP)
 	$(BIN)/ruff check src tests benchmarks
