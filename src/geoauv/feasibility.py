@@ -143,20 +143,30 @@ def shortest_duration(vehicle: Vehicle, motion: KinematicMotion, rel_tol: float 
 
     Bisection on T, to a relative tolerance ``rel_tol``, on the sampled check of :func:`fits`
     (thrust demand falls as T grows: the inertial and drag parts scale with 1/T^2, the
-    compensation of gravity and buoyancy does not depend on T). None when even ``longest``
-    seconds do not fit: holding the attitudes on the way exceeds the limits by itself.
+    compensation of gravity and buoyancy does not depend on T). The bisection runs on a
+    quarter of the samples; the result is then confirmed on all of them (and lengthened by
+    ``rel_tol`` steps until it is). None when even ``longest`` seconds do not fit: holding the
+    attitudes on the way exceeds the limits by itself.
     """
     allocator = Allocator(vehicle)
+    coarse = max(samples // 4, 21)
+
+    def ok(duration: float, count: int) -> bool:
+        return fits(vehicle, allocator, motion.with_duration(duration), count)
+
     hi = max(motion.duration, 1.0)
-    while not fits(vehicle, allocator, motion.with_duration(hi), samples):
+    while not ok(hi, coarse):
         hi *= 2.0
         if hi > longest:
             return None
     lo = hi / 2.0
-    while lo > 1e-3 and fits(vehicle, allocator, motion.with_duration(lo), samples):
+    while lo > 1e-3 and ok(lo, coarse):
         hi, lo = lo, lo / 2.0
     while hi - lo > rel_tol * hi:
         mid = 0.5 * (lo + hi)
-        lo, hi = (lo, mid) if fits(vehicle, allocator, motion.with_duration(mid), samples) else (
-            mid, hi)
+        lo, hi = (lo, mid) if ok(mid, coarse) else (mid, hi)
+    while not ok(hi, samples):
+        hi *= 1.0 + rel_tol
+        if hi > longest:
+            return None
     return hi
