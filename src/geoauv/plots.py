@@ -27,6 +27,7 @@ def _six_panel(t: np.ndarray, series: np.ndarray, labels: tuple[str, ...], title
     fig, axes = plt.subplots(3, 2, figsize=(11, 8), sharex=True)
     for k, ax in enumerate(axes.T.flat):
         ax.plot(t, series[:, k], color="tab:blue")
+        _readable_limits(ax, series[:, k])
         ax.set_ylabel(labels[k])
         ax.grid(True, alpha=0.3)
         if k == depth_panel:
@@ -63,6 +64,7 @@ def _series_panel(t: np.ndarray, series: list[tuple[np.ndarray, str, dict]],
     for k, ax in enumerate(axes.T.flat):
         for data, label, style in series:
             ax.plot(t, data[:, k], label=label, **style)
+        _readable_limits(ax, np.concatenate([data[:, k] for data, _, _ in series]))
         ax.set_ylabel(labels[k])
         ax.grid(True, alpha=0.3)
         for m in marks if marks is not None else ():
@@ -77,6 +79,15 @@ def _series_panel(t: np.ndarray, series: list[tuple[np.ndarray, str, dict]],
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def _readable_limits(ax, values: np.ndarray) -> None:
+    """Keep a nearly constant series flat instead of magnifying its round-off."""
+    ax.ticklabel_format(axis="y", useOffset=False)
+    center = float(np.mean(values))
+    if np.ptp(values) < 1e-6 * max(1.0, abs(center)):
+        pad = max(0.05 * abs(center), 0.01)
+        ax.set_ylim(center - pad, center + pad)
 
 
 PLAN_STYLE = {"color": "tab:orange", "lw": 2.5, "alpha": 0.6}
