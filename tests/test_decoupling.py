@@ -173,3 +173,8 @@ def test_catalogue_in_docs_is_current():
     proc = run_cli("dvf", "--catalogue")
     assert proc.returncode == 0
     assert doc.read_text().strip() == proc.stdout.strip(), "regenerate: geoauv dvf --catalogue"
+
+
+def test_cli_all_thrusters_failed_is_one_line():
+    proc = run_cli("dvf", "--failed-thrusters", "1,2,3,4,5,6")
+    assert proc.returncode == 2 and "no thruster would be left" in proc.stderr

@@ -174,3 +174,16 @@ def test_docs_mission_examples_run(tmp_path):
     for example in examples:
         proc = run_cli("mission", "check", str(example))
         assert proc.returncode == 0, (example.name, proc.stderr)
+
+
+def test_folder_named_like_a_builtin_mission_does_not_shadow_it(tmp_path):
+    (tmp_path / "mission1").mkdir()  # e.g. the output of an earlier `--out mission1`
+    proc = run_cli("mission", "check", "mission1", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+
+
+def test_out_that_is_a_file_is_one_line(tmp_path):
+    (tmp_path / "taken").write_text("x")
+    proc = run_cli("mission", "run", "mission1", "--out", str(tmp_path / "taken"))
+    assert proc.returncode == 2 and "exists and is not a folder" in proc.stderr
+    assert proc.stderr.count("\n") == 1

@@ -41,6 +41,14 @@ def parse_floats(text: str, count: int | None, what: str) -> list[float]:
     return values
 
 
+def parse_indices(text: str, what: str) -> list[int]:
+    """Comma-separated whole numbers, e.g. ``1,3,4,5,6``."""
+    values = parse_floats(text, None, what)
+    if any(v != int(v) for v in values):
+        raise InputError(f"{what} = '{text}': expected whole numbers")
+    return [int(v) for v in values]
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The full command tree; each sub-command module adds its own parsers."""
     from geoauv.commands import (
@@ -83,10 +91,19 @@ def emit_json(data: object) -> None:
     print(json.dumps(data, indent=2))
 
 
-def out_dir(path: str) -> Path:
-    """Create (if needed) and return an output folder, or fail with one clear line."""
+def check_out_dir(path: str) -> Path:
+    """An output folder that can be created or reused (not created yet), or one clear line."""
     folder = Path(path)
     if folder.exists() and not folder.is_dir():
         raise InputError(f"--out {path}: exists and is not a folder")
-    folder.mkdir(parents=True, exist_ok=True)
+    return folder
+
+
+def out_dir(path: str) -> Path:
+    """Create (if needed) and return an output folder, or fail with one clear line."""
+    folder = check_out_dir(path)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"--out {path}: cannot create the folder: {exc.strerror}") from None
     return folder

@@ -94,6 +94,8 @@ def thruster_inputs(vehicle, failed: tuple[int, ...] | list[int] = ()) -> Inputs
     if any(k < 1 or k > n for k in bad):
         raise InputError(f"failed thrusters = {bad}: expected numbers from 1 to {n}")
     keep = [k for k in range(n) if k + 1 not in bad]
+    if not keep:
+        raise InputError(f"failed thrusters = {bad}: no thruster would be left")
     fields = np.linalg.solve(vehicle.metric, vehicle.thruster_matrix[:, keep])
     label = "thrusters " + ",".join(str(k + 1) for k in keep) + (
         f" (failed {','.join(map(str, bad))})" if bad else "")

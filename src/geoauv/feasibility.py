@@ -45,7 +45,6 @@ class MotionReport:
     sigma: Array
     thrust: Array
     outside: Array
-    within_limits: Array
     unrealizable: list[tuple[float, float]] = field(default_factory=list)
     direction: str = ""
     saturations: list[Saturation] = field(default_factory=list)
@@ -94,16 +93,14 @@ def check_motion(vehicle: Vehicle, allocator: Allocator, motion: KinematicMotion
     force = MotionForce(vehicle, motion)
     sigma = np.array([force(t) for t in local])
     outside = np.array([allocator.residual(s) for s in sigma])
-    allocs = [allocator.bounded(s) for s in sigma]
-    thrust = np.array([u for u, _ in allocs])
-    within = np.array([ok for _, ok in allocs])
+    thrust = np.array([allocator.bounded(s)[0] for s in sigma])
     t = t_start + local
     size = np.linalg.norm(outside, axis=1)
     bad = size > REALIZABLE_TOL * (1.0 + np.linalg.norm(sigma, axis=1))
     worst = outside[int(np.argmax(size))]
     return MotionReport(
         index=index, name=motion.name, t=t, sigma=sigma, thrust=thrust, outside=outside,
-        within_limits=within, unrealizable=_intervals(t, bad),
+        unrealizable=_intervals(t, bad),
         direction=direction_name(worst) if bad.any() else "",
         saturations=_saturations(allocator, t, thrust),
     )

@@ -254,9 +254,10 @@ def _shortest(vehicle: Vehicle, motion: KinematicMotion, failed: tuple[int, ...]
     return best
 
 
-def thrust_energy(vehicle: Vehicle, motion: KinematicMotion, samples: int = 201) -> float:
+def thrust_energy(vehicle: Vehicle, motion: KinematicMotion, samples: int = 201,
+                  allocator: Allocator | None = None) -> float:
     """Integral over the motion of |u(t)|^2 (N^2 s), bounded allocation, trapezoid rule."""
-    allocator = Allocator(vehicle)
+    allocator = allocator or Allocator(vehicle)
     force = MotionForce(vehicle, motion)
     t = np.linspace(0.0, motion.duration, samples)
     squares = [float(np.sum(allocator.bounded(force(s))[0] ** 2)) for s in t]
@@ -272,9 +273,10 @@ def energy_durations(vehicle: Vehicle, motions: list[KinematicMotion], shortest:
         raise PlanError(f"--total-time {total:g} s: the thrust limits need at least "
                         f"{sum(low):.2f} s for this route")
     reduced = vehicle.without_thrusters(failed)
+    allocator = Allocator(reduced)
 
     def energy(d: Array) -> float:
-        return sum(thrust_energy(reduced, m.with_duration(float(x)), 51)
+        return sum(thrust_energy(reduced, m.with_duration(float(x)), 51, allocator)
                    for m, x in zip(motions, d, strict=True))
 
     start = np.array(low) * total / sum(low)

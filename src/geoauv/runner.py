@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 
 from geoauv import se3
 from geoauv.allocation import Allocator, thrust_to_power
-from geoauv.errors import PlanError
+from geoauv.errors import InputError, PlanError
 from geoauv.feasibility import MotionReport, check_plan, shortest_duration
 from geoauv.mission import Mission, check_decoupling
 from geoauv.motion import Plan
@@ -128,7 +128,7 @@ def fly(planned: Planned, rtol: float = DEFAULT_RTOL, sample_rate: float = 10.0)
     sim = SimulationResult(*(np.concatenate([getattr(p, f)[k] for p, k in zip(pieces, keep,
                                                                               strict=True)])
                              for f in ("t", "position", "quaternion", "body_velocity")))
-    sigma = np.array([plan.force(vehicle, t) for t in sim.t])
+    sigma = plan.forces_at(vehicle, sim.t)
     thrust = np.array([allocator.bounded(s)[0] for s in sigma])
     poses = np.array([plan.pose(t) for t in sim.t])
     velocity = np.array([plan.body_velocity(t) for t in sim.t])
@@ -180,8 +180,11 @@ def write_outputs(flight: Flight, folder: str | Path, figures: bool = True) -> l
     the end, so a failure leaves nothing half-written there.
     """
     folder = Path(folder)
-    folder.parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=".geoauv-", dir=folder.parent))
+    try:
+        folder.parent.mkdir(parents=True, exist_ok=True)
+        staging = Path(tempfile.mkdtemp(prefix=".geoauv-", dir=folder.parent))
+    except OSError as exc:
+        raise InputError(f"--out {folder}: cannot write there: {exc.strerror}") from None
     try:
         _write_all(flight, staging, figures)
         folder.mkdir(exist_ok=True)

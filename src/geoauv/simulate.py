@@ -13,6 +13,7 @@ import csv
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -41,12 +42,12 @@ class SimulationResult:
     quaternion: Array
     body_velocity: Array
 
-    @property
+    @cached_property
     def rotation(self) -> Array:
         """Body-to-inertial rotation matrices, shape (N, 3, 3)."""
         return np.array([se3.quat_to_matrix(q) for q in self.quaternion])
 
-    @property
+    @cached_property
     def euler(self) -> Array:
         """zyx Euler angles (phi, theta, psi) in rad, shape (N, 3)."""
         return np.array([se3.matrix_to_euler(r) for r in self.rotation])

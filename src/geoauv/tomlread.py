@@ -97,13 +97,15 @@ def resolve(name_or_path: str | Path, folder: str, kind: str,
     from importlib import resources
 
     candidate = Path(name_or_path)
-    if candidate.suffix == ".toml" or candidate.exists():
+    names = shipped_names(folder)
+    if candidate.suffix == ".toml" or candidate.is_file():
         if not candidate.is_file():
             raise error(f"{candidate}: no such {kind} file")
         return candidate
-    names = shipped_names(folder)
-    if str(name_or_path) in names:
+    if str(name_or_path) in names:  # a shipped name wins over a folder of the same name
         return Path(str(resources.files("geoauv") / folder / f"{name_or_path}.toml"))
+    if candidate.exists():
+        raise error(f"{candidate}: is not a {kind} file")
     raise error(f"unknown {kind} '{name_or_path}': expected a file or one of {', '.join(names)}")
 
 

@@ -6,10 +6,9 @@ import argparse
 
 import numpy as np
 
-from geoauv.cli import add_vehicle_argument, emit_json, parse_floats
+from geoauv.cli import add_vehicle_argument, emit_json, parse_floats, parse_indices
 from geoauv.decoupling import Inputs, check_field, describe, families, pure_inputs, thruster_inputs
 from geoauv.decoupling_symbolic import MOTION_NAMES, H, catalogue, symbolic_families
-from geoauv.errors import InputError
 from geoauv.vehicle import Vehicle
 
 
@@ -59,20 +58,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     check.set_defaults(run=run_check)
 
 
-def _indices(text: str, what: str) -> list[int]:
-    values = parse_floats(text, None, what)
-    if any(v != int(v) for v in values):
-        raise InputError(f"{what} = '{text}': expected whole numbers")
-    return [int(v) for v in values]
-
-
 def scenario(args: argparse.Namespace, vehicle: Vehicle) -> Inputs:
     """The input distribution the arguments name (default: the LAUV's pure inputs)."""
     if args.thrusters:
         return thruster_inputs(vehicle)
     if args.failed_thrusters:
-        return thruster_inputs(vehicle, _indices(args.failed_thrusters, "--failed-thrusters"))
-    actuated = _indices(args.actuated, "--actuated") if args.actuated else [1, 3, 4, 5, 6]
+        return thruster_inputs(vehicle, parse_indices(args.failed_thrusters, "--failed-thrusters"))
+    actuated = parse_indices(args.actuated, "--actuated") if args.actuated else [1, 3, 4, 5, 6]
     return pure_inputs(actuated, vehicle.metric, vehicle.drag)
 
 

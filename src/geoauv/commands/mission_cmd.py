@@ -7,7 +7,7 @@ import time
 
 import numpy as np
 
-from geoauv.cli import emit_json
+from geoauv.cli import check_out_dir, emit_json
 from geoauv.errors import InputError
 from geoauv.feasibility import shortest_duration
 from geoauv.mission import builtin_missions, load_mission
@@ -86,6 +86,7 @@ def run_run(args: argparse.Namespace) -> int:
         raise InputError(f"--rtol {args.rtol}: expected a relative tolerance in [1e-14, 1e-3)")
     if not args.sample_rate > 0:
         raise InputError(f"--sample-rate {args.sample_rate}: expected a positive number of Hz")
+    check_out_dir(args.out)
     clock = time.perf_counter()
     planned = plan_mission(load_mission(args.mission))
     planned_at = time.perf_counter()

@@ -7,8 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from geoauv.cli import add_vehicle_argument, out_dir, parse_floats
-from geoauv.commands.dvf_cmd import _indices
+from geoauv.cli import add_vehicle_argument, out_dir, parse_floats, parse_indices
 from geoauv.errors import InputError
 from geoauv.mission import load_mission
 from geoauv.planner import plan_route
@@ -58,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
     vehicle = Vehicle.load(args.vehicle)
     start = parse_floats(args.start, 6, "--from")
     goal = parse_floats(args.goal, 6, "--to")
-    failed = tuple(_indices(args.failed_thrusters, "--failed-thrusters")) if (
+    failed = tuple(parse_indices(args.failed_thrusters, "--failed-thrusters")) if (
         args.failed_thrusters) else ()
     if args.total_time is not None and not args.total_time > 0:
         raise InputError(f"--total-time {args.total_time}: expected a positive number of s")
