@@ -54,6 +54,7 @@ def build_parser() -> argparse.ArgumentParser:
     from geoauv.commands import (
         connection_cmd,
         dvf_cmd,
+        identify_cmd,
         mission_cmd,
         plan_cmd,
         simulate_cmd,
@@ -67,7 +68,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser,
                                 metavar="COMMAND")
-    for module in (vehicle_cmd, simulate_cmd, connection_cmd, dvf_cmd, mission_cmd, plan_cmd):
+    for module in (vehicle_cmd, simulate_cmd, connection_cmd, dvf_cmd, mission_cmd, plan_cmd,
+                   identify_cmd):
         module.register(sub)
     return parser
 

@@ -20,3 +20,7 @@ class MissionFileError(GeoauvError):
 class PlanError(GeoauvError):
     """A plan cannot be flown: a field is not decoupling, a motion is not realizable, or the
     thrusters would saturate. The message names the segment and what to change."""
+
+
+class DataFileError(GeoauvError):
+    """An experiment or component file (identification) is missing or malformed."""

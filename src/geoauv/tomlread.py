@@ -115,3 +115,12 @@ def read_toml(path: Path, error: type[GeoauvError]) -> dict:
         return tomllib.loads(path.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as exc:
         raise error(f"{path}: not valid TOML: {exc}") from None
+
+
+def open_data_file(path: Path, kind: str) -> Reader:
+    """A Reader on an identification file (component, drag-tow, decay, project)."""
+    from geoauv.errors import DataFileError
+
+    if not path.is_file():
+        raise DataFileError(f"{path}: no such {kind} file")
+    return Reader(read_toml(path, DataFileError), str(path), error=DataFileError)

@@ -11,7 +11,8 @@ from geoauv.cli import check_out_dir, emit_json
 from geoauv.errors import InputError
 from geoauv.feasibility import shortest_duration
 from geoauv.mission import builtin_missions, load_mission
-from geoauv.runner import DEFAULT_RTOL, fly, plan_mission, summary, write_outputs
+from geoauv.runner import DEFAULT_RTOL, Planned, fly, plan_mission, summary, write_outputs
+from geoauv.vehicle import Vehicle
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -29,6 +30,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "the whole motion, and inside the thrust limits; print each segment's peak thrust and "
         "the shortest duration its thrust limits allow. Exit code 2 on the first problem.")
     check.add_argument("mission", metavar="NAME|FILE")
+    _vehicle_override(check)
     check.add_argument("--json", action="store_true", help="print JSON")
     check.set_defaults(run=run_check)
     run = msub.add_parser(
@@ -42,12 +44,29 @@ def register(sub: argparse._SubParsersAction) -> None:
         epilog="example: geoauv mission run mission3 --out runs/mission3")
     run.add_argument("mission", metavar="NAME|FILE", help="built-in mission or mission file")
     run.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    _vehicle_override(run)
     run.add_argument("--rtol", type=float, default=DEFAULT_RTOL,
                      help=f"integrator relative tolerance (default {DEFAULT_RTOL:g})")
     run.add_argument("--sample-rate", type=float, default=10.0,
                      help="output samples per second (default 10)")
     run.add_argument("--no-figures", action="store_true", help="skip the figures")
     run.set_defaults(run=run_run)
+
+
+def _vehicle_override(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--vehicle", metavar="NAME|FILE",
+                        help="fly this vehicle instead of the mission file's (e.g. one written "
+                        "by `geoauv identify vehicle`); the mission's failed thrusters apply")
+
+
+def _planned(args: argparse.Namespace) -> Planned:
+    mission = load_mission(args.mission)
+    if not args.vehicle:
+        return plan_mission(mission)
+    vehicle = Vehicle.load(args.vehicle)
+    if mission.failed_thrusters:
+        vehicle = vehicle.without_thrusters(mission.failed_thrusters)
+    return plan_mission(mission, vehicle)
 
 
 def run_list(args: argparse.Namespace) -> int:
@@ -60,7 +79,7 @@ def run_list(args: argparse.Namespace) -> int:
 
 
 def run_check(args: argparse.Namespace) -> int:
-    planned = plan_mission(load_mission(args.mission))
+    planned = _planned(args)
     rows = []
     for motion, report in zip(planned.plan.motions, planned.reports, strict=True):
         best = shortest_duration(planned.vehicle, motion)
@@ -88,7 +107,7 @@ def run_run(args: argparse.Namespace) -> int:
         raise InputError(f"--sample-rate {args.sample_rate}: expected a positive number of Hz")
     check_out_dir(args.out)
     clock = time.perf_counter()
-    planned = plan_mission(load_mission(args.mission))
+    planned = _planned(args)
     planned_at = time.perf_counter()
     flight = fly(planned, rtol=args.rtol, sample_rate=args.sample_rate)
     flown_at = time.perf_counter()

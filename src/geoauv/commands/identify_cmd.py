@@ -1,0 +1,248 @@
+"""``geoauv identify``: drag, added mass and mass properties from experiments -> vehicle file."""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from geoauv.cli import emit_json, out_dir
+from geoauv.errors import InputError
+from geoauv.identify.components import estimate, load_components
+from geoauv.identify.decay import ballasted, fit_decay, load_decay
+from geoauv.identify.project import identify_project, vehicle_toml, with_axis_inertia
+from geoauv.identify.tow import analyse, load_tow
+from geoauv.vehicle import Vehicle
+
+METRIC_NAMES = ("m1", "m2", "m3", "j1", "j2", "j3")
+DOCS = "Experiments, file formats and assumptions: docs/identification.md."
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("identify", help="estimate drag, added mass and mass properties from "
+                       "experiments and write a vehicle file",
+                       description="Thesis Appendix B and section 4.2: estimate a vehicle's "
+                       "parameters with their uncertainties. " + DOCS)
+    isub = p.add_subparsers(dest="identify_command", required=True, metavar="ACTION")
+    tow = isub.add_parser("drag-tow", help="D1..D3 from the falling-weight experiment",
+                          description="Translational drag D_i and C_D per axis from falling-"
+                          "weight trials (drop height, fall time, scale tensions, weight), "
+                          "with the spread over trials. " + DOCS)
+    tow.add_argument("file", metavar="FILE", help="drag-tow experiment (TOML)")
+    tow.add_argument("--model", choices=("accelerating", "steady"),
+                     help="override the file's model: accelerating (fall from rest, needs "
+                     "the axis inertia) or steady (the thesis's: speed = height / time)")
+    tow.add_argument("--friction", type=float, metavar="N",
+                     help="pulley friction to subtract (N), overrides the file")
+    tow.add_argument("--vehicle", metavar="NAME|FILE",
+                     help="vehicle whose metric gives the axis inertias m_i (trimmed neutral) "
+                     "where the file has no inertia_kg")
+    tow.add_argument("--plot", metavar="PNG", help="write a figure of force against speed")
+    tow.add_argument("--json", action="store_true", help="print JSON instead of text")
+    tow.set_defaults(run=run_tow)
+    dec = isub.add_parser("decay", help="D4..D6 from free-decay gyro records",
+                          description="Fit D4, D5, D6 (and optionally the centre of buoyancy's "
+                          "z) by least squares between the simulated and the measured angular "
+                          "velocity of roll/pitch releases and yaw spin-downs. " + DOCS)
+    dec.add_argument("file", metavar="FILE", help="decay experiment (TOML, with CSV records)")
+    dec.add_argument("--plot", metavar="PNG", help="write measured against fitted rates")
+    dec.add_argument("--json", action="store_true", help="print JSON instead of text")
+    dec.set_defaults(run=run_decay)
+    am = isub.add_parser("added-mass", help="mass properties and strip-theory added mass",
+                         description="Weight, displaced volume, centres of gravity and "
+                         "buoyancy, B - W, rigid-body inertia and strip-theory added masses "
+                         "(m1..m3, j1..j3) from a component list. " + DOCS)
+    am.add_argument("file", metavar="FILE", help="component file (TOML)")
+    am.add_argument("--compare", metavar="NAME|FILE",
+                    help="compare the metric with a vehicle file's (e.g. lauv: thesis Table 4)")
+    am.add_argument("--json", action="store_true", help="print JSON instead of text")
+    am.set_defaults(run=run_added_mass)
+    veh = isub.add_parser("vehicle", help="run a whole identification project -> vehicle file",
+                          description="Components, drag tow and decay in order, each feeding "
+                          "the next; writes a vehicle file that the rest of geoauv loads, "
+                          "every estimated value with its uncertainty as a comment. " + DOCS,
+                          epilog="example: geoauv identify vehicle "
+                          "examples/identify/lauv-project.toml --out runs/lauv-identified.toml")
+    veh.add_argument("file", metavar="FILE", help="identification project (TOML)")
+    veh.add_argument("--out", required=True, metavar="VEHICLE.toml", help="vehicle file to write")
+    veh.add_argument("--figures", metavar="DIR", help="also write tow.png and decay.png here")
+    veh.set_defaults(run=run_vehicle)
+    syn = isub.add_parser("synthesize", help="write synthetic experiments from a known vehicle",
+                          description="Generate the synthetic example experiments (clearly "
+                          "labelled) from the LAUV reconstruction with known drag, with "
+                          "realistic noise, to try the fits on. " + DOCS)
+    syn.add_argument("--components", default="examples/identify/lauv-components.toml",
+                     metavar="FILE", help="component file of the truth vehicle")
+    syn.add_argument("--seed", type=int, default=1, help="noise seed (default 1)")
+    syn.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    syn.set_defaults(run=run_synthesize)
+
+
+def run_tow(args: argparse.Namespace) -> int:
+    exp = load_tow(args.file)
+    if args.model:
+        exp = replace(exp, model=args.model)
+    if args.friction is not None:
+        if not args.friction >= 0:
+            raise InputError(f"--friction {args.friction}: expected a force >= 0 (N)")
+        exp = replace(exp, friction=args.friction)
+    if args.vehicle:
+        exp = with_axis_inertia(exp, ballasted(Vehicle.load(args.vehicle)))
+    results = analyse(exp)
+    if args.plot:
+        from geoauv.identify.figures import plot_tow
+
+        plot_tow(results, args.plot)
+    if args.json:
+        emit_json({"file": exp.file, "model": exp.model, "synthetic": exp.synthetic,
+                   "axes": [{"axis": r.axis, "D_kg_per_m": r.drag, "sigma": r.sigma,
+                             "interval95": list(r.interval), "C_D": r.drag_coefficient,
+                             "C_D_interval95": list(r.drag_coefficient_interval),
+                             "trials": {"speed_m_s": r.speed.tolist(),
+                                        "force_N": r.force.tolist(),
+                                        "D_kg_per_m": r.coefficient.tolist(),
+                                        "tension_ratio": r.tension_check.tolist()}}
+                            for r in results]})
+        return 0
+    label = " (SYNTHETIC data)" if exp.synthetic else ""
+    print(f"drag tow {exp.file}{label}: model {exp.model}, drop {exp.height} m, "
+          f"pulley friction {exp.friction} N")
+    for r in results:
+        print(f"  {r.axis:<6} D = {r.drag:.4g} kg/m +- {r.sigma:.2g} (1 sigma, "
+              f"{r.coefficient.size} trials), 95 % [{r.interval[0]:.4g}, {r.interval[1]:.4g}]; "
+              f"C_D = {r.drag_coefficient:.3g} [{r.drag_coefficient_interval[0]:.3g}, "
+              f"{r.drag_coefficient_interval[1]:.3g}]")
+        off = np.abs(r.tension_check - 1.0)
+        if off.max() > 0.1:
+            k = int(np.argmax(off))
+            print(f"         note: trial {k + 1}: mean tension is {r.tension_check[k]:.2f} x "
+                  f"what the {exp.model} model predicts (friction? unsteady fall?)")
+    return 0
+
+
+def run_decay(args: argparse.Namespace) -> int:
+    exp = load_decay(args.file)
+    fit = fit_decay(exp)
+    if args.plot:
+        from geoauv.identify.figures import plot_decay
+
+        plot_decay(fit, args.plot)
+    rows = [{"name": n, "value": float(v), "sigma": float(s), "interval95": list(map(float, i))}
+            for n, v, s, i in zip(fit.names, fit.values, fit.sigma, fit.interval, strict=True)]
+    if args.json:
+        emit_json({"file": exp.file, "synthetic": exp.synthetic, "parameters": rows,
+                   "residual_rms_deg_s": float(np.degrees(fit.residual_rms))})
+        return 0
+    label = " (SYNTHETIC data)" if exp.synthetic else ""
+    print(f"free decay {exp.file}{label}: {len(exp.records)} record(s), model vehicle "
+          f"{exp.vehicle.name}{', trimmed neutral' if exp.neutral_ballast else ''}")
+    for row in rows:
+        unit = _decay_unit(row["name"])
+        print(f"  {row['name']:<9} = {row['value']:.5g} {unit} +- {row['sigma']:.2g} "
+              f"(1 sigma), 95 % [{row['interval95'][0]:.5g}, {row['interval95'][1]:.5g}]")
+    print(f"  residual rms {np.degrees(fit.residual_rms):.3f} deg/s")
+    return 0
+
+
+def _decay_unit(name: str) -> str:
+    if name.startswith("D"):
+        return "kg m^2"
+    return "m" if name == "z_B" else "rad/s"
+
+
+def run_added_mass(args: argparse.Namespace) -> int:
+    parts, fluid = load_components(args.file)
+    est = estimate(parts, fluid)
+    props = est.properties
+    other = Vehicle.load(args.compare) if args.compare else None
+    data = {
+        "file": args.file, "mass_kg": props.mass, "volume_m3": props.volume,
+        "weight_N": props.weight, "buoyancy_N": props.buoyancy,
+        "net_buoyancy_N": props.net_buoyancy,
+        "center_of_gravity_m": props.center_of_gravity.tolist(),
+        "center_of_buoyancy_m": props.center_of_buoyancy.tolist(),
+        "rigid_inertia_kg_m2": props.inertia.tolist(),
+        "products_of_inertia_kg_m2": props.products_of_inertia.tolist(),
+        "added": dict(zip(METRIC_NAMES, est.added.values.tolist(), strict=True)),
+        "added_model_spread": dict(zip(METRIC_NAMES, est.added.spread.tolist(), strict=True)),
+        "metric": dict(zip(METRIC_NAMES, est.metric.tolist(), strict=True)),
+        "metric_sigma": dict(zip(METRIC_NAMES, est.metric_sigma.tolist(), strict=True)),
+    }
+    if other is not None:
+        data["compare"] = {"vehicle": other.name,
+                           "metric": dict(zip(METRIC_NAMES, np.diag(other.metric).tolist(),
+                                              strict=True))}
+    if args.json:
+        emit_json(data)
+        return 0
+    sig = est.sigma
+    print(f"components {args.file}: {len(parts)} part(s), fluid density {fluid.density} kg/m^3")
+    print(f"  mass {props.mass:.4g} +- {sig['mass']:.2g} kg, displaced volume "
+          f"{props.volume * 1e3:.4g} +- {sig['volume'] * 1e3:.2g} L")
+    print(f"  weight W {props.weight:.4g} N, buoyancy B {props.buoyancy:.4g} N, "
+          f"B - W = {props.net_buoyancy:.4g} N")
+    print(f"  centre of gravity {_v(props.center_of_gravity)} m, centre of buoyancy "
+          f"{_v(props.center_of_buoyancy)} m (file frame); C_B - C_G = "
+          f"{_v(props.center_of_buoyancy - props.center_of_gravity)} m")
+    print(f"  rigid-body inertia about C_G {_v(props.inertia)} kg m^2 (products "
+          f"{_v(props.products_of_inertia)}, neglected)")
+    head = f"  {'':4} {'rigid':>9} {'added':>9} {'total':>9} {'+-':>8}"
+    print(head + (f" {other.name:>9} {'ratio':>6}" if other else ""))
+    rigid = np.concatenate((np.full(3, props.mass), props.inertia))
+    for k, name in enumerate(METRIC_NAMES):
+        line = (f"  {name:4} {rigid[k]:9.4g} {est.added.values[k]:9.4g} {est.metric[k]:9.4g} "
+                f"{est.metric_sigma[k]:8.2g}")
+        if other is not None:
+            theirs = other.metric[k, k]
+            line += f" {theirs:9.4g} {est.metric[k] / theirs:6.2f}"
+        print(line)
+    print("  (kg for m, kg m^2 for j; +- is 1 sigma: component sigmas and strip-theory spread)")
+    return 0
+
+
+def _v(values) -> str:
+    return "[" + ", ".join(f"{0.0 if abs(x) < 1e-12 else x:.4g}" for x in values) + "]"
+
+
+def run_vehicle(args: argparse.Namespace) -> int:
+    target = Path(args.out)
+    if target.is_dir():
+        raise InputError(f"--out {args.out}: is a folder: expected a vehicle file name")
+    if target.suffix != ".toml":
+        raise InputError(f"--out {args.out}: expected a .toml file name")
+    result = identify_project(args.file)
+    text = vehicle_toml(result)
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        partial = target.with_suffix(".toml.partial")
+        partial.write_text(text, encoding="utf-8")
+        partial.replace(target)
+    except OSError as exc:
+        raise InputError(f"--out {args.out}: cannot write: {exc.strerror}") from None
+    Vehicle.load(target)  # what we wrote must load
+    if args.figures:
+        from geoauv.identify.figures import plot_decay, plot_tow
+
+        folder = out_dir(args.figures)
+        if result.tow:
+            plot_tow(result.tow, folder / "tow.png")
+        if result.decay:
+            plot_decay(result.decay, folder / "decay.png")
+    v = result.vehicle
+    print(f"wrote {target}: vehicle {v.name}, mass {v.mass:.4g} kg, B - W = "
+          f"{v.net_buoyancy:.4g} N")
+    print(f"  metric {_v(np.diag(v.metric))}")
+    print(f"  drag   {_v(v.drag)} (+- {_v(result.drag_sigma)}, 1 sigma)")
+    print(f"  try: geoauv vehicle show {target}; geoauv mission run mission1 --vehicle {target}")
+    return 0
+
+
+def run_synthesize(args: argparse.Namespace) -> int:
+    from geoauv.identify.synthetic import write_examples
+
+    folder = out_dir(args.out)
+    for path in write_examples(folder, args.components, args.seed):
+        print(f"wrote {path}")
+    return 0

@@ -1,0 +1,216 @@
+"""From experiments to a vehicle file: components, drag tow and free decay combined.
+
+An identification project (docs/identification.md) names a component file (mass properties,
+strip-theory added mass), a drag-tow file (D1..D3) and a decay file (D4..D6, optionally z_B),
+and where the thrusters come from. The steps run in order, each feeding the next: the tow's
+accelerating model uses the metric from the components, the decay fit simulates the vehicle
+with the metric, centres and translational drag found so far. The result is written as a
+vehicle TOML file with every estimated value's uncertainty as a comment.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from geoauv.errors import DataFileError, GeoauvError
+from geoauv.identify.components import Estimate, estimate, load_components
+from geoauv.identify.decay import DecayFit, ballasted, fit_decay, load_decay
+from geoauv.identify.tow import AxisResult, TowExperiment, analyse, load_tow
+from geoauv.tomlread import Reader, open_data_file
+from geoauv.vehicle import Thruster, Vehicle
+
+AXIS_INDEX = {"surge": 0, "sway": 1, "heave": 2}
+
+
+@dataclass(frozen=True)
+class Identified:
+    """The identified vehicle and what it came from."""
+
+    vehicle: Vehicle
+    estimate: Estimate
+    tow: tuple[AxisResult, ...]
+    decay: DecayFit | None
+    drag_sigma: np.ndarray  # 1-σ of D1..D6 (nan where not identified)
+    sources: dict[str, str]
+
+
+def vehicle_from_estimate(est: Estimate, name: str, description: str, source: str,
+                          thrusters: tuple[Thruster, ...], drag: np.ndarray,
+                          dimensions: tuple[float, float, float]) -> Vehicle:
+    """A vehicle with body origin at the components' centre of gravity (positions shifted)."""
+    props = est.properties
+    cg = props.center_of_gravity
+    moved = tuple(replace(t, position=tuple(float(v) for v in np.array(t.position) - cg))
+                  for t in thrusters)
+    metric = np.diag(est.metric)
+    return Vehicle(name=name, description=description, source=source, mass=props.mass,
+                   weight=props.weight, buoyancy=props.buoyancy,
+                   center_of_gravity=(0.0, 0.0, 0.0),
+                   center_of_buoyancy=tuple(float(v) for v in props.center_of_buoyancy - cg),
+                   dimensions=dimensions, metric=metric, drag=np.asarray(drag, dtype=float),
+                   thrusters=moved)
+
+
+def identify_project(path: str | Path) -> Identified:
+    """Run an identification project file end to end."""
+    path = Path(path)
+    top = open_data_file(path, "identification project")
+    head = top.table("vehicle")
+    src = top.table("sources")
+    files = {key: path.parent / src.text(key) for key in ("components", "drag_tow", "decay")
+             if src.has(key)}
+    if "components" not in files:
+        raise DataFileError(f"{path}: missing field 'sources.components' (the component file)")
+    base = _thruster_source(src, path)
+    name = head.text("name")
+    description = head.text("description", "identified by geoauv identify vehicle")
+    parts, fluid = load_components(files["components"])
+    est = estimate(parts, fluid)
+    dims = (head.vector("dimensions_m", 3, "m", positive=True) if head.has("dimensions_m")
+            else _bounding_box(parts))
+    for reader in (top, head, src):
+        reader.finish()
+    drag, sigma = np.array(base.drag, dtype=float), np.full(6, np.nan)
+    vehicle = vehicle_from_estimate(est, name, description, f"geoauv identify vehicle {path}",
+                                    base.thrusters, drag, dims)
+    tow = ()
+    if "drag_tow" in files:
+        tow = analyse(with_axis_inertia(load_tow(files["drag_tow"]), ballasted(vehicle)))
+        for result in tow:
+            drag[AXIS_INDEX[result.axis]] = result.drag
+            sigma[AXIS_INDEX[result.axis]] = result.sigma
+        vehicle = replace(vehicle, drag=drag.copy())
+    fit = None
+    if "decay" in files:
+        fit = fit_decay(load_decay(files["decay"], vehicle))
+        for k in range(3):
+            if f"D{4 + k}" in fit.names:
+                drag[3 + k] = fit.value(f"D{4 + k}")
+                sigma[3 + k] = fit.sigma[fit.names.index(f"D{4 + k}")]
+        vehicle = replace(vehicle, drag=drag.copy())
+        if "z_B" in fit.names:
+            cb = list(vehicle.center_of_buoyancy)
+            cb[2] = fit.value("z_B")
+            vehicle = replace(vehicle, center_of_buoyancy=tuple(cb))
+    return Identified(vehicle=vehicle, estimate=est, tow=tow, decay=fit, drag_sigma=sigma,
+                      sources={k: str(v) for k, v in files.items()} | {"thrusters": base.path})
+
+
+def _thruster_source(src: Reader, path: Path) -> Vehicle:
+    """The vehicle whose motors and thrusters are copied (positions in the components' frame)."""
+    ref = src.text("thrusters_from", "lauv")
+    candidate = path.parent / ref if ref.endswith(".toml") else ref
+    try:
+        return Vehicle.load(candidate)
+    except GeoauvError as exc:
+        raise DataFileError(f"{path}: field 'sources.thrusters_from': {exc}") from None
+
+
+def with_axis_inertia(tow: TowExperiment, vehicle: Vehicle) -> TowExperiment:
+    """Fill each axis's m_i from the metric of the vehicle trimmed neutral (as it was towed)
+    where the tow file gives none."""
+    axes = tuple(a if a.inertia is not None else
+                 replace(a, inertia=float(vehicle.metric[AXIS_INDEX[a.axis],
+                                                          AXIS_INDEX[a.axis]]))
+                 for a in tow.axes)
+    return replace(tow, axes=axes)
+
+
+def _bounding_box(parts) -> tuple[float, float, float]:
+    low = np.min([np.array(p.position) - 0.5 * np.array(p.size) for p in parts], axis=0)
+    high = np.max([np.array(p.position) + 0.5 * np.array(p.size) for p in parts], axis=0)
+    return tuple(float(v) for v in np.round(high - low, 4))
+
+
+def _pm(value: float, sigma: float, unit: str, how: str) -> str:
+    if not np.isfinite(sigma):
+        return f"not identified: copied from the thruster source ({how})"
+    return f"+- {sigma:.2g} {unit} (1 sigma, {how})"
+
+
+def vehicle_toml(result: Identified, drag_note: str | None = None) -> str:
+    """The identified vehicle as a vehicle file, uncertainties as comments (``drag_note``
+    replaces the drag comments, e.g. for a synthetic truth)."""
+    v, est = result.vehicle, result.estimate
+    sig, props = est.sigma, est.properties
+    m, d = np.diag(v.metric), v.drag
+    ms = est.metric_sigma
+    ds = result.drag_sigma
+    lines = [
+        "# Vehicle identified by `geoauv identify vehicle` from",
+        f"# {', '.join(result.sources.values())}.",
+        "# Frames: body axes b1 fore, b2 starboard, b3 keel; origin at the centre of gravity",
+        "# (component positions shifted by the CG found). Units SI. 1-sigma uncertainties in",
+        "# comments: Monte Carlo over the component sigmas; strip-theory model spread in",
+        "# quadrature for the metric; standard error over trials (tow) and least squares",
+        "# (decay) for drag.",
+        "",
+        "[vehicle]",
+        f"name = {_q(v.name)}",
+        f"description = {_q(v.description)}",
+        f"source = {_q(v.source)}",
+        "",
+        "[mass]",
+        f"mass_kg = {v.mass:.6g}  # +- {sig['mass']:.2g} kg",
+        f"weight_N = {v.weight:.6g}  # +- {sig['weight']:.2g} N",
+        f"buoyancy_N = {v.buoyancy:.6g}  # +- {sig['buoyancy']:.2g} N; B - W = "
+        f"{v.net_buoyancy:.4g} N",
+        "center_of_gravity_m = [0.0, 0.0, 0.0]  # components' CG at "
+        f"{_vec(props.center_of_gravity)} m +- {_vec(sig['center_of_gravity'], 2)} m",
+        f"center_of_buoyancy_m = {_vec(v.center_of_buoyancy)}  # +- "
+        + (f"{result.decay.sigma[result.decay.names.index('z_B')]:.2g} m in z (decay fit)"
+           if result.decay and "z_B" in result.decay.names
+           else f"{_vec(sig['center_of_buoyancy'], 2)} m"),
+        f"dimensions_m = {_vec(v.dimensions)}",
+        "",
+        "[metric]",
+        "# rigid body + strip-theory added mass; uncertainty: " + ", ".join(
+            f"{n} +- {s:.2g}" for n, s in zip(("m1", "m2", "m3", "j1", "j2", "j3"), ms,
+                                               strict=True)),
+        f"translational_kg = {_vec(m[:3])}",
+        f"rotational_kg_m2 = {_vec(m[3:])}",
+        "",
+        "[drag]",
+    ]
+    for k, label in enumerate(("D1", "D2", "D3", "D4", "D5", "D6")):
+        how = "falling-weight tow" if k < 3 else "free-decay fit"
+        unit = "kg/m" if k < 3 else "kg m^2"
+        note = drag_note or _pm(d[k], ds[k], unit, how)
+        lines.append(f"# {label} = {d[k]:.6g} {note}")
+    lines += [f"translational_kg_per_m = {_vec(d[:3])}", f"rotational_kg_m2 = {_vec(d[3:])}"]
+    lines += _thruster_lines(v.thrusters)
+    return "\n".join(lines) + "\n"
+
+
+def _thruster_lines(thrusters: tuple[Thruster, ...]) -> list[str]:
+    lines, motors = [], {}
+    for t in thrusters:
+        motors.setdefault(t.motor.name, t.motor)
+    for name, motor in motors.items():
+        lines += ["", f"[motor.{name}]", f"kind = {_q(motor.kind)}",
+                  f"max_thrust_N = {motor.max_thrust}", f"min_thrust_N = {motor.min_thrust}",
+                  f"estimate = {str(motor.estimate).lower()}",
+                  f"estimate_source = {_q(motor.estimate_source)}",
+                  f"thrust_curve_power = {_vec(motor.curve_power)}",
+                  f"thrust_curve_N = {_vec(motor.curve_thrust)}"]
+    for t in thrusters:
+        lines += ["", "[[thruster]]", f"name = {_q(t.name)}", f"motor = {_q(t.motor.name)}",
+                  f"port = {_q(t.port)}", f"position_m = {_vec(t.position)}",
+                  f"direction = {_vec(t.direction)}"]
+    return lines
+
+
+def _q(text: str) -> str:
+    return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+
+def _vec(values, digits: int = 6) -> str:
+    return "[" + ", ".join(f"{_clean(x):.{digits}g}" for x in values) + "]"
+
+
+def _clean(value: float) -> float:
+    """Round-off of a symmetric sum (1e-19 m) printed as the zero it is."""
+    return 0.0 if abs(value) < 1e-12 else float(value)
