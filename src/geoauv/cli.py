@@ -58,6 +58,7 @@ def build_parser() -> argparse.ArgumentParser:
         mission_cmd,
         plan_cmd,
         simulate_cmd,
+        station_cmd,
         vehicle_cmd,
     )
 
@@ -69,7 +70,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser,
                                 metavar="COMMAND")
     for module in (vehicle_cmd, simulate_cmd, connection_cmd, dvf_cmd, mission_cmd, plan_cmd,
-                   identify_cmd):
+                   identify_cmd, station_cmd):
         module.register(sub)
     return parser
 

@@ -51,6 +51,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                      help="output samples per second (default 10)")
     run.add_argument("--no-figures", action="store_true", help="skip the figures")
     run.set_defaults(run=run_run)
+    from geoauv.commands.station_cmd import add_fly_parser
+
+    add_fly_parser(msub)
 
 
 def _vehicle_override(parser: argparse.ArgumentParser) -> None:

@@ -1,0 +1,270 @@
+"""``geoauv vehicle-sim``, ``station``, ``replay`` and ``log export``: the ground station."""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import contextlib
+import secrets
+import webbrowser
+from datetime import datetime
+from pathlib import Path
+
+from geoauv.cli import add_vehicle_argument, parse_floats
+from geoauv.errors import InputError
+from geoauv.station.maneuvers import load_map
+from geoauv.vehicle import Vehicle
+
+DOCS = "Guide: docs/station.md; the byte protocol: docs/protocol.md."
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    sim = sub.add_parser("vehicle-sim", help="run the virtual LAUV behind a TCP port",
+                         description="The virtual LAUV: full dynamics in real time, the "
+                         "maneuvers of thesis Table 6 through the thruster model, simulated "
+                         "HiTechnic gyro and accelerometer, telemetry at 100 Hz, and a 0.5 s "
+                         "watchdog that stops all motors and tells the station. " + DOCS,
+                         epilog="example: geoauv vehicle-sim --listen 127.0.0.1:5760")
+    sim.add_argument("--listen", default="127.0.0.1:5760", metavar="HOST:PORT",
+                     help="address to listen on (default 127.0.0.1:5760; port 0: any free)")
+    add_vehicle_argument(sim)
+    sim.add_argument("--maneuvers", metavar="FILE", help="maneuver map (default: Table 6)")
+    sim.add_argument("--start", default="0,0,1,0,0,0", metavar="x,y,z,roll,pitch,yaw",
+                     help="start pose at rest, m and deg (default 0,0,1,0,0,0: 1 m deep)")
+    sim.set_defaults(run=run_sim)
+
+    st = sub.add_parser("station", help="the ground station: gamepad teleoperation in a web page",
+                        description="Serve the ground-station page on 127.0.0.1 and connect to "
+                        "the vehicle. The page reads a gamepad (W3C standard layout) or the "
+                        "keyboard, sends the maneuver of the held buttons at a fixed rate, and "
+                        "shows the link, the maneuver, the motor powers and the live "
+                        "orientation. Every session is recorded (MCAP). " + DOCS,
+                        epilog="example: geoauv station --link tcp://127.0.0.1:5760")
+    add_link_arguments(st)
+    st.add_argument("--record", metavar="FILE.mcap",
+                    help="recording (default runs/sessions/session-DATE.mcap)")
+    st.add_argument("--open", action="store_true", help="open the page in a browser")
+    st.set_defaults(run=run_station_cmd)
+
+    rp = sub.add_parser("replay", help="play a recorded session back into the station page",
+                        description="Serve the station page and play a recording (MCAP) "
+                        "into it at its recorded pace. " + DOCS)
+    rp.add_argument("log", metavar="LOG.mcap")
+    rp.add_argument("--speed", type=float, default=1.0, help="playback speed (default 1)")
+    add_http_arguments(rp)
+    rp.set_defaults(run=run_replay)
+
+    lg = sub.add_parser("log", help="recorded sessions: export to CSV",
+                        description="Recorded sessions (MCAP, JSON schemas; Foxglove opens "
+                        "them too). " + DOCS)
+    lsub = lg.add_subparsers(dest="log_command", required=True, metavar="ACTION")
+    ex = lsub.add_parser("export", help="one CSV per topic",
+                         description="Write one CSV per topic (telemetry, orientation, truth, "
+                         "command, event) with time_s since the first message.")
+    ex.add_argument("log", metavar="LOG.mcap")
+    ex.add_argument("--out", required=True, metavar="DIR")
+    ex.set_defaults(run=run_export)
+
+
+def add_http_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--http", default="127.0.0.1:8760", metavar="HOST:PORT",
+                        help="where the page is served (default 127.0.0.1:8760; port 0: any)")
+    parser.add_argument("--allow-remote", action="store_true",
+                        help="allow --http on an address other than 127.0.0.1; then every "
+                        "request needs the token printed at start (or --token)")
+    parser.add_argument("--token", help="the access token for --allow-remote")
+
+
+def add_link_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--link", required=True, metavar="URL",
+                        help="tcp://HOST:PORT (virtual LAUV), serial:///dev/ttyUSB0[?baud=N] "
+                        "or serial://<pyserial URL> (XBee), nxt://usb or nxt://bluetooth[/ADDR]")
+    add_vehicle_argument(parser)
+    parser.add_argument("--maneuvers", metavar="FILE", help="maneuver map (default: Table 6)")
+    parser.add_argument("--tilt", choices=("atan2", "thesis"), default="atan2",
+                        help="roll/pitch from the accelerometer: atan2 (exact at rest) or the "
+                        "thesis's 0.45 x of raw counts (default atan2)")
+    add_http_arguments(parser)
+
+
+def parse_address(text: str, what: str) -> tuple[str, int]:
+    host, _, port = text.rpartition(":")
+    if not host or not port.isdigit() or int(port) > 65535:
+        raise InputError(f"{what} {text}: expected HOST:PORT")
+    return host, int(port)
+
+
+def http_access(args: argparse.Namespace) -> tuple[str, int, str | None]:
+    host, port = parse_address(args.http, "--http")
+    local = host in ("127.0.0.1", "localhost", "::1")
+    if not local and not args.allow_remote:
+        raise InputError(f"--http {args.http}: serving beyond 127.0.0.1 needs --allow-remote "
+                         "(and then a token)")
+    token = (args.token or secrets.token_urlsafe(16)) if args.allow_remote else None
+    return host, port, token
+
+
+def run_sim(args: argparse.Namespace) -> int:
+    from geoauv.station.virtual import VirtualVehicle, serve
+
+    host, port = parse_address(args.listen, "--listen")
+    vehicle = Vehicle.load(args.vehicle)
+    sim = VirtualVehicle(vehicle, load_map(args.maneuvers, vehicle),
+                         tuple(parse_floats(args.start, 6, "--start")))
+
+    def ready(bound: int) -> None:
+        print(f"virtual {vehicle.name} listening on tcp://{host}:{bound} (telemetry 100 Hz, "
+              f"watchdog 0.5 s); Ctrl-C to stop", flush=True)
+
+    with contextlib.suppress(KeyboardInterrupt):
+        try:
+            asyncio.run(serve(sim, host, port, ready))
+        except OSError as exc:
+            raise InputError(f"--listen {args.listen}: {exc.strerror or exc}") from None
+    return 0
+
+
+def make_station(args: argparse.Namespace, link, recorder, on_stop=None):
+    from geoauv.station.server import Station
+
+    vehicle = Vehicle.load(args.vehicle)
+    _, _, token = http_access(args)
+    return Station(link, vehicle, load_map(args.maneuvers, vehicle), recorder, args.tilt,
+                   token, on_stop)
+
+
+def default_record(prefix: str) -> Path:
+    return Path("runs/sessions") / f"{prefix}-{datetime.now():%Y%m%d-%H%M%S}.mcap"
+
+
+def run_station_cmd(args: argparse.Namespace) -> int:
+    from geoauv.station.links import open_link
+    from geoauv.station.recording import Recorder
+    from geoauv.station.server import run_station
+
+    host, port, _ = http_access(args)
+    vehicle = Vehicle.load(args.vehicle)
+    link = open_link(args.link, vehicle=vehicle, maneuvers=load_map(args.maneuvers, vehicle)) \
+        if args.link.startswith("nxt:") else open_link(args.link)
+    recorder = Recorder(args.record or default_record("session"))
+    station = make_station(args, link, recorder)
+
+    def ready(url: str) -> None:
+        print(f"station: link {args.link}; page {url}; recording {recorder.path}; Ctrl-C to "
+              "stop", flush=True)
+        if args.open:
+            webbrowser.open(url)
+
+    with contextlib.suppress(KeyboardInterrupt):
+        asyncio.run(run_station(station, host, port, ready))
+    return 0
+
+
+def run_replay(args: argparse.Namespace) -> int:
+    from geoauv.station.replay import ReplayLink
+    from geoauv.station.server import Station, run_station
+
+    if not args.speed > 0:
+        raise InputError(f"--speed {args.speed}: expected a positive factor")
+    host, port, token = http_access(args)
+    link = ReplayLink(args.log, args.speed)
+    vehicle = Vehicle.load("lauv")
+    station = Station(link, vehicle, load_map(None, vehicle), None, "atan2", token)
+
+    async def main() -> None:
+        def ready(url: str) -> None:
+            print(f"replaying {args.log} ({len(link._items)} messages) at x{args.speed}: "
+                  f"page {url}", flush=True)
+
+        await run_station(station, host, port, ready, until=asyncio.ensure_future(
+            _after(link.finished, 2.0)))
+
+    with contextlib.suppress(KeyboardInterrupt):
+        asyncio.run(main())
+    return 0
+
+
+async def _after(event: asyncio.Event, grace: float) -> None:
+    await event.wait()
+    await asyncio.sleep(grace)
+
+
+def run_export(args: argparse.Namespace) -> int:
+    from geoauv.station.recording import export_csv
+
+    for path in export_csv(args.log, args.out):
+        print(f"wrote {path}")
+    return 0
+
+
+def add_fly_parser(msub: argparse._SubParsersAction) -> None:
+    """``mission fly``, registered under ``mission``."""
+    fl = msub.add_parser("fly", help="stream a planned mission's motor commands to a vehicle",
+                         description="Plan and allocate the mission, then stream its motor "
+                         "commands (NXT power, 20 Hz) to the vehicle through the link at their "
+                         "times, open loop; record the session, and save the planned against "
+                         "the measured attitude (and, on the virtual vehicle, position): "
+                         "DIR/flight.csv, flight.png, summary.json, session.mcap. The station "
+                         "page is served meanwhile, with a STOP button; the vehicle's watchdog "
+                         "stops it if the station goes quiet. Start the virtual vehicle at the "
+                         "mission's start pose (vehicle-sim --start). " + DOCS,
+                         epilog="example: geoauv vehicle-sim --listen 127.0.0.1:5760 & "
+                         "geoauv mission fly mission1 --link tcp://127.0.0.1:5760 --out runs/fly1")
+    fl.add_argument("mission", metavar="NAME|FILE")
+    fl.add_argument("--out", required=True, metavar="DIR")
+    add_link_arguments(fl)
+    fl.set_defaults(run=run_fly)
+
+
+def run_fly(args: argparse.Namespace) -> int:
+    import json
+
+    from geoauv.cli import out_dir
+    from geoauv.mission import load_mission
+    from geoauv.runner import plan_mission
+    from geoauv.station.fly import compare, schedule, stream
+    from geoauv.station.links import open_link
+    from geoauv.station.recording import Recorder
+    from geoauv.station.server import run_station
+
+    host, port, _ = http_access(args)
+    mission = load_mission(args.mission)
+    vehicle = Vehicle.load(args.vehicle) if args.vehicle != "lauv" else mission.load_vehicle()
+    plan = schedule(plan_mission(mission, vehicle))
+    folder = out_dir(args.out)
+    link = open_link(args.link, vehicle=vehicle, maneuvers=load_map(args.maneuvers, vehicle)) \
+        if args.link.startswith("nxt:") else open_link(args.link)
+    recorder = Recorder(folder / "session.mcap")
+    station = make_station(args, link, recorder)
+    result: dict = {}
+
+    async def main() -> None:
+        ready = asyncio.Event()
+
+        async def flight() -> None:
+            await ready.wait()
+            samples = await stream(station, plan)
+            result.update(compare(plan, samples, folder) if samples else {"samples": 0})
+
+        def on_ready(url: str) -> None:
+            print(f"flying {mission.name} ({plan.t[-1]:.0f} s) over {args.link}; page {url} "
+                  "(STOP button); Ctrl-C stops too", flush=True)
+            ready.set()
+
+        await run_station(station, host, port, on_ready, until=asyncio.ensure_future(flight()))
+
+    try:
+        asyncio.run(main())
+    except KeyboardInterrupt:
+        print("stopped: the vehicle's watchdog stops its motors within 0.5 s")
+    result.update(mission=mission.name, link=args.link, stopped=station.stopped)
+    (folder / "summary.json").write_text(json.dumps(result, indent=2) + "\n")
+    errors = result.get("max_attitude_error_deg")
+    if errors:
+        extra = (f", position {result['max_position_error_m']:.3f} m"
+                 if "max_position_error_m" in result else "")
+        print(f"  flown {result['duration_s']:.1f} s{' (STOPPED)' if station.stopped else ''}: "
+              f"max attitude error roll/pitch/yaw {errors[0]:.2f}/{errors[1]:.2f}/"
+              f"{errors[2]:.2f} deg{extra}; wrote {folder}/flight.csv, flight.png, "
+              "summary.json, session.mcap")
+    return 0

@@ -1,0 +1,133 @@
+"""Links from the station to a vehicle: TCP (virtual LAUV), serial (XBee), NXT (nxt-python).
+
+Every link offers the same asyncio interface: ``await link.open()``, ``await link.send(msg)``,
+``await link.receive()`` (the next message from the vehicle) and ``await link.close()``, plus
+``link.decoder`` counters (frames, bad, lost) where bytes are framed.
+
+URLs: ``tcp://HOST:PORT``; ``serial:///dev/ttyUSB0?baud=57600`` or ``serial://`` followed by
+any pyserial URL (``serial://socket://host:port``, ``serial://loop://``); ``nxt://usb``,
+``nxt://bluetooth`` or ``nxt://bluetooth/00:16:53:AA:BB:CC`` (needs the optional nxt-python,
+``pip install 'geoauv[nxt]'``).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import threading
+from urllib.parse import parse_qs, urlsplit
+
+from geoauv.errors import InputError
+from geoauv.station import protocol as p
+
+DEFAULT_BAUD = 57600  # the XBee Pro 900's default over the NXTBee
+
+
+class FramedLink:
+    """Common part of the byte links: framing, sequence numbers, a queue of messages."""
+
+    def __init__(self, url: str) -> None:
+        self.url = url
+        self.decoder = p.FrameDecoder()
+        self.sequencer = p.Sequencer()
+        self.incoming: asyncio.Queue[p.Message] = asyncio.Queue()
+
+    def _feed(self, data: bytes) -> None:
+        for _, msg in self.decoder.feed(data):
+            self.incoming.put_nowait(msg)
+
+    async def receive(self) -> p.Message:
+        return await self.incoming.get()
+
+
+class TcpLink(FramedLink):
+    def __init__(self, url: str, host: str, port: int) -> None:
+        super().__init__(url)
+        self.host, self.port = host, port
+        self._writer: asyncio.StreamWriter | None = None
+        self._task: asyncio.Task | None = None
+
+    async def open(self) -> None:
+        try:
+            reader, self._writer = await asyncio.open_connection(self.host, self.port)
+        except OSError as exc:
+            raise InputError(f"--link {self.url}: cannot connect: {exc.strerror or exc}") from None
+        self._task = asyncio.create_task(self._pump(reader))
+
+    async def _pump(self, reader: asyncio.StreamReader) -> None:
+        while data := await reader.read(4096):
+            self._feed(data)
+        self.incoming.put_nowait(p.Event(0, 0))  # code 0: link closed by the vehicle
+
+    async def send(self, msg: p.Message) -> None:
+        assert self._writer is not None
+        self._writer.write(self.sequencer.frame(msg))
+        with contextlib.suppress(ConnectionError):
+            await self._writer.drain()
+
+    async def close(self) -> None:
+        if self._task:
+            self._task.cancel()
+        if self._writer:
+            self._writer.close()
+
+
+class SerialLink(FramedLink):
+    """pyserial port or URL (XBee in transparent mode: the bytes pass through unchanged)."""
+
+    def __init__(self, url: str, target: str, baud: int) -> None:
+        super().__init__(url)
+        self.target, self.baud = target, baud
+        self._port = None
+        self._stop = threading.Event()
+
+    async def open(self) -> None:
+        import serial
+
+        try:
+            self._port = serial.serial_for_url(self.target, baudrate=self.baud, timeout=0.05)
+        except (serial.SerialException, ValueError) as exc:
+            raise InputError(f"--link {self.url}: cannot open: {exc}") from None
+        loop = asyncio.get_running_loop()
+        threading.Thread(target=self._read, args=(loop,), daemon=True).start()
+
+    def _read(self, loop: asyncio.AbstractEventLoop) -> None:
+        while not self._stop.is_set():
+            try:
+                data = self._port.read(256)
+            except Exception:  # noqa: BLE001 - port gone: report as a closed link
+                loop.call_soon_threadsafe(self.incoming.put_nowait, p.Event(0, 0))
+                return
+            if data:
+                loop.call_soon_threadsafe(self._feed, data)
+
+    async def send(self, msg: p.Message) -> None:
+        await asyncio.to_thread(self._port.write, self.sequencer.frame(msg))
+
+    async def close(self) -> None:
+        self._stop.set()
+        if self._port:
+            self._port.close()
+
+
+def open_link(url: str, **nxt_options) -> TcpLink | SerialLink:
+    """The link for a URL (not yet opened); a malformed URL is one clear error."""
+    parts = urlsplit(url)
+    if parts.scheme == "tcp":
+        if not parts.hostname or not parts.port:
+            raise InputError(f"--link {url}: expected tcp://HOST:PORT")
+        return TcpLink(url, parts.hostname, parts.port)
+    if parts.scheme == "serial":
+        rest = url[len("serial://"):]
+        target, _, query = rest.partition("?")
+        baud = parse_qs(query).get("baud", [str(DEFAULT_BAUD)])[0]
+        if not target or not baud.isdigit():
+            raise InputError(f"--link {url}: expected serial:///dev/ttyUSB0[?baud=N] or "
+                             "serial://<pyserial URL>")
+        return SerialLink(url, target, int(baud))
+    if parts.scheme == "nxt":
+        from geoauv.station.nxt_link import NxtLink
+
+        return NxtLink(url, **nxt_options)
+    raise InputError(f"--link {url}: expected tcp://HOST:PORT, serial://PORT or nxt://usb|"
+                     "bluetooth")

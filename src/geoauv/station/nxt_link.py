@@ -1,0 +1,192 @@
+"""Direct link to the LAUV's NXT brick through nxt-python (USB or Bluetooth).
+
+No program runs on the brick: the station drives it with NXT direct commands. The XL motors
+are on motor ports (``port = "B"``, ``"C"`` in the vehicle file), the four RCX motors on the
+Mindsensors MTRMX-Nx multiplexer (``"mux:1"`` .. ``"mux:4"``) on a sensor port, the HiTechnic
+gyro (analog) and accelerometer (I2C) on two more. A thread polls the sensors as fast as the
+link allows (about 100 Hz on USB) and turns them into the same Telemetry the radio link
+carries; the watchdog runs here (no command for 0.5 s: motors off, an event).
+
+nxt-python is GPL-3.0 and an optional extra (``pip install 'geoauv[nxt]'``); it is imported
+only when an ``nxt://`` link is opened (docs/station.md, "Licence").
+"""
+
+from __future__ import annotations
+
+import asyncio
+import threading
+import time
+from urllib.parse import urlsplit
+
+from geoauv.errors import InputError
+from geoauv.station import protocol as p
+from geoauv.station.maneuvers import TONE_MS, ManeuverMap, load_map
+from geoauv.station.virtual import WATCHDOG_S
+from geoauv.vehicle import Vehicle
+
+GYRO_ZERO = 600  # HiTechnic gyro: raw reading at rest (about 1 count per deg/s)
+MUX_I2C = 0xB4  # MTRMX-Nx default I2C address
+MUX_REGISTERS = {1: 0x42, 2: 0x44, 3: 0x46, 4: 0x48}  # per motor: direction, speed (0..255)
+
+
+def _mux_class():
+    from nxt.sensor.digital import BaseDigitalSensor
+
+    class MotorMux(BaseDigitalSensor):
+        """Mindsensors MTRMX-Nx: four RCX motors on one sensor port (I2C)."""
+
+        I2C_DEV = MUX_I2C
+        I2C_ADDRESS = BaseDigitalSensor.I2C_ADDRESS | {
+            f"motor{k}": (reg, "BB") for k, reg in MUX_REGISTERS.items()}
+
+        def set_power(self, motor: int, power: int) -> None:
+            direction = 0 if power == 0 else (1 if power > 0 else 2)
+            self.write_value(f"motor{motor}", (direction, round(abs(power) * 255 / 100)))
+
+    return MotorMux
+
+
+class NxtLink:
+    """Station-side driver of the brick, with the Link interface of ``links``."""
+
+    def __init__(self, url: str, vehicle: Vehicle | None = None,
+                 maneuvers: ManeuverMap | None = None, brick=None, gyro_port: int = 1,
+                 accel_port: int = 2, mux_port: int = 3) -> None:
+        self.url = url
+        self.vehicle = vehicle or Vehicle.load("lauv")
+        self.maneuvers = maneuvers or load_map(vehicle=self.vehicle)
+        self.decoder = p.FrameDecoder()  # counters only: no framing on this link
+        self._brick, self._ports = brick, (gyro_port, accel_port, mux_port)
+        self.incoming: asyncio.Queue[p.Message] = asyncio.Queue()
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._last_command = time.monotonic()
+        self._echo, self._maneuver, self._watchdog = 0, p.NO_MANEUVER, False
+        self._powers = (0,) * len(self.vehicle.thrusters)
+        self._start = time.monotonic()
+
+    async def open(self) -> None:
+        if self._brick is None:
+            self._brick = await asyncio.to_thread(self._find)
+        await asyncio.to_thread(self._setup)
+        loop = asyncio.get_running_loop()
+        threading.Thread(target=self._poll, args=(loop,), daemon=True).start()
+
+    def _find(self):
+        try:
+            import nxt.locator
+        except ImportError:
+            raise InputError(f"--link {self.url}: nxt-python is not installed (pip install "
+                             "'geoauv[nxt]'; it is GPL-3.0, see docs/station.md)") from None
+        parts = urlsplit(self.url)
+        options = {"usb": parts.netloc == "usb", "bluetooth": parts.netloc == "bluetooth",
+                   "device": False}
+        if parts.netloc not in ("usb", "bluetooth"):
+            raise InputError(f"--link {self.url}: expected nxt://usb or nxt://bluetooth[/ADDR]")
+        address = parts.path.strip("/") or None
+        try:
+            return nxt.locator.find(host=address, **options)
+        except Exception as exc:  # noqa: BLE001 - nxt-python raises several kinds
+            raise InputError(f"--link {self.url}: no NXT brick found: {exc}") from None
+
+    def _setup(self) -> None:
+        import nxt.motor
+        import nxt.sensor
+        import nxt.sensor.hitechnic as ht
+
+        gyro, accel, mux = (nxt.sensor.Port(k - 1) for k in self._ports)  # S1 is 0
+        self._gyro = ht.Gyro(self._brick, gyro)
+        self._accel = ht.Accelerometer(self._brick, accel, check_compatible=False)
+        self._mux = _mux_class()(self._brick, mux, check_compatible=False)
+        self._motors = {}
+        for k, t in enumerate(self.vehicle.thrusters):
+            if t.port.startswith("mux:"):
+                self._motors[k] = ("mux", int(t.port[4:]))
+            elif t.port in ("A", "B", "C"):
+                self._motors[k] = ("out", self._brick.get_motor(nxt.motor.Port[t.port]))
+            else:
+                raise InputError(f"{self.vehicle.path}: thruster {t.name}: port {t.port!r}: "
+                                 "expected A, B, C or mux:1..mux:4 for an NXT link")
+        self._apply((0,) * len(self.vehicle.thrusters))
+
+    def _apply(self, powers: tuple[int, ...]) -> None:
+        for k, power in enumerate(powers):
+            kind, target = self._motors[k]
+            if kind == "mux":
+                self._mux.set_power(target, power)
+            elif power:
+                target.run(power)
+            else:
+                target.idle()
+        self._powers = powers
+
+    async def send(self, msg: p.Message) -> None:
+        await asyncio.to_thread(self._command, msg)
+
+    def _command(self, msg: p.Message) -> None:
+        with self._lock:
+            self._last_command = time.monotonic()
+            self._echo = msg.sent_ms
+            if self._watchdog:
+                self._watchdog = False
+                self._event(3)
+            if isinstance(msg, p.Maneuver):
+                self._run_maneuver(msg.index)
+            elif isinstance(msg, p.Powers):
+                self._maneuver = p.NO_MANEUVER
+                self._apply(tuple(msg.powers[:len(self._powers)]))
+            elif isinstance(msg, p.Tone):
+                self._brick.play_tone(msg.frequency_hz, msg.duration_ms)
+                self._event(2, msg.frequency_hz)
+            elif isinstance(msg, p.Stop):
+                self._maneuver = p.NO_MANEUVER
+                self._apply((0,) * len(self._powers))
+
+    def _run_maneuver(self, index: int) -> None:
+        if index >= len(self.maneuvers.maneuvers):
+            self._maneuver = p.NO_MANEUVER
+            self._apply((0,) * len(self._powers))
+            return
+        spec = self.maneuvers.maneuvers[index]
+        if spec.tone_hz and index != self._maneuver:
+            self._brick.play_tone(round(spec.tone_hz), TONE_MS)
+            self._event(2, round(spec.tone_hz))
+        self._maneuver = index
+        powers = spec.powers_for(self.vehicle)
+        if powers != self._powers:
+            self._apply(powers)
+
+    def _now_ms(self) -> int:
+        return int((time.monotonic() - self._start) * 1000) & 0xFFFFFFFF
+
+    def _event(self, code: int, value: int = 0) -> None:
+        self._loop.call_soon_threadsafe(self.incoming.put_nowait,
+                                        p.Event(code, self._now_ms(), value))
+
+    def _poll(self, loop: asyncio.AbstractEventLoop) -> None:
+        self._loop = loop
+        battery, battery_at = 0, 0.0
+        while not self._stop.is_set():
+            began = time.monotonic()
+            with self._lock:
+                if began - battery_at > 1.0:
+                    battery, battery_at = self._brick.get_battery_level(), began
+                rate = self._gyro.get_sample() - GYRO_ZERO
+                a = self._accel.get_acceleration()
+                if began - self._last_command > WATCHDOG_S and not self._watchdog:
+                    self._watchdog, self._maneuver = True, p.NO_MANEUVER
+                    self._apply((0,) * len(self._powers))
+                    self._event(1)
+                powers = tuple(self._powers) + (0,) * (p.MOTORS - len(self._powers))
+                tele = p.Telemetry(float(rate), (a.x, a.y, a.z), battery, self._now_ms(),
+                                   self._echo, powers, self._maneuver, self._watchdog)
+            loop.call_soon_threadsafe(self.incoming.put_nowait, tele)
+            time.sleep(max(0.0, 0.01 - (time.monotonic() - began)))
+
+    async def receive(self) -> p.Message:
+        return await self.incoming.get()
+
+    async def close(self) -> None:
+        self._stop.set()
+        if self._brick is not None and hasattr(self, "_motors"):
+            await asyncio.to_thread(self._apply, (0,) * len(self._powers))

@@ -1,0 +1,217 @@
+"""The station-vehicle byte protocol (docs/protocol.md).
+
+A frame is ``A5 5A | type | seq | length | payload | crc16`` with the CRC-16/CCITT-FALSE
+(polynomial 0x1021, initial 0xFFFF; ``binascii.crc_hqx``) of type..payload, little-endian.
+All multi-byte fields are little-endian. ``FrameDecoder`` takes bytes in any chunks, returns
+whole valid frames and counts and drops everything else (bad CRC, unknown type, wrong length,
+garbage between frames), resynchronising on the next ``A5 5A``.
+"""
+
+from __future__ import annotations
+
+import binascii
+import struct
+from dataclasses import dataclass, field
+
+SYNC = b"\xa5\x5a"
+HEADER = 5  # sync (2), type, seq, length
+MAX_PAYLOAD = 64
+NO_MANEUVER = 255
+
+
+@dataclass(frozen=True)
+class Heartbeat:
+    """Station -> vehicle: still here (keeps the watchdog from firing)."""
+
+    sent_ms: int  # station clock (ms, mod 2^32)
+
+
+@dataclass(frozen=True)
+class Maneuver:
+    """Station -> vehicle: run maneuver ``index`` of the maneuver map (255: neutral)."""
+
+    index: int
+    sent_ms: int
+
+
+@dataclass(frozen=True)
+class Powers:
+    """Station -> vehicle: NXT power (-100..100) per motor, in the vehicle file's order."""
+
+    powers: tuple[int, ...]
+    sent_ms: int
+
+
+@dataclass(frozen=True)
+class Tone:
+    """Station -> vehicle: play a tone (Hz, ms) through the brick."""
+
+    frequency_hz: int
+    duration_ms: int
+    sent_ms: int
+
+
+@dataclass(frozen=True)
+class Stop:
+    """Station -> vehicle: all motors off now."""
+
+    sent_ms: int
+
+
+@dataclass(frozen=True)
+class Telemetry:
+    """Vehicle -> station, 100 Hz: raw HiTechnic readings and the vehicle's state.
+
+    gyro in deg/s (sent in 0.1 deg/s), accelerometer in counts (200 = 1 g), battery in mV,
+    vehicle time in ms; ``echo_ms`` is the ``sent_ms`` of the last valid command (the
+    station's round-trip clock); ``powers`` the motor powers applied now.
+    """
+
+    gyro_deg_s: float
+    accel: tuple[int, int, int]
+    battery_mv: int
+    vehicle_ms: int
+    echo_ms: int
+    powers: tuple[int, ...]
+    maneuver: int
+    watchdog: bool
+
+
+@dataclass(frozen=True)
+class Event:
+    """Vehicle -> station: something happened (``code`` in EVENT_NAMES)."""
+
+    code: int
+    vehicle_ms: int
+    value: int = 0
+
+
+@dataclass(frozen=True)
+class Truth:
+    """Virtual vehicle -> station: the true pose (m, deg zyx), for comparison only."""
+
+    pose: tuple[float, float, float, float, float, float]
+    vehicle_ms: int
+
+
+EVENT_NAMES = {1: "watchdog: motors stopped", 2: "tone played", 3: "commands resumed"}
+MOTORS = 6
+
+# type code, class, struct format of the payload (after the fields' conversion)
+_SPEC: dict[int, tuple[type, str]] = {
+    0x01: (Heartbeat, "<I"),
+    0x02: (Maneuver, "<BI"),
+    0x03: (Powers, f"<{MOTORS}bI"),
+    0x04: (Tone, "<HHI"),
+    0x05: (Stop, "<I"),
+    0x10: (Telemetry, f"<h3hHII{MOTORS}bBB"),
+    0x11: (Event, "<BIH"),
+    0x12: (Truth, "<6fI"),
+}
+_CODE = {cls: code for code, (cls, _) in _SPEC.items()}
+Message = Heartbeat | Maneuver | Powers | Tone | Stop | Telemetry | Event | Truth
+
+
+def _fields(msg: Message) -> tuple:
+    if isinstance(msg, Powers):
+        return (*msg.powers, msg.sent_ms)
+    if isinstance(msg, Telemetry):
+        return (round(msg.gyro_deg_s * 10), *msg.accel, msg.battery_mv, msg.vehicle_ms,
+                msg.echo_ms, *msg.powers, msg.maneuver, int(msg.watchdog))
+    if isinstance(msg, Truth):
+        return (*msg.pose, msg.vehicle_ms)
+    return tuple(getattr(msg, f) for f in msg.__dataclass_fields__)
+
+
+def _build(cls: type, values: tuple) -> Message:
+    if cls is Powers:
+        return Powers(tuple(values[:MOTORS]), values[MOTORS])
+    if cls is Telemetry:
+        return Telemetry(values[0] / 10.0, tuple(values[1:4]), values[4], values[5], values[6],
+                         tuple(values[7:7 + MOTORS]), values[7 + MOTORS],
+                         bool(values[8 + MOTORS]))
+    if cls is Truth:
+        return Truth(tuple(values[:6]), values[6])
+    return cls(*values)
+
+
+def encode(msg: Message, seq: int) -> bytes:
+    """One frame carrying ``msg`` with sequence number ``seq`` (mod 256)."""
+    fmt = _SPEC[_CODE[type(msg)]][1]
+    try:
+        payload = struct.pack(fmt, *_fields(msg))
+    except struct.error as exc:
+        raise ValueError(f"{type(msg).__name__}: field out of range: {exc}") from None
+    body = bytes((_CODE[type(msg)], seq & 0xFF, len(payload))) + payload
+    return SYNC + body + struct.pack("<H", binascii.crc_hqx(body, 0xFFFF))
+
+
+@dataclass
+class FrameDecoder:
+    """Incremental decoder: ``feed(data)`` returns the (seq, message) pairs completed.
+
+    ``bad`` counts dropped frames (CRC, type or length wrong), ``skipped`` bytes discarded
+    while hunting for a frame start, ``lost`` sequence numbers missing between valid frames.
+    """
+
+    bad: int = 0
+    skipped: int = 0
+    lost: int = 0
+    frames: int = 0
+    _buffer: bytearray = field(default_factory=bytearray)
+    _last_seq: int | None = None
+
+    def feed(self, data: bytes) -> list[tuple[int, Message]]:
+        self._buffer += data
+        out = []
+        while True:
+            start = self._buffer.find(SYNC)
+            if start < 0:
+                keep = 1 if self._buffer.endswith(SYNC[:1]) else 0
+                self.skipped += len(self._buffer) - keep
+                del self._buffer[:len(self._buffer) - keep]
+                return out
+            self.skipped += start
+            del self._buffer[:start]
+            if len(self._buffer) < HEADER:
+                return out
+            kind, seq, length = self._buffer[2], self._buffer[3], self._buffer[4]
+            if kind not in _SPEC or length != struct.calcsize(_SPEC[kind][1]):
+                self._drop()
+                continue
+            end = HEADER + length + 2
+            if len(self._buffer) < end:
+                return out
+            body = bytes(self._buffer[2:HEADER + length])
+            (crc,) = struct.unpack_from("<H", self._buffer, HEADER + length)
+            if crc != binascii.crc_hqx(body, 0xFFFF):
+                self._drop()
+                continue
+            cls, fmt = _SPEC[kind]
+            message = _build(cls, struct.unpack(fmt, body[3:]))
+            del self._buffer[:end]
+            self._count(seq)
+            out.append((seq, message))
+
+    def _drop(self) -> None:
+        """A bad frame: discard its sync bytes and hunt for the next one."""
+        self.bad += 1
+        del self._buffer[:2]
+
+    def _count(self, seq: int) -> None:
+        if self._last_seq is not None:
+            self.lost += (seq - self._last_seq - 1) % 256
+        self._last_seq = seq
+        self.frames += 1
+
+
+class Sequencer:
+    """Sequence numbers 0..255 for one direction of a link."""
+
+    def __init__(self) -> None:
+        self.next = 0
+
+    def frame(self, msg: Message) -> bytes:
+        data = encode(msg, self.next)
+        self.next = (self.next + 1) % 256
+        return data

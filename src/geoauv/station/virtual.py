@@ -1,0 +1,230 @@
+"""The virtual LAUV: full dynamics in real time, HiTechnic sensors, the watchdog.
+
+``VirtualVehicle`` is the vehicle without the network: ``handle(msg, now)`` takes a command,
+``advance(dt)`` integrates eq. (2.2) (classical RK4 on geoauv.simulate's right-hand side,
+1 ms sub-steps) under the thrust the motor powers give through each motor's thrust curve, and
+``telemetry(now)`` reads the simulated sensors. ``serve`` puts it behind a TCP port speaking
+docs/protocol.md at 100 Hz (``geoauv vehicle-sim --listen``).
+
+Sensors (body axes x fore, y starboard, z keel): the HiTechnic gyro measures the yaw rate Ω3 in
+deg/s with a bias and white noise; the accelerometer measures the specific force
+f = dv/dt − g in counts, 200 = 1 g, clipped to ±200 (at rest and level it reads z = −200).
+The model has no free surface: at depth 0 the vehicle stops rising (upward velocity removed).
+Until the first command arrives the vehicle is held still at its start pose, as a person holds
+the real one in the water until the station takes over (the gyro calibrates meanwhile).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from geoauv import se3
+from geoauv.simulate import make_rhs
+from geoauv.station import protocol as p
+from geoauv.station.maneuvers import TONE_MS, ManeuverMap
+from geoauv.vehicle import GRAVITY, Vehicle
+
+TELEMETRY_HZ = 100.0
+WATCHDOG_S = 0.5
+SUBSTEP_S = 0.001
+COUNTS_PER_G = 200
+
+
+@dataclass
+class SensorModel:
+    """HiTechnic gyro and accelerometer errors (deg/s, counts) and their noise generator."""
+
+    gyro_bias: float = 1.2
+    gyro_noise: float = 0.3
+    accel_noise: float = 1.0
+    rng: np.random.Generator = field(default_factory=lambda: np.random.default_rng(7))
+
+
+class VirtualVehicle:
+    """The simulated vehicle's state, actuators, sensors and watchdog (no I/O)."""
+
+    def __init__(self, vehicle: Vehicle, maneuvers: ManeuverMap,
+                 start: tuple[float, ...] = (0.0, 0.0, 1.0, 0.0, 0.0, 0.0),
+                 sensors: SensorModel | None = None) -> None:
+        """``start``: pose at rest (m, deg zyx; z is depth)."""
+        self.vehicle, self.maneuvers = vehicle, maneuvers
+        self.sensors = sensors or SensorModel()
+        self.powers = (0,) * len(vehicle.thrusters)
+        self.maneuver = p.NO_MANEUVER
+        self.state = np.zeros(13)
+        self.state[:3] = start[:3]
+        self.state[3:7] = se3.euler_to_quat(np.radians(start[3:6]))
+        self.clock = 0.0  # vehicle time (s)
+        self.last_command: float | None = None  # vehicle time of the last valid command
+        self.held = True  # held still at the start pose (by hand) until the first command
+        self.echo_ms = 0
+        self.watchdog = False
+        self.events: list[p.Event] = []
+        self.tones: list[tuple[float, int]] = []
+        self._thrust = np.zeros(6)
+        self._rhs = make_rhs(vehicle, lambda t: self._thrust)
+        self._accel = np.zeros(3)
+
+    # -- commands --------------------------------------------------------------------------
+    def handle(self, msg: p.Message) -> None:
+        """A valid command from the station (at the current vehicle time)."""
+        if isinstance(msg, p.Telemetry | p.Event | p.Truth):
+            return
+        if self.watchdog:
+            self.watchdog = False
+            self._event(3)
+        self.held = False
+        self.last_command = self.clock
+        self.echo_ms = msg.sent_ms
+        if isinstance(msg, p.Maneuver):
+            self._run_maneuver(msg.index)
+        elif isinstance(msg, p.Powers):
+            self.maneuver = p.NO_MANEUVER
+            self._set_powers(tuple(max(-100, min(100, v)) for v in msg.powers))
+        elif isinstance(msg, p.Tone):
+            self._tone(msg.frequency_hz, msg.duration_ms)
+        elif isinstance(msg, p.Stop):
+            self.maneuver = p.NO_MANEUVER
+            self._set_powers((0,) * len(self.powers))
+
+    def _run_maneuver(self, index: int) -> None:
+        if index == p.NO_MANEUVER or index >= len(self.maneuvers.maneuvers):
+            self.maneuver = p.NO_MANEUVER
+            self._set_powers((0,) * len(self.powers))
+            return
+        spec = self.maneuvers.maneuvers[index]
+        if spec.tone_hz and self.maneuver != index:
+            self._tone(round(spec.tone_hz), TONE_MS)
+        self.maneuver = index
+        self._set_powers(spec.powers_for(self.vehicle))
+
+    def _tone(self, frequency: int, duration_ms: int) -> None:
+        self.tones.append((self.clock, frequency))
+        self._event(2, frequency)
+
+    def _set_powers(self, powers: tuple[int, ...]) -> None:
+        self.powers = powers
+        thrust = np.array([np.interp(pw, t.motor.curve_power, t.motor.curve_thrust)
+                           for pw, t in zip(powers, self.vehicle.thrusters, strict=True)])
+        self._thrust = tuple((self.vehicle.thruster_matrix @ thrust).tolist())
+
+    def _event(self, code: int, value: int = 0) -> None:
+        self.events.append(p.Event(code, int(self.clock * 1000) & 0xFFFFFFFF, value))
+
+    # -- physics ---------------------------------------------------------------------------
+    def advance(self, dt: float) -> None:
+        """Integrate the dynamics for dt seconds; fire the watchdog when commands stop."""
+        if self.held:
+            self.clock += dt
+            return
+        steps = max(1, math.ceil(dt / SUBSTEP_S - 1e-9))
+        h = dt / steps
+        y = self.state
+        for _ in range(steps):
+            k1 = np.array(self._rhs(0.0, y))
+            k2 = np.array(self._rhs(0.0, y + 0.5 * h * k1))
+            k3 = np.array(self._rhs(0.0, y + 0.5 * h * k2))
+            k4 = np.array(self._rhs(0.0, y + h * k3))
+            y = y + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+            y[3:7] /= np.linalg.norm(y[3:7])
+            y = self._surface(y)
+        self.state = y
+        self._accel = np.array(self._rhs(0.0, y))[7:10]
+        self.clock += dt
+        idle = self.clock - self.last_command if self.last_command is not None else 0.0
+        if self.last_command is not None and idle > WATCHDOG_S and not self.watchdog:
+            self.watchdog = True
+            self.maneuver = p.NO_MANEUVER
+            self._set_powers((0,) * len(self.powers))
+            self._event(1)
+
+    @staticmethod
+    def _surface(y: np.ndarray) -> np.ndarray:
+        if y[2] >= 0.0:
+            return y
+        rot = se3.quat_to_matrix(y[3:7])
+        v = rot @ y[7:10]
+        v[2] = max(v[2], 0.0)
+        y = y.copy()
+        y[2] = 0.0
+        y[7:10] = rot.T @ v
+        return y
+
+    # -- sensors ---------------------------------------------------------------------------
+    @property
+    def euler_deg(self) -> np.ndarray:
+        return np.degrees(se3.quat_to_euler(self.state[3:7]))
+
+    def specific_force(self) -> np.ndarray:
+        """f = dv/dt − g in body axes (m/s²): ν' + Ω × ν − R^T (0, 0, g)."""
+        rot = se3.quat_to_matrix(self.state[3:7])
+        nu, omega = self.state[7:10], self.state[10:13]
+        return self._accel + np.cross(omega, nu) - rot.T @ np.array([0.0, 0.0, GRAVITY])
+
+    def telemetry(self) -> p.Telemetry:
+        s = self.sensors
+        gyro = math.degrees(self.state[12]) + s.gyro_bias + s.gyro_noise * s.rng.standard_normal()
+        counts = COUNTS_PER_G * self.specific_force() / GRAVITY
+        counts = counts + s.accel_noise * s.rng.standard_normal(3)
+        accel = tuple(int(v) for v in np.clip(np.round(counts), -200, 200))
+        battery = int(12600 - 4 * sum(abs(v) for v in self.powers))
+        return p.Telemetry(gyro_deg_s=round(gyro, 1), accel=accel, battery_mv=battery,
+                           vehicle_ms=int(self.clock * 1000) & 0xFFFFFFFF, echo_ms=self.echo_ms,
+                           powers=tuple(self.powers) + (0,) * (p.MOTORS - len(self.powers)),
+                           maneuver=self.maneuver, watchdog=self.watchdog)
+
+    def truth(self) -> p.Truth:
+        pose = tuple(float(v) for v in (*self.state[:3], *self.euler_deg))
+        return p.Truth(pose, int(self.clock * 1000) & 0xFFFFFFFF)
+
+
+async def serve(sim: VirtualVehicle, host: str, port: int,
+                ready: Callable[[int], None] | None = None,
+                on_frame: Callable[[int, p.Message], None] | None = None) -> None:
+    """Serve the virtual vehicle on TCP (one station at a time), in real time, until cancelled.
+
+    ``ready(port)`` is called once listening; ``on_frame(seq, msg)`` for every valid frame
+    received (benchmarks).
+    """
+    clients: set[asyncio.StreamWriter] = set()
+    decoder = p.FrameDecoder()
+    out = p.Sequencer()
+
+    async def client(reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
+        clients.add(writer)
+        try:
+            while data := await reader.read(4096):
+                for seq, msg in decoder.feed(data):
+                    if on_frame:
+                        on_frame(seq, msg)
+                    sim.handle(msg)
+        except ConnectionError:
+            pass
+        finally:
+            clients.discard(writer)
+            writer.close()
+
+    server = await asyncio.start_server(client, host, port)
+    if ready:
+        ready(server.sockets[0].getsockname()[1])
+    period = 1.0 / TELEMETRY_HZ
+    start = time.monotonic()
+    ticks = 0
+    async with server:
+        while True:
+            ticks += 1
+            await asyncio.sleep(max(0.0, start + ticks * period - time.monotonic()))
+            sim.advance(period)
+            frames = [out.frame(sim.telemetry()), out.frame(sim.truth())]
+            frames += [out.frame(e) for e in sim.events]
+            sim.events.clear()
+            for writer in list(clients):
+                with contextlib.suppress(ConnectionError):
+                    writer.write(b"".join(frames))

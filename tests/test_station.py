@@ -1,0 +1,401 @@
+"""Ground station: protocol, maneuver map, virtual vehicle, watchdog, estimator, links, NXT
+backend (fake brick), station server, recording, mission fly.
+
+Reference values: equal-temperament note frequencies, gravity's direction in body axes for a
+known attitude, and the virtual vehicle's own true state.
+"""
+
+import asyncio
+import json
+import math
+import shutil
+import socket
+
+import numpy as np
+import pytest
+from aiohttp import ClientSession
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from geoauv.cli import main
+from geoauv.station import protocol as p
+from geoauv.station.estimator import Estimator, tilt_atan2, tilt_thesis
+from geoauv.station.links import open_link
+from geoauv.station.maneuvers import load_map
+from geoauv.station.recording import Recorder, export_csv, read_log
+from geoauv.station.server import Station, run_station
+from geoauv.station.virtual import SensorModel, VirtualVehicle, serve
+from geoauv.vehicle import Vehicle
+from tests.fake_brick import FakeBrick
+
+
+@pytest.fixture(scope="module")
+def vehicle() -> Vehicle:
+    return Vehicle.load("lauv")
+
+
+@pytest.fixture(scope="module")
+def table6(vehicle):
+    return load_map(vehicle=vehicle)
+
+
+def _index(table6, name: str) -> int:
+    return [m.name for m in table6.maneuvers].index(name)
+
+
+# --- protocol -----------------------------------------------------------------------------
+
+u32 = st.integers(0, 2**32 - 1)
+power = st.integers(-100, 100)
+messages = st.one_of(
+    st.builds(p.Heartbeat, u32),
+    st.builds(p.Maneuver, st.integers(0, 255), u32),
+    st.builds(p.Powers, st.tuples(*[power] * 6), u32),
+    st.builds(p.Tone, st.integers(0, 65535), st.integers(0, 65535), u32),
+    st.builds(p.Stop, u32),
+    st.builds(p.Telemetry, st.integers(-3000, 3000).map(lambda v: v / 10),
+              st.tuples(*[st.integers(-200, 200)] * 3), st.integers(0, 65535), u32, u32,
+              st.tuples(*[power] * 6), st.integers(0, 255), st.booleans()),
+    st.builds(p.Event, st.integers(0, 255), u32, st.integers(0, 65535)),
+)
+
+
+@given(st.lists(messages, min_size=1, max_size=20), st.integers(1, 50))
+@settings(max_examples=60, deadline=None)
+def test_round_trip_in_any_chunks(batch, chunk) -> None:
+    seq = p.Sequencer()
+    data = b"".join(seq.frame(m) for m in batch)
+    decoder = p.FrameDecoder()
+    out = []
+    for k in range(0, len(data), chunk):
+        out += decoder.feed(data[k:k + chunk])
+    assert [m for _, m in out] == batch
+    assert [s for s, _ in out] == list(range(len(batch)))
+    assert decoder.bad == decoder.skipped == decoder.lost == 0
+
+
+@given(st.binary(max_size=2000))
+@settings(max_examples=200, deadline=None)
+def test_random_bytes_never_crash(noise) -> None:
+    decoder = p.FrameDecoder()
+    frames = decoder.feed(noise)
+    # whatever survives must be a whole, valid frame (the CRC makes accidents rare)
+    for _, msg in frames:
+        assert isinstance(msg, p.Message)
+
+
+@given(st.lists(messages, min_size=3, max_size=10), st.data())
+@settings(max_examples=60, deadline=None)
+def test_corrupted_frames_are_counted_and_dropped(batch, data) -> None:
+    seq = p.Sequencer()
+    frames = [bytearray(seq.frame(m)) for m in batch]
+    bad = data.draw(st.integers(0, len(frames) - 1))
+    byte = data.draw(st.integers(2, len(frames[bad]) - 1))  # anything after the sync
+    frames[bad][byte] ^= data.draw(st.integers(1, 255))
+    decoder = p.FrameDecoder()
+    out = decoder.feed(b"\x00\xa5garbage" + b"".join(frames))
+    expected = [m for k, m in enumerate(batch) if k != bad]
+    got = [m for _, m in out]
+    assert got == expected or (len(got) == len(expected) + 1 and decoder.bad == 0)
+    assert decoder.bad + decoder.skipped >= 1
+    if got == expected and 0 < bad < len(batch) - 1:
+        assert decoder.lost == 1  # the dropped frame's sequence number is missing
+
+
+def test_frame_layout_is_documented() -> None:
+    frame = p.encode(p.Maneuver(10, 0x01020304), 7)
+    assert frame[:5] == bytes((0xA5, 0x5A, 0x02, 7, 5))
+    assert frame[5:10] == bytes((10, 4, 3, 2, 1))
+    import binascii
+    assert int.from_bytes(frame[10:], "little") == binascii.crc_hqx(frame[2:10], 0xFFFF)
+
+
+# --- maneuver map (thesis Table 6) ----------------------------------------------------------
+
+def test_table6_rows_and_combinations(table6) -> None:
+    rows = [m.thesis for m in table6.maneuvers if m.thesis]
+    assert len(rows) == 16
+    assert table6.maneuvers[table6.resolve({"L1", "R1"})].name == "surge forward"
+    assert table6.maneuvers[table6.resolve({"north", "L1", "R1"})].name == \
+        "dive with pitch and surge"
+    assert table6.maneuvers[table6.resolve({"L1"})].name == "left motor forward"
+    assert table6.resolve(set()) is None
+
+
+def test_tones_are_equal_temperament(table6) -> None:
+    tones = {m.name[5:]: m.tone_hz for m in table6.maneuvers if m.tone_hz}
+    names = ["C4", "C#4", "D4", "D#4", "E4", "F4", "F#4", "G4", "G#4", "A4", "A#4", "B4"]
+    assert list(tones) == names
+    for k, name in enumerate(names):  # MIDI 60 + k, A4 = 69 = 440 Hz
+        assert tones[name] == pytest.approx(440 * 2 ** ((60 + k - 69) / 12), abs=0.01)
+
+
+def test_bad_map_names_the_field(tmp_path, vehicle, capsys) -> None:
+    text = open(load_map().path).read().replace("horizontal_port = -100 }",
+                                                "horizontal_prot = -100 }", 1)
+    (tmp_path / "m.toml").write_text(text)
+    assert main(["vehicle-sim", "--maneuvers", str(tmp_path / "m.toml"), "--listen",
+                 "127.0.0.1:0"]) == 2
+    err = capsys.readouterr().err
+    assert "powers.horizontal_prot" in err and err.count("\n") == 1
+
+
+# --- virtual vehicle -------------------------------------------------------------------------
+
+def _quiet(vehicle, table6, **kw) -> VirtualVehicle:
+    return VirtualVehicle(vehicle, table6, sensors=SensorModel(gyro_noise=0.0, accel_noise=0.0),
+                          **kw)
+
+
+def test_watchdog_stops_motors_and_tells(vehicle, table6) -> None:
+    sim = _quiet(vehicle, table6)
+    sim.handle(p.Maneuver(_index(table6, "dive"), 1))
+    assert sim.powers[:4] == (-100,) * 4
+    for _ in range(45):
+        sim.advance(0.01)
+    assert not sim.watchdog and sim.powers[0] == -100
+    for _ in range(10):
+        sim.advance(0.01)
+    assert sim.watchdog and sim.powers == (0,) * 6
+    assert [e.code for e in sim.events] == [1]
+    assert sim.telemetry().watchdog
+    sim.handle(p.Heartbeat(2))
+    assert not sim.watchdog and sim.events[-1].code == 3
+
+
+def test_maneuvers_move_the_vehicle_the_named_way(vehicle, table6) -> None:
+    for name, check in [("dive", lambda s: s.state[2] > 1.05),
+                        ("roll to starboard", lambda s: s.euler_deg[0] > 3),
+                        ("pitch bow up", lambda s: s.euler_deg[1] > 3),
+                        ("surge forward", lambda s: s.state[0] > 0.05)]:
+        sim = _quiet(vehicle, table6)
+        for _ in range(200):
+            sim.handle(p.Maneuver(_index(table6, name), 0))
+            sim.advance(0.01)
+        assert check(sim), name
+
+
+def test_accelerometer_reads_gravity_in_body_axes(vehicle, table6) -> None:
+    roll, pitch = 20.0, -35.0
+    sim = _quiet(vehicle, table6, start=(0, 0, 1, roll, pitch, 0))
+    counts = sim.telemetry().accel  # held still: f = -g in body axes
+    r, t = math.radians(roll), math.radians(pitch)
+    expected = 200 * np.array([math.sin(t), -math.cos(t) * math.sin(r),
+                               -math.cos(t) * math.cos(r)])
+    assert np.abs(np.array(counts) - expected).max() <= 0.5
+    est_roll, est_pitch = tilt_atan2(counts)
+    assert est_roll == pytest.approx(roll, abs=0.5) and est_pitch == pytest.approx(pitch, abs=0.5)
+    thesis_roll, thesis_pitch = tilt_thesis(counts)  # 0.45 x 200 sin(angle)
+    assert thesis_pitch == pytest.approx(90 * math.sin(t), abs=0.3)
+
+
+def test_tone_is_answered(vehicle, table6) -> None:
+    sim = _quiet(vehicle, table6)
+    sim.handle(p.Maneuver(_index(table6, "tone A4"), 0))
+    assert sim.events[-1] == p.Event(2, 0, 440)
+
+
+def test_estimator_follows_the_true_attitude(vehicle, table6) -> None:
+    sim = VirtualVehicle(vehicle, table6)  # with bias and noise
+    est = Estimator()
+    for _ in range(100):  # held still: calibration
+        sim.advance(0.01)
+        est.update(sim.telemetry())
+    assert est.calibrated and est.bias == pytest.approx(sim.sensors.gyro_bias, abs=0.1)
+    # The single-axis gyro measures the body rate r, not the yaw rate psi' = (q sin(phi) +
+    # r cos(phi)) / cos(theta): the thesis's integration equals the true yaw only while level.
+    # So the estimate must equal the integral of the true r (wrapped), within the drift of the
+    # residual bias.
+    integral, yaw_errors, tilt_errors = 0.0, [], []
+    plan = [("right motor forward", 300), (None, 300), ("pitch bow up", 150), (None, 300),
+            ("roll to port", 150), (None, 400)]
+    for name, steps in plan:
+        for _ in range(steps):
+            sim.handle(p.Maneuver(_index(table6, name) if name else p.NO_MANEUVER, 0))
+            sim.advance(0.01)
+            integral += math.degrees(sim.state[12]) * 0.01
+            o = est.update(sim.telemetry())
+            truth = sim.euler_deg
+            yaw_errors.append((o.yaw - integral + 180) % 360 - 180)
+            if name is None:
+                tilt_errors.append(max(abs(o.roll - truth[0]), abs(o.pitch - truth[1])))
+    assert abs(integral) > 20  # it did turn
+    drift = abs(est.bias - sim.sensors.gyro_bias) * len(yaw_errors) * 0.01  # bias error x time
+    assert np.abs(yaw_errors).max() < drift + 0.2
+    assert np.median(tilt_errors) < 2.0  # tilt from gravity: exact at rest, off while swinging
+
+
+def test_yaw_wraps_at_360() -> None:
+    est = Estimator(calibration_samples=1)
+    t = p.Telemetry(0.0, (0, 0, -200), 0, 0, 0, (0,) * 6, 255, False)
+    est.update(t)
+    for k in range(1, 101):  # 100 s at 5 deg/s -> 500 deg -> 140
+        est.update(p.Telemetry(5.0, (0, 0, -200), 0, k * 1000, 0, (0,) * 6, 255, False))
+    assert est.yaw == pytest.approx(140.0)
+
+
+# --- links, station, recording ---------------------------------------------------------------
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+async def _with_sim(sim, body):
+    port = _free_port()
+    server = asyncio.ensure_future(serve(sim, "127.0.0.1", port))
+    await asyncio.sleep(0.2)
+    try:
+        return await body(port)
+    finally:
+        server.cancel()
+
+
+@pytest.mark.parametrize("scheme", ["tcp", "serial"])
+def test_links_carry_commands_and_telemetry(vehicle, table6, scheme) -> None:
+    sim = _quiet(vehicle, table6)
+
+    async def body(port):
+        url = (f"tcp://127.0.0.1:{port}" if scheme == "tcp"
+               else f"serial://socket://127.0.0.1:{port}")
+        link = open_link(url)
+        await link.open()
+        await link.send(p.Maneuver(_index(table6, "surge forward"), 5))
+        kinds = set()
+        for _ in range(50):
+            kinds.add(type(await asyncio.wait_for(link.receive(), 2)))
+        await link.close()
+        return kinds
+
+    kinds = asyncio.run(_with_sim(sim, body))
+    assert p.Telemetry in kinds and p.Truth in kinds
+    assert sim.powers[4:] == (-100, -100)
+
+
+def test_nxt_backend_against_a_fake_brick(vehicle, table6) -> None:
+    import nxt.brick
+
+    from geoauv.station.nxt_link import NxtLink
+
+    sim = _quiet(vehicle, table6)
+    fake = FakeBrick(sim)
+
+    async def body():
+        link = NxtLink("nxt://usb", vehicle, table6, brick=nxt.brick.Brick(fake))
+        await link.open()
+        await link.send(p.Maneuver(_index(table6, "dive with pitch and surge"), 9))
+        applied = sim.powers
+        await link.send(p.Maneuver(_index(table6, "tone G4"), 10))
+        tele = None
+        while not isinstance(tele, p.Telemetry):
+            tele = await asyncio.wait_for(link.receive(), 2)
+        await asyncio.sleep(0.7)  # no command: the station-side watchdog
+        events = []
+        while not link.incoming.empty():
+            msg = link.incoming.get_nowait()
+            if isinstance(msg, p.Event):
+                events.append(msg.code)
+        stopped = sim.powers
+        await link.close()
+        return applied, tele, events, stopped
+
+    applied, tele, events, stopped = asyncio.run(body())
+    # front verticals down through the multiplexer (255 steps), both XL forward on B and C
+    assert applied == (-100, 0, 0, -100, -100, -100)
+    assert fake.tones == [(392, 300)]
+    assert tele.accel[2] == pytest.approx(-200, abs=1) and tele.battery_mv == 8123
+    assert tele.gyro_deg_s == pytest.approx(round(sim.sensors.gyro_bias), abs=1)
+    assert 1 in events and stopped == (0,) * 6
+
+
+def test_station_forwards_page_commands_and_guards_remote(vehicle, table6, tmp_path) -> None:
+    sim = _quiet(vehicle, table6)
+
+    async def body(port):
+        recorder = Recorder(tmp_path / "s.mcap")
+        station = Station(open_link(f"tcp://127.0.0.1:{port}"), vehicle, table6, recorder,
+                          token="secret")
+        urls = []
+        task = asyncio.ensure_future(run_station(station, "127.0.0.1", 0, urls.append))
+        while not urls:
+            await asyncio.sleep(0.05)
+        base = urls[0].split("?")[0]
+        async with ClientSession() as http:
+            async with http.get(base + "api/state") as r:
+                denied = r.status
+            async with http.ws_connect(base + "ws?token=secret") as ws:
+                hello = json.loads((await ws.receive()).data)
+                for _ in range(10):
+                    await ws.send_json({"type": "command", "maneuver": _index(table6, "dive")})
+                    await asyncio.sleep(0.05)
+                await asyncio.sleep(0.7)  # the page goes quiet: the vehicle's watchdog
+            async with http.get(base + "api/state?token=secret") as r:
+                state = await r.json()
+        task.cancel()
+        await asyncio.sleep(0.1)
+        return denied, hello, state
+
+    denied, hello, state = asyncio.run(_with_sim(sim, body))
+    assert denied == 403
+    assert hello["map"]["maneuvers"][0]["buttons"] == ["L1"]
+    assert state["link"]["state"] == "up" and state["link"]["bad"] == 0
+    assert state["telemetry"]["watchdog"] and sim.state[2] > 1.0  # dived, then stopped
+    topics = {t for t, _, _ in read_log(tmp_path / "s.mcap")}
+    assert {"/command", "/telemetry", "/orientation", "/event", "/truth"} <= topics
+
+
+def test_recording_survives_a_crash(tmp_path) -> None:
+    rec = Recorder(tmp_path / "a.mcap")
+    import time
+    for k in range(30):
+        rec.write("/event", {"code": 2, "name": "tone played", "value": k})
+        time.sleep(0.05)  # 1.5 s: at least one flush after a second
+    shutil.copy(tmp_path / "a.mcap", tmp_path / "crash.mcap")  # the file as a crash leaves it
+    values = [d["value"] for _, _, d in read_log(tmp_path / "crash.mcap")]
+    assert values == list(range(len(values))) and len(values) >= 20 - 1
+    rec.close()
+    assert len(list(read_log(tmp_path / "a.mcap"))) == 30
+    (csv_file,) = export_csv(tmp_path / "a.mcap", tmp_path / "csv")
+    lines = csv_file.read_text().splitlines()
+    assert lines[0] == "time_s,code,name,value" and len(lines) == 31
+
+
+def test_mission_fly_streams_a_plan(tmp_path, capsys) -> None:
+    mission = tmp_path / "short.toml"
+    mission.write_text('[mission]\nname = "short heave"\nvehicle = "lauv"\n'
+                       'reparameterization = "quintic"\n[start]\nposition_m = [0.0, 0.0, 1.0]\n'
+                       'euler_deg = [0.0, 0.0, 0.0]\n[[segment]]\nname = "down"\n'
+                       'motion = "heave"\namount = 0.1\nduration_s = 4.0\n')
+    vehicle = Vehicle.load("lauv")
+    sim = VirtualVehicle(vehicle, load_map(vehicle=vehicle))
+    port = _free_port()
+
+    import threading
+    loop = asyncio.new_event_loop()
+    thread = threading.Thread(target=lambda: loop.run_until_complete(
+        serve(sim, "127.0.0.1", port)), daemon=True)
+    thread.start()
+    import time
+    time.sleep(0.3)
+    out = tmp_path / "fly"
+    assert main(["mission", "fly", str(mission), "--link", f"tcp://127.0.0.1:{port}",
+                 "--http", "127.0.0.1:0", "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["samples"] > 300 and not summary["stopped"]
+    assert summary["max_position_error_m"] < 0.05  # 0.1 m heave, open loop, whole powers
+    assert (out / "flight.png").stat().st_size > 20000
+    assert any(t == "/command" for t, _, _ in read_log(out / "session.mcap"))
+    loop.call_soon_threadsafe(loop.stop)
+
+
+@pytest.mark.parametrize(("argv", "message"), [
+    (["station", "--link", "ftp://x"], "expected tcp://HOST:PORT"),
+    (["station", "--link", "tcp://127.0.0.1:1", "--http", "0.0.0.0:8000"], "--allow-remote"),
+    (["log", "export", "nothing.mcap", "--out", "x"], "no such recording"),
+])
+def test_station_errors_are_one_line(argv, message, capsys, tmp_path, monkeypatch) -> None:
+    monkeypatch.chdir(tmp_path)
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1
