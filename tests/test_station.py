@@ -10,6 +10,8 @@ import json
 import math
 import shutil
 import socket
+import threading
+import time
 
 import numpy as np
 import pytest
@@ -347,7 +349,6 @@ def test_station_forwards_page_commands_and_guards_remote(vehicle, table6, tmp_p
 
 def test_recording_survives_a_crash(tmp_path) -> None:
     rec = Recorder(tmp_path / "a.mcap")
-    import time
     for k in range(30):
         rec.write("/event", {"code": 2, "name": "tone played", "value": k})
         time.sleep(0.05)  # 1.5 s: at least one flush after a second
@@ -371,12 +372,9 @@ def test_mission_fly_streams_a_plan(tmp_path, capsys) -> None:
     sim = VirtualVehicle(vehicle, load_map(vehicle=vehicle))
     port = _free_port()
 
-    import threading
     loop = asyncio.new_event_loop()
-    thread = threading.Thread(target=lambda: loop.run_until_complete(
-        serve(sim, "127.0.0.1", port)), daemon=True)
-    thread.start()
-    import time
+    threading.Thread(target=loop.run_forever, daemon=True).start()
+    server = asyncio.run_coroutine_threadsafe(serve(sim, "127.0.0.1", port), loop)
     time.sleep(0.3)
     out = tmp_path / "fly"
     assert main(["mission", "fly", str(mission), "--link", f"tcp://127.0.0.1:{port}",
@@ -386,6 +384,7 @@ def test_mission_fly_streams_a_plan(tmp_path, capsys) -> None:
     assert summary["max_position_error_m"] < 0.05  # 0.1 m heave, open loop, whole powers
     assert (out / "flight.png").stat().st_size > 20000
     assert any(t == "/command" for t, _, _ in read_log(out / "session.mcap"))
+    server.cancel()
     loop.call_soon_threadsafe(loop.stop)
 
 
@@ -399,3 +398,30 @@ def test_station_errors_are_one_line(argv, message, capsys, tmp_path, monkeypatc
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert message in err and err.count("\n") == 1
+
+
+def test_replay_plays_a_recording_back(tmp_path, vehicle, table6) -> None:
+    from geoauv.station.replay import ReplayLink
+
+    rec = Recorder(tmp_path / "r.mcap")
+    start = 1_000_000_000_000
+    for k in range(20):  # 20 frames 10 ms apart: 5 still (calibration), then 10 deg/s
+        rec.write("/telemetry", {"gyro_deg_s": 0.0 if k < 5 else 10.0, "accel": [0, 0, -200],
+                                 "battery_mv": 1,
+                                 "vehicle_ms": 10 * k, "echo_ms": 0, "powers": [0] * 6,
+                                 "maneuver": 255, "watchdog": False}, start + k * 10_000_000)
+    rec.close()
+
+    async def body():
+        link = ReplayLink(tmp_path / "r.mcap", speed=4.0)
+        station = Station(link, vehicle, table6)
+        station.estimator.calibration_samples = 5
+        clock = asyncio.get_running_loop().time()
+        await link.open()
+        for _ in range(20):
+            station.handle_vehicle(await asyncio.wait_for(link.receive(), 2))
+        return asyncio.get_running_loop().time() - clock, station
+
+    elapsed, station = asyncio.run(body())
+    assert elapsed == pytest.approx(0.19 / 4, abs=0.03)  # recorded pace, 4 x faster
+    assert station.state["orientation"]["yaw"] == pytest.approx(10.0 * 15 * 0.01)

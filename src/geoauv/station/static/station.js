@@ -4,12 +4,15 @@
 import * as THREE from "./vendor/three.module.min.js";
 
 const query = new URLSearchParams(location.search);
-const RATE_HZ = Number(query.get("rate") || 20);
+const RATE_HZ = Number(query.get("rate") || 20);  // command rate
+const FPS = Number(query.get("fps") || 30);  // 3-D view frame rate (software WebGL is costly)
 const token = query.get("token");
 const G = (window.geoauv = {
   config: null, snapshot: null, source: "none", maneuver: null, sent: 0,
   telemetryLatency: [], keys: new Set(), keyboardArmed: false, padIndex: null,
 });
+
+const history = [];  // [t (s), roll, pitch, yaw] of the last 20 s
 
 // ---------- connection ----------
 const wsUrl = `${location.protocol === "https:" ? "wss" : "ws"}://${location.host}/ws` +
@@ -22,7 +25,8 @@ ws.onmessage = (ev) => {
   else if (msg.type === "telemetry") {
     G.telemetryLatency.push(nowMs() - msg.arrived);
     if (G.telemetryLatency.length > 20000) G.telemetryLatency.shift();
-    G.snapshot = msg; show(msg);
+    G.snapshot = msg; G.fresh = true;
+    if (msg.orientation) history.push([performance.now() / 1000, msg.orientation.roll, msg.orientation.pitch, msg.orientation.yaw]);
   } else if (msg.type === "event") { addEvent(msg); }
 };
 ws.onclose = () => setBadge("link", "page: disconnected from the station", "down");
@@ -142,11 +146,19 @@ function resize() {
   const c = renderer.domElement; const w = c.clientWidth, h = c.clientHeight;
   renderer.setSize(w, h, false); camera.aspect = w / Math.max(h, 1); camera.updateProjectionMatrix();
 }
-function render() { renderer.render(scene, camera); requestAnimationFrame(render); }
+let lastPlot = 0, lastFrame = 0;
+function render(now) {  // the display follows the newest telemetry, at most FPS times a second
+  requestAnimationFrame(render);
+  if (now - lastFrame < 1000 / FPS - 1) return;
+  lastFrame = now;
+  if (G.fresh) { G.fresh = false; show(G.snapshot); }
+  if (now - lastPlot > 100) { lastPlot = now; plot(); }
+  renderer.render(scene, camera);
+}
 
 // ---------- display ----------
-const history = [];
 function show(s) {
+  G.shown = s;  // what the page displays now (tests compare it with the vehicle's truth)
   const o = s.orientation, link = s.link;
   setBadge("link", `link ${link.url}: ${link.state}`, link.state);
   document.getElementById("rtt").textContent = `round trip: ${link.round_trip_ms ?? "–"} ms`;
@@ -176,9 +188,6 @@ function show(s) {
     document.getElementById("truth").textContent =
       `virtual vehicle truth: roll ${s.truth.roll.toFixed(1)}, pitch ${s.truth.pitch.toFixed(1)}, yaw ${((s.truth.yaw + 360) % 360).toFixed(1)}; depth ${s.truth.z.toFixed(2)} m`;
   }
-  history.push([performance.now() / 1000, o.roll, o.pitch, o.yaw]);
-  while (history.length && history[0][0] < history[history.length - 1][0] - 20) history.shift();
-  plot();
 }
 
 function gauge(id, deg) {
@@ -190,6 +199,7 @@ function gauge(id, deg) {
 }
 
 function plot() {
+  while (history.length && history[0][0] < history[history.length - 1][0] - 20) history.shift();
   const c = document.getElementById("plot"), g = c.getContext("2d");
   g.clearRect(0, 0, c.width, c.height);
   if (history.length < 2) return;

@@ -1,0 +1,75 @@
+"""Station latency, page to vehicle and vehicle to page, over a minute at 100 Hz.
+
+Run: ``make bench`` or ``.venv/bin/python benchmarks/bench_station.py [--seconds 60]``
+(needs Debian's chromium and chromium-driver). Everything runs on this machine, one clock:
+
+* command: from the page reading the (fake, W3C-standard) gamepad and sending its maneuver
+  (the page's clock, performance.timeOrigin + now) to the Maneuver frame decoded at the
+  virtual vehicle (time.time()), over WebSocket -> station -> TCP link;
+* telemetry: from the Telemetry frame decoded at the station to the page's WebSocket handler.
+
+The page sends commands at ?rate=100 (100 Hz); telemetry is 100 Hz. Also saves a screenshot
+of the page to docs/figures/station.png.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import numpy as np
+
+from geoauv.station import protocol as p
+from geoauv.station.headless import chromium, start_system
+
+PAD = """
+const pad = {id: 'bench pad', index: 0, connected: true, mapping: 'standard', timestamp: 0,
+  axes: [0, 0, 0, 0], buttons: Array.from({length: 17}, () => ({pressed: false, value: 0}))};
+window.__pad = pad; navigator.getGamepads = () => [pad];
+const ev = new Event('gamepadconnected'); ev.gamepad = pad; window.dispatchEvent(ev);
+setInterval(() => {
+  const b = pad.buttons[15]; b.pressed = !b.pressed; b.value = +b.pressed;
+}, 500);
+"""
+
+
+def _stats(label: str, values: list[float]) -> None:
+    a = np.array(values)
+    print(f"  {label:<44} median {statistics.median(a):6.2f} ms, 99th percentile "
+          f"{np.percentile(a, 99):6.2f} ms, max {a.max():6.1f} ms ({a.size} samples)")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--seconds", type=float, default=60.0)
+    args = parser.parse_args()
+    arrivals: dict[int, float] = {}
+
+    def on_frame(seq: int, msg: p.Message) -> None:
+        if isinstance(msg, p.Maneuver):
+            arrivals[msg.sent_ms] = time.time() * 1000.0
+
+    system = start_system(on_frame)
+    station = system.station
+    driver = chromium()
+    try:
+        driver.get(system.url + "?rate=100")
+        while not driver.execute_script("return !!window.geoauv.snapshot"):
+            time.sleep(0.1)
+        driver.execute_script(PAD + "window.geoauv.telemetryLatency = [];")
+        station.page_times.clear()
+        time.sleep(args.seconds)
+        telemetry = driver.execute_script("return window.geoauv.telemetryLatency")
+        driver.save_screenshot("docs/figures/station.png")
+    finally:
+        driver.quit()
+    commands = [arrivals[k] - t for k, t in list(station.page_times.items()) if k in arrivals]
+    print(f"station latency over {args.seconds:g} s (page commands at 100 Hz, telemetry 100 Hz; "
+          f"{station.commands} commands forwarded):")
+    _stats("command: page gamepad read -> vehicle frame", commands)
+    _stats("telemetry: station frame -> page", telemetry)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,66 @@
+"""The whole system in one process, for tests and benchmarks: the virtual LAUV, the station
+and a headless Chromium (Debian's chromium and chromium-driver, driven by Selenium)."""
+
+from __future__ import annotations
+
+import asyncio
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from geoauv.station import protocol as p
+from geoauv.station.links import open_link
+from geoauv.station.maneuvers import ManeuverMap, load_map
+from geoauv.station.server import Station, run_station
+from geoauv.station.virtual import VirtualVehicle, serve
+from geoauv.vehicle import Vehicle
+
+CHROMIUM, DRIVER = "/usr/bin/chromium", "/usr/bin/chromedriver"
+CHROMIUM_FLAGS = ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage",
+                  "--disable-background-networking", "--disable-component-update",
+                  "--no-first-run", "--window-size=1400,850")
+
+
+@dataclass
+class System:
+    sim: VirtualVehicle
+    station: Station
+    table: ManeuverMap
+    url: str
+
+
+def _in_thread(factory) -> None:
+    loop = asyncio.new_event_loop()
+    threading.Thread(target=lambda: loop.run_until_complete(factory()), daemon=True).start()
+
+
+def _wait_for(items: list) -> None:
+    while not items:
+        time.sleep(0.05)
+
+
+def start_system(on_frame: Callable[[int, p.Message], None] | None = None) -> System:
+    """Virtual LAUV and station on free localhost ports, each in its own thread."""
+    vehicle = Vehicle.load("lauv")
+    table = load_map(vehicle=vehicle)
+    sim = VirtualVehicle(vehicle, table)
+    ports, urls = [], []
+    _in_thread(lambda: serve(sim, "127.0.0.1", 0, ports.append, on_frame))
+    _wait_for(ports)
+    station = Station(open_link(f"tcp://127.0.0.1:{ports[0]}"), vehicle, table)
+    _in_thread(lambda: run_station(station, "127.0.0.1", 0, urls.append))
+    _wait_for(urls)
+    return System(sim, station, table, urls[0])
+
+
+def chromium():
+    """A headless Chromium WebDriver (Selenium, the system's chromedriver)."""
+    from selenium import webdriver
+    from selenium.webdriver.chrome.service import Service
+
+    options = webdriver.ChromeOptions()
+    options.binary_location = CHROMIUM
+    for flag in CHROMIUM_FLAGS:
+        options.add_argument(flag)
+    return webdriver.Chrome(service=Service(DRIVER), options=options)
