@@ -75,6 +75,12 @@ def test_gamepad_press_drives_the_vehicle_and_the_page_follows(system) -> None:
     assert _wait(lambda: sim.maneuver == 255, 5)
     time.sleep(1.0)
     assert not sim.watchdog
+    # a hidden tab stops the commands: the watchdog fires; visible again, it clears
+    driver.execute_script("Object.defineProperty(document, 'visibilityState', "
+                          "{configurable: true, get: () => 'hidden'})")
+    assert _wait(lambda: sim.watchdog, 5)
+    driver.execute_script("delete document.visibilityState")
+    assert _wait(lambda: not sim.watchdog, 5)
 
 
 def test_unplugged_pad_stops_commands_and_keyboard_takes_over(system) -> None:

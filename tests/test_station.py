@@ -392,12 +392,16 @@ def test_mission_fly_streams_a_plan(tmp_path, capsys) -> None:
     (["station", "--link", "ftp://x"], "expected tcp://HOST:PORT"),
     (["station", "--link", "tcp://127.0.0.1:1", "--http", "0.0.0.0:8000"], "--allow-remote"),
     (["log", "export", "nothing.mcap", "--out", "x"], "no such recording"),
+    (["station", "--link", f"tcp://127.0.0.1:{_free_port()}", "--http", "127.0.0.1:0"],
+     "cannot connect"),
 ])
 def test_station_errors_are_one_line(argv, message, capsys, tmp_path, monkeypatch) -> None:
     monkeypatch.chdir(tmp_path)
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert message in err and err.count("\n") == 1
+    sessions = tmp_path / "runs" / "sessions"
+    assert not sessions.exists() or not any(sessions.iterdir())  # no empty recording left
 
 
 def test_replay_plays_a_recording_back(tmp_path, vehicle, table6) -> None:

@@ -155,8 +155,11 @@ def run_station_cmd(args: argparse.Namespace) -> int:
         if args.open:
             webbrowser.open(url)
 
-    with contextlib.suppress(KeyboardInterrupt):
-        asyncio.run(run_station(station, host, port, ready))
+    try:
+        with contextlib.suppress(KeyboardInterrupt):
+            asyncio.run(run_station(station, host, port, ready))
+    finally:
+        recorder.discard_if_empty()
     return 0
 
 
@@ -257,6 +260,8 @@ def run_fly(args: argparse.Namespace) -> int:
         asyncio.run(main())
     except KeyboardInterrupt:
         print("stopped: the vehicle's watchdog stops its motors within 0.5 s")
+    finally:
+        recorder.discard_if_empty()
     result.update(mission=mission.name, link=args.link, stopped=station.stopped)
     (folder / "summary.json").write_text(json.dumps(result, indent=2) + "\n")
     errors = result.get("max_attitude_error_deg")

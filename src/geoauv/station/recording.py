@@ -77,8 +77,15 @@ class Recorder:
         self._flushed = time.monotonic()
 
     def close(self) -> None:
-        self._writer.finish()
-        self._file.close()
+        if not self._file.closed:
+            self._writer.finish()
+            self._file.close()
+
+    def discard_if_empty(self) -> None:
+        """Close, and delete the file when nothing was recorded (e.g. the link never opened)."""
+        self.close()
+        if self.count == 0:
+            self.path.unlink(missing_ok=True)
 
 
 def read_log(path: str | Path) -> Iterator[tuple[str, int, dict]]:

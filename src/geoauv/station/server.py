@@ -193,7 +193,7 @@ async def run_station(station: Station, host: str, port: int,
                       ready: Callable[[str], None] | None = None,
                       until: asyncio.Future | None = None) -> None:
     """Open the link, serve the page and pump telemetry until cancelled (or ``until`` is done)."""
-    await station.link.open()
+    await station.link.open()  # a link that cannot open raises one clear InputError here
     station.state["link"] = "up"
     runner = web.AppRunner(station.app())
     await runner.setup()
