@@ -429,3 +429,19 @@ def test_replay_plays_a_recording_back(tmp_path, vehicle, table6) -> None:
     elapsed, station = asyncio.run(body())
     assert elapsed == pytest.approx(0.19 / 4, abs=0.03)  # recorded pace, 4 x faster
     assert station.state["orientation"]["yaw"] == pytest.approx(10.0 * 15 * 0.01)
+
+
+def test_commands_take_effect_at_their_arrival_instant(vehicle, table6) -> None:
+    dive = p.Maneuver(_index(table6, "dive"), 0)
+    speeds = []
+    for at in (0.0, 0.005):
+        sim = _quiet(vehicle, table6)
+        sim.held = False
+        sim.schedule(dive, at)
+        sim.advance(0.01)
+        speeds.append(sim.state[9])  # heave velocity: about (thrust - buoyancy) t / m3
+    start = _quiet(vehicle, table6)
+    start.held = False
+    start.advance(0.01)  # no command: buoyancy alone
+    pushed = [v - start.state[9] for v in speeds]
+    assert pushed[1] == pytest.approx(0.5 * pushed[0], rel=0.05)

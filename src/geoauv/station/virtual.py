@@ -71,6 +71,7 @@ class VirtualVehicle:
         self._thrust = np.zeros(6)
         self._rhs = make_rhs(vehicle, lambda t: self._thrust)
         self._accel = np.zeros(3)
+        self._pending: list[tuple[float, p.Message]] = []
 
     # -- commands --------------------------------------------------------------------------
     def handle(self, msg: p.Message) -> None:
@@ -119,15 +120,22 @@ class VirtualVehicle:
         self.events.append(p.Event(code, int(self.clock * 1000) & 0xFFFFFFFF, value))
 
     # -- physics ---------------------------------------------------------------------------
+    def schedule(self, msg: p.Message, at: float) -> None:
+        """A command that arrived at vehicle time ``at`` (s), applied by ``advance`` at its
+        1 ms sub-step rather than at the next 10 ms tick (no tick jitter on command timing)."""
+        self._pending.append((at, msg))
+
     def advance(self, dt: float) -> None:
         """Integrate the dynamics for dt seconds; fire the watchdog when commands stop."""
-        if self.held:
-            self.clock += dt
-            return
         steps = max(1, math.ceil(dt / SUBSTEP_S - 1e-9))
         h = dt / steps
         y = self.state
-        for _ in range(steps):
+        for k in range(steps):
+            while self._pending and self._pending[0][0] <= self.clock + k * h + 1e-12:
+                self.state = y
+                self.handle(self._pending.pop(0)[1])
+            if self.held:
+                continue
             k1 = np.array(self._rhs(0.0, y))
             k2 = np.array(self._rhs(0.0, y + 0.5 * h * k1))
             k3 = np.array(self._rhs(0.0, y + 0.5 * h * k2))
@@ -138,6 +146,8 @@ class VirtualVehicle:
         self.state = y
         self._accel = np.array(self._rhs(0.0, y))[7:10]
         self.clock += dt
+        while self._pending and self._pending[0][0] <= self.clock:
+            self.handle(self._pending.pop(0)[1])
         idle = self.clock - self.last_command if self.last_command is not None else 0.0
         if self.last_command is not None and idle > WATCHDOG_S and not self.watchdog:
             self.watchdog = True
@@ -196,6 +206,7 @@ async def serve(sim: VirtualVehicle, host: str, port: int,
     clients: set[asyncio.StreamWriter] = set()
     decoder = p.FrameDecoder()
     out = p.Sequencer()
+    tick_wall = time.monotonic()  # wall time at which the simulation clock was sim.clock
 
     async def client(reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
         clients.add(writer)
@@ -204,7 +215,7 @@ async def serve(sim: VirtualVehicle, host: str, port: int,
                 for seq, msg in decoder.feed(data):
                     if on_frame:
                         on_frame(seq, msg)
-                    sim.handle(msg)
+                    sim.schedule(msg, sim.clock + time.monotonic() - tick_wall)
         except ConnectionError:
             pass
         finally:
@@ -222,6 +233,7 @@ async def serve(sim: VirtualVehicle, host: str, port: int,
             ticks += 1
             await asyncio.sleep(max(0.0, start + ticks * period - time.monotonic()))
             sim.advance(period)
+            tick_wall = time.monotonic()
             frames = [out.frame(sim.telemetry()), out.frame(sim.truth())]
             frames += [out.frame(e) for e in sim.events]
             sim.events.clear()
