@@ -69,8 +69,8 @@ class NxtLink:
         if self._brick is None:
             self._brick = await asyncio.to_thread(self._find)
         await asyncio.to_thread(self._setup)
-        loop = asyncio.get_running_loop()
-        threading.Thread(target=self._poll, args=(loop,), daemon=True).start()
+        self._loop = asyncio.get_running_loop()
+        threading.Thread(target=self._poll, daemon=True).start()
 
     def _find(self):
         try:
@@ -163,8 +163,8 @@ class NxtLink:
         self._loop.call_soon_threadsafe(self.incoming.put_nowait,
                                         p.Event(code, self._now_ms(), value))
 
-    def _poll(self, loop: asyncio.AbstractEventLoop) -> None:
-        self._loop = loop
+    def _poll(self) -> None:
+        loop = self._loop
         battery, battery_at = 0, 0.0
         while not self._stop.is_set():
             began = time.monotonic()
