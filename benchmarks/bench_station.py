@@ -58,7 +58,7 @@ def main() -> None:
         while not driver.execute_script("return !!window.geoauv.snapshot"):
             time.sleep(0.1)
         driver.execute_script(PAD + "window.geoauv.telemetryLatency = [];")
-        station.page_times.clear()
+        station.page_times = {}  # start measuring now
         time.sleep(args.seconds)
         telemetry = driver.execute_script("return window.geoauv.telemetryLatency")
         driver.save_screenshot("docs/figures/station.png")

@@ -445,3 +445,21 @@ def test_commands_take_effect_at_their_arrival_instant(vehicle, table6) -> None:
     start.advance(0.01)  # no command: buoyancy alone
     pushed = [v - start.state[9] for v in speeds]
     assert pushed[1] == pytest.approx(0.5 * pushed[0], rel=0.05)
+
+
+def test_page_port_in_use_is_one_line(vehicle, table6, tmp_path, capsys) -> None:
+    sim = _quiet(vehicle, table6)
+
+    async def body(port):
+        with socket.socket() as busy:
+            busy.bind(("127.0.0.1", 0))
+            busy.listen()
+            http = busy.getsockname()[1]
+            return await asyncio.to_thread(main, [
+                "station", "--link", f"tcp://127.0.0.1:{port}", "--http", f"127.0.0.1:{http}",
+                "--record", str(tmp_path / "s.mcap")])
+
+    assert asyncio.run(_with_sim(sim, body)) == 2
+    err = capsys.readouterr().err
+    assert "cannot serve the page" in err and err.count("\n") == 1
+    assert not (tmp_path / "s.mcap").exists()

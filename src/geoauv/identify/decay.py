@@ -74,7 +74,6 @@ class DecayFit:
     residual_rms: float  # rad/s
     records: tuple[Record, ...]
     fitted: tuple[Array, ...]  # rad/s, model rate at each record's times
-    vehicle: Vehicle  # the model vehicle with the fitted values
 
     def value(self, name: str) -> float:
         return float(self.values[self.names.index(name)])
@@ -299,7 +298,7 @@ def _summarise(res, names: list[str], model, records: tuple[Record, ...],
     values[:drags] = np.exp(res.x[:drags])
     sigma[:drags] *= values[:drags]
     low[:drags], high[:drags] = np.exp(low[:drags]), np.exp(high[:drags])
-    vehicle, fitted = model(res.x)
+    _, fitted = model(res.x)
     return DecayFit(names=tuple(names), values=values, sigma=sigma,
                     interval=np.column_stack((low, high)), residual_rms=float(np.sqrt(s2)),
-                    records=records, fitted=tuple(fitted), vehicle=vehicle)
+                    records=records, fitted=tuple(fitted))

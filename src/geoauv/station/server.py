@@ -25,6 +25,7 @@ from pathlib import Path
 
 from aiohttp import WSMsgType, web
 
+from geoauv.errors import InputError
 from geoauv.station import protocol as p
 from geoauv.station.estimator import Estimator
 from geoauv.station.maneuvers import TONE_MS, ManeuverMap
@@ -49,7 +50,8 @@ class Station:
         self.last_telemetry: float | None = None
         self.state: dict = {"link": "connecting", "orientation": None, "truth": None,
                             "telemetry": None, "round_trip_ms": None, "events": []}
-        self.page_times: dict[int, float] = {}  # sent_ms -> page time (benchmarks)
+        self.page_times: dict[int, float] | None = None  # sent_ms -> page time, when a
+        # benchmark asks for it (set it to {}); off by default: it would grow all session
         self.commands = 0
         self.stopped = False
 
@@ -114,7 +116,7 @@ class Station:
             index = data.get("maneuver")
             valid = isinstance(index, int) and 0 <= index < len(self.maneuvers.maneuvers)
             index = index if valid else p.NO_MANEUVER
-            if isinstance(data.get("t_page"), int | float):
+            if self.page_times is not None and isinstance(data.get("t_page"), int | float):
                 self.page_times[sent] = float(data["t_page"])
             await self.link.send(p.Maneuver(index, sent))
             self.commands += 1
@@ -198,7 +200,13 @@ async def run_station(station: Station, host: str, port: int,
     runner = web.AppRunner(station.app())
     await runner.setup()
     site = web.TCPSite(runner, host, port)
-    await site.start()
+    try:
+        await site.start()
+    except OSError as exc:
+        await station.link.close()
+        await runner.cleanup()
+        raise InputError(f"--http {host}:{port}: cannot serve the page: "
+                         f"{exc.strerror or exc}") from None
     bound = runner.addresses[0][1]
     url = f"http://{'127.0.0.1' if host in ('127.0.0.1', 'localhost') else host}:{bound}/"
     if station.token:
