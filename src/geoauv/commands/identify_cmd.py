@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from geoauv.cli import emit_json, out_dir
-from geoauv.errors import InputError
+from geoauv.errors import GeoauvError, InputError
 from geoauv.identify.components import estimate, load_components
 from geoauv.identify.decay import ballasted, fit_decay, load_decay
 from geoauv.identify.project import identify_project, vehicle_toml, with_axis_inertia
@@ -218,10 +218,14 @@ def run_vehicle(args: argparse.Namespace) -> int:
         target.parent.mkdir(parents=True, exist_ok=True)
         partial = target.with_suffix(".toml.partial")
         partial.write_text(text, encoding="utf-8")
-        partial.replace(target)
     except OSError as exc:
         raise InputError(f"--out {args.out}: cannot write: {exc.strerror}") from None
-    Vehicle.load(target)  # what we wrote must load
+    try:
+        Vehicle.load(partial)  # what we write must load, before it replaces anything
+    except GeoauvError:
+        partial.unlink()
+        raise
+    partial.replace(target)
     if args.figures:
         from geoauv.identify.figures import plot_decay, plot_tow
 
