@@ -94,5 +94,5 @@ class FakeBrick:
                 powers.append(round(sign * speed * 100 / 255))
             else:
                 powers.append(self.outputs.get("ABC".index(t.port), 0))
-        self.sim._set_powers(tuple(powers))
+        self.sim._set(tuple(powers))
         self.sim.held = False

@@ -360,6 +360,8 @@ def test_recording_survives_a_crash(tmp_path) -> None:
     (csv_file,) = export_csv(tmp_path / "a.mcap", tmp_path / "csv")
     lines = csv_file.read_text().splitlines()
     assert lines[0] == "time_s,code,name,value" and len(lines) == 31
+    (tmp_path / "file").write_text("")
+    assert main(["log", "export", str(tmp_path / "a.mcap"), "--out", str(tmp_path / "file")]) == 2
 
 
 def test_mission_fly_streams_a_plan(tmp_path, capsys) -> None:

@@ -21,7 +21,7 @@ from geoauv import se3
 from geoauv.allocation import Allocator, thrust_to_power
 from geoauv.errors import InputError, PlanError
 from geoauv.feasibility import MotionReport, check_plan, shortest_duration
-from geoauv.mission import Mission, check_decoupling
+from geoauv.mission import Mission, check_decoupling, load_mission
 from geoauv.motion import Plan
 from geoauv.simulate import TRAJECTORY_COLUMNS, SimulationResult, integrate, write_table
 from geoauv.vehicle import Vehicle
@@ -49,6 +49,18 @@ def plan_mission(mission: Mission, vehicle: Vehicle | None = None) -> Planned:
     for report in reports:
         _raise_if_infeasible(vehicle, plan, report)
     return Planned(mission, vehicle, plan, reports)
+
+
+def plan_mission_ref(mission_ref: str, vehicle_ref: str | None = None) -> Planned:
+    """Plan a built-in mission or mission file, flying ``vehicle_ref`` (a shipped name or file)
+    instead of the mission's vehicle when given; the mission's failed thrusters apply."""
+    mission = load_mission(mission_ref)
+    if not vehicle_ref:
+        return plan_mission(mission)
+    vehicle = Vehicle.load(vehicle_ref)
+    if mission.failed_thrusters:
+        vehicle = vehicle.without_thrusters(mission.failed_thrusters)
+    return plan_mission(mission, vehicle)
 
 
 def _raise_if_infeasible(vehicle: Vehicle, plan: Plan, report: MotionReport) -> None:

@@ -46,7 +46,12 @@ class Reader:
             raise self.fail(key, value, "true or false")
         return value
 
-    def number(self, key: str, unit: str, positive: bool = False, nonneg: bool = False) -> float:
+    def number(self, key: str, unit: str, positive: bool = False, nonneg: bool = False,
+               default: object = ...) -> float:
+        """A number in ``unit``; ``default`` (returned as is, e.g. None) when absent."""
+        if default is not ... and key not in self.data:
+            self.used.add(key)
+            return default  # type: ignore[return-value]
         value = self.get(key)
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise self.fail(key, value, f"a number ({unit})")

@@ -12,7 +12,12 @@ from geoauv.cli import emit_json, out_dir
 from geoauv.errors import GeoauvError, InputError
 from geoauv.identify.components import estimate, load_components
 from geoauv.identify.decay import ballasted, fit_decay, load_decay
-from geoauv.identify.project import identify_project, vehicle_toml, with_axis_inertia
+from geoauv.identify.project import (
+    format_vector,
+    identify_project,
+    vehicle_toml,
+    with_axis_inertia,
+)
 from geoauv.identify.tow import analyse, load_tow
 from geoauv.vehicle import Vehicle
 
@@ -183,11 +188,11 @@ def run_added_mass(args: argparse.Namespace) -> int:
           f"{props.volume * 1e3:.4g} +- {sig['volume'] * 1e3:.2g} L")
     print(f"  weight W {props.weight:.4g} N, buoyancy B {props.buoyancy:.4g} N, "
           f"B - W = {props.net_buoyancy:.4g} N")
-    print(f"  centre of gravity {_v(props.center_of_gravity)} m, centre of buoyancy "
-          f"{_v(props.center_of_buoyancy)} m (file frame); C_B - C_G = "
-          f"{_v(props.center_of_buoyancy - props.center_of_gravity)} m")
-    print(f"  rigid-body inertia about C_G {_v(props.inertia)} kg m^2 (products "
-          f"{_v(props.products_of_inertia)}, neglected)")
+    print(f"  centre of gravity {format_vector(props.center_of_gravity, 4)} m, centre of buoyancy "
+          f"{format_vector(props.center_of_buoyancy, 4)} m (file frame); C_B - C_G = "
+          f"{format_vector(props.center_of_buoyancy - props.center_of_gravity, 4)} m")
+    print(f"  rigid-body inertia about C_G {format_vector(props.inertia, 4)} kg m^2 (products "
+          f"{format_vector(props.products_of_inertia, 4)}, neglected)")
     head = f"  {'':4} {'rigid':>9} {'added':>9} {'total':>9} {'+-':>8}"
     print(head + (f" {other.name:>9} {'ratio':>6}" if other else ""))
     rigid = np.concatenate((np.full(3, props.mass), props.inertia))
@@ -200,10 +205,6 @@ def run_added_mass(args: argparse.Namespace) -> int:
         print(line)
     print("  (kg for m, kg m^2 for j; +- is 1 sigma: component sigmas and strip-theory spread)")
     return 0
-
-
-def _v(values) -> str:
-    return "[" + ", ".join(f"{0.0 if abs(x) < 1e-12 else x:.4g}" for x in values) + "]"
 
 
 def run_vehicle(args: argparse.Namespace) -> int:
@@ -237,8 +238,9 @@ def run_vehicle(args: argparse.Namespace) -> int:
     v = result.vehicle
     print(f"wrote {target}: vehicle {v.name}, mass {v.mass:.4g} kg, B - W = "
           f"{v.net_buoyancy:.4g} N")
-    print(f"  metric {_v(np.diag(v.metric))}")
-    print(f"  drag   {_v(v.drag)} (+- {_v(result.drag_sigma)}, 1 sigma)")
+    print(f"  metric {format_vector(np.diag(v.metric), 4)}")
+    print(f"  drag   {format_vector(v.drag, 4)} "
+          f"(+- {format_vector(result.drag_sigma, 4)}, 1 sigma)")
     print(f"  try: geoauv vehicle show {target}; geoauv mission run mission1 --vehicle {target}")
     return 0
 

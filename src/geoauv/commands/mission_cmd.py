@@ -11,8 +11,7 @@ from geoauv.cli import check_out_dir, emit_json
 from geoauv.errors import InputError
 from geoauv.feasibility import shortest_duration
 from geoauv.mission import builtin_missions, load_mission
-from geoauv.runner import DEFAULT_RTOL, Planned, fly, plan_mission, summary, write_outputs
-from geoauv.vehicle import Vehicle
+from geoauv.runner import DEFAULT_RTOL, fly, plan_mission_ref, summary, write_outputs
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -30,7 +29,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "the whole motion, and inside the thrust limits; print each segment's peak thrust and "
         "the shortest duration its thrust limits allow. Exit code 2 on the first problem.")
     check.add_argument("mission", metavar="NAME|FILE")
-    _vehicle_override(check)
+    add_vehicle_override(check)
     check.add_argument("--json", action="store_true", help="print JSON")
     check.set_defaults(run=run_check)
     run = msub.add_parser(
@@ -44,7 +43,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         epilog="example: geoauv mission run mission3 --out runs/mission3")
     run.add_argument("mission", metavar="NAME|FILE", help="built-in mission or mission file")
     run.add_argument("--out", required=True, metavar="DIR", help="output folder")
-    _vehicle_override(run)
+    add_vehicle_override(run)
     run.add_argument("--rtol", type=float, default=DEFAULT_RTOL,
                      help=f"integrator relative tolerance (default {DEFAULT_RTOL:g})")
     run.add_argument("--sample-rate", type=float, default=10.0,
@@ -56,20 +55,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_fly_parser(msub)
 
 
-def _vehicle_override(parser: argparse.ArgumentParser) -> None:
+def add_vehicle_override(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--vehicle", metavar="NAME|FILE",
                         help="fly this vehicle instead of the mission file's (e.g. one written "
                         "by `geoauv identify vehicle`); the mission's failed thrusters apply")
-
-
-def _planned(args: argparse.Namespace) -> Planned:
-    mission = load_mission(args.mission)
-    if not args.vehicle:
-        return plan_mission(mission)
-    vehicle = Vehicle.load(args.vehicle)
-    if mission.failed_thrusters:
-        vehicle = vehicle.without_thrusters(mission.failed_thrusters)
-    return plan_mission(mission, vehicle)
 
 
 def run_list(args: argparse.Namespace) -> int:
@@ -82,7 +71,7 @@ def run_list(args: argparse.Namespace) -> int:
 
 
 def run_check(args: argparse.Namespace) -> int:
-    planned = _planned(args)
+    planned = plan_mission_ref(args.mission, args.vehicle)
     rows = []
     for motion, report in zip(planned.plan.motions, planned.reports, strict=True):
         best = shortest_duration(planned.vehicle, motion)
@@ -110,7 +99,7 @@ def run_run(args: argparse.Namespace) -> int:
         raise InputError(f"--sample-rate {args.sample_rate}: expected a positive number of Hz")
     check_out_dir(args.out)
     clock = time.perf_counter()
-    planned = _planned(args)
+    planned = plan_mission_ref(args.mission, args.vehicle)
     planned_at = time.perf_counter()
     flight = fly(planned, rtol=args.rtol, sample_rate=args.sample_rate)
     flown_at = time.perf_counter()

@@ -75,11 +75,13 @@ def add_http_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--token", help="the access token for --allow-remote")
 
 
-def add_link_arguments(parser: argparse.ArgumentParser) -> None:
+def add_link_arguments(parser: argparse.ArgumentParser, vehicle: bool = True) -> None:
+    """--link, --maneuvers, --tilt, the page's address; --vehicle unless the caller adds it."""
     parser.add_argument("--link", required=True, metavar="URL",
                         help="tcp://HOST:PORT (virtual LAUV), serial:///dev/ttyUSB0[?baud=N] "
                         "or serial://<pyserial URL> (XBee), nxt://usb or nxt://bluetooth[/ADDR]")
-    add_vehicle_argument(parser)
+    if vehicle:
+        add_vehicle_argument(parser)
     parser.add_argument("--maneuvers", metavar="FILE", help="maneuver map (default: Table 6)")
     parser.add_argument("--tilt", choices=("atan2", "thesis"), default="atan2",
                         help="roll/pitch from the accelerometer: atan2 (exact at rest) or the "
@@ -124,13 +126,17 @@ def run_sim(args: argparse.Namespace) -> int:
     return 0
 
 
-def make_station(args: argparse.Namespace, link, recorder, on_stop=None):
+def make_station(args: argparse.Namespace, vehicle: Vehicle, record: Path):
+    """The link of --link and the station around it, for ``vehicle`` and its maneuver map,
+    recording to ``record`` (created only once the arguments are known to be good)."""
+    from geoauv.station.links import open_link
+    from geoauv.station.recording import Recorder
     from geoauv.station.server import Station
 
-    vehicle = Vehicle.load(args.vehicle)
+    table = load_map(args.maneuvers, vehicle)
     _, _, token = http_access(args)
-    return Station(link, vehicle, load_map(args.maneuvers, vehicle), recorder, args.tilt,
-                   token, on_stop)
+    link = open_link(args.link, vehicle, table)
+    return Station(link, vehicle, table, Recorder(record), args.tilt, token)
 
 
 def default_record(prefix: str) -> Path:
@@ -138,16 +144,12 @@ def default_record(prefix: str) -> Path:
 
 
 def run_station_cmd(args: argparse.Namespace) -> int:
-    from geoauv.station.links import open_link
-    from geoauv.station.recording import Recorder
     from geoauv.station.server import run_station
 
     host, port, _ = http_access(args)
-    vehicle = Vehicle.load(args.vehicle)
-    link = open_link(args.link, vehicle=vehicle, maneuvers=load_map(args.maneuvers, vehicle)) \
-        if args.link.startswith("nxt:") else open_link(args.link)
-    recorder = Recorder(args.record or default_record("session"))
-    station = make_station(args, link, recorder)
+    station = make_station(args, Vehicle.load(args.vehicle),
+                           Path(args.record) if args.record else default_record("session"))
+    recorder = station.recorder
 
     def ready(url: str) -> None:
         print(f"station: link {args.link}; page {url}; recording {recorder.path}; Ctrl-C to "
@@ -176,7 +178,7 @@ def run_replay(args: argparse.Namespace) -> int:
 
     async def main() -> None:
         def ready(url: str) -> None:
-            print(f"replaying {args.log} ({len(link._items)} messages) at x{args.speed}: "
+            print(f"replaying {args.log} ({link.count} messages) at x{args.speed}: "
                   f"page {url}", flush=True)
 
         await run_station(station, host, port, ready, until=asyncio.ensure_future(
@@ -215,7 +217,10 @@ def add_fly_parser(msub: argparse._SubParsersAction) -> None:
                          "geoauv mission fly mission1 --link tcp://127.0.0.1:5760 --out runs/fly1")
     fl.add_argument("mission", metavar="NAME|FILE")
     fl.add_argument("--out", required=True, metavar="DIR")
-    add_link_arguments(fl)
+    from geoauv.commands.mission_cmd import add_vehicle_override
+
+    add_vehicle_override(fl)
+    add_link_arguments(fl, vehicle=False)
     fl.set_defaults(run=run_fly)
 
 
@@ -223,22 +228,17 @@ def run_fly(args: argparse.Namespace) -> int:
     import json
 
     from geoauv.cli import out_dir
-    from geoauv.mission import load_mission
-    from geoauv.runner import plan_mission
+    from geoauv.runner import plan_mission_ref
     from geoauv.station.fly import compare, schedule, stream
-    from geoauv.station.links import open_link
-    from geoauv.station.recording import Recorder
     from geoauv.station.server import run_station
 
     host, port, _ = http_access(args)
-    mission = load_mission(args.mission)
-    vehicle = Vehicle.load(args.vehicle) if args.vehicle != "lauv" else mission.load_vehicle()
-    plan = schedule(plan_mission(mission, vehicle))
+    planned = plan_mission_ref(args.mission, args.vehicle)
+    mission = planned.mission
+    plan = schedule(planned)
     folder = out_dir(args.out)
-    link = open_link(args.link, vehicle=vehicle, maneuvers=load_map(args.maneuvers, vehicle)) \
-        if args.link.startswith("nxt:") else open_link(args.link)
-    recorder = Recorder(folder / "session.mcap")
-    station = make_station(args, link, recorder)
+    station = make_station(args, planned.vehicle, folder / "session.mcap")
+    recorder = station.recorder
     result: dict = {}
 
     async def main() -> None:

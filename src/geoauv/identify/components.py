@@ -119,14 +119,11 @@ def load_components(path: str | Path) -> tuple[tuple[Component, ...], Fluid]:
 
 def _fluid(top: Reader) -> Fluid:
     if not top.has("fluid"):
-        top.get("fluid", None)
         return Fluid()
     table = top.table("fluid")
     fluid = Fluid(
-        density=table.number("density_kg_m3", "kg/m^3", positive=True)
-        if table.has("density_kg_m3") else WATER,
-        gravity=table.number("gravity_m_s2", "m/s^2", positive=True)
-        if table.has("gravity_m_s2") else GRAVITY,
+        density=table.number("density_kg_m3", "kg/m^3", positive=True, default=WATER),
+        gravity=table.number("gravity_m_s2", "m/s^2", positive=True, default=GRAVITY),
     )
     table.finish()
     return fluid
@@ -152,12 +149,11 @@ def _component(c: Reader) -> Component:
         name=name, shape=shape, size=size, axis=axis,
         position=c.vector("position_m", 3, "m"),
         mass=c.number("mass_kg", "kg", positive=True),
-        volume=c.number("displaced_volume_m3", "m^3", nonneg=True)
-        if c.has("displaced_volume_m3") else None,
+        volume=c.number("displaced_volume_m3", "m^3", nonneg=True, default=None),
         inertia=_inertia_spec(c, shape),
         wetted=c.flag("added_mass", True),
-        mass_sigma=c.number("mass_sigma_kg", "kg", nonneg=True) if c.has("mass_sigma_kg") else 0.0,
-        size_sigma=c.number("size_sigma_m", "m", nonneg=True) if c.has("size_sigma_m") else 0.0,
+        mass_sigma=c.number("mass_sigma_kg", "kg", nonneg=True, default=0.0),
+        size_sigma=c.number("size_sigma_m", "m", nonneg=True, default=0.0),
     )
     c.finish()
     return part

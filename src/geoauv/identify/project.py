@@ -159,19 +159,20 @@ def vehicle_toml(result: Identified, drag_note: str | None = None) -> str:
         f"buoyancy_N = {v.buoyancy:.6g}  # +- {sig['buoyancy']:.2g} N; B - W = "
         f"{v.net_buoyancy:.4g} N",
         "center_of_gravity_m = [0.0, 0.0, 0.0]  # components' CG at "
-        f"{_vec(props.center_of_gravity)} m +- {_vec(sig['center_of_gravity'], 2)} m",
-        f"center_of_buoyancy_m = {_vec(v.center_of_buoyancy)}  # +- "
+        f"{format_vector(props.center_of_gravity)} m +- "
+        f"{format_vector(sig['center_of_gravity'], 2)} m",
+        f"center_of_buoyancy_m = {format_vector(v.center_of_buoyancy)}  # +- "
         + (f"{result.decay.sigma[result.decay.names.index('z_B')]:.2g} m in z (decay fit)"
            if result.decay and "z_B" in result.decay.names
-           else f"{_vec(sig['center_of_buoyancy'], 2)} m"),
-        f"dimensions_m = {_vec(v.dimensions)}",
+           else f"{format_vector(sig['center_of_buoyancy'], 2)} m"),
+        f"dimensions_m = {format_vector(v.dimensions)}",
         "",
         "[metric]",
         "# rigid body + strip-theory added mass; uncertainty: " + ", ".join(
             f"{n} +- {s:.2g}" for n, s in zip(("m1", "m2", "m3", "j1", "j2", "j3"), ms,
                                                strict=True)),
-        f"translational_kg = {_vec(m[:3])}",
-        f"rotational_kg_m2 = {_vec(m[3:])}",
+        f"translational_kg = {format_vector(m[:3])}",
+        f"rotational_kg_m2 = {format_vector(m[3:])}",
         "",
         "[drag]",
     ]
@@ -180,7 +181,8 @@ def vehicle_toml(result: Identified, drag_note: str | None = None) -> str:
         unit = "kg/m" if k < 3 else "kg m^2"
         note = drag_note or _pm(d[k], ds[k], unit, how)
         lines.append(f"# {label} = {d[k]:.6g} {note}")
-    lines += [f"translational_kg_per_m = {_vec(d[:3])}", f"rotational_kg_m2 = {_vec(d[3:])}"]
+    lines += [f"translational_kg_per_m = {format_vector(d[:3])}",
+              f"rotational_kg_m2 = {format_vector(d[3:])}"]
     lines += _thruster_lines(v.thrusters)
     return "\n".join(lines) + "\n"
 
@@ -194,12 +196,12 @@ def _thruster_lines(thrusters: tuple[Thruster, ...]) -> list[str]:
                   f"max_thrust_N = {motor.max_thrust}", f"min_thrust_N = {motor.min_thrust}",
                   f"estimate = {str(motor.estimate).lower()}",
                   f"estimate_source = {_q(motor.estimate_source)}",
-                  f"thrust_curve_power = {_vec(motor.curve_power)}",
-                  f"thrust_curve_N = {_vec(motor.curve_thrust)}"]
+                  f"thrust_curve_power = {format_vector(motor.curve_power)}",
+                  f"thrust_curve_N = {format_vector(motor.curve_thrust)}"]
     for t in thrusters:
         lines += ["", "[[thruster]]", f"name = {_q(t.name)}", f"motor = {_q(t.motor.name)}",
-                  f"port = {_q(t.port)}", f"position_m = {_vec(t.position)}",
-                  f"direction = {_vec(t.direction)}"]
+                  f"port = {_q(t.port)}", f"position_m = {format_vector(t.position)}",
+                  f"direction = {format_vector(t.direction)}"]
     return lines
 
 
@@ -207,7 +209,8 @@ def _q(text: str) -> str:
     return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
 
 
-def _vec(values, digits: int = 6) -> str:
+def format_vector(values, digits: int = 6) -> str:
+    """[a, b, c] with ``digits`` significant digits, round-off zeros shown as 0."""
     return "[" + ", ".join(f"{_clean(x):.{digits}g}" for x in values) + "]"
 
 

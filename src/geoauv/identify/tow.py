@@ -101,10 +101,9 @@ def load_tow(path: str | Path) -> TowExperiment:
                               "[axis.sway], [axis.heave]")
     result = TowExperiment(
         file=str(path), height=exp.number("drop_height_m", "m", positive=True),
-        density=_optional(exp, "density_kg_m3", "kg/m^3", 1000.0),
-        gravity=_optional(exp, "gravity_m_s2", "m/s^2", GRAVITY),
-        friction=exp.number("pulley_friction_N", "N", nonneg=True)
-        if exp.has("pulley_friction_N") else 0.0,
+        density=exp.number("density_kg_m3", "kg/m^3", positive=True, default=1000.0),
+        gravity=exp.number("gravity_m_s2", "m/s^2", positive=True, default=GRAVITY),
+        friction=exp.number("pulley_friction_N", "N", nonneg=True, default=0.0),
         model=model, synthetic=exp.flag("synthetic", False),
         description=exp.text("description", ""), axes=axes)
     for reader in (top, exp, axes_table):
@@ -117,10 +116,6 @@ def _choice(table: Reader, key: str, options: dict, default: str) -> str:
     if value not in options:
         raise table.fail(key, value, "one of " + ", ".join(options))
     return value
-
-
-def _optional(table: Reader, key: str, unit: str, default: float) -> float:
-    return table.number(key, unit, positive=True) if table.has(key) else default
 
 
 def _axis(table: Reader, name: str, force_unit: float, mass_unit: float) -> AxisData:
@@ -138,8 +133,8 @@ def _axis(table: Reader, name: str, force_unit: float, mass_unit: float) -> Axis
                             tension=np.array(readings) * force_unit))
         t.finish()
     data = AxisData(axis=name, area=table.number("reference_area_m2", "m^2", positive=True),
-                    inertia=table.number("inertia_kg", "kg", positive=True)
-                    if table.has("inertia_kg") else None, trials=tuple(trials))
+                    inertia=table.number("inertia_kg", "kg", positive=True, default=None),
+                    trials=tuple(trials))
     table.finish()
     return data
 

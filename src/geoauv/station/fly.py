@@ -68,17 +68,14 @@ async def stream(station: Station, plan: Schedule) -> list[dict]:
     """Send the schedule in real time; return one sample per telemetry received meanwhile."""
     samples: list[dict] = []
     start_of_flight = None
-    original = station.handle_vehicle
 
-    def tap(msg: p.Message) -> None:
-        original(msg)
-        if isinstance(msg, p.Telemetry) and start_of_flight is not None:
+    def sample() -> None:
+        if start_of_flight is not None:
             o = station.state["orientation"]
-            truth = station.state["truth"]
             samples.append({"t": time.monotonic() - start_of_flight, "roll": o["roll"],
-                            "pitch": o["pitch"], "yaw": o["yaw"], "truth": truth})
+                            "pitch": o["pitch"], "yaw": o["yaw"], "truth": station.state["truth"]})
 
-    station.handle_vehicle = tap
+    station.on_telemetry.append(sample)
     hold = tuple(int(v) for v in plan.powers[0])
     until = time.monotonic() + CALIBRATION_S
     while time.monotonic() < until and not station.stopped:
@@ -92,7 +89,7 @@ async def stream(station: Station, plan: Schedule) -> list[dict]:
         await asyncio.sleep(max(0.0, start_of_flight + t - time.monotonic()))
         await station.send_powers(tuple(int(v) for v in plan.powers[k]))
     await station.link.send(p.Stop(station.now_ms()))
-    station.handle_vehicle = original
+    station.on_telemetry.remove(sample)
     return samples
 
 

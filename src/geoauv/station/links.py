@@ -110,8 +110,10 @@ class SerialLink(FramedLink):
             self._port.close()
 
 
-def open_link(url: str, **nxt_options) -> TcpLink | SerialLink:
-    """The link for a URL (not yet opened); a malformed URL is one clear error."""
+def open_link(url: str, vehicle=None, maneuvers=None):
+    """The link for a URL (not yet opened); a malformed URL is one clear error.
+
+    ``vehicle`` and ``maneuvers`` serve the NXT link, which drives the motors itself."""
     parts = urlsplit(url)
     if parts.scheme == "tcp":
         if not parts.hostname or not parts.port:
@@ -128,6 +130,6 @@ def open_link(url: str, **nxt_options) -> TcpLink | SerialLink:
     if parts.scheme == "nxt":
         from geoauv.station.nxt_link import NxtLink
 
-        return NxtLink(url, **nxt_options)
+        return NxtLink(url, vehicle, maneuvers)
     raise InputError(f"--link {url}: expected tcp://HOST:PORT, serial://PORT or nxt://usb|"
                      "bluetooth")

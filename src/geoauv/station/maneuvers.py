@@ -98,7 +98,7 @@ def _maneuver(m: Reader, buttons: dict[str, int], thrusters: set[str] | None) ->
                          + ", ".join(sorted(thrusters)))
         if isinstance(value, bool) or not isinstance(value, int) or not -100 <= value <= 100:
             raise m.fail(f"powers.{name}", value, "an NXT power -100..100")
-    tone = m.number("tone_hz", "Hz", positive=True) if m.has("tone_hz") else None
+    tone = m.number("tone_hz", "Hz", positive=True, default=None)
     spec = ManeuverSpec(name=m.text("name"), thesis=m.text("thesis", ""),
                         buttons=tuple(pressed), powers=dict(powers), tone_hz=tone)
     m.finish()

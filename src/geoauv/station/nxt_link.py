@@ -20,8 +20,8 @@ from urllib.parse import urlsplit
 
 from geoauv.errors import InputError
 from geoauv.station import protocol as p
-from geoauv.station.maneuvers import TONE_MS, ManeuverMap, load_map
-from geoauv.station.virtual import WATCHDOG_S
+from geoauv.station.executor import CommandExecutor
+from geoauv.station.maneuvers import ManeuverMap, load_map
 from geoauv.vehicle import Vehicle
 
 GYRO_ZERO = 600  # HiTechnic gyro: raw reading at rest (about 1 count per deg/s)
@@ -46,23 +46,21 @@ def _mux_class():
     return MotorMux
 
 
-class NxtLink:
+class NxtLink(CommandExecutor):
     """Station-side driver of the brick, with the Link interface of ``links``."""
 
     def __init__(self, url: str, vehicle: Vehicle | None = None,
                  maneuvers: ManeuverMap | None = None, brick=None, gyro_port: int = 1,
                  accel_port: int = 2, mux_port: int = 3) -> None:
         self.url = url
-        self.vehicle = vehicle or Vehicle.load("lauv")
-        self.maneuvers = maneuvers or load_map(vehicle=self.vehicle)
+        vehicle = vehicle or Vehicle.load("lauv")
+        super().__init__(vehicle, maneuvers or load_map(vehicle=vehicle))
         self.decoder = p.FrameDecoder()  # counters only: no framing on this link
         self._brick, self._ports = brick, (gyro_port, accel_port, mux_port)
         self.incoming: asyncio.Queue[p.Message] = asyncio.Queue()
         self._lock = threading.Lock()
         self._stop = threading.Event()
-        self._last_command = time.monotonic()
-        self._echo, self._maneuver, self._watchdog = 0, p.NO_MANEUVER, False
-        self._powers = (0,) * len(self.vehicle.thrusters)
+        self._applied: tuple[int, ...] | None = None
         self._start = time.monotonic()
 
     async def open(self) -> None:
@@ -110,6 +108,10 @@ class NxtLink:
         self._apply((0,) * len(self.vehicle.thrusters))
 
     def _apply(self, powers: tuple[int, ...]) -> None:
+        """Powers to the motor ports and the multiplexer (only when they change: each I2C
+        write costs a direct command)."""
+        if powers == self._applied:
+            return
         for k, power in enumerate(powers):
             kind, target = self._motors[k]
             if kind == "mux":
@@ -118,48 +120,25 @@ class NxtLink:
                 target.run(power)
             else:
                 target.idle()
-        self._powers = powers
+        self._applied = powers
 
     async def send(self, msg: p.Message) -> None:
         await asyncio.to_thread(self._command, msg)
 
     def _command(self, msg: p.Message) -> None:
         with self._lock:
-            self._last_command = time.monotonic()
-            self._echo = msg.sent_ms
-            if self._watchdog:
-                self._watchdog = False
-                self._event(3)
-            if isinstance(msg, p.Maneuver):
-                self._run_maneuver(msg.index)
-            elif isinstance(msg, p.Powers):
-                self._maneuver = p.NO_MANEUVER
-                self._apply(tuple(msg.powers[:len(self._powers)]))
-            elif isinstance(msg, p.Tone):
-                self._brick.play_tone(msg.frequency_hz, msg.duration_ms)
-                self._event(2, msg.frequency_hz)
-            elif isinstance(msg, p.Stop):
-                self._maneuver = p.NO_MANEUVER
-                self._apply((0,) * len(self._powers))
+            self.handle(msg)
 
-    def _run_maneuver(self, index: int) -> None:
-        if index >= len(self.maneuvers.maneuvers):
-            self._maneuver = p.NO_MANEUVER
-            self._apply((0,) * len(self._powers))
-            return
-        spec = self.maneuvers.maneuvers[index]
-        if spec.tone_hz and index != self._maneuver:
-            self._brick.play_tone(round(spec.tone_hz), TONE_MS)
-            self._event(2, round(spec.tone_hz))
-        self._maneuver = index
-        powers = spec.powers_for(self.vehicle)
-        if powers != self._powers:
-            self._apply(powers)
+    def _play(self, frequency: int, duration_ms: int) -> None:
+        self._brick.play_tone(frequency, duration_ms)
+
+    def _now(self) -> float:
+        return time.monotonic() - self._start
 
     def _now_ms(self) -> int:
         return int((time.monotonic() - self._start) * 1000) & 0xFFFFFFFF
 
-    def _event(self, code: int, value: int = 0) -> None:
+    def _event(self, code: int, value: int) -> None:
         self._loop.call_soon_threadsafe(self.incoming.put_nowait,
                                         p.Event(code, self._now_ms(), value))
 
@@ -173,13 +152,10 @@ class NxtLink:
                     battery, battery_at = self._brick.get_battery_level(), began
                 rate = self._gyro.get_sample() - GYRO_ZERO
                 a = self._accel.get_acceleration()
-                if began - self._last_command > WATCHDOG_S and not self._watchdog:
-                    self._watchdog, self._maneuver = True, p.NO_MANEUVER
-                    self._apply((0,) * len(self._powers))
-                    self._event(1)
-                powers = tuple(self._powers) + (0,) * (p.MOTORS - len(self._powers))
+                self.check_watchdog()
+                powers = tuple(self.powers) + (0,) * (p.MOTORS - len(self.powers))
                 tele = p.Telemetry(float(rate), (a.x, a.y, a.z), battery, self._now_ms(),
-                                   self._echo, powers, self._maneuver, self._watchdog)
+                                   self.echo_ms, powers, self.maneuver, self.watchdog)
             loop.call_soon_threadsafe(self.incoming.put_nowait, tele)
             time.sleep(max(0.0, 0.01 - (time.monotonic() - began)))
 
@@ -189,4 +165,4 @@ class NxtLink:
     async def close(self) -> None:
         self._stop.set()
         if self._brick is not None and hasattr(self, "_motors"):
-            await asyncio.to_thread(self._apply, (0,) * len(self._powers))
+            await asyncio.to_thread(self._apply, (0,) * len(self.powers))

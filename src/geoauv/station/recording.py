@@ -111,13 +111,16 @@ def read_log(path: str | Path) -> Iterator[tuple[str, int, dict]]:
 
 def export_csv(path: str | Path, folder: str | Path) -> list[Path]:
     """One CSV per topic (``time_s`` since the first message, then the fields, lists split)."""
-    folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
     rows: dict[str, list[tuple[int, dict]]] = {}
     for topic, stamp, data in read_log(path):
         rows.setdefault(topic, []).append((stamp, data))
     if not rows:
         raise InputError(f"{path}: the recording holds no messages")
+    folder = Path(folder)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"--out {folder}: cannot create the folder: {exc.strerror}") from None
     start = min(items[0][0] for items in rows.values())
     written = []
     for topic, items in rows.items():

@@ -21,6 +21,11 @@ class ReplayLink:
         self.finished = asyncio.Event()
         self._queue: asyncio.Queue | None = None
 
+    @property
+    def count(self) -> int:
+        """Messages to play."""
+        return len(self._items)
+
     async def open(self) -> None:
         self._queue = asyncio.Queue()
         asyncio.ensure_future(self._play())

@@ -41,9 +41,10 @@ class Station:
 
     def __init__(self, link, vehicle: Vehicle, maneuvers: ManeuverMap,
                  recorder: Recorder | None = None, method: str = "atan2",
-                 token: str | None = None, on_stop: Callable[[], None] | None = None) -> None:
+                 token: str | None = None) -> None:
         self.link, self.vehicle, self.maneuvers = link, vehicle, maneuvers
-        self.recorder, self.token, self.on_stop = recorder, token, on_stop
+        self.recorder, self.token = recorder, token
+        self.on_telemetry: list[Callable[[], None]] = []  # called after each estimate
         self.estimator = Estimator(method=method)
         self.sockets: set[web.WebSocketResponse] = set()
         self.started = time.monotonic()
@@ -95,6 +96,8 @@ class Station:
                           round_trip_ms=rtt if rtt is not None and rtt < 10000 else None)
         self.record("/telemetry", tele)
         self.record("/orientation", orientation)
+        for listener in self.on_telemetry:
+            listener()
         self.broadcast({"type": "telemetry", "arrived": arrived * 1000.0, **self.snapshot()})
 
     def snapshot(self) -> dict:
@@ -127,8 +130,6 @@ class Station:
             await self.link.send(p.Stop(sent))
             self.stopped = True
             self.record("/command", {"kind": "stop", "sent_ms": sent})
-            if self.on_stop:
-                self.on_stop()
         elif kind == "tone" and isinstance(data.get("hz"), int | float):
             await self.link.send(p.Tone(int(data["hz"]), TONE_MS, sent))
             self.record("/command", {"kind": "tone", "tone_hz": data["hz"], "sent_ms": sent})

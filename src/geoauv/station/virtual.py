@@ -28,11 +28,11 @@ import numpy as np
 from geoauv import se3
 from geoauv.simulate import make_rhs
 from geoauv.station import protocol as p
-from geoauv.station.maneuvers import TONE_MS, ManeuverMap
+from geoauv.station.executor import CommandExecutor
+from geoauv.station.maneuvers import ManeuverMap
 from geoauv.vehicle import GRAVITY, Vehicle
 
 TELEMETRY_HZ = 100.0
-WATCHDOG_S = 0.5
 SUBSTEP_S = 0.001
 COUNTS_PER_G = 200
 
@@ -47,25 +47,20 @@ class SensorModel:
     rng: np.random.Generator = field(default_factory=lambda: np.random.default_rng(7))
 
 
-class VirtualVehicle:
+class VirtualVehicle(CommandExecutor):
     """The simulated vehicle's state, actuators, sensors and watchdog (no I/O)."""
 
     def __init__(self, vehicle: Vehicle, maneuvers: ManeuverMap,
                  start: tuple[float, ...] = (0.0, 0.0, 1.0, 0.0, 0.0, 0.0),
                  sensors: SensorModel | None = None) -> None:
         """``start``: pose at rest (m, deg zyx; z is depth)."""
-        self.vehicle, self.maneuvers = vehicle, maneuvers
+        super().__init__(vehicle, maneuvers)
         self.sensors = sensors or SensorModel()
-        self.powers = (0,) * len(vehicle.thrusters)
-        self.maneuver = p.NO_MANEUVER
         self.state = np.zeros(13)
         self.state[:3] = start[:3]
         self.state[3:7] = se3.euler_to_quat(np.radians(start[3:6]))
         self.clock = 0.0  # vehicle time (s)
-        self.last_command: float | None = None  # vehicle time of the last valid command
         self.held = True  # held still at the start pose (by hand) until the first command
-        self.echo_ms = 0
-        self.watchdog = False
         self.events: list[p.Event] = []
         self.tones: list[tuple[float, int]] = []
         self._thrust = np.zeros(6)
@@ -73,50 +68,25 @@ class VirtualVehicle:
         self._accel = np.zeros(3)
         self._pending: list[tuple[float, p.Message]] = []
 
-    # -- commands --------------------------------------------------------------------------
+    # -- commands (CommandExecutor) -------------------------------------------------------
     def handle(self, msg: p.Message) -> None:
-        """A valid command from the station (at the current vehicle time)."""
-        if isinstance(msg, p.Telemetry | p.Event | p.Truth):
-            return
-        if self.watchdog:
-            self.watchdog = False
-            self._event(3)
-        self.held = False
-        self.last_command = self.clock
-        self.echo_ms = msg.sent_ms
-        if isinstance(msg, p.Maneuver):
-            self._run_maneuver(msg.index)
-        elif isinstance(msg, p.Powers):
-            self.maneuver = p.NO_MANEUVER
-            self._set_powers(tuple(max(-100, min(100, v)) for v in msg.powers))
-        elif isinstance(msg, p.Tone):
-            self._tone(msg.frequency_hz, msg.duration_ms)
-        elif isinstance(msg, p.Stop):
-            self.maneuver = p.NO_MANEUVER
-            self._set_powers((0,) * len(self.powers))
+        """A valid command: executed now; the first one releases the held vehicle."""
+        super().handle(msg)
+        if not isinstance(msg, p.Telemetry | p.Event | p.Truth):
+            self.held = False
 
-    def _run_maneuver(self, index: int) -> None:
-        if index == p.NO_MANEUVER or index >= len(self.maneuvers.maneuvers):
-            self.maneuver = p.NO_MANEUVER
-            self._set_powers((0,) * len(self.powers))
-            return
-        spec = self.maneuvers.maneuvers[index]
-        if spec.tone_hz and self.maneuver != index:
-            self._tone(round(spec.tone_hz), TONE_MS)
-        self.maneuver = index
-        self._set_powers(spec.powers_for(self.vehicle))
+    def _now(self) -> float:
+        return self.clock
 
-    def _tone(self, frequency: int, duration_ms: int) -> None:
+    def _play(self, frequency: int, duration_ms: int) -> None:
         self.tones.append((self.clock, frequency))
-        self._event(2, frequency)
 
-    def _set_powers(self, powers: tuple[int, ...]) -> None:
-        self.powers = powers
+    def _apply(self, powers: tuple[int, ...]) -> None:
         thrust = np.array([np.interp(pw, t.motor.curve_power, t.motor.curve_thrust)
                            for pw, t in zip(powers, self.vehicle.thrusters, strict=True)])
         self._thrust = tuple((self.vehicle.thruster_matrix @ thrust).tolist())
 
-    def _event(self, code: int, value: int = 0) -> None:
+    def _event(self, code: int, value: int) -> None:
         self.events.append(p.Event(code, int(self.clock * 1000) & 0xFFFFFFFF, value))
 
     # -- physics ---------------------------------------------------------------------------
@@ -148,12 +118,7 @@ class VirtualVehicle:
         self.clock += dt
         while self._pending and self._pending[0][0] <= self.clock:
             self.handle(self._pending.pop(0)[1])
-        idle = self.clock - self.last_command if self.last_command is not None else 0.0
-        if self.last_command is not None and idle > WATCHDOG_S and not self.watchdog:
-            self.watchdog = True
-            self.maneuver = p.NO_MANEUVER
-            self._set_powers((0,) * len(self.powers))
-            self._event(1)
+        self.check_watchdog()
 
     @staticmethod
     def _surface(y: np.ndarray) -> np.ndarray:
