@@ -20,7 +20,7 @@ from geoauv.errors import InputError, MissionFileError, PlanError
 from geoauv.feasibility import direction_name
 from geoauv.motion import KinematicMotion, Plan, Profile, profile
 from geoauv.tomlread import Reader, read_toml, resolve, shipped_names
-from geoauv.vehicle import Vehicle
+from geoauv.vehicle import Vehicle, load_referenced
 
 Array = NDArray[np.float64]
 MOTIONS = ("surge", "sway", "heave", "roll", "pitch", "yaw")
@@ -64,8 +64,7 @@ class Mission:
 
     def load_vehicle(self) -> Vehicle:
         """The mission's vehicle: a shipped name, or a file relative to the mission file."""
-        candidate = Path(self.path).parent / self.vehicle if self.path else Path(self.vehicle)
-        vehicle = Vehicle.load(candidate if candidate.suffix == ".toml" else self.vehicle)
+        vehicle = load_referenced(self.vehicle, Path(self.path).parent if self.path else ".")
         if self.failed_thrusters:
             return vehicle.without_thrusters(self.failed_thrusters)
         return vehicle

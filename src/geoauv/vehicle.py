@@ -125,6 +125,12 @@ class Vehicle:
         return low, high
 
 
+def load_referenced(ref: str, folder: str | Path) -> Vehicle:
+    """A vehicle named inside another file: a ``.toml`` path relative to that file's folder,
+    else a shipped name (missions, decay experiments, identification projects)."""
+    return Vehicle.load(Path(folder) / ref if ref.endswith(".toml") else ref)
+
+
 def available_vehicles() -> list[str]:
     """Names of the vehicle files shipped with geoauv."""
     return shipped_names("vehicles")

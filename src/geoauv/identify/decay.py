@@ -30,7 +30,7 @@ from geoauv import se3
 from geoauv.errors import DataFileError, GeoauvError
 from geoauv.simulate import integrate
 from geoauv.tomlread import Reader, open_data_file
-from geoauv.vehicle import GRAVITY, Vehicle
+from geoauv.vehicle import GRAVITY, Vehicle, load_referenced
 
 Array = NDArray[np.float64]
 AXES = ("roll", "pitch", "yaw")
@@ -84,15 +84,12 @@ def load_decay(path: str | Path, vehicle: Vehicle | None = None) -> DecayExperim
     path = Path(path)
     top = open_data_file(path, "decay")
     exp = top.table("experiment")
-    if vehicle is None and exp.has("vehicle"):
-        name = exp.text("vehicle")
-        ref = path.parent / name if name.endswith(".toml") else name
+    named = exp.text("vehicle", None) if exp.has("vehicle") else None
+    if vehicle is None and named is not None:  # a vehicle given by the caller wins
         try:
-            vehicle = Vehicle.load(ref)
+            vehicle = load_referenced(named, path.parent)
         except GeoauvError as exc:
             raise DataFileError(f"{path}: field 'experiment.vehicle': {exc}") from None
-    elif exp.has("vehicle"):
-        exp.get("vehicle")
     if vehicle is None:
         raise DataFileError(f"{path}: missing field 'experiment.vehicle' (the model vehicle: a "
                             "shipped name or a vehicle file)")

@@ -20,7 +20,7 @@ from geoauv.identify.components import Estimate, estimate, load_components
 from geoauv.identify.decay import DecayFit, ballasted, fit_decay, load_decay
 from geoauv.identify.tow import AxisResult, TowExperiment, analyse, load_tow
 from geoauv.tomlread import Reader, open_data_file
-from geoauv.vehicle import Thruster, Vehicle
+from geoauv.vehicle import Thruster, Vehicle, load_referenced
 
 AXIS_INDEX = {"surge": 0, "sway": 1, "heave": 2}
 
@@ -101,10 +101,8 @@ def identify_project(path: str | Path) -> Identified:
 
 def _thruster_source(src: Reader, path: Path) -> Vehicle:
     """The vehicle whose motors and thrusters are copied (positions in the components' frame)."""
-    ref = src.text("thrusters_from", "lauv")
-    candidate = path.parent / ref if ref.endswith(".toml") else ref
     try:
-        return Vehicle.load(candidate)
+        return load_referenced(src.text("thrusters_from", "lauv"), path.parent)
     except GeoauvError as exc:
         raise DataFileError(f"{path}: field 'sources.thrusters_from': {exc}") from None
 
