@@ -188,3 +188,16 @@ def test_out_that_is_a_file_is_one_line(tmp_path):
     proc = run_cli("mission", "run", "mission1", "--out", str(tmp_path / "taken"))
     assert proc.returncode == 2 and "exists and is not a folder" in proc.stderr
     assert proc.stderr.count("\n") == 1
+
+
+def test_control_table_survives_the_round_trip():
+    import tomllib
+
+    data = mission_data([{"motion": "surge", "amount": 0.5, "duration_s": 10.0}])
+    data["control"] = {"attitude_deg": 1.5, "thrust_n": 0.2}
+    mission = parse_mission(data, "x.toml")
+    again = parse_mission(tomllib.loads(mission.to_toml()), "again.toml")
+    assert again.control_weights == mission.control_weights
+    assert again.control_weights.attitude_deg == 1.5 and again.control_weights.thrust_n == 0.2
+    assert parse_mission(tomllib.loads(parse_mission(mission_data(
+        data["segment"]), "y.toml").to_toml()), "z.toml").control_weights is None

@@ -107,6 +107,9 @@ class Mission:
             lines += ([f"min_m = {_floats(o.low)}", f"max_m = {_floats(o.high)}"]
                       if o.kind == "box" else
                       [f"normal = {_floats(o.normal)}", f"offset_m = {o.offset!r}"])
+        if self.control_weights is not None:  # the [control] table, every field written
+            lines += ["", "[control]"] + [f"{name} = {float(getattr(self.control_weights, name))!r}"
+                                          for name in Weights.FIELDS]
         return "\n".join(lines) + "\n"
 
 

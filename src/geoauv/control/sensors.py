@@ -37,6 +37,31 @@ RATE_FILTER_S = 0.2  # time constant of the differentiated tilt and depth (s)
 MAHONY_GAIN = 2.0  # 1/s, pull of the accelerometer's gravity direction on the attitude
 
 
+class TiltRates:
+    """Body rates from the measured attitude, and the depth rate: first-order filtered
+    derivatives (time constant RATE_FILTER_S) of the zyx Euler angles, mapped to body rates
+    Omega = E(euler)^-1 euler_dot, and of the depth (m/s, down). Only roll and pitch rates
+    are meaningful from an accelerometer tilt (its yaw is the integrated gyro)."""
+
+    def __init__(self) -> None:
+        self.euler_rate = np.zeros(3)
+        self.omega = np.zeros(3)  # rad/s, body axes
+        self.depth_rate = 0.0
+        self._last: tuple[float, Array, float] | None = None
+
+    def update(self, t: float, rot: Array, depth: float) -> None:
+        """Take the attitude R (body to inertial) and depth (m) measured at time t (s)."""
+        euler = se3.matrix_to_euler(rot)
+        if self._last is not None and t > self._last[0]:
+            dt = t - self._last[0]
+            blend = dt / (RATE_FILTER_S + dt)
+            diff = (euler - self._last[1] + np.pi) % (2 * np.pi) - np.pi
+            self.euler_rate += blend * (diff / dt - self.euler_rate)
+            self.depth_rate += blend * ((depth - self._last[2]) / dt - self.depth_rate)
+            self.omega = np.linalg.solve(se3.euler_rate_matrix(euler), self.euler_rate)
+        self._last = (t, euler, depth)
+
+
 class OnboardSensors:
     """Sensor readings of a true state and the estimate built from them, one sample at a time.
 
@@ -55,10 +80,9 @@ class OnboardSensors:
         self.gyro = np.zeros(3)  # bias-corrected gyro rates (rad/s); gyro1: only [2] exists
         self.bias3 = np.zeros(3)
         self._still: list[Array] = []
-        self.euler_rate = np.zeros(3)
         self.depth = 0.0
-        self.depth_rate = 0.0
-        self._last: tuple[float, Array, float] | None = None
+        self.rates = TiltRates()
+        self._t_last: float | None = None
 
     @property
     def calibrated(self) -> bool:
@@ -99,30 +123,19 @@ class OnboardSensors:
             euler = np.radians((o.roll, o.pitch, o.yaw))
             self.rot = se3.euler_to_matrix(euler)
             self.omega[2] = math.radians(telemetry.gyro_deg_s - o.gyro_bias)
-        self._filter_rates(t)
+        self.rates.update(t, self.rot, self.depth)
+        if self.imu == "gyro1":  # roll and pitch rates from the tilt, yaw from the gyro
+            self.omega[:2] = self.rates.omega[:2]
+        self._t_last = t
 
     def _mahony(self, t: float, omega: Array, accel: Array) -> None:
         """R <- R exp(hat(omega + k (d_meas x d_est)) dt): the gyro, pulled towards the
         accelerometer's down direction d_meas = -f/|f| (body axes)."""
-        dt = 0.0 if self._last is None else t - self._last[0]
+        dt = 0.0 if self._t_last is None else t - self._t_last
         down = -accel / max(np.linalg.norm(accel), 1e-9)
         correction = MAHONY_GAIN * np.cross(down, self.rot[2, :])
         self.rot = self.rot @ se3.exp(np.r_[0.0, 0.0, 0.0, (omega + correction) * dt])[:3, :3]
         self.omega = omega
-
-    def _filter_rates(self, t: float) -> None:
-        """First-order filtered derivatives of the tilt (gyro1) and of the depth."""
-        euler = se3.matrix_to_euler(self.rot)
-        if self._last is not None and t > self._last[0]:
-            dt = t - self._last[0]
-            blend = dt / (RATE_FILTER_S + dt)
-            diff = (euler - self._last[1] + np.pi) % (2 * np.pi) - np.pi
-            self.euler_rate += blend * (diff / dt - self.euler_rate)
-            self.depth_rate += blend * ((self.depth - self._last[2]) / dt - self.depth_rate)
-            if self.imu == "gyro1":  # roll and pitch rates from the tilt, yaw from the gyro
-                from_tilt = np.linalg.solve(se3.euler_rate_matrix(euler), self.euler_rate)
-                self.omega[:2] = from_tilt[:2]
-        self._last = (t, euler, self.depth)
 
     def measurement(self) -> tuple[Array, float, Array]:
         """(attitude R, depth m, gyro rates rad/s): what an observer may use."""
@@ -133,6 +146,6 @@ class OnboardSensors:
         measured; x, y and the horizontal velocity those of the plan."""
         position = np.array([plan_pose[0, 3], plan_pose[1, 3], self.depth])
         velocity = plan_pose[:3, :3] @ plan_twist[:3]
-        velocity[2] = self.depth_rate
+        velocity[2] = self.rates.depth_rate
         twist = np.concatenate((self.rot.T @ velocity, self.omega))
         return se3.pose_matrix(position, self.rot), twist

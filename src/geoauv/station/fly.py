@@ -23,6 +23,7 @@ import numpy as np
 from geoauv import se3
 from geoauv.allocation import dithered_powers
 from geoauv.control.flight import FlightSettings, Tracker
+from geoauv.control.sensors import TiltRates
 from geoauv.runner import Planned, fly
 from geoauv.station import protocol as p
 from geoauv.station.server import Station
@@ -85,18 +86,26 @@ def closed_loop_schedule(tracker: Tracker, planned: Planned) -> Schedule:
     return Schedule(tracker.t[:-1], powers, euler, position)
 
 
-def _seen(station: Station, tracker: Tracker, t: float) -> tuple:
+def _attitude_depth(station: Station, fallback_depth: float) -> tuple[np.ndarray, float]:
+    """The station's estimated attitude R and depth (m; ``fallback_depth`` without a depth
+    sensor)."""
+    o = station.state["orientation"]
+    rot = se3.euler_to_matrix(np.radians([o["roll"], o["pitch"], o["yaw"]]))
+    return rot, (o["depth"] if o.get("depth") is not None else fallback_depth)
+
+
+def _seen(station: Station, tracker: Tracker, t: float, rates: TiltRates) -> tuple:
     """What the controller sees now: pose and twist (x, y and the horizontal velocity from
-    the plan, open loop) and the raw measurement (attitude, depth, gyro yaw rate)."""
+    the plan, open loop; roll and pitch rates from the tilt's filtered derivative, yaw rate
+    from the gyro) and the raw measurement (attitude, depth, gyro yaw rate)."""
     o = station.state["orientation"]
     plan_pose, plan_twist = tracker.plan.pose(t), tracker.plan.body_velocity(t)
-    rot = se3.euler_to_matrix(np.radians([o["roll"], o["pitch"], o["yaw"]]))
-    depth = o["depth"] if o.get("depth") is not None else float(plan_pose[2, 3])
+    rot, depth = _attitude_depth(station, float(plan_pose[2, 3]))
     gyro = np.zeros(3)
     gyro[2] = np.radians(station.state["telemetry"]["gyro_deg_s"] - o["gyro_bias"])
     pose = se3.pose_matrix([plan_pose[0, 3], plan_pose[1, 3], depth], rot)
     twist = np.concatenate((rot.T @ plan_pose[:3, :3] @ plan_twist[:3],
-                            [plan_twist[3], plan_twist[4], gyro[2]]))
+                            [rates.omega[0], rates.omega[1], gyro[2]]))
     return pose, twist, (rot, depth, gyro)
 
 
@@ -106,8 +115,11 @@ async def track(station: Station, planned: Planned, settings: FlightSettings) ->
     plan = closed_loop_schedule(tracker, planned)
     samples: list[dict] = []
     start_of_flight = None
+    rates = TiltRates()
 
     def sample() -> None:
+        rates.update(station.state["telemetry"]["vehicle_ms"] / 1000.0,  # the vehicle's clock
+                     *_attitude_depth(station, 0.0))
         if start_of_flight is not None:
             o = station.state["orientation"]
             samples.append({"t": time.monotonic() - start_of_flight, "roll": o["roll"],
@@ -122,7 +134,7 @@ async def track(station: Station, planned: Planned, settings: FlightSettings) ->
         await asyncio.sleep(max(0.0, start_of_flight + plan.t[k] - time.monotonic()))
         now = time.monotonic() - start_of_flight
         k = max(k, min(int(now / tracker.dt), len(plan.t) - 1))  # a late step is skipped
-        u = tracker.command(k, now, *_seen(station, tracker, now))
+        u = tracker.command(k, now, *_seen(station, tracker, now, rates))
         k += 1
         powers, _ = tracker.powers(u)
         await station.send_powers(tuple(int(v) for v in powers))
