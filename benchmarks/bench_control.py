@@ -24,6 +24,7 @@ from geoauv.runner import Planned, plan_mission
 from geoauv.vehicle import Vehicle
 
 ROUTE = ((0.0, 0.0, 1.0), (0.0, 0.0, 0.0)), ((3.0, -2.0, 2.5), (0.0, 10.0, 120.0))
+ROUTE_MARGIN = 0.2  # what `geoauv plan` keeps free for feedback when a controller flies it
 
 
 def truths(model: Vehicle) -> dict[str, Vehicle]:
@@ -48,7 +49,8 @@ def plans() -> dict[str, Planned]:
     out = {name: plan_mission(load_mission(name)) for name in ("mission1", "mission3")}
     vehicle = Vehicle.load("lauv")
     (p0, e0), (p1, e1) = ROUTE
-    routed = plan_route(vehicle, (p0, np.radians(e0)), (p1, np.radians(e1)))
+    routed = plan_route(vehicle, (p0, np.radians(e0)), (p1, np.radians(e1)),
+                        margin=ROUTE_MARGIN)
     out["plan 0,0,1,0,0,0 -> 3,-2,2.5,0,10,120"] = plan_mission(routed.mission)
     return out
 

@@ -253,3 +253,24 @@ def test_figures_draw_an_open_loop_flight_that_ended_at_the_surface(tmp_path):
     assert compare.surfaced and len(compare.t) < len(flight.t)
     path = plot_flown(flight, tmp_path / "flown.png", compare)
     assert path.stat().st_size > 10_000
+
+
+def test_onboard_costs_weigh_depth_not_the_unmeasured_horizontal():
+    """Q_k on the body-axis error weighs an inertial depth offset by the position scale and
+    a horizontal one by the open-loop scale, whatever the plan's attitude (by hand: a
+    pose error eta_t = R_p^T dr costs dr^T diag(1/h^2, 1/h^2, 1/s^2) dr)."""
+    from geoauv.control.lqr import OPEN_LOOP_HORIZONTAL, Weights, horizontal_open_loop_costs
+
+    w = Weights(position_m=0.02, velocity_m_s=0.1)
+    rot = se3.euler_to_matrix(np.radians([10.0, 45.0, 120.0]))
+    q = horizontal_open_loop_costs(w, rot[None])[0]
+    for dr, scale in (((0, 0, 0.01), w.position_m), ((0.01, 0, 0), OPEN_LOOP_HORIZONTAL),
+                      ((0, 0.01, 0), OPEN_LOOP_HORIZONTAL)):
+        e = np.zeros(12)
+        e[:3] = rot.T @ np.array(dr)
+        assert e @ q @ e == pytest.approx((0.01 / scale) ** 2)
+        e = np.zeros(12)
+        e[6:9] = rot.T @ np.array(dr)
+        expected = (0.01 / (w.velocity_m_s if scale == w.position_m else scale)) ** 2
+        assert e @ q @ e == pytest.approx(expected)
+    assert np.allclose(q[3:6, 3:6], w.state_cost()[3:6, 3:6])

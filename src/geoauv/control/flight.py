@@ -25,7 +25,13 @@ from numpy.typing import NDArray
 from geoauv import se3
 from geoauv.allocation import Allocator, whole_power
 from geoauv.control.linearize import tracking_error
-from geoauv.control.lqr import Weights, gains, linear_models
+from geoauv.control.lqr import (
+    Weights,
+    design_model,
+    gains,
+    horizontal_open_loop_costs,
+    linear_models,
+)
 from geoauv.control.observer import ErrorObserver
 from geoauv.control.pd import PDGains, pd_force
 from geoauv.control.sensors import CALIBRATION_S, IMUS, OnboardSensors
@@ -152,7 +158,7 @@ class _Feedback:
         self.settings, self.truth, self.plan = settings, truth, plan
         self.rng = np.random.default_rng(settings.seed)
         self.seen: list[tuple[Array, Array]] = []
-        self.measured: list[tuple[Array, float, Array]] = []
+        self.measured: list[tuple[float, Array, Array]] = []
         self.onboard = None
         if settings.feedback == "onboard":
             sensors = SensorModel(rng=np.random.default_rng(settings.seed + 1))
@@ -183,7 +189,8 @@ class Tracker:
 
     ``command(k, t_seen, pose, twist, measured)`` gives the thruster forces (N) of step k
     from what was seen at ``t_seen``: a pose and body twist, and for LQR on onboard feedback
-    the raw measurement (attitude R, depth m, gyro rates rad/s) the Kalman filter takes.
+    the raw measurement (depth m, gyro rates rad/s, specific force m/s^2) the Kalman filter
+    takes.
     ``powers(u)`` turns forces into whole NXT powers by error diffusion (``quantize``).
     """
 
@@ -201,8 +208,11 @@ class Tracker:
         self.feedforward = np.clip(ff, allocator.low, allocator.high)
         self.gain = self.observer = None
         if settings.control == "lqr":
-            a_all, b_all = linear_models(self.model, pose_mid[:, :3, :3], velocity_mid, dt)
-            self.gain = gains(a_all, b_all, settings.weights)
+            a_all, b_all = linear_models(design_model(self.model), pose_mid[:, :3, :3],
+                                         velocity_mid, dt)
+            q_all = (horizontal_open_loop_costs(settings.weights, pose_mid[:, :3, :3])
+                     if settings.feedback == "onboard" else None)
+            self.gain = gains(a_all, b_all, settings.weights, q_all)
             if settings.feedback == "onboard":
                 self.observer = ErrorObserver(a_all, b_all, settings.imu, dt,
                                               settings.disturbance)
@@ -211,15 +221,16 @@ class Tracker:
         self.carried = np.zeros(len(self.model.thrusters))
 
     def command(self, k: int, t_seen: float, pose: Array, twist: Array,
-                measured: tuple[Array, float, Array] | None = None) -> Array:
+                measured: tuple[float, Array, Array] | None = None) -> Array:
         e = None
         if self.observer is not None:  # LQG: the error from the Kalman filter
             if self.last is not None and k > self.k_last:  # steps missed on a slow link: one
-                prior = _propagate(self.model, self.observer.x[:12], self.last, self.plan,
+                prior = _propagate(self.model, self.observer.error, self.last, self.plan,
                                    self.t[self.k_last], self.t[k])  # prediction over them
                 for j in range(self.k_last, k):
                     self.observer.predict(j, self.last - self.feedforward[j],
-                                          prior if j == k - 1 else None)
+                                          prior if j == k - 1 else None,
+                                          self.plan.body_velocity(self.t[j])[3:])
             e = self.observer.correct(self.plan.pose(t_seen), self.plan.body_velocity(t_seen),
                                       *measured)
         u = _command(self.settings, self.model, self.allocator, self.feedforward[k], self.gain,

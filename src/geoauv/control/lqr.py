@@ -11,7 +11,7 @@ recursion finds what the remaining thrusters (and the restoring couple) can do.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -22,6 +22,8 @@ from geoauv.errors import InputError
 from geoauv.vehicle import Vehicle
 
 Array = NDArray[np.float64]
+OPEN_LOOP_HORIZONTAL = 1.0  # m and m/s: the horizontal scale when nothing measures it
+DESIGN_ROTATIONAL_DRAG = 0.3  # share of the model's rotational drag the design counts on
 
 
 @dataclass(frozen=True)
@@ -58,6 +60,17 @@ class Weights:
         return np.eye(n) / self.thrust_n**2
 
 
+def design_model(vehicle: Vehicle) -> Vehicle:
+    """The vehicle the gains (and the Kalman filter's covariance) are designed on: the model
+    with its rotational drag scaled by ``DESIGN_ROTATIONAL_DRAG``. Linearised about a
+    turning plan, quadratic drag is damping 2 D |Omega_p| on the rate error -- for the
+    thesis's yaw drag 8 at 0.16 rad/s, a rate error gone in 7 ms -- and a design that counts
+    on it applies almost no rate feedback; the identification finds drags a thousandth of
+    the thesis's (lauv-as-built), so the design does not count on most of it."""
+    drag = np.asarray(vehicle.drag, dtype=float)
+    return replace(vehicle, drag=np.r_[drag[:3], DESIGN_ROTATIONAL_DRAG * drag[3:]])
+
+
 def linear_models(vehicle: Vehicle, rotations: Array, twists: Array,
                   dt: float) -> tuple[Array, Array]:
     """ZOH-discretised error dynamics (Ad_k, Bd_k), shapes (N, 12, 12) and (N, 12, n), at the
@@ -69,17 +82,33 @@ def linear_models(vehicle: Vehicle, rotations: Array, twists: Array,
         np.broadcast_to(b, (len(twists),) + b.shape), dt)
 
 
-def gains(a_all: Array, b_all: Array, weights: Weights) -> Array:
+def horizontal_open_loop_costs(weights: Weights, rotations: Array) -> Array:
+    """Q_k (N, 12, 12) for onboard feedback, where nothing measures horizontal position or
+    velocity: the position and velocity scales apply to depth and the vertical velocity
+    only, the horizontal ones get ``OPEN_LOOP_HORIZONTAL`` (m, m/s). The inertial
+    weights W = diag(1/h^2, 1/h^2, 1/s^2) become R_p^T W R_p on the body-axis errors
+    (R_p eta_translation is the inertial position error to first order), at the plan's
+    attitude R_p (N, 3, 3) of each step."""
+    q = np.broadcast_to(weights.state_cost(), (len(rotations), 12, 12)).copy()
+    for block, scale in ((slice(0, 3), weights.position_m), (slice(6, 9), weights.velocity_m_s)):
+        inertial = np.diag(1.0 / np.square([OPEN_LOOP_HORIZONTAL, OPEN_LOOP_HORIZONTAL, scale]))
+        q[:, block, block] = np.transpose(rotations, (0, 2, 1)) @ inertial @ rotations
+    return q
+
+
+def gains(a_all: Array, b_all: Array, weights: Weights, q_all: Array | None = None) -> Array:
     """Feedback gains K_k (shape (N, n, 12)), du_k = -K_k e_k, of the N steps (Ad_k, Bd_k)
     from :func:`linear_models` (the plan linearised and discretised at the middle of each
     step). The backward recursion: K = (R + B^T P B)^-1 B^T P A, P <- Q + A^T P (A - B K).
+    ``q_all``: a state cost per step (default: the weights' Q at every step).
     """
-    q = weights.state_cost()
+    q_all = np.broadcast_to(weights.state_cost(), (len(a_all), 12, 12)) if q_all is None \
+        else q_all
     r = weights.input_cost(b_all.shape[2])
-    p = weights.terminal * q
-    out = np.zeros((len(a_all), r.shape[0], q.shape[0]))
+    p = weights.terminal * q_all[-1]
+    out = np.zeros((len(a_all), r.shape[0], 12))
     for k in range(len(a_all) - 1, -1, -1):
-        a, b = a_all[k], b_all[k]
+        a, b, q = a_all[k], b_all[k], q_all[k]
         pb = p @ b
         gain = solve(r + b.T @ pb, pb.T @ a, assume_a="pos")
         p = q + a.T @ p @ (a - b @ gain)

@@ -28,13 +28,19 @@ from numpy.typing import NDArray
 from geoauv import se3
 from geoauv.station import protocol as p
 from geoauv.station.estimator import Estimator
-from geoauv.station.virtual import TELEMETRY_HZ, SensorModel, specific_force
+from geoauv.station.virtual import COUNTS_PER_G, TELEMETRY_HZ, SensorModel, specific_force
+from geoauv.vehicle import GRAVITY
 
 Array = NDArray[np.float64]
 IMUS = ("gyro1", "imu3")
 CALIBRATION_S = 1.0  # held still at the start while the gyro bias is measured
 RATE_FILTER_S = 0.2  # time constant of the differentiated tilt and depth (s)
 MAHONY_GAIN = 2.0  # 1/s, pull of the accelerometer's gravity direction on the attitude
+
+
+def specific_force_reading(counts) -> Array:
+    """The accelerometer's counts (200 = 1 g, body axes) as a specific force (m/s^2)."""
+    return np.asarray(counts, dtype=float) * GRAVITY / COUNTS_PER_G
 
 
 class TiltRates:
@@ -79,6 +85,7 @@ class OnboardSensors:
         self.omega = np.zeros(3)
         self.gyro = np.zeros(3)  # bias-corrected gyro rates (rad/s); gyro1: only [2] exists
         self.bias3 = np.zeros(3)
+        self.force = np.zeros(3)  # the accelerometer's specific force (m/s^2, body axes)
         self._still: list[Array] = []
         self.depth = 0.0
         self.rates = TiltRates()
@@ -113,6 +120,7 @@ class OnboardSensors:
                 self.rot = se3.euler_to_matrix([math.radians(o.roll), math.radians(o.pitch),
                                                 self.start_yaw])
         self.gyro = np.radians(rates - self.bias3)
+        self.force = specific_force_reading(telemetry.accel)
         if self.imu == "gyro1":
             self.gyro[2] = math.radians(telemetry.gyro_deg_s - o.gyro_bias)
         if o.depth is not None:  # None: pressure outside the sensor's range, keep the last
@@ -137,9 +145,10 @@ class OnboardSensors:
         self.rot = self.rot @ se3.exp(np.r_[0.0, 0.0, 0.0, (omega + correction) * dt])[:3, :3]
         self.omega = omega
 
-    def measurement(self) -> tuple[Array, float, Array]:
-        """(attitude R, depth m, gyro rates rad/s): what an observer may use."""
-        return self.rot.copy(), self.depth, self.gyro.copy()
+    def measurement(self) -> tuple[float, Array, Array]:
+        """(depth m, gyro rates rad/s, specific force m/s^2): the raw readings an observer
+        takes (:class:`geoauv.control.observer.ErrorObserver`)."""
+        return self.depth, self.gyro.copy(), self.force.copy()
 
     def estimate(self, plan_pose: Array, plan_twist: Array) -> tuple[Array, Array]:
         """(pose 4x4, body twist) the controller sees: attitude, rates, depth and depth rate

@@ -23,7 +23,7 @@ import numpy as np
 from geoauv import se3
 from geoauv.allocation import dithered_powers
 from geoauv.control.flight import FlightSettings, Tracker
-from geoauv.control.sensors import TiltRates
+from geoauv.control.sensors import TiltRates, specific_force_reading
 from geoauv.runner import Planned, fly
 from geoauv.station import protocol as p
 from geoauv.station.server import Station
@@ -97,7 +97,8 @@ def _attitude_depth(station: Station, fallback_depth: float) -> tuple[np.ndarray
 def _seen(station: Station, tracker: Tracker, t: float, rates: TiltRates) -> tuple:
     """What the controller sees now: pose and twist (x, y and the horizontal velocity from
     the plan, open loop; roll and pitch rates from the tilt's filtered derivative, yaw rate
-    from the gyro) and the raw measurement (attitude, depth, gyro yaw rate)."""
+    from the gyro) and the raw measurement (depth, gyro yaw rate, accelerometer's specific
+    force)."""
     o = station.state["orientation"]
     plan_pose, plan_twist = tracker.plan.pose(t), tracker.plan.body_velocity(t)
     rot, depth = _attitude_depth(station, float(plan_pose[2, 3]))
@@ -106,7 +107,8 @@ def _seen(station: Station, tracker: Tracker, t: float, rates: TiltRates) -> tup
     pose = se3.pose_matrix([plan_pose[0, 3], plan_pose[1, 3], depth], rot)
     twist = np.concatenate((rot.T @ plan_pose[:3, :3] @ plan_twist[:3],
                             [rates.omega[0], rates.omega[1], gyro[2]]))
-    return pose, twist, (rot, depth, gyro)
+    force = specific_force_reading(station.state["telemetry"]["accel"])
+    return pose, twist, (depth, gyro, force)
 
 
 async def track(station: Station, planned: Planned, settings: FlightSettings) -> tuple:
