@@ -12,10 +12,11 @@ import pytest
 
 from geoauv import Vehicle
 from geoauv.cli import main
+from geoauv.control.sensors import SensorErrors
 from geoauv.identify.project import _uncertainty_lines
 from geoauv.output import OutputFolder
 from geoauv.robust import FlightOptions, Job, run_robust
-from geoauv.robust.flights import outcome
+from geoauv.robust.flights import flight_settings, nominal_flight, outcome
 from geoauv.robust.montecarlo import context, run, truth_of
 from geoauv.robust.report import write_samples
 from geoauv.robust.uncertainty import (
@@ -45,6 +46,31 @@ scale = "relative"
 distribution = "uniform"
 range = [0.0, 0.05]
 scale = "absolute"
+
+[parameter."thruster.limit_N"]
+distribution = "uniform"
+range = [-0.1, 0.1]
+scale = "relative"
+
+[parameter."command.jitter_s"]
+distribution = "uniform"
+range = [0.0, 0.03]
+scale = "absolute"
+
+[parameter."feedback.position_noise_m"]
+distribution = "uniform"
+range = [0.0, 0.003]
+scale = "absolute"
+
+[parameter."sensor.gyro_noise_deg_s"]
+distribution = "normal"
+sigma = 0.2
+scale = "log10"
+
+[parameter."sensor.pressure_bias_pa"]
+distribution = "normal"
+sigma = 20.0
+scale = "absolute"
 """
 
 
@@ -65,15 +91,28 @@ def test_sampled_values_follow_the_file(small):
     """Sample i draws from SeedSequence(seed, spawn_key=(i,)), parameters in file order."""
     spec = load_uncertainty(small)
     lauv = Vehicle.load("lauv")
-    truth = sample_truth(spec, lauv, 7, 3, {"command.latency_s": 0.0})
+    nominal = nominal_flight(FlightOptions(), SensorErrors())
+    truth = sample_truth(spec, lauv, 7, 3, nominal)
     rng = np.random.default_rng(np.random.SeedSequence(7, spawn_key=(3,)))
     d1 = 7.569 * (1 + rng.normal(0, 0.1))
     j2 = 0.2213 * 10 ** rng.uniform(-1.0, 0.0)
     eff = 1 + rng.uniform(-0.2, 0.2, 6)
     latency = rng.uniform(0.0, 0.05)
+    limit = 1 + rng.uniform(-0.1, 0.1, 6)
+    jitter, noise = rng.uniform(0.0, 0.03), rng.uniform(0.0, 0.003)
+    gyro_noise, pressure_bias = 0.3 * 10 ** rng.normal(0, 0.2), rng.normal(0, 20.0)
     assert truth.vehicle.drag[0] == d1 and truth.vehicle.metric[4, 4] == j2
     assert [t.efficiency for t in truth.vehicle.thrusters] == list(eff)
     assert truth.flight["command.latency_s"] == latency
+    assert truth.vehicle.thrust_limits[1][4] == 1.5 * limit[4]  # the LAUV's 1.5 N thruster
+    assert truth.vehicle.thrust_limits[0][0] == -1.2 * limit[0]
+    assert (truth.flight["command.jitter_s"], truth.flight["feedback.position_noise_m"]) == (
+        jitter, noise)
+    settings = flight_settings(FlightOptions(feedback="onboard", control="lqr"),
+                               {**truth.flight, "seed": 5.0})
+    assert settings.sensors == SensorErrors(gyro_noise_deg_s=gyro_noise,
+                                            pressure_bias_pa=pressure_bias)
+    assert (settings.jitter_s, settings.noise, settings.seed) == (jitter, (noise, 0.0), 5)
     assert truth.values["thruster.efficiency[6]"] == eff[5]
     np.testing.assert_array_equal(truth.vehicle.thruster_matrix[:, 5],
                                   eff[5] * lauv.thruster_matrix[:, 5])
@@ -90,6 +129,8 @@ def test_sampled_values_follow_the_file(small):
      "reaches zero"),
     ('[parameter."drag.D1"]\ndistribution = "normal"\nsigma = 1\nscale = "relative"\nx = 1\n',
      "unknown field 'parameter.drag.D1.x'"),
+    ('[parameter."command.jitter_s"]\ndistribution = "normal"\nsigma = 1\nscale = "log10"\n',
+     "expected 'absolute' (the nominal value is 0"),
 ])
 def test_bad_uncertainty_file_is_one_line(tmp_path, capsys, text, message):
     path = tmp_path / "u.toml"
@@ -119,7 +160,7 @@ def test_same_samples_on_one_process_two_processes_and_a_dask_cluster(small, tmp
 
 
 def test_report_and_worst_vehicle_file_reproduce_the_sample(small, tmp_path):
-    job = Job("mission1", None, None, load_uncertainty(small), FlightOptions(), 5)
+    job = Job("mission1", None, None, load_uncertainty(small), FlightOptions(control="lqr"), 5)
     data = run_robust(job, 4, OutputFolder(tmp_path / "out"), paths=2, show_progress=False)
     out = tmp_path / "out"
     for name in ("samples.csv", "summary.json", "tube.png", "errors.png", "importance.png"):
@@ -134,10 +175,13 @@ def test_report_and_worst_vehicle_file_reproduce_the_sample(small, tmp_path):
     np.testing.assert_array_equal(loaded.thruster_matrix, sampled.vehicle.thruster_matrix)
     again = outcome(context(job), loaded, sampled.flight, job.options)
     assert again["final_position_m"] == data["worst"]["final_position_m"]
-    latency = repr(sampled.flight["command.latency_s"])
-    assert main(["mission", "run", "mission1", "--truth", str(out / "worst_vehicle.toml"),
-                 "--control", "open", "--rate", "20", "--latency", latency, "--no-figures",
-                 "--out", str(tmp_path / "again")]) == 0
+    line = next(x for x in (out / "worst_vehicle.toml").read_text().splitlines()
+                if x.startswith("# Reproduce: geoauv "))
+    words = line.removeprefix("# Reproduce: geoauv ").split()
+    words[words.index("worst_vehicle.toml")] = str(out / "worst_vehicle.toml")
+    words[words.index("DIR")] = str(tmp_path / "again")
+    assert "--jitter" in words and "--seed" in words and "--noise" in words
+    assert main([*words, "--no-figures"]) == 0
     flown = json.loads((tmp_path / "again" / "summary.json").read_text())
     assert flown["final_error"]["position_m"] == data["worst"]["final_position_m"]
 

@@ -289,13 +289,17 @@ def feedback_plan(plan: Plan, forces: list[MotionForce], t: Array, sub: int
 
 def fly_steps(model: Vehicle, truth: Vehicle, allocator: Allocator, y0: Array, t: Array,
               feedforward: Array, seen_plan: tuple[Array, Array], gain: Array | None,
-              rtol: float, saturation: float, sub: int, lag: int
-              ) -> tuple[Array, Array, Array] | None:
+              rtol: float, saturation: float, sub: int, lag: int,
+              delays: Array | None = None, wiggles: Array | None = None
+              ) -> tuple[Array, Array, Array, Array] | None:
     """The command-rate loop of :func:`geoauv.control.flight.fly` on the truth feedback, in the
-    compiled core (:func:`geoauv.simulate_core.closed_loop`): (states, commands, saturated),
-    or None when the core cannot fly it (GEOAUV_REFERENCE=1, a null space of more than one
-    dimension, or a step it hands back) and the Python loop must. ``sub`` feedback samples a
-    step (``seen_plan``: :func:`feedback_plan`), the error read ``lag`` samples late."""
+    compiled core (:func:`geoauv.simulate_core.closed_loop`): (states, commands, delivered,
+    saturated), or None when the core cannot fly it (GEOAUV_REFERENCE=1, a null space of more
+    than one dimension, or a step it hands back) and the Python loop must. ``sub`` feedback
+    samples a step (``seen_plan``: :func:`feedback_plan`), the error read ``lag`` samples
+    late; ``delays`` (s, one a step) the jitter of the commands' arrival, ``wiggles`` (one row
+    (v, w) a sample) the noise of the feedback pose; the truth's thrusters deliver up to their
+    own limits."""
     if core.reference_only():
         return None
     n = len(model.thrusters)
@@ -308,14 +312,19 @@ def fly_steps(model: Vehicle, truth: Vehicle, allocator: Allocator, y0: Array, t
     seen_pose, seen_twist = seen_plan  # feedback_plan()
     use_gain = gain is not None
     gain = np.zeros((steps, n, 12)) if gain is None else gain
-    states, commands, saturated, stopped = core.closed_loop(
+    truth_low, truth_high = truth.thrust_limits
+    delays = np.zeros(steps) if delays is None else delays
+    wiggles = np.zeros((0, 6)) if wiggles is None else wiggles
+    *out, stopped = core.closed_loop(
         np.ascontiguousarray(y0, dtype=float), np.ascontiguousarray(t, dtype=float), dt,
         int(sub), int(lag), np.ascontiguousarray(feedforward, dtype=float), seen_pose,
         seen_twist, np.ascontiguousarray(gain, dtype=float), use_gain, alloc,
         np.ascontiguousarray(model.thruster_matrix),
-        np.ascontiguousarray(truth.thruster_matrix), packed_vehicle(truth), float(rtol),
-        float(rtol) * 1e-3, float(saturation))
-    return None if stopped else (states, commands, saturated)
+        np.ascontiguousarray(truth.thruster_matrix), np.ascontiguousarray(truth_low, float),
+        np.ascontiguousarray(truth_high, float), packed_vehicle(truth), float(rtol),
+        float(rtol) * 1e-3, float(saturation), np.ascontiguousarray(delays, dtype=float),
+        np.ascontiguousarray(wiggles, dtype=float))
+    return None if stopped else tuple(out)
 
 
 def planned_samples(plan: Plan, forces: list, times: Array) -> tuple[Array, Array, Array]:

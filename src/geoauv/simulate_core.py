@@ -602,18 +602,39 @@ def pack_allocation(head: np.ndarray, pinv, null, low, high, truth_matrix, t0: f
 # ---- closed loop at a command rate (geoauv.control.flight) ---------------------------------
 
 @njit(cache=True)
-def _se3_log_error(gp, y, twist_p, e):
-    """e = (log(g_p^-1 g), xi - xi_p) of the flown state y against the plan pose g_p and twist
-    (geoauv.control.linearize.tracking_error); False at a rotation by pi (log not unique)."""
+def _quat_matrix(y):
+    """Rotation matrix of the (normalised) quaternion y[3:7] (se3.quat_to_matrix)."""
     qw, qx, qy, qz = y[3], y[4], y[5], y[6]
     nq = np.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
     qw, qx, qy, qz = qw / nq, qx / nq, qy / nq, qz / nq
-    r = np.array([[1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qw * qz), 2 * (qx * qz + qw * qy)],
-                  [2 * (qx * qy + qw * qz), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qw * qx)],
-                  [2 * (qx * qz - qw * qy), 2 * (qy * qz + qw * qx), 1 - 2 * (qx * qx + qy * qy)]])
+    return np.array([[1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qw * qz),
+                      2 * (qx * qz + qw * qy)],
+                     [2 * (qx * qy + qw * qz), 1 - 2 * (qx * qx + qz * qz),
+                      2 * (qy * qz - qw * qx)],
+                     [2 * (qx * qz - qw * qy), 2 * (qy * qz + qw * qx),
+                      1 - 2 * (qx * qx + qy * qy)]])
+
+
+@njit(cache=True)
+def _perturb(r, p, wiggle):
+    """(R', p') of the pose (R, p) exp(wiggle), wiggle = (v, w) in body axes (se3.exp):
+    R' = R exp(w^), p' = p + R (I + B S + C S^2) v (noise of the truth feedback)."""
+    w = wiggle[3:6]
+    a, b, c = _exp_coefficients(np.sqrt(w[0] ** 2 + w[1] ** 2 + w[2] ** 2))
+    s = np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+    s2 = s @ s
+    eye = np.eye(3)
+    return r @ (eye + a * s + b * s2), p + r @ ((eye + b * s + c * s2) @ wiggle[:3])
+
+
+@njit(cache=True)
+def _se3_log_error(gp, r, p, xi, twist_p, e):
+    """e = (log(g_p^-1 g), xi - xi_p) of the pose g = (R, p) with body twist xi against the
+    plan pose g_p and twist (geoauv.control.linearize.tracking_error); False at a rotation by
+    pi (log not unique)."""
     rp = np.ascontiguousarray(gp[:3, :3].T)
     rel = rp @ r
-    prel = rp @ (y[:3] - gp[:3, 3])
+    prel = rp @ (p - gp[:3, 3])
     cos_angle = min(max((rel[0, 0] + rel[1, 1] + rel[2, 2] - 1.0) / 2.0, -1.0), 1.0)
     angle = np.arccos(cos_angle)
     vee = np.array([rel[2, 1] - rel[1, 2], rel[0, 2] - rel[2, 0], rel[1, 0] - rel[0, 1]])
@@ -633,50 +654,93 @@ def _se3_log_error(gp, y, twist_p, e):
     e[:3] = v_inv @ prel
     e[3:6] = w
     for i in range(6):
-        e[6 + i] = y[7 + i] - twist_p[i]
+        e[6 + i] = xi[i] - twist_p[i]
     return True
 
 
 @njit(cache=True)
-def closed_loop(y0, t, dt, sub, lag, feedforward, seen_pose, seen_twist, gain, use_gain, alloc,
-                model_matrix, truth_matrix, veh, rtol, atol, saturation):
-    """Fly the command steps [t_k, t_k+1) of dt s: u_k = ff_k (- K_k e_k, allocated and
-    clipped, when ``use_gain``), held while the truth integrates (:func:`dop853`, sampled
-    ``sub`` times a step). The error is that of the sample ``lag`` samples before t_k
-    (latency) against the plan there (``seen_pose``/``seen_twist`` at sample times).
+def _feedback_error(gp, y, wiggle, noisy, twist_p, e):
+    """The tracking error the controller sees of the state y: its pose, times exp(wiggle)
+    when ``noisy``, against the plan."""
+    r, p = _quat_matrix(y), y[:3].copy()
+    if noisy:
+        r, p = _perturb(r, p, wiggle)
+    return _se3_log_error(gp, r, p, y[7:13], twist_p, e)
 
-    Returns (states (K+1, 13), commands (K, n), saturated (K,), status): status 0, or k + 1 when
-    step k could not be computed here (the log at a rotation by pi, a failed integration) and
-    the caller must fly in Python. Out of limits, the allocation is :func:`least_violation`.
+
+@njit(cache=True)
+def _mat_vec(mat, x, out):
+    """out = mat @ x for a 6 x n matrix (row sums in the order of the Python loop's @)."""
+    for r in range(mat.shape[0]):
+        acc = 0.0
+        for j in range(x.size):
+            acc += mat[r, j] * x[j]
+        out[r] = acc
+
+
+@njit(cache=True)
+def _hold_piece(y, t0, t1, t_eval, sigma, veh, rtol, atol, seen, first):
+    """Integrate from (t0, y) to t1 under sigma held (:func:`dop853`), the samples at t_eval
+    written to seen[first:]; the state at t1, or None when the integration failed."""
+    empty_b, empty_c, empty_tab = np.array([0.0, 1.0]), np.zeros((1, 6)), np.zeros((2, 7))
+    t_all = np.empty(t_eval.size + 1)
+    t_all[:t_eval.size] = t_eval
+    t_all[t_eval.size] = t1
+    ys, count, status, _, _, _ = dop853(y, t0, t1, t_all, rtol, atol, False, veh, 0, sigma,
+                                        empty_b, empty_c, empty_tab)
+    if status != OK or count != t_all.size:
+        return False, y
+    for j in range(t_eval.size):
+        seen[first + j] = ys[j]
+    return True, ys[t_eval.size].copy()
+
+
+@njit(cache=True)
+def closed_loop(y0, t, dt, sub, lag, feedforward, seen_pose, seen_twist, gain, use_gain, alloc,
+                model_matrix, truth_matrix, truth_low, truth_high, veh, rtol, atol, saturation,
+                delays, wiggles):
+    """Fly the command steps [t_k, t_k+1) of dt s: u_k = ff_k (- K_k e_k, allocated and
+    clipped to the model's limits, when ``use_gain``); the truth's thrusters deliver
+    min(max(u_k, truth_low), truth_high) (times their efficiency, in ``truth_matrix``),
+    arriving ``delays[k]`` s after t_k (jitter; the previous step's thrust is held until
+    then), while the truth integrates (:func:`dop853`, sampled ``sub`` times a step). The
+    error is that of the sample ``lag`` samples before t_k (latency), its pose times
+    exp(wiggles[i]) when ``wiggles`` has rows (feedback noise), against the plan there
+    (``seen_pose``/``seen_twist`` at sample times).
+
+    Returns (states (K+1, 13), commands (K, n), delivered (K, n), saturated (K,), status):
+    status 0, or k + 1 when step k could not be computed here (the log at a rotation by pi, a
+    failed integration) and the caller must fly in Python. Out of limits, the allocation is
+    :func:`least_violation`. A step is saturated when its command is at ``saturation`` of a
+    model limit or its delivered thrust at ``saturation`` of a truth limit.
     """
     steps, n = feedforward.shape
     states = np.zeros((steps + 1, 13))
     seen = np.zeros((steps * sub + 1, 13))
     commands = np.zeros((steps, n))
+    delivered = np.zeros((steps, n))
     saturated = np.zeros(steps, dtype=np.bool_)
     states[0] = y0
     seen[0] = y0
     y = y0.copy()
     e = np.empty(12)
     sigma = np.empty(6)
+    held = np.zeros(6)  # the thrust arriving before the first command: none
+    noisy = wiggles.shape[0] > 0
     low, high = alloc[MOTION_HEADER + 7 * n:MOTION_HEADER + 8 * n], \
         alloc[MOTION_HEADER + 8 * n:MOTION_HEADER + 9 * n]
     t_eval = np.empty(sub)
-    empty_b, empty_c, empty_tab = np.array([0.0, 1.0]), np.zeros((1, 6)), np.zeros((2, 7))
     for k in range(steps):
         u = feedforward[k].copy()
         if use_gain:
             i = max(0, k * sub - lag)
-            if not _se3_log_error(seen_pose[i], seen[i], seen_twist[i], e):
-                return states, commands, saturated, k + 1
+            if not _feedback_error(seen_pose[i], seen[i], wiggles[i] if noisy else e[:6],
+                                   noisy, seen_twist[i], e):
+                return states, commands, delivered, saturated, k + 1
             du = np.ascontiguousarray(gain[k]) @ e
             for j in range(n):
                 u[j] -= du[j]
-            for r in range(6):
-                acc = 0.0
-                for j in range(n):
-                    acc += model_matrix[r, j] * u[j]
-                sigma[r] = acc
+            _mat_vec(model_matrix, u, sigma)
             if not allocate(sigma, alloc, u) and alloc[F_HASNULL] != 0.0:
                 least_violation(alloc, u)
             for j in range(n):
@@ -684,22 +748,29 @@ def closed_loop(y0, t, dt, sub, lag, feedforward, seen_pose, seen_twist, gain, u
         commands[k] = u
         sat = False
         for j in range(n):
-            if u[j] >= saturation * high[j] or u[j] <= saturation * low[j]:
+            delivered[k, j] = min(max(u[j], truth_low[j]), truth_high[j])
+            if (u[j] >= saturation * high[j] or u[j] <= saturation * low[j]
+                    or delivered[k, j] >= saturation * truth_high[j]
+                    or delivered[k, j] <= saturation * truth_low[j]):
                 sat = True
         saturated[k] = sat
-        for r in range(6):
-            acc = 0.0
-            for j in range(n):
-                acc += truth_matrix[r, j] * u[j]
-            sigma[r] = acc
+        _mat_vec(truth_matrix, delivered[k], sigma)
         for j in range(sub):
             t_eval[j] = min(t[k] + dt * (j + 1) / sub, t[k + 1])
-        ys, count, status, _, _, _ = dop853(y, t[k], t[k + 1], t_eval, rtol, atol, False, veh, 0,
-                                            sigma, empty_b, empty_c, empty_tab)
-        if status != OK or count != sub:
-            return states, commands, saturated, k + 1
-        for j in range(sub):
-            seen[k * sub + j + 1] = ys[j]
-        y = ys[sub - 1].copy()
+        t_arrive = min(t[k] + delays[k], t[k + 1])
+        early = 0  # samples before the command arrives (under the held thrust)
+        if t_arrive > t[k]:
+            while early < sub and t_eval[early] <= t_arrive:
+                early += 1
+            ok, y = _hold_piece(y, t[k], t_arrive, t_eval[:early], held, veh, rtol, atol, seen,
+                                k * sub + 1)
+            if not ok:
+                return states, commands, delivered, saturated, k + 1
+        if t_arrive < t[k + 1]:
+            ok, y = _hold_piece(y, t_arrive, t[k + 1], t_eval[early:], sigma, veh, rtol, atol,
+                                seen, k * sub + 1 + early)
+            if not ok:
+                return states, commands, delivered, saturated, k + 1
+        held[:] = sigma
         states[k + 1] = y
-    return states, commands, saturated, 0
+    return states, commands, delivered, saturated, 0

@@ -8,7 +8,7 @@ import argparse
 from geoauv.commands.args import number, parse_floats
 from geoauv.control.flight import CONTROLS, FEEDBACKS, FlightSettings
 from geoauv.control.lqr import Weights
-from geoauv.control.sensors import IMUS
+from geoauv.control.sensors import IMUS, sensor_errors
 from geoauv.errors import InputError
 from geoauv.ranges import Range
 from geoauv.runner import Flight, fly, fly_at_rate
@@ -47,6 +47,10 @@ def add_flight_arguments(parser: argparse.ArgumentParser) -> None:
                    "error diffusion)")
     g.add_argument("--latency", type=number(LATENCY_S), default=0.0, metavar="S",
                    help="age of the measurement a command is computed from (default 0)")
+    g.add_argument("--jitter", type=number(LATENCY_S), default=0.0, metavar="S",
+                   help="largest random extra delay of a command within its step (uniform "
+                   "per step, drawn from --seed; the previous thrust is held until it "
+                   "arrives; default 0)")
     g.add_argument("--tolerance", default="0.05,2", metavar="POS_M,ATT_DEG",
                    help="final error within which the flight is on the plan (default 0.05,2)")
     g.add_argument("--lqr-scales", metavar="POS_M,ATT_DEG,VEL_M_S,RATE_DEG_S,THRUST_N,TERMINAL",
@@ -68,16 +72,17 @@ def flight_settings(args: argparse.Namespace, weights: Weights | None = None) ->
     return FlightSettings(control=args.control, feedback=args.feedback, rate_hz=args.rate,
                           quantize=args.quantize, latency_s=args.latency,
                           tolerance=tuple(tolerance), weights=weights or Weights(),
-                          seed=args.seed, noise=tuple(noise), imu=args.imu)
+                          seed=args.seed, noise=tuple(noise), imu=args.imu,
+                          jitter_s=args.jitter, sensors=sensor_errors(args.truth))
 
 
 def check_continuous(args: argparse.Namespace) -> None:
     """--rate 0 is the continuous open-loop proof: no controller, sensors or quantisation."""
     if args.rate == 0 and (args.control != "open" or args.feedback != "truth" or args.quantize
-                           or args.latency or args.noise or args.compare_open):
+                           or args.latency or args.jitter or args.noise or args.compare_open):
         raise InputError("--rate 0 (the continuous proof) flies the feedforward alone: use "
                          "it with --control open and no --feedback/--quantize/--latency/"
-                         "--noise/--compare-open")
+                         "--jitter/--noise/--compare-open")
 
 
 def truth_vehicle(ref: str | None, failed: tuple[int, ...]) -> Vehicle | None:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from geoauv.commands.args import emit_json, number, parse_floats
-from geoauv.commands.flight_args import LATENCY_S, TOLERANCE
+from geoauv.commands.flight_args import LATENCY_S, NOISE, TOLERANCE
 from geoauv.control.flight import CONTROLS, FEEDBACKS
 from geoauv.errors import InputError
 from geoauv.output import OutputFolder
@@ -26,7 +26,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Monte Carlo robustness of a plan. Draws N truth vehicles from an "
         "uncertainty file (a normal or uniform distribution per parameter: metric entries, "
         "drags, weight and buoyancy, centres of gravity and buoyancy, thruster efficiency "
-        "and limits, feedback noise, command latency; docs/robust.md) or from the 1-sigma "
+        "and limits, sensor noise and bias, feedback noise, command latency and jitter; "
+        "docs/robust.md) or from the 1-sigma "
         "values an identified vehicle file carries, flies the plan on each (open loop, or "
         "closed loop with --control lqr|pd), and writes DIR/samples.csv (a row per sample: "
         "parameters and outcomes), DIR/summary.json (success rate, p50/p95/p99 of the final "
@@ -59,6 +60,12 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="closed-loop command rate (default 20)")
     p.add_argument("--latency", type=number(LATENCY_S), default=0.0, metavar="S",
                    help="nominal command latency in s (default 0; the file can spread it)")
+    p.add_argument("--jitter", type=number(LATENCY_S), default=0.0, metavar="S",
+                   help="nominal largest extra delay of a command within its step in s "
+                   "(default 0; the file can spread it)")
+    p.add_argument("--noise", metavar="POS_M,ATT_DEG", default="0,0",
+                   help="nominal standard deviations of the truth feedback (default 0,0; the "
+                   "file can spread them)")
     p.add_argument("--tolerance", default="0.05,2", metavar="POS_M,ATT_DEG",
                    help="final pose error that counts as a success (default 0.05 m, 2 deg)")
     p.add_argument("--seed", type=number(SEED), default=0, help="seed of the samples (default 0)")
@@ -87,7 +94,9 @@ def run(args: argparse.Namespace) -> int:
     else:
         uncertainty = uncertainty_of_vehicle(args.from_identified)
         truth = truth or args.from_identified
-    options = FlightOptions(args.control, args.feedback, args.rate, args.latency, (pos, att))
+    noise = parse_floats(args.noise, 2, "--noise", NOISE)
+    options = FlightOptions(args.control, args.feedback, args.rate, args.latency, (pos, att),
+                            jitter_s=args.jitter, noise=(noise[0], noise[1]))
     job = Job(args.mission, args.vehicle, truth, uncertainty, options, args.seed)
     data = run_robust(job, args.samples, out, args.workers, args.dask, args.paths)
     if args.json:

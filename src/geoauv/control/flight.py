@@ -10,12 +10,18 @@ then clipped: no command beyond a limit, ever); with ``quantize`` it sends whole
 under that thrust, held for the step. The planning model (``planned.vehicle``) and the flown
 vehicle (``truth``) may differ; the controller only knows the model.
 
+The truth's actuators (issue 13): its thrusters deliver min(max(u, low), high) of the command
+u within *their own* limits, times their efficiency; a command arrives ``jitter`` late within
+its step (a random delay per step, uniform in [0, jitter_s], at most the step; the previous
+thrust is held until then).
+
 Samples inside a step come every 1/100 s (the telemetry rate): they feed the onboard sensors
 and resolve the latency (rounded to that grid).
 """
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass, field
 
@@ -28,7 +34,7 @@ from geoauv.control.linearize import tracking_error
 from geoauv.control.lqr import Weights, gains, linear_models
 from geoauv.control.observer import ErrorObserver
 from geoauv.control.pd import PDGains, pd_force
-from geoauv.control.sensors import CALIBRATION_S, IMUS, OnboardSensors
+from geoauv.control.sensors import CALIBRATION_S, IMUS, OnboardSensors, SensorErrors
 from geoauv.errors import InputError
 from geoauv.simulate import (
     SURFACE_TOLERANCE_M,
@@ -38,8 +44,9 @@ from geoauv.simulate import (
     integrate,
     make_rhs,
     planned_samples,
+    thrust_function,
 )
-from geoauv.station.virtual import TELEMETRY_HZ, SensorModel
+from geoauv.station.virtual import TELEMETRY_HZ
 from geoauv.vehicle import Vehicle
 
 Array = NDArray[np.float64]
@@ -54,6 +61,8 @@ class FlightSettings:
 
     ``noise`` = (position m, attitude deg): standard deviations of the truth feedback.
     ``imu``: the onboard rate sensor, "gyro1" (HiTechnic, yaw only) or "imu3".
+    ``jitter_s``: largest extra delay of a command within its step (s); ``sensors``: the
+    onboard sensors' noise and biases (the truth vehicle's ``[sensors]``).
     """
 
     control: str = "lqr"
@@ -70,6 +79,8 @@ class FlightSettings:
     rtol: float = 1e-9
     disturbance: bool = False  # onboard LQR: estimate and cancel the acceleration the model
     # lacks (experimental: on the benchmark it made mission 1 worse, docs/control.md)
+    jitter_s: float = 0.0
+    sensors: SensorErrors = field(default_factory=SensorErrors)
 
     def __post_init__(self) -> None:
         for value, allowed, option in ((self.control, CONTROLS, "--control"),
@@ -82,6 +93,8 @@ class FlightSettings:
                              f"(0, the continuous proof, is flown by geoauv.runner.fly)")
         if not (math.isfinite(self.latency_s) and 0 <= self.latency_s <= 10):
             raise InputError(f"--latency {self.latency_s}: expected a number of s in [0, 10]")
+        if not (math.isfinite(self.jitter_s) and 0 <= self.jitter_s <= 10):
+            raise InputError(f"--jitter {self.jitter_s}: expected a number of s in [0, 10]")
         pos, att = self.tolerance
         if not (pos > 0 and att > 0 and math.isfinite(pos) and math.isfinite(att)):
             raise InputError(f"--tolerance {pos},{att}: expected two positive numbers "
@@ -108,6 +121,7 @@ class FlightResult:
     final_error: dict[str, float]
     max_tracking_error: dict[str, float]
     surfaced: bool = False  # the flown vehicle reached the surface and the flight stopped
+    delivered: Array | None = None  # (K, n) N, the truth's thrust: the command within its limits
 
     @property
     def saturated_fraction(self) -> float:
@@ -146,18 +160,19 @@ def _pose(y: Array) -> Array:
 
 
 class _Feedback:
-    """What the controller sees of the flown vehicle at each sample (truth or onboard)."""
+    """What the controller sees of the flown vehicle at each sample (truth or onboard);
+    ``wiggles``: the pose noise (v m, w rad) of each truth-feedback sample (:func:`_noise`)."""
 
-    def __init__(self, settings: FlightSettings, truth: Vehicle, plan, y0: Array) -> None:
-        self.settings, self.truth, self.plan = settings, truth, plan
-        self.rng = np.random.default_rng(settings.seed)
+    def __init__(self, settings: FlightSettings, truth: Vehicle, plan, y0: Array,
+                 wiggles: Array) -> None:
+        self.settings, self.truth, self.plan, self.wiggles = settings, truth, plan, wiggles
         self.seen: list[tuple[Array, Array]] = []
         self.measured: list[tuple[Array, float, Array]] = []
         self.onboard = None
         if settings.feedback == "onboard":
-            sensors = SensorModel(rng=np.random.default_rng(settings.seed + 1))
+            sensors = settings.sensors.model(np.random.default_rng(settings.seed + 1))
             start_yaw = float(se3.matrix_to_euler(_pose(y0)[:3, :3])[2])
-            self.onboard = OnboardSensors(settings.imu, sensors, start_yaw)
+            self.onboard = OnboardSensors(settings.imu, sensors, start_yaw, settings.sensors)
             still = np.zeros(3)
             for j in range(int(CALIBRATION_S * TELEMETRY_HZ)):  # held still at the start
                 self.onboard.update(j / TELEMETRY_HZ - CALIBRATION_S, y0, still)
@@ -171,11 +186,54 @@ class _Feedback:
             self.seen.append(self.onboard.estimate(self.plan.pose(t), self.plan.body_velocity(t)))
             return
         pose, twist = _pose(y), y[7:].copy()
-        pos_sd, att_sd = self.settings.noise
-        if pos_sd or att_sd:
-            wiggle = np.r_[self.rng.normal(0, pos_sd, 3), np.radians(self.rng.normal(0, att_sd, 3))]
-            pose = pose @ se3.exp(wiggle)
+        if self.wiggles.shape[0]:
+            pose = pose @ se3.exp(self.wiggles[len(self.seen)])
         self.seen.append((pose, twist))
+
+
+JITTER_STREAM = 1  # spawn key, under the flight's seed, of the commands' random delays
+
+
+def _noise(settings: FlightSettings, samples: int) -> Array:
+    """The truth feedback's pose noise (v m, w rad) of each sample, drawn from the flight's
+    seed (position sd, then attitude sd, three each); no rows without noise."""
+    pos_sd, att_sd = settings.noise
+    if settings.feedback != "truth" or not (pos_sd or att_sd):
+        return np.zeros((0, 6))
+    z = np.random.default_rng(settings.seed).standard_normal((samples, 6))
+    return np.column_stack((pos_sd * z[:, :3], np.radians(att_sd * z[:, 3:])))
+
+
+def _delays(settings: FlightSettings, steps: int, dt: float) -> Array:
+    """Each step's command arrives this much after the step begins (s): uniform in
+    [0, jitter_s), at most the step, drawn from SeedSequence(seed, spawn_key=(1,))."""
+    if not settings.jitter_s:
+        return np.zeros(steps)
+    rng = np.random.default_rng(np.random.SeedSequence(settings.seed,
+                                                       spawn_key=(JITTER_STREAM,)))
+    return np.minimum(settings.jitter_s * rng.random(steps), dt)
+
+
+def _saturated(u: Array, delivered: Array, allocator: Allocator, truth_low: Array,
+               truth_high: Array) -> bool:
+    """A command at a model limit, or a thrust the truth delivers at its own limit."""
+    s = SATURATION_FRACTION
+    return bool(np.any(u >= s * allocator.high) or np.any(u <= s * allocator.low)
+                or np.any(delivered >= s * truth_high) or np.any(delivered <= s * truth_low))
+
+
+def _hold(truth: Vehicle, thrust: Array, y: Array, t0: float, t1: float, samples: Array,
+          rtol: float, feedback: _Feedback) -> Array:
+    """The truth from (t0, y) to t1 under the thrusters' forces ``thrust`` (N) held (the
+    compiled DOP853 unless GEOAUV_REFERENCE=1); the states at ``samples`` are observed."""
+    forcing = thrust_function(truth, thrust)
+    times = samples if samples.size and samples[-1] == t1 else np.append(samples, t1)
+    piece = integrate(truth, forcing, y, t0, t1, times, rtol, rtol * 1e-3)
+    rhs = make_rhs(truth, forcing) if feedback.onboard is not None else None
+    for j, tj in enumerate(samples):
+        yj = piece.state(j)
+        feedback.observe(tj, yj, None if rhs is None else np.asarray(rhs(tj, yj))[7:10])
+    return piece.state()
 
 
 class Tracker:
@@ -203,12 +261,23 @@ class Tracker:
         if settings.control == "lqr":
             a_all, b_all = linear_models(self.model, pose_mid[:, :3, :3], velocity_mid, dt)
             self.gain = gains(a_all, b_all, settings.weights)
+            self.models = (a_all, b_all)
             if settings.feedback == "onboard":
                 self.observer = ErrorObserver(a_all, b_all, settings.imu, dt,
                                               settings.disturbance)
         self.last: Array | None = None  # the thrust applied at step k_last
         self.k_last = 0
         self.carried = np.zeros(len(self.model.thrusters))
+
+    def fresh(self) -> Tracker:
+        """A copy sharing the plan's feedforward, models and gains, with its own flight state
+        (a new filter, no last command, no carried quantisation error)."""
+        twin = copy.copy(self)
+        twin.last, twin.k_last, twin.carried = None, 0, np.zeros_like(self.carried)
+        if self.observer is not None:
+            twin.observer = ErrorObserver(*self.models, self.settings.imu, self.dt,
+                                          self.settings.disturbance)
+        return twin
 
     def command(self, k: int, t_seen: float, pose: Array, twist: Array,
                 measured: tuple[Array, float, Array] | None = None) -> Array:
@@ -246,23 +315,26 @@ def fly(planned, truth: Vehicle, settings: FlightSettings | None = None,
     """Fly ``planned`` (a :class:`geoauv.runner.Planned`) on ``truth`` under ``settings``.
 
     ``tracker``: a Tracker of the same plan and settings, shared by many flights (the
-    feedforward and gains do not depend on the truth); used where the compiled core flies
-    (:func:`geoauv.simulate.fly_steps`: truth feedback without noise, no quantisation, open
-    or LQR), a fresh one elsewhere."""
+    feedforward and gains do not depend on the truth); used as it is where the compiled core
+    flies (:func:`geoauv.simulate.fly_steps`: truth feedback, no quantisation, open or LQR),
+    its :meth:`Tracker.fresh` copy elsewhere."""
     settings = settings or FlightSettings()
     model, plan = planned.vehicle, planned.plan
     if len(truth.thrusters) != len(model.thrusters):
         raise InputError(f"truth vehicle {truth.name}: {len(truth.thrusters)} thrusters, the "
                          f"plan's {model.name} has {len(model.thrusters)} (apply the same "
                          f"failed thrusters)")
-    compiled_ok = (settings.feedback == "truth" and settings.noise == (0.0, 0.0)
-                   and not settings.quantize and settings.control in ("open", "lqr"))
-    tracker = tracker if tracker is not None and compiled_ok else Tracker(planned, settings)
+    compiled_ok = (settings.feedback == "truth" and not settings.quantize
+                   and settings.control in ("open", "lqr"))
+    if tracker is None:
+        tracker = Tracker(planned, settings)
+    elif not compiled_ok:  # the Python loop changes a tracker's state: its own copy
+        tracker = tracker.fresh()
     dt, steps, t, allocator = tracker.dt, tracker.steps, tracker.t, tracker.allocator
     sub = max(1, round(TELEMETRY_HZ * dt))  # samples per step
     lag = round(settings.latency_s * sub / dt)  # samples between measurement and command
+    delays, wiggles = _delays(settings, steps, dt), _noise(settings, steps * sub + 1)
     _, plan_pose, plan_velocity = planned_samples(plan, tracker.forces, t)
-    truth_matrix = truth.thruster_matrix
     start = plan.motions[0].start
     y = np.concatenate((start[:3, 3], se3.matrix_to_quat(start[:3, :3]), np.zeros(6)))
     compiled = None
@@ -271,47 +343,51 @@ def fly(planned, truth: Vehicle, settings: FlightSettings | None = None,
             tracker.feedback_plan = feedback_plan(plan, tracker.forces, t, sub)
         compiled = fly_steps(model, truth, allocator, y, t, tracker.feedforward,
                              tracker.feedback_plan, tracker.gain, settings.rtol,
-                             SATURATION_FRACTION, sub, lag)
+                             SATURATION_FRACTION, sub, lag, delays, wiggles)
     if compiled is not None:  # the loop below, in the compiled core (same method)
-        states, commands, saturated = compiled
+        states, commands, delivered, saturated = compiled
         return _result(settings, truth, t, commands, tracker.feedforward, None, states,
-                       plan_pose, plan_velocity, saturated, False)
-    feedback = _Feedback(settings, truth, plan, y)
+                       plan_pose, plan_velocity, saturated, False, delivered)
+    feedback = _Feedback(settings, truth, plan, y, wiggles)
+    truth_low, truth_high = truth.thrust_limits
     states = np.zeros((steps + 1, 13))
     states[0] = y
     commands = np.zeros_like(tracker.feedforward)
+    delivered = np.zeros_like(commands)
     powers = np.zeros(commands.shape, dtype=int) if settings.quantize else None
     saturated = np.zeros(steps, dtype=bool)
+    held = np.zeros(len(truth.thrusters))  # what arrives before the first command: nothing
     for k in range(steps):
         i = max(0, k * sub - lag)
         u = tracker.command(k, i * dt / sub, *feedback.seen[i],
                             feedback.measured[i] if feedback.measured else None)
-        saturated[k] = bool(np.any(u >= SATURATION_FRACTION * allocator.high)
-                            or np.any(u <= SATURATION_FRACTION * allocator.low))
         applied = u
         if powers is not None:
             powers[k], u = tracker.powers(u)
             applied = np.array([np.interp(pw, th.motor.curve_power, th.motor.curve_thrust)
                                 for pw, th in zip(powers[k], truth.thrusters, strict=True)])
         commands[k] = u
-        sigma = tuple((truth_matrix @ applied).tolist())
+        delivered[k] = np.clip(applied, truth_low, truth_high)  # the truth's own limits
+        saturated[k] = _saturated(u, delivered[k], allocator, truth_low, truth_high)
         times = np.minimum(t[k] + dt * np.arange(1, sub + 1) / sub, t[k + 1])
-        piece = integrate(truth, lambda _t, s=sigma: s, y, t[k], t[k + 1], times,
-                          settings.rtol, settings.rtol * 1e-3)
-        rhs = make_rhs(truth, lambda _t, s=sigma: s) if feedback.onboard is not None else None
-        for j in range(sub):
-            yj = piece.state(j)
-            feedback.observe(times[j], yj, None if rhs is None else
-                             np.asarray(rhs(times[j], yj))[7:10])
-        y = piece.state()
+        arrive = min(t[k] + delays[k], t[k + 1])  # jitter: held thrust until then
+        early = int(np.searchsorted(times, arrive, side="right"))
+        if arrive > t[k]:
+            y = _hold(truth, held, y, t[k], arrive, times[:early], settings.rtol, feedback)
+        if arrive < t[k + 1]:
+            y = _hold(truth, delivered[k], y, arrive, t[k + 1], times[early:], settings.rtol,
+                      feedback)
+        held = delivered[k]
         states[k + 1] = y
     return _result(settings, truth, t, commands, tracker.feedforward, powers, states,
-                   plan_pose, plan_velocity, saturated, settings.feedback == "onboard")
+                   plan_pose, plan_velocity, saturated, settings.feedback == "onboard",
+                   delivered)
 
 
 def _result(settings: FlightSettings, truth: Vehicle, t: Array, commands: Array,
             feedforward: Array, powers: Array | None, states: Array, plan_pose: Array,
-            plan_velocity: Array, saturated: Array, horizontal_open_loop: bool) -> FlightResult:
+            plan_velocity: Array, saturated: Array, horizontal_open_loop: bool,
+            delivered: Array) -> FlightResult:
     """The FlightResult, cut at the first command step that ends above the surface (the
     model has no free surface: the flight stops there and says so); the final error is
     against the planned end either way."""
@@ -326,7 +402,8 @@ def _result(settings: FlightSettings, truth: Vehicle, t: Array, commands: Array,
                         None if powers is None else powers[rows], states[:end + 1],
                         plan_pose[:end + 1], plan_velocity[:end + 1], saturated[rows],
                         horizontal_open_loop, _error_dict(fpos[0], fatt[0], fdepth[0]),
-                        _error_dict(pos.max(), att.max(), depth.max()), surfaced)
+                        _error_dict(pos.max(), att.max(), depth.max()), surfaced,
+                        delivered[rows])
 
 
 def _propagate(model: Vehicle, e: Array, u: Array, plan, t0: float, t1: float,
@@ -335,10 +412,9 @@ def _propagate(model: Vehicle, e: Array, u: Array, plan, t0: float, t1: float,
     (a prediction: a looser tolerance than the truth's integration is enough)."""
     g = plan.pose(t0) @ se3.exp(e[:6])
     y = np.concatenate((g[:3, 3], se3.matrix_to_quat(g[:3, :3]), plan.body_velocity(t0) + e[6:]))
-    sigma = tuple((model.thruster_matrix @ u).tolist())
     if not (np.all(np.isfinite(y)) and np.abs(e).max() < 1e3):
         return None  # a filter that has diverged: the linear prediction carries on
-    y = integrate(model, lambda _t: sigma, y, t0, t1, [t1], rtol, rtol * 1e-3).state()
+    y = integrate(model, thrust_function(model, u), y, t0, t1, [t1], rtol, rtol * 1e-3).state()
     return tracking_error(plan.pose(t1), plan.body_velocity(t1), _pose(y), y[7:])
 
 

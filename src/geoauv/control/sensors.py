@@ -16,11 +16,17 @@ atan2 of the accelerometer, yaw by the integrated gyro, depth from pressure), ex
 ``mission fly`` sees; ``imu3`` through a complementary (Mahony) filter on SO(3) with the
 accelerometer's gravity direction. Nothing onboard measures horizontal position or velocity:
 the estimate takes them from the plan (they stay open loop).
+
+The errors of one flight's sensors (:class:`SensorErrors`: noise, and biases added to the
+exact reading before noise and quantisation) are the truth vehicle's own: a vehicle file's
+optional ``[sensors]`` table (:func:`sensor_errors`), sampled by ``geoauv robust``.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
@@ -28,13 +34,69 @@ from numpy.typing import NDArray
 from geoauv import se3
 from geoauv.station import protocol as p
 from geoauv.station.estimator import Estimator
-from geoauv.station.virtual import TELEMETRY_HZ, SensorModel, specific_force
+from geoauv.station.virtual import COUNTS_PER_G, TELEMETRY_HZ, SensorModel, specific_force
+from geoauv.vehicle import GRAVITY
 
 Array = NDArray[np.float64]
 IMUS = ("gyro1", "imu3")
 CALIBRATION_S = 1.0  # held still at the start while the gyro bias is measured
 RATE_FILTER_S = 0.2  # time constant of the differentiated tilt and depth (s)
 MAHONY_GAIN = 2.0  # 1/s, pull of the accelerometer's gravity direction on the attitude
+
+
+@dataclass(frozen=True)
+class SensorErrors:
+    """The onboard sensors' errors (1 sigma of the white noise, constant biases) of one
+    flight; defaults: :class:`~geoauv.station.virtual.SensorModel`'s, no bias. The gyro bias
+    is measured while the vehicle is held still at the start and subtracted (a constant bias
+    leaves only its 0.1 deg/s rounding); the accelerometer's (counts, 200 = 1 g, body axes)
+    tilts the attitude; the depth sensor's (Pa) offsets the depth by bias / (rho g)."""
+
+    gyro_bias_deg_s: float = SensorModel.gyro_bias
+    gyro_noise_deg_s: float = SensorModel.gyro_noise
+    accel_noise_counts: float = SensorModel.accel_noise
+    accel_bias_counts: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    pressure_noise_pa: float = SensorModel.pressure_noise_pa
+    pressure_bias_pa: float = 0.0
+
+    FIELDS = ("gyro_bias_deg_s", "gyro_noise_deg_s", "accel_noise_counts",
+              "pressure_noise_pa", "pressure_bias_pa")
+
+    def model(self, rng: np.random.Generator) -> SensorModel:
+        """The sensor model with these noise levels (biases: :class:`OnboardSensors`)."""
+        return SensorModel(gyro_bias=self.gyro_bias_deg_s, gyro_noise=self.gyro_noise_deg_s,
+                           accel_noise=self.accel_noise_counts,
+                           pressure_noise_pa=self.pressure_noise_pa, rng=rng)
+
+    def toml(self) -> list[str]:
+        """The ``[sensors]`` table of a vehicle file, every number at full precision."""
+        return (["[sensors]"] + [f"{name} = {float(getattr(self, name))!r}"
+                                 for name in self.FIELDS]
+                + ["accel_bias_counts = [" + ", ".join(repr(float(v))
+                                                       for v in self.accel_bias_counts) + "]"])
+
+
+def sensor_errors(path: str | Path | None) -> SensorErrors:
+    """The ``[sensors]`` table of a vehicle file (the defaults without one, or without a
+    file); one InputError line per mistake."""
+    from geoauv.errors import InputError
+    from geoauv.tomlread import Reader, read_toml
+    from geoauv.vehicle import resolve_vehicle_path
+
+    if path is None:
+        return SensorErrors()
+    file = resolve_vehicle_path(path)
+    top = Reader(read_toml(file, InputError), str(file), error=InputError)
+    if not top.has("sensors"):
+        return SensorErrors()
+    table = top.table("sensors")
+    values = {name: table.number(name, "", nonneg="noise" in name,
+                                 default=getattr(SensorErrors, name))
+              for name in SensorErrors.FIELDS}
+    bias = (table.vector("accel_bias_counts", 3, "counts") if table.has("accel_bias_counts")
+            else SensorErrors.accel_bias_counts)
+    table.finish()
+    return SensorErrors(**values, accel_bias_counts=tuple(bias))
 
 
 class OnboardSensors:
@@ -45,8 +107,12 @@ class OnboardSensors:
     depth (and its rate) from the sensors, horizontal position and velocity from the plan.
     """
 
-    def __init__(self, imu: str, model: SensorModel, start_yaw: float) -> None:
+    def __init__(self, imu: str, model: SensorModel, start_yaw: float,
+                 errors: SensorErrors | None = None) -> None:
         self.imu, self.model = imu, model
+        errors = errors or SensorErrors()
+        self.accel_bias = np.array(errors.accel_bias_counts) * GRAVITY / COUNTS_PER_G  # m/s^2
+        self.depth_bias = errors.pressure_bias_pa / (model.water_density * GRAVITY)  # m
         self.estimator = Estimator(calibration_samples=int(CALIBRATION_S * TELEMETRY_HZ),
                                    surface_pa=model.surface_pa, density=model.water_density)
         self.start_yaw = start_yaw
@@ -68,8 +134,8 @@ class OnboardSensors:
         """Telemetry (as the vehicle sends it) and the three gyro rates (deg/s) at state."""
         s = self.model
         rates = np.degrees(state[10:13]) + s.gyro_bias + s.gyro_noise * s.rng.standard_normal(3)
-        accel = s.accel_counts(specific_force(state, nu_dot))
-        pressure = s.pressure_pa(float(state[2]))
+        accel = s.accel_counts(specific_force(state, nu_dot) + self.accel_bias)
+        pressure = s.pressure_pa(float(state[2]) + self.depth_bias)
         telemetry = p.Telemetry(gyro_deg_s=round(float(rates[2]), 1), accel=accel, battery_mv=0,
                                 vehicle_ms=int(round(t * 1000)) & 0xFFFFFFFF, echo_ms=0,
                                 powers=(0,) * p.MOTORS, maneuver=0, watchdog=False,

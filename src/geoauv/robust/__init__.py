@@ -12,7 +12,7 @@ import json
 
 from geoauv.errors import InputError
 from geoauv.output import OutputFolder
-from geoauv.robust.flights import FlightOptions, fly_sample
+from geoauv.robust.flights import FlightOptions, fly_sample, sensors_of
 from geoauv.robust.montecarlo import Job, context, run, truth_of
 from geoauv.robust.report import figures, summary, vehicle_toml, worst_index, write_samples
 
@@ -28,6 +28,7 @@ def run_robust(job: Job, samples: int, out: OutputFolder, workers: int = 1,
     if workers < 1:
         raise InputError(f"--workers {workers}: expected a positive number of processes")
     ctx = context(job)  # plans here first: a plan error is one line before any worker starts
+    truth_of(job, 0)  # so is a spread the nominal values refuse
     rows = _with_progress(job, samples, workers, dask, show_progress)
     n = len(ctx.planned.vehicle.thrusters)
     columns = job.uncertainty.columns(n)
@@ -41,7 +42,8 @@ def run_robust(job: Job, samples: int, out: OutputFolder, workers: int = 1,
             f"Worst sample ({worst}) of `geoauv robust {job.mission} --seed {job.seed}` "
             f"(final position error {data['worst']['final_position_m']:.4g} m).\n"
             f"Reproduce: {reproduce(job, truth)}\n"
-            f"Sampled from {job.uncertainty.source}.")))
+            f"Sampled from {job.uncertainty.source}; [sensors]: its onboard sensors' "
+            f"errors."), sensors_of(truth.flight)))
         if paths > 0:
             flown = []
             for i in sorted({*range(min(paths, samples)), worst}):
@@ -54,13 +56,15 @@ def run_robust(job: Job, samples: int, out: OutputFolder, workers: int = 1,
 
 
 def reproduce(job: Job, truth) -> str:
-    """The `mission run` command that flies a sample's truth again."""
-    o = job.options
+    """The `mission run` command that flies a sample's truth again (the sensors' errors are
+    the [sensors] table of the vehicle file)."""
+    o, f = job.options, truth.flight
     vehicle = f" --vehicle {job.vehicle}" if job.vehicle else ""
     return (f"geoauv mission run {job.mission}{vehicle} --truth {WORST_FILE} --control "
-            f"{o.control} --feedback {o.feedback} --rate {o.rate_hz:g} --latency "
-            f"{truth.flight.get('command.latency_s', o.latency_s)!r} --tolerance "
-            f"{o.tolerance[0]:g},{o.tolerance[1]:g} --out DIR")
+            f"{o.control} --feedback {o.feedback} --rate {o.rate_hz!r} --latency "
+            f"{f['command.latency_s']!r} --jitter {f['command.jitter_s']!r} --noise "
+            f"{f['feedback.position_noise_m']!r},{f['feedback.attitude_noise_deg']!r} --seed "
+            f"{int(f['seed'])} --tolerance {o.tolerance[0]!r},{o.tolerance[1]!r} --out DIR")
 
 
 def _with_progress(job: Job, samples: int, workers: int, dask: str | None,

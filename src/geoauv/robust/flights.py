@@ -11,6 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from geoauv.control.sensors import SensorErrors
+from geoauv.robust.uncertainty import AXES
 from geoauv.runner import Planned
 from geoauv.simulate import planned_samples
 from geoauv.vehicle import Vehicle
@@ -23,7 +25,8 @@ FIGURE_RATE = 10.0  # Hz, the plan drawn in the tube figure
 @dataclass(frozen=True)
 class FlightOptions:
     """How every sample is flown (issue 12's FlightSettings) and the tolerance (m, deg) of
-    the final pose that counts as a success."""
+    the final pose that counts as a success; latency, jitter and noise are the nominal values
+    an uncertainty file may spread."""
 
     control: str = "open"
     feedback: str = "truth"
@@ -31,30 +34,61 @@ class FlightOptions:
     latency_s: float = 0.0
     tolerance: tuple[float, float] = (0.05, 2.0)
     rtol: float = 1e-9
+    jitter_s: float = 0.0
+    noise: tuple[float, float] = (0.0, 0.0)  # m, deg: sd of the truth feedback
+
+
+def nominal_flight(options: FlightOptions, sensors: SensorErrors) -> dict[str, float]:
+    """The flight and sensor parameters of the uncertainty file at their nominal values."""
+    out = {"command.latency_s": options.latency_s, "command.jitter_s": options.jitter_s,
+           "feedback.position_noise_m": options.noise[0],
+           "feedback.attitude_noise_deg": options.noise[1]}
+    for name in SensorErrors.FIELDS:
+        out[f"sensor.{name}"] = getattr(sensors, name)
+    for axis, bias in zip(AXES, sensors.accel_bias_counts, strict=True):
+        out[f"sensor.accel_bias_{axis}"] = bias
+    return out
+
+
+def sensors_of(flight: dict[str, float]) -> SensorErrors:
+    """The sensor errors of a sample's flight parameters (nominal_flight's names)."""
+    return SensorErrors(**{name: flight[f"sensor.{name}"] for name in SensorErrors.FIELDS},
+                        accel_bias_counts=tuple(flight[f"sensor.accel_bias_{a}"]
+                                                for a in AXES))
 
 
 class PlanContext:
     """What every flight of one plan shares, computed once per worker process: the plan, the
-    nominal truth the samples are drawn around, and issue 12's Tracker (feedforward, gains)."""
+    nominal truth the samples are drawn around (and its sensors' errors), and issue 12's
+    Trackers (feedforward, gains), one for each FlightOptions flown."""
 
-    def __init__(self, planned: Planned, truth: Vehicle) -> None:
+    def __init__(self, planned: Planned, truth: Vehicle,
+                 sensors: SensorErrors | None = None) -> None:
         self.planned, self.truth = planned, truth
+        self.sensors = sensors or SensorErrors()  # the nominal truth's sensors
         plan = planned.plan
         times = np.linspace(0.0, plan.duration, int(plan.duration * FIGURE_RATE) + 1)
         _, self.plan_pose, _ = planned_samples(plan, plan.motion_forces(planned.vehicle), times)
-        self.tracker = None  # made on the first flight
+        self.trackers: dict[FlightOptions, object] = {}  # made on the first flight
 
 
 def flight_settings(options: FlightOptions, flight: dict[str, float] | None = None):
-    """issue 12's FlightSettings of a sample (its latency and seed when given)."""
+    """issue 12's FlightSettings of a sample (its latency, jitter, noise, sensors and seed
+    when given; the nominal flight otherwise)."""
     from geoauv.control.flight import FlightSettings
 
-    flight = flight or {}
+    if flight is None:
+        return FlightSettings(control=options.control, feedback=options.feedback,
+                              rate_hz=options.rate_hz, latency_s=options.latency_s,
+                              tolerance=options.tolerance, rtol=options.rtol,
+                              jitter_s=options.jitter_s, noise=options.noise)
     return FlightSettings(control=options.control, feedback=options.feedback,
-                          rate_hz=options.rate_hz,
-                          latency_s=flight.get("command.latency_s", options.latency_s),
+                          rate_hz=options.rate_hz, latency_s=flight["command.latency_s"],
                           tolerance=options.tolerance, rtol=options.rtol,
-                          seed=int(flight.get("seed", 0)))
+                          seed=int(flight["seed"]), jitter_s=flight["command.jitter_s"],
+                          noise=(flight["feedback.position_noise_m"],
+                                 flight["feedback.attitude_noise_deg"]),
+                          sensors=sensors_of(flight))
 
 
 def fly_sample(ctx: PlanContext, vehicle: Vehicle, flight: dict[str, float],
@@ -62,9 +96,9 @@ def fly_sample(ctx: PlanContext, vehicle: Vehicle, flight: dict[str, float],
     """issue 12's FlightResult of one sample."""
     from geoauv.control.flight import Tracker, fly
 
-    if ctx.tracker is None:  # the same for every sample of the run
-        ctx.tracker = Tracker(ctx.planned, flight_settings(options))
-    return fly(ctx.planned, vehicle, flight_settings(options, flight), ctx.tracker)
+    if options not in ctx.trackers:  # the same for every sample of the run
+        ctx.trackers[options] = Tracker(ctx.planned, flight_settings(options))
+    return fly(ctx.planned, vehicle, flight_settings(options, flight), ctx.trackers[options])
 
 
 def outcome(ctx: PlanContext, vehicle: Vehicle, flight: dict[str, float],

@@ -14,8 +14,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from geoauv.control.sensors import sensor_errors
 from geoauv.errors import InputError
-from geoauv.robust.flights import FlightOptions, PlanContext, outcome
+from geoauv.robust.flights import FlightOptions, PlanContext, nominal_flight, outcome
 from geoauv.robust.uncertainty import Truth, Uncertainty, sample_truth
 from geoauv.runner import plan_mission_ref
 from geoauv.vehicle import Vehicle
@@ -61,14 +62,14 @@ def context(job: Job) -> PlanContext:
                 raise InputError(f"--truth {job.truth}: {len(truth.thrusters)} thrusters, the "
                                  f"plan's {planned.vehicle.name} has "
                                  f"{len(planned.vehicle.thrusters)}")
-        _CONTEXTS[key] = PlanContext(planned, truth)
+        _CONTEXTS[key] = PlanContext(planned, truth, sensor_errors(job.truth))
     return _CONTEXTS[key]
 
 
 def truth_of(job: Job, index: int) -> Truth:
     """Sample ``index``'s truth."""
     ctx = context(job)
-    flight = {"command.latency_s": job.options.latency_s}
+    flight = nominal_flight(job.options, ctx.sensors)
     truth = sample_truth(job.uncertainty, ctx.truth, job.seed, index, flight)
     truth.flight["seed"] = float(int(np.random.SeedSequence(job.seed, spawn_key=(index,))
                                      .generate_state(1)[0]))

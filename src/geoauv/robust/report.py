@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from geoauv.control.sensors import SensorErrors
 from geoauv.robust.flights import OUTCOMES
 from geoauv.robust.montecarlo import Job, Row
 from geoauv.vehicle import Thruster, Vehicle
@@ -79,8 +80,9 @@ def summary(job: Job, rows: list[Row], columns: list[str], worst_file: str,
     }
 
 
-def vehicle_toml(vehicle: Vehicle, comment: str) -> str:
-    """A vehicle file of ``vehicle`` with every number at full precision (repr)."""
+def vehicle_toml(vehicle: Vehicle, comment: str, sensors: SensorErrors | None = None) -> str:
+    """A vehicle file of ``vehicle`` with every number at full precision (repr), and the
+    ``[sensors]`` table of its sensors' errors when given."""
     def vec(values) -> str:
         return "[" + ", ".join(repr(float(v)) for v in values) + "]"
 
@@ -112,6 +114,8 @@ def vehicle_toml(vehicle: Vehicle, comment: str) -> str:
                   f"motor = {json.dumps(t.motor.name)}", f"port = {json.dumps(t.port)}",
                   f"position_m = {vec(t.position)}", f"direction = {vec(t.direction)}"]
         lines += [f"{name} = {float(getattr(t, name))!r}" for name in extra]
+    if sensors is not None:
+        lines += ["", *sensors.toml()]
     return "\n".join(lines) + "\n"
 
 

@@ -41,10 +41,22 @@ THRUSTER_PARAMETERS = {
     "thruster.efficiency": ("1", "positive"),  # thrust delivered per thrust commanded
     "thruster.limit_N": ("N", "positive"),  # magnitude of both thrust limits
 }
-FLIGHT_PARAMETERS = {
-    "command.latency_s": ("s", "nonneg"),
+FLIGHT_PARAMETERS = {  # FlightSettings of the sample's flight (geoauv.control.flight)
+    "command.latency_s": ("s", "nonneg"),  # the feedback read that late
+    "command.jitter_s": ("s", "nonneg"),  # largest random extra delay of a command in its step
+    "feedback.position_noise_m": ("m", "nonneg"),  # --feedback truth: sd of the pose read
+    "feedback.attitude_noise_deg": ("deg", "nonneg"),
 }
-PARAMETERS = {**VEHICLE_PARAMETERS, **THRUSTER_PARAMETERS, **FLIGHT_PARAMETERS}
+SENSOR_PARAMETERS = {  # the truth's onboard sensors (geoauv.control.sensors.SensorErrors)
+    "sensor.gyro_bias_deg_s": ("deg/s", ""),
+    "sensor.gyro_noise_deg_s": ("deg/s", "nonneg"),
+    "sensor.accel_noise_counts": ("counts", "nonneg"),
+    **{f"sensor.accel_bias_{a}": ("counts", "") for a in AXES},
+    "sensor.pressure_noise_pa": ("Pa", "nonneg"),
+    "sensor.pressure_bias_pa": ("Pa", ""),
+}
+PARAMETERS = {**VEHICLE_PARAMETERS, **THRUSTER_PARAMETERS, **FLIGHT_PARAMETERS,
+              **SENSOR_PARAMETERS}
 SCALES = ("absolute", "relative", "log10")
 
 
@@ -148,8 +160,8 @@ def sample_seed(seed: int, index: int) -> np.random.SeedSequence:
 
 @dataclass(frozen=True)
 class Truth:
-    """A sampled truth: the vehicle flown (efficiencies in its thrusters) and the flight
-    parameters."""
+    """A sampled truth: the vehicle flown (efficiencies and limits in its thrusters) and the
+    flight parameters (FLIGHT_PARAMETERS and SENSOR_PARAMETERS by name, and ``seed``)."""
 
     vehicle: Vehicle
     flight: dict[str, float]
@@ -158,7 +170,8 @@ class Truth:
 
 def sample_truth(uncertainty: Uncertainty, nominal: Vehicle, seed: int, index: int,
                  flight_nominal: dict[str, float]) -> Truth:
-    """Draw sample ``index``: each parameter of the file applied to the nominal values."""
+    """Draw sample ``index``: each parameter of the file applied to the nominal values
+    (``flight_nominal``: the flight and sensor parameters' nominal values by name)."""
     rng = np.random.default_rng(sample_seed(seed, index))
     n = len(nominal.thrusters)
     metric = np.array(nominal.metric, dtype=float)
@@ -171,6 +184,7 @@ def sample_truth(uncertainty: Uncertainty, nominal: Vehicle, seed: int, index: i
     flight = dict(flight_nominal)
     values: dict[str, float] = {}
     for p in uncertainty.parameters:
+        _check_nominal(uncertainty, p, flight)
         draws = p.draw(rng, n if p.name in THRUSTER_PARAMETERS else 1)
         group, _, key = p.name.partition(".")
         if group == "metric":
@@ -194,6 +208,17 @@ def sample_truth(uncertainty: Uncertainty, nominal: Vehicle, seed: int, index: i
     vehicle = _truth_vehicle(nominal, metric, drag, mass, cg, cb, new_limits / limits,
                              efficiency, index)
     return Truth(vehicle, flight, values)
+
+
+def _check_nominal(uncertainty: Uncertainty, p: Parameter,
+                   flight: dict[str, float]) -> None:
+    """A relative or log10 spread of a nominal value 0 (no latency, no bias) is refused: it
+    would always draw 0."""
+    if p.scale == "absolute" or p.name not in flight or flight[p.name] != 0.0:
+        return
+    raise InputError(f"{uncertainty.source}: field 'parameter.{p.name}.scale' = '{p.scale}': "
+                     f"expected 'absolute' (the nominal value is 0; a {p.scale} spread of it "
+                     f"is always 0)")
 
 
 def _truth_vehicle(nominal: Vehicle, metric: np.ndarray, drag: np.ndarray,
