@@ -6,11 +6,21 @@ Run: ``make bench`` or ``.venv/bin/python benchmarks/bench_station.py [--seconds
 * command: from the page reading the (fake, W3C-standard) gamepad and sending its maneuver
   (the page's clock, performance.timeOrigin + now) to the Maneuver frame decoded at the
   virtual vehicle (time.time()), over WebSocket -> station -> TCP link;
-* telemetry: from the Telemetry frame decoded at the station to the page's WebSocket handler.
+* telemetry received: from the Telemetry frame decoded at the station (time.time() as the
+  station's handler starts) to the page's WebSocket handler (the page's main thread has the
+  data; every message);
+* telemetry drawn: to the end of the animation frame that shows it, once the page has updated
+  the instruments and the browser has laid out and painted that frame (a task queued in the
+  frame, run after it; compositing to the screen is not counted); one sample per frame, the
+  newest message shown;
+* 3-D drawn: to the end of the 3-D view's draw call in its worker (the pose posted by that
+  frame); one sample per 3-D frame.
 
-The page sends commands at ?rate=100 (100 Hz); telemetry is 100 Hz; the 3-D view renders at its
-default 30 frames a second. The pad arms the station (Start; again whenever it was disarmed, as
-a starved page timer or link on a loaded machine disarms it: counted) and toggles D-pad East.
+The page sends commands at ?rate=100 (100 Hz); telemetry is 100 Hz; the instruments and the
+3-D view draw at their default 30 frames a second at most (``--fps``), the 3-D view in a Web
+Worker (``--view page``: on the page's main thread, as before). The pad arms the station
+(Start; again whenever it was disarmed, as a starved page timer or link on a loaded machine
+disarms it: counted) and toggles D-pad East.
 Also saves a screenshot of the page to docs/figures/station.png.
 """
 
@@ -44,6 +54,16 @@ setInterval(() => {
 """
 
 
+START = """const g = window.geoauv;  // measure from now
+g.telemetryLatency = []; g.drawnLatency = []; g.view.drawnLatency = [];
+window.__began = [performance.now(), g.sent, g.view.frames];"""
+RESULTS = """const g = window.geoauv, [t0, sent0, frames0] = window.__began;
+const s = (performance.now() - t0) / 1000;
+return {received: g.telemetryLatency, drawn: g.drawnLatency, drawn3d: g.view.drawnLatency,
+        timer_hz: (g.sent - sent0) / s, fps3d: (g.view.frames - frames0) / s, view: g.view.where,
+        renderer: g.view.renderer, antialias: g.view.antialias};"""
+
+
 def _stats(label: str, values: list[float]) -> None:
     a = np.array(values)
     print(f"  {label:<44} median {statistics.median(a):6.2f} ms, 99th percentile "
@@ -55,6 +75,9 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=60.0)
     parser.add_argument("--fps", type=int, default=30,
                         help="the 3-D view's frame rate (the page's default, 30)")
+    parser.add_argument("--view", choices=("worker", "page"), default="worker",
+                        help="where the 3-D view draws: its Web Worker (default) or the "
+                        "page's main thread")
     parser.add_argument("--no-screenshot", action="store_true")
     args = parser.parse_args()
     arrivals: dict[int, float] = {}
@@ -67,13 +90,13 @@ def main() -> None:
     station = system.station
     driver = chromium()
     try:
-        driver.get(system.url + f"&rate=100&fps={args.fps}")  # the URL carries ?token=
+        driver.get(system.url + f"&rate=100&fps={args.fps}&view={args.view}")  # has ?token=
         while not driver.execute_script("return !!window.geoauv.snapshot"):
             time.sleep(0.1)
-        driver.execute_script(PAD + "window.geoauv.telemetryLatency = [];")
+        driver.execute_script(PAD + START)
         station.page_times = {}  # start measuring now
         time.sleep(args.seconds)
-        telemetry = driver.execute_script("return window.geoauv.telemetryLatency")
+        page = driver.execute_script(RESULTS)
         quality = station.quality()
         rearmed = driver.execute_script("return window.__rearmed")
         if not args.no_screenshot:
@@ -84,11 +107,16 @@ def main() -> None:
     finally:
         driver.quit()
     commands = [arrivals[k] - t for k, t in list(station.page_times.items()) if k in arrivals]
-    print(f"station latency over {args.seconds:g} s (page commands at 100 Hz, telemetry 100 Hz, "
-          f"3-D view at {args.fps} fps; "
+    print(f"station latency over {args.seconds:g} s (page commands asked at 100 Hz, telemetry "
+          f"100 Hz, instruments and 3-D view at {args.fps} fps at most; "
           f"{station.commands} commands forwarded):")
     _stats("command: page gamepad read -> vehicle frame", commands)
-    _stats("telemetry: station frame -> page", telemetry)
+    _stats("telemetry: station frame -> page received", page["received"])
+    _stats("telemetry: station frame -> page drawn", page["drawn"])
+    _stats("telemetry: station frame -> 3-D view drawn", page["drawn3d"])
+    print(f"  page command timer {page['timer_hz']:.1f} Hz of 100; 3-D view {page['fps3d']:.1f} "
+          f"frames/s drawn in the {page['view']} ({page['renderer']}, antialiasing "
+          f"{'on' if page['antialias'] else 'off'})")
     print(f"  link: {quality['rate_hz']} Hz telemetry, {quality['frames']} frames, "
           f"{quality['bad']} bad, {quality['lost']} lost; armed {rearmed} times (Start)")
 

@@ -4,6 +4,8 @@ It is the ``sock`` nxt-python's ``Brick`` talks to: ``send(telegram)`` / ``recv(
 ports B, C drive the XL motors; I2C writes to the Mindsensors multiplexer (address 0xB4,
 registers 0x42.. direction/speed) drive the RCX motors; GET_IN_VALS on the gyro port returns
 600 + rate; I2C reads of the HiTechnic accelerometer (0x02, register 0x42) return its counts.
+``unplugged = True`` makes every telegram fail as a USB transfer to a vanished device does
+(pyusb's USBError is an OSError).
 """
 
 import struct
@@ -24,9 +26,12 @@ class FakeBrick:
         self.pending = {}
         self.replies = []
         self.telegrams = 0
+        self.unplugged = False
 
     # the nxt-python socket interface
     def send(self, data: bytes) -> None:
+        if self.unplugged:
+            raise OSError(19, "No such device (it may have been disconnected)")
         self.telegrams += 1
         kind, opcode, args = data[0], data[1], data[2:]
         reply = getattr(self, f"_op_{opcode:02x}")(args)

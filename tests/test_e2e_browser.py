@@ -9,6 +9,7 @@ The browser has no real gamepad: the test installs a W3C-standard pad object beh
 the page listens for.
 """
 
+import contextlib
 import os
 import re
 import shutil
@@ -270,6 +271,21 @@ def test_instruments_and_the_mapping_screen(system, tmp_path) -> None:
     assert load_profile(station.profile_path)["yaw"].sign == -1
 
 
+def test_the_3d_view_is_drawn_by_a_worker(system) -> None:
+    running, driver = system
+    assert _wait(lambda: driver.execute_script("return window.geoauv.view.frames") > 0, 5)
+    view = driver.execute_script("return window.geoauv.view")
+    assert view["where"] == "worker" and "error" not in view  # off the page's main thread
+    from io import BytesIO
+
+    from matplotlib.image import imread
+
+    rgb = imread(BytesIO(driver.find_element("id", "scene").screenshot_as_png))[..., :3] * 255
+    r, g, b = rgb[..., 0], rgb[..., 1], rgb[..., 2]
+    hull = (r > 150) & (g > 90) & (b < 120) & (r > b + 70)  # the estimate's yellow (f2c14e)
+    assert hull.mean() > 0.002, hull.mean()  # the vehicle is on the screen
+
+
 def test_replay_timeline(browser, tmp_path) -> None:
     import asyncio
     import threading
@@ -291,8 +307,12 @@ def test_replay_timeline(browser, tmp_path) -> None:
     station = Station(link, vehicle, load_map(vehicle=vehicle))
     urls: list[str] = []
     loop = asyncio.new_event_loop()
-    threading.Thread(target=lambda: loop.run_until_complete(
-        run_station(station, "127.0.0.1", 0, urls.append)), daemon=True).start()
+
+    def serve() -> None:
+        with contextlib.suppress(asyncio.CancelledError):  # the end of the test cancels it
+            loop.run_until_complete(run_station(station, "127.0.0.1", 0, urls.append))
+
+    threading.Thread(target=serve, daemon=True).start()
     assert _wait(lambda: urls)
     browser.get(urls[0])
     assert _wait(lambda: browser.execute_script("return !!window.geoauv.shown"))

@@ -6,8 +6,10 @@ known attitude, and the virtual vehicle's own true state.
 """
 
 import asyncio
+import contextlib
 import json
 import math
+import re
 import shutil
 import socket
 import threading
@@ -311,6 +313,114 @@ def test_nxt_backend_against_a_fake_brick(vehicle, table6) -> None:
     assert tele.accel[2] == pytest.approx(-200, abs=1) and tele.battery_mv == 8123
     assert tele.gyro_deg_s == pytest.approx(round(sim.sensors.gyro_bias), abs=1)
     assert 1 in events and stopped == (0,) * 6
+
+
+async def _until(predicate, timeout=5.0) -> None:
+    end = time.monotonic() + timeout
+    while not predicate():
+        assert time.monotonic() < end, "timed out"
+        await asyncio.sleep(0.02)
+
+
+def _reconnection_lines(err: str, lost: str) -> int:
+    """The station's log of one loss and recovery: each state change once, no flood; the
+    number of attempts it took."""
+    assert err.count(f": lost ({lost}") == 1, err
+    assert err.count("reconnecting (every 0.25..2 s)") == 1, err
+    assert err.count(": up (telemetry arriving)") == 2, err
+    attempts = re.findall(r"reconnected after (\d+) attempt", err)
+    assert len(attempts) == 1 and len(err.splitlines()) == 5, err
+    return int(attempts[0])
+
+
+def test_an_unplugged_brick_is_found_again(vehicle, table6, capsys) -> None:
+    import nxt.brick
+
+    from geoauv.station.nxt_link import NxtLink
+
+    sim = _quiet(vehicle, table6)
+    fake = FakeBrick(sim)
+    link = NxtLink("nxt://usb", vehicle, table6, brick=nxt.brick.Brick(fake))
+    station = Station(link, vehicle, table6)
+
+    async def body():
+        await link.open()
+        pump = asyncio.ensure_future(station.pump())
+        await _until(lambda: station.state["link"] == "up")
+        await link.send(p.Maneuver(_index(table6, "dive"), 1))
+        dived = sim.powers
+        fake.unplugged = True  # the USB cable pulled
+        await _until(lambda: station.state["link"] == "lost")
+        await link.send(p.Maneuver(_index(table6, "dive"), 2))  # dropped, no error
+        await asyncio.sleep(1.0)  # attempts at 0.25, 0.75 s fail
+        kept = sim.powers
+        fake.unplugged = False
+        await _until(lambda: station.state["link"] == "up")
+        await link.close()
+        pump.cancel()
+        return dived, kept
+
+    dived, kept = asyncio.run(body())
+    assert dived[:4] == (-100,) * 4
+    assert kept == dived  # the brick has no watchdog of its own: unplugged, it keeps going
+    assert sim.powers == (0,) * 6  # found again: its motors set to zero
+    assert link.dropped == 1
+    assert _reconnection_lines(capsys.readouterr().err, "the brick stopped answering") >= 2
+
+
+def test_a_serial_port_that_vanishes_is_reopened(vehicle, table6, tmp_path, capsys) -> None:
+    import os
+    import tty
+
+    name = tmp_path / "ttyXBee"  # a stable name, as /dev/ttyUSB0 is for a re-plugged adapter
+
+    def plug() -> int:
+        master, slave = os.openpty()
+        tty.setraw(slave)
+        name.unlink(missing_ok=True)
+        name.symlink_to(os.ttyname(slave))
+        os.close(slave)
+        os.set_blocking(master, False)
+        return master
+
+    link = open_link(f"serial://{name}?baud=57600")
+    station = Station(link, vehicle, table6)
+    radio = {"fd": plug(), "seq": p.Sequencer()}
+    received = p.FrameDecoder()
+
+    async def vehicle_side():  # 100 Hz telemetry into the pty; the station's frames out
+        k = 0
+        while True:
+            k += 1
+            tele = p.Telemetry(0.0, (0, 0, -200), 12000, 10 * k, 0, (0,) * 6, 255, False)
+            with contextlib.suppress(OSError):
+                os.write(radio["fd"], radio["seq"].frame(tele))
+                received.feed(os.read(radio["fd"], 4096))
+            await asyncio.sleep(0.01)
+
+    async def body():
+        await link.open()
+        feeder = asyncio.ensure_future(vehicle_side())
+        pump = asyncio.ensure_future(station.pump())
+        await _until(lambda: station.state["link"] == "up")
+        os.close(radio["fd"])  # the adapter unplugged: the port fails, its name vanishes
+        name.unlink()
+        await _until(lambda: station.state["link"] == "lost")
+        await link.send(p.Heartbeat(1))  # dropped, no error
+        await asyncio.sleep(1.0)
+        radio.update(fd=plug(), seq=p.Sequencer())  # plugged in again
+        await _until(lambda: station.state["link"] == "up")
+        frames = received.frames
+        await link.send(p.Heartbeat(2))
+        await _until(lambda: received.frames > frames)  # commands reach the vehicle again
+        await link.close()
+        feeder.cancel()
+        pump.cancel()
+        os.close(radio["fd"])
+
+    asyncio.run(body())
+    assert link.dropped == 1
+    assert _reconnection_lines(capsys.readouterr().err, "the port failed") >= 2
 
 
 def test_station_forwards_page_commands_and_guards_remote(vehicle, table6, tmp_path) -> None:

@@ -4,6 +4,13 @@ Every link offers the same asyncio interface: ``await link.open()``, ``await lin
 ``await link.receive()`` (the next message from the vehicle) and ``await link.close()``, plus
 ``link.decoder`` counters (frames, bad, lost) where bytes are framed.
 
+Every link reports its own loss the same way (``LossReporting``): the first failure after an
+open (the vehicle closed the socket, the serial port failed or vanished, the brick stopped
+answering) puts one ``Event`` with code 0 on the queue, the reason in ``lost_why``; frames
+sent meanwhile are dropped and counted (``dropped``); ``await link.reopen()`` closes it and
+opens it again, raising InputError while it cannot. The station reconnects with back-off
+(server.py).
+
 URLs: ``tcp://HOST:PORT``; ``serial:///dev/ttyUSB0?baud=57600`` or ``serial://`` followed by
 any pyserial URL (``serial://socket://host:port``, ``serial://loop://``); ``nxt://usb``,
 ``nxt://bluetooth`` or ``nxt://bluetooth/00:16:53:AA:BB:CC`` (needs the optional nxt-python,
@@ -23,7 +30,53 @@ from geoauv.station import protocol as p
 DEFAULT_BAUD = 57600  # the XBee Pro 900's default over the NXTBee
 
 
-class FramedLink:
+class LossReporting:
+    """Loss and reconnection, shared by every link (TCP, serial, NXT).
+
+    ``_opened()`` after each successful open starts a new connection (its generation);
+    ``_lost(why, generation)``, from any thread, reports that connection's failure once (a
+    failure of a connection already replaced or closed is ignored); the link is then down
+    (``up`` False) until reopened."""
+
+    incoming: asyncio.Queue
+    decoder: p.FrameDecoder
+    up = False
+    dropped = 0
+    lost_why = ""
+    _generation = 0
+    _loop: asyncio.AbstractEventLoop | None = None
+
+    def _opened(self) -> int:
+        self._loop = asyncio.get_running_loop()
+        self._generation += 1
+        self.up = True
+        return self._generation
+
+    def _lost(self, why: str, generation: int) -> None:
+        loop = self._loop
+        if loop is not None and not loop.is_closed():
+            with contextlib.suppress(RuntimeError):  # the loop closed meanwhile
+                loop.call_soon_threadsafe(self._mark_lost, why, generation)
+
+    def _mark_lost(self, why: str, generation: int) -> None:
+        if self.up and generation == self._generation:
+            self.up, self.lost_why = False, why
+            self.incoming.put_nowait(p.Event(0, 0))  # code 0: the link closed
+
+    async def open(self) -> None:
+        raise NotImplementedError
+
+    async def close(self) -> None:
+        raise NotImplementedError
+
+    async def reopen(self) -> None:
+        """Close the connection (if any) and open it again; InputError when it cannot."""
+        await self.close()
+        self.decoder.restart()
+        await self.open()
+
+
+class FramedLink(LossReporting):
     """Common part of the byte links: framing, sequence numbers, a queue of messages."""
 
     def __init__(self, url: str) -> None:
@@ -47,40 +100,34 @@ class TcpLink(FramedLink):
         self.host, self.port = host, port
         self._writer: asyncio.StreamWriter | None = None
         self._task: asyncio.Task | None = None
-        self.dropped = 0
 
     async def open(self) -> None:
         try:
             reader, self._writer = await asyncio.open_connection(self.host, self.port)
         except OSError as exc:
             raise InputError(f"--link {self.url}: cannot connect: {exc.strerror or exc}") from None
-        self._task = asyncio.create_task(self._pump(reader))
+        self._task = asyncio.create_task(self._pump(reader, self._opened()))
         if self.take_over:
             await self.send(p.Claim(0))
 
-    async def _pump(self, reader: asyncio.StreamReader) -> None:
+    async def _pump(self, reader: asyncio.StreamReader, generation: int) -> None:
         with contextlib.suppress(ConnectionError):
             while data := await reader.read(4096):
                 self._feed(data)
-        self.incoming.put_nowait(p.Event(0, 0))  # code 0: link closed by the vehicle
+        self._mark_lost("the vehicle closed the connection", generation)
 
     async def send(self, msg: p.Message) -> None:
         """Send a frame; while the connection is down the frame is dropped (counted in
         ``dropped``), so a lost vehicle costs no error per command."""
-        if self._writer is None or self._writer.is_closing():
+        if not self.up or self._writer is None or self._writer.is_closing():
             self.dropped += 1
             return
         self._writer.write(self.sequencer.frame(msg))
         with contextlib.suppress(ConnectionError):
             await self._writer.drain()
 
-    async def reopen(self) -> None:
-        """Close the connection (if any) and open it again; InputError when it cannot."""
-        await self.close()
-        self.decoder.restart()
-        await self.open()
-
     async def close(self) -> None:
+        self.up = False
         if self._task:
             self._task.cancel()
             self._task = None
@@ -89,7 +136,10 @@ class TcpLink(FramedLink):
 
 
 class SerialLink(FramedLink):
-    """pyserial port or URL (XBee in transparent mode: the bytes pass through unchanged)."""
+    """pyserial port or URL (XBee in transparent mode: the bytes pass through unchanged).
+
+    A thread reads the port; a read or write that fails (the USB adapter unplugged, the
+    device gone) is the link's loss, and ``reopen`` opens the same port name again."""
 
     def __init__(self, url: str, target: str, baud: int) -> None:
         super().__init__(url)
@@ -101,29 +151,46 @@ class SerialLink(FramedLink):
         import serial
 
         try:
-            self._port = serial.serial_for_url(self.target, baudrate=self.baud, timeout=0.05)
-        except (serial.SerialException, ValueError) as exc:
+            port = serial.serial_for_url(self.target, baudrate=self.baud, timeout=0.05)
+        except (serial.SerialException, ValueError, OSError) as exc:
             raise InputError(f"--link {self.url}: cannot open: {exc}") from None
-        loop = asyncio.get_running_loop()
-        threading.Thread(target=self._read, args=(loop,), daemon=True).start()
+        self._port, self._stop = port, threading.Event()
+        threading.Thread(target=self._read, args=(port, self._stop, self._opened()),
+                         daemon=True).start()
 
-    def _read(self, loop: asyncio.AbstractEventLoop) -> None:
-        while not self._stop.is_set():
+    def _read(self, port, stop: threading.Event, generation: int) -> None:
+        while not stop.is_set():
             try:
-                data = self._port.read(256)
-            except Exception:  # noqa: BLE001 - port gone: report as a closed link
-                loop.call_soon_threadsafe(self.incoming.put_nowait, p.Event(0, 0))
+                data = port.read(256)
+            except Exception as exc:  # noqa: BLE001 - pyserial raises several kinds
+                if not stop.is_set():
+                    self._lost(f"the port failed: {exc}", generation)
                 return
             if data:
-                loop.call_soon_threadsafe(self._feed, data)
+                self._deliver(data)
+
+    def _deliver(self, data: bytes) -> None:
+        with contextlib.suppress(RuntimeError):  # the loop closed: nobody listens
+            self._loop.call_soon_threadsafe(self._feed, data)
 
     async def send(self, msg: p.Message) -> None:
-        await asyncio.to_thread(self._port.write, self.sequencer.frame(msg))
+        """Write a frame; dropped (counted) while the port is down."""
+        if not self.up:
+            self.dropped += 1
+            return
+        generation = self._generation
+        try:
+            await asyncio.to_thread(self._port.write, self.sequencer.frame(msg))
+        except Exception as exc:  # noqa: BLE001 - pyserial raises several kinds
+            self._mark_lost(f"the port failed: {exc}", generation)
 
     async def close(self) -> None:
+        self.up = False
         self._stop.set()
         if self._port:
-            self._port.close()
+            with contextlib.suppress(Exception):  # a port already gone
+                self._port.close()
+            self._port = None
 
 
 def open_link(url: str, vehicle=None, maneuvers=None):

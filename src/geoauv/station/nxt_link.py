@@ -7,6 +7,11 @@ gyro (analog) and accelerometer (I2C) on two more. A thread polls the sensors as
 link allows (about 100 Hz on USB) and turns them into the same Telemetry the radio link
 carries; the watchdog runs here (no command for 0.5 s: motors off, an event).
 
+A direct command that fails (USB unplugged, Bluetooth out of range) is the link's loss
+(links.LossReporting): one "closed" event, commands dropped until ``reopen`` finds the brick
+again (a brick handed in, as the tests' fake one, is reused) and sets its motors to zero.
+The brick itself has no watchdog in this mode: unplugged, it keeps the last powers it got.
+
 nxt-python is GPL-3.0 and an optional extra (``pip install 'geoauv[nxt]'``); it is imported
 only when an ``nxt://`` link is opened (docs/station.md, "Licence").
 """
@@ -14,13 +19,15 @@ only when an ``nxt://`` link is opened (docs/station.md, "Licence").
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import threading
 import time
 from urllib.parse import urlsplit
 
-from geoauv.errors import InputError
+from geoauv.errors import GeoauvError, InputError
 from geoauv.station import protocol as p
 from geoauv.station.executor import CommandExecutor
+from geoauv.station.links import LossReporting
 from geoauv.station.maneuvers import ManeuverMap, load_map
 from geoauv.station.nxt_hardware import (
     ACCEL_PORT,
@@ -50,7 +57,7 @@ def _mux_class():
     return MotorMux
 
 
-class NxtLink(CommandExecutor):
+class NxtLink(CommandExecutor, LossReporting):
     """Station-side driver of the brick, with the Link interface of ``links``."""
 
     def __init__(self, url: str, vehicle: Vehicle | None = None,
@@ -60,7 +67,8 @@ class NxtLink(CommandExecutor):
         vehicle = vehicle or Vehicle.load("lauv")
         super().__init__(vehicle, maneuvers or load_map(vehicle=vehicle))
         self.decoder = p.FrameDecoder()  # counters only: no framing on this link
-        self._brick, self._ports = brick, (gyro_port, accel_port, mux_port)
+        self._brick, self._given = brick, brick is not None  # given: reused on reopen
+        self._ports = (gyro_port, accel_port, mux_port)
         self.incoming: asyncio.Queue[p.Message] = asyncio.Queue()
         self._lock = threading.Lock()
         self._stop = threading.Event()
@@ -68,11 +76,17 @@ class NxtLink(CommandExecutor):
         self._start = time.monotonic()
 
     async def open(self) -> None:
-        if self._brick is None:
+        if not self._given:
             self._brick = await asyncio.to_thread(self._find)
-        await asyncio.to_thread(self._setup)
-        self._loop = asyncio.get_running_loop()
-        threading.Thread(target=self._poll, daemon=True).start()
+        try:
+            await asyncio.to_thread(self._setup)
+        except GeoauvError:
+            raise
+        except Exception as exc:  # noqa: BLE001 - nxt-python and USB raise several kinds
+            raise InputError(f"--link {self.url}: the brick does not answer: {exc}") from None
+        self._stop = threading.Event()
+        threading.Thread(target=self._poll, args=(self._stop, self._opened()),
+                         daemon=True).start()
 
     def _find(self):
         try:
@@ -109,7 +123,8 @@ class NxtLink(CommandExecutor):
             else:
                 raise InputError(f"{self.vehicle.path}: thruster {t.name}: port {t.port!r}: "
                                  "expected A, B, C or mux:1..mux:4 for an NXT link")
-        self._apply((0,) * len(self.vehicle.thrusters))
+        self._applied = None  # a brick found again may run anything: write the zeros
+        self._neutral()
 
     def _apply(self, powers: tuple[int, ...]) -> None:
         """Powers to the motor ports and the multiplexer (only when they change: each I2C
@@ -127,7 +142,15 @@ class NxtLink(CommandExecutor):
         self._applied = powers
 
     async def send(self, msg: p.Message) -> None:
-        await asyncio.to_thread(self._command, msg)
+        """Carry out a command on the brick; dropped (counted) while the link is down."""
+        if not self.up:
+            self.dropped += 1
+            return
+        generation = self._generation
+        try:
+            await asyncio.to_thread(self._command, msg)
+        except Exception as exc:  # noqa: BLE001 - nxt-python and USB raise several kinds
+            self._mark_lost(f"the brick stopped answering: {exc}", generation)
 
     def _command(self, msg: p.Message) -> None:
         with self._lock:
@@ -143,32 +166,48 @@ class NxtLink(CommandExecutor):
         return int((time.monotonic() - self._start) * 1000) & 0xFFFFFFFF
 
     def _event(self, code: int, value: int) -> None:
-        self._loop.call_soon_threadsafe(self.incoming.put_nowait,
-                                        p.Event(code, self._now_ms(), value))
+        self._put(p.Event(code, self._now_ms(), value))
 
-    def _poll(self) -> None:
-        loop = self._loop
+    def _put(self, msg: p.Message) -> None:
+        """Queue a message for the station, from the polling thread."""
+        with contextlib.suppress(RuntimeError):  # the loop closed: nobody listens
+            self._loop.call_soon_threadsafe(self.incoming.put_nowait, msg)
+
+    def _poll(self, stop: threading.Event, generation: int) -> None:
         battery, battery_at = 0, 0.0
-        while not self._stop.is_set():
+        while not stop.is_set():
             began = time.monotonic()
-            with self._lock:
-                if began - battery_at > 1.0:
-                    battery, battery_at = self._brick.get_battery_level(), began
-                rate = self._gyro.get_sample() - GYRO_ZERO
-                a = self._accel.get_acceleration()
-                self.check_watchdog()
-                powers = tuple(self.powers) + (0,) * (p.MOTORS - len(self.powers))
-                tele = p.Telemetry(float(rate), (a.x, a.y, a.z), battery, self._now_ms(),
-                                   self.echo_ms, powers, self.maneuver, self.watchdog)
-            if loop.is_closed():  # the station ended without closing the link: nothing to tell
+            try:
+                with self._lock:
+                    if began - battery_at > 1.0:
+                        battery, battery_at = self._brick.get_battery_level(), began
+                    rate = self._gyro.get_sample() - GYRO_ZERO
+                    a = self._accel.get_acceleration()
+                    self.check_watchdog()
+                    powers = tuple(self.powers) + (0,) * (p.MOTORS - len(self.powers))
+                    tele = p.Telemetry(float(rate), (a.x, a.y, a.z), battery, self._now_ms(),
+                                       self.echo_ms, powers, self.maneuver, self.watchdog)
+            except Exception as exc:  # noqa: BLE001 - nxt-python and USB raise several kinds
+                if not stop.is_set():
+                    self._lost(f"the brick stopped answering: {exc}", generation)
                 return
-            loop.call_soon_threadsafe(self.incoming.put_nowait, tele)
+            if self._loop.is_closed():  # the station ended without closing the link
+                return
+            self._put(tele)
             time.sleep(max(0.0, 0.01 - (time.monotonic() - began)))
 
     async def receive(self) -> p.Message:
         return await self.incoming.get()
 
     async def close(self) -> None:
+        """Stop polling and the motors (if the brick still answers); a brick that was found
+        (not handed in) is released, so that ``reopen`` finds it again."""
+        was_up, self.up = self.up, False
         self._stop.set()
-        if self._brick is not None and hasattr(self, "_motors"):
-            await asyncio.to_thread(self._apply, (0,) * len(self.powers))
+        if self._brick is None or not hasattr(self, "_motors"):
+            return
+        with contextlib.suppress(Exception):  # a brick gone: nothing to stop
+            if was_up:
+                await asyncio.to_thread(self._apply, (0,) * len(self.powers))
+            if not self._given:
+                await asyncio.to_thread(self._brick.close)

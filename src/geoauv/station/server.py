@@ -9,7 +9,8 @@ disarms until re-armed; link loss, pad loss (the page says so) and a quiet page 
 
 Timers, not message arrival, watch both ways (``HEALTH_HZ``): no telemetry for
 ``LINK_LOST_S`` and the link is "lost" (one log line, recorded, sent to the pages); a link
-closed by the vehicle is reopened with back-off. The pages get a status message at
+that closes (the vehicle closed the socket, the serial port failed, the brick stopped
+answering: links.LossReporting) is reopened with back-off. The pages get a status message at
 ``STATUS_HZ`` whatever happens, so a page shows "station lost" on its own timer when they stop.
 
 Access (station/access.py): the server binds 127.0.0.1 unless ``--allow-remote``; every
@@ -114,7 +115,7 @@ class Station:
         while True:
             msg = await self.link.receive()
             if isinstance(msg, p.Event) and msg.code == 0 and hasattr(self.link, "reopen"):
-                self.set_link("lost", "the vehicle closed the connection")
+                self.set_link("lost", self.link.lost_why or "the link closed")
                 await self.reconnect()
                 continue
             self.handle_vehicle(msg)

@@ -1,24 +1,29 @@
 // geoauv ground station page: gamepad/keyboard -> maneuver (Table 6) or wrench (proportional)
 // commands at a fixed rate while armed; telemetry -> 3-D vehicle, instruments, plots.
 // Frames: NED body axes (x fore, y starboard, z keel), zyx Euler angles in degrees, shown in
-// -180..180; three.js is y-up, so a NED vector (n, e, d) is drawn at (e, -d, -n).
-import * as THREE from "./vendor/three.module.min.js";
-
+// -180..180. The main thread keeps its time for the command timer and the WebSocket: a message
+// only stores the newest state; the instruments are drawn on animation frames (at most FPS a
+// second, only what changed); the 3-D view is drawn by a Web Worker (view3d.js).
 const query = new URLSearchParams(location.search);
 const RATE_HZ = Number(query.get("rate") || 20);  // command rate
-const FPS = Number(query.get("fps") || 30);  // 3-D view frame rate (software WebGL is costly)
+const FPS = Number(query.get("fps") || 30);  // instruments and 3-D view, frames a second at most
 const LOST_S = 0.5;  // no telemetry / no station message for this long: lost (page timer)
 const BACKOFF_MS = [250, 500, 1000, 2000];  // reconnection to the station
 const STOP_BUTTON = 8, ARM_BUTTON = 9;  // W3C standard: Back/Select, Start
+const HISTORY_S = 1 / 25;  // the plot keeps a sample every 40 ms (about one per pixel)
+const KEEP = 20000;  // latency samples kept (for the benchmark)
 const G = (window.geoauv = {
   config: null, snapshot: null, shown: null, source: "none", maneuver: null, sent: 0,
-  telemetryLatency: [], keys: new Set(), padIndex: null, mode: "table6", axes: {},
-  lastTelemetry: 0, lastStation: 0, alarms: 0, banner: "", reconnects: 0, gone: false,
-  profile: null, notices: [],
+  telemetryLatency: [], drawnLatency: [], keys: new Set(), padIndex: null, mode: "table6",
+  axes: {}, lastTelemetry: 0, lastStation: 0, alarms: 0, banner: "", reconnects: 0,
+  gone: false, profile: null, notices: [],
+  view: { where: null, frames: 0, drawnLatency: [], renderer: null, antialias: null },
 });
-const $ = (id) => document.getElementById(id);
+const elements = {};
+const $ = (id) => elements[id] || (elements[id] = document.getElementById(id));
 const history = [];  // [t (s), roll, pitch, yaw] of the last 20 s
 const wrap180 = (a) => ((((a + 180) % 360) + 360) % 360) - 180;
+const keep = (list, value) => { list.push(value); if (list.length > KEEP) list.shift(); };
 
 // ---------- connection (reconnects with back-off) ----------
 const token = query.get("token");
@@ -33,13 +38,13 @@ function connect() {
     const msg = JSON.parse(ev.data);
     G.lastStation = performance.now();
     if (msg.type === "hello") { G.gone = false; G.config = msg; setup(); }
-    else if (msg.type === "telemetry") {
-      G.telemetryLatency.push(nowMs() - msg.arrived);
-      if (G.telemetryLatency.length > 20000) G.telemetryLatency.shift();
+    else if (msg.type === "telemetry") {  // store it; the next animation frame draws it
+      keep(G.telemetryLatency, nowMs() - msg.arrived);
       G.lastTelemetry = performance.now();
       G.snapshot = { ...G.snapshot, ...msg }; G.fresh = true;
-      if (msg.orientation) history.push([performance.now() / 1000, msg.orientation.roll, msg.orientation.pitch, msg.orientation.yaw]);
-    } else if (msg.type === "status") { G.snapshot = { ...G.snapshot, ...msg }; G.fresh = true; }
+      const o = msg.orientation, t = G.lastTelemetry / 1000;
+      if (o && !(history.length && t - history[history.length - 1][0] < HISTORY_S)) history.push([t, o.roll, o.pitch, o.yaw]);
+    } else if (msg.type === "status") { G.snapshot = { ...G.snapshot, ...msg }; G.fresh = G.freshStatus = true; }
     else if (msg.type === "event") addEvent(msg);
     else if (msg.type === "notice") { G.notices.push(msg.text); flash(msg.text); }
     else if (msg.type === "bye") { G.gone = true; }
@@ -173,16 +178,36 @@ $("stop").onclick = () => stop("button");
 $("arm").onclick = () => send({ type: "arm", by: "button" });
 $("mode").onchange = (e) => { G.mode = e.target.value; };
 
-// ---------- 3-D vehicle, orbit/zoom camera ----------
-let renderer, scene, camera, body, truthBody;
-const M = new THREE.Matrix4().set(0, 1, 0, 0, 0, 0, -1, 0, -1, 0, 0, 0, 0, 0, 0, 1); // NED -> three
+// ---------- 3-D vehicle (view3d.js, in a worker), orbit/zoom camera ----------
 const HOME = { azimuth: 2.3, elevation: 0.45, distance: 0.55 };  // from fore-starboard, above
 const orbit = { ...HOME };
-function placeCamera() {
-  const { azimuth: a, elevation: e, distance: d } = orbit;
-  camera.position.set(d * Math.cos(e) * Math.sin(a), d * Math.sin(e), d * Math.cos(e) * Math.cos(a));
-  camera.lookAt(0, 0, 0);
+G.orbit = orbit;
+let view = null;  // post a message to the 3-D view (view3d.js protocol)
+function startView(dims) {
+  const canvas = $("scene"), size = { width: canvas.clientWidth, height: canvas.clientHeight };
+  const got = (m) => {
+    Object.assign(G.view, { frames: m.frames, renderer: m.renderer, antialias: m.antialias });
+    for (const age of m.ages) keep(G.view.drawnLatency, age);
+  };
+  if (canvas.transferControlToOffscreen && window.Worker && query.get("view") !== "page") {
+    const offscreen = canvas.transferControlToOffscreen();
+    const worker = new Worker("/static/view3d-worker.js", { type: "module" });
+    worker.onmessage = (e) => got(e.data);
+    worker.onerror = (e) => { G.view.error = e.message; };
+    view = (msg, transfer = []) => worker.postMessage(msg, transfer);
+    view({ type: "init", canvas: offscreen, dims, ...size }, [offscreen]);
+    G.view.where = "worker";
+  } else {  // no OffscreenCanvas (or ?view=page): the same code on this thread
+    import("./view3d.js").then(({ handle }) => {
+      view = (msg) => handle(msg, got);
+      view({ type: "init", canvas, dims, ...size });
+      G.view.where = "page";
+      placeCamera();
+    });
+  }
+  placeCamera(); orbitControls(canvas);
 }
+function placeCamera() { if (view) view({ type: "camera", ...orbit }); }
 function orbitControls(canvas) {
   let drag = null;
   canvas.addEventListener("pointerdown", (e) => { drag = [e.clientX, e.clientY]; canvas.setPointerCapture(e.pointerId); });
@@ -199,11 +224,9 @@ function orbitControls(canvas) {
   }, { passive: false });
   canvas.addEventListener("dblclick", () => { Object.assign(orbit, HOME); placeCamera(); });
 }
-G.orbit = orbit;
-
-function rotationNED(rollDeg, pitchDeg, yawDeg) {  // R = Rz(psi) Ry(theta) Rx(phi)
-  const [f, t, p] = [rollDeg, pitchDeg, yawDeg].map((v) => (v * Math.PI) / 180);
-  return new THREE.Matrix4().makeRotationFromEuler(new THREE.Euler(f, t, p, "ZYX"));
+function resize() {
+  const c = $("scene");
+  if (view) view({ type: "size", width: c.clientWidth, height: c.clientHeight });
 }
 
 let built = false;
@@ -215,18 +238,7 @@ function setup() {
   }
   if (built) return;  // a reconnection: the page is already built
   built = true;
-  const dims = G.config.vehicle.dimensions_m;
-  const canvas = $("scene");
-  renderer = new THREE.WebGLRenderer({ canvas, antialias: true });
-  scene = new THREE.Scene();
-  scene.background = new THREE.Color(0x0b2a3c);
-  camera = new THREE.PerspectiveCamera(45, 1, 0.01, 20);
-  placeCamera(); orbitControls(canvas);
-  scene.add(new THREE.AmbientLight(0xffffff, 0.6));
-  const light = new THREE.DirectionalLight(0xffffff, 1.2); light.position.set(1, 2, 1); scene.add(light);
-  body = makeVehicle(dims, 0xf2c14e); scene.add(body);
-  truthBody = makeVehicle(dims, 0x66bb6a, true); truthBody.visible = false; scene.add(truthBody);
-  scene.add(new THREE.GridHelper(1, 10, 0x335566, 0x223344));
+  startView(G.config.vehicle.dimensions_m);
   $("help").innerHTML = "STOP: Space or Esc, pad Back/Select; ARM: pad Start.<br>" + G.config.map.maneuvers
     .map((m) => `${m.buttons.join(" + ")} (keys ${m.buttons.map((b) => G.config.map.keys[b]).join("+")}): ${m.name}`)
     .join("<br>");
@@ -236,83 +248,89 @@ function setup() {
   $("play").onclick = () => send({ type: "replay", action: G.snapshot?.replay?.playing ? "pause" : "play" });
   $("timeline").onchange = (e) => send({ type: "replay", action: "seek", t: Number(e.target.value) });
   $("speed").onchange = (e) => send({ type: "replay", action: "speed", speed: Number(e.target.value) });
-  resize(); window.addEventListener("resize", resize);
-  requestAnimationFrame(render);
+  window.addEventListener("resize", resize);
+  requestAnimationFrame(frame);
 }
 
-function makeVehicle(dims, color, wire = false) {
-  const group = new THREE.Group();
-  const hull = new THREE.Mesh(new THREE.BoxGeometry(dims[1], dims[2], dims[0]),  // NED (L, B, H)
-    new THREE.MeshStandardMaterial({ color, wireframe: wire }));
-  group.add(hull);
-  const bow = new THREE.Mesh(new THREE.ConeGeometry(0.02, 0.05, 12),
-    new THREE.MeshStandardMaterial({ color: 0xe53935, wireframe: wire }));
-  bow.rotation.x = -Math.PI / 2; bow.position.set(0, 0, -dims[0] / 2 - 0.025);  // fore = -z in three
-  group.add(bow);
-  group.matrixAutoUpdate = false;
-  return group;
-}
-function pose(group, o) {
-  group.matrix.copy(M).multiply(rotationNED(o.roll, o.pitch, o.yaw)).multiply(M.clone().transpose());
-}
-function resize() {
-  const c = renderer.domElement; const w = c.clientWidth, h = c.clientHeight;
-  renderer.setSize(w, h, false); camera.aspect = w / Math.max(h, 1); camera.updateProjectionMatrix();
-}
-let lastPlot = 0, lastFrame = 0;
-function render(now) {  // the display follows the newest message, at most FPS times a second
-  requestAnimationFrame(render);
+// ---------- drawing: on animation frames, at most FPS a second, only what changed ----------
+let lastFrame = 0, lastPlot = 0, plotted = null, posed = "";
+const afterPaint = new MessageChannel();  // a task queued in a frame runs once it is painted
+afterPaint.port1.onmessage = (e) => keep(G.drawnLatency, nowMs() - e.data);
+function frame(now) {
+  requestAnimationFrame(frame);
   if (now - lastFrame < 1000 / FPS - 1) return;
   lastFrame = now;
-  if (G.fresh) { G.fresh = false; show(G.snapshot); }
-  if (now - lastPlot > 100) { lastPlot = now; plot(); }
-  renderer.render(scene, camera);
+  const s = G.snapshot;
+  if (G.fresh) {
+    G.fresh = false; show(s);
+    if (G.freshStatus) { G.freshStatus = false; showStatus(s); }
+    if (s.arrived !== undefined && s.arrived !== G.drawnArrived) {
+      G.drawnArrived = s.arrived; afterPaint.port2.postMessage(s.arrived);
+    }
+    const o = s.orientation, t = s.truth;
+    const key = o && `${o.roll},${o.pitch},${o.yaw}` + (t ? `,${t.roll},${t.pitch},${t.yaw}` : "");
+    if (view && o && key !== posed) { posed = key; view({ type: "pose", estimate: o, truth: t, arrived: s.arrived }); }
+  }
+  const newest = history[history.length - 1];
+  if (now - lastPlot > 100 && newest !== plotted) { lastPlot = now; plotted = newest; plot(); }
 }
 
 // ---------- display ----------
+const powersShown = [];
 function show(s) {
   G.shown = s;  // what the page displays now (tests compare it with the vehicle's truth)
   const o = s.orientation, link = s.link;
   setBadge("link", `link: ${link.state}`, link.state); $("link").title = link.url;
-  $("quality").textContent = `${link.rate_hz} Hz · frames ${link.frames}, bad ${link.bad}, lost ${link.lost} · round trip ${link.round_trip_ms ?? "–"} ms`;
+  setText("quality", `${link.rate_hz} Hz · frames ${link.frames}, bad ${link.bad}, lost ${link.lost} · round trip ${link.round_trip_ms ?? "–"} ms`);
   if (G.config.mode !== "replay") {
     setBadge("armed", s.armed ? "ARMED" : `DISARMED${s.disarm_reason ? ": " + s.disarm_reason : ""}`, s.armed ? "armed" : "lost");
   }
   if (s.telemetry) {
     const t = s.telemetry, m = t.maneuver;
     const name = m === 255 ? (t.powers.some((p) => p) ? "per-motor powers" : "neutral") : G.config.map.maneuvers[m]?.name;
-    $("maneuver").textContent = `maneuver: ${name}${t.watchdog ? " (WATCHDOG: motors stopped)" : ""}`;
+    setText("maneuver", `maneuver: ${name}${t.watchdog ? " (WATCHDOG: motors stopped)" : ""}`);
     t.powers.slice(0, G.config.vehicle.thrusters.length).forEach((p, k) => {
+      if (powersShown[k] === p) return;
+      powersShown[k] = p;
       const fill = $(`p${k}`);
       fill.style.left = `${50 + Math.min(p, 0) / 2}%`; fill.style.width = `${Math.abs(p) / 2}%`;
-      $(`pv${k}`).textContent = p > 0 ? `+${p}` : p;
+      setText(`pv${k}`, p > 0 ? `+${p}` : String(p));
     });
     const volts = t.battery_mv / 1000, low = t.battery_mv < G.config.low_battery_mv;
-    $("battery").textContent = `battery ${volts.toFixed(2)} V${low ? " LOW: surface and recharge" : ""}`;
-    $("battery").className = low ? "low" : "";
+    setText("battery", `battery ${volts.toFixed(2)} V${low ? " LOW: surface and recharge" : ""}`);
+    if (changed("battery.class", low)) $("battery").className = low ? "low" : "";
   }
-  if (s.mission) showMission(s.mission);
-  if (s.replay) showReplay(s.replay);
   if (!o) return;
   const yaw = wrap180(o.yaw);
-  $("roll").textContent = o.roll.toFixed(1);
-  $("pitch").textContent = o.pitch.toFixed(1);
-  $("yaw").textContent = yaw.toFixed(1);
-  horizon(o.roll, o.pitch); compass(yaw);
-  $("depth").textContent = o.depth == null ? "– (no depth sensor)" : (Math.abs(o.depth) < 0.005 ? 0 : o.depth).toFixed(2);
-  depthBar(o.depth);
-  $("calib").textContent = o.calibrated
+  setText("roll", o.roll.toFixed(1));
+  setText("pitch", o.pitch.toFixed(1));
+  setText("yaw", yaw.toFixed(1));
+  horizon(o.roll, o.pitch); compass(yaw); depthBar(o.depth);
+  setText("depth", o.depth == null ? "– (no depth sensor)" : (Math.abs(o.depth) < 0.005 ? 0 : o.depth).toFixed(2));
+  setText("calib", o.calibrated
     ? `gyro bias ${o.gyro_bias.toFixed(2)} deg/s (calibrated at start); thesis 0.45x tilt: roll ${o.roll_thesis.toFixed(1)}, pitch ${o.pitch_thesis.toFixed(1)}`
-    : "gyro: calibrating (hold the vehicle still)";
-  if (body) pose(body, o);
-  if (s.truth && truthBody) {
-    truthBody.visible = true; pose(truthBody, s.truth);
-    $("truth").textContent =
-      `virtual vehicle truth: roll ${s.truth.roll.toFixed(1)}, pitch ${s.truth.pitch.toFixed(1)}, yaw ${wrap180(s.truth.yaw).toFixed(1)}; depth ${s.truth.z.toFixed(2)} m`;
+    : "gyro: calibrating (hold the vehicle still)");
+  if (s.truth) {
+    setText("truth", `virtual vehicle truth: roll ${s.truth.roll.toFixed(1)}, pitch ${s.truth.pitch.toFixed(1)}, yaw ${wrap180(s.truth.yaw).toFixed(1)}; depth ${s.truth.z.toFixed(2)} m`);
   }
 }
+function showStatus(s) {  // the parts only status messages carry (10 Hz)
+  if (s.mission) showMission(s.mission);
+  if (s.replay) showReplay(s.replay);
+}
 
+// Instruments: each is redrawn only when what it shows changed (at its display resolution);
+// the parts that never change (card, scale, grid, legend) are drawn once into a layer.
+const layers = {};
+function layer(name, c, paint) {  // a cached canvas the size of c, painted once
+  if (!layers[name]) {
+    const l = document.createElement("canvas"); l.width = c.width; l.height = c.height;
+    paint(l.getContext("2d"), l); layers[name] = l;
+  }
+  return layers[name];
+}
 function horizon(roll, pitch) {  // artificial horizon: sky/water split rolled and shifted by pitch
+  if (!changed("horizon", `${roll.toFixed(1)} ${pitch.toFixed(1)}`)) return;
   const c = $("horizon"), g = c.getContext("2d"), r = c.width / 2;
   g.save(); g.clearRect(0, 0, c.width, c.height);
   g.beginPath(); g.arc(r, r, r - 2, 0, 2 * Math.PI); g.clip();
@@ -320,33 +338,39 @@ function horizon(roll, pitch) {  // artificial horizon: sky/water split rolled a
   const shift = (pitch / 90) * r;  // bow up: the horizon moves down
   g.fillStyle = "#3b78b0"; g.fillRect(-2 * r, -2 * r, 4 * r, 2 * r + shift);
   g.fillStyle = "#6b4a2b"; g.fillRect(-2 * r, shift, 4 * r, 2 * r);
-  g.strokeStyle = "#fff"; g.lineWidth = 1;
-  for (const p of [-20, -10, 10, 20]) {
-    const y = shift - (p / 90) * r; g.beginPath(); g.moveTo(-12, y); g.lineTo(12, y); g.stroke();
-  }
-  g.restore();
-  g.strokeStyle = "#f2c14e"; g.lineWidth = 3; g.beginPath();
-  g.moveTo(r - 40, r); g.lineTo(r - 12, r); g.moveTo(r + 12, r); g.lineTo(r + 40, r); g.stroke();
-  g.beginPath(); g.arc(r, r, 3, 0, 2 * Math.PI); g.stroke();
+  g.strokeStyle = "#fff"; g.lineWidth = 1; g.beginPath();
+  for (const p of [-20, -10, 10, 20]) { const y = shift - (p / 90) * r; g.moveTo(-12, y); g.lineTo(12, y); }
+  g.stroke(); g.restore();
+  g.drawImage(layer("horizon", c, (l) => {  // the fixed aircraft symbol
+    l.strokeStyle = "#f2c14e"; l.lineWidth = 3; l.beginPath();
+    l.moveTo(r - 40, r); l.lineTo(r - 12, r); l.moveTo(r + 12, r); l.lineTo(r + 40, r); l.stroke();
+    l.beginPath(); l.arc(r, r, 3, 0, 2 * Math.PI); l.stroke();
+  }), 0, 0);
 }
 function compass(yaw) {  // heading card, north up; the needle is the bow's heading
+  if (!changed("compass", yaw.toFixed(1))) return;
   const c = $("compass"), g = c.getContext("2d"), r = c.width / 2;
   g.clearRect(0, 0, c.width, c.height);
-  g.strokeStyle = "#4a6070"; g.lineWidth = 3; g.beginPath(); g.arc(r, r, r - 4, 0, 2 * Math.PI); g.stroke();
-  g.fillStyle = "#e6edf3"; g.font = "13px system-ui"; g.textAlign = "center"; g.textBaseline = "middle";
-  [["N", 0], ["E", 90], ["S", 180], ["W", 270]].forEach(([t, a]) => {
-    const q = (a - 90) * Math.PI / 180; g.fillText(t, r + (r - 16) * Math.cos(q), r + (r - 16) * Math.sin(q));
-  });
+  g.drawImage(layer("compass", c, (l) => {
+    l.strokeStyle = "#4a6070"; l.lineWidth = 3; l.beginPath(); l.arc(r, r, r - 4, 0, 2 * Math.PI); l.stroke();
+    l.fillStyle = "#e6edf3"; l.font = "13px system-ui"; l.textAlign = "center"; l.textBaseline = "middle";
+    [["N", 0], ["E", 90], ["S", 180], ["W", 270]].forEach(([t, a]) => {
+      const q = (a - 90) * Math.PI / 180; l.fillText(t, r + (r - 16) * Math.cos(q), r + (r - 16) * Math.sin(q));
+    });
+  }), 0, 0);
   const q = ((yaw - 90) * Math.PI) / 180;
   g.strokeStyle = "#e53935"; g.lineWidth = 4; g.beginPath(); g.moveTo(r, r);
   g.lineTo(r + (r - 28) * Math.cos(q), r + (r - 28) * Math.sin(q)); g.stroke();
 }
 function depthBar(depth) {  // 0..5 m, surface at the top
+  if (!changed("depth-bar", depth == null ? "none" : depth.toFixed(2))) return;
   const c = $("depth-bar"), g = c.getContext("2d");
   g.clearRect(0, 0, c.width, c.height);
-  g.fillStyle = "#2b3a4a"; g.fillRect(12, 0, 16, c.height);
+  g.drawImage(layer("depth-bar", c, (l) => {
+    l.fillStyle = "#2b3a4a"; l.fillRect(12, 0, 16, c.height);
+    l.fillStyle = "#9fb3c8"; l.font = "10px system-ui"; l.fillText("0", 0, 9); l.fillText("5 m", 0, c.height - 2);
+  }), 0, 0);
   if (depth != null) { g.fillStyle = "#4fc3f7"; g.fillRect(12, 0, 16, Math.min(1, Math.max(0, depth / 5)) * c.height); }
-  g.fillStyle = "#9fb3c8"; g.font = "10px system-ui"; g.fillText("0", 0, 9); g.fillText("5 m", 0, c.height - 2);
 }
 
 function showMission(m) {
@@ -374,36 +398,39 @@ function showMission(m) {
   g.fillText("planned (blue), flown (green)", 10, c.height - 2);
 }
 function showReplay(r) {
-  $("play").textContent = r.playing && !r.finished ? "pause" : "play";
+  setText("play", r.playing && !r.finished ? "pause" : "play");
   const tl = $("timeline"); tl.max = r.duration;
   if (document.activeElement !== tl) tl.value = r.t;
-  $("replay-time").textContent = `${r.t.toFixed(1)} / ${r.duration.toFixed(1)} s${r.finished ? " (end)" : ""}`;
+  setText("replay-time", `${r.t.toFixed(1)} / ${r.duration.toFixed(1)} s${r.finished ? " (end)" : ""}`);
   notice("replay: read-only, no commands are sent");
 }
 
 function plot() {  // roll, pitch, yaw in -180..180; a wrap (jump over 180) breaks the line
   while (history.length && history[0][0] < history[history.length - 1][0] - 20) history.shift();
   const c = $("plot"), g = c.getContext("2d"), left = 34, w = c.width - left, h = c.height - 18;
-  g.clearRect(0, 0, c.width, c.height);
-  g.font = "11px system-ui"; g.fillStyle = "#b8c7d6"; g.strokeStyle = "#2b3a4a";
-  for (const v of [180, 90, 0, -90, -180]) {
-    const y = h / 2 - (v / 180) * (h / 2 - 4);
-    g.beginPath(); g.moveTo(left, y); g.lineTo(c.width, y); g.stroke(); g.fillText(`${v}°`, 0, y + 4);
-  }
-  g.fillText("−20 s", left, c.height - 4); g.fillText("now", c.width - 24, c.height - 4);
   const colors = ["#ef5350", "#66bb6a", "#42a5f5"];
-  ["roll", "pitch", "yaw"].forEach((n, k) => { g.fillStyle = colors[k]; g.fillText(n, left + 60 + 50 * k, c.height - 4); });
+  g.clearRect(0, 0, c.width, c.height);
+  g.drawImage(layer("plot", c, (l) => {  // axis in degrees, time labels, legend
+    l.font = "11px system-ui"; l.fillStyle = "#b8c7d6"; l.strokeStyle = "#2b3a4a";
+    for (const v of [180, 90, 0, -90, -180]) {
+      const y = h / 2 - (v / 180) * (h / 2 - 4);
+      l.beginPath(); l.moveTo(left, y); l.lineTo(c.width, y); l.stroke(); l.fillText(`${v}°`, 0, y + 4);
+    }
+    l.fillText("−20 s", left, c.height - 4); l.fillText("now", c.width - 24, c.height - 4);
+    ["roll", "pitch", "yaw"].forEach((n, k) => { l.fillStyle = colors[k]; l.fillText(n, left + 60 + 50 * k, c.height - 4); });
+  }), 0, 0);
   if (history.length < 2) return;
   const t1 = history[history.length - 1][0];
+  g.lineWidth = 1.5;
   [1, 2, 3].forEach((k) => {
-    g.strokeStyle = colors[k - 1]; g.lineWidth = 1.5; g.beginPath();
+    g.strokeStyle = colors[k - 1]; g.beginPath();
     let prev = null;
-    history.forEach((row) => {
+    for (const row of history) {
       const v = wrap180(row[k]);
       const x = left + w * (1 - (t1 - row[0]) / 20), y = h / 2 - (v / 180) * (h / 2 - 4);
       if (prev === null || Math.abs(v - prev) > 180) g.moveTo(x, y); else g.lineTo(x, y);
       prev = v;
-    });
+    }
     g.stroke();
   });
 }
@@ -423,7 +450,7 @@ function buildMapping() {
     G.profile[axis][k] = k === "source" ? e.target.value : Number(e.target.value);
   };
   $("save-profile").onclick = () => send({ type: "profile", profile: G.profile });
-  setInterval(() => { for (const a of G.config.axes) $(`live-${a}`).textContent = (G.axes[a] ?? 0).toFixed(2); }, 200);
+  setInterval(() => { for (const a of G.config.axes) setText(`live-${a}`, (G.axes[a] ?? 0).toFixed(2)); }, 200);
 }
 
 function addEvent(e) {
@@ -432,7 +459,10 @@ function addEvent(e) {
   const list = $("events"); list.prepend(li);
   while (list.children.length > 20) list.lastChild.remove();
 }
-function setBadge(id, text, state) { const el = $(id); el.textContent = text; el.className = `badge ${state || ""}`; }
+const last = {};  // what each element shows now: the DOM is touched only on a change
+function changed(key, value) { if (last[key] === value) return false; last[key] = value; return true; }
+function setText(id, text) { if (changed(id, text)) $(id).textContent = text; }
+function setBadge(id, text, state) { setText(id, text); if (changed(`${id}.class`, state)) $(id).className = `badge ${state || ""}`; }
 let flashUntil = 0;
-function notice(text) { if (performance.now() > flashUntil) $("notice").textContent = text; }
-function flash(text) { $("notice").textContent = text; flashUntil = performance.now() + 3000; }
+function notice(text) { if (performance.now() > flashUntil) setText("notice", text); }
+function flash(text) { setText("notice", text); flashUntil = performance.now() + 3000; }
