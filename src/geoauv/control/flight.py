@@ -236,6 +236,35 @@ def _hold(truth: Vehicle, thrust: Array, y: Array, t0: float, t1: float, samples
     return piece.state()
 
 
+class _RememberedPlan:
+    """The plan, with the pose and body twist at each time asked remembered (read-only
+    arrays; up to :data:`REMEMBERED` times): a flight asks for the same sample times at every
+    step, and the flights of one tracker for the same ones again."""
+
+    REMEMBERED = 50_000
+
+    def __init__(self, plan) -> None:
+        self._plan, self._poses, self._twists = plan, {}, {}
+
+    def __getattr__(self, name: str):
+        return getattr(self._plan, name)
+
+    def pose(self, t: float) -> Array:
+        return self._remember(self._poses, self._plan.pose, t)
+
+    def body_velocity(self, t: float) -> Array:
+        return self._remember(self._twists, self._plan.body_velocity, t)
+
+    def _remember(self, memo: dict, function, t: float) -> Array:
+        value = memo.get(t)
+        if value is None:
+            value = np.asarray(function(t), dtype=float)
+            value.flags.writeable = False
+            if len(memo) < self.REMEMBERED:
+                memo[t] = value
+        return value
+
+
 class Tracker:
     """The controller of one plan at one command rate, step by step (simulation and link).
 
@@ -246,7 +275,8 @@ class Tracker:
     """
 
     def __init__(self, planned, settings: FlightSettings) -> None:
-        self.settings, self.model, self.plan = settings, planned.vehicle, planned.plan
+        self.settings, self.model = settings, planned.vehicle
+        self.plan = _RememberedPlan(planned.plan)  # the same sample times every flight
         self.dt = dt = 1.0 / settings.rate_hz
         self.steps = max(1, math.ceil(self.plan.duration * settings.rate_hz - 1e-9))
         self.t = np.arange(self.steps + 1) * dt
@@ -348,7 +378,7 @@ def fly(planned, truth: Vehicle, settings: FlightSettings | None = None,
         states, commands, delivered, saturated = compiled
         return _result(settings, truth, t, commands, tracker.feedforward, None, states,
                        plan_pose, plan_velocity, saturated, False, delivered)
-    feedback = _Feedback(settings, truth, plan, y, wiggles)
+    feedback = _Feedback(settings, truth, tracker.plan, y, wiggles)
     truth_low, truth_high = truth.thrust_limits
     states = np.zeros((steps + 1, 13))
     states[0] = y
