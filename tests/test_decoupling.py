@@ -177,4 +177,6 @@ def test_catalogue_in_docs_is_current():
 
 def test_cli_all_thrusters_failed_is_one_line():
     proc = run_cli("dvf", "--failed-thrusters", "1,2,3,4,5,6")
-    assert proc.returncode == 2 and "no thruster would be left" in proc.stderr
+    assert proc.returncode == 2
+    assert "--failed-thrusters: failed thrusters = [1, 2, 3, 4, 5, 6]: expected at most 5" in (
+        proc.stderr)

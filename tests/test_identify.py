@@ -293,7 +293,7 @@ def test_bad_gyro_csv_names_the_row(tmp_path, capsys) -> None:
     assert "line 3" in err and err.count("\n") == 1
     (tmp_path / "r.csv").write_text("time_s,rate_deg_s\n0,1\n0,2\n")
     assert main(["identify", "decay", str(tmp_path / "d.toml")]) == 2
-    assert "does not increase" in capsys.readouterr().err
+    assert "line 3: time_s = 0: expected a time after" in capsys.readouterr().err
 
 
 def test_cli_reports(capsys) -> None:

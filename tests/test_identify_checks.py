@@ -180,4 +180,4 @@ def test_csv_errors_give_the_file_line_counting_comments(tmp_path, capsys) -> No
                                      'axis = "roll"\nrelease_angle_deg = 20\ndata = "r.csv"\n')
     assert main(["identify", "decay", str(tmp_path / "d.toml")]) == 2
     err = capsys.readouterr().err
-    assert "line 5 = ['0.01', 'x']" in err and err.count("\n") == 1
+    assert "line 5: rate_deg_s = 'x'" in err and err.count("\n") == 1

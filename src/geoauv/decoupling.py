@@ -80,7 +80,7 @@ def pure_inputs(indices: tuple[int, ...] | list[int], metric: ArrayLike,
     """Inputs {I_i = G# pi_i : i in indices} (1-based: 1..3 surge, sway, heave; 4..6 rotations)."""
     idx = tuple(sorted(set(int(i) for i in indices)))
     if not idx or any(i < 1 or i > 6 for i in idx):
-        raise InputError(f"actuated = {list(indices)}: expected indices from 1 to 6")
+        raise InputError(f"actuated = {list(indices)}: expected distinct indices from 1 to 6")
     g_inv = np.linalg.inv(np.asarray(metric, dtype=float))
     label = "{" + ",".join(map(str, idx)) + "}"
     return Inputs(label, g_inv[:, [i - 1 for i in idx]], np.asarray(metric, float),
@@ -92,10 +92,11 @@ def thruster_inputs(vehicle, failed: tuple[int, ...] | list[int] = ()) -> Inputs
     n = len(vehicle.thrusters)
     bad = sorted(set(int(k) for k in failed))
     if any(k < 1 or k > n for k in bad):
-        raise InputError(f"failed thrusters = {bad}: expected numbers from 1 to {n}")
+        raise InputError(f"failed thrusters = {bad}: expected thruster numbers from 1 to {n}")
     keep = [k for k in range(n) if k + 1 not in bad]
     if not keep:
-        raise InputError(f"failed thrusters = {bad}: no thruster would be left")
+        raise InputError(f"failed thrusters = {bad}: expected at most {n - 1} of the {n} "
+                         "thrusters (at least one must be left)")
     fields = np.linalg.solve(vehicle.metric, vehicle.thruster_matrix[:, keep])
     label = "thrusters " + ",".join(str(k + 1) for k in keep) + (
         f" (failed {','.join(map(str, bad))})" if bad else "")
@@ -137,6 +138,9 @@ def check_field(inputs: Inputs, xi: ArrayLike, tol: float = 1e-9) -> FieldCheck:
     xi = np.asarray(xi, dtype=float)
     if xi.shape != (6,) or not np.all(np.isfinite(xi)):
         raise InputError(f"xi = {xi.tolist()}: expected 6 finite coefficients of X1..X6")
+    if not np.any(xi):
+        raise InputError(f"xi = {xi.tolist()}: expected a non-zero field (some coefficient "
+                         "of X1..X6 not 0)")
     scale = max(inputs.g_norm(xi), 1e-300)
     span_res = inputs.g_norm(inputs.outside(xi))
     lc = inputs.outside(covariant_derivative(inputs.metric, xi, xi))

@@ -1,8 +1,52 @@
-"""Error types for user mistakes. The CLI turns each into one line and exit code 2."""
+"""Error types for user mistakes. The CLI turns each into one line and exit code 2.
+
+Every line names where the mistake is (the file or the option), the field, the value and what
+was expected. An error raised deep in the library often knows the field, the value and the
+expectation but not where they came from (``failed thrusters = [1, ..., 6]: ...`` does not know
+it was ``--failed-thrusters``); the caller that does know wraps the call in
+:func:`attributed` and the error's ``source`` is filled in::
+
+    with attributed("--failed-thrusters"):
+        vehicle.without_thrusters(failed)
+    # geoauv: error: --failed-thrusters: failed thrusters = [1, 2, 3, 4, 5, 6]: ...
+
+An error that already names its source (a file reader passes ``source=file``) keeps it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from contextlib import contextmanager
 
 
 class GeoauvError(Exception):
-    """Base of every mistake a user can make (bad file, bad value, infeasible request)."""
+    """Base of every mistake a user can make (bad file, bad value, infeasible request).
+
+    ``source``: the file or option the mistake is in (None until someone knows it); the
+    message is printed after it, ``"{source}: {message}"``.
+    """
+
+    def __init__(self, message: str, source: str | None = None) -> None:
+        super().__init__(message)
+        self.message, self.source = message, source
+
+    def __str__(self) -> str:
+        return f"{self.source}: {self.message}" if self.source else self.message
+
+    def __reduce__(self):  # keeps the source across processes (robust workers, Dask)
+        return type(self), (self.message, self.source)
+
+
+@contextmanager
+def attributed(source: str) -> Iterator[None]:
+    """Give a :class:`GeoauvError` raised inside the block the ``source`` (an option such as
+    ``"--failed-thrusters"``, or ``"m.toml: field 'mission.vehicle'"``) unless it has one."""
+    try:
+        yield
+    except GeoauvError as exc:
+        if exc.source is None:
+            exc.source = source
+        raise
 
 
 class VehicleFileError(GeoauvError):

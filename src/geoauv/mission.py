@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 from geoauv import se3
 from geoauv.control.lqr import Weights
 from geoauv.decoupling import check_field, thruster_inputs
-from geoauv.errors import InputError, MissionFileError, PlanError
+from geoauv.errors import InputError, MissionFileError, PlanError, attributed
 from geoauv.feasibility import direction_name
 from geoauv.motion import KinematicMotion, PiecewiseProfile, Plan, Profile, profile
 from geoauv.obstacles import SURFACE, SURFACE_ONLY, Obstacles, parse_obstacles
@@ -74,9 +74,12 @@ class Mission:
 
     def load_vehicle(self) -> Vehicle:
         """The mission's vehicle: a shipped name, or a file relative to the mission file."""
-        vehicle = load_referenced(self.vehicle, Path(self.path).parent if self.path else ".")
+        where = self.path or f"mission {self.name}"
+        with attributed(f"{where}: field 'mission.vehicle'"):
+            vehicle = load_referenced(self.vehicle, Path(self.path).parent if self.path else ".")
         if self.failed_thrusters:
-            return vehicle.without_thrusters(self.failed_thrusters)
+            with attributed(f"{where}: field 'mission.failed_thrusters'"):
+                return vehicle.without_thrusters(self.failed_thrusters)
         return vehicle
 
     def to_toml(self) -> str:

@@ -423,7 +423,9 @@ def _candidates(vehicle: Vehicle, failed: tuple[int, ...], available: set[str],
         if not any(len(r) == len(twists) and np.allclose(r, twists, atol=0) for r in routes):
             routes.append(twists)
     if routes and not routes[0]:
-        raise PlanError("the goal is the start: nothing to plan")
+        raise PlanError(f"goal {goal_pos.tolist()} m, {np.degrees(goal_eul).tolist()} deg "
+                        "is the start: expected a goal that differs from the start (--from, "
+                        "--to)")
     if not routes:
         lost = f" (lost thrusters {','.join(map(str, failed))})" if failed else ""
         have = ", ".join(m for m in MOTIONS if m in available) or "none"

@@ -21,7 +21,7 @@ from geoauv import se3
 from geoauv.allocation import Allocator, thrust_to_power
 from geoauv.control.flight import FlightResult, FlightSettings, errors
 from geoauv.control.flight import fly as fly_closed_loop
-from geoauv.errors import PlanError
+from geoauv.errors import PlanError, attributed
 from geoauv.feasibility import MotionReport, check_plan, shortest_duration
 from geoauv.mission import Mission, check_decoupling, load_mission
 from geoauv.motion import Plan
@@ -88,12 +88,12 @@ def plan_mission_ref(mission_ref: str, vehicle_ref: str | None = None) -> Planne
     """Plan a built-in mission or mission file, flying ``vehicle_ref`` (a shipped name or file)
     instead of the mission's vehicle when given; the mission's failed thrusters apply."""
     mission = load_mission(mission_ref)
-    if not vehicle_ref:
-        return plan_mission(mission)
-    vehicle = Vehicle.load(vehicle_ref)
-    if mission.failed_thrusters:
-        vehicle = vehicle.without_thrusters(mission.failed_thrusters)
-    return plan_mission(mission, vehicle)
+    vehicle = Vehicle.load(vehicle_ref) if vehicle_ref else None
+    if vehicle and mission.failed_thrusters:
+        with attributed(f"{mission.path}: field 'mission.failed_thrusters'"):
+            vehicle = vehicle.without_thrusters(mission.failed_thrusters)
+    with attributed(f"mission {mission_ref}"):  # an infeasible plan names segment and time
+        return plan_mission(mission, vehicle)
 
 
 def _raise_if_infeasible(vehicle: Vehicle, plan: Plan, report: MotionReport) -> None:

@@ -393,7 +393,7 @@ def check_run(duration: float, rtol: float, sample_rate: float,
         if not rng.ok(value):
             raise InputError(f"{what} = {value}: expected {rng.expected()}")
     if duration * sample_rate > MAX_SAMPLES:
-        raise InputError(f"duration {duration:g} s at {sample_rate:g} Hz: "
+        raise InputError(f"duration {duration:g} s at sample rate {sample_rate:g} Hz = "
                          f"{duration * sample_rate:.3g} samples: expected at most "
                          f"{MAX_SAMPLES:g} (lower the sample rate)")
 

@@ -19,16 +19,15 @@ class Reader:
 
     def fail(self, key: str, value: object, expected: str) -> GeoauvError:
         """The error for field ``key`` holding ``value`` where ``expected`` was wanted."""
-        return self.error(
-            f"{self.file}: field '{self.prefix}{key}' = {value!r}: expected {expected}"
-        )
+        return self.error(f"field '{self.prefix}{key}' = {value!r}: expected {expected}",
+                          source=self.file)
 
     def get(self, key: str, default: object = ...) -> object:
         """The raw value of ``key`` (``default`` if absent; required when no default)."""
         self.used.add(key)
         if key not in self.data:
             if default is ...:
-                raise self.error(f"{self.file}: missing field '{self.prefix}{key}'")
+                raise self.error(f"missing field '{self.prefix}{key}'", source=self.file)
             return default
         return self.data[key]
 
@@ -85,9 +84,8 @@ class Reader:
         unknown = sorted(set(self.data) - self.used)
         if unknown:
             allowed = ", ".join(sorted(self.used))
-            raise self.error(
-                f"{self.file}: unknown field '{self.prefix}{unknown[0]}': expected one of {allowed}"
-            )
+            raise self.error(f"unknown field '{self.prefix}{unknown[0]}': expected one of "
+                             f"{allowed}", source=self.file)
 
 
 def _range(unit: str, positive: bool, nonneg: bool) -> Range:
@@ -113,12 +111,12 @@ def resolve(name_or_path: str | Path, folder: str, kind: str,
     names = shipped_names(folder)
     if candidate.suffix == ".toml" or candidate.is_file():
         if not candidate.is_file():
-            raise error(f"{candidate}: no such {kind} file")
+            raise error(f"no such {kind} file", source=str(candidate))
         return candidate
     if str(name_or_path) in names:  # a shipped name wins over a folder of the same name
         return Path(str(resources.files("geoauv") / folder / f"{name_or_path}.toml"))
     if candidate.exists():
-        raise error(f"{candidate}: is not a {kind} file")
+        raise error(f"is a folder: expected a {kind} file", source=str(candidate))
     raise error(f"unknown {kind} '{name_or_path}': expected a file or one of {', '.join(names)}")
 
 
@@ -127,11 +125,12 @@ def read_toml(path: Path, error: type[GeoauvError]) -> dict:
     try:
         return tomllib.loads(path.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as exc:
-        raise error(f"{path}: not valid TOML: {exc}") from None
+        raise error(f"not valid TOML: {exc}", source=str(path)) from None
     except UnicodeDecodeError as exc:
-        raise error(f"{path}: byte {exc.start}: not UTF-8 text: expected a TOML file") from None
+        raise error(f"byte {exc.start}: not UTF-8 text: expected a TOML file",
+                    source=str(path)) from None
     except OSError as exc:
-        raise error(f"{path}: cannot read: {exc.strerror}") from None
+        raise error(f"cannot read: {exc.strerror}", source=str(path)) from None
 
 
 def open_data_file(path: Path, kind: str) -> Reader:
@@ -139,5 +138,5 @@ def open_data_file(path: Path, kind: str) -> Reader:
     from geoauv.errors import DataFileError
 
     if not path.is_file():
-        raise DataFileError(f"{path}: no such {kind} file")
+        raise DataFileError(f"no such {kind} file", source=str(path))
     return Reader(read_toml(path, DataFileError), str(path), error=DataFileError)

@@ -111,11 +111,14 @@ class Vehicle:
 
         bad = set(int(k) for k in failed)
         if any(k < 1 or k > len(self.thrusters) for k in bad):
-            raise VehicleFileError(f"failed thrusters {sorted(bad)}: expected numbers from 1 to "
-                                   f"{len(self.thrusters)} (vehicle {self.name})")
+            raise VehicleFileError(f"failed thrusters = {sorted(bad)}: expected thruster "
+                                   f"numbers from 1 to {len(self.thrusters)} (vehicle "
+                                   f"{self.name})")
         keep = tuple(t for k, t in enumerate(self.thrusters, start=1) if k not in bad)
         if not keep:
-            raise VehicleFileError(f"failed thrusters {sorted(bad)}: no thruster would be left")
+            raise VehicleFileError(f"failed thrusters = {sorted(bad)}: expected at most "
+                                   f"{len(self.thrusters) - 1} of the {len(self.thrusters)} "
+                                   f"thrusters of {self.name} (at least one must be left)")
         return replace(self, thrusters=keep)
 
     @property

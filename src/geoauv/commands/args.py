@@ -16,6 +16,7 @@ from collections.abc import Callable
 
 from geoauv.errors import InputError
 from geoauv.ranges import ANGLE_DEG, POSITION_M, Range
+from geoauv.tomlread import resolve
 
 # A negative number or a comma-separated vector that starts with one: "-1", "-.5", "-0.8,-0.6".
 _NEGATIVE_VALUE = re.compile(r"^-\.?\d")
@@ -36,8 +37,18 @@ class Parser(argparse.ArgumentParser):
 
 def add_vehicle_argument(parser: argparse.ArgumentParser) -> None:
     """The --vehicle option every command that needs a vehicle shares."""
-    parser.add_argument("--vehicle", default="lauv",
+    parser.add_argument("--vehicle", default="lauv", type=vehicle_ref,
                         help="shipped vehicle name or vehicle TOML file (default: lauv)")
+
+
+def vehicle_ref(text: str) -> str:
+    """An argparse ``type``: a shipped vehicle name or an existing vehicle file (returned as
+    typed), so that ``--truth nope`` is refused naming the option."""
+    try:
+        resolve(text, "vehicles", "vehicle", InputError)
+    except InputError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return text
 
 
 def number(rng: Range) -> Callable[[str], float]:

@@ -15,6 +15,7 @@ from geoauv.commands.args import (
 )
 from geoauv.decoupling import Inputs, check_field, describe, families, pure_inputs, thruster_inputs
 from geoauv.decoupling_symbolic import MOTION_NAMES, H, catalogue, symbolic_families
+from geoauv.errors import attributed
 from geoauv.ranges import Range
 from geoauv.vehicle import Vehicle
 
@@ -70,11 +71,14 @@ def scenario(args: argparse.Namespace, vehicle: Vehicle) -> Inputs:
     if args.thrusters:
         return thruster_inputs(vehicle)
     if args.failed_thrusters is not None:
-        return thruster_inputs(vehicle, parse_indices(args.failed_thrusters, "--failed-thrusters",
-                                                      len(vehicle.thrusters)))
+        failed = parse_indices(args.failed_thrusters, "--failed-thrusters",
+                               len(vehicle.thrusters))
+        with attributed("--failed-thrusters"):
+            return thruster_inputs(vehicle, failed)
     actuated = (parse_indices(args.actuated, "--actuated", 6) if args.actuated is not None
                 else [1, 3, 4, 5, 6])
-    return pure_inputs(actuated, vehicle.metric, vehicle.drag)
+    with attributed("--actuated"):
+        return pure_inputs(actuated, vehicle.metric, vehicle.drag)
 
 
 def _symbolic(inputs: Inputs, vehicle: Vehicle) -> list[dict] | None:
@@ -116,7 +120,8 @@ def run_check(args: argparse.Namespace) -> int:
     vehicle = Vehicle.load(args.vehicle)
     inputs = scenario(args, vehicle)
     xi = parse_floats(args.xi, 6, "--xi", Range("m and rad", -1e4, 1e4))
-    result = check_field(inputs, xi, tol=args.tol)
+    with attributed("--xi"):
+        result = check_field(inputs, xi, tol=args.tol)
     out = {"vehicle": vehicle.name, "inputs": inputs.label, **result.as_dict()}
     if args.json:
         emit_json(out)

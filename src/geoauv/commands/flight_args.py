@@ -5,11 +5,11 @@ from __future__ import annotations
 
 import argparse
 
-from geoauv.commands.args import number, parse_floats
+from geoauv.commands.args import number, parse_floats, vehicle_ref
 from geoauv.control.flight import CONTROLS, FEEDBACKS, FlightSettings
 from geoauv.control.lqr import Weights
 from geoauv.control.sensors import IMUS
-from geoauv.errors import InputError
+from geoauv.errors import InputError, attributed
 from geoauv.ranges import Range
 from geoauv.runner import Flight, fly, fly_at_rate
 from geoauv.vehicle import Vehicle
@@ -24,7 +24,7 @@ TOLERANCE = Range("m and deg", 0.0, 1e4, open_low=True)
 def add_flight_arguments(parser: argparse.ArgumentParser) -> None:
     """--truth, --rate, --control, --feedback, --quantize, --latency, --tolerance, ..."""
     g = parser.add_argument_group("flight (docs/control.md)")
-    g.add_argument("--truth", metavar="NAME|FILE",
+    g.add_argument("--truth", type=vehicle_ref, metavar="NAME|FILE",
                    help="fly this vehicle while the plan uses the model (e.g. the as-built "
                    "'lauv-as-built'); the plan's failed thrusters apply to it too")
     g.add_argument("--rate", type=number(RATE_HZ), default=20.0, metavar="HZ",
@@ -63,7 +63,9 @@ def flight_settings(args: argparse.Namespace, weights: Weights | None = None) ->
     --lqr-scales is given."""
     tolerance = parse_floats(args.tolerance, 2, "--tolerance", TOLERANCE)
     if args.lqr_scales:
-        weights = Weights(*parse_floats(args.lqr_scales, len(Weights.FIELDS), "--lqr-scales"))
+        with attributed("--lqr-scales"):
+            weights = Weights(*parse_floats(args.lqr_scales, len(Weights.FIELDS),
+                                            "--lqr-scales"))
     noise = parse_floats(args.noise, 2, "--noise", NOISE) if args.noise else (0.0, 0.0)
     return FlightSettings(control=args.control, feedback=args.feedback, rate_hz=args.rate,
                           quantize=args.quantize, latency_s=args.latency,
@@ -73,11 +75,19 @@ def flight_settings(args: argparse.Namespace, weights: Weights | None = None) ->
 
 def check_continuous(args: argparse.Namespace) -> None:
     """--rate 0 is the continuous open-loop proof: no controller, sensors or quantisation."""
-    if args.rate == 0 and (args.control != "open" or args.feedback != "truth" or args.quantize
-                           or args.latency or args.noise or args.compare_open):
-        raise InputError("--rate 0 (the continuous proof) flies the feedforward alone: use "
-                         "it with --control open and no --feedback/--quantize/--latency/"
-                         "--noise/--compare-open")
+    if args.rate != 0:
+        return
+    given = [f"--control {args.control}" if args.control != "open" else "",
+             f"--feedback {args.feedback}" if args.feedback != "truth" else "",
+             "--quantize" if args.quantize else "",
+             f"--latency {args.latency:g}" if args.latency else "",
+             f"--noise {args.noise}" if args.noise else "",
+             "--compare-open" if args.compare_open else ""]
+    given = [g for g in given if g]
+    if given:
+        raise InputError(f"--rate 0 with {' '.join(given)}: expected --control open and no "
+                         "--feedback/--quantize/--latency/--noise/--compare-open (--rate 0 is "
+                         "the continuous proof: the feedforward alone)")
 
 
 def truth_vehicle(ref: str | None, failed: tuple[int, ...]) -> Vehicle | None:

@@ -9,8 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
-from geoauv.commands.args import emit_json, number
-from geoauv.errors import GeoauvError, InputError
+from geoauv.commands.args import emit_json, number, vehicle_ref
+from geoauv.errors import GeoauvError, InputError, attributed
 from geoauv.identify.checks import PASS, failures, verdict
 from geoauv.identify.components import estimate, load_components
 from geoauv.identify.decay import DecayExperiment, ballasted, fit_decay, load_decay
@@ -45,7 +45,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                      "the axis inertia) or steady (the thesis's: speed = height / time)")
     tow.add_argument("--friction", type=number(Range("N", 0.0, 1e6)), metavar="N",
                      help="pulley friction to subtract (N), overrides the file")
-    tow.add_argument("--vehicle", metavar="NAME|FILE",
+    tow.add_argument("--vehicle", type=vehicle_ref, metavar="NAME|FILE",
                      help="vehicle whose metric gives the axis inertias m_i (trimmed neutral) "
                      "where the file has no inertia_kg")
     tow.add_argument("--plot", metavar="PNG", help="write a figure of force against speed")
@@ -67,7 +67,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     dec.add_argument("--window", action="append", default=[], metavar="T0,T1",
                      help="with --from-log: one release per window, s since the recording's "
                      "first message (repeat for more)")
-    dec.add_argument("--vehicle", metavar="NAME|FILE",
+    dec.add_argument("--vehicle", type=vehicle_ref, metavar="NAME|FILE",
                      help="with --from-log and no FILE: the model vehicle (trimmed neutral)")
     dec.add_argument("--plot", metavar="PNG", help="write measured against fitted rates")
     _add_accept(dec)
@@ -78,7 +78,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                          "buoyancy, B - W, rigid-body inertia and strip-theory added masses "
                          "(m1..m3, j1..j3) from a component list. " + DOCS)
     am.add_argument("file", metavar="FILE", help="component file (TOML)")
-    am.add_argument("--compare", metavar="NAME|FILE",
+    am.add_argument("--compare", type=vehicle_ref, metavar="NAME|FILE",
                     help="compare the metric with a vehicle file's (e.g. lauv: thesis Table 4)")
     am.add_argument("--method", choices=("strip", "panel"), default="strip",
                     help="added mass by strip theory (default) or by the 3-D panel method "
@@ -256,7 +256,8 @@ def run_added_mass(args: argparse.Namespace) -> int:
     if args.mesh:
         from geoauv.identify.panel import load_hull_mesh
 
-        mesh = load_hull_mesh(args.mesh)
+        with attributed("--mesh"):
+            mesh = load_hull_mesh(args.mesh)
     est = estimate(parts, fluid, method=args.method, mesh=mesh)
     if args.method == "panel" and mesh is None:
         from geoauv.identify.panel import overlaps

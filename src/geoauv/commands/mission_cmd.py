@@ -7,7 +7,7 @@ import time
 
 import numpy as np
 
-from geoauv.commands.args import emit_json, number, parse_floats
+from geoauv.commands.args import emit_json, number, parse_floats, vehicle_ref
 from geoauv.commands.flight_args import (
     add_flight_arguments,
     check_continuous,
@@ -72,7 +72,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def add_vehicle_override(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--vehicle", metavar="NAME|FILE",
+    parser.add_argument("--vehicle", type=vehicle_ref, metavar="NAME|FILE",
                         help="fly this vehicle instead of the mission file's (e.g. one written "
                         "by `geoauv identify vehicle`); the mission's failed thrusters apply")
 

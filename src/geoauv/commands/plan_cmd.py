@@ -16,6 +16,7 @@ from geoauv.commands.flight_args import (
     fly_from_args,
     print_flight,
 )
+from geoauv.errors import attributed
 from geoauv.mission import load_mission
 from geoauv.obstacles import SURFACE_ONLY, load_obstacles
 from geoauv.output import OutputFolder
@@ -96,6 +97,8 @@ def run(args: argparse.Namespace) -> int:
     failed = tuple(parse_indices(args.failed_thrusters, "--failed-thrusters",
                                  len(vehicle.thrusters))) if (
         args.failed_thrusters is not None) else ()
+    with attributed("--failed-thrusters"):
+        vehicle.without_thrusters(failed)  # at least one thruster left
     check_continuous(args)
     margin = args.thrust_margin
     if margin is None:  # feedback needs room: 0.2 when a controller flies the plan

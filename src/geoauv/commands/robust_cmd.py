@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from geoauv.commands.args import emit_json, number, parse_floats
+from geoauv.commands.args import emit_json, number, parse_floats, vehicle_ref
 from geoauv.commands.flight_args import LATENCY_S, TOLERANCE
 from geoauv.control.flight import CONTROLS, FEEDBACKS
 from geoauv.errors import InputError
@@ -42,12 +42,12 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="number of truths")
     source = p.add_mutually_exclusive_group(required=True)
     source.add_argument("--uncertainty", metavar="FILE", help="uncertainty file (TOML)")
-    source.add_argument("--from-identified", metavar="VEHICLE.toml",
+    source.add_argument("--from-identified", type=vehicle_ref, metavar="VEHICLE.toml",
                         help="an identified vehicle file: its [uncertainty] 1-sigma values, "
                         "sampled around it (it is also the nominal truth unless --truth)")
-    p.add_argument("--vehicle", metavar="NAME|FILE",
+    p.add_argument("--vehicle", type=vehicle_ref, metavar="NAME|FILE",
                    help="plan with this vehicle instead of the mission's")
-    p.add_argument("--truth", metavar="NAME|FILE",
+    p.add_argument("--truth", type=vehicle_ref, metavar="NAME|FILE",
                    help="nominal truth the samples are drawn around (default: the planning "
                    "vehicle)")
     p.add_argument("--control", choices=CONTROLS, default="open",

@@ -5,12 +5,13 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import math
 import time
 
 import numpy as np
 
 from geoauv.commands.args import add_vehicle_argument, number, parse_floats, parse_pose
-from geoauv.errors import InputError
+from geoauv.errors import InputError, attributed
 from geoauv.output import OutputFolder
 from geoauv.ranges import DURATION_S, MAX_SAMPLES, RTOL, SAMPLE_RATE_HZ, SPEED, Range
 from geoauv.simulate import check_run, simulate
@@ -78,22 +79,20 @@ def read_thrust_table(path: str, count: int, limits: list[Range] | None = None
 
 def _read_rows(reader, path: str, expected: list[str], limits: list[Range] | None
                ) -> tuple[np.ndarray, np.ndarray]:
-    header = next(reader, None)
+    header = next((row for row in reader if row), None)  # blank lines before it are skipped
     if header is None or [c.strip() for c in header] != expected:
         got = ",".join(header) if header is not None else "an empty file"
-        raise InputError(f"{path}: line 1: header is '{got}': expected '{','.join(expected)}'")
+        raise InputError(f"{path}: line {max(reader.line_num, 1)}: header is '{got}': "
+                         f"expected '{','.join(expected)}'")
     data: list[list[float]] = []
     for row in reader:
         if not row:
             continue
         where = f"{path}: line {reader.line_num}"
-        try:
-            values = [float(v) for v in row]
-        except ValueError:
-            raise InputError(f"{where}: '{','.join(row)}': expected numbers") from None
-        if len(values) != len(expected) or not all(np.isfinite(values)):
-            raise InputError(f"{where}: '{','.join(row)}': expected {len(expected)} finite "
-                             "numbers")
+        if len(row) != len(expected):
+            raise InputError(f"{where}: '{','.join(row)}': expected {len(expected)} "
+                             f"comma-separated numbers ({','.join(expected)})")
+        values = [_cell(name, text, where) for name, text in zip(expected, row, strict=True)]
         if not TABLE_TIME_S.ok(values[0]) or (data and values[0] <= data[-1][0]):
             raise InputError(f"{where}: t = {values[0]:g}: expected times that increase "
                              f"strictly, each {TABLE_TIME_S.expected()}")
@@ -105,6 +104,19 @@ def _read_rows(reader, path: str, expected: list[str], limits: list[Range] | Non
         raise InputError(f"{path}: {len(data)} data line(s): expected at least two")
     table = np.array(data)
     return table[:, 0], table[:, 1:]
+
+
+def _cell(name: str, text: str, where: str) -> float:
+    """One finite number of a thrust table; the error names the line and the column."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not math.isfinite(value):
+        unit = "s" if name == "t" else "N"
+        raise InputError(f"{where}: {name} = {text.strip()!r}: expected a finite number "
+                         f"({unit})")
+    return value
 
 
 def thruster_ranges(vehicle: Vehicle) -> list[Range]:
@@ -124,7 +136,8 @@ def run(args: argparse.Namespace) -> int:
     vehicle = Vehicle.load(args.vehicle)
     start = parse_pose(args.start, "--start")
     velocity = parse_floats(args.velocity, 6, "--velocity", SPEED)
-    check_run(args.duration, args.rtol, args.sample_rate)
+    with attributed("--duration/--sample-rate"):
+        check_run(args.duration, args.rtol, args.sample_rate)
     n, limits = len(vehicle.thrusters), thruster_ranges(vehicle)
     if args.thrust is not None:
         thrust = np.array(parse_floats(args.thrust, n, "--thrust"))

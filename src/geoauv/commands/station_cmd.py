@@ -121,7 +121,7 @@ def add_link_arguments(parser: argparse.ArgumentParser, vehicle: bool = True) ->
 def parse_address(text: str, what: str) -> tuple[str, int]:
     host, _, port = text.rpartition(":")
     if not host or not port.isdigit() or int(port) > 65535:
-        raise InputError(f"{what} {text}: expected HOST:PORT")
+        raise InputError(f"{what} {text}: expected HOST:PORT with a port 0..65535")
     return host, int(port)
 
 
@@ -194,7 +194,10 @@ def make_station(args: argparse.Namespace, vehicle: Vehicle, record: Path, force
     from geoauv.station.recording import Recorder
     from geoauv.station.server import Station
 
+    from geoauv.station.proportional import load_profile
+
     table = load_map(args.maneuvers, vehicle)
+    load_profile(profile)  # a bad pad profile is refused before the recording exists
     host, _, token = http_access(args)
     link = open_link(args.link, vehicle, table)
     link.take_over = args.take_over

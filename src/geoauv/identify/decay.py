@@ -166,28 +166,40 @@ def read_gyro_csv(path: Path, where: str) -> tuple[Array, Array]:
                  if text.strip() and not text.startswith("#")]
     rows = [(n, row) for (n, _), row in zip(lines, csv.reader(t for _, t in lines),
                                             strict=True)]
-    if not rows or [c.strip() for c in rows[0][1][:2]] != ["time_s", "rate_deg_s"]:
-        raise DataFileError(f"{path}: header {rows[0][1] if rows else []}: expected "
-                            "time_s,rate_deg_s")
+    if not rows or [c.strip() for c in rows[0][1][:2]] != list(GYRO_COLUMNS):
+        line, got = (rows[0][0], ",".join(rows[0][1])) if rows else (1, "an empty file")
+        raise DataFileError(f"{path}: line {line}: header {got!r}: expected "
+                            f"{','.join(GYRO_COLUMNS)}")
     values, numbers = [], []
     for line, row in rows[1:]:
-        try:
-            values.append((float(row[0]), float(row[1])))
-        except (ValueError, IndexError):
-            raise DataFileError(f"{path}: line {line} = {row}: expected two numbers "
-                                "(time_s, rate_deg_s)") from None
+        if len(row) < 2:
+            raise DataFileError(f"{path}: line {line}: {','.join(row)!r}: expected two "
+                                "numbers (time_s, rate_deg_s)")
+        values.append([_gyro_cell(path, line, name, text)
+                       for name, text in zip(GYRO_COLUMNS, row, strict=False)])
         numbers.append(line)
     data = np.array(values, dtype=float).reshape(-1, 2)
-    bad = np.flatnonzero(~np.all(np.isfinite(data), axis=1))
-    if bad.size:
-        raise DataFileError(f"{path}: line {numbers[bad[0]]}: non-finite value "
-                            f"{data[bad[0]].tolist()}: expected numbers")
     steps = np.flatnonzero(np.diff(data[:, 0]) <= 0)
     if steps.size:
-        raise DataFileError(f"{path}: line {numbers[steps[0] + 1]}: time_s "
-                            f"{data[steps[0] + 1, 0]} does not increase (previous "
-                            f"{data[steps[0], 0]})")
+        raise DataFileError(f"{path}: line {numbers[steps[0] + 1]}: time_s = "
+                            f"{data[steps[0] + 1, 0]:g}: expected a time after the line "
+                            f"before's ({data[steps[0], 0]:g} s)")
     return data[:, 0], np.radians(data[:, 1])
+
+
+GYRO_COLUMNS = ("time_s", "rate_deg_s")
+
+
+def _gyro_cell(path: Path, line: int, name: str, text: str) -> float:
+    """One finite number of a gyro CSV; the error names the file line and the column."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = None
+    if value is None or not np.isfinite(value):
+        raise DataFileError(f"{path}: line {line}: {name} = {text.strip()!r}: expected a "
+                            f"finite number ({'s' if name == 'time_s' else 'deg/s'})")
+    return value
 
 
 def ballasted(vehicle: Vehicle) -> Vehicle:

@@ -1,0 +1,267 @@
+"""Every error line names four things: the file or option, the field, the value given and what
+was expected (issue 11, point 10) — checked on a table of representative bad inputs, at least
+one per sub-command and per kind of file (vehicle, mission, plan, obstacles, uncertainty,
+maneuver map, pad profile, identification files, CSV tables, recordings).
+
+Each case runs ``geoauv`` in-process in a fresh folder and asserts: exit code 2, exactly one
+line on stderr, no traceback, nothing written, and that the line contains each expected piece
+(the file or option, the field, the offending value, the expectation). The pieces are written
+here from the input, not copied from the program's output.
+"""
+
+import contextlib
+import io
+import math
+import os
+import tomllib
+from importlib import resources
+from pathlib import Path
+
+import pytest
+
+from geoauv.cli import main
+from geoauv.errors import GeoauvError, InputError, attributed
+from tests.tomlgen import replaced, to_toml
+
+LAUV = tomllib.loads((resources.files("geoauv") / "vehicles" / "lauv.toml").read_text())
+MISSION1 = tomllib.loads((resources.files("geoauv") / "missions" / "mission1.toml").read_text())
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples" / "identify"
+HEADER = "t,u_1,u_2,u_3,u_4,u_5,u_6"
+DECAY = '[experiment]\nvehicle = "lauv"\n[[record]]\naxis = "yaw"\ndata = "g.csv"\n'
+PLAN = ["plan", "--from", "0,0,1,0,0,0", "--to", "1,0,1,0,0,0", "--out", "o"]
+RUN = ["mission", "run", "mission1", "--out", "o"]
+SIM = ["simulate", "--thrust", "0,0,0,0,0,0", "--duration", "1", "--out", "o"]
+
+
+def toml(doc: dict) -> str:
+    return to_toml(doc) + "\n"
+
+
+# (case id, argv, files written first, pieces the line must contain)
+CASES = [
+    # vehicle files, through several commands
+    ("vehicle show: mass", ["vehicle", "show", "v.toml"],
+     {"v.toml": toml(replaced(LAUV, ("mass", "mass_kg"), math.nan))},
+     ["v.toml", "mass.mass_kg", "nan", "expected a positive number"]),
+    ("connection: drag", ["connection", "--vehicle", "v.toml"],
+     {"v.toml": toml(replaced(LAUV, ("drag", "rotational_kg_m2", 1), math.inf))},
+     ["v.toml", "drag.rotational_kg_m2", "inf", "expected 3"]),
+    ("connection: unknown vehicle", ["connection", "--vehicle", "nope"], {},
+     ["--vehicle", "nope", "expected a file or one of lauv"]),
+    ("simulate: thruster direction", [*SIM[:-2], "--vehicle", "v.toml", "--out", "o"],
+     {"v.toml": toml(replaced(LAUV, ("thruster", 1, "direction", 0), math.nan))},
+     ["v.toml", "thruster[2].direction", "nan", "expected 3 numbers"]),
+    # simulate options and thrust tables (CSV)
+    ("simulate: --duration", ["simulate", "--thrust", "0,0,0,0,0,0", "--duration", "inf",
+                              "--out", "o"], {}, ["--duration", "inf", "expected a positive"]),
+    ("simulate: --thrust count", ["simulate", "--thrust", "0,0,0,0,0", "--duration", "1",
+                                  "--out", "o"], {}, ["--thrust", "0,0,0,0,0", "expected 6"]),
+    ("simulate: --start above", [*SIM, "--start", "0,0,-1,0,0,0"], {},
+     ["--start", "z = -1", "expected z >= 0"]),
+    ("simulate: samples", ["simulate", "--thrust", "0,0,0,0,0,0", "--duration", "3000",
+                           "--sample-rate", "1000", "--out", "o"], {},
+     ["--duration", "--sample-rate", "3000", "1000", "expected at most"]),
+    ("simulate: --out is a file", [*SIM[:-1], "afile"], {"afile": "keep"},
+     ["--out", "afile", "expected a folder"]),
+    ("thrust table: bad cell", ["simulate", "--thrust-table", "u.csv", "--duration", "1",
+                                "--out", "o"],
+     {"u.csv": f"{HEADER}\n0,0,0,0,0,0,0\n\n1,0,0,x,0,0,0\n"},
+     ["u.csv", "line 4", "u_3", "'x'", "expected a finite number"]),
+    ("thrust table: over the limit", ["simulate", "--thrust-table", "u.csv", "--duration", "1",
+                                      "--out", "o"],
+     {"u.csv": f"{HEADER}\n0,0,0,0,0,0,0\n1,0,0,0,0,0,9\n"},
+     ["u.csv", "line 3", "u_6", "9", "expected a number in [-1.5, 1.5]"]),
+    ("thrust table: header after blanks", ["simulate", "--thrust-table", "u.csv",
+                                           "--duration", "1", "--out", "o"],
+     {"u.csv": "\n\nt,u1\n"}, ["u.csv", "line 3", "header", "t,u1", f"expected '{HEADER}'"]),
+    ("thrust table: times", ["simulate", "--thrust-table", "u.csv", "--duration", "1",
+                             "--out", "o"],
+     {"u.csv": f"{HEADER}\n1,0,0,0,0,0,0\n0.5,0,0,0,0,0,0\n"},
+     ["u.csv", "line 3", "t = 0.5", "expected times that increase"]),
+    # dvf
+    ("dvf: all thrusters failed", ["dvf", "--failed-thrusters", "1,2,3,4,5,6"], {},
+     ["--failed-thrusters", "1, 2, 3, 4, 5, 6", "expected at most 5"]),
+    ("dvf: --actuated", ["dvf", "--actuated", "0,3"], {},
+     ["--actuated", "0,3", "expected 2 whole numbers in [1, 6]"]),
+    ("dvf check: zero field", ["dvf", "check", "--xi", "0,0,0,0,0,0"], {},
+     ["--xi", "0.0, 0.0", "expected a non-zero field"]),
+    ("dvf check: nan", ["dvf", "check", "--xi", "nan,0,0,0,0,0"], {},
+     ["--xi", "nan,0,0,0,0,0", "expected 6 numbers"]),
+    ("dvf: --tol", ["dvf", "--tol", "1"], {}, ["--tol", "'1'", "expected a number in"]),
+    # mission files
+    ("mission check: duration", ["mission", "check", "m.toml"],
+     {"m.toml": toml(replaced(MISSION1, ("segment", 0, "duration_s"), math.inf))},
+     ["m.toml", "segment[1].duration_s", "inf", "expected a positive number"]),
+    ("mission check: formula", ["mission", "check", "m.toml"],
+     {"m.toml": toml(replaced(MISSION1, ("segment", 0, "reparameterization"), "u**2"))},
+     ["m.toml", "segment[1].reparameterization", "u**2", "expected"]),
+    ("mission check: vehicle", ["mission", "check", "m.toml"],
+     {"m.toml": toml(replaced(MISSION1, ("mission", "vehicle"), "nope"))},
+     ["m.toml", "mission.vehicle", "nope", "expected a file or one of"]),
+    ("mission check: failed thrusters", ["mission", "check", "m.toml"],
+     {"m.toml": toml(replaced(MISSION1, ("mission", "failed_thrusters"), [1, 2, 3, 4, 5, 6]))},
+     ["m.toml", "mission.failed_thrusters", "1, 2, 3, 4, 5, 6", "expected at most 5"]),
+    ("mission check: infeasible", ["mission", "check", "m.toml"],
+     {"m.toml": toml(replaced(MISSION1, ("segment", 0, "amount"), 200.0))},
+     ["m.toml", "segment 1", "thruster 5", "t = ", "beyond its limit -1.5 N"]),
+    ("mission check: unknown", ["mission", "check", "nope"], {},
+     ["mission 'nope'", "expected a file or one of mission1"]),
+    # flight options (mission run, plan)
+    ("mission run: --rate 0", [*RUN, "--rate", "0", "--control", "pd"], {},
+     ["--rate 0", "--control pd", "expected --control open"]),
+    ("mission run: --lqr-scales", [*RUN, "--lqr-scales", "1,1,1,1,0,1"], {},
+     ["--lqr-scales", "thrust_n", "0.0", "expected a positive number"]),
+    ("mission run: --tolerance", [*RUN, "--tolerance", "0,1"], {},
+     ["--tolerance", "0,1", "expected 2 positive numbers"]),
+    ("mission run: --noise", [*RUN, "--noise", "-1,0"], {}, ["--noise", "-1,0", "expected 2"]),
+    ("mission run: --latency", [*RUN, "--latency", "20"], {},
+     ["--latency", "'20'", "expected a number in [0, 10]"]),
+    ("mission run: --truth", [*RUN, "--truth", "nope.toml"], {},
+     ["--truth", "nope.toml", "no such vehicle file"]),
+    ("mission run: --control", [*RUN, "--control", "mpc"], {},
+     ["--control", "'mpc'", "choose from"]),
+    ("plan: goal is start", ["plan", "--from", "0,0,1,0,0,0", "--to", "0,0,1,0,0,0",
+                             "--out", "o"], {}, ["--to", "0.0, 0.0, 1.0", "expected a goal"]),
+    ("plan: all thrusters failed", [*PLAN, "--failed-thrusters", "1,2,3,4,5,6"], {},
+     ["--failed-thrusters", "1, 2, 3, 4, 5, 6", "expected at most 5"]),
+    ("plan: --thrust-margin", [*PLAN, "--thrust-margin", "1"], {},
+     ["--thrust-margin", "'1'", "expected a number in [0, 0.99]"]),
+    ("plan: --total-time", [*PLAN, "--objective", "energy", "--total-time", "0.5"], {},
+     ["--total-time", "0.5", "need at least"]),
+    ("plan: --profile", [*PLAN, "--profile", "x"], {}, ["--profile", "'x'", "choose from"]),
+    ("obstacles: field", [*PLAN, "--obstacles", "ob.toml"],
+     {"ob.toml": '[[obstacle]]\nname = "r"\nkind = "box"\nmin_m = [0, 0, 0]\n'
+                 'max_m = [nan, 1, 1]\n'},
+     ["ob.toml", "obstacle[1].max_m", "nan", "expected 3 finite numbers"]),
+    ("obstacles: missing file", [*PLAN, "--obstacles", "nope.toml"], {},
+     ["--obstacles", "nope.toml", "no such file"]),
+    # a plan file (plan.toml, as `plan` writes it) through robust
+    ("robust: plan file", ["robust", "p.toml", "--samples", "2", "--uncertainty",
+                           str(Path(__file__).resolve().parents[1] / "vehicles" /
+                               "lauv-uncertainty.toml"), "--out", "o"],
+     {"p.toml": toml(replaced(MISSION1, ("start", "euler_deg", 1), 1e12))},
+     ["p.toml", "start.euler_deg", "1000000000000.0", "expected 3 numbers"]),
+    # uncertainty files and robust options
+    ("uncertainty: sigma", ["robust", "mission1", "--samples", "2", "--uncertainty",
+                            "u.toml", "--out", "o"],
+     {"u.toml": '[parameter."metric.m1"]\ndistribution = "normal"\nsigma = nan\n'
+                'scale = "log10"\n'},
+     ["u.toml", "parameter.metric.m1.sigma", "nan", "expected a positive number"]),
+    ("uncertainty: distribution", ["robust", "mission1", "--samples", "2", "--uncertainty",
+                                   "u.toml", "--out", "o"],
+     {"u.toml": '[parameter."metric.m1"]\ndistribution = "beta"\nsigma = 1\n'
+                'scale = "log10"\n'},
+     ["u.toml", "parameter.metric.m1.distribution", "beta", "expected 'normal' or"]),
+    ("robust: --samples", ["robust", "mission1", "--samples", "0", "--uncertainty", "u.toml",
+                           "--out", "o"], {}, ["--samples", "'0'", "expected a whole number"]),
+    ("robust: --from-identified", ["robust", "mission1", "--samples", "2",
+                                   "--from-identified", "lauv", "--out", "o"], {},
+     ["--from-identified", "lauv", "[uncertainty]"]),
+    # identification files and their CSV records
+    ("decay CSV: bad cell", ["identify", "decay", "d.toml"],
+     {"d.toml": DECAY, "g.csv": "# a comment\n\ntime_s,rate_deg_s\n0,1\n# note\n1,x\n"},
+     ["g.csv", "line 6", "rate_deg_s", "'x'", "expected a finite number"]),
+    ("decay CSV: header", ["identify", "decay", "d.toml"],
+     {"d.toml": DECAY, "g.csv": "# a comment\n\ntime,rate\n0,1\n"},
+     ["g.csv", "line 3", "header", "time,rate", "expected time_s,rate_deg_s"]),
+    ("decay CSV: times", ["identify", "decay", "d.toml"],
+     {"d.toml": DECAY, "g.csv": "# c\ntime_s,rate_deg_s\n0,1\n# c\n0,2\n"},
+     ["g.csv", "line 5", "time_s = 0", "expected a time after"]),
+    ("decay file: axis", ["identify", "decay", "d.toml"],
+     {"d.toml": DECAY.replace('"yaw"', '"heave"'), "g.csv": "time_s,rate_deg_s\n"},
+     ["d.toml", "record[0].axis", "heave", "expected roll, pitch or yaw"]),
+    ("decay: --window", ["identify", "decay", "--from-log", "x.mcap", "--window", "2,1"],
+     {"x.mcap": "x"}, ["--window", "2,1", "expected T0 < T1"]),
+    ("drag-tow: --friction", ["identify", "drag-tow", str(EXAMPLES / "lauv-drag-tow.toml"),
+                              "--friction", "nan"], {},
+     ["--friction", "'nan'", "expected a number in [0"]),
+    ("drag-tow: --drop", ["identify", "drag-tow", str(EXAMPLES / "lauv-drag-tow.toml"),
+                          "--drop", "surge:99"], {}, ["--drop", "surge:99", "expected AXIS:N"]),
+    ("components: shape", ["identify", "added-mass", "c.toml"],
+     {"c.toml": '[[component]]\nname = "a"\nshape = "ball"\n'},
+     ["c.toml", "component[0].shape", "ball", 'expected "box" or "cylinder"']),
+    ("project: missing file", ["identify", "vehicle", "nope.toml", "--out", "v.toml"], {},
+     ["nope.toml", "no such"]),
+    ("synthesize: --seed", ["identify", "synthesize", "--seed", "-1", "--out", "o"], {},
+     ["--seed", "'-1'", "expected a whole number in [0, 4294967295]"]),
+    # station programs, their files and recordings
+    ("vehicle-sim: --listen", ["vehicle-sim", "--listen", "127.0.0.1:99999"], {},
+     ["--listen", "127.0.0.1:99999", "expected HOST:PORT with a port"]),
+    ("maneuver map: button", ["vehicle-sim", "--listen", "127.0.0.1:0", "--maneuvers",
+                              "mm.toml"],
+     {"mm.toml": '[buttons]\na = 99\n[keys]\n[[maneuver]]\nname = "x"\n'},
+     ["mm.toml", "buttons.a", "99", "expected a button index"]),
+    ("pad profile: index", ["station", "--link", "tcp://127.0.0.1:1", "--http",
+                            "127.0.0.1:0", "--pad-profile", "p.toml"],
+     {"p.toml": "[surge]\nindex = 9\n"},
+     ["--pad-profile", "p.toml", "surge.index", "9", "expected a pad axis"]),
+    ("station: --link", ["station", "--link", "foo://x", "--http", "127.0.0.1:0"], {},
+     ["--link", "foo://x", "expected tcp://HOST:PORT"]),
+    ("station: --record exists", ["station", "--link", "tcp://127.0.0.1:1", "--http",
+                                  "127.0.0.1:0", "--record", "p.mcap"], {"p.mcap": "keep"},
+     ["--record", "p.mcap", "--force"]),
+    ("mission fly: --link port", ["mission", "fly", "mission1", "--link",
+                                  "tcp://127.0.0.1:99999", "--out", "o", "--http",
+                                  "127.0.0.1:0"], {},
+     ["--link", "tcp://127.0.0.1:99999", "expected tcp://HOST:PORT with a port"]),
+    ("replay: not a recording", ["replay", "x.mcap", "--http", "127.0.0.1:0"],
+     {"x.mcap": "garbage"}, ["x.mcap", "not an MCAP recording"]),
+    ("replay: --speed", ["replay", "x.mcap", "--speed", "0", "--http", "127.0.0.1:0"],
+     {"x.mcap": "garbage"}, ["--speed", "'0'", "expected a positive number"]),
+    ("log export: missing", ["log", "export", "nope.mcap", "--out", "o"], {},
+     ["nope.mcap", "no such recording"]),
+]
+
+
+def snapshot(folder: Path) -> dict[str, bytes | None]:
+    return {str(p.relative_to(folder)): p.read_bytes() if p.is_file() else None
+            for p in folder.rglob("*")}
+
+
+@pytest.mark.parametrize(("argv", "files", "pieces"), [c[1:] for c in CASES],
+                         ids=[c[0] for c in CASES])
+def test_the_error_line_names_source_field_value_and_expectation(argv, files, pieces,
+                                                                  tmp_path):
+    for name, text in files.items():
+        (tmp_path / name).write_text(text)
+    before = snapshot(tmp_path)
+    err = io.StringIO()
+    cwd = os.getcwd()
+    try:
+        os.chdir(tmp_path)
+        with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+            code = main(argv)
+    finally:
+        os.chdir(cwd)
+    line = err.getvalue()
+    assert code == 2, line
+    assert line.count("\n") == 1 and line.endswith("\n") and "Traceback" not in line, line
+    missing = [piece for piece in pieces if piece not in line]
+    assert not missing, f"{line!r} lacks {missing}"
+    assert snapshot(tmp_path) == before
+
+
+def test_one_case_per_sub_command():
+    """The table reaches every sub-command the parser knows."""
+    from geoauv.cli import build_parser
+
+    parser = build_parser()
+    commands = parser._subparsers._group_actions[0].choices  # noqa: SLF001
+    covered = {c[1][0] for c in CASES}
+    assert set(commands) <= covered, set(commands) - covered
+
+
+def test_a_source_is_attached_once_and_survives_pickling():
+    """The innermost source wins; a library error without one gets the caller's."""
+    import pickle
+
+    with pytest.raises(InputError) as caught:
+        with attributed("--outer"), attributed("--inner"):
+            raise InputError("x = 1: expected 2")
+    assert str(caught.value) == "--inner: x = 1: expected 2"
+    with pytest.raises(GeoauvError) as caught:
+        with attributed("--outer"):
+            raise GeoauvError("field 'a' = 1: expected 2", source="f.toml")
+    assert str(caught.value) == "f.toml: field 'a' = 1: expected 2"
+    copy = pickle.loads(pickle.dumps(caught.value))
+    assert str(copy) == str(caught.value) and copy.source == "f.toml"
