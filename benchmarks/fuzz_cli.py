@@ -1,9 +1,22 @@
-"""Fuzz every geoauv sub-command with seeded random bad inputs (issue 11's audit, repeatable).
+"""Fuzz every geoauv sub-command and option with seeded random bad inputs (issue 11's audit,
+repeatable).
 
-Run: ``.venv/bin/python benchmarks/fuzz_cli.py [COUNT_PER_COMMAND]`` (default 15). Each case
-runs in a forked child with a time limit and is classified as in the audit table: one-line
-exit 2, traceback, hang, bad input accepted (exit 0), output left or a file changed. Prints
-the table and every finding. On a shared 2-core machine 15 per command take about 10 minutes.
+Run: ``PYTHONPATH=$PWD/src .venv/bin/python benchmarks/fuzz_cli.py [COUNT_PER_COMMAND]``
+(default 12). Each command has a table of its options and files, each with a kind (a number,
+a vector of n numbers, thruster indices, a choice, an address, a link, a vehicle, mission,
+obstacle, uncertainty, maneuver-map, pad-profile, identification or CSV file, a recording,
+an output path); a case takes the command's valid arguments and spoils one of them. Each case
+runs in a forked child with a short time limit and is classified as in issue 11's table:
+
+- one-line exit 2, and of those, whether the line **names** the option or file and the value
+  (and, for a file, the field; for a CSV table, the file's own line number and the column);
+- traceback (or an exit code other than 0 and 2), hang (time limit), multi-line exit 2;
+- bad input accepted (exit 0; for a server, it started serving);
+- output left or a file changed or destroyed (the working folder before and after);
+- valid, exit 0 (a few valid cases guard against refusing good input) / valid refused.
+
+Prints the table (Markdown) and every finding. The machine is shared: 12 per command take
+about 10-20 minutes there.
 """
 
 from __future__ import annotations
@@ -19,6 +32,7 @@ import sys
 import tempfile
 import tomllib
 from collections import Counter, defaultdict
+from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
@@ -30,39 +44,78 @@ import geoauv.commands.station_cmd  # noqa: E402, F401  (imported once: fast for
 import geoauv.identify.project  # noqa: E402, F401
 import geoauv.planner  # noqa: E402, F401
 import geoauv.plots  # noqa: E402, F401
+import geoauv.robust  # noqa: E402, F401
 import geoauv.runner  # noqa: E402, F401
 import geoauv.station.server  # noqa: E402, F401
 import geoauv.station.virtual  # noqa: E402, F401
 from geoauv.cli import build_parser, main  # noqa: E402
+from geoauv.station.proportional import DEFAULT_PROFILE, profile_toml  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 from tests.tomlgen import numeric_leaves, replaced, to_toml  # noqa: E402
 
-LAUV = tomllib.loads((resources.files("geoauv") / "vehicles" / "lauv.toml").read_text())
-MISSION1 = tomllib.loads((resources.files("geoauv") / "missions" / "mission1.toml").read_text())
+
+def _shipped(folder: str, name: str) -> dict:
+    return tomllib.loads((resources.files("geoauv") / folder / name).read_text())
+
+
+LAUV = _shipped("vehicles", "lauv.toml")
+MISSION1 = _shipped("missions", "mission1.toml")
+MANEUVERS = _shipped("station", "maneuvers.toml")
+PROFILE = tomllib.loads(profile_toml(DEFAULT_PROFILE))
+UNCERTAINTY_FILE = ROOT / "vehicles" / "lauv-uncertainty.toml"
+UNCERTAINTY = tomllib.loads(UNCERTAINTY_FILE.read_text())
+OBSTACLES = {"obstacle": [{"name": "rock", "kind": "box", "min_m": [0.4, -0.5, 0.5],
+                           "max_m": [0.6, -0.3, 0.7]}]}
 EXAMPLES = ROOT / "examples" / "identify"
 IDENT = {name: tomllib.loads((EXAMPLES / name).read_text())
          for name in ("lauv-drag-tow.toml", "lauv-decay.toml", "lauv-components.toml",
                       "lauv-project.toml")}
-# Values no numeric option accepts (every option has a finite upper bound below 1e9 except
-# --seed, which has its own list, and none accepts text).
+RECORDING = EXAMPLES / "decay-session.mcap"
+
+# Values no numeric option accepts (every option has a finite bound below 1e12 and none
+# accepts text); "--" is a missing value.
 BAD_NUMS = ["nan", "inf", "-inf", "1e300", "-1e300", "1e12", "-1e12", "x", "", "0x10",
             "9" * 400, "1e", "--", "nan,1"]
-MAYBE_NUMS = ["-1", "0", "-0", "1e-320", "1e6", "1_0", " 1"]  # bad for some options only
 BAD_FLOATS = [math.nan, math.inf, -math.inf, 1e300, -1e300, 1e12, -1e12]
-LAST = []  # the mutation of the current case, for the report
+BAD_CHOICES = ["x", "", "NAN", "open,lqr", "-1"]
+BAD_ADDRESSES = ["127.0.0.1:99999", "x", ":", "127.0.0.1:-1", "[::1", "127.0.0.1:",
+                 "127.0.0.1:1e3"]
+BAD_LINKS = ["tcp://127.0.0.1:99999", "tcp://x", "foo://bar", "", "serial:///dev/nope",
+             "tcp://127.0.0.1:1", "tcp://127.0.0.1:0", "nxt://floppy"]
 BAD_FILE_KINDS = ["missing", "folder", "binary", "empty", "badtoml", "latin1"]
-TIMEOUT = 240  # the machine is shared: a valid identify run takes 1-3 min wall here
+TIMEOUT_S = 60  # a hang; valid identification runs get longer
+SERVER_S = 15  # a server that starts serving within this was given bad input it accepted
 
 
+@dataclass
+class Case:
+    """One run: ``argv``; ``ok`` when the input is valid; ``names``: pieces the error line
+    must contain (each a string or a tuple of alternative spellings)."""
+
+    argv: list[str]
+    ok: bool = False
+    names: tuple = ()
+    note: str = ""
+    timeout: float = TIMEOUT_S
 
 
+def spellings(value) -> tuple[str, ...]:
+    """How a bad number may be written in a message: repr, %g, and in full."""
+    if isinstance(value, str):
+        return (value,)
+    out = {repr(value), f"{value:g}", str(value)}
+    if math.isfinite(value) and float(value).is_integer():
+        out.add(str(int(value)))
+    return tuple(out)
+
+
+# -- building bad inputs ---------------------------------------------------------------------
 
 def bad_file(kind: str, folder: Path, name: str) -> str:
     path = folder / name
-    if kind == "missing":
-        return str(path)
+    path.unlink(missing_ok=True)  # a copied example of that name
     if kind == "folder":
         path.mkdir()
     elif kind == "binary":
@@ -76,229 +129,347 @@ def bad_file(kind: str, folder: Path, name: str) -> str:
     return str(path)
 
 
-def mutated(doc: dict) -> dict:
+def mutated_file(doc: dict, folder: Path, name: str) -> tuple[str, tuple, str]:
+    """``doc`` with one random number spoiled, written to ``name``: (path, names, note)."""
     leaves = list(numeric_leaves(doc))
     path, value = random.choice(leaves), random.choice(BAD_FLOATS)
-    LAST.append(f"{'.'.join(map(str, path))} = {value}")
-    return replaced(doc, path, value)
+    key = next(k for k in reversed(path) if isinstance(k, str))
+    (folder / name).write_text(to_toml(replaced(doc, path, value)) + "\n")
+    note = f"{'.'.join(map(str, path))} = {value}"
+    return str(folder / name), (name, key, spellings(value)), note
 
 
-def vec(n: int, bad: bool = True, negative: bool = False) -> str:
-    values = [("-0.1" if negative else "0.1")] * n
+def file_case(doc: dict | None, folder: Path, name: str) -> tuple[str, tuple, str]:
+    """A spoiled copy of ``doc`` (70 %) or a file that is not one at all."""
+    if doc is not None and random.random() < 0.7:
+        return mutated_file(doc, folder, name)
+    kind = random.choice(BAD_FILE_KINDS)
+    return bad_file(kind, folder, name), (name,), kind
+
+
+def vec(n: int) -> str:
+    values = ["0.1"] * n
     if n >= 3:
         values[2] = "1"
-    if bad:
-        choice = random.random()
-        if choice < 0.2:
-            values = values[:-1]
-        elif choice < 0.3:
-            values = values + ["0"]
-        else:
-            values[random.randrange(n)] = random.choice(BAD_NUMS)
+    choice = random.random()
+    if choice < 0.2:
+        values = values[:-1]
+    elif choice < 0.3:
+        values = values + ["0"]
+    else:
+        values[random.randrange(n)] = random.choice(BAD_NUMS)
     return ",".join(values)
 
 
-def write(folder: Path, name: str, doc: dict) -> str:
-    path = folder / name
-    path.write_text(to_toml(doc) + "\n")
-    return str(path)
+def thrust_csv(folder: Path) -> tuple[str, tuple, str]:
+    """A thrust table with blank lines and one bad cell; the line must be the file's."""
+    lines = ["t,u_1,u_2,u_3,u_4,u_5,u_6"]
+    rows = random.randrange(2, 6)
+    bad_row, column = random.randrange(rows), random.randrange(7)
+    where = None
+    for k in range(rows):
+        lines += [""] * random.randrange(3)
+        cells = [str(float(k))] + ["0"] * 6
+        if k == bad_row:  # a time of 2 could be valid: times get only values never valid
+            cells[column] = random.choice(BAD_NUMS[:10] + (["-5"] if column == 0 else
+                                                            ["2", "-5"]))
+            where = len(lines) + 1
+        lines.append(",".join(cells))
+    (folder / "u.csv").write_text("\n".join(lines) + "\n")
+    col = "t" if column == 0 else f"u_{column}"
+    return "u.csv", ("u.csv", f"line {where}", col), f"line {where} column {col}"
 
 
-# Each generator returns (argv, expect_ok) given a fresh working folder.
-def g_vehicle_show(d):
-    r = random.random()
-    if r < 0.5:
-        return ["vehicle", "show", write(d, "v.toml", mutated(LAUV))], False
-    return ["vehicle", "show", bad_file(random.choice(BAD_FILE_KINDS), d, "v.toml")], False
-
-
-def g_simulate(d):
-    r = random.random()
-    base = ["simulate", "--out", str(d / "out")]
-    if r < 0.2:
-        return base + ["--thrust", vec(6), "--duration", "1"], False
-    if r < 0.35:
-        return base + ["--thrust", "0,0,0,0,0,0", "--duration", random.choice(BAD_NUMS)], False
-    if r < 0.45:
-        return base + ["--thrust", "0,0,0,0,0,0", "--duration", "1", random.choice(
-            ["--rtol", "--sample-rate"]), random.choice(BAD_NUMS)], False
-    if r < 0.55:
-        return base + ["--thrust", "0,0,0,0,0,0", "--duration", "1", random.choice(
-            ["--start", "--velocity"]), vec(6)], False
-    if r < 0.65:
-        return base + ["--vehicle", write(d, "v.toml", mutated(LAUV)), "--thrust",
-                       "0,0,0,0,0,0", "--duration", "1"], False
-    if r < 0.8:
-        rows = ["t,u_1,u_2,u_3,u_4,u_5,u_6", "0,0,0,0,0,0,0", "1,0,0,0,0,0,0"]
-        k = random.randrange(1, 3)
-        cells = rows[k].split(",")
-        cells[random.randrange(7)] = random.choice(BAD_NUMS + ["2", "-5"])
-        rows[k] = ",".join(cells)
+def decay_csv(folder: Path) -> tuple[str, tuple, str]:
+    """A decay experiment whose gyro CSV has comments, blank lines and one bad cell."""
+    lines = ["# gyro record", "", "time_s,rate_deg_s"]
+    rows = random.randrange(3, 8)
+    bad_row, column = random.randrange(rows), random.randrange(2)
+    where = None
+    for k in range(rows):
         if random.random() < 0.3:
-            rows[2] = "0,0,0,0,0,0,0"  # times not increasing
-        (d / "u.csv").write_text("\n".join(rows) + "\n")
-        return base + ["--thrust-table", "u.csv", "--duration", "1"], False
-    if r < 0.9:
-        (d / "afile").write_text("precious")
-        return ["simulate", "--thrust", "0,0,0,0,0,0", "--duration", "1", "--out",
-                random.choice([str(d / "afile"), str(d / "afile" / "sub")])], False
-    return base + ["--thrust", vec(6, bad=False, negative=True), "--duration", "1",
-                   "--start", vec(6, bad=False, negative=True)], True
+            lines.append(random.choice(["", "# note"]))
+        cells = [f"{0.01 * k:.2f}", "1.0"]
+        if k == bad_row:
+            cells[column] = random.choice(["nan", "inf", "x", "", "1,2"][: 4])
+            where = len(lines) + 1
+        lines.append(",".join(cells))
+    (folder / "g.csv").write_text("\n".join(lines) + "\n")
+    (folder / "d.toml").write_text('[experiment]\nvehicle = "lauv"\n[[record]]\n'
+                                   'axis = "yaw"\ndata = "g.csv"\n')
+    col = ("time_s", "rate_deg_s")[column]
+    return str(folder / "d.toml"), ("g.csv", f"line {where}", col), f"line {where} {col}"
 
 
-def g_connection(d):
-    return ["connection", "--vehicle", write(d, "v.toml", mutated(LAUV))], False
+def damaged_recording(folder: Path) -> str:
+    data = bytearray(RECORDING.read_bytes())
+    at = len(data) // 3 + random.randrange(len(data) // 3)
+    data[at] ^= 0xFF
+    (folder / "d.mcap").write_bytes(bytes(data))
+    return str(folder / "d.mcap")
 
 
-def g_dvf(d):
-    r = random.random()
-    if r < 0.3:
-        return ["dvf", "--actuated", random.choice(["0", "7", "1,1", "x", "-1", "1.5", "",
-                                                     "1e300"])], False
-    if r < 0.5:
-        return ["dvf", "--failed-thrusters", random.choice(["0", "7", "1,2,3,4,5,6", "x",
-                                                            "nan"])], False
-    if r < 0.7:
-        return ["dvf", "check", "--xi", vec(6)], False
-    if r < 0.85:
-        return ["dvf", "--tol", random.choice(BAD_NUMS)], False
-    return ["dvf", "--vehicle", write(d, "v.toml", mutated(LAUV)), "--thrusters"], False
+# -- the commands: valid arguments and the kind of every option ------------------------------
 
+FLIGHT = {"--rate": "num", "--latency": "num", "--seed": "num", "--rtol": "num",
+          "--sample-rate": "num", "--tolerance": ("vec", 2), "--noise": ("vec", 2),
+          "--lqr-scales": ("vec", 6), "--control": "choice", "--feedback": "choice",
+          "--imu": "choice", "--truth": "vehicle", "--rate 0": "continuous"}
+HTTP = {"--http": "addr", "--token": "token"}
 
-def g_mission_check(d):
-    r = random.random()
-    if r < 0.5:
-        return ["mission", "check", write(d, "m.toml", mutated(MISSION1))], False
-    if r < 0.7:
-        m = json.loads(json.dumps(MISSION1))
-        m["segment"][0]["reparameterization"] = random.choice(
-            ["__import__('os').system('touch PWNED')*0+3*u**2-2*u**3", "0*9**9**9",
-             "sqrt(u-2)", "u**u", "(" * 199 + "u" + ")" * 199, "E**(1e3*u)", "1/(u-1)",
-             "3*u**2-2*u**3 + 0*x", "3*u**2 - 2*u**3 + 1e-300*u**-100"])
-        return ["mission", "check", write(d, "m.toml", m)], False
-    if r < 0.85:
-        return ["mission", "check", bad_file(random.choice(BAD_FILE_KINDS), d, "m.toml")], False
-    return ["mission", "check", "mission1", "--vehicle", write(d, "v.toml", mutated(LAUV))
-            ], False
-
-
-def g_mission_run(d):
-    r = random.random()
-    if r < 0.4:
-        return ["mission", "run", write(d, "m.toml", mutated(MISSION1)), "--out",
-                str(d / "out")], False
-    if r < 0.7:
-        return ["mission", "run", "mission1", "--out", str(d / "out"),
-                random.choice(["--rtol", "--sample-rate"]), random.choice(BAD_NUMS)], False
-    (d / "afile").write_text("precious")
-    return ["mission", "run", "mission1", "--out", str(d / "afile" / "x")], False
-
-
-def g_plan(d):
-    r = random.random()
-    base = ["plan", "--out", str(d / "out")]
-    if r < 0.4:
-        which = random.choice(["--from", "--to"])
-        other = "--to" if which == "--from" else "--from"
-        return base + [which, vec(6), other, "0,0,1,0,0,0"], False
-    if r < 0.6:
-        return base + ["--from", "0,0,1,0,0,0", "--to", "1,0,1,0,0,0", random.choice(
-            ["--rtol", "--segment-duration", "--total-time"]), random.choice(BAD_NUMS)], False
-    if r < 0.75:
-        return base + ["--from", "0,0,1,0,0,0", "--to", "0,0,-3,0,0,0"], False
-    if r < 0.9:
-        return base + ["--from", "0,0,1,0,0,0", "--to", "1,0,1,0,0,0", "--failed-thrusters",
-                       random.choice(["0", "9", "x", "1,2,3,4,5,6", "nan"])], False
-    return base + ["--from", "0,0,1,0,0,0", "--to", "1,0,1,0,0,0", "--vehicle",
-                   write(d, "v.toml", mutated(LAUV))], False
-
-
-def g_identify(d):
-    r = random.random()
-    kind = random.choice(["drag-tow", "decay", "added-mass", "vehicle"])
-    source = {"drag-tow": "lauv-drag-tow.toml", "decay": "lauv-decay.toml",
-              "added-mass": "lauv-components.toml", "vehicle": "lauv-project.toml"}[kind]
-    for name in EXAMPLES.iterdir():
-        shutil.copy(name, d / name.name)
-    extra = ["--out", str(d / "new.toml")] if kind == "vehicle" else []
-    if r < 0.7:
-        return ["identify", kind, write(d, source, mutated(IDENT[source])), *extra], False
-    if r < 0.85:
-        return ["identify", kind, bad_file(random.choice(BAD_FILE_KINDS), d, "z.toml"), *extra
-                ], False
-    if kind == "drag-tow":
-        return ["identify", kind, str(d / source), "--friction", random.choice(BAD_NUMS)], False
-    return ["identify", "decay", str(d / "lauv-decay.toml"), "--plot",
-            str(d / "missing" / "x.png")], True
-
-
-def g_synthesize(d):
-    return ["identify", "synthesize", "--seed", random.choice(
-        ["-1", "x", "1.5", "1e300", "nan", str(2**64)]), "--out", str(d / "o")], False
-
-
-def g_vehicle_sim(d):
-    r = random.random()
-    if r < 0.5:
-        return ["vehicle-sim", "--listen", random.choice(
-            ["127.0.0.1:99999", "x", ":", "127.0.0.1:-1", "[::1", "127.0.0.1:", "300.1.1.1:5"
-             ])], False
-    if r < 0.8:
-        return ["vehicle-sim", "--listen", "127.0.0.1:0", "--start", vec(6)], False
-    return ["vehicle-sim", "--listen", "127.0.0.1:0", "--vehicle",
-            write(d, "v.toml", mutated(LAUV))], False
-
-
-def g_station(d):
-    r = random.random()
-    if r < 0.5:
-        return ["station", "--link", random.choice(
-            ["tcp://127.0.0.1:99999", "tcp://x", "foo://bar", "", "serial:///dev/nope",
-             "tcp://127.0.0.1:1"]), "--http", "127.0.0.1:0"], False
-    if r < 0.75:
-        return ["station", "--link", "tcp://127.0.0.1:1", "--http", random.choice(
-            ["127.0.0.1:99999", "x", "127.0.0.1:-5"])], False
-    (d / "precious.mcap").write_text("precious")
-    return ["station", "--link", "tcp://127.0.0.1:1", "--http", "127.0.0.1:0", "--record",
-            str(d / "precious.mcap")], False
-
-
-def g_replay(d):
-    r = random.random()
-    if r < 0.6:
-        return ["replay", bad_file(random.choice(BAD_FILE_KINDS), d, "x.mcap"), "--http",
-                "127.0.0.1:0"], False
-    return ["replay", bad_file("binary", d, "x.mcap"), "--speed", random.choice(BAD_NUMS),
-            "--http", "127.0.0.1:0"], False
-
-
-def g_log_export(d):
-    return ["log", "export", bad_file(random.choice(BAD_FILE_KINDS), d, "x.mcap"), "--out",
-            str(d / "o")], False
-
-
-def g_mission_fly(d):
-    r = random.random()
-    if r < 0.5:
-        return ["mission", "fly", "mission1", "--link", "tcp://127.0.0.1:1", "--out",
-                str(d / "o"), "--http", "127.0.0.1:0"], False
-    return ["mission", "fly", write(d, "m.toml", mutated(MISSION1)), "--link",
-            "tcp://127.0.0.1:1", "--out", str(d / "o"), "--http", "127.0.0.1:0"], False
-
-
-GENERATORS = {
-    "vehicle show": g_vehicle_show, "simulate": g_simulate, "connection": g_connection,
-    "dvf": g_dvf, "mission check": g_mission_check, "mission run": g_mission_run,
-    "mission fly": g_mission_fly, "plan": g_plan, "identify": g_identify,
-    "identify synthesize": g_synthesize, "vehicle-sim": g_vehicle_sim, "station": g_station,
-    "replay": g_replay, "log export": g_log_export,
+COMMANDS: dict[str, tuple[list[str], dict]] = {
+    "vehicle show": (["vehicle", "show", "@vehicle"], {"@vehicle": "vehicle-pos"}),
+    "connection": (["connection"], {"--vehicle": "vehicle", "--basis": "choice"}),
+    "dvf": (["dvf"], {"--actuated": ("idx", 6), "--failed-thrusters": ("idx", 6),
+                      "--tol": "num", "--vehicle": "vehicle"}),
+    "dvf check": (["dvf", "check", "--xi", "1,0,0,0,0,0"],
+                  {"--xi": ("vec", 6), "--tol": "num", "--actuated": ("idx", 6),
+                   "--vehicle": "vehicle"}),
+    "simulate": (["simulate", "--thrust", "0,0,0,0,0,0", "--duration", "1", "--out", "@out"],
+                 {"--duration": "num", "--rtol": "num", "--sample-rate": "num",
+                  "--thrust": ("vec", 6), "--start": ("vec", 6), "--velocity": ("vec", 6),
+                  "--vehicle": "vehicle", "--thrust-table": "thrust-csv", "--out": "out"}),
+    "mission check": (["mission", "check", "@mission"],
+                      {"@mission": "mission-pos", "--vehicle": "vehicle"}),
+    "mission run": (["mission", "run", "mission1", "--out", "@out"],
+                    {"@mission": "mission-pos", "--vehicle": "vehicle", "--out": "out",
+                     **FLIGHT}),
+    "plan": (["plan", "--from", "0,0,1,0,0,0", "--to", "1,0,1,0,0,0", "--out", "@out"],
+             {"--from": ("vec", 6), "--to": ("vec", 6), "--failed-thrusters": ("idx", 6),
+              "--objective": "choice", "--total-time": "energy-time", "--profile": "choice",
+              "--thrust-margin": "num", "--obstacles": "obstacles", "--method": "choice",
+              "--segment-duration": "num", "--vehicle": "vehicle", "--out": "out",
+              **FLIGHT}),
+    "robust": (["robust", "mission1", "--samples", "2", "--uncertainty",
+                str(UNCERTAINTY_FILE), "--out", "@out"],
+               {"--samples": "num", "--uncertainty": "uncertainty", "--from-identified":
+                "vehicle", "--vehicle": "vehicle", "--truth": "vehicle", "--control":
+                "choice", "--feedback": "choice", "--rate": "num", "--latency": "num",
+                "--tolerance": ("vec", 2), "--seed": "num", "--workers": "num",
+                "--paths": "num", "--dask": "dask", "@mission": "mission-pos",
+                "--out": "out"}),
+    "identify drag-tow": (["identify", "drag-tow", "@ident"],
+                          {"@ident": "lauv-drag-tow.toml", "--friction": "num",
+                           "--model": "choice", "--drop": "drop", "--vehicle": "vehicle"}),
+    "identify decay": (["identify", "decay", "@ident"],
+                       {"@ident": "lauv-decay.toml", "@csv": "decay-csv",
+                        "--from-log": "mcap", "--window": "window",
+                        "--vehicle": "vehicle"}),
+    "identify added-mass": (["identify", "added-mass", "@ident"],
+                            {"@ident": "lauv-components.toml", "--compare": "vehicle",
+                             "--method": "choice", "--mesh": "mesh"}),
+    "identify vehicle": (["identify", "vehicle", "@ident", "--out", "@new"],
+                         {"@ident": "lauv-project.toml", "--drop": "drop", "--out": "out"}),
+    "identify synthesize": (["identify", "synthesize", "--out", "@out"],
+                            {"--seed": "seed", "--components": "components", "--out": "out"}),
+    "vehicle-sim": (["vehicle-sim", "--listen", "127.0.0.1:0"],
+                    {"--listen": "addr", "--start": ("vec", 6), "--vehicle": "vehicle",
+                     "--maneuvers": "maneuvers"}),
+    "station": (["station", "--link", "@link", "--http", "127.0.0.1:0"],
+                {"--link": "link", "--vehicle": "vehicle", "--maneuvers": "maneuvers",
+                 "--record": "record", "--pad-profile": "pad-profile", "--tilt": "choice",
+                 **HTTP}),
+    "mission fly": (["mission", "fly", "mission1", "--link", "@link", "--out",
+                     "@out", "--http", "127.0.0.1:0"],
+                    {"@mission": "mission-pos", "--link": "link", "--vehicle": "vehicle",
+                     "--maneuvers": "maneuvers", "--control": "choice", "--out": "out",
+                     **HTTP}),
+    "replay": (["replay", "@mcap", "--http", "127.0.0.1:0"],
+               {"@mcap": "mcap", "--speed": "num", **HTTP}),
+    "log export": (["log", "export", "@mcap", "--out", "@out"],
+                   {"@mcap": "mcap", "--out": "out"}),
+}
+LINK = ["tcp://127.0.0.1:1"]  # a running virtual LAUV (main_fuzz starts one)
+SERVERS = ("vehicle-sim", "station", "mission fly", "replay")
+VALID = {  # a few valid runs per kind of command (must exit 0)
+    "simulate": ["simulate", "--thrust", "-0.8,-0.6,0,0,0,0", "--start", "-1,-2,3,-10,-5,-90",
+                 "--duration", "1", "--out", "@out"],
+    "dvf": ["dvf", "--failed-thrusters", "5"],
+    "mission check": ["mission", "check", "mission2"],
+    "dvf check": ["dvf", "check", "--xi", "-1,0,0,0,0,0"],
 }
 
 
-def child(argv, folder, out_path):
+def set_option(argv: list[str], option: str, value: str | None) -> list[str]:
+    """``argv`` with ``option`` given ``value`` (replaced if present; a flag when None)."""
+    out = list(argv)
+    if option in out:
+        k = out.index(option)
+        del out[k:k + 2]
+    return out + ([option] if value is None else [f"{option}={value}"] if value.startswith(
+        "-") and value != "--" else [option, value])
+
+
+def spoil(command: str, folder: Path) -> Case:
+    """The command's valid arguments with one option or file spoiled."""
+    base, options = COMMANDS[command]
+    argv = [a.replace("@out", str(folder / "out")).replace("@new", str(folder / "new.toml"))
+            .replace("@link", LINK[0]) for a in base]
+    if "@ident" in argv:
+        for item in EXAMPLES.iterdir():
+            shutil.copy(item, folder / item.name)
+        argv[argv.index("@ident")] = str(folder / options["@ident"])
+    if "@mcap" in argv:
+        shutil.copy(RECORDING, folder / "r.mcap")
+        argv[argv.index("@mcap")] = str(folder / "r.mcap")
+    if "@mission" in argv:
+        argv[argv.index("@mission")] = "mission1"
+    if "@vehicle" in argv:
+        argv[argv.index("@vehicle")] = "lauv"
+    option = random.choice(list(options))
+    kind = options[option]
+    return _spoiled(command, argv, option, kind, folder)
+
+
+def _spoiled(command: str, argv: list[str], option: str, kind, folder: Path) -> Case:
+    if isinstance(kind, tuple) and kind[0] == "vec":
+        value = vec(kind[1])
+        return Case(set_option(argv, option, value), names=(option, value))
+    if isinstance(kind, tuple) and kind[0] == "idx":
+        value = random.choice(["0", "7", "1,1", "x", "-1", "1.5", "", "1e300", "nan"])
+        if option == "--failed-thrusters" and random.random() < 0.3:
+            value = "1,2,3,4,5,6"
+        return Case(set_option(argv, option, value), names=(option, value))
+    if kind == "num":
+        value = random.choice(BAD_NUMS)
+        return Case(set_option(argv, option, value), names=(option,) if value == "--" else (
+            option, value))
+    if kind == "seed":
+        value = random.choice(["-1", "x", "1.5", "1e300", "nan", str(2**64), "--"])
+        return Case(set_option(argv, option, value), names=(option,) if value == "--" else (
+            option, value))
+    if kind == "energy-time":
+        value = random.choice(BAD_NUMS + ["0.5"])
+        argv = set_option(argv, "--objective", "energy")
+        return Case(set_option(argv, option, value), names=(option,) if value == "--" else (
+            option, value))
+    if kind == "choice":
+        value = random.choice(BAD_CHOICES)
+        return Case(set_option(argv, option, value), names=(option, value))
+    if kind == "continuous":
+        flag = random.choice([["--control", "lqr"], ["--control", "pd"], ["--quantize"],
+                              ["--latency", "0.1"], ["--noise", "0.1,1"], ["--compare-open"],
+                              ["--feedback", "onboard"]])
+        argv = [*set_option(set_option(argv, "--rate", "0"), "--control", "open"), *flag]
+        return Case(argv, names=("--rate 0", flag[0]))
+    if kind == "addr":
+        value = random.choice(BAD_ADDRESSES)
+        return Case(set_option(argv, option, value), names=(option, value))
+    if kind == "link":
+        value = random.choice(BAD_LINKS)
+        return Case(set_option(argv, option, value), names=(option, value) if value else (
+            option,))
+    if kind == "token":
+        value = random.choice(["", "short", "1234567"])
+        return Case(set_option(argv, option, value), names=(option,))  # a secret: not echoed
+    if kind == "dask":
+        value = random.choice(["tcp://127.0.0.1:1", "x://y", "local:5"])
+        return Case(set_option(argv, option, value), names=(option, value), timeout=120)
+    if kind in ("vehicle", "vehicle-pos"):
+        if random.random() < 0.15:
+            value, names, note = "nope", (option, "nope") if kind == "vehicle" else (
+                "nope",), "unknown name"
+        else:
+            value, names, note = file_case(LAUV, folder, "v.toml")
+        if kind == "vehicle-pos":
+            return Case([*argv[:2], value, *argv[3:]], names=names, note=note)
+        if option == "--from-identified":
+            argv = [a for a in argv if a != "--uncertainty" and a != str(UNCERTAINTY_FILE)]
+        return Case(set_option(argv, option, value), names=names, note=note)
+    if kind == "mission-pos":
+        r = random.random()
+        if r < 0.25:
+            doc = json.loads(json.dumps(MISSION1))
+            doc["segment"][0]["reparameterization"] = random.choice(
+                ["__import__('os').system('touch PWNED')*0+3*u**2-2*u**3", "0*9**9**9",
+                 "sqrt(u-2)", "u**u", "(" * 199 + "u" + ")" * 199, "E**(1e3*u)", "1/(u-1)",
+                 "3*u**2-2*u**3 + 0*x", "3*u**2 - 2*u**3 + 1e-300*u**-100", "u**2"])
+            (folder / "m.toml").write_text(to_toml(doc) + "\n")
+            value, names, note = str(folder / "m.toml"), ("m.toml", "reparameterization"), \
+                doc["segment"][0]["reparameterization"][:40]
+        elif r < 0.35:
+            value, names, note = "nope", ("nope",), "unknown name"
+        else:
+            value, names, note = file_case(MISSION1, folder, "m.toml")
+        out = list(argv)
+        out[1 if out[0] == "robust" else 2] = value
+        return Case(out, names=names, note=note)
+    if kind == "out":
+        (folder / "afile").write_text("precious")
+        value = random.choice([str(folder / "afile"), str(folder / "afile" / "sub")])
+        if command == "identify vehicle":
+            value = random.choice([str(folder), str(folder / "afile" / "x.toml")])
+        return Case(set_option(argv, option, value), names=(option,), note=value)
+    if kind == "thrust-csv":
+        path, names, note = thrust_csv(folder)
+        argv = [a for a in argv if a not in ("--thrust", "0,0,0,0,0,0")]
+        return Case(set_option(argv, option, path), names=names, note=note)
+    if kind == "decay-csv":
+        path, names, note = decay_csv(folder)
+        out = list(argv)
+        out[2] = path
+        return Case(out, names=names, note=note)
+    if kind == "obstacles":
+        value, names, note = file_case(OBSTACLES, folder, "ob.toml")
+        return Case(set_option(argv, option, value), names=names, note=note)
+    if kind == "uncertainty":
+        value, names, note = file_case(UNCERTAINTY, folder, "u.toml")
+        return Case(set_option(argv, option, value), names=names, note=note)
+    if kind == "maneuvers":
+        value, names, note = file_case(MANEUVERS, folder, "mm.toml")
+        return Case(set_option(argv, option, value), names=names, note=note)
+    if kind == "pad-profile":
+        value, names, note = file_case(PROFILE, folder, "p.toml")
+        if note == "missing":  # a missing profile is where the page will save one: valid
+            names = ()
+        return Case(set_option(argv, option, value), names=names, note=note,
+                    ok=note == "missing")
+    if kind == "components":
+        value, names, note = file_case(IDENT["lauv-components.toml"], folder, "c.toml")
+        return Case(set_option(argv, option, value), names=names, note=note)
+    if kind.endswith(".toml"):  # an identification file
+        value, names, note = file_case(IDENT[kind], folder, kind)
+        out = list(argv)
+        out[2] = value
+        return Case(out, names=names, note=note, timeout=180)
+    if kind == "drop":
+        value = random.choice(["surge:99", "x", "surge:0", "", "yaw:1", "surge:-1", ":"])
+        return Case(set_option(argv, option, value), names=(option, value) if value else (
+            option,))
+    if kind == "window":
+        value = random.choice([vec(2), "2,1", "5,5", "0,1e9", "-1,0.5"])
+        argv = [*argv[:2], "--from-log", str(RECORDING), "--window", value]
+        return Case(argv, names=(option, value), timeout=180)
+    if kind == "mesh":
+        path = bad_file(random.choice(["missing", "binary", "empty", "folder"]), folder,
+                        "hull.stl")
+        argv = set_option(argv, "--method", "panel")
+        return Case(set_option(argv, option, path), names=("hull.stl",))
+    if kind == "record":
+        (folder / "precious.mcap").write_text("precious")
+        return Case(set_option(argv, option, str(folder / "precious.mcap")),
+                    names=(option, "precious.mcap"))
+    if kind == "mcap":
+        if random.random() < 0.4:
+            path, names, note = damaged_recording(folder), ("d.mcap", "damaged"), "damaged"
+        else:
+            note = random.choice(BAD_FILE_KINDS)
+            path, names = bad_file(note, folder, "x.mcap"), ("x.mcap",)
+        if option == "--from-log":
+            out = [*argv[:2], "--from-log", path, "--window", "0,1"]
+            return Case(out, names=names, note=note)
+        out = list(argv)
+        out[1 if out[0] == "replay" else 2] = path
+        return Case(out, names=names, note=note)
+    raise ValueError(f"no generator for {kind}")
+
+
+# -- running a case ---------------------------------------------------------------------------
+
+def child(argv, folder, err_path, out_path):
     os.chdir(folder)
-    with open(out_path, "w") as err, contextlib.redirect_stderr(err), \
-            contextlib.redirect_stdout(open(os.devnull, "w")):
+    with open(err_path, "w") as err, open(out_path, "w") as out, \
+            contextlib.redirect_stderr(err), contextlib.redirect_stdout(out):
         try:
             code = main(argv)
         except SystemExit as exc:
@@ -308,6 +479,7 @@ def child(argv, folder, out_path):
 
             traceback.print_exc()
             code = 99
+        sys.stdout.flush()
     os._exit(code if isinstance(code, int) else 1)
 
 
@@ -316,73 +488,132 @@ def snapshot(folder: Path) -> dict[str, bytes | None]:
             for p in folder.rglob("*")}
 
 
-def run_case(argv, folder: Path):
-    err_file = folder.parent / (folder.name + ".err")
-    before = snapshot(folder)
-    proc = mp.get_context("fork").Process(target=child, args=(argv, folder, err_file))
+def run_case(argv, folder: Path, timeout: float, server: bool):
+    err_file = folder.parent / "err.txt"
+    out_file = folder.parent / "out.txt"
+    proc = mp.get_context("fork").Process(target=child, args=(argv, folder, err_file, out_file))
     proc.start()
-    proc.join(TIMEOUT)
+    proc.join(SERVER_S if server else timeout)
+    code = None
     if proc.is_alive():
         proc.kill()
         proc.join()
-        return "hang", "", before
+        served = "Ctrl-C" in out_file.read_text(errors="replace")
+        code = "served" if served else "hang"
     text = err_file.read_text(errors="replace")
-    return proc.exitcode, text, before
+    return proc.exitcode if code is None else code, text
 
 
-def main_fuzz(count: int) -> None:
+def names_all(line: str, names: tuple) -> bool:
+    return all(any(s in line for s in ((n,) if isinstance(n, str) else n)) for n in names)
+
+
+def classify(case: Case, code, text: str, changed: set[str], row: Counter) -> str | None:
+    """Count the case in ``row``; the finding's kind (None when all is well)."""
+    row["tried"] += 1
+    finding = None
+    if code == "hang":
+        row["hang"] += 1
+        finding = "hang"
+    elif code == "served" and not case.ok:
+        row["accepted"] += 1
+        finding = "accepted (served)"
+    elif code == "served" or (code == 0 and case.ok):
+        row["valid, exit 0"] += 1
+    elif "Traceback" in text or code not in (0, 2):
+        row["traceback"] += 1
+        finding = "traceback"
+    elif code == 0:
+        row["accepted"] += 1
+        finding = "accepted"
+    elif case.ok:
+        row["valid refused"] += 1
+        finding = "valid refused"
+    elif text.count("\n") != 1:
+        row["multi-line exit 2"] += 1
+        finding = "multi-line"
+    else:
+        row["one-line exit 2"] += 1
+        if names_all(text, case.names):
+            row["names option/file and value"] += 1
+        else:
+            finding = "vague"
+    if changed and not (code in (0, "served") and case.ok):
+        row["output left / file changed"] += 1
+        finding = finding or "output left"
+    return finding
+
+
+COLUMNS = ["tried", "one-line exit 2", "names option/file and value", "traceback", "hang",
+           "accepted", "output left / file changed", "multi-line exit 2", "valid, exit 0",
+           "valid refused"]
+
+
+@contextlib.contextmanager
+def virtual_vehicle():
+    """A virtual LAUV on a free port, for the station programs' valid --link."""
+    import socket
+    import subprocess
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    proc = subprocess.Popen([sys.executable, "-m", "geoauv", "vehicle-sim", "--listen",
+                             f"127.0.0.1:{port}"], stdout=subprocess.PIPE,
+                            stderr=subprocess.DEVNULL, text=True)
+    proc.stdout.readline()  # "virtual lauv listening on ..."
+    LINK[0] = f"tcp://127.0.0.1:{port}"
+    try:
+        yield
+    finally:
+        proc.terminate()
+        proc.wait(10)
+
+
+def main_fuzz(count: int, only: list[str]) -> None:
     random.seed(20261215)
     table = defaultdict(Counter)
     findings = []
-    for name, gen in GENERATORS.items():
+    for name in COMMANDS:
+        cases = [(lambda d, n=name: spoil(n, d)) for _ in range(count)]
+        if name in VALID:
+            cases.append(lambda d, n=name: Case([a.replace("@out", str(d / "out"))
+                                                 for a in VALID[n]], ok=True))
+        if only and name not in only:
+            for make in cases:  # keep the random stream the same for the other commands
+                with tempfile.TemporaryDirectory() as tmp:
+                    make(Path(tmp))
+            continue
         print(name, file=sys.stderr, flush=True)
-        for _ in range(count):
+        for make in cases:
             with tempfile.TemporaryDirectory() as tmp:
                 folder = Path(tmp) / "w"
                 folder.mkdir()
-                LAST.clear()
-                argv, expect_ok = gen(folder)
-                argv_note = argv + [f"# {m}" for m in LAST]
-                print("   ", argv, file=sys.stderr, flush=True)
-                code, text, before = run_case(argv, folder)
+                case = make(folder)
+                before = snapshot(folder)
+                code, text = run_case(case.argv, folder, case.timeout, name in SERVERS)
                 after = snapshot(folder)
-                left = {k for k in after if k not in before} | {
-                    k for k in before if k in after and before[k] != after[k]} | {
-                    k for k in before if k not in after}
-                row = table[name]
-                row["tried"] += 1
-                if code == "hang":
-                    row["hang"] += 1
-                    findings.append((name, "hang", argv_note, ""))
-                elif "Traceback" in text or code not in (0, 2):
-                    row["traceback"] += 1
-                    findings.append((name, "traceback", argv_note, text.strip().splitlines()[-1:]))
-                elif code == 2 and text.count("\n") == 1:
-                    row["one-line exit 2"] += 1
-                elif code == 2:
-                    row["multi-line exit 2"] += 1
-                    findings.append((name, "multi-line", argv_note, text))
-                elif code == 0 and expect_ok is False:
-                    row["accepted"] += 1
-                    findings.append((name, "accepted", argv_note, text))
-                else:
-                    row["good, exit 0"] += 1
-                if left and not (code == 0 and expect_ok is not False):
-                    row["output left"] += 1
-                    findings.append((name, "output left", argv_note, sorted(left)))
-    cols = ["tried", "one-line exit 2", "traceback", "hang", "accepted", "output left",
-            "good, exit 0", "multi-line exit 2"]
-    print("| command | " + " | ".join(cols) + " |")
-    print("|---" * (len(cols) + 1) + "|")
+                changed = {k for k in set(before) | set(after) if before.get(k, 0) !=
+                           after.get(k, 0)}
+                finding = classify(case, code, text, changed, table[name])
+                line = text.strip().splitlines()[-1:] if text.strip() else [""]
+                print(f"   {code} {case.argv} {case.note} -> {line[0][:160]}", file=sys.stderr,
+                      flush=True)
+                if finding:
+                    findings.append((name, finding, case.argv, case.note, case.names,
+                                     text.strip()[-600:], sorted(changed)))
+    print("| command | " + " | ".join(COLUMNS) + " |")
+    print("|---" * (len(COLUMNS) + 1) + "|")
     total = Counter()
     for name, row in table.items():
         total.update(row)
-        print(f"| {name} | " + " | ".join(str(row[c]) for c in cols) + " |")
-    print("| **all** | " + " | ".join(str(total[c]) for c in cols) + " |")
+        print(f"| {name} | " + " | ".join(str(row[c]) for c in COLUMNS) + " |")
+    print("| **all** | " + " | ".join(f"**{total[c]}**" for c in COLUMNS) + " |")
     for f in findings:
         print(*f, sep="\n    ", end="\n\n")
 
 
 if __name__ == "__main__":
     build_parser()
-    main_fuzz(int(sys.argv[1]) if len(sys.argv) > 1 else 15)
+    with virtual_vehicle():
+        main_fuzz(int(sys.argv[1]) if len(sys.argv) > 1 else 12, sys.argv[2:])

@@ -137,6 +137,8 @@ def open_data_file(path: Path, kind: str) -> Reader:
     """A Reader on an identification file (component, drag-tow, decay, project)."""
     from geoauv.errors import DataFileError
 
+    if path.is_dir():
+        raise DataFileError(f"is a folder: expected a {kind} file", source=str(path))
     if not path.is_file():
         raise DataFileError(f"no such {kind} file", source=str(path))
     return Reader(read_toml(path, DataFileError), str(path), error=DataFileError)

@@ -191,10 +191,9 @@ def make_station(args: argparse.Namespace, vehicle: Vehicle, record: Path, force
     recording to ``record`` (created only once the arguments are known to be good; an existing
     file is replaced, on success only, when ``force``)."""
     from geoauv.station.links import open_link
+    from geoauv.station.proportional import load_profile
     from geoauv.station.recording import Recorder
     from geoauv.station.server import Station
-
-    from geoauv.station.proportional import load_profile
 
     table = load_map(args.maneuvers, vehicle)
     load_profile(profile)  # a bad pad profile is refused before the recording exists
