@@ -50,13 +50,38 @@ def test_the_planner_routes_over_a_box_in_the_way(lauv):
     assert any(o.name == "rock" for o in planned.mission.obstacles.items)
 
 
+def test_a_tall_box_is_passed_sideways(lauv):
+    # from above the surface to below the floor: no way over or under, only around
+    pillar = Obstacle("pillar", "box", low=np.array([0.8, -0.3, -1.0]),
+                      high=np.array([1.2, 0.5, 4.0]))
+    floor = Obstacle("floor", "half-space", normal=np.array([0, 0, -1.0]), offset=-3.0)
+    goal = (np.array([2.0, 0.0, 1.0]), np.zeros(3))
+    routed = plan_route(lauv, LEVEL, goal, obstacles=Obstacles((SURFACE, pillar, floor), 0.05))
+    plan = routed.mission.plan()
+    pos = np.array([plan.pose(t)[:3, 3] for t in np.linspace(0, plan.duration, 4001)])
+    beside = (pos[:, 0] > 0.8 - 0.095 - 0.05) & (pos[:, 0] < 1.2 + 0.095 + 0.05)
+    # where the centre is level with the pillar in x, it is beside it in y: more than the
+    # half width 0.065 m plus the clearance from a face (level, surging along x there)
+    side = np.minimum(np.abs(pos[beside, 1] - 0.5), np.abs(pos[beside, 1] + 0.3))
+    assert beside.any() and np.all((pos[beside, 1] > 0.5) | (pos[beside, 1] < -0.3))
+    assert side.min() > 0.065 + 0.05
+    assert np.allclose(pos[:, 2], 1.0)  # no depth change: neither over nor under
+    # the short side (y = -0.3) is the way round: the detour stays on the negative side
+    assert pos[:, 1].min() < -0.3 and pos[:, 1].max() < 0.5
+    assert np.abs(plan.motions[-1].end[:3, 3] - goal[0]).max() < 1e-9
+    plan_mission(routed.mission, lauv)  # mission check agrees: clear
+
+
 def test_an_obstacle_that_cannot_be_passed_is_named(lauv):
-    # a wall from just below the surface to below the floor: no way over or under
+    # a wall across a channel (side walls y = +-1), from just below the surface to below the
+    # floor: no way over, under or around
     wall = Obstacle("wall", "box", low=np.array([0.8, -5, 0.05]), high=np.array([1.2, 5, 4]))
     floor = Obstacle("floor", "half-space", normal=np.array([0, 0, -1.0]), offset=-3.0)
+    left = Obstacle("left", "half-space", normal=np.array([0, 1.0, 0]), offset=-1.0)
+    right = Obstacle("right", "half-space", normal=np.array([0, -1.0, 0]), offset=-1.0)
     with pytest.raises(Unreachable, match=r"segment 1 .* obstacle 'wall'"):
         plan_route(lauv, LEVEL, (np.array([2.0, 0, 1.0]), np.zeros(3)),
-                   obstacles=Obstacles((SURFACE, wall, floor), 0.05))
+                   obstacles=Obstacles((SURFACE, wall, floor, left, right), 0.05))
     with pytest.raises(Unreachable, match=r"goal is within 0 m of obstacle 'surface'"):
         plan_route(lauv, LEVEL, (np.array([1.0, 0, 0.01]), np.zeros(3)))
 

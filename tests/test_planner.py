@@ -114,6 +114,17 @@ def test_the_fastest_candidate_route_is_taken(lauv):
     assert routed.total == pytest.approx(min(totals)) and max(totals) > 1.05 * min(totals)
 
 
+def test_a_goal_behind_is_reached_stern_first(lauv):
+    # 1.5 m straight astern at the same heading: one backward surge, no turn at all
+    goal = as_pair((-1.5, 0.0, 1.0, 0, 0, 0))
+    routed = plan_route(lauv, LEVEL_START, goal)
+    assert [s.twist.tolist() for s in routed.mission.segments] == [[-1.5, 0, 0, 0, 0, 0]]
+    turning = plan_route(lauv, LEVEL_START, goal, translations=("turn-surge-heave",))
+    assert len(turning.mission.segments) == 3 and turning.total > routed.total
+    planned, flight = fly_route(routed)
+    check_reaches(planned, flight, goal)
+
+
 @pytest.mark.parametrize("failed", [1, 2, 3, 4])
 def test_a_lost_vertical_cannot_hold_depth_with_the_estimated_limits(lauv, failed):
     # By hand: three verticals with zero roll and pitch moment force the one opposite the

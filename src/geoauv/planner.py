@@ -10,7 +10,14 @@ heading, pitch to the goal's pitch, roll to the goal's roll; they differ in how 
 * ``line``: yaw towards the goal, then surge and heave at once (one combined motion, no stop
   between them), when that field is decoupling;
 * ``aim``: pitch to aim at the goal, surge the straight line, level out (the only way to
-  change depth without heave).
+  change depth without heave);
+* ``back-surge-heave`` and ``back-line``: as ``turn-surge-heave`` and ``line``, stern first
+  (turn the stern towards the goal, surge backwards): the shorter turn when the goal lies
+  behind.
+
+With box obstacles, ``turn-surge-heave`` is also tried at a transit depth just over or under
+each box, and through waypoints beside each box (its corners, grown by the vehicle's reach):
+around it sideways, with yaw and surge.
 
 Each motion of each candidate is timed (the time-optimal profile of :mod:`geoauv.topp`, or the
 exact shortest duration of a quintic or cubic, :func:`geoauv.feasibility.shortest_duration`),
@@ -62,7 +69,8 @@ EPS_POSITION = 1e-9  # m: displacements below this are not flown
 EPS_ANGLE = 1e-9  # rad
 DURATION_PAD = 1.0 + 1e-6  # on the exact shortest durations: round-off at the binding limit
 PROFILE_CHOICES = ("time-optimal", "quintic", "cubic")
-TRANSLATIONS = ("turn-surge-heave", "heave-turn-surge", "line", "aim")
+TRANSLATIONS = ("turn-surge-heave", "heave-turn-surge", "line", "aim", "back-surge-heave",
+                "back-line")
 
 
 class Unreachable(PlanError):
@@ -168,17 +176,20 @@ def _translate(b: _Builder, goal_pos: Array, way: str) -> None:
     if way == "heave-turn-surge":
         b.move("heave", depth, "to change depth")
         depth = 0.0
-    b.move("yaw", _wrap(np.arctan2(d[1], d[0]) - b.euler[2]), "to turn towards the goal")
+    sign = -1.0 if way.startswith("back-") else 1.0  # stern first: surge backwards
+    way = {"back-surge-heave": "turn-surge-heave", "back-line": "line"}.get(way, way)
+    b.move("yaw", _wrap(np.arctan2(d[1], d[0]) + (sign < 0) * np.pi - b.euler[2]),
+           "to turn towards the goal" + (" (stern first)" if sign < 0 else ""))
     if way == "line" and abs(depth) > EPS_POSITION:
-        b.move_combined(np.array([horizontal, 0.0, depth, 0.0, 0.0, 0.0]),
+        b.move_combined(np.array([sign * horizontal, 0.0, depth, 0.0, 0.0, 0.0]),
                         "to go straight to the goal")
     elif way == "aim" or ("heave" not in b.available and abs(depth) > EPS_POSITION):
-        aim = float(np.arctan2(-depth, horizontal))
+        aim = sign * float(np.arctan2(-depth, horizontal))
         b.move("pitch", aim, "to aim at the goal")
-        b.move("surge", float(np.hypot(horizontal, depth)), "to reach the goal")
+        b.move("surge", sign * float(np.hypot(horizontal, depth)), "to reach the goal")
         b.move("pitch", -aim, "to level out after the climb or dive")
     else:
-        b.move("surge", horizontal, "to cover the horizontal distance")
+        b.move("surge", sign * horizontal, "to cover the horizontal distance")
         b.move("heave", depth, "to change depth")
 
 
@@ -197,11 +208,12 @@ def _vertical(b: _Builder, depth: float) -> None:
 def route(available: set[str], start_pos: Array, start_euler: Array, goal_pos: Array,
           goal_euler: Array, way: str = TRANSLATIONS[0],
           decoupling: Callable[[Array], bool] = lambda _: False,
-          transit: float | None = None) -> list[Array]:
+          transit: float | None = None, via: tuple[Array, ...] = ()) -> list[Array]:
     """The displacement twists of one candidate route; raises _Missing.
 
     Roll to 0 (if rolled); pitch to 0; translate (``way``; with a ``transit`` depth: heave to
-    it, cross at that depth, heave to the goal's depth); yaw to the goal's heading; pitch
+    it, cross at that depth, heave to the goal's depth; with ``via`` waypoints (x, y, m):
+    to each in turn at the current depth, then to the goal); yaw to the goal's heading; pitch
     to the goal's pitch; roll to the goal's roll. With roll 0 the pitch and yaw motions change
     only their own Euler angle, and a body roll motion changes only the roll, so the route
     ends at the goal; whether each attitude on the way can be held is not decided here but by
@@ -215,6 +227,8 @@ def route(available: set[str], start_pos: Array, start_euler: Array, goal_pos: A
         b.move("heave", transit - b.position[2], "to go over or under an obstacle")
         _translate(b, np.r_[goal_pos[:2], transit], way)
         b.move("heave", goal_pos[2] - b.position[2], "to the goal's depth after the obstacle")
+    for point in via:
+        _translate(b, np.r_[point, b.position[2]], way)
     _translate(b, goal_pos, way)
     b.move("yaw", _wrap(goal_euler[2] - b.euler[2]), "to turn to the goal's heading")
     b.move("pitch", _wrap(goal_euler[1] - b.euler[1]), "to take the goal's pitch")
@@ -328,7 +342,8 @@ def plan_route(vehicle: Vehicle, start: tuple[ArrayLike, ArrayLike],
     ``profile``: "time-optimal" (default for the time objective), "quintic" (default for the
     energy objective) or "cubic". ``margin``: the share of every thrust limit kept free for
     feedback. ``translations``: the candidate routes searched (default: all). ``obstacles``:
-    kept clear of (default: the surface); routes over or under boxes are tried too.
+    kept clear of (default: the surface); routes over, under and around boxes are tried
+    too.
     ``vehicle_ref`` is how the written mission names the vehicle (a shipped name or an
     absolute path).
     """
@@ -352,7 +367,8 @@ def plan_route(vehicle: Vehicle, start: tuple[ArrayLike, ArrayLike],
             raise Unreachable(f"the {what} is within {obstacles.clearance:g} m of obstacle "
                               f"{hit.describe()}", None)
     routes = _candidates(vehicle, failed, available, (start_pos, start_eul),
-                         (goal_pos, goal_eul), translations, _transits(vehicle, obstacles))
+                         (goal_pos, goal_eul), translations, _transits(vehicle, obstacles),
+                         _detours(vehicle, obstacles))
     flyable, first_problem = [], ""
     for twists in routes:
         motions = _motions(twists, start_pose)
@@ -400,10 +416,11 @@ def _check_holdable(vehicle: Vehicle, allocator: Allocator, goal_pos: Array, sta
 
 def _candidates(vehicle: Vehicle, failed: tuple[int, ...], available: set[str],
                 start: tuple[Array, Array], goal: tuple[Array, Array],
-                translations: tuple[str, ...], transits: list[float]) -> list[list[Array]]:
+                translations: tuple[str, ...], transits: list[float],
+                detours: list[tuple[Array, ...]]) -> list[list[Array]]:
     """The candidate routes (one per translation, then the first translation at each
-    ``transits`` depth; duplicates dropped); Unreachable with the explanation of the first
-    that fails when none can be built."""
+    ``transits`` depth and through each of the ``detours`` waypoints; duplicates dropped);
+    Unreachable with the explanation of the first that fails when none can be built."""
     (start_pos, start_eul), (goal_pos, goal_eul) = start, goal
     inputs = thruster_inputs(vehicle, failed)
 
@@ -412,11 +429,13 @@ def _candidates(vehicle: Vehicle, failed: tuple[int, ...], available: set[str],
         return result.decoupling
 
     routes, missing = [], None
-    tries = [(way, None) for way in translations] + [(translations[0], z) for z in transits]
-    for way, transit in tries:
+    tries = ([(way, None, ()) for way in translations]
+             + [(translations[0], z, ()) for z in transits]
+             + [(translations[0], None, points) for points in detours])
+    for way, transit, via in tries:
         try:
             twists = route(available, start_pos, start_eul, goal_pos, goal_eul, way, decoupling,
-                           transit)
+                           transit, via)
         except _Missing as exc:
             missing = missing or exc
             continue
@@ -436,13 +455,37 @@ def _candidates(vehicle: Vehicle, failed: tuple[int, ...], available: set[str],
     return routes
 
 
+def _reach(vehicle: Vehicle, obstacles: Obstacles) -> float:
+    """Distance (m) from the centre beyond which no attitude of the vehicle's box comes
+    within the clearance: its half diagonal plus the clearance (and 1 mm)."""
+    return 0.5 * float(np.linalg.norm(vehicle.dimensions)) + obstacles.clearance + 1e-3
+
+
 def _transits(vehicle: Vehicle, obstacles: Obstacles) -> list[float]:
     """Depths (m) at which a level vehicle passes just over or under each box obstacle."""
-    reach = 0.5 * float(np.linalg.norm(vehicle.dimensions)) + obstacles.clearance + 1e-3
+    reach = _reach(vehicle, obstacles)
     out = []
     for o in obstacles.items:
         if o.kind == "box":
             out += [float(o.low[2]) - reach, float(o.high[2]) + reach]
+    return out
+
+
+def _detours(vehicle: Vehicle, obstacles: Obstacles) -> list[tuple[Array, ...]]:
+    """Horizontal waypoints (x, y, m) that pass each box obstacle sideways (yaw and surge at
+    the current depth): each corner of the box's footprint grown by the reach, and each two
+    corners of one side in either order (along that side, the reach away from it)."""
+    reach = _reach(vehicle, obstacles)
+    out: list[tuple[Array, ...]] = []
+    for o in obstacles.items:
+        if o.kind != "box":
+            continue
+        low, high = o.low[:2] - reach, o.high[:2] + reach
+        corners = {(i, j): np.array([(low, high)[i][0], (low, high)[j][1]])
+                   for i in (0, 1) for j in (0, 1)}
+        out += [(c,) for c in corners.values()]
+        out += [(corners[a], corners[b]) for a in corners for b in corners
+                if sum(x != y for x, y in zip(a, b, strict=True)) == 1]
     return out
 
 

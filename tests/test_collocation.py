@@ -1,0 +1,37 @@
+"""The collocation optimum of the full dynamics (--method collocation), on a 2 m surge.
+
+Independent bounds: the pure surge m x'' + D x'|x'| = +-F (F the largest surge force the
+thrusters make holding the vehicle level, an LP over the thrust box) takes 5.00 s
+(tests/test_time_scaling.py); the full dynamics may do better by pitching, so the optimum
+lies below that, and above the drag-free bang-bang time 2 sqrt(L m / F_all) with every
+thruster's limit added up (no attitude can push harder). Its thrust table, flown open loop
+in the real integrator (DOP853, not the collocation's polynomials), must end at the goal.
+"""
+
+import numpy as np
+import pytest
+
+from geoauv import se3
+from geoauv.collocation import optimum
+from geoauv.motion import QUINTIC, KinematicMotion, Plan
+from geoauv.topp import time_optimal
+from tests.test_time_scaling import LEVEL, SURGE_2M, bang_bang_time, surge_force_bounds
+
+
+def test_the_optimum_of_a_surge_converges_between_the_bounds(lauv):
+    motion = KinematicMotion("surge", SURGE_2M, LEVEL, 1.0, QUINTIC)
+    prof, duration = time_optimal(lauv, motion)
+    best = optimum(lauv, Plan((motion.with_profile(prof).with_duration(duration),)),
+                   intervals=12, coarse=6)
+    assert best.solver_status == "Solve_Succeeded"
+    _, ahead = surge_force_bounds(lauv)
+    surge_only = bang_bang_time(lauv.metric[0, 0], lauv.drag[0], ahead, 2.0)
+    low, high = lauv.thrust_limits
+    everything = np.sum(np.maximum(high, -low))
+    floor = 2.0 * np.sqrt(2.0 * np.min(np.diag(lauv.metric)[:3]) / everything)
+    assert floor < best.duration < surge_only
+    pitch = [se3.matrix_to_euler(se3.quat_to_matrix(q))[1] for q in best.y[:, 3:7]]
+    assert np.degrees(np.max(np.abs(pitch))) > 1.0  # what beats the pure surge: pitching
+    assert np.all(best.u <= high + 1e-6) and np.all(best.u >= low - 1e-6)
+    assert best.end_error_m < 5e-3
+    assert best.t[-1] == pytest.approx(best.duration)
