@@ -102,6 +102,22 @@ def _armed_until(driver, station, predicate, timeout=15.0) -> bool:
     return False
 
 
+def _pixels(driver, element_id: str) -> np.ndarray:
+    """An element as the screen shows it, RGB 0..255 (the page's canvases are drawn by its
+    worker, so their pixels are read from a screenshot)."""
+    from io import BytesIO
+
+    from matplotlib.image import imread
+
+    return imread(BytesIO(driver.find_element("id", element_id).screenshot_as_png))[..., :3] * 255
+
+
+def _drawn(driver, element_id: str) -> float:
+    """The share of an element's pixels that differ from the side panel's background."""
+    rgb = _pixels(driver, element_id)
+    return float((np.abs(rgb - [0x15, 0x1E, 0x27]).max(axis=-1) > 12).mean())
+
+
 def _text(driver, element_id: str) -> str:
     return driver.find_element("id", element_id).text
 
@@ -229,12 +245,8 @@ def test_instruments_and_the_mapping_screen(system, tmp_path) -> None:
     assert float(_text(driver, "depth")) == pytest.approx(running.sim.state[2], abs=0.05)
     yaw = float(_text(driver, "yaw"))
     assert -180.0 <= yaw < 180.0
-    painted = driver.execute_script(
-        "return ['horizon', 'compass', 'plot'].map((id) => { const c = document."
-        "getElementById(id); const d = c.getContext('2d').getImageData(0, 0, c.width, "
-        "c.height).data; let n = 0; for (let k = 3; k < d.length; k += 4) n += d[k] > 0; "
-        "return n / (c.width * c.height); })")
-    assert min(painted) > 0.02  # each instrument is drawn
+    painted = [_drawn(driver, c) for c in ("horizon", "compass", "plot")]
+    assert min(painted) > 0.02, painted  # each instrument is drawn
     before = driver.execute_script("return [window.geoauv.orbit.azimuth, "
                                    "window.geoauv.orbit.distance]")
     from selenium.webdriver.common.action_chains import ActionChains
@@ -276,11 +288,7 @@ def test_the_3d_view_is_drawn_by_a_worker(system) -> None:
     assert _wait(lambda: driver.execute_script("return window.geoauv.view.frames") > 0, 5)
     view = driver.execute_script("return window.geoauv.view")
     assert view["where"] == "worker" and "error" not in view  # off the page's main thread
-    from io import BytesIO
-
-    from matplotlib.image import imread
-
-    rgb = imread(BytesIO(driver.find_element("id", "scene").screenshot_as_png))[..., :3] * 255
+    rgb = _pixels(driver, "scene")
     r, g, b = rgb[..., 0], rgb[..., 1], rgb[..., 2]
     hull = (r > 150) & (g > 90) & (b < 120) & (r > b + 70)  # the estimate's yellow (f2c14e)
     assert hull.mean() > 0.002, hull.mean()  # the vehicle is on the screen

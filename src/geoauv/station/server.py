@@ -31,7 +31,7 @@ import signal
 import time
 from collections import deque
 from collections.abc import Callable
-from dataclasses import asdict
+from dataclasses import fields
 from importlib import resources
 from pathlib import Path
 
@@ -98,7 +98,7 @@ class Station:
         self.profile_path = profile_path
         self.profile = load_profile(profile_path)
         self._wrench: WrenchMap | None = None
-        self._arrivals: deque[float] = deque(maxlen=400)  # telemetry arrival times
+        self._arrivals: deque[float] = deque()  # telemetry arrival times of the last second
         self._rtts: deque[float] = deque(maxlen=100)
         self.closing = asyncio.Event()
 
@@ -160,7 +160,8 @@ class Station:
         self._arrivals.append(self.last_telemetry)
         if self.state["link"] != "up":
             self.set_link("up", "telemetry arriving")
-        orientation = asdict(self.estimator.update(t))
+        estimate = self.estimator.update(t)
+        orientation = {f.name: getattr(estimate, f.name) for f in fields(estimate)}
         rtt = (self.now_ms() - t.echo_ms) % 2**32 if t.echo_ms else None
         rtt = rtt if rtt is not None and rtt < 10000 else None
         if rtt is not None:
@@ -191,8 +192,10 @@ class Station:
     def quality(self) -> dict:
         """Link quality: telemetry rate (Hz, last second), frames, bad, lost, round trip."""
         d = self.link.decoder
-        now = time.monotonic()
-        rate = sum(1 for a in self._arrivals if now - a <= 1.0)
+        arrivals, since = self._arrivals, time.monotonic() - 1.0
+        while arrivals and arrivals[0] < since:
+            arrivals.popleft()
+        rate = len(arrivals)
         rtts = sorted(self._rtts)
         return {"rate_hz": rate, "frames": d.frames, "bad": d.bad, "lost": d.lost,
                 "round_trip_ms": self.state["round_trip_ms"],

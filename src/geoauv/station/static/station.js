@@ -2,15 +2,17 @@
 // commands at a fixed rate while armed; telemetry -> 3-D vehicle, instruments, plots.
 // Frames: NED body axes (x fore, y starboard, z keel), zyx Euler angles in degrees, shown in
 // -180..180. The main thread keeps its time for the command timer and the WebSocket: a message
-// only stores the newest state; the instruments are drawn on animation frames (at most FPS a
-// second, only what changed); the 3-D view is drawn by a Web Worker (view3d.js).
+// only stores the newest state; animation frames (at most FPS a second) update the readouts
+// that changed and post the newest pose to the drawing worker (display.js), which draws the
+// 3-D view and the instruments on its own thread.
+import { wrap180 } from "./instruments.js";
+
 const query = new URLSearchParams(location.search);
 const RATE_HZ = Number(query.get("rate") || 20);  // command rate
 const FPS = Number(query.get("fps") || 30);  // instruments and 3-D view, frames a second at most
 const LOST_S = 0.5;  // no telemetry / no station message for this long: lost (page timer)
 const BACKOFF_MS = [250, 500, 1000, 2000];  // reconnection to the station
 const STOP_BUTTON = 8, ARM_BUTTON = 9;  // W3C standard: Back/Select, Start
-const HISTORY_S = 1 / 25;  // the plot keeps a sample every 40 ms (about one per pixel)
 const KEEP = 20000;  // latency samples kept (for the benchmark)
 const G = (window.geoauv = {
   config: null, snapshot: null, shown: null, source: "none", maneuver: null, sent: 0,
@@ -21,8 +23,6 @@ const G = (window.geoauv = {
 });
 const elements = {};
 const $ = (id) => elements[id] || (elements[id] = document.getElementById(id));
-const history = [];  // [t (s), roll, pitch, yaw] of the last 20 s
-const wrap180 = (a) => ((((a + 180) % 360) + 360) % 360) - 180;
 const keep = (list, value) => { list.push(value); if (list.length > KEEP) list.shift(); };
 
 // ---------- connection (reconnects with back-off) ----------
@@ -42,8 +42,6 @@ function connect() {
       keep(G.telemetryLatency, nowMs() - msg.arrived);
       G.lastTelemetry = performance.now();
       G.snapshot = { ...G.snapshot, ...msg }; G.fresh = true;
-      const o = msg.orientation, t = G.lastTelemetry / 1000;
-      if (o && !(history.length && t - history[history.length - 1][0] < HISTORY_S)) history.push([t, o.roll, o.pitch, o.yaw]);
     } else if (msg.type === "status") { G.snapshot = { ...G.snapshot, ...msg }; G.fresh = G.freshStatus = true; }
     else if (msg.type === "event") addEvent(msg);
     else if (msg.type === "notice") { G.notices.push(msg.text); flash(msg.text); }
@@ -178,34 +176,37 @@ $("stop").onclick = () => stop("button");
 $("arm").onclick = () => send({ type: "arm", by: "button" });
 $("mode").onchange = (e) => { G.mode = e.target.value; };
 
-// ---------- 3-D vehicle (view3d.js, in a worker), orbit/zoom camera ----------
+// ---------- drawing worker (display.js): 3-D vehicle, instruments; orbit/zoom camera ----------
 const HOME = { azimuth: 2.3, elevation: 0.45, distance: 0.55 };  // from fore-starboard, above
 const orbit = { ...HOME };
 G.orbit = orbit;
-let view = null;  // post a message to the 3-D view (view3d.js protocol)
-function startView(dims) {
-  const canvas = $("scene"), size = { width: canvas.clientWidth, height: canvas.clientHeight };
+let view = null;  // post a message to the drawing worker (display.js protocol)
+function startDisplay(dims) {
+  const ids = { scene: "scene", horizon: "horizon", compass: "compass", depth: "depth-bar", plot: "plot" };
+  const scene = $("scene"), size = { width: scene.clientWidth, height: scene.clientHeight };
   const got = (m) => {
     Object.assign(G.view, { frames: m.frames, renderer: m.renderer, antialias: m.antialias });
     for (const age of m.ages) keep(G.view.drawnLatency, age);
   };
-  if (canvas.transferControlToOffscreen && window.Worker && query.get("view") !== "page") {
-    const offscreen = canvas.transferControlToOffscreen();
-    const worker = new Worker("/static/view3d-worker.js", { type: "module" });
+  const canvases = {};
+  if (scene.transferControlToOffscreen && window.Worker && query.get("view") !== "page") {
+    for (const [k, id] of Object.entries(ids)) canvases[k] = $(id).transferControlToOffscreen();
+    const worker = new Worker("/static/display-worker.js", { type: "module" });
     worker.onmessage = (e) => got(e.data);
     worker.onerror = (e) => { G.view.error = e.message; };
     view = (msg, transfer = []) => worker.postMessage(msg, transfer);
-    view({ type: "init", canvas: offscreen, dims, ...size }, [offscreen]);
+    view({ type: "init", canvases, dims, ...size }, Object.values(canvases));
     G.view.where = "worker";
   } else {  // no OffscreenCanvas (or ?view=page): the same code on this thread
-    import("./view3d.js").then(({ handle }) => {
+    for (const [k, id] of Object.entries(ids)) canvases[k] = $(id);
+    import("./display.js").then(({ handle }) => {
       view = (msg) => handle(msg, got);
-      view({ type: "init", canvas, dims, ...size });
+      view({ type: "init", canvases, dims, ...size });
       G.view.where = "page";
       placeCamera();
     });
   }
-  placeCamera(); orbitControls(canvas);
+  placeCamera(); orbitControls(scene);
 }
 function placeCamera() { if (view) view({ type: "camera", ...orbit }); }
 function orbitControls(canvas) {
@@ -238,7 +239,7 @@ function setup() {
   }
   if (built) return;  // a reconnection: the page is already built
   built = true;
-  startView(G.config.vehicle.dimensions_m);
+  startDisplay(G.config.vehicle.dimensions_m);
   $("help").innerHTML = "STOP: Space or Esc, pad Back/Select; ARM: pad Start.<br>" + G.config.map.maneuvers
     .map((m) => `${m.buttons.join(" + ")} (keys ${m.buttons.map((b) => G.config.map.keys[b]).join("+")}): ${m.name}`)
     .join("<br>");
@@ -253,7 +254,7 @@ function setup() {
 }
 
 // ---------- drawing: on animation frames, at most FPS a second, only what changed ----------
-let lastFrame = 0, lastPlot = 0, plotted = null, posed = "";
+let lastFrame = 0, posed = "";
 const afterPaint = new MessageChannel();  // a task queued in a frame runs once it is painted
 afterPaint.port1.onmessage = (e) => keep(G.drawnLatency, nowMs() - e.data);
 function frame(now) {
@@ -268,11 +269,9 @@ function frame(now) {
       G.drawnArrived = s.arrived; afterPaint.port2.postMessage(s.arrived);
     }
     const o = s.orientation, t = s.truth;
-    const key = o && `${o.roll},${o.pitch},${o.yaw}` + (t ? `,${t.roll},${t.pitch},${t.yaw}` : "");
+    const key = o && `${o.roll},${o.pitch},${o.yaw},${o.depth}` + (t ? `,${t.roll},${t.pitch},${t.yaw}` : "");
     if (view && o && key !== posed) { posed = key; view({ type: "pose", estimate: o, truth: t, arrived: s.arrived }); }
   }
-  const newest = history[history.length - 1];
-  if (now - lastPlot > 100 && newest !== plotted) { lastPlot = now; plotted = newest; plot(); }
 }
 
 // ---------- display ----------
@@ -280,7 +279,8 @@ const powersShown = [];
 function show(s) {
   G.shown = s;  // what the page displays now (tests compare it with the vehicle's truth)
   const o = s.orientation, link = s.link;
-  setBadge("link", `link: ${link.state}`, link.state); $("link").title = link.url;
+  setBadge("link", `link: ${link.state}`, link.state);
+  if (changed("link.title", link.url)) $("link").title = link.url;
   setText("quality", `${link.rate_hz} Hz · frames ${link.frames}, bad ${link.bad}, lost ${link.lost} · round trip ${link.round_trip_ms ?? "–"} ms`);
   if (G.config.mode !== "replay") {
     setBadge("armed", s.armed ? "ARMED" : `DISARMED${s.disarm_reason ? ": " + s.disarm_reason : ""}`, s.armed ? "armed" : "lost");
@@ -305,7 +305,6 @@ function show(s) {
   setText("roll", o.roll.toFixed(1));
   setText("pitch", o.pitch.toFixed(1));
   setText("yaw", yaw.toFixed(1));
-  horizon(o.roll, o.pitch); compass(yaw); depthBar(o.depth);
   setText("depth", o.depth == null ? "– (no depth sensor)" : (Math.abs(o.depth) < 0.005 ? 0 : o.depth).toFixed(2));
   setText("calib", o.calibrated
     ? `gyro bias ${o.gyro_bias.toFixed(2)} deg/s (calibrated at start); thesis 0.45x tilt: roll ${o.roll_thesis.toFixed(1)}, pitch ${o.pitch_thesis.toFixed(1)}`
@@ -317,60 +316,6 @@ function show(s) {
 function showStatus(s) {  // the parts only status messages carry (10 Hz)
   if (s.mission) showMission(s.mission);
   if (s.replay) showReplay(s.replay);
-}
-
-// Instruments: each is redrawn only when what it shows changed (at its display resolution);
-// the parts that never change (card, scale, grid, legend) are drawn once into a layer.
-const layers = {};
-function layer(name, c, paint) {  // a cached canvas the size of c, painted once
-  if (!layers[name]) {
-    const l = document.createElement("canvas"); l.width = c.width; l.height = c.height;
-    paint(l.getContext("2d"), l); layers[name] = l;
-  }
-  return layers[name];
-}
-function horizon(roll, pitch) {  // artificial horizon: sky/water split rolled and shifted by pitch
-  if (!changed("horizon", `${roll.toFixed(1)} ${pitch.toFixed(1)}`)) return;
-  const c = $("horizon"), g = c.getContext("2d"), r = c.width / 2;
-  g.save(); g.clearRect(0, 0, c.width, c.height);
-  g.beginPath(); g.arc(r, r, r - 2, 0, 2 * Math.PI); g.clip();
-  g.translate(r, r); g.rotate((-roll * Math.PI) / 180);
-  const shift = (pitch / 90) * r;  // bow up: the horizon moves down
-  g.fillStyle = "#3b78b0"; g.fillRect(-2 * r, -2 * r, 4 * r, 2 * r + shift);
-  g.fillStyle = "#6b4a2b"; g.fillRect(-2 * r, shift, 4 * r, 2 * r);
-  g.strokeStyle = "#fff"; g.lineWidth = 1; g.beginPath();
-  for (const p of [-20, -10, 10, 20]) { const y = shift - (p / 90) * r; g.moveTo(-12, y); g.lineTo(12, y); }
-  g.stroke(); g.restore();
-  g.drawImage(layer("horizon", c, (l) => {  // the fixed aircraft symbol
-    l.strokeStyle = "#f2c14e"; l.lineWidth = 3; l.beginPath();
-    l.moveTo(r - 40, r); l.lineTo(r - 12, r); l.moveTo(r + 12, r); l.lineTo(r + 40, r); l.stroke();
-    l.beginPath(); l.arc(r, r, 3, 0, 2 * Math.PI); l.stroke();
-  }), 0, 0);
-}
-function compass(yaw) {  // heading card, north up; the needle is the bow's heading
-  if (!changed("compass", yaw.toFixed(1))) return;
-  const c = $("compass"), g = c.getContext("2d"), r = c.width / 2;
-  g.clearRect(0, 0, c.width, c.height);
-  g.drawImage(layer("compass", c, (l) => {
-    l.strokeStyle = "#4a6070"; l.lineWidth = 3; l.beginPath(); l.arc(r, r, r - 4, 0, 2 * Math.PI); l.stroke();
-    l.fillStyle = "#e6edf3"; l.font = "13px system-ui"; l.textAlign = "center"; l.textBaseline = "middle";
-    [["N", 0], ["E", 90], ["S", 180], ["W", 270]].forEach(([t, a]) => {
-      const q = (a - 90) * Math.PI / 180; l.fillText(t, r + (r - 16) * Math.cos(q), r + (r - 16) * Math.sin(q));
-    });
-  }), 0, 0);
-  const q = ((yaw - 90) * Math.PI) / 180;
-  g.strokeStyle = "#e53935"; g.lineWidth = 4; g.beginPath(); g.moveTo(r, r);
-  g.lineTo(r + (r - 28) * Math.cos(q), r + (r - 28) * Math.sin(q)); g.stroke();
-}
-function depthBar(depth) {  // 0..5 m, surface at the top
-  if (!changed("depth-bar", depth == null ? "none" : depth.toFixed(2))) return;
-  const c = $("depth-bar"), g = c.getContext("2d");
-  g.clearRect(0, 0, c.width, c.height);
-  g.drawImage(layer("depth-bar", c, (l) => {
-    l.fillStyle = "#2b3a4a"; l.fillRect(12, 0, 16, c.height);
-    l.fillStyle = "#9fb3c8"; l.font = "10px system-ui"; l.fillText("0", 0, 9); l.fillText("5 m", 0, c.height - 2);
-  }), 0, 0);
-  if (depth != null) { g.fillStyle = "#4fc3f7"; g.fillRect(12, 0, 16, Math.min(1, Math.max(0, depth / 5)) * c.height); }
 }
 
 function showMission(m) {
@@ -403,36 +348,6 @@ function showReplay(r) {
   if (document.activeElement !== tl) tl.value = r.t;
   setText("replay-time", `${r.t.toFixed(1)} / ${r.duration.toFixed(1)} s${r.finished ? " (end)" : ""}`);
   notice("replay: read-only, no commands are sent");
-}
-
-function plot() {  // roll, pitch, yaw in -180..180; a wrap (jump over 180) breaks the line
-  while (history.length && history[0][0] < history[history.length - 1][0] - 20) history.shift();
-  const c = $("plot"), g = c.getContext("2d"), left = 34, w = c.width - left, h = c.height - 18;
-  const colors = ["#ef5350", "#66bb6a", "#42a5f5"];
-  g.clearRect(0, 0, c.width, c.height);
-  g.drawImage(layer("plot", c, (l) => {  // axis in degrees, time labels, legend
-    l.font = "11px system-ui"; l.fillStyle = "#b8c7d6"; l.strokeStyle = "#2b3a4a";
-    for (const v of [180, 90, 0, -90, -180]) {
-      const y = h / 2 - (v / 180) * (h / 2 - 4);
-      l.beginPath(); l.moveTo(left, y); l.lineTo(c.width, y); l.stroke(); l.fillText(`${v}°`, 0, y + 4);
-    }
-    l.fillText("−20 s", left, c.height - 4); l.fillText("now", c.width - 24, c.height - 4);
-    ["roll", "pitch", "yaw"].forEach((n, k) => { l.fillStyle = colors[k]; l.fillText(n, left + 60 + 50 * k, c.height - 4); });
-  }), 0, 0);
-  if (history.length < 2) return;
-  const t1 = history[history.length - 1][0];
-  g.lineWidth = 1.5;
-  [1, 2, 3].forEach((k) => {
-    g.strokeStyle = colors[k - 1]; g.beginPath();
-    let prev = null;
-    for (const row of history) {
-      const v = wrap180(row[k]);
-      const x = left + w * (1 - (t1 - row[0]) / 20), y = h / 2 - (v / 180) * (h / 2 - 4);
-      if (prev === null || Math.abs(v - prev) > 180) g.moveTo(x, y); else g.lineTo(x, y);
-      prev = v;
-    }
-    g.stroke();
-  });
 }
 
 function buildMapping() {

@@ -1,26 +1,11 @@
 // The 3-D view of the station page (three.js): the estimated attitude (yellow hull, red bow
 // cone) and the virtual vehicle's true attitude (green wireframe), orbit/zoom camera.
-// It runs in a Web Worker on the page canvas's OffscreenCanvas (view3d-worker.js), so that
-// WebGL, software-rendered on a machine without a GPU, never holds up the page's main thread
-// (command timer, WebSocket, instruments); where OffscreenCanvas is missing the page runs the
-// same code itself. One protocol either way, ``handle(msg, reply)``:
-//   {type: "init", canvas, dims: [L, B, H] m, width, height}   {type: "size", width, height}
-//   {type: "camera", azimuth, elevation, distance} (rad, rad, m)
-//   {type: "pose", estimate: {roll, pitch, yaw}, truth: {...} | null, arrived: ms}
-// and replies once a second {type: "frames", frames, ages, renderer, antialias} (frames drawn
-// so far; the age, ms, of each pose drawn since: wall clock at the end of the draw call minus
-// the station's arrival stamp; the WebGL implementation, multisampling on or off). A frame is
-// drawn only after a change. Frames: NED body axes, zyx Euler angles in degrees; three.js is
-// y-up, so a NED vector (n, e, d) is drawn at (e, -d, -n).
+// Frames: NED body axes, zyx Euler angles in degrees; three.js is y-up, so a NED vector
+// (n, e, d) is drawn at (e, -d, -n). Used by display.js (in the drawing worker).
 import * as THREE from "./vendor/three.module.min.js";
 
 const M = new THREE.Matrix4().set(0, 1, 0, 0, 0, 0, -1, 0, -1, 0, 0, 0, 0, 0, 0, 1); // NED -> three
 const MT = M.clone().transpose();
-const later = typeof requestAnimationFrame === "function" ? requestAnimationFrame
-  : (f) => setTimeout(f, 16);
-const wallMs = () => performance.timeOrigin + performance.now();
-let renderer = null, scene, camera, body, truthBody;
-let about = {}, pending = false, frames = 0, ages = [], arrived = null, reply = () => {};
 
 function glRenderer() {  // the WebGL implementation's name (SwiftShader, llvmpipe: software)
   const c = typeof OffscreenCanvas === "function" ? new OffscreenCanvas(1, 1)
@@ -51,43 +36,34 @@ function pose(group, o) {  // R = Rz(psi) Ry(theta) Rx(phi), conjugated into thr
   group.matrix.copy(M).multiply(r).multiply(MT);
 }
 
-function init(msg) {
-  const name = glRenderer();  // no GPU: no multisampling (costly in software)
-  about = { renderer: name, antialias: !/swiftshader|llvmpipe|software|none/i.test(name) };
-  renderer = new THREE.WebGLRenderer({ canvas: msg.canvas, antialias: about.antialias });
-  scene = new THREE.Scene();
-  scene.background = new THREE.Color(0x0b2a3c);
-  camera = new THREE.PerspectiveCamera(45, 1, 0.01, 20);
-  scene.add(new THREE.AmbientLight(0xffffff, 0.6));
-  const light = new THREE.DirectionalLight(0xffffff, 1.2); light.position.set(1, 2, 1); scene.add(light);
-  body = makeVehicle(msg.dims, 0xf2c14e, false); scene.add(body);
-  truthBody = makeVehicle(msg.dims, 0x66bb6a, true); truthBody.visible = false; scene.add(truthBody);
-  scene.add(new THREE.GridHelper(1, 10, 0x335566, 0x223344));
-  setInterval(() => { reply({ type: "frames", frames, ages, ...about }); ages = []; }, 1000);
-}
-
-function draw() {
-  pending = false;
-  renderer.render(scene, camera);
-  frames += 1;
-  if (arrived !== null) { ages.push(wallMs() - arrived); arrived = null; }
-}
-
-export function handle(msg, send) {
-  if (msg.type === "init") { reply = send; init(msg); }
-  if (!renderer) return;
-  if (msg.type === "init" || msg.type === "size") {
-    renderer.setSize(msg.width, msg.height, false);
-    camera.aspect = msg.width / Math.max(msg.height, 1); camera.updateProjectionMatrix();
-  } else if (msg.type === "camera") {
-    const { azimuth: a, elevation: e, distance: d } = msg;
-    camera.position.set(d * Math.cos(e) * Math.sin(a), d * Math.sin(e), d * Math.cos(e) * Math.cos(a));
-    camera.lookAt(0, 0, 0);
-  } else if (msg.type === "pose") {
-    pose(body, msg.estimate);
-    truthBody.visible = !!msg.truth;
-    if (msg.truth) pose(truthBody, msg.truth);
-    arrived = msg.arrived ?? arrived;
+export class View3D {
+  constructor(canvas, dims) {  // canvas: an OffscreenCanvas or a page canvas; dims [L, B, H] m
+    this.renderer_name = glRenderer();  // no GPU: no multisampling (costly in software)
+    this.antialias = !/swiftshader|llvmpipe|software|none/i.test(this.renderer_name);
+    this.renderer = new THREE.WebGLRenderer({ canvas, antialias: this.antialias });
+    this.scene = new THREE.Scene();
+    this.scene.background = new THREE.Color(0x0b2a3c);
+    this.camera = new THREE.PerspectiveCamera(45, 1, 0.01, 20);
+    this.scene.add(new THREE.AmbientLight(0xffffff, 0.6));
+    const light = new THREE.DirectionalLight(0xffffff, 1.2); light.position.set(1, 2, 1);
+    this.scene.add(light);
+    this.body = makeVehicle(dims, 0xf2c14e, false); this.scene.add(this.body);
+    this.truth = makeVehicle(dims, 0x66bb6a, true); this.truth.visible = false;
+    this.scene.add(this.truth);
+    this.scene.add(new THREE.GridHelper(1, 10, 0x335566, 0x223344));
   }
-  if (!pending) { pending = true; later(draw); }
+  size(width, height) {
+    this.renderer.setSize(width, height, false);
+    this.camera.aspect = width / Math.max(height, 1); this.camera.updateProjectionMatrix();
+  }
+  look({ azimuth: a, elevation: e, distance: d }) {  // rad, rad, m; from the origin
+    this.camera.position.set(d * Math.cos(e) * Math.sin(a), d * Math.sin(e), d * Math.cos(e) * Math.cos(a));
+    this.camera.lookAt(0, 0, 0);
+  }
+  pose(estimate, truth) {
+    pose(this.body, estimate);
+    this.truth.visible = !!truth;
+    if (truth) pose(this.truth, truth);
+  }
+  draw() { this.renderer.render(this.scene, this.camera); }
 }
