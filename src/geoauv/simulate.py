@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import csv
 import math
+import weakref
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cached_property
@@ -141,7 +142,12 @@ def thrust_function(vehicle: Vehicle, thrust: ThrustInput) -> Forcing:
     u = np.asarray(thrust, dtype=float)
     if u.shape != (n,):
         raise InputError(f"thrust: expected {n} thruster forces (N), got {u.size}")
-    sigma = tuple((tm @ u).tolist())
+    return held_force(tm, u)
+
+
+def held_force(matrix: Array, u: Array) -> Forcing:
+    """The constant sigma = T u (N, N m) of thruster forces u (N) held, T = ``matrix``."""
+    sigma = tuple((matrix @ u).tolist())
     return Forcing(lambda t: sigma, 0, fp=sigma)
 
 
@@ -303,8 +309,7 @@ def fly_steps(model: Vehicle, truth: Vehicle, allocator: Allocator, y0: Array, t
     if core.reference_only():
         return None
     n = len(model.thrusters)
-    alloc = core.pack_allocation(np.zeros(core.MOTION_HEADER), allocator.pinv, allocator.null,
-                                 allocator.low, allocator.high, np.zeros((6, n)), 0.0)
+    alloc = packed_allocation(allocator)
     if alloc is None:
         return None
     dt = float(t[1] - t[0])
@@ -325,6 +330,35 @@ def fly_steps(model: Vehicle, truth: Vehicle, allocator: Allocator, y0: Array, t
         float(rtol) * 1e-3, float(saturation), np.ascontiguousarray(delays, dtype=float),
         np.ascontiguousarray(wiggles, dtype=float))
     return None if stopped else tuple(out)
+
+
+_PACKED: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def packed_allocation(allocator: Allocator) -> Array | None:
+    """The allocator as the compiled core reads it (once per allocator); None when its null
+    space has more than one dimension."""
+    if allocator not in _PACKED:
+        n = allocator.matrix.shape[1]
+        _PACKED[allocator] = core.pack_allocation(
+            np.zeros(core.MOTION_HEADER), allocator.pinv, allocator.null, allocator.low,
+            allocator.high, np.zeros((6, n)), 0.0)
+    return _PACKED[allocator]
+
+
+def bounded_thrust(allocator: Allocator, sigma: Array) -> Array:
+    """``allocator.bounded(sigma)[0]``, in the compiled core where it can (a null space of at
+    most one dimension; out of the limits its exact least violation instead of scipy's
+    linear program: the same optimum, :func:`geoauv.simulate_core.least_violation`); the
+    reference with GEOAUV_REFERENCE=1."""
+    alloc = None if core.reference_only() else packed_allocation(allocator)
+    if alloc is None:
+        return allocator.bounded(sigma)[0]
+    u = np.empty(allocator.matrix.shape[1])
+    if not core.allocate(np.ascontiguousarray(sigma, dtype=float), alloc, u) \
+            and alloc[core.F_HASNULL] != 0.0:
+        core.least_violation(alloc, u)
+    return u
 
 
 def planned_samples(plan: Plan, forces: list, times: Array) -> tuple[Array, Array, Array]:

@@ -39,12 +39,13 @@ from geoauv.errors import InputError
 from geoauv.simulate import (
     SURFACE_TOLERANCE_M,
     allocate_rows,
+    bounded_thrust,
     feedback_plan,
     fly_steps,
+    held_force,
     integrate,
     make_rhs,
     planned_samples,
-    thrust_function,
 )
 from geoauv.station.virtual import TELEMETRY_HZ
 from geoauv.vehicle import Vehicle
@@ -222,11 +223,12 @@ def _saturated(u: Array, delivered: Array, allocator: Allocator, truth_low: Arra
                 or np.any(delivered >= s * truth_high) or np.any(delivered <= s * truth_low))
 
 
-def _hold(truth: Vehicle, thrust: Array, y: Array, t0: float, t1: float, samples: Array,
-          rtol: float, feedback: _Feedback) -> Array:
-    """The truth from (t0, y) to t1 under the thrusters' forces ``thrust`` (N) held (the
-    compiled DOP853 unless GEOAUV_REFERENCE=1); the states at ``samples`` are observed."""
-    forcing = thrust_function(truth, thrust)
+def _hold(truth: Vehicle, matrix: Array, thrust: Array, y: Array, t0: float, t1: float,
+          samples: Array, rtol: float, feedback: _Feedback) -> Array:
+    """The truth (thruster matrix ``matrix``) from (t0, y) to t1 under the thrusters' forces
+    ``thrust`` (N) held (the compiled DOP853 unless GEOAUV_REFERENCE=1); the states at
+    ``samples`` are observed."""
+    forcing = held_force(matrix, thrust)
     times = samples if samples.size and samples[-1] == t1 else np.append(samples, t1)
     piece = integrate(truth, forcing, y, t0, t1, times, rtol, rtol * 1e-3)
     rhs = make_rhs(truth, forcing) if feedback.onboard is not None else None
@@ -314,8 +316,9 @@ class Tracker:
         e = None
         if self.observer is not None:  # LQG: the error from the Kalman filter
             if self.last is not None and k > self.k_last:  # steps missed on a slow link: one
-                prior = _propagate(self.model, self.observer.x[:12], self.last, self.plan,
-                                   self.t[self.k_last], self.t[k])  # prediction over them
+                prior = _propagate(self.model, self.allocator.matrix, self.observer.x[:12],
+                                   self.last, self.plan, self.t[self.k_last],
+                                   self.t[k])  # one prediction over them
                 for j in range(self.k_last, k):
                     self.observer.predict(j, self.last - self.feedforward[j],
                                           prior if j == k - 1 else None)
@@ -380,6 +383,7 @@ def fly(planned, truth: Vehicle, settings: FlightSettings | None = None,
                        plan_pose, plan_velocity, saturated, False, delivered)
     feedback = _Feedback(settings, truth, tracker.plan, y, wiggles)
     truth_low, truth_high = truth.thrust_limits
+    truth_matrix = truth.thruster_matrix
     states = np.zeros((steps + 1, 13))
     states[0] = y
     commands = np.zeros_like(tracker.feedforward)
@@ -403,10 +407,11 @@ def fly(planned, truth: Vehicle, settings: FlightSettings | None = None,
         arrive = min(t[k] + delays[k], t[k + 1])  # jitter: held thrust until then
         early = int(np.searchsorted(times, arrive, side="right"))
         if arrive > t[k]:
-            y = _hold(truth, held, y, t[k], arrive, times[:early], settings.rtol, feedback)
-        if arrive < t[k + 1]:
-            y = _hold(truth, delivered[k], y, arrive, t[k + 1], times[early:], settings.rtol,
+            y = _hold(truth, truth_matrix, held, y, t[k], arrive, times[:early], settings.rtol,
                       feedback)
+        if arrive < t[k + 1]:
+            y = _hold(truth, truth_matrix, delivered[k], y, arrive, t[k + 1], times[early:],
+                      settings.rtol, feedback)
         held = delivered[k]
         states[k + 1] = y
     return _result(settings, truth, t, commands, tracker.feedforward, powers, states,
@@ -436,15 +441,16 @@ def _result(settings: FlightSettings, truth: Vehicle, t: Array, commands: Array,
                         delivered[rows])
 
 
-def _propagate(model: Vehicle, e: Array, u: Array, plan, t0: float, t1: float,
+def _propagate(model: Vehicle, matrix: Array, e: Array, u: Array, plan, t0: float, t1: float,
                rtol: float = 1e-7) -> Array | None:
-    """The error at t1 of the state with error e at t0, flown by the model under u (N)
-    (a prediction: a looser tolerance than the truth's integration is enough)."""
+    """The error at t1 of the state with error e at t0, flown by the model (thruster matrix
+    ``matrix``) under u (N) (a prediction: a looser tolerance than the truth's integration is
+    enough)."""
     g = plan.pose(t0) @ se3.exp(e[:6])
     y = np.concatenate((g[:3, 3], se3.matrix_to_quat(g[:3, :3]), plan.body_velocity(t0) + e[6:]))
     if not (np.all(np.isfinite(y)) and np.abs(e).max() < 1e3):
         return None  # a filter that has diverged: the linear prediction carries on
-    y = integrate(model, thrust_function(model, u), y, t0, t1, [t1], rtol, rtol * 1e-3).state()
+    y = integrate(model, held_force(matrix, u), y, t0, t1, [t1], rtol, rtol * 1e-3).state()
     return tracking_error(plan.pose(t1), plan.body_velocity(t1), _pose(y), y[7:])
 
 
@@ -467,4 +473,4 @@ def _command(settings: FlightSettings, model: Vehicle, allocator: Allocator, u_f
     else:
         sigma = allocator.matrix @ u_ff + pd_force(model, settings.pd, plan_pose, plan_twist,
                                                    pose, twist)
-    return np.clip(allocator.bounded(sigma)[0], allocator.low, allocator.high)
+    return np.clip(bounded_thrust(allocator, sigma), allocator.low, allocator.high)

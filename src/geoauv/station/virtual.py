@@ -75,8 +75,10 @@ class SensorModel:
 def specific_force(state: np.ndarray, nu_dot: np.ndarray) -> np.ndarray:
     """f = dv/dt − g in body axes (m/s²): ν' + Ω × ν − R^T (0, 0, g), what an accelerometer
     at the centre of gravity reads, for the state (r, q, ξ) and the body acceleration ν'."""
-    rot = se3.quat_to_matrix(state[3:7])
-    return nu_dot + np.cross(state[10:13], state[7:10]) - rot.T @ np.array([0.0, 0.0, GRAVITY])
+    rot = se3.quat_to_matrix(state[3:7])  # R^T e3 is the third row of R
+    v1, v2, v3, w1, w2, w3 = state[7:13].tolist()
+    return nu_dot + np.array([w2 * v3 - w3 * v2, w3 * v1 - w1 * v3, w1 * v2 - w2 * v1]) \
+        - GRAVITY * rot[2]
 
 
 class VirtualVehicle(CommandExecutor):
