@@ -8,9 +8,10 @@
 //   {type: "camera", azimuth, elevation, distance} (rad, rad, m)
 //   {type: "pose", estimate: {roll, pitch, yaw, depth}, truth: {roll, pitch, yaw} | null,
 //    arrived: ms (the station's arrival stamp of that telemetry)}
-// Reply once a second: {type: "frames", frames, ages, renderer, antialias}: frames drawn so
-// far; the age (ms) of each pose drawn since: wall clock once its frame's drawing calls have
-// returned, minus its arrival stamp; the WebGL implementation; multisampling on or off.
+// Reply once a second: {type: "frames", frames, ages, renderer, antialias, error}: frames
+// drawn so far; the age (ms) of each pose drawn since: wall clock once its frame's drawing
+// calls have returned, minus its arrival stamp; the WebGL implementation; multisampling on or
+// off; why the 3-D view could not start, if it could not.
 import { compass, depthBar, horizon, plot, wrap180 } from "./instruments.js";
 import { View3D } from "./view3d.js";
 
@@ -29,7 +30,7 @@ function draw(now) {
     depthBar(canvases.depth, estimate.depth);
     if (now - lastPlot > 100) { lastPlot = now; plot(canvases.plot, history); }
   }
-  view.draw();
+  view?.draw();
   frames += 1;
   if (arrived !== null) { ages.push(wallMs() - arrived); arrived = null; }
 }
@@ -40,21 +41,24 @@ function remember(o) {
   while (history[0][0] < t - 20) history.shift();
 }
 
+function start(msg) {  // the instruments draw even where WebGL cannot (the error is reported)
+  canvases = msg.canvases;
+  let error;
+  try { view = new View3D(canvases.scene, msg.dims); } catch (e) { error = `3-D view: ${e.message}`; }
+  setInterval(() => {
+    reply({ type: "frames", frames, ages, renderer: view?.renderer_name ?? "none",
+            antialias: view?.antialias ?? false, error });
+    ages = [];
+  }, 1000);
+}
+
 export function handle(msg, send) {
-  if (msg.type === "init") {
-    reply = send; canvases = msg.canvases;
-    view = new View3D(canvases.scene, msg.dims);
-    setInterval(() => {
-      reply({ type: "frames", frames, ages, renderer: view.renderer_name, antialias: view.antialias });
-      ages = [];
-    }, 1000);
-  }
-  if (!view) return;
-  if (msg.type === "init" || msg.type === "size") view.size(msg.width, msg.height);
-  else if (msg.type === "camera") view.look(msg);
+  if (msg.type === "init") { reply = send; start(msg); }
+  if (msg.type === "init" || msg.type === "size") view?.size(msg.width, msg.height);
+  else if (msg.type === "camera") view?.look(msg);
   else if (msg.type === "pose") {
     estimate = msg.estimate; remember(estimate);
-    view.pose(estimate, msg.truth);
+    view?.pose(estimate, msg.truth);
     arrived = msg.arrived ?? arrived;
   }
   if (!pending) { pending = true; later(draw); }

@@ -186,6 +186,7 @@ function startDisplay(dims) {
   const scene = $("scene"), size = { width: scene.clientWidth, height: scene.clientHeight };
   const got = (m) => {
     Object.assign(G.view, { frames: m.frames, renderer: m.renderer, antialias: m.antialias });
+    if (m.error && changed("view.error", m.error)) { G.view.error = m.error; flash(m.error); }
     for (const age of m.ages) keep(G.view.drawnLatency, age);
   };
   const canvases = {};
@@ -269,7 +270,8 @@ function frame(now) {
       G.drawnArrived = s.arrived; afterPaint.port2.postMessage(s.arrived);
     }
     const o = s.orientation, t = s.truth;
-    const key = o && `${o.roll},${o.pitch},${o.yaw},${o.depth}` + (t ? `,${t.roll},${t.pitch},${t.yaw}` : "");
+    const key = o && [o.roll, o.pitch, o.yaw, t?.roll, t?.pitch, t?.yaw]  // a visible change:
+      .map((a) => a?.toFixed(1)).join() + (o.depth ?? 0).toFixed(2);  // 0.1 degree, 1 cm
     if (view && o && key !== posed) { posed = key; view({ type: "pose", estimate: o, truth: t, arrived: s.arrived }); }
   }
 }
