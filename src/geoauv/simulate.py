@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import csv
 import math
+import weakref
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cached_property
@@ -141,7 +142,12 @@ def thrust_function(vehicle: Vehicle, thrust: ThrustInput) -> Forcing:
     u = np.asarray(thrust, dtype=float)
     if u.shape != (n,):
         raise InputError(f"thrust: expected {n} thruster forces (N), got {u.size}")
-    sigma = tuple((tm @ u).tolist())
+    return held_force(tm, u)
+
+
+def held_force(matrix: Array, u: Array) -> Forcing:
+    """The constant sigma = T u (N, N m) of thruster forces u (N) held, T = ``matrix``."""
+    sigma = tuple((matrix @ u).tolist())
     return Forcing(lambda t: sigma, 0, fp=sigma)
 
 
@@ -289,18 +295,21 @@ def feedback_plan(plan: Plan, forces: list[MotionForce], t: Array, sub: int
 
 def fly_steps(model: Vehicle, truth: Vehicle, allocator: Allocator, y0: Array, t: Array,
               feedforward: Array, seen_plan: tuple[Array, Array], gain: Array | None,
-              rtol: float, saturation: float, sub: int, lag: int
-              ) -> tuple[Array, Array, Array] | None:
+              rtol: float, saturation: float, sub: int, lag: int,
+              delays: Array | None = None, wiggles: Array | None = None
+              ) -> tuple[Array, Array, Array, Array] | None:
     """The command-rate loop of :func:`geoauv.control.flight.fly` on the truth feedback, in the
-    compiled core (:func:`geoauv.simulate_core.closed_loop`): (states, commands, saturated),
-    or None when the core cannot fly it (GEOAUV_REFERENCE=1, a null space of more than one
-    dimension, or a step it hands back) and the Python loop must. ``sub`` feedback samples a
-    step (``seen_plan``: :func:`feedback_plan`), the error read ``lag`` samples late."""
+    compiled core (:func:`geoauv.simulate_core.closed_loop`): (states, commands, delivered,
+    saturated), or None when the core cannot fly it (GEOAUV_REFERENCE=1, a null space of more
+    than one dimension, or a step it hands back) and the Python loop must. ``sub`` feedback
+    samples a step (``seen_plan``: :func:`feedback_plan`), the error read ``lag`` samples
+    late; ``delays`` (s, one a step) the jitter of the commands' arrival, ``wiggles`` (one row
+    (v, w) a sample) the noise of the feedback pose; the truth's thrusters deliver up to their
+    own limits."""
     if core.reference_only():
         return None
     n = len(model.thrusters)
-    alloc = core.pack_allocation(np.zeros(core.MOTION_HEADER), allocator.pinv, allocator.null,
-                                 allocator.low, allocator.high, np.zeros((6, n)), 0.0)
+    alloc = packed_allocation(allocator)
     if alloc is None:
         return None
     dt = float(t[1] - t[0])
@@ -308,14 +317,48 @@ def fly_steps(model: Vehicle, truth: Vehicle, allocator: Allocator, y0: Array, t
     seen_pose, seen_twist = seen_plan  # feedback_plan()
     use_gain = gain is not None
     gain = np.zeros((steps, n, 12)) if gain is None else gain
-    states, commands, saturated, stopped = core.closed_loop(
+    truth_low, truth_high = truth.thrust_limits
+    delays = np.zeros(steps) if delays is None else delays
+    wiggles = np.zeros((0, 6)) if wiggles is None else wiggles
+    *out, stopped = core.closed_loop(
         np.ascontiguousarray(y0, dtype=float), np.ascontiguousarray(t, dtype=float), dt,
         int(sub), int(lag), np.ascontiguousarray(feedforward, dtype=float), seen_pose,
         seen_twist, np.ascontiguousarray(gain, dtype=float), use_gain, alloc,
         np.ascontiguousarray(model.thruster_matrix),
-        np.ascontiguousarray(truth.thruster_matrix), packed_vehicle(truth), float(rtol),
-        float(rtol) * 1e-3, float(saturation))
-    return None if stopped else (states, commands, saturated)
+        np.ascontiguousarray(truth.thruster_matrix), np.ascontiguousarray(truth_low, float),
+        np.ascontiguousarray(truth_high, float), packed_vehicle(truth), float(rtol),
+        float(rtol) * 1e-3, float(saturation), np.ascontiguousarray(delays, dtype=float),
+        np.ascontiguousarray(wiggles, dtype=float))
+    return None if stopped else tuple(out)
+
+
+_PACKED: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def packed_allocation(allocator: Allocator) -> Array | None:
+    """The allocator as the compiled core reads it (once per allocator); None when its null
+    space has more than one dimension."""
+    if allocator not in _PACKED:
+        n = allocator.matrix.shape[1]
+        _PACKED[allocator] = core.pack_allocation(
+            np.zeros(core.MOTION_HEADER), allocator.pinv, allocator.null, allocator.low,
+            allocator.high, np.zeros((6, n)), 0.0)
+    return _PACKED[allocator]
+
+
+def bounded_thrust(allocator: Allocator, sigma: Array) -> Array:
+    """``allocator.bounded(sigma)[0]``, in the compiled core where it can (a null space of at
+    most one dimension; out of the limits its exact least violation instead of scipy's
+    linear program: the same optimum, :func:`geoauv.simulate_core.least_violation`); the
+    reference with GEOAUV_REFERENCE=1."""
+    alloc = None if core.reference_only() else packed_allocation(allocator)
+    if alloc is None:
+        return allocator.bounded(sigma)[0]
+    u = np.empty(allocator.matrix.shape[1])
+    if not core.allocate(np.ascontiguousarray(sigma, dtype=float), alloc, u) \
+            and alloc[core.F_HASNULL] != 0.0:
+        core.least_violation(alloc, u)
+    return u
 
 
 def planned_samples(plan: Plan, forces: list, times: Array) -> tuple[Array, Array, Array]:
@@ -393,7 +436,7 @@ def check_run(duration: float, rtol: float, sample_rate: float,
         if not rng.ok(value):
             raise InputError(f"{what} = {value}: expected {rng.expected()}")
     if duration * sample_rate > MAX_SAMPLES:
-        raise InputError(f"duration {duration:g} s at {sample_rate:g} Hz: "
+        raise InputError(f"duration {duration:g} s at sample rate {sample_rate:g} Hz = "
                          f"{duration * sample_rate:.3g} samples: expected at most "
                          f"{MAX_SAMPLES:g} (lower the sample rate)")
 

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import argparse
 
-from geoauv.commands.args import emit_json, number, parse_floats
-from geoauv.commands.flight_args import LATENCY_S, TOLERANCE
+from geoauv.commands.args import emit_json, number, parse_floats, vehicle_ref
+from geoauv.commands.flight_args import LATENCY_S, NOISE, TOLERANCE
 from geoauv.control.flight import CONTROLS, FEEDBACKS
 from geoauv.errors import InputError
 from geoauv.output import OutputFolder
@@ -26,7 +26,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Monte Carlo robustness of a plan. Draws N truth vehicles from an "
         "uncertainty file (a normal or uniform distribution per parameter: metric entries, "
         "drags, weight and buoyancy, centres of gravity and buoyancy, thruster efficiency "
-        "and limits, feedback noise, command latency; docs/robust.md) or from the 1-sigma "
+        "and limits, sensor noise and bias, feedback noise, command latency and jitter; "
+        "docs/robust.md) or from the 1-sigma "
         "values an identified vehicle file carries, flies the plan on each (open loop, or "
         "closed loop with --control lqr|pd), and writes DIR/samples.csv (a row per sample: "
         "parameters and outcomes), DIR/summary.json (success rate, p50/p95/p99 of the final "
@@ -42,12 +43,12 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="number of truths")
     source = p.add_mutually_exclusive_group(required=True)
     source.add_argument("--uncertainty", metavar="FILE", help="uncertainty file (TOML)")
-    source.add_argument("--from-identified", metavar="VEHICLE.toml",
+    source.add_argument("--from-identified", type=vehicle_ref, metavar="VEHICLE.toml",
                         help="an identified vehicle file: its [uncertainty] 1-sigma values, "
                         "sampled around it (it is also the nominal truth unless --truth)")
-    p.add_argument("--vehicle", metavar="NAME|FILE",
+    p.add_argument("--vehicle", type=vehicle_ref, metavar="NAME|FILE",
                    help="plan with this vehicle instead of the mission's")
-    p.add_argument("--truth", metavar="NAME|FILE",
+    p.add_argument("--truth", type=vehicle_ref, metavar="NAME|FILE",
                    help="nominal truth the samples are drawn around (default: the planning "
                    "vehicle)")
     p.add_argument("--control", choices=CONTROLS, default="open",
@@ -59,6 +60,12 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="closed-loop command rate (default 20)")
     p.add_argument("--latency", type=number(LATENCY_S), default=0.0, metavar="S",
                    help="nominal command latency in s (default 0; the file can spread it)")
+    p.add_argument("--jitter", type=number(LATENCY_S), default=0.0, metavar="S",
+                   help="nominal largest extra delay of a command within its step in s "
+                   "(default 0; the file can spread it)")
+    p.add_argument("--noise", metavar="POS_M,ATT_DEG", default="0,0",
+                   help="nominal standard deviations of the truth feedback (default 0,0; the "
+                   "file can spread them)")
     p.add_argument("--tolerance", default="0.05,2", metavar="POS_M,ATT_DEG",
                    help="final pose error that counts as a success (default 0.05 m, 2 deg)")
     p.add_argument("--seed", type=number(SEED), default=0, help="seed of the samples (default 0)")
@@ -87,7 +94,9 @@ def run(args: argparse.Namespace) -> int:
     else:
         uncertainty = uncertainty_of_vehicle(args.from_identified)
         truth = truth or args.from_identified
-    options = FlightOptions(args.control, args.feedback, args.rate, args.latency, (pos, att))
+    noise = parse_floats(args.noise, 2, "--noise", NOISE)
+    options = FlightOptions(args.control, args.feedback, args.rate, args.latency, (pos, att),
+                            jitter_s=args.jitter, noise=(noise[0], noise[1]))
     job = Job(args.mission, args.vehicle, truth, uncertainty, options, args.seed)
     data = run_robust(job, args.samples, out, args.workers, args.dask, args.paths)
     if args.json:

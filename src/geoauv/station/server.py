@@ -9,7 +9,8 @@ disarms until re-armed; link loss, pad loss (the page says so) and a quiet page 
 
 Timers, not message arrival, watch both ways (``HEALTH_HZ``): no telemetry for
 ``LINK_LOST_S`` and the link is "lost" (one log line, recorded, sent to the pages); a link
-closed by the vehicle is reopened with back-off. The pages get a status message at
+that closes (the vehicle closed the socket, the serial port failed, the brick stopped
+answering: links.LossReporting) is reopened with back-off. The pages get a status message at
 ``STATUS_HZ`` whatever happens, so a page shows "station lost" on its own timer when they stop.
 
 Access (station/access.py): the server binds 127.0.0.1 unless ``--allow-remote``; every
@@ -30,7 +31,7 @@ import signal
 import time
 from collections import deque
 from collections.abc import Callable
-from dataclasses import asdict
+from dataclasses import fields
 from importlib import resources
 from pathlib import Path
 
@@ -97,7 +98,7 @@ class Station:
         self.profile_path = profile_path
         self.profile = load_profile(profile_path)
         self._wrench: WrenchMap | None = None
-        self._arrivals: deque[float] = deque(maxlen=400)  # telemetry arrival times
+        self._arrivals: deque[float] = deque()  # telemetry arrival times of the last second
         self._rtts: deque[float] = deque(maxlen=100)
         self.closing = asyncio.Event()
 
@@ -114,7 +115,7 @@ class Station:
         while True:
             msg = await self.link.receive()
             if isinstance(msg, p.Event) and msg.code == 0 and hasattr(self.link, "reopen"):
-                self.set_link("lost", "the vehicle closed the connection")
+                self.set_link("lost", self.link.lost_why or "the link closed")
                 await self.reconnect()
                 continue
             self.handle_vehicle(msg)
@@ -159,7 +160,8 @@ class Station:
         self._arrivals.append(self.last_telemetry)
         if self.state["link"] != "up":
             self.set_link("up", "telemetry arriving")
-        orientation = asdict(self.estimator.update(t))
+        estimate = self.estimator.update(t)
+        orientation = {f.name: getattr(estimate, f.name) for f in fields(estimate)}
         rtt = (self.now_ms() - t.echo_ms) % 2**32 if t.echo_ms else None
         rtt = rtt if rtt is not None and rtt < 10000 else None
         if rtt is not None:
@@ -190,8 +192,10 @@ class Station:
     def quality(self) -> dict:
         """Link quality: telemetry rate (Hz, last second), frames, bad, lost, round trip."""
         d = self.link.decoder
-        now = time.monotonic()
-        rate = sum(1 for a in self._arrivals if now - a <= 1.0)
+        arrivals, since = self._arrivals, time.monotonic() - 1.0
+        while arrivals and arrivals[0] < since:
+            arrivals.popleft()
+        rate = len(arrivals)
         rtts = sorted(self._rtts)
         return {"rate_hz": rate, "frames": d.frames, "bad": d.bad, "lost": d.lost,
                 "round_trip_ms": self.state["round_trip_ms"],
