@@ -174,7 +174,7 @@ class _Feedback:
                  wiggles: Array) -> None:
         self.settings, self.truth, self.plan, self.wiggles = settings, truth, plan, wiggles
         self.seen: list[tuple[Array, Array]] = []
-        self.measured: list[tuple[float, Array, Array]] = []
+        self.measured: list[tuple[Array, float, Array, Array]] = []
         self.onboard = None
         if settings.feedback == "onboard":
             sensors = settings.sensors.model(np.random.default_rng(settings.seed + 1))
@@ -189,7 +189,7 @@ class _Feedback:
         """Record what is seen of the state y at time t (nu_dot feeds the accelerometer)."""
         if self.onboard is not None:
             self.onboard.update(t, y, nu_dot)
-            self.measured.append(self.onboard.measurement())
+            self.measured.append((*self.onboard.measurement(), self.onboard.force.copy()))
             self.seen.append(self.onboard.estimate(self.plan.pose(t), self.plan.body_velocity(t)))
             return
         pose, twist = _pose(y), y[7:].copy()
@@ -278,8 +278,8 @@ class Tracker:
 
     ``command(k, t_seen, pose, twist, measured)`` gives the thruster forces (N) of step k
     from what was seen at ``t_seen``: a pose and body twist, and for LQR on onboard feedback
-    the raw measurement (depth m, gyro rates rad/s, specific force m/s^2) the Kalman filter
-    takes.
+    the measurement (attitude R, depth m, gyro rates rad/s, specific force m/s^2) of which
+    the Kalman filter takes the raw readings (depth, rates, force).
     ``powers(u)`` turns forces into whole NXT powers by error diffusion (``quantize``).
     """
 
@@ -322,7 +322,7 @@ class Tracker:
         return twin
 
     def command(self, k: int, t_seen: float, pose: Array, twist: Array,
-                measured: tuple[float, Array, Array] | None = None) -> Array:
+                measured: tuple[Array, float, Array, Array] | None = None) -> Array:
         e = None
         if self.observer is not None:  # LQG: the error from the Kalman filter
             if self.last is not None and k > self.k_last:  # steps missed on a slow link: one
@@ -334,7 +334,7 @@ class Tracker:
                                           prior if j == k - 1 else None,
                                           self.plan.body_velocity(self.t[j])[3:])
             e = self.observer.correct(self.plan.pose(t_seen), self.plan.body_velocity(t_seen),
-                                      *measured)
+                                      *measured[1:])
         u = _command(self.settings, self.model, self.allocator, self.feedforward[k], self.gain,
                      k, self.plan, t_seen, pose, twist, e,
                      None if self.observer is None else self.observer.disturbance)

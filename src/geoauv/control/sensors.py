@@ -210,10 +210,11 @@ class OnboardSensors:
         self.rot = self.rot @ se3.exp(np.r_[0.0, 0.0, 0.0, (omega + correction) * dt])[:3, :3]
         self.omega = omega
 
-    def measurement(self) -> tuple[float, Array, Array]:
-        """(depth m, gyro rates rad/s, specific force m/s^2): the raw readings an observer
-        takes (:class:`geoauv.control.observer.ErrorObserver`)."""
-        return self.depth, self.gyro.copy(), self.force.copy()
+    def measurement(self) -> tuple[Array, float, Array]:
+        """(attitude R, depth m, gyro rates rad/s): the estimator's attitude and the raw
+        readings; with ``force`` (the accelerometer's specific force, m/s^2) the Kalman
+        filter takes depth, rates and force (:class:`geoauv.control.observer.ErrorObserver`)."""
+        return self.rot.copy(), self.depth, self.gyro.copy()
 
     def estimate(self, plan_pose: Array, plan_twist: Array) -> tuple[Array, Array]:
         """(pose 4x4, body twist) the controller sees: attitude, rates, depth and depth rate

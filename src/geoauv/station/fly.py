@@ -97,8 +97,8 @@ def _attitude_depth(station: Station, fallback_depth: float) -> tuple[np.ndarray
 def _seen(station: Station, tracker: Tracker, t: float, rates: TiltRates) -> tuple:
     """What the controller sees now: pose and twist (x, y and the horizontal velocity from
     the plan, open loop; roll and pitch rates from the tilt's filtered derivative, yaw rate
-    from the gyro) and the raw measurement (depth, gyro yaw rate, accelerometer's specific
-    force)."""
+    from the gyro) and the measurement (attitude, depth, gyro yaw rate, accelerometer's
+    specific force)."""
     o = station.state["orientation"]
     plan_pose, plan_twist = tracker.plan.pose(t), tracker.plan.body_velocity(t)
     rot, depth = _attitude_depth(station, float(plan_pose[2, 3]))
@@ -108,12 +108,14 @@ def _seen(station: Station, tracker: Tracker, t: float, rates: TiltRates) -> tup
     twist = np.concatenate((rot.T @ plan_pose[:3, :3] @ plan_twist[:3],
                             [rates.omega[0], rates.omega[1], gyro[2]]))
     force = specific_force_reading(station.state["telemetry"]["accel"])
-    return pose, twist, (depth, gyro, force)
+    return pose, twist, (rot, depth, gyro, force)
 
 
 async def track(station: Station, planned: Planned, settings: FlightSettings) -> tuple:
     """Fly the plan closed loop on live telemetry; return (schedule, samples)."""
-    tracker = Tracker(planned, settings)
+    # the gains take a second or more: built off the event loop, which keeps reading telemetry
+    # (blocked for 0.5 s, the station would call the link lost and disarm)
+    tracker = await asyncio.to_thread(Tracker, planned, settings)
     plan = closed_loop_schedule(tracker, planned)
     samples: list[dict] = []
     start_of_flight = None
