@@ -78,7 +78,17 @@ def test_a_bad_number_anywhere_in_a_vehicle_file_is_one_line(path, bad):
     text = run_bad(lambda d: ["simulate", "--vehicle", str(d / "v.toml"), "--thrust",
                               "0,0,0,0,0,0", "--duration", "1", "--out", str(d / "out")],
                    {"v.toml": vehicle})
-    assert "v.toml" in text and str(path[-1] if isinstance(path[-1], str) else path[-2]) in text
+    assert "v.toml" in text and _key(path) in text and _written(bad) in text
+
+
+def _key(path: tuple) -> str:
+    """The name of the field a path into a TOML document ends in."""
+    return next(k for k in reversed(path) if isinstance(k, str))
+
+
+def _written(value: float) -> str:
+    """How a message writes a bad number of a file: as Python writes it."""
+    return repr(value)
 
 
 def _same_direction(v):
@@ -153,7 +163,7 @@ def test_a_bad_number_anywhere_in_a_mission_file_is_one_line(path, bad, action):
     extra = ["--out", "out"] if action == "run" else []
     text = run_bad(lambda d: ["mission", action, str(d / "m.toml"), *extra],
                    {"m.toml": mission})
-    assert "m.toml" in text
+    assert "m.toml" in text and _key(path) in text and _written(bad) in text
 
 
 BAD_FORMULAS = st.sampled_from([
@@ -202,6 +212,36 @@ def test_a_bad_cell_in_a_thrust_table_names_its_file_line(rows, bad_row, column,
                               "--start", "0,0,3,0,0,0", "--out", "out"],
                    {"u.csv": "\n".join(lines) + "\n"})
     assert f"u.csv: line {file_line}:" in text
+    if "," not in cell:  # (a cell "1,2" makes the row one number too long instead)
+        assert f"{'t' if column == 0 else f'u_{column}'} = " in text  # the column
+
+
+@SETTINGS
+@given(before=st.lists(st.sampled_from(["", "# a comment", "#"]), max_size=4),
+       rows=st.lists(st.sampled_from(["", "# note", "ROW"]), min_size=3, max_size=12),
+       column=st.integers(0, 1), cell=st.sampled_from(["nan", "inf", "x", "", "-inf"]))
+def test_a_bad_cell_in_a_gyro_record_names_its_file_line(before, rows, column, cell):
+    """Comment and blank lines are counted: the line is the file's, as an editor shows it."""
+    lines = [*before, "time_s,rate_deg_s"]
+    data = [k for k, r in enumerate(rows) if r == "ROW"]
+    assume(data)
+    bad, t = data[len(data) // 2], 0
+    for k, r in enumerate(rows):
+        if r != "ROW":
+            lines.append(r)
+            continue
+        cells = [f"{0.01 * t:.2f}", "1.5"]
+        t += 1
+        if k == bad:
+            cells[column] = cell
+            file_line = len(lines) + 1
+        lines.append(",".join(cells))
+    decay = ('[experiment]\nvehicle = "lauv"\n[[record]]\naxis = "yaw"\n'
+             'data = "g.csv"\n')
+    text = run_bad(lambda d: ["identify", "decay", str(d / "d.toml")],
+                   {"d.toml": decay, "g.csv": "\n".join(lines) + "\n"})
+    name = ("time_s", "rate_deg_s")[column]
+    assert f"g.csv: line {file_line}: {name} = {cell!r}" in text
 
 
 NUMBER_OPTIONS = [
@@ -231,7 +271,8 @@ BAD_OPTION_VALUES = st.one_of(
 def test_bad_numbers_on_the_command_line_are_one_line(option, value):
     base, name, _ = option
     assume(not (name == "--seed" and _valid_seed(value)))  # e.g. 0 and 1e9 are good seeds
-    run_bad(lambda d: [*base, f"{name}={value}"], {})
+    text = run_bad(lambda d: [*base, f"{name}={value}"], {})
+    assert name in text and f"'{value}'" in text
 
 
 def _valid_seed(text: str) -> bool:
@@ -263,7 +304,7 @@ def test_bad_vectors_are_one_line_even_when_typed_with_a_leading_minus(option, p
     values[2] = "1"  # a start depth of 1 m below the surface, a small thrust elsewhere
     values[position] = bad
     text = run_bad(lambda d: [*base, name, ",".join(values)], {})
-    assert name in text
+    assert name in text and ",".join(values) in text
 
 
 def test_negative_vectors_work_as_typed(tmp_path, monkeypatch):

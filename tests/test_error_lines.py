@@ -26,6 +26,7 @@ from tests.tomlgen import replaced, to_toml
 LAUV = tomllib.loads((resources.files("geoauv") / "vehicles" / "lauv.toml").read_text())
 MISSION1 = tomllib.loads((resources.files("geoauv") / "missions" / "mission1.toml").read_text())
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples" / "identify"
+TOW = tomllib.loads((EXAMPLES / "lauv-drag-tow.toml").read_text())
 HEADER = "t,u_1,u_2,u_3,u_4,u_5,u_6"
 DECAY = '[experiment]\nvehicle = "lauv"\n[[record]]\naxis = "yaw"\ndata = "g.csv"\n'
 PLAN = ["plan", "--from", "0,0,1,0,0,0", "--to", "1,0,1,0,0,0", "--out", "o"]
@@ -127,12 +128,12 @@ CASES = [
     ("plan: --thrust-margin", [*PLAN, "--thrust-margin", "1"], {},
      ["--thrust-margin", "'1'", "expected a number in [0, 0.99]"]),
     ("plan: --total-time", [*PLAN, "--objective", "energy", "--total-time", "0.5"], {},
-     ["--total-time", "0.5", "need at least"]),
+     ["--total-time", "0.5", "expected at least"]),
     ("plan: --profile", [*PLAN, "--profile", "x"], {}, ["--profile", "'x'", "choose from"]),
     ("obstacles: field", [*PLAN, "--obstacles", "ob.toml"],
      {"ob.toml": '[[obstacle]]\nname = "r"\nkind = "box"\nmin_m = [0, 0, 0]\n'
                  'max_m = [nan, 1, 1]\n'},
-     ["ob.toml", "obstacle[1].max_m", "nan", "expected 3 finite numbers"]),
+     ["ob.toml", "obstacle[1].max_m", "nan", "expected 3 numbers in [-1e+09, 1e+09] (m)"]),
     ("obstacles: missing file", [*PLAN, "--obstacles", "nope.toml"], {},
      ["--obstacles", "nope.toml", "no such file"]),
     # a plan file (plan.toml, as `plan` writes it) through robust
@@ -175,6 +176,9 @@ CASES = [
     ("drag-tow: --friction", ["identify", "drag-tow", str(EXAMPLES / "lauv-drag-tow.toml"),
                               "--friction", "nan"], {},
      ["--friction", "'nan'", "expected a number in [0"]),
+    ("drag-tow: tension", ["identify", "drag-tow", "t.toml"],
+     {"t.toml": toml(replaced(TOW, ("axis", "surge", "trial", 0, "tension", 0), 1e12))},
+     ["t.toml", "axis.surge.trial[0].tension", "1000000000000.0", "<= 1e+09"]),
     ("drag-tow: --drop", ["identify", "drag-tow", str(EXAMPLES / "lauv-drag-tow.toml"),
                           "--drop", "surge:99"], {}, ["--drop", "surge:99", "expected AXIS:N"]),
     ("components: shape", ["identify", "added-mass", "c.toml"],

@@ -121,7 +121,8 @@ def optimum(vehicle: Vehicle, plan: Plan, margin: float = 0.0,
     try:
         sol = opti.solve()
     except RuntimeError as exc:
-        raise PlanError(f"collocation: IPOPT did not converge ({exc})") from None
+        raise PlanError(f"IPOPT did not converge ({exc}): expected a problem it solves; "
+                        "try --method decoupling", source="--method collocation") from None
     duration = float(sol.value(total))
     t = np.linspace(0.0, duration, nodes + 1)
     ys, us = np.array(sol.value(y)).T, np.array(sol.value(u)).T

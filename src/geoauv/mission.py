@@ -163,7 +163,8 @@ def parse_mission(data: dict, file: str) -> Mission:
         raise top.fail("segment", entries if not isinstance(entries, list) else
                        f"{len(entries)} tables", f"1 to {MAX_SEGMENTS} [[segment]] tables")
     segments = tuple(_parse_segment(Reader(e, file, f"segment[{k}].", MissionFileError)
-                                    if isinstance(e, dict) else None, default_profile, k)
+                                    if isinstance(e, dict) else None, default_profile, k,
+                                    file)
                      for k, e in enumerate(entries, start=1))
     mission = Mission(
         name=head.text("name"),
@@ -200,9 +201,10 @@ def _failed(head: Reader) -> tuple[int, ...]:
     return tuple(int(v) for v in values)
 
 
-def _parse_segment(seg: Reader | None, default_profile: str, k: int) -> Segment:
+def _parse_segment(seg: Reader | None, default_profile: str, k: int, file: str) -> Segment:
     if seg is None:
-        raise MissionFileError(f"segment {k}: expected a [[segment]] table")
+        raise MissionFileError(f"field 'segment[{k}]' is not a table: expected a "
+                               "[[segment]] table", source=file)
     twist = _segment_twist(seg)
     duration = seg.number("duration_s", "", rng=DURATION_S)
     spec = seg.text("reparameterization", default_profile)

@@ -335,9 +335,11 @@ def plan_route(vehicle: Vehicle, start: tuple[ArrayLike, ArrayLike],
     began = time.perf_counter()
     profile = profile or ("time-optimal" if objective == "time" else "quintic")
     if profile not in PROFILE_CHOICES:
-        raise InputError(f"--profile {profile}: expected one of {', '.join(PROFILE_CHOICES)}")
+        raise InputError(f"{profile!r}: expected one of {', '.join(PROFILE_CHOICES)}",
+                         source="--profile")
     if not 0.0 <= margin < 1.0:
-        raise InputError(f"--thrust-margin {margin}: expected a share of each limit in [0, 1)")
+        raise InputError(f"{margin}: expected a share of each limit in [0, 1)",
+                         source="--thrust-margin")
     start_pos, start_eul = (np.asarray(v, dtype=float) for v in start)
     goal_pos, goal_eul = (np.asarray(v, dtype=float) for v in goal)
     reduced = vehicle.without_thrusters(failed)
@@ -424,8 +426,7 @@ def _candidates(vehicle: Vehicle, failed: tuple[int, ...], available: set[str],
             routes.append(twists)
     if routes and not routes[0]:
         raise PlanError(f"goal {goal_pos.tolist()} m, {np.degrees(goal_eul).tolist()} deg "
-                        "is the start: expected a goal that differs from the start (--from, "
-                        "--to)")
+                        "is the start: expected a goal that differs from the start")
     if not routes:
         lost = f" (lost thrusters {','.join(map(str, failed))})" if failed else ""
         have = ", ".join(m for m in MOTIONS if m in available) or "none"
@@ -490,8 +491,8 @@ def energy_durations(vehicle: Vehicle, motions: list[KinematicMotion], shortest:
     low = list(shortest)
     total = total_time if total_time is not None else 2.0 * sum(low)
     if total < sum(low):
-        raise PlanError(f"--total-time {total:g} s: the thrust limits need at least "
-                        f"{sum(low):.2f} s for this route")
+        raise PlanError(f"{total:g} s: expected at least {sum(low):.2f} s (what the thrust "
+                        "limits need for this route)", source="--total-time")
 
     def energy(d: Array) -> float:
         return sum(thrust_energy(vehicle, m.with_duration(float(x)), 51, allocator)

@@ -48,8 +48,8 @@ class Reader:
 
     def number(self, key: str, unit: str, positive: bool = False, nonneg: bool = False,
                default: object = ..., rng: Range | None = None) -> float:
-        """A finite number in ``unit`` inside ``rng`` (or positive / >= 0 / any finite);
-        ``default`` (returned as is, e.g. None) when absent."""
+        """A finite number in ``unit`` inside ``rng`` (or positive / >= 0 / any, at most
+        :data:`FIELD_LIMIT` in size); ``default`` (returned as is, e.g. None) when absent."""
         if default is not ... and key not in self.data:
             self.used.add(key)
             return default  # type: ignore[return-value]
@@ -88,10 +88,18 @@ class Reader:
                              f"{allowed}", source=self.file)
 
 
+# The size bound of a field whose reader gives no range of its own: beyond any physical value
+# geoauv reads (1e9 N, kg, m, s, ...), so that 1e300 or 1e12 is refused, not computed with.
+FIELD_LIMIT = 1e9
+
+
 def _range(unit: str, positive: bool, nonneg: bool) -> Range:
+    """[0 <] x <= FIELD_LIMIT, or |x| <= FIELD_LIMIT, in ``unit``."""
     if positive:
-        return Range(unit, 0.0, open_low=True)
-    return Range(unit, 0.0) if nonneg else Range(unit)
+        return Range(unit, 0.0, FIELD_LIMIT, open_low=True)
+    if nonneg:
+        return Range(unit, 0.0, FIELD_LIMIT)
+    return Range(unit, -FIELD_LIMIT, FIELD_LIMIT)
 
 
 def shipped_names(folder: str) -> list[str]:

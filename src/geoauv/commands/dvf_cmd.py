@@ -73,11 +73,11 @@ def scenario(args: argparse.Namespace, vehicle: Vehicle) -> Inputs:
     if args.failed_thrusters is not None:
         failed = parse_indices(args.failed_thrusters, "--failed-thrusters",
                                len(vehicle.thrusters))
-        with attributed("--failed-thrusters"):
+        with attributed(f"--failed-thrusters {args.failed_thrusters}"):
             return thruster_inputs(vehicle, failed)
     actuated = (parse_indices(args.actuated, "--actuated", 6) if args.actuated is not None
                 else [1, 3, 4, 5, 6])
-    with attributed("--actuated"):
+    with attributed(f"--actuated {args.actuated}"):
         return pure_inputs(actuated, vehicle.metric, vehicle.drag)
 
 
@@ -120,7 +120,7 @@ def run_check(args: argparse.Namespace) -> int:
     vehicle = Vehicle.load(args.vehicle)
     inputs = scenario(args, vehicle)
     xi = parse_floats(args.xi, 6, "--xi", Range("m and rad", -1e4, 1e4))
-    with attributed("--xi"):
+    with attributed(f"--xi {args.xi}"):
         result = check_field(inputs, xi, tol=args.tol)
     out = {"vehicle": vehicle.name, "inputs": inputs.label, **result.as_dict()}
     if args.json:

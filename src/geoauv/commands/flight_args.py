@@ -63,7 +63,7 @@ def flight_settings(args: argparse.Namespace, weights: Weights | None = None) ->
     --lqr-scales is given."""
     tolerance = parse_floats(args.tolerance, 2, "--tolerance", TOLERANCE)
     if args.lqr_scales:
-        with attributed("--lqr-scales"):
+        with attributed(f"--lqr-scales {args.lqr_scales}"):
             weights = Weights(*parse_floats(args.lqr_scales, len(Weights.FIELDS),
                                             "--lqr-scales"))
     noise = parse_floats(args.noise, 2, "--noise", NOISE) if args.noise else (0.0, 0.0)

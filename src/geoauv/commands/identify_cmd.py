@@ -250,6 +250,7 @@ def _decay_unit(name: str) -> str:
 
 def run_added_mass(args: argparse.Namespace) -> int:
     parts, fluid = load_components(args.file)
+    other = Vehicle.load(args.compare) if args.compare else None  # checked before the work
     if args.mesh and args.method != "panel":
         raise InputError(f"--mesh {args.mesh}: needs --method panel")
     mesh = None
@@ -258,7 +259,8 @@ def run_added_mass(args: argparse.Namespace) -> int:
 
         with attributed("--mesh"):
             mesh = load_hull_mesh(args.mesh)
-    est = estimate(parts, fluid, method=args.method, mesh=mesh)
+    with attributed(args.file):  # e.g. no wetted component to mesh
+        est = estimate(parts, fluid, method=args.method, mesh=mesh)
     if args.method == "panel" and mesh is None:
         from geoauv.identify.panel import overlaps
 
@@ -266,7 +268,6 @@ def run_added_mass(args: argparse.Namespace) -> int:
             sys.stderr.write(f"geoauv: note: wetted components {a!r} and {b!r} overlap: "
                              "panels inside the union make the panel result approximate\n")
     props = est.properties
-    other = Vehicle.load(args.compare) if args.compare else None
     data = {
         "file": args.file, "mass_kg": props.mass, "volume_m3": props.volume,
         "weight_N": props.weight, "buoyancy_N": props.buoyancy,
@@ -321,6 +322,8 @@ def run_vehicle(args: argparse.Namespace) -> int:
         raise InputError(f"--out {args.out}: is a folder: expected a vehicle file name")
     if target.suffix != ".toml":
         raise InputError(f"--out {args.out}: expected a .toml file name")
+    OutputFile(target, "--out")  # where it cannot be written, refused before the work
+    figures = OutputFolder(args.figures, "--figures") if args.figures else None
     result = identify_project(args.file, tuple(args.drop))
     code = checks_verdict(result.checks, args.accept)
     if code:
@@ -340,10 +343,10 @@ def run_vehicle(args: argparse.Namespace) -> int:
         partial.unlink()
         raise
     partial.replace(target)
-    if args.figures:
+    if figures is not None:
         from geoauv.identify.figures import plot_decay, plot_tow
 
-        with OutputFolder(args.figures, "--figures") as folder:
+        with figures as folder:
             if result.tow:
                 plot_tow(result.tow, folder / "tow.png", accepted=args.accept)
             if result.decay:

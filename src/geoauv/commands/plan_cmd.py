@@ -97,18 +97,19 @@ def run(args: argparse.Namespace) -> int:
     failed = tuple(parse_indices(args.failed_thrusters, "--failed-thrusters",
                                  len(vehicle.thrusters))) if (
         args.failed_thrusters is not None) else ()
-    with attributed("--failed-thrusters"):
+    with attributed(f"--failed-thrusters {args.failed_thrusters}"):
         vehicle.without_thrusters(failed)  # at least one thruster left
     check_continuous(args)
     margin = args.thrust_margin
     if margin is None:  # feedback needs room: 0.2 when a controller flies the plan
         margin = 0.2 if args.rate > 0 and args.control != "open" else 0.0
-    routed = plan_route(vehicle, (start[:3], np.radians(start[3:])),
-                        (goal[:3], np.radians(goal[3:])), failed, args.objective,
-                        args.total_time, args.segment_duration, vehicle_ref=_vehicle_ref(
-                            args.vehicle), profile=args.profile, margin=margin,
-                        obstacles=load_obstacles(args.obstacles) if args.obstacles else
-                        SURFACE_ONLY)
+    obstacles = load_obstacles(args.obstacles) if args.obstacles else SURFACE_ONLY
+    with attributed(f"--from {args.start} --to {args.goal}"):  # an unreachable goal
+        routed = plan_route(vehicle, (start[:3], np.radians(start[3:])),
+                            (goal[:3], np.radians(goal[3:])), failed, args.objective,
+                            args.total_time, args.segment_duration,
+                            vehicle_ref=_vehicle_ref(args.vehicle), profile=args.profile,
+                            margin=margin, obstacles=obstacles)
     if args.method == "collocation":
         return _collocation(routed, vehicle.without_thrusters(failed), args, output)
     extra = {"planning_s": routed.planning_s, "method": args.method,

@@ -76,8 +76,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     if args.feedback == "onboard" and args.control == "open":
-        raise InputError("--feedback onboard: needs --control lqr or pd (open loop uses no "
-                         "feedback)")
+        raise InputError(f"--feedback onboard with --control {args.control}: expected "
+                         "--control lqr or pd (open loop uses no feedback)")
     out = OutputFolder(args.out)  # checked now, written only when the run succeeded
     pos, att = parse_floats(args.tolerance, 2, "--tolerance", TOLERANCE)
     uncertainty: Uncertainty

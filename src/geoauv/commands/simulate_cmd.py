@@ -136,12 +136,12 @@ def run(args: argparse.Namespace) -> int:
     vehicle = Vehicle.load(args.vehicle)
     start = parse_pose(args.start, "--start")
     velocity = parse_floats(args.velocity, 6, "--velocity", SPEED)
-    with attributed("--duration/--sample-rate"):
+    with attributed(f"--duration {args.duration:g} --sample-rate {args.sample_rate:g}"):
         check_run(args.duration, args.rtol, args.sample_rate)
     n, limits = len(vehicle.thrusters), thruster_ranges(vehicle)
     if args.thrust is not None:
         thrust = np.array(parse_floats(args.thrust, n, "--thrust"))
-        _check_thrusts(list(thrust), limits, "--thrust: u")
+        _check_thrusts(list(thrust), limits, f"--thrust {args.thrust}: u")
     else:
         thrust = read_thrust_table(args.thrust_table, n, limits)
     clock = time.perf_counter()

@@ -243,7 +243,8 @@ def fit_decay(exp: DecayExperiment) -> DecayFit:
     axes = sorted({r.axis for r in exp.records})
     yaw = [k for k, r in enumerate(exp.records) if r.axis == 2]
     if exp.fit_buoyancy_offset and not any(r.axis < 2 for r in exp.records):
-        raise DataFileError(f"{exp.file}: fit_buoyancy_offset needs a roll or pitch record")
+        raise DataFileError(f"{exp.file}: field 'experiment.fit_buoyancy_offset' = true: "
+                            "expected a roll or pitch record beside it (or false)")
     names = [f"D{4 + k}" for k in axes] + (["z_B"] if exp.fit_buoyancy_offset else [])
     names += [f"r0[{k}]" for k in yaw]
     names += [f"bias[{k}]" for k in range(len(exp.records))] if exp.fit_gyro_bias else []

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from geoauv.errors import DataFileError, GeoauvError
+from geoauv.errors import DataFileError, GeoauvError, InputError, attributed
 from geoauv.identify.checks import Check
 from geoauv.identify.components import Estimate, estimate, load_components
 from geoauv.identify.decay import DecayFit, ballasted, fit_decay, load_decay
@@ -77,21 +77,29 @@ def identify_project(path: str | Path, drop: tuple[str, ...] = ()) -> Identified
     name = head.text("name")
     description = head.text("description", "identified by geoauv identify vehicle")
     parts, fluid = load_components(files["components"])
+    tow_file = load_tow(files["drag_tow"]) if "drag_tow" in files else None
+    if drop and tow_file is None:
+        raise InputError(f"--drop {drop[0]}: {path} has no drag-tow file (sources.drag_tow): "
+                         "expected no --drop")
+    drops = parse_drops(list(drop), tow_file) if tow_file else frozenset()  # before the work
     method = src.text("added_mass_method", "strip")
     if method not in ("strip", "panel"):
         raise src.fail("added_mass_method", method, '"strip" or "panel"')
-    est = estimate(parts, fluid, method=method)
     dims = (head.vector("dimensions_m", 3, "", rng=SIZE_M) if head.has("dimensions_m")
             else _bounding_box(parts))
     for reader in (top, head, src):
         reader.finish()
+    if "decay" in files:  # a bad decay file is refused before the work, not after it
+        load_decay(files["decay"], base)
+    with attributed(str(files["components"])):  # e.g. no wetted component to mesh
+        est = estimate(parts, fluid, method=method)
     drag, sigma = np.array(base.drag, dtype=float), np.full(6, np.nan)
     vehicle = vehicle_from_estimate(est, name, description, f"geoauv identify vehicle {path}",
                                     base.thrusters, drag, dims)
     tow = ()
-    if "drag_tow" in files:
-        experiment = with_axis_inertia(load_tow(files["drag_tow"]), ballasted(vehicle))
-        tow = analyse(experiment, parse_drops(list(drop), experiment))
+    if tow_file is not None:
+        experiment = with_axis_inertia(tow_file, ballasted(vehicle))
+        tow = analyse(experiment, drops)
         for result in tow:
             drag[AXIS_INDEX[result.axis]] = result.drag
             sigma[AXIS_INDEX[result.axis]] = result.sigma

@@ -142,6 +142,9 @@ def _run_dask(job: Job, parts: list[list[int]], address: str, workers: int,
             client = Client(address, timeout=10)
     except OSError as exc:
         raise InputError(f"--dask {address}: cannot reach the scheduler: {exc}") from None
+    except ValueError as exc:  # e.g. an unknown address scheme
+        raise InputError(f"--dask {address}: {exc}: expected local or a scheduler address "
+                         "tcp://HOST:PORT") from None
     try:
         futures = client.map(run_chunk, [job] * len(parts), parts, pure=False)
         return _collect(dask_completed(futures), progress)

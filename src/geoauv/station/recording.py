@@ -227,7 +227,8 @@ def export_csv(path: str | Path, folder: str | Path, salvage: bool = False) -> l
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise InputError(f"--out {folder}: cannot create the folder: {exc.strerror}") from None
+        raise InputError(f"--out {folder}: cannot create the folder ({exc.strerror}): "
+                         "expected a folder path you can write to") from None
     start = min(items[0][0] for items in rows.values())
     written = []
     for topic, items in rows.items():
