@@ -438,7 +438,8 @@ def _spoiled(command: str, argv: list[str], option: str, kind, folder: Path) -> 
             option,))
     if kind == "window":
         value = random.choice([vec(2), "2,1", "5,5", "0,1e9", "-1,0.5"])
-        argv = [*argv[:2], "--from-log", str(RECORDING), "--window", value]
+        argv = [*argv[:2], "--from-log", str(RECORDING), "--vehicle", "lauv", "--window",
+                value]
         return Case(argv, names=(option, value), timeout=180)
     if kind == "mesh":
         path = bad_file(random.choice(["missing", "binary", "empty", "folder"]), folder,
@@ -456,7 +457,7 @@ def _spoiled(command: str, argv: list[str], option: str, kind, folder: Path) -> 
             note = random.choice(BAD_FILE_KINDS)
             path, names = bad_file(note, folder, "x.mcap"), ("x.mcap",)
         if option == "--from-log":
-            out = [*argv[:2], "--from-log", path, "--window", "0,1"]
+            out = [*argv[:2], "--from-log", path, "--vehicle", "lauv", "--window", "0,1"]
             return Case(out, names=names, note=note)
         out = list(argv)
         out[1 if out[0] == "replay" else 2] = path

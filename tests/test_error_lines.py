@@ -269,3 +269,9 @@ def test_a_source_is_attached_once_and_survives_pickling():
     assert str(caught.value) == "f.toml: field 'a' = 1: expected 2"
     copy = pickle.loads(pickle.dumps(caught.value))
     assert str(copy) == str(caught.value) and copy.source == "f.toml"
+    from geoauv.planner import Unreachable  # a subclass with other arguments
+
+    error = Unreachable("no route", None)
+    error.source = "--to 1,0,1,0,0,0"
+    copy = pickle.loads(pickle.dumps(error))
+    assert type(copy) is Unreachable and str(copy) == str(error) and copy.nearest is None

@@ -33,8 +33,16 @@ class GeoauvError(Exception):
     def __str__(self) -> str:
         return f"{self.source}: {self.message}" if self.source else self.message
 
-    def __reduce__(self):  # keeps the source across processes (robust workers, Dask)
-        return type(self), (self.message, self.source)
+    def __reduce__(self):  # keeps the source (and a subclass's own fields) across processes
+        return _rebuilt, (type(self), self.args, self.__dict__)
+
+
+def _rebuilt(cls: type[GeoauvError], args: tuple, state: dict) -> GeoauvError:
+    """Unpickle without calling ``__init__`` (subclasses may take other arguments)."""
+    exc = cls.__new__(cls)
+    exc.args = args
+    exc.__dict__.update(state)
+    return exc
 
 
 @contextmanager
