@@ -211,7 +211,8 @@ def damaged_recording(folder: Path) -> str:
 
 # -- the commands: valid arguments and the kind of every option ------------------------------
 
-FLIGHT = {"--rate": "num", "--latency": "num", "--seed": "num", "--rtol": "num",
+FLIGHT = {"--rate": "num", "--latency": "num", "--jitter": "num", "--seed": "num",
+          "--rtol": "num",
           "--sample-rate": "num", "--tolerance": ("vec", 2), "--noise": ("vec", 2),
           "--lqr-scales": ("vec", 6), "--control": "choice", "--feedback": "choice",
           "--imu": "choice", "--truth": "vehicle", "--rate 0": "continuous"}
@@ -245,6 +246,7 @@ COMMANDS: dict[str, tuple[list[str], dict]] = {
                {"--samples": "num", "--uncertainty": "uncertainty", "--from-identified":
                 "vehicle", "--vehicle": "vehicle", "--truth": "vehicle", "--control":
                 "choice", "--feedback": "choice", "--rate": "num", "--latency": "num",
+                "--jitter": "num", "--noise": ("vec", 2),
                 "--tolerance": ("vec", 2), "--seed": "num", "--workers": "num",
                 "--paths": "num", "--dask": "dask", "@mission": "mission-pos",
                 "--out": "out"}),

@@ -178,5 +178,5 @@ def test_catalogue_in_docs_is_current():
 def test_cli_all_thrusters_failed_is_one_line():
     proc = run_cli("dvf", "--failed-thrusters", "1,2,3,4,5,6")
     assert proc.returncode == 2
-    assert "--failed-thrusters: failed thrusters = [1, 2, 3, 4, 5, 6]: expected at most 5" in (
-        proc.stderr)
+    assert ("--failed-thrusters 1,2,3,4,5,6: failed thrusters = [1, 2, 3, 4, 5, 6]: expected "
+            "at most 5") in proc.stderr
