@@ -27,6 +27,7 @@ Also saves a screenshot of the page to docs/figures/station.png.
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import time
 
@@ -86,6 +87,7 @@ def main() -> None:
         if isinstance(msg, p.Maneuver):
             arrivals[msg.sent_ms] = time.time() * 1000.0
 
+    load_before = os.getloadavg()
     system = start_system(on_frame)
     station = system.station
     driver = chromium()
@@ -119,6 +121,8 @@ def main() -> None:
           f"{'on' if page['antialias'] else 'off'})")
     print(f"  link: {quality['rate_hz']} Hz telemetry, {quality['frames']} frames, "
           f"{quality['bad']} bad, {quality['lost']} lost; armed {rearmed} times (Start)")
+    print(f"  machine load (1-minute average, {os.cpu_count()} cores): {load_before[0]:.1f} "
+          f"before, {os.getloadavg()[0]:.1f} after; {time.strftime('%H:%M UTC', time.gmtime())}")
 
 
 if __name__ == "__main__":
