@@ -2,6 +2,8 @@
 
 Run: ``make bench`` or ``.venv/bin/python benchmarks/bench_station.py [--seconds 60]``
 (needs Debian's chromium and chromium-driver). Everything runs on this machine, one clock:
+the station and the virtual LAUV as threads of one Python process (``--vehicle process``: the
+vehicle in a process of its own, as ``geoauv vehicle-sim`` runs it), headless Chromium.
 
 * command: from the page reading the (fake, W3C-standard) gamepad and sending its maneuver
   (the page's clock, performance.timeOrigin + now) to the Maneuver frame decoded at the
@@ -13,12 +15,12 @@ Run: ``make bench`` or ``.venv/bin/python benchmarks/bench_station.py [--seconds
   the instruments and the browser has laid out and painted that frame (a task queued in the
   frame, run after it; compositing to the screen is not counted); one sample per frame, the
   newest message shown;
-* 3-D drawn: to the end of the 3-D view's draw call in its worker (the pose posted by that
-  frame); one sample per 3-D frame.
+* 3-D drawn: to the end of the draw calls of the page's drawing worker (3-D view and
+  instruments) for the pose that frame posted; one sample per worker frame.
 
 The page sends commands at ?rate=100 (100 Hz); telemetry is 100 Hz; the instruments and the
-3-D view draw at their default 30 frames a second at most (``--fps``), the 3-D view in a Web
-Worker (``--view page``: on the page's main thread, as before). The pad arms the station
+3-D view draw at their default 30 frames a second at most (``--fps``), in the page's drawing
+worker (``--view page``: on the page's main thread, as before). The pad arms the station
 (Start; again whenever it was disarmed, as a starved page timer or link on a loaded machine
 disarms it: counted) and toggles D-pad East.
 Also saves a screenshot of the page to docs/figures/station.png.
@@ -27,6 +29,8 @@ Also saves a screenshot of the page to docs/figures/station.png.
 from __future__ import annotations
 
 import argparse
+import asyncio
+import multiprocessing
 import os
 import statistics
 import time
@@ -34,7 +38,10 @@ import time
 import numpy as np
 
 from geoauv.station import protocol as p
-from geoauv.station.headless import chromium, start_system
+from geoauv.station.headless import chromium, start_station, start_system
+from geoauv.station.maneuvers import load_map
+from geoauv.station.virtual import VirtualVehicle, serve
+from geoauv.vehicle import Vehicle
 
 PAD = """
 const pad = {id: 'bench pad', index: 0, connected: true, mapping: 'standard', timestamp: 0,
@@ -65,6 +72,54 @@ return {received: g.telemetryLatency, drawn: g.drawnLatency, drawn3d: g.view.dra
         renderer: g.view.renderer, antialias: g.view.antialias};"""
 
 
+def _vehicle_process(conn) -> None:
+    """The virtual LAUV in a process of its own, as ``geoauv vehicle-sim`` runs it: sends its
+    port, then, when told to stop, the arrival times (time.time(), ms) of the Maneuver frames
+    by their ``sent_ms``."""
+    arrivals: dict[int, float] = {}
+
+    def on_frame(seq: int, msg: p.Message) -> None:
+        if isinstance(msg, p.Maneuver):
+            arrivals[msg.sent_ms] = time.time() * 1000.0
+
+    async def run() -> None:
+        vehicle = Vehicle.load("lauv")
+        sim = VirtualVehicle(vehicle, load_map(vehicle=vehicle))
+        server = asyncio.ensure_future(serve(sim, "127.0.0.1", 0, conn.send, on_frame))
+        await asyncio.to_thread(conn.recv)
+        server.cancel()
+        conn.send(arrivals)
+
+    asyncio.run(run())
+
+
+def _start(vehicle_process: bool):
+    """The station (a thread here) and the virtual LAUV (its own process, or a thread here);
+    the station, its page's URL and a function giving the Maneuver arrivals at the end."""
+    if not vehicle_process:
+        arrivals: dict[int, float] = {}
+
+        def on_frame(seq: int, msg: p.Message) -> None:
+            if isinstance(msg, p.Maneuver):
+                arrivals[msg.sent_ms] = time.time() * 1000.0
+
+        system = start_system(on_frame)
+        return system.station, system.url, lambda: arrivals
+    ours, theirs = multiprocessing.get_context("fork").Pipe()  # forked before any thread
+    child = multiprocessing.get_context("fork").Process(target=_vehicle_process,
+                                                        args=(theirs,), daemon=True)
+    child.start()
+    port = ours.recv()
+    vehicle = Vehicle.load("lauv")
+    station, url = start_station(port, vehicle, load_map(vehicle=vehicle))
+
+    def collect() -> dict[int, float]:
+        ours.send("stop")
+        return ours.recv()
+
+    return station, url, collect
+
+
 def _stats(label: str, values: list[float]) -> None:
     a = np.array(values)
     print(f"  {label:<44} median {statistics.median(a):6.2f} ms, 99th percentile "
@@ -79,20 +134,17 @@ def main() -> None:
     parser.add_argument("--view", choices=("worker", "page"), default="worker",
                         help="where the 3-D view draws: its Web Worker (default) or the "
                         "page's main thread")
+    parser.add_argument("--vehicle", choices=("thread", "process"), default="thread",
+                        help="the virtual LAUV as a thread of the station's process (default, "
+                        "as in earlier figures) or in a process of its own (as vehicle-sim "
+                        "runs it)")
     parser.add_argument("--no-screenshot", action="store_true")
     args = parser.parse_args()
-    arrivals: dict[int, float] = {}
-
-    def on_frame(seq: int, msg: p.Message) -> None:
-        if isinstance(msg, p.Maneuver):
-            arrivals[msg.sent_ms] = time.time() * 1000.0
-
     load_before = os.getloadavg()
-    system = start_system(on_frame)
-    station = system.station
+    station, url, collect = _start(args.vehicle == "process")
     driver = chromium()
     try:
-        driver.get(system.url + f"&rate=100&fps={args.fps}&view={args.view}")  # has ?token=
+        driver.get(url + f"&rate=100&fps={args.fps}&view={args.view}")  # has ?token=
         while not driver.execute_script("return !!window.geoauv.snapshot"):
             time.sleep(0.1)
         driver.execute_script(PAD + START)
@@ -108,10 +160,11 @@ def main() -> None:
             driver.save_screenshot("docs/figures/station.png")
     finally:
         driver.quit()
+    arrivals = collect()
     commands = [arrivals[k] - t for k, t in list(station.page_times.items()) if k in arrivals]
     print(f"station latency over {args.seconds:g} s (page commands asked at 100 Hz, telemetry "
           f"100 Hz, instruments and 3-D view at {args.fps} fps at most; "
-          f"{station.commands} commands forwarded):")
+          f"{station.commands} commands forwarded; the vehicle in a {args.vehicle}):")
     _stats("command: page gamepad read -> vehicle frame", commands)
     _stats("telemetry: station frame -> page received", page["received"])
     _stats("telemetry: station frame -> page drawn", page["drawn"])

@@ -68,15 +68,23 @@ def start_system(on_frame: Callable[[int, p.Message], None] | None = None) -> Sy
     vehicle = Vehicle.load("lauv")
     table = load_map(vehicle=vehicle)
     sim = VirtualVehicle(vehicle, table)
-    ports, urls = [], []
+    ports: list[int] = []
     loop = _loop_thread()
     task = asyncio.run_coroutine_threadsafe(serve(sim, "127.0.0.1", 0, ports.append, on_frame),
                                             loop)
     _wait_for(ports)
-    station = Station(open_link(f"tcp://127.0.0.1:{ports[0]}"), vehicle, table)
+    station, url = start_station(ports[0], vehicle, table)
+    return System(sim, station, table, url, ports[0], loop, task, on_frame)
+
+
+def start_station(vehicle_port: int, vehicle: Vehicle, table: ManeuverMap) -> tuple[Station, str]:
+    """A station in its own thread, linked to the virtual LAUV on ``vehicle_port``; it and the
+    page's URL (with the token)."""
+    urls: list[str] = []
+    station = Station(open_link(f"tcp://127.0.0.1:{vehicle_port}"), vehicle, table)
     _in_thread(lambda: run_station(station, "127.0.0.1", 0, urls.append))
     _wait_for(urls)
-    return System(sim, station, table, urls[0], ports[0], loop, task, on_frame)
+    return station, urls[0]
 
 
 def chromium():
