@@ -22,6 +22,7 @@ and the time-optimal profiles of :mod:`geoauv.topp` use.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 import sympy as sp
@@ -203,12 +204,21 @@ class MotionForce:
         self._angle = angle
         self._axis = se3.hat3(xi[3:] / angle) if angle > 0 else np.zeros((3, 3))
         self._down0 = motion.start[2, :3]
-        self.pieces = None if core.reference_only() else core.profile_pieces(motion.profile)
+
+    @cached_property
+    def pieces(self) -> tuple[Array, Array] | None:
+        """The profile's pieces for the compiled core (None: the Python reference), made on
+        first use (the time scaling needs only the constant parts and P)."""
+        return None if core.reference_only() else core.profile_pieces(self.motion.profile)
+
+    @cached_property
+    def packed(self) -> Array:
+        """The motion as the compiled core reads it (:func:`geoauv.simulate_core.pack_motion`)."""
+        vehicle, motion = self.vehicle, self.motion
         arm = (vehicle.weight * np.asarray(vehicle.center_of_gravity)
                - vehicle.buoyancy * np.asarray(vehicle.center_of_buoyancy))
-        self.packed = core.pack_motion(motion.duration, xi, motion.start, self.g_xi,
-                                       self.g_nabla, self.drag,
-                                       vehicle.weight - vehicle.buoyancy, arm)
+        return core.pack_motion(motion.duration, motion.twist, motion.start, self.g_xi,
+                                self.g_nabla, self.drag, vehicle.weight - vehicle.buoyancy, arm)
 
     def __call__(self, t: float) -> Array:
         if self.pieces is None:

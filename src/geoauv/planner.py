@@ -369,19 +369,8 @@ def plan_route(vehicle: Vehicle, start: tuple[ArrayLike, ArrayLike],
     routes = _candidates(vehicle, failed, available, (start_pos, start_eul),
                          (goal_pos, goal_eul), translations, _transits(vehicle, obstacles),
                          _detours(vehicle, obstacles))
-    flyable, first_problem = [], ""
-    for twists in routes:
-        motions = _motions(twists, start_pose)
-        timed = [timer(m) for m in motions]
-        problem = next((f"the motion '{m.name}' cannot be flown: {t.problem}"
-                        for m, t in zip(motions, timed, strict=True) if t.problem), "")
-        if problem:
-            first_problem = first_problem or problem
-        else:
-            flyable.append((sum(t.duration for t in timed), motions, timed))
-    if not flyable:
-        raise Unreachable(first_problem, None)
-    motions, timed = _clear_of(flyable, vehicle, obstacles)
+    motions, timed = _fastest_clear([_motions(t, start_pose) for t in routes], timer,
+                                    vehicle, obstacles)
     if objective == "energy":
         durations = energy_durations(reduced, [m.with_profile(t.profile).with_duration(1.0)
                                                for m, t in zip(motions, timed, strict=True)],
@@ -491,19 +480,39 @@ def _detours(vehicle: Vehicle, obstacles: Obstacles) -> list[tuple[Array, ...]]:
     return out
 
 
-def _clear_of(flyable: list, vehicle: Vehicle, obstacles: Obstacles) -> tuple[list, list]:
-    """The fastest flyable candidate that keeps its clearance; else Unreachable naming what
-    is in the way of the fastest."""
-    flyable.sort(key=lambda c: c[0])
-    first = None
-    for _, motions, timed in flyable:
-        timed_motions = [m.with_profile(t.profile).with_duration(t.duration)
-                         for m, t in zip(motions, timed, strict=True)]
-        hit = first_collision(Plan(tuple(timed_motions)), vehicle.dimensions, obstacles)
+def _fastest_clear(candidates: list[list[KinematicMotion]], timer: _Timer, vehicle: Vehicle,
+                   obstacles: Obstacles) -> tuple[list, list[Timed]]:
+    """The fastest candidate that can be flown and keeps its clearance (branch and bound: a
+    candidate is dropped as soon as its first motions take longer than the best so far).
+    Unreachable when none is left: the first motion that cannot be flown, or, when every
+    flyable candidate meets an obstacle, what is in the way of the fastest."""
+    best, best_total, first_problem, hit_first = None, np.inf, "", (np.inf, None)
+    for motions in candidates:
+        timed, total = [], 0.0
+        for motion in motions:
+            timed.append(timer(motion))
+            total += timed[-1].duration
+            if timed[-1].problem or total >= best_total:
+                break
+        if timed[-1].problem:
+            first_problem = first_problem or (f"the motion '{motions[len(timed) - 1].name}' "
+                                              f"cannot be flown: {timed[-1].problem}")
+            continue
+        if total >= best_total:
+            continue
+        flown = [m.with_profile(t.profile).with_duration(t.duration)
+                 for m, t in zip(motions, timed, strict=True)]
+        hit = first_collision(Plan(tuple(flown)), vehicle.dimensions, obstacles)
         if hit is None:
-            return motions, timed
-        first = first or hit
-    raise Unreachable(f"every candidate route meets an obstacle; the fastest: {first}", None)
+            best, best_total = (motions, timed), total
+        elif total < hit_first[0]:
+            hit_first = (total, hit)
+    if best is not None:
+        return best
+    if hit_first[1] is not None:
+        raise Unreachable("every candidate route meets an obstacle; the fastest: "
+                          f"{hit_first[1]}", None)
+    raise Unreachable(first_problem, None)
 
 
 def _motions(twists: list[Array], start: Array) -> list[KinematicMotion]:
