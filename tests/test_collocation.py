@@ -8,6 +8,10 @@ thruster's limit added up (no attitude can push harder). Its thrust table, flown
 in the real integrator (DOP853, not the collocation's polynomials), must end at the goal.
 """
 
+import json
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
@@ -35,3 +39,17 @@ def test_the_optimum_of_a_surge_converges_between_the_bounds(lauv):
     assert np.all(best.u <= high + 1e-6) and np.all(best.u >= low - 1e-6)
     assert best.end_error_m < 5e-3
     assert best.t[-1] == pytest.approx(best.duration)
+
+
+def test_cli_collocation_writes_the_optimum_and_its_summary(tmp_path):
+    out = tmp_path / "optimum"
+    run = subprocess.run([sys.executable, "-m", "geoauv", "plan", "--from", "0,0,1,0,0,0",
+                          "--to", "0.5,0,1,0,0,0", "--method", "collocation", "--out", str(out)],
+                         capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr
+    info = json.loads((out / "summary.json").read_text())
+    assert info["method"] == "collocation" and info["ipopt_status"] == "Solve_Succeeded"
+    assert info["duration_s"] < info["decoupling_route_s"] and info["nodes"] == 41
+    assert info["open_loop_end_error_m"] < 0.01
+    rows = np.loadtxt(out / "optimum.csv", delimiter=",", skiprows=1)
+    assert rows.shape == (41, 1 + 13 + 6) and rows[-1, 0] == pytest.approx(info["duration_s"])

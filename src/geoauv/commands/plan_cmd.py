@@ -64,8 +64,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--method", choices=("decoupling", "collocation"), default="decoupling",
                    help="decoupling: routes of kinematic motions, written as a mission and "
                    "flown (default); collocation: the least-time trajectory of the full "
-                   "dynamics (CasADi + IPOPT, warm-started from the decoupling route), written "
-                   "as DIR/optimum.csv and flown open loop from its thrust table")
+                   "dynamics (Radau collocation, CasADi + IPOPT, warm-started from the "
+                   "decoupling route), written as DIR/optimum.csv (thrust held on each "
+                   "interval) and flown open loop from its thrust table")
     p.add_argument("--segment-duration", type=number(DURATION_S), default=30.0, metavar="S",
                    help="fixed duration per motion of the comparison plan (default 30 s)")
     p.add_argument("--rtol", type=number(RTOL), default=DEFAULT_RTOL,
@@ -154,7 +155,8 @@ def _collocation(routed: PlannedRoute, vehicle: Vehicle, args: argparse.Namespac
     info = {"method": "collocation", "planning_s": planning, "profile": "collocation",
             "thrust_margin": routed.margin, "duration_s": best.duration,
             "decoupling_route_s": routed.total, "ipopt_status": best.solver_status,
-            "open_loop_end_error_m": best.end_error_m, "nodes": len(best.t)}
+            "ipopt_iterations": best.iterations, "open_loop_end_error_m": best.end_error_m,
+            "nodes": len(best.t)}
     with output as stage:
         write_table(stage / "optimum.csv", ["t"] + names + [
             f"u_{k}" for k in range(1, best.u.shape[1] + 1)],
