@@ -211,7 +211,8 @@ def damaged_recording(folder: Path) -> str:
 
 # -- the commands: valid arguments and the kind of every option ------------------------------
 
-FLIGHT = {"--rate": "num", "--latency": "num", "--seed": "num", "--rtol": "num",
+FLIGHT = {"--rate": "num", "--latency": "num", "--jitter": "num", "--seed": "num",
+          "--rtol": "num",
           "--sample-rate": "num", "--tolerance": ("vec", 2), "--noise": ("vec", 2),
           "--lqr-scales": ("vec", 6), "--control": "choice", "--feedback": "choice",
           "--imu": "choice", "--truth": "vehicle", "--rate 0": "continuous"}
@@ -245,16 +246,17 @@ COMMANDS: dict[str, tuple[list[str], dict]] = {
                {"--samples": "num", "--uncertainty": "uncertainty", "--from-identified":
                 "vehicle", "--vehicle": "vehicle", "--truth": "vehicle", "--control":
                 "choice", "--feedback": "choice", "--rate": "num", "--latency": "num",
+                "--jitter": "num", "--noise": ("vec", 2),
                 "--tolerance": ("vec", 2), "--seed": "num", "--workers": "num",
                 "--paths": "num", "--dask": "dask", "@mission": "mission-pos",
                 "--out": "out"}),
-    "identify drag-tow": (["identify", "drag-tow", "@ident"],
+    "identify drag-tow": (["identify", "drag-tow", "@ident", "--vehicle",
+                           str(EXAMPLES / "lauv-truth.toml")],
                           {"@ident": "lauv-drag-tow.toml", "--friction": "num",
                            "--model": "choice", "--drop": "drop", "--vehicle": "vehicle"}),
     "identify decay": (["identify", "decay", "@ident"],
                        {"@ident": "lauv-decay.toml", "@csv": "decay-csv",
-                        "--from-log": "mcap", "--window": "window",
-                        "--vehicle": "vehicle"}),
+                        "--from-log": "mcap", "--window": "window"}),
     "identify added-mass": (["identify", "added-mass", "@ident"],
                             {"@ident": "lauv-components.toml", "--compare": "vehicle",
                              "--method": "choice", "--mesh": "mesh"}),
@@ -438,7 +440,8 @@ def _spoiled(command: str, argv: list[str], option: str, kind, folder: Path) -> 
             option,))
     if kind == "window":
         value = random.choice([vec(2), "2,1", "5,5", "0,1e9", "-1,0.5"])
-        argv = [*argv[:2], "--from-log", str(RECORDING), "--window", value]
+        argv = [*argv[:2], "--from-log", str(RECORDING), "--vehicle", "lauv", "--window",
+                value]
         return Case(argv, names=(option, value), timeout=180)
     if kind == "mesh":
         path = bad_file(random.choice(["missing", "binary", "empty", "folder"]), folder,
@@ -456,7 +459,7 @@ def _spoiled(command: str, argv: list[str], option: str, kind, folder: Path) -> 
             note = random.choice(BAD_FILE_KINDS)
             path, names = bad_file(note, folder, "x.mcap"), ("x.mcap",)
         if option == "--from-log":
-            out = [*argv[:2], "--from-log", path, "--window", "0,1"]
+            out = [*argv[:2], "--from-log", path, "--vehicle", "lauv", "--window", "0,1"]
             return Case(out, names=names, note=note)
         out = list(argv)
         out[1 if out[0] == "replay" else 2] = path
