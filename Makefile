@@ -13,7 +13,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/geoauv mission run mission3 --truth lauv-as-built --rate 20 --control lqr --lqr-scales 0.01,1,0.05,5,0.1,10 --compare-open --out runs/mission3
+	$(BIN)/geoauv mission run mission3 --truth lauv-as-built --rate 20 --control lqr --compare-open --out runs/mission3
 	@echo "figures: runs/mission3/{flown,tracking_error,thrust_split,thrust,velocity_position,pose,tracking,path3d}.png"
 
 test: $(STAMP)

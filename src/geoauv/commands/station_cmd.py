@@ -311,9 +311,9 @@ def run_fly(args: argparse.Namespace) -> int:
 def _fly(args: argparse.Namespace, folder: Path) -> int:
     import json
 
-    from geoauv.control.flight import FlightSettings
+    from geoauv.control.flight import FlightSettings, Tracker
     from geoauv.runner import plan_mission_ref
-    from geoauv.station.fly import compare, schedule, stream, track
+    from geoauv.station.fly import closed_loop_schedule, compare, schedule, stream, track
     from geoauv.station.server import run_station
 
     host, port, _ = http_access(args)
@@ -327,6 +327,10 @@ def _fly(args: argparse.Namespace, folder: Path) -> int:
                          "open loop: planned NXT powers at 20 Hz")
     recorder = station.recorder
     result: dict = {}
+    tracker = None if args.control == "open" else Tracker(planned, FlightSettings(
+        control=args.control, feedback="onboard", rate_hz=20.0, quantize=True))  # before
+    # the link is up: the gains and the schedule take seconds on a loaded machine
+    closed = None if tracker is None else closed_loop_schedule(tracker, planned)
 
     async def main() -> None:
         ready = asyncio.Event()
@@ -340,8 +344,7 @@ def _fly(args: argparse.Namespace, folder: Path) -> int:
             if args.control == "open":
                 flown, samples = plan, await stream(station, plan)
             else:
-                flown, samples = await track(station, planned, FlightSettings(
-                    control=args.control, feedback="onboard", rate_hz=20.0, quantize=True))
+                flown, samples = await track(station, tracker, closed)
             station.mission_finished()
             result.update(compare(flown, samples, folder) if samples else {"samples": 0})
 

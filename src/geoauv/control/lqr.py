@@ -33,7 +33,7 @@ class Weights:
     ``terminal`` multiplies Q at the end of the plan.
     """
 
-    position_m: float = 0.01
+    position_m: float = 0.005
     attitude_deg: float = 0.5
     velocity_m_s: float = 0.05
     rate_deg_s: float = 5.0

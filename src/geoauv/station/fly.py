@@ -22,7 +22,7 @@ import numpy as np
 
 from geoauv import se3
 from geoauv.allocation import dithered_powers
-from geoauv.control.flight import FlightSettings, Tracker
+from geoauv.control.flight import Tracker
 from geoauv.control.sensors import TiltRates, specific_force_reading
 from geoauv.runner import Planned, fly
 from geoauv.station import protocol as p
@@ -111,12 +111,11 @@ def _seen(station: Station, tracker: Tracker, t: float, rates: TiltRates) -> tup
     return pose, twist, (rot, depth, gyro, force)
 
 
-async def track(station: Station, planned: Planned, settings: FlightSettings) -> tuple:
-    """Fly the plan closed loop on live telemetry; return (schedule, samples)."""
-    # the gains take a second or more: built off the event loop, which keeps reading telemetry
-    # (blocked for 0.5 s, the station would call the link lost and disarm)
-    tracker = await asyncio.to_thread(Tracker, planned, settings)
-    plan = closed_loop_schedule(tracker, planned)
+async def track(station: Station, tracker: Tracker, plan: Schedule) -> tuple:
+    """Fly the plan closed loop on live telemetry with ``tracker`` and its
+    :func:`closed_loop_schedule` (both made before the link is up: they take seconds on a
+    loaded machine, and an event loop blocked for 0.5 s makes the station call the link
+    lost and disarm); return (schedule, samples)."""
     samples: list[dict] = []
     start_of_flight = None
     rates = TiltRates()
