@@ -118,6 +118,19 @@ def closed_loop(repeats: int) -> None:
         wall = median_wall(lambda s=settings, p=tracker: fly(planned, truth, s, p), repeats)
         print(f"closed loop mission 3, {control}, 20 Hz, truth feedback: prepare (feedforward, "
               f"plan, gains; once per plan) {prep * 1e3:.0f} ms, flight {wall * 1e3:.1f} ms")
+    noisy = FlightSettings(jitter_s=0.03, noise=(0.005, 0.2), seed=1)
+    tracker = Tracker(planned, noisy)
+    wall = median_wall(lambda: fly(planned, truth, noisy, tracker), repeats)
+    print(f"closed loop mission 3, lqr, 20 Hz, truth feedback with 30 ms jitter and noise: "
+          f"flight {wall * 1e3:.1f} ms")
+    onboard = FlightSettings(feedback="onboard")
+    tracker = Tracker(planned, onboard)
+    fly(planned, truth, onboard, tracker)  # the tracker remembers the plan's samples
+    start = time.process_time()
+    wall = median_wall(lambda: fly(planned, truth, onboard, tracker), min(repeats, 3))
+    cpu = (time.process_time() - start) / min(repeats, 3)
+    print(f"closed loop mission 3, lqr, 20 Hz, onboard feedback (Python loop on compiled "
+          f"pieces): flight {wall:.2f} s wall, {cpu:.2f} s CPU")
 
 
 if __name__ == "__main__":

@@ -149,7 +149,7 @@ def _rows_csv(tmp_path: Path, job: Job, rows, name: str) -> str:
 
 
 def test_same_samples_on_one_process_two_processes_and_a_dask_cluster(small, tmp_path):
-    job = Job("mission1", None, None, load_uncertainty(small), FlightOptions(), 11)
+    job = Job("mission1", None, None, load_uncertainty(small), FlightOptions(control="lqr"), 11)
     one = _rows_csv(tmp_path, job, run(job, 6, chunk=2), "one.csv")
     two = _rows_csv(tmp_path, job, run(job, 6, workers=2, chunk=2), "two.csv")
     dask = _rows_csv(tmp_path, job, run(job, 6, workers=2, dask="local", chunk=2), "dask.csv")
@@ -157,6 +157,7 @@ def test_same_samples_on_one_process_two_processes_and_a_dask_cluster(small, tmp
     rows = list(csv.DictReader(one.splitlines()))
     assert [r["index"] for r in rows] == ["0", "1", "2", "3", "4", "5"]
     assert len({r["drag.D1"] for r in rows}) == 6  # six different truths
+    assert len({r["final_position_m"] for r in rows}) == 6
 
 
 def test_report_and_worst_vehicle_file_reproduce_the_sample(small, tmp_path):
