@@ -33,9 +33,12 @@ def write_samples(path: Path, job: Job, rows: list[Row], columns: list[str]) -> 
 
 
 def worst_index(rows: list[Row]) -> int:
-    """The sample off the plan by the most (final position error; failures first)."""
-    return max(rows, key=lambda r: (1.0 - r.outcome["success"], r.outcome["final_position_m"],
-                                    -r.index)).index
+    """The sample off the plan by the most (failures first, flights that could not finish
+    (nan errors) first among them, then the final position error)."""
+    def badness(r: Row) -> tuple:
+        final = r.outcome["final_position_m"]
+        return 1.0 - r.outcome["success"], np.isnan(final), np.nan_to_num(final), -r.index
+    return max(rows, key=badness).index
 
 
 def importance(rows: list[Row], columns: list[str]) -> dict[str, float]:
@@ -46,10 +49,11 @@ def importance(rows: list[Row], columns: list[str]) -> dict[str, float]:
     out = {}
     for c in columns:
         x = np.array([r.values[c] for r in rows])
-        if np.ptp(x) == 0 or np.ptp(target) == 0 or len(rows) < 3:
+        done = ~np.isnan(target)  # flights that could not finish have no error
+        if np.ptp(x[done]) == 0 or np.ptp(target[done]) == 0 or done.sum() < 3:
             out[c] = 0.0
             continue
-        out[c] = float(spearmanr(x, target).statistic)
+        out[c] = float(spearmanr(x[done], target[done]).statistic)
     return dict(sorted(out.items(), key=lambda kv: -abs(kv[1])))
 
 
@@ -68,10 +72,11 @@ def summary(job: Job, rows: list[Row], columns: list[str], worst_file: str,
         "success_rate": float(data["success"].mean()),
         "success_definition": f"final position error <= {job.options.tolerance[0]} m and "
                               f"final attitude error <= {job.options.tolerance[1]} deg",
-        **{name: {f"p{q}": float(np.percentile(data[name], q)) for q in PERCENTILES}
+        "unfinished": int(np.isnan(data["final_position_m"]).sum()),  # nan errors: failures
+        **{name: {f"p{q}": float(np.nanpercentile(data[name], q)) for q in PERCENTILES}
            for name in OUTCOMES[1:5]},
-        "saturated_fraction": {"mean": float(data["saturated_fraction"].mean()),
-                               "max": float(data["saturated_fraction"].max())},
+        "saturated_fraction": {"mean": float(np.nanmean(data["saturated_fraction"])),
+                               "max": float(np.nanmax(data["saturated_fraction"]))},
         "worst": {"index": worst, "seed": job.seed, "spawn_key": [worst],
                   "seed_sequence": f"numpy.random.SeedSequence({job.seed}, "
                                    f"spawn_key=({worst},))",
@@ -144,7 +149,8 @@ def figures(folder: Path, rows: list[Row], paths: list, plan_pose: np.ndarray,
     out.append(_save(fig, folder / "tube.png"))
     fig, axes = plt.subplots(2, 2, figsize=(10, 7))
     for ax, name in zip(axes.ravel(), OUTCOMES[1:5], strict=True):
-        ax.hist([r.outcome[name] for r in rows], bins=30, color="tab:orange")
+        values = np.array([r.outcome[name] for r in rows])
+        ax.hist(values[~np.isnan(values)], bins=30, color="tab:orange")
         ax.set_xlabel(name.replace("_", " "))
         ax.set_ylabel("samples")
     fig.tight_layout()

@@ -76,8 +76,12 @@ class Parameter:
 
     def apply(self, nominal: float, x: float) -> float:
         """The sampled value from the nominal one and the draw x (clipped at its bound)."""
-        value = float({"absolute": nominal + x, "relative": nominal * (1.0 + x),
-                       "log10": nominal * 10.0**x}[self.scale])
+        if self.scale == "absolute":
+            value = float(nominal + x)
+        elif self.scale == "relative":
+            value = float(nominal * (1.0 + x))
+        else:
+            value = float(nominal * 10.0**x)
         bound = PARAMETERS[self.name][1]
         if bound == "nonneg":
             return max(value, 0.0)
