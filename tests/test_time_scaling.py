@@ -18,7 +18,8 @@ from geoauv import se3
 from geoauv.allocation import Allocator
 from geoauv.dynamics import restoring_force
 from geoauv.errors import InputError, MissionFileError, PlanError
-from geoauv.feasibility import margin_left, shortest_duration
+from geoauv.feasibility import bang_bang_time as feasibility_bang_bang
+from geoauv.feasibility import duration_floor, margin_left, shortest_duration
 from geoauv.mission import Mission, Segment, parse_mission
 from geoauv.motion import QUINTIC, KinematicMotion, MotionForce, PiecewiseProfile, Plan, profile
 from geoauv.runner import fly, plan_mission
@@ -75,6 +76,49 @@ def test_bang_bang_formula_against_integration():
                      rtol=1e-11, atol=1e-12, max_step=1e-3)
     assert stop.t_events[0][0] == pytest.approx(t_total, rel=1e-4)
     assert stop.y_events[0][0][0] == pytest.approx(length, rel=1e-4)
+
+
+@pytest.mark.parametrize("mass, drag, force, length", [
+    (4.0021, 10.0, 2.4, 2.0), (0.019, 0.0024, 0.3, np.pi), (0.0153, 4.0, 0.3, 0.2)])
+def test_planner_bang_bang_time_against_integration(mass, drag, force, length):
+    # The planner's form (no overflow where e^{aL} does: the LAUV's yaw has aL = 2800)
+    # against integrating full force, then full reverse force from a switching point found
+    # by root finding (no formula for it); the last case is stiff, aL = 105.
+    from scipy.integrate import solve_ivp
+    from scipy.optimize import brentq
+
+    def stop_at(switch):
+        def rhs(_t, y):
+            push = force if y[0] < switch else -force
+            return [y[1], (push - drag * y[1] * abs(y[1])) / mass]
+
+        def halt(t, y):
+            return y[1] if y[0] > switch else 1.0
+        halt.terminal = True
+        out = solve_ivp(rhs, (0, 1e3), [0, 0], events=halt, method="LSODA", rtol=1e-10,
+                        atol=1e-13, max_step=0.01)
+        return out.y_events[0][0][0], out.t_events[0][0]
+
+    switch = brentq(lambda x: stop_at(x)[0] - length, 0.3 * length, length, xtol=1e-12)
+    expected = stop_at(switch)[1]
+    assert feasibility_bang_bang(mass, drag, force, length) == pytest.approx(expected, 1e-4)
+    if length == 2.0:  # and the closed form of the tests, where it does not overflow
+        assert feasibility_bang_bang(mass, drag, force, length) == pytest.approx(
+            bang_bang_time(mass, drag, force, length), 1e-12)
+
+
+@pytest.mark.parametrize("margin", [0.0, 0.2])
+def test_duration_floor_bounds_the_time_optimal_profile(lauv, margin):
+    pitched = se3.pose_matrix(np.array([0, 0, 1.0]), se3.euler_to_matrix([0, 0.2, 0.5]))
+    for twist in ([2, 0, 0, 0, 0, 0], [-1.5, 0, 0, 0, 0, 0], [0, 0, 1, 0, 0, 0],
+                  [0, 0, -0.7, 0, 0, 0], [0, 0, 0, 0, 0, 2.5], [0, 0, 0, 0, -0.3, 0]):
+        for start in (LEVEL, pitched):
+            motion = KinematicMotion("m", np.array(twist, float), start, 1.0, QUINTIC)
+            best = time_optimal(lauv, motion, margin)
+            floor = duration_floor(lauv, motion, margin)
+            assert floor > 0 and (best is None or floor <= best[1]), (twist, margin)
+    combined = KinematicMotion("m", np.array([1.0, 0, 0.5, 0, 0, 0]), LEVEL, 1.0, QUINTIC)
+    assert duration_floor(lauv, combined) == 0.0
 
 
 def test_backwards_running_profile_is_flown_where_it_was_planned(lauv):

@@ -171,3 +171,50 @@ def margin_left(vehicle: Vehicle, plan: Plan, samples: int = SAMPLES) -> list[fl
         sigma = MotionForce(vehicle, motion).at_times(np.linspace(0, motion.duration, samples))
         out.append(float(1.0 - allocator.load(sigma).max()))
     return out
+
+
+def bang_bang_time(mass: float, drag: float, force: float, length: float) -> float:
+    """Least rest-to-rest time (s) of m x'' + D x'|x'| = F(t), |F| <= ``force``, over
+    ``length`` (m, or rad with m and D rotational): full force, then full reverse force.
+
+    Accelerating v^2 = F/D (1 - e^{-a x}), braking v^2 = F/D (e^{a (L - x)} - 1), a = 2D/m;
+    they meet at x1 = L + (log1p(e^{-aL}) - ln 2) / a with v1 = sqrt(F/D) z,
+    z = sqrt(1 - e^{-a x1}); the two arcs take k atanh(z) and k atan(z), k = m / sqrt(F D),
+    and atanh(z) = ln(1 + z) + a x1 / 2 exactly (no overflow for the stiff rotations).
+    """
+    length = abs(length)
+    if drag <= 1e-9 * mass:
+        return 2.0 * float(np.sqrt(length * mass / force))
+    a = 2.0 * drag / mass
+    x1 = length + (np.log1p(np.exp(-a * length)) - np.log(2.0)) / a
+    z = np.sqrt(-np.expm1(-a * x1))
+    k = mass / np.sqrt(force * drag)
+    return float(k * (np.log1p(z) + 0.5 * a * x1 + np.arctan(z)))
+
+
+def duration_floor(vehicle: Vehicle, motion: KinematicMotion, margin: float = 0.0,
+                   allocator: Allocator | None = None) -> float:
+    """A lower bound (s) on the duration of any rest-to-rest profile of a pure motion (one
+    body axis k) inside the limits less the margin; 0 for other motions or metrics.
+
+    With a diagonal metric, a motion along one axis has no Coriolis force (ad*_xi G xi = 0),
+    so its k-th force component is m_k x'' + D_k x'|x'| - P_k with x = s L; the thrusters
+    make at most F_k = (1 - margin) max over the thrust box of |(T u)_k|, and P_k is at most
+    its largest value on 101 samples of the motion (1 % added for between the samples):
+    :func:`bang_bang_time` with F_k + max|P_k| bounds every profile from below.
+    """
+    metric, twist = vehicle.metric, motion.twist
+    axes = np.flatnonzero(twist)
+    if len(axes) != 1 or np.any(np.abs(metric - np.diag(np.diag(metric))) > 0):
+        return 0.0
+    k = int(axes[0])
+    allocator = allocator or Allocator(vehicle)
+    row = allocator.matrix[k]
+    push = (1.0 - margin) * float(np.sum(np.maximum(np.abs(row * allocator.low),
+                                                    np.abs(row * allocator.high))))
+    pull = float(np.abs(MotionForce(vehicle, motion).restoring(
+        np.linspace(0.0, 1.0, 101))[:, k]).max())
+    force = push + 1.01 * pull
+    if force <= 0:
+        return 0.0
+    return bang_bang_time(float(metric[k, k]), float(vehicle.drag[k]), force, float(twist[k]))

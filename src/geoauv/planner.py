@@ -44,7 +44,7 @@ from geoauv.allocation import Allocator
 from geoauv.decoupling import check_field, thruster_inputs
 from geoauv.dynamics import restoring_force
 from geoauv.errors import InputError, PlanError
-from geoauv.feasibility import direction_name, shortest_duration
+from geoauv.feasibility import direction_name, duration_floor, shortest_duration
 from geoauv.mission import MOTIONS, Mission, Segment, describe_twist
 from geoauv.motion import (
     PROFILES,
@@ -273,12 +273,17 @@ class _Timer:
     margin: float
     allocator: Allocator = field(init=False)
     cache: dict = field(default_factory=dict)
+    floors: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         self.allocator = Allocator(self.vehicle)
 
+    @staticmethod
+    def _key(motion: KinematicMotion) -> tuple:
+        return tuple(np.round(motion.twist, 12)), tuple(np.round(motion.start[2, :3], 12))
+
     def __call__(self, motion: KinematicMotion) -> Timed:
-        key = (tuple(np.round(motion.twist, 12)), tuple(np.round(motion.start[2, :3], 12)))
+        key = self._key(motion)
         if key not in self.cache:
             self.cache[key] = self._time(motion)
         return self.cache[key]
@@ -304,6 +309,15 @@ class _Timer:
                 return Timed(prof, shortest * DURATION_PAD)
         return Timed(QUINTIC, 0.0, "holding the attitudes on the way exceeds the thrust "
                      f"limits{self._kept()} at any speed")
+
+    def floor(self, motion: KinematicMotion) -> float:
+        """The exact duration if already timed, else a lower bound on it (0 if none)."""
+        key = self._key(motion)
+        if key in self.cache:
+            return self.cache[key].duration
+        if key not in self.floors:
+            self.floors[key] = duration_floor(self.vehicle, motion, self.margin, self.allocator)
+        return self.floors[key]
 
     def _kept(self) -> str:
         return f" less the margin {self.margin:g}" if self.margin else ""
@@ -482,23 +496,29 @@ def _detours(vehicle: Vehicle, obstacles: Obstacles) -> list[tuple[Array, ...]]:
 
 def _fastest_clear(candidates: list[list[KinematicMotion]], timer: _Timer, vehicle: Vehicle,
                    obstacles: Obstacles) -> tuple[list, list[Timed]]:
-    """The fastest candidate that can be flown and keeps its clearance (branch and bound: a
-    candidate is dropped as soon as its first motions take longer than the best so far).
+    """The fastest candidate that can be flown and keeps its clearance (branch and bound:
+    candidates in the order of their lower bounds, :func:`geoauv.feasibility.duration_floor`
+    summed, each dropped as soon as its timed motions plus the bounds of the rest reach the
+    best so far: the same answer as timing them all).
     Unreachable when none is left: the first motion that cannot be flown, or, when every
     flyable candidate meets an obstacle, what is in the way of the fastest."""
-    best, best_total, first_problem, hit_first = None, np.inf, "", (np.inf, None)
-    for motions in candidates:
-        timed, total = [], 0.0
-        for motion in motions:
+    best, best_total, problems, hit_first = None, np.inf, {}, (np.inf, None)
+    floors = [[timer.floor(m) for m in motions] for motions in candidates]
+    order = sorted(range(len(candidates)), key=lambda i: sum(floors[i]))  # stable
+    for i in order:
+        motions, timed, total = candidates[i], [], 0.0
+        if sum(floors[i]) >= best_total:
+            continue
+        for j, motion in enumerate(motions):
             timed.append(timer(motion))
             total += timed[-1].duration
-            if timed[-1].problem or total >= best_total:
+            if timed[-1].problem or total + sum(floors[i][j + 1:]) >= best_total:
                 break
         if timed[-1].problem:
-            first_problem = first_problem or (f"the motion '{motions[len(timed) - 1].name}' "
-                                              f"cannot be flown: {timed[-1].problem}")
+            problems[i] = (f"the motion '{motions[len(timed) - 1].name}' cannot be flown: "
+                           f"{timed[-1].problem}")
             continue
-        if total >= best_total:
+        if len(timed) < len(motions) or total >= best_total:
             continue
         flown = [m.with_profile(t.profile).with_duration(t.duration)
                  for m, t in zip(motions, timed, strict=True)]
@@ -512,7 +532,7 @@ def _fastest_clear(candidates: list[list[KinematicMotion]], timer: _Timer, vehic
     if hit_first[1] is not None:
         raise Unreachable("every candidate route meets an obstacle; the fastest: "
                           f"{hit_first[1]}", None)
-    raise Unreachable(first_problem, None)
+    raise Unreachable(problems[min(problems)], None)
 
 
 def _motions(twists: list[Array], start: Array) -> list[KinematicMotion]:
