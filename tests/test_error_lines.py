@@ -134,6 +134,10 @@ CASES = [
      {"ob.toml": '[[obstacle]]\nname = "r"\nkind = "box"\nmin_m = [0, 0, 0]\n'
                  'max_m = [nan, 1, 1]\n'},
      ["ob.toml", "obstacle[1].max_m", "nan", "expected 3 numbers in [-1e+09, 1e+09] (m)"]),
+    ("plan: --sample-rate", [*PLAN, "--sample-rate", "inf"], {},
+     ["--sample-rate", "'inf'", "expected a positive number <= 1000 (Hz)"]),
+    ("obstacles: empty file", [*PLAN, "--obstacles", "ob.toml"], {"ob.toml": ""},
+     ["--obstacles", "ob.toml", "empty", "expected [[obstacle]] tables"]),
     ("obstacles: missing file", [*PLAN, "--obstacles", "nope.toml"], {},
      ["--obstacles", "nope.toml", "no such file"]),
     # a plan file (plan.toml, as `plan` writes it) through robust
@@ -173,6 +177,10 @@ CASES = [
      ["d.toml", "record[0].axis", "heave", "expected roll, pitch or yaw"]),
     ("decay: --window", ["identify", "decay", "--from-log", "x.mcap", "--window", "2,1"],
      {"x.mcap": "x"}, ["--window", "2,1", "expected T0 < T1"]),
+    ("decay: --window beyond the recording", ["identify", "decay", "--from-log",
+                                              str(EXAMPLES / "decay-session.mcap"),
+                                              "--vehicle", "lauv", "--window", "0,1e9"], {},
+     ["decay-session.mcap", "--window 0,1e+09", "expected a window inside the recording"]),
     ("drag-tow: --friction", ["identify", "drag-tow", str(EXAMPLES / "lauv-drag-tow.toml"),
                               "--friction", "nan"], {},
      ["--friction", "'nan'", "expected a number in [0"]),

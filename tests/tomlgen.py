@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from pathlib import Path
 
 
@@ -20,6 +21,11 @@ def _value(v) -> str:
     return "[" + ", ".join(_value(x) for x in v) + "]"
 
 
+def _key(key: str) -> str:
+    """A bare key, or a quoted one where it holds other characters ("metric.m1")."""
+    return key if re.fullmatch(r"[A-Za-z0-9_-]+", key) else json.dumps(key)
+
+
 def _is_tables(value) -> bool:
     return isinstance(value, list) and bool(value) and isinstance(value[0], dict)
 
@@ -27,13 +33,14 @@ def _is_tables(value) -> bool:
 def to_toml(data: dict, name: str = "", header: str = "") -> str:
     """TOML text of ``data``: plain keys first, then sub-tables and arrays of tables."""
     lines = [header] if header else []
-    lines += [f"{key} = {_value(value)}" for key, value in data.items()
+    lines += [f"{_key(key)} = {_value(value)}" for key, value in data.items()
               if not isinstance(value, dict) and not _is_tables(value)]
     for key, value in data.items():
         if isinstance(value, dict):
-            lines.append(to_toml(value, f"{name}{key}.", f"[{name}{key}]"))
+            lines.append(to_toml(value, f"{name}{_key(key)}.", f"[{name}{_key(key)}]"))
         elif _is_tables(value):
-            lines += [to_toml(item, f"{name}{key}.", f"[[{name}{key}]]") for item in value]
+            lines += [to_toml(item, f"{name}{_key(key)}.", f"[[{name}{_key(key)}]]")
+                      for item in value]
     return "\n".join(lines)
 
 

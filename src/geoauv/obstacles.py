@@ -171,6 +171,9 @@ def load_obstacles(path: str) -> Obstacles:
     if not Path(path).is_file():
         raise InputError(f"--obstacles {path}: no such file (expected a TOML obstacle file)")
     top = Reader(read_toml(Path(path), MissionFileError), path, error=MissionFileError)
+    if not top.data:
+        raise InputError(f"--obstacles {path}: an empty file: expected [[obstacle]] tables "
+                         "(or the surface and clearance_m settings)")
     out = parse_obstacles(top)
     top.finish()
     return out

@@ -21,7 +21,7 @@ from geoauv.mission import load_mission
 from geoauv.obstacles import SURFACE_ONLY, load_obstacles
 from geoauv.output import OutputFolder
 from geoauv.planner import PROFILE_CHOICES, PlannedRoute, plan_route
-from geoauv.ranges import DURATION_S, RTOL, Range
+from geoauv.ranges import DURATION_S, RTOL, SAMPLE_RATE_HZ, Range
 from geoauv.runner import DEFAULT_RTOL, plan_mission, summary, write_files
 from geoauv.simulate import write_table
 from geoauv.vehicle import Vehicle
@@ -74,7 +74,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    f"{DEFAULT_RTOL:g}; long open-loop routes may need less)")
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
-    p.add_argument("--sample-rate", type=float, default=10.0,
+    p.add_argument("--sample-rate", type=number(SAMPLE_RATE_HZ), default=10.0,
                    help="output samples per second of the continuous proof, --rate 0 "
                    "(default 10)")
     add_flight_arguments(p)

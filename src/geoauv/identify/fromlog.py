@@ -68,6 +68,9 @@ def yaw_release(series: dict[str, np.ndarray], window: tuple[float, float], path
     """The yaw spin-down record of one window (see the module's docstring)."""
     t0, t1 = window
     where = f"{path}: --window {t0:g},{t1:g}"
+    end = float(series["log_time"][-1])
+    if t0 < 0 or t1 > end + 1.0:  # a window beyond the recording is a typo, not a choice
+        raise InputError(f"{where}: expected a window inside the recording, 0 to {end:.3g} s")
     inside = (series["log_time"] >= t0) & (series["log_time"] <= t1)
     if inside.sum() < 2 * MIN_SAMPLES:
         raise InputError(f"{where}: {int(inside.sum())} telemetry samples: expected at least "
