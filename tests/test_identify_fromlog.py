@@ -39,7 +39,7 @@ def test_recording_identified_end_to_end(session, capsys) -> None:
 def test_bad_windows_are_one_line(session, capsys) -> None:
     for argv, message in ((["--window", "0,0.45"], "no commanded power"),
                           (["--window", "3,1"], "T0 < T1"),
-                          (["--window", "100,200"], "telemetry samples"),
+                          (["--window", "100,200"], "expected a window inside the recording"),
                           ([], "needs one or more --window")):
         assert main(["identify", "decay", "--from-log", str(session), "--vehicle", str(TRUTH),
                      *argv]) == 2
