@@ -111,7 +111,7 @@ def _start(vehicle_process: bool):
     child.start()
     port = ours.recv()
     vehicle = Vehicle.load("lauv")
-    station, url = start_station(port, vehicle, load_map(vehicle=vehicle))
+    station, url, _ = start_station(port, vehicle, load_map(vehicle=vehicle))
 
     def collect() -> dict[int, float]:
         ours.send("stop")

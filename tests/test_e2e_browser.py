@@ -57,7 +57,8 @@ def system(browser):
                                                 "window.geoauv.snapshot)"))
     browser.execute_script(FAKE_PAD)
     assert _wait(lambda: browser.execute_script("return window.geoauv.source") == "pad")
-    return running, browser
+    yield running, browser
+    running.stop()
 
 
 def _wait(predicate, timeout=10.0):

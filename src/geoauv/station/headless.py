@@ -4,6 +4,8 @@ and a headless Chromium (Debian's chromium and chromium-driver, driven by Seleni
 from __future__ import annotations
 
 import asyncio
+import concurrent.futures
+import contextlib
 import threading
 import time
 from collections.abc import Callable
@@ -31,7 +33,17 @@ class System:
     vehicle_port: int
     vehicle_loop: asyncio.AbstractEventLoop
     vehicle_task: asyncio.Future
+    station_task: concurrent.futures.Future
     on_frame: Callable[[int, p.Message], None] | None = None
+
+    def stop(self) -> None:
+        """End the station (motors off, pages told) and the virtual vehicle, and wait for both:
+        nothing of the system keeps running (or logging) after a test."""
+        for task in (self.station_task, self.vehicle_task):
+            task.cancel()
+            with contextlib.suppress(concurrent.futures.CancelledError, TimeoutError):
+                task.result(timeout=5.0)
+        self.vehicle_loop.call_soon_threadsafe(self.vehicle_loop.stop)
 
     def stop_vehicle(self) -> None:
         """Kill the virtual vehicle's server (its connections close), as a crash would."""
@@ -44,12 +56,6 @@ class System:
             serve(self.sim, "127.0.0.1", self.vehicle_port, started.append, self.on_frame),
             self.vehicle_loop)
         _wait_for(started)
-
-
-def _in_thread(factory) -> asyncio.AbstractEventLoop:
-    loop = asyncio.new_event_loop()
-    threading.Thread(target=lambda: loop.run_until_complete(factory()), daemon=True).start()
-    return loop
 
 
 def _loop_thread() -> asyncio.AbstractEventLoop:
@@ -73,18 +79,20 @@ def start_system(on_frame: Callable[[int, p.Message], None] | None = None) -> Sy
     task = asyncio.run_coroutine_threadsafe(serve(sim, "127.0.0.1", 0, ports.append, on_frame),
                                             loop)
     _wait_for(ports)
-    station, url = start_station(ports[0], vehicle, table)
-    return System(sim, station, table, url, ports[0], loop, task, on_frame)
+    station, url, station_task = start_station(ports[0], vehicle, table)
+    return System(sim, station, table, url, ports[0], loop, task, station_task, on_frame)
 
 
-def start_station(vehicle_port: int, vehicle: Vehicle, table: ManeuverMap) -> tuple[Station, str]:
-    """A station in its own thread, linked to the virtual LAUV on ``vehicle_port``; it and the
-    page's URL (with the token)."""
+def start_station(vehicle_port: int, vehicle: Vehicle, table: ManeuverMap
+                  ) -> tuple[Station, str, concurrent.futures.Future]:
+    """A station in its own thread, linked to the virtual LAUV on ``vehicle_port``: it, the
+    page's URL (with the token) and its task (cancel it to end the station)."""
     urls: list[str] = []
     station = Station(open_link(f"tcp://127.0.0.1:{vehicle_port}"), vehicle, table)
-    _in_thread(lambda: run_station(station, "127.0.0.1", 0, urls.append))
+    task = asyncio.run_coroutine_threadsafe(run_station(station, "127.0.0.1", 0, urls.append),
+                                            _loop_thread())
     _wait_for(urls)
-    return station, urls[0]
+    return station, urls[0], task
 
 
 def chromium():
