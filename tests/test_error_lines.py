@@ -26,6 +26,7 @@ from tests.tomlgen import replaced, to_toml
 LAUV = tomllib.loads((resources.files("geoauv") / "vehicles" / "lauv.toml").read_text())
 MISSION1 = tomllib.loads((resources.files("geoauv") / "missions" / "mission1.toml").read_text())
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples" / "identify"
+TOW = tomllib.loads((EXAMPLES / "lauv-drag-tow.toml").read_text())
 HEADER = "t,u_1,u_2,u_3,u_4,u_5,u_6"
 DECAY = '[experiment]\nvehicle = "lauv"\n[[record]]\naxis = "yaw"\ndata = "g.csv"\n'
 PLAN = ["plan", "--from", "0,0,1,0,0,0", "--to", "1,0,1,0,0,0", "--out", "o"]
@@ -127,12 +128,16 @@ CASES = [
     ("plan: --thrust-margin", [*PLAN, "--thrust-margin", "1"], {},
      ["--thrust-margin", "'1'", "expected a number in [0, 0.99]"]),
     ("plan: --total-time", [*PLAN, "--objective", "energy", "--total-time", "0.5"], {},
-     ["--total-time", "0.5", "need at least"]),
+     ["--total-time", "0.5", "expected at least"]),
     ("plan: --profile", [*PLAN, "--profile", "x"], {}, ["--profile", "'x'", "choose from"]),
     ("obstacles: field", [*PLAN, "--obstacles", "ob.toml"],
      {"ob.toml": '[[obstacle]]\nname = "r"\nkind = "box"\nmin_m = [0, 0, 0]\n'
                  'max_m = [nan, 1, 1]\n'},
-     ["ob.toml", "obstacle[1].max_m", "nan", "expected 3 finite numbers"]),
+     ["ob.toml", "obstacle[1].max_m", "nan", "expected 3 numbers in [-1e+09, 1e+09] (m)"]),
+    ("plan: --sample-rate", [*PLAN, "--sample-rate", "inf"], {},
+     ["--sample-rate", "'inf'", "expected a positive number <= 1000 (Hz)"]),
+    ("obstacles: empty file", [*PLAN, "--obstacles", "ob.toml"], {"ob.toml": ""},
+     ["--obstacles", "ob.toml", "empty", "expected [[obstacle]] tables"]),
     ("obstacles: missing file", [*PLAN, "--obstacles", "nope.toml"], {},
      ["--obstacles", "nope.toml", "no such file"]),
     # a plan file (plan.toml, as `plan` writes it) through robust
@@ -172,9 +177,16 @@ CASES = [
      ["d.toml", "record[0].axis", "heave", "expected roll, pitch or yaw"]),
     ("decay: --window", ["identify", "decay", "--from-log", "x.mcap", "--window", "2,1"],
      {"x.mcap": "x"}, ["--window", "2,1", "expected T0 < T1"]),
+    ("decay: --window beyond the recording", ["identify", "decay", "--from-log",
+                                              str(EXAMPLES / "decay-session.mcap"),
+                                              "--vehicle", "lauv", "--window", "0,1e9"], {},
+     ["decay-session.mcap", "--window 0,1e+09", "expected a window inside the recording"]),
     ("drag-tow: --friction", ["identify", "drag-tow", str(EXAMPLES / "lauv-drag-tow.toml"),
                               "--friction", "nan"], {},
      ["--friction", "'nan'", "expected a number in [0"]),
+    ("drag-tow: tension", ["identify", "drag-tow", "t.toml"],
+     {"t.toml": toml(replaced(TOW, ("axis", "surge", "trial", 0, "tension", 0), 1e12))},
+     ["t.toml", "axis.surge.trial[0].tension", "1000000000000.0", "<= 1e+09"]),
     ("drag-tow: --drop", ["identify", "drag-tow", str(EXAMPLES / "lauv-drag-tow.toml"),
                           "--drop", "surge:99"], {}, ["--drop", "surge:99", "expected AXIS:N"]),
     ("components: shape", ["identify", "added-mass", "c.toml"],
@@ -265,3 +277,9 @@ def test_a_source_is_attached_once_and_survives_pickling():
     assert str(caught.value) == "f.toml: field 'a' = 1: expected 2"
     copy = pickle.loads(pickle.dumps(caught.value))
     assert str(copy) == str(caught.value) and copy.source == "f.toml"
+    from geoauv.planner import Unreachable  # a subclass with other arguments
+
+    error = Unreachable("no route", None)
+    error.source = "--to 1,0,1,0,0,0"
+    copy = pickle.loads(pickle.dumps(error))
+    assert type(copy) is Unreachable and str(copy) == str(error) and copy.nearest is None

@@ -44,7 +44,7 @@ from geoauv.allocation import Allocator
 from geoauv.decoupling import check_field, thruster_inputs
 from geoauv.dynamics import restoring_force
 from geoauv.errors import InputError, PlanError
-from geoauv.feasibility import direction_name, shortest_duration
+from geoauv.feasibility import direction_name, duration_floor, shortest_duration
 from geoauv.mission import MOTIONS, Mission, Segment, describe_twist
 from geoauv.motion import (
     PROFILES,
@@ -273,12 +273,17 @@ class _Timer:
     margin: float
     allocator: Allocator = field(init=False)
     cache: dict = field(default_factory=dict)
+    floors: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         self.allocator = Allocator(self.vehicle)
 
+    @staticmethod
+    def _key(motion: KinematicMotion) -> tuple:
+        return tuple(np.round(motion.twist, 12)), tuple(np.round(motion.start[2, :3], 12))
+
     def __call__(self, motion: KinematicMotion) -> Timed:
-        key = (tuple(np.round(motion.twist, 12)), tuple(np.round(motion.start[2, :3], 12)))
+        key = self._key(motion)
         if key not in self.cache:
             self.cache[key] = self._time(motion)
         return self.cache[key]
@@ -304,6 +309,15 @@ class _Timer:
                 return Timed(prof, shortest * DURATION_PAD)
         return Timed(QUINTIC, 0.0, "holding the attitudes on the way exceeds the thrust "
                      f"limits{self._kept()} at any speed")
+
+    def floor(self, motion: KinematicMotion) -> float:
+        """The exact duration if already timed, else a lower bound on it (0 if none)."""
+        key = self._key(motion)
+        if key in self.cache:
+            return self.cache[key].duration
+        if key not in self.floors:
+            self.floors[key] = duration_floor(self.vehicle, motion, self.margin, self.allocator)
+        return self.floors[key]
 
     def _kept(self) -> str:
         return f" less the margin {self.margin:g}" if self.margin else ""
@@ -350,9 +364,11 @@ def plan_route(vehicle: Vehicle, start: tuple[ArrayLike, ArrayLike],
     began = time.perf_counter()
     profile = profile or ("time-optimal" if objective == "time" else "quintic")
     if profile not in PROFILE_CHOICES:
-        raise InputError(f"--profile {profile}: expected one of {', '.join(PROFILE_CHOICES)}")
+        raise InputError(f"{profile!r}: expected one of {', '.join(PROFILE_CHOICES)}",
+                         source="--profile")
     if not 0.0 <= margin < 1.0:
-        raise InputError(f"--thrust-margin {margin}: expected a share of each limit in [0, 1)")
+        raise InputError(f"{margin}: expected a share of each limit in [0, 1)",
+                         source="--thrust-margin")
     start_pos, start_eul = (np.asarray(v, dtype=float) for v in start)
     goal_pos, goal_eul = (np.asarray(v, dtype=float) for v in goal)
     reduced = vehicle.without_thrusters(failed)
@@ -369,19 +385,8 @@ def plan_route(vehicle: Vehicle, start: tuple[ArrayLike, ArrayLike],
     routes = _candidates(vehicle, failed, available, (start_pos, start_eul),
                          (goal_pos, goal_eul), translations, _transits(vehicle, obstacles),
                          _detours(vehicle, obstacles))
-    flyable, first_problem = [], ""
-    for twists in routes:
-        motions = _motions(twists, start_pose)
-        timed = [timer(m) for m in motions]
-        problem = next((f"the motion '{m.name}' cannot be flown: {t.problem}"
-                        for m, t in zip(motions, timed, strict=True) if t.problem), "")
-        if problem:
-            first_problem = first_problem or problem
-        else:
-            flyable.append((sum(t.duration for t in timed), motions, timed))
-    if not flyable:
-        raise Unreachable(first_problem, None)
-    motions, timed = _clear_of(flyable, vehicle, obstacles)
+    motions, timed = _fastest_clear([_motions(t, start_pose) for t in routes], timer,
+                                    vehicle, obstacles)
     if objective == "energy":
         durations = energy_durations(reduced, [m.with_profile(t.profile).with_duration(1.0)
                                                for m, t in zip(motions, timed, strict=True)],
@@ -443,8 +448,7 @@ def _candidates(vehicle: Vehicle, failed: tuple[int, ...], available: set[str],
             routes.append(twists)
     if routes and not routes[0]:
         raise PlanError(f"goal {goal_pos.tolist()} m, {np.degrees(goal_eul).tolist()} deg "
-                        "is the start: expected a goal that differs from the start (--from, "
-                        "--to)")
+                        "is the start: expected a goal that differs from the start")
     if not routes:
         lost = f" (lost thrusters {','.join(map(str, failed))})" if failed else ""
         have = ", ".join(m for m in MOTIONS if m in available) or "none"
@@ -491,19 +495,45 @@ def _detours(vehicle: Vehicle, obstacles: Obstacles) -> list[tuple[Array, ...]]:
     return out
 
 
-def _clear_of(flyable: list, vehicle: Vehicle, obstacles: Obstacles) -> tuple[list, list]:
-    """The fastest flyable candidate that keeps its clearance; else Unreachable naming what
-    is in the way of the fastest."""
-    flyable.sort(key=lambda c: c[0])
-    first = None
-    for _, motions, timed in flyable:
-        timed_motions = [m.with_profile(t.profile).with_duration(t.duration)
-                         for m, t in zip(motions, timed, strict=True)]
-        hit = first_collision(Plan(tuple(timed_motions)), vehicle.dimensions, obstacles)
+def _fastest_clear(candidates: list[list[KinematicMotion]], timer: _Timer, vehicle: Vehicle,
+                   obstacles: Obstacles) -> tuple[list, list[Timed]]:
+    """The fastest candidate that can be flown and keeps its clearance (branch and bound:
+    candidates in the order of their lower bounds, :func:`geoauv.feasibility.duration_floor`
+    summed, each dropped as soon as its timed motions plus the bounds of the rest reach the
+    best so far: the same answer as timing them all).
+    Unreachable when none is left: the first motion that cannot be flown, or, when every
+    flyable candidate meets an obstacle, what is in the way of the fastest."""
+    best, best_total, problems, hit_first = None, np.inf, {}, (np.inf, None)
+    floors = [[timer.floor(m) for m in motions] for motions in candidates]
+    order = sorted(range(len(candidates)), key=lambda i: sum(floors[i]))  # stable
+    for i in order:
+        motions, timed, total = candidates[i], [], 0.0
+        if sum(floors[i]) >= best_total:
+            continue
+        for j, motion in enumerate(motions):
+            timed.append(timer(motion))
+            total += timed[-1].duration
+            if timed[-1].problem or total + sum(floors[i][j + 1:]) >= best_total:
+                break
+        if timed[-1].problem:
+            problems[i] = (f"the motion '{motions[len(timed) - 1].name}' cannot be flown: "
+                           f"{timed[-1].problem}")
+            continue
+        if len(timed) < len(motions) or total >= best_total:
+            continue
+        flown = [m.with_profile(t.profile).with_duration(t.duration)
+                 for m, t in zip(motions, timed, strict=True)]
+        hit = first_collision(Plan(tuple(flown)), vehicle.dimensions, obstacles)
         if hit is None:
-            return motions, timed
-        first = first or hit
-    raise Unreachable(f"every candidate route meets an obstacle; the fastest: {first}", None)
+            best, best_total = (motions, timed), total
+        elif total < hit_first[0]:
+            hit_first = (total, hit)
+    if best is not None:
+        return best
+    if hit_first[1] is not None:
+        raise Unreachable("every candidate route meets an obstacle; the fastest: "
+                          f"{hit_first[1]}", None)
+    raise Unreachable(problems[min(problems)], None)
 
 
 def _motions(twists: list[Array], start: Array) -> list[KinematicMotion]:
@@ -533,8 +563,8 @@ def energy_durations(vehicle: Vehicle, motions: list[KinematicMotion], shortest:
     low = list(shortest)
     total = total_time if total_time is not None else 2.0 * sum(low)
     if total < sum(low):
-        raise PlanError(f"--total-time {total:g} s: the thrust limits need at least "
-                        f"{sum(low):.2f} s for this route")
+        raise PlanError(f"{total:g} s: expected at least {sum(low):.2f} s (what the thrust "
+                        "limits need for this route)", source="--total-time")
 
     def energy(d: Array) -> float:
         return sum(thrust_energy(vehicle, m.with_duration(float(x)), 51, allocator)

@@ -21,7 +21,7 @@ from geoauv.mission import load_mission
 from geoauv.obstacles import SURFACE_ONLY, load_obstacles
 from geoauv.output import OutputFolder
 from geoauv.planner import PROFILE_CHOICES, PlannedRoute, plan_route
-from geoauv.ranges import DURATION_S, RTOL, Range
+from geoauv.ranges import DURATION_S, RTOL, SAMPLE_RATE_HZ, Range
 from geoauv.runner import DEFAULT_RTOL, plan_mission, summary, write_files
 from geoauv.simulate import write_table
 from geoauv.vehicle import Vehicle
@@ -64,8 +64,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--method", choices=("decoupling", "collocation"), default="decoupling",
                    help="decoupling: routes of kinematic motions, written as a mission and "
                    "flown (default); collocation: the least-time trajectory of the full "
-                   "dynamics (CasADi + IPOPT, warm-started from the decoupling route), written "
-                   "as DIR/optimum.csv and flown open loop from its thrust table")
+                   "dynamics (Radau collocation, CasADi + IPOPT, warm-started from the "
+                   "decoupling route), written as DIR/optimum.csv (thrust held on each "
+                   "interval) and flown open loop from its thrust table")
     p.add_argument("--segment-duration", type=number(DURATION_S), default=30.0, metavar="S",
                    help="fixed duration per motion of the comparison plan (default 30 s)")
     p.add_argument("--rtol", type=number(RTOL), default=DEFAULT_RTOL,
@@ -73,7 +74,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    f"{DEFAULT_RTOL:g}; long open-loop routes may need less)")
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
-    p.add_argument("--sample-rate", type=float, default=10.0,
+    p.add_argument("--sample-rate", type=number(SAMPLE_RATE_HZ), default=10.0,
                    help="output samples per second of the continuous proof, --rate 0 "
                    "(default 10)")
     add_flight_arguments(p)
@@ -97,18 +98,19 @@ def run(args: argparse.Namespace) -> int:
     failed = tuple(parse_indices(args.failed_thrusters, "--failed-thrusters",
                                  len(vehicle.thrusters))) if (
         args.failed_thrusters is not None) else ()
-    with attributed("--failed-thrusters"):
+    with attributed(f"--failed-thrusters {args.failed_thrusters}"):
         vehicle.without_thrusters(failed)  # at least one thruster left
     check_continuous(args)
     margin = args.thrust_margin
     if margin is None:  # feedback needs room: 0.2 when a controller flies the plan
         margin = 0.2 if args.rate > 0 and args.control != "open" else 0.0
-    routed = plan_route(vehicle, (start[:3], np.radians(start[3:])),
-                        (goal[:3], np.radians(goal[3:])), failed, args.objective,
-                        args.total_time, args.segment_duration, vehicle_ref=_vehicle_ref(
-                            args.vehicle), profile=args.profile, margin=margin,
-                        obstacles=load_obstacles(args.obstacles) if args.obstacles else
-                        SURFACE_ONLY)
+    obstacles = load_obstacles(args.obstacles) if args.obstacles else SURFACE_ONLY
+    with attributed(f"--from {args.start} --to {args.goal}"):  # an unreachable goal
+        routed = plan_route(vehicle, (start[:3], np.radians(start[3:])),
+                            (goal[:3], np.radians(goal[3:])), failed, args.objective,
+                            args.total_time, args.segment_duration,
+                            vehicle_ref=_vehicle_ref(args.vehicle), profile=args.profile,
+                            margin=margin, obstacles=obstacles)
     if args.method == "collocation":
         return _collocation(routed, vehicle.without_thrusters(failed), args, output)
     extra = {"planning_s": routed.planning_s, "method": args.method,
@@ -154,7 +156,8 @@ def _collocation(routed: PlannedRoute, vehicle: Vehicle, args: argparse.Namespac
     info = {"method": "collocation", "planning_s": planning, "profile": "collocation",
             "thrust_margin": routed.margin, "duration_s": best.duration,
             "decoupling_route_s": routed.total, "ipopt_status": best.solver_status,
-            "open_loop_end_error_m": best.end_error_m, "nodes": len(best.t)}
+            "ipopt_iterations": best.iterations, "open_loop_end_error_m": best.end_error_m,
+            "nodes": len(best.t)}
     with output as stage:
         write_table(stage / "optimum.csv", ["t"] + names + [
             f"u_{k}" for k in range(1, best.u.shape[1] + 1)],

@@ -44,6 +44,11 @@ RATE_FILTER_S = 0.2  # time constant of the differentiated tilt and depth (s)
 MAHONY_GAIN = 2.0  # 1/s, pull of the accelerometer's gravity direction on the attitude
 
 
+def specific_force_reading(counts) -> Array:
+    """The accelerometer's counts (200 = 1 g, body axes) as a specific force (m/s^2)."""
+    return np.asarray(counts, dtype=float) * GRAVITY / COUNTS_PER_G
+
+
 @dataclass(frozen=True)
 class SensorErrors:
     """The onboard sensors' errors (1 sigma of the white noise, constant biases) of one
@@ -145,6 +150,7 @@ class OnboardSensors:
         self.omega = np.zeros(3)
         self.gyro = np.zeros(3)  # bias-corrected gyro rates (rad/s); gyro1: only [2] exists
         self.bias3 = np.zeros(3)
+        self.force = np.zeros(3)  # the accelerometer's specific force (m/s^2, body axes)
         self._still: list[Array] = []
         self.depth = 0.0
         self.rates = TiltRates()
@@ -179,6 +185,7 @@ class OnboardSensors:
                 self.rot = se3.euler_to_matrix([math.radians(o.roll), math.radians(o.pitch),
                                                 self.start_yaw])
         self.gyro = np.radians(rates - self.bias3)
+        self.force = specific_force_reading(telemetry.accel)
         if self.imu == "gyro1":
             self.gyro[2] = math.radians(telemetry.gyro_deg_s - o.gyro_bias)
         if o.depth is not None:  # None: pressure outside the sensor's range, keep the last
@@ -204,7 +211,9 @@ class OnboardSensors:
         self.omega = omega
 
     def measurement(self) -> tuple[Array, float, Array]:
-        """(attitude R, depth m, gyro rates rad/s): what an observer may use."""
+        """(attitude R, depth m, gyro rates rad/s): the estimator's attitude and the raw
+        readings; with ``force`` (the accelerometer's specific force, m/s^2) the Kalman
+        filter takes depth, rates and force (:class:`geoauv.control.observer.ErrorObserver`)."""
         return self.rot.copy(), self.depth, self.gyro.copy()
 
     def estimate(self, plan_pose: Array, plan_twist: Array) -> tuple[Array, Array]:
