@@ -201,9 +201,27 @@ def decay_csv(folder: Path) -> tuple[str, tuple, str]:
     return str(folder / "d.toml"), ("g.csv", f"line {where}", col), f"line {where} {col}"
 
 
+def _chunks() -> list[tuple[int, int]]:
+    """Byte ranges of the example recording's chunks (their data is under a CRC; a flipped
+    byte in a message index changes no message, so it is not counted as damage)."""
+    from mcap.records import Chunk
+    from mcap.stream_reader import StreamReader
+
+    with RECORDING.open("rb") as handle:
+        reader = StreamReader(handle, skip_magic=False, emit_chunks=True)
+        start, out = handle.tell(), []
+        for record in reader.records:
+            if isinstance(record, Chunk):
+                out.append((start, handle.tell()))
+            start = handle.tell()
+    return out
+
+
 def damaged_recording(folder: Path) -> str:
+    """The example recording with one flipped byte in the messages of a chunk."""
     data = bytearray(RECORDING.read_bytes())
-    at = len(data) // 3 + random.randrange(len(data) // 3)
+    low, high = random.choice(_chunks())
+    at = random.randrange(high - (high - low) * 9 // 10, high)
     data[at] ^= 0xFF
     (folder / "d.mcap").write_bytes(bytes(data))
     return str(folder / "d.mcap")

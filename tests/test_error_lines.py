@@ -112,6 +112,8 @@ CASES = [
      ["--rate 0", "--control pd", "expected --control open"]),
     ("mission run: --lqr-scales", [*RUN, "--lqr-scales", "1,1,1,1,0,1"], {},
      ["--lqr-scales", "thrust_n", "0.0", "expected a positive number"]),
+    ("mission run: --lqr-scales 1e300", [*RUN, "--lqr-scales", "1e300,1,1,1,1,1"], {},
+     ["--lqr-scales", "1e300,1,1,1,1,1", "expected 6 numbers in [0, 1e+06]"]),
     ("mission run: --tolerance", [*RUN, "--tolerance", "0,1"], {},
      ["--tolerance", "0,1", "expected 2 positive numbers"]),
     ("mission run: --noise", [*RUN, "--noise", "-1,0"], {}, ["--noise", "-1,0", "expected 2"]),

@@ -19,6 +19,7 @@ LATENCY_S = Range("s", 0.0, 10.0)
 SEED = Range("seed", 0.0, 2.0**32 - 1, whole=True)
 NOISE = Range("m and deg, standard deviations", 0.0, 1e3)
 TOLERANCE = Range("m and deg", 0.0, 1e4, open_low=True)
+LQR_SCALE = Range("Bryson scales, the tolerated error per axis", 0.0, 1e6)  # 0: see Weights
 
 
 def add_flight_arguments(parser: argparse.ArgumentParser) -> None:
@@ -69,7 +70,7 @@ def flight_settings(args: argparse.Namespace, weights: Weights | None = None) ->
     if args.lqr_scales:
         with attributed(f"--lqr-scales {args.lqr_scales}"):
             weights = Weights(*parse_floats(args.lqr_scales, len(Weights.FIELDS),
-                                            "--lqr-scales"))
+                                            "--lqr-scales", LQR_SCALE))
     noise = parse_floats(args.noise, 2, "--noise", NOISE) if args.noise else (0.0, 0.0)
     return FlightSettings(control=args.control, feedback=args.feedback, rate_hz=args.rate,
                           quantize=args.quantize, latency_s=args.latency,
