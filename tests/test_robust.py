@@ -234,3 +234,38 @@ def test_a_flight_that_cannot_finish_is_a_failure_and_the_worst(monkeypatch):
     assert data["unfinished"] == 1 and data["success_rate"] == 0.5
     assert data["final_position_m"]["p50"] == 0.02  # the median of 0.01, 0.02, 0.5
     assert data["saturated_fraction"]["mean"] == pytest.approx(0.1)
+
+
+def test_worst_onboard_sample_with_sensor_errors_is_reproduced(tmp_path):
+    """Onboard feedback: the sensors' sampled errors go to the worst vehicle's [sensors]
+    table, and the printed mission run line flies the sample again bit for bit."""
+    from tests.test_truth_actuators import SHORT
+
+    mission = tmp_path / "short.toml"
+    mission.write_text(SHORT)
+    spec = tmp_path / "sensors.toml"
+    spec.write_text('[parameter."sensor.pressure_bias_pa"]\ndistribution = "normal"\n'
+                    'sigma = 300.0\nscale = "absolute"\n\n[parameter."sensor.accel_bias_y"]\n'
+                    'distribution = "normal"\nsigma = 5.0\nscale = "absolute"\n')
+    job = Job(str(mission), None, None, load_uncertainty(spec),
+              FlightOptions(control="lqr", feedback="onboard"), 3)
+    data = run_robust(job, 2, OutputFolder(tmp_path / "out"), paths=0, show_progress=False)
+    out = tmp_path / "out"
+    worst = truth_of(job, data["worst"]["index"])
+    table = (out / "worst_vehicle.toml").read_text()
+    assert f"pressure_bias_pa = {worst.flight['sensor.pressure_bias_pa']!r}" in table
+    line = next(x for x in table.splitlines() if x.startswith("# Reproduce: geoauv "))
+    words = line.removeprefix("# Reproduce: geoauv ").split()
+    words[words.index("worst_vehicle.toml")] = str(out / "worst_vehicle.toml")
+    words[words.index("DIR")] = str(tmp_path / "again")
+    assert main([*words, "--no-figures"]) == 0
+    flown = json.loads((tmp_path / "again" / "summary.json").read_text())
+    assert flown["final_error"]["position_m"] == data["worst"]["final_position_m"]
+    assert flown["final_error"]["attitude_deg"] == data["worst"]["final_attitude_deg"]
+    plain = tmp_path / "plain.toml"  # the same truth with the default sensors: flies otherwise
+    plain.write_text(table[:table.index("\n[sensors]\n")])
+    words[words.index(str(out / "worst_vehicle.toml"))] = str(plain)
+    words[words.index(str(tmp_path / "again"))] = str(tmp_path / "plain")
+    assert main([*words, "--no-figures"]) == 0
+    other = json.loads((tmp_path / "plain" / "summary.json").read_text())
+    assert other["final_error"]["position_m"] != flown["final_error"]["position_m"]
