@@ -274,3 +274,39 @@ def test_onboard_costs_weigh_depth_not_the_unmeasured_horizontal():
         expected = (0.01 / (w.velocity_m_s if scale == w.position_m else scale)) ** 2
         assert e @ q @ e == pytest.approx(expected)
     assert np.allclose(q[3:6, 3:6], w.state_cost()[3:6, 3:6])
+
+
+def test_the_filter_integrates_a_measured_heading_rate_the_model_would_damp(lauv):
+    """Strapdown on the gyro's axis: a vehicle turning 0.1 rad/s faster than the plan (the
+    gyro says so, gravity level) reaches a heading error of 0.1 rad/s x 2 s = 0.2 rad by
+    hand, although the model's yaw drag (8, on j3 = 0.0178) would damp that rate in ms."""
+    from geoauv.control.lqr import linear_models
+    from geoauv.control.observer import ErrorObserver
+    from geoauv.vehicle import GRAVITY
+
+    dt, steps, rate = 0.05, 40, 0.1
+    xi_p = np.r_[0, 0, 0, 0, 0, 0.3]  # the plan turns at 0.3 rad/s
+    a_all, b_all = linear_models(lauv, np.repeat(np.eye(3)[None], steps, 0),
+                                 np.repeat(xi_p[None], steps, 0), dt)
+    obs = ErrorObserver(a_all, b_all, "gyro1", dt)
+    level = np.r_[0.0, 0.0, -GRAVITY]
+    plan_pose = se3.pose_matrix([0, 0, 1.0], np.eye(3))
+    obs.correct(plan_pose, xi_p, 1.0, np.r_[0, 0, 0.3 + rate], level)
+    for k in range(steps):
+        obs.predict(k, np.zeros(6), None, xi_p[3:])
+        e = obs.correct(plan_pose, xi_p, 1.0, np.r_[0, 0, 0.3 + rate], level)
+    assert e[11] == pytest.approx(rate, rel=0.02)
+    assert e[5] == pytest.approx(rate * steps * dt, rel=0.05)
+
+
+def test_tilt_rates_give_the_body_roll_rate():
+    """A vehicle rolling at 0.2 rad/s, level otherwise: Omega_1 = phi_dot = 0.2 by hand
+    (zyx Euler at zero pitch and yaw), once the 0.2 s filter has settled."""
+    from geoauv.control.sensors import TiltRates
+
+    rates = TiltRates()
+    for j in range(300):
+        t = j / 100.0
+        rates.update(t, se3.euler_to_matrix([0.2 * t, 0.0, 0.0]), 1.0)
+    assert rates.omega == pytest.approx([0.2, 0.0, 0.0], abs=1e-3)
+    assert rates.depth_rate == pytest.approx(0.0, abs=1e-12)
