@@ -208,31 +208,21 @@ def test_identified_sigmas_are_written_and_read_back(tmp_path):
     assert d1.spread[0] * np.log(10.0) * 7.569 == pytest.approx(0.5, rel=1e-12)
 
 
-def test_a_flight_that_cannot_finish_is_a_failure_and_the_worst(monkeypatch):
-    """A controller that stops on a rotation by pi (a vehicle turned over): the sample is a
-    failure with nan errors, counted apart, left out of the percentiles, the worst."""
-    import geoauv.robust.flights as flights
+def test_the_worst_sample_is_a_failure_first_then_the_largest_error():
     from geoauv.robust.montecarlo import Row
     from geoauv.robust.report import summary, worst_index
     from geoauv.robust.uncertainty import Uncertainty
-
-    def turned_over(*_args):
-        raise ValueError("log of a rotation by pi is not unique")
-
-    monkeypatch.setattr(flights, "fly_sample", turned_over)
-    lost = flights.outcome(None, None, {}, FlightOptions())
-    assert lost["success"] == 0.0 and np.isnan(lost["final_position_m"])
 
     def row(i, final, ok):
         return Row(i, {"x": float(i)}, {"success": ok, "final_position_m": final,
                                         "final_attitude_deg": 1.0, "max_position_m": final,
                                         "max_attitude_deg": 1.0, "saturated_fraction": 0.1})
-    rows = [row(0, 0.01, 1.0), row(1, 0.5, 0.0), Row(2, {"x": 2.0}, lost), row(3, 0.02, 1.0)]
-    assert worst_index(rows) == 2 and worst_index(rows[:2] + rows[3:]) == 1
+    rows = [row(0, 0.01, 1.0), row(1, 0.5, 0.0), row(2, 0.3, 0.0), row(3, 0.9, 1.0)]
+    assert worst_index(rows) == 1 and worst_index(rows[2:]) == 2
     job = Job("mission1", None, None, Uncertainty(()), FlightOptions(), 0)
     data = summary(job, rows, ["x"], "w.toml", "mission1")
-    assert data["unfinished"] == 1 and data["success_rate"] == 0.5
-    assert data["final_position_m"]["p50"] == 0.02  # the median of 0.01, 0.02, 0.5
+    assert data["success_rate"] == 0.5 and data["worst"]["index"] == 1
+    assert data["final_position_m"]["p50"] == pytest.approx(0.4)  # of 0.01, 0.3, 0.5, 0.9
     assert data["saturated_fraction"]["mean"] == pytest.approx(0.1)
 
 

@@ -44,7 +44,7 @@ def test_quaternions_match_scipy(rng):
         assert np.allclose(se3.quat_to_euler(q), euler, atol=1e-12)
 
 
-@pytest.mark.parametrize("angle", [0.0, 1e-6, 0.3, 2.0, 3.1])
+@pytest.mark.parametrize("angle", [0.0, 1e-6, 0.3, 2.0, 3.1, np.pi - 5e-4, np.pi - 1e-9])
 def test_exp_matches_matrix_exponential_and_log_inverts(rng, angle):
     for _ in range(10):
         axis = rng.normal(size=3)
@@ -52,6 +52,35 @@ def test_exp_matches_matrix_exponential_and_log_inverts(rng, angle):
         g = se3.exp(xi)
         assert np.allclose(g, expm(se3.hat(xi)), atol=1e-12)
         assert np.allclose(se3.log(g), xi, atol=1e-9)
+
+
+def test_log_of_a_half_turn_is_one_of_its_two_logs(rng):
+    """A rotation by exactly pi (a vehicle turned over against its plan) has the logs +-pi n:
+    either is returned, and exp of it is the pose again (scipy's rotation vector agrees up to
+    the sign)."""
+    for _ in range(10):
+        axis = rng.normal(size=3)
+        axis /= np.linalg.norm(axis)
+        g = se3.pose_matrix(rng.normal(size=3), Rotation.from_rotvec(np.pi * axis).as_matrix())
+        xi = se3.log(g)
+        assert np.linalg.norm(xi[3:]) == pytest.approx(np.pi, abs=1e-9)
+        assert abs(xi[3:] @ axis) == pytest.approx(np.pi, abs=1e-7)
+        assert np.allclose(se3.exp(xi), g, atol=1e-9)
+
+
+def test_compiled_tracking_error_matches_near_a_half_turn(rng):
+    from geoauv.control.linearize import tracking_error
+    from geoauv.simulate_core import _se3_log_error
+
+    for angle in (np.pi - 1e-9, np.pi - 5e-4, 2.0):
+        axis = rng.normal(size=3)
+        plan_rot = Rotation.from_rotvec(rng.normal(size=3)).as_matrix()
+        rot = plan_rot @ Rotation.from_rotvec(angle * axis / np.linalg.norm(axis)).as_matrix()
+        plan, pose = se3.pose_matrix(rng.normal(size=3), plan_rot), rng.normal(size=3)
+        twist, plan_twist, e = rng.normal(size=6), rng.normal(size=6), np.empty(12)
+        _se3_log_error(plan, rot, pose, twist, plan_twist, e)
+        expected = tracking_error(plan, plan_twist, se3.pose_matrix(pose, rot), twist)
+        assert np.allclose(e, expected, atol=1e-7)
 
 
 def test_hat_vee_and_bracket(rng):

@@ -185,16 +185,30 @@ def exp_along(xi: ArrayLike, s: ArrayLike) -> Array:
     return out
 
 
+NEAR_PI = 1e-3  # rad: closer to pi, the axis comes from the symmetric part of R
+
+
+def _axis_near_pi(rot: Array, cos_angle: float) -> Array:
+    """Unit axis n of a rotation R by an angle near pi, from R + R^T = 2 cos(a) I
+    + 2 (1 - cos(a)) n n^T (its largest column), signed by the skew part
+    R - R^T = 2 sin(a) hat(n). At exactly pi, n and -n give the same R: either is a log."""
+    outer = (rot + rot.T - 2.0 * cos_angle * np.eye(3)) / (2.0 * (1.0 - cos_angle))
+    k = int(np.argmax(np.diag(outer)))
+    axis = outer[:, k] / np.sqrt(outer[k, k])
+    return axis if axis @ vee3(rot - rot.T) >= 0.0 else -axis
+
+
 def log(g: ArrayLike) -> Array:
-    """Twist xi with exp(xi) = g, rotation angle in [0, pi); inverse of :func:`exp`."""
+    """Twist xi with exp(xi) = g, rotation angle in [0, pi]; inverse of :func:`exp` (at a
+    rotation by exactly pi, one of the two logs)."""
     g = np.asarray(g, dtype=float)
     rot = g[:3, :3]
     cos_angle = np.clip((np.trace(rot) - 1.0) / 2.0, -1.0, 1.0)
-    angle = float(np.arccos(cos_angle))
+    angle = float(np.arctan2(np.linalg.norm(vee3(rot - rot.T)) / 2.0, cos_angle))  # exact near pi
     if angle < 1e-4:
         w = vee3(rot - rot.T) / 2.0 * (1.0 + angle**2 / 6.0)
-    elif np.pi - angle < 1e-6:
-        raise ValueError("log of a rotation by pi is not unique")
+    elif np.pi - angle < NEAR_PI:
+        w = angle * _axis_near_pi(rot, cos_angle)
     else:
         w = vee3(rot - rot.T) * angle / (2.0 * np.sin(angle))
     a, b, _ = _exp_coefficients(angle)

@@ -630,18 +630,22 @@ def _perturb(r, p, wiggle):
 @njit(cache=True)
 def _se3_log_error(gp, r, p, xi, twist_p, e):
     """e = (log(g_p^-1 g), xi - xi_p) of the pose g = (R, p) with body twist xi against the
-    plan pose g_p and twist (geoauv.control.linearize.tracking_error); False at a rotation by
-    pi (log not unique)."""
+    plan pose g_p and twist (geoauv.control.linearize.tracking_error); at a rotation by pi,
+    one of its two logs (as se3.log)."""
     rp = np.ascontiguousarray(gp[:3, :3].T)
     rel = rp @ r
     prel = rp @ (p - gp[:3, 3])
     cos_angle = min(max((rel[0, 0] + rel[1, 1] + rel[2, 2] - 1.0) / 2.0, -1.0), 1.0)
-    angle = np.arccos(cos_angle)
     vee = np.array([rel[2, 1] - rel[1, 2], rel[0, 2] - rel[2, 0], rel[1, 0] - rel[0, 1]])
+    angle = np.arctan2(np.sqrt(vee @ vee) / 2.0, cos_angle)  # as se3.log: exact near pi
     if angle < 1e-4:
         w = vee / 2.0 * (1.0 + angle**2 / 6.0)
-    elif np.pi - angle < 1e-6:
-        return False
+    elif np.pi - angle < 1e-3:  # se3.NEAR_PI: the axis from the symmetric part
+        outer = (rel + rel.T - 2.0 * cos_angle * np.eye(3)) / (2.0 * (1.0 - cos_angle))
+        k = np.argmax(np.diag(outer))
+        w = outer[:, k] * (angle / np.sqrt(outer[k, k]))
+        if w @ vee < 0.0:
+            w = -w
     else:
         w = vee * angle / (2.0 * np.sin(angle))
     a, b, _ = _exp_coefficients(angle)
@@ -655,7 +659,6 @@ def _se3_log_error(gp, r, p, xi, twist_p, e):
     e[3:6] = w
     for i in range(6):
         e[6 + i] = xi[i] - twist_p[i]
-    return True
 
 
 @njit(cache=True)
@@ -665,7 +668,7 @@ def _feedback_error(gp, y, wiggle, noisy, twist_p, e):
     r, p = _quat_matrix(y), y[:3].copy()
     if noisy:
         r, p = _perturb(r, p, wiggle)
-    return _se3_log_error(gp, r, p, y[7:13], twist_p, e)
+    _se3_log_error(gp, r, p, y[7:13], twist_p, e)
 
 
 @njit(cache=True)
@@ -709,8 +712,8 @@ def closed_loop(y0, t, dt, sub, lag, feedforward, seen_pose, seen_twist, gain, u
     (``seen_pose``/``seen_twist`` at sample times).
 
     Returns (states (K+1, 13), commands (K, n), delivered (K, n), saturated (K,), status):
-    status 0, or k + 1 when step k could not be computed here (the log at a rotation by pi, a
-    failed integration) and the caller must fly in Python. Out of limits, the allocation is
+    status 0, or k + 1 when step k could not be computed here (a failed integration) and
+    the caller must fly in Python. Out of limits, the allocation is
     :func:`least_violation`. A step is saturated when its command is at ``saturation`` of a
     model limit or its delivered thrust at ``saturation`` of a truth limit.
     """
@@ -734,9 +737,8 @@ def closed_loop(y0, t, dt, sub, lag, feedforward, seen_pose, seen_twist, gain, u
         u = feedforward[k].copy()
         if use_gain:
             i = max(0, k * sub - lag)
-            if not _feedback_error(seen_pose[i], seen[i], wiggles[i] if noisy else e[:6],
-                                   noisy, seen_twist[i], e):
-                return states, commands, delivered, saturated, k + 1
+            _feedback_error(seen_pose[i], seen[i], wiggles[i] if noisy else e[:6], noisy,
+                            seen_twist[i], e)
             du = np.ascontiguousarray(gain[k]) @ e
             for j in range(n):
                 u[j] -= du[j]

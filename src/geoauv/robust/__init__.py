@@ -10,8 +10,6 @@ from __future__ import annotations
 
 import json
 
-import numpy as np
-
 from geoauv.errors import InputError
 from geoauv.output import OutputFolder
 from geoauv.robust.flights import FlightOptions, fly_sample, sensors_of
@@ -47,11 +45,8 @@ def run_robust(job: Job, samples: int, out: OutputFolder, workers: int = 1,
             f"Sampled from {job.uncertainty.source}; [sensors]: its onboard sensors' "
             f"errors."), sensors_of(truth.flight)))
         if paths > 0:
-            by_index = {r.index: r for r in rows}
             flown = []
             for i in sorted({*range(min(paths, samples)), worst}):
-                if np.isnan(by_index[i].outcome["final_position_m"]):
-                    continue  # a flight that could not finish: no path to draw
                 sample = truth_of(job, i)
                 flown.append(fly_sample(ctx, sample.vehicle, sample.flight,
                                         job.options).states[:, :3])

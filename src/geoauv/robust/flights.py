@@ -103,15 +103,8 @@ def fly_sample(ctx: PlanContext, vehicle: Vehicle, flight: dict[str, float],
 
 def outcome(ctx: PlanContext, vehicle: Vehicle, flight: dict[str, float],
             options: FlightOptions) -> dict[str, float]:
-    """Fly one sample and measure it against the plan. A flight whose controller stops on
-    a rotation by pi (issue 12's estimator or error log, after the vehicle turned over) is a
-    failure with unknown (nan) errors."""
-    try:
-        result = fly_sample(ctx, vehicle, flight, options)
-    except ValueError as exc:
-        if "rotation by pi" not in str(exc):
-            raise
-        return {"success": 0.0, **{name: float("nan") for name in OUTCOMES[1:]}}
+    """Fly one sample and measure it against the plan."""
+    result = fly_sample(ctx, vehicle, flight, options)
     final, worst = result.final_error, result.max_tracking_error
     return {"success": float(result.flight == "within tolerance"),
             "final_position_m": final["position_m"], "final_attitude_deg": final["attitude_deg"],

@@ -33,11 +33,9 @@ def write_samples(path: Path, job: Job, rows: list[Row], columns: list[str]) -> 
 
 
 def worst_index(rows: list[Row]) -> int:
-    """The sample off the plan by the most (failures first, flights that could not finish
-    (nan errors) first among them, then the final position error)."""
+    """The sample off the plan by the most (failures first, then the final position error)."""
     def badness(r: Row) -> tuple:
-        final = r.outcome["final_position_m"]
-        return 1.0 - r.outcome["success"], np.isnan(final), np.nan_to_num(final), -r.index
+        return 1.0 - r.outcome["success"], r.outcome["final_position_m"], -r.index
     return max(rows, key=badness).index
 
 
@@ -49,11 +47,10 @@ def importance(rows: list[Row], columns: list[str]) -> dict[str, float]:
     out = {}
     for c in columns:
         x = np.array([r.values[c] for r in rows])
-        done = ~np.isnan(target)  # flights that could not finish have no error
-        if np.ptp(x[done]) == 0 or np.ptp(target[done]) == 0 or done.sum() < 3:
+        if np.ptp(x) == 0 or np.ptp(target) == 0 or len(rows) < 3:
             out[c] = 0.0
             continue
-        out[c] = float(spearmanr(x[done], target[done]).statistic)
+        out[c] = float(spearmanr(x, target).statistic)
     return dict(sorted(out.items(), key=lambda kv: -abs(kv[1])))
 
 
@@ -72,11 +69,10 @@ def summary(job: Job, rows: list[Row], columns: list[str], worst_file: str,
         "success_rate": float(data["success"].mean()),
         "success_definition": f"final position error <= {job.options.tolerance[0]} m and "
                               f"final attitude error <= {job.options.tolerance[1]} deg",
-        "unfinished": int(np.isnan(data["final_position_m"]).sum()),  # nan errors: failures
-        **{name: {f"p{q}": float(np.nanpercentile(data[name], q)) for q in PERCENTILES}
+        **{name: {f"p{q}": float(np.percentile(data[name], q)) for q in PERCENTILES}
            for name in OUTCOMES[1:5]},
-        "saturated_fraction": {"mean": float(np.nanmean(data["saturated_fraction"])),
-                               "max": float(np.nanmax(data["saturated_fraction"]))},
+        "saturated_fraction": {"mean": float(np.mean(data["saturated_fraction"])),
+                               "max": float(np.max(data["saturated_fraction"]))},
         "worst": {"index": worst, "seed": job.seed, "spawn_key": [worst],
                   "seed_sequence": f"numpy.random.SeedSequence({job.seed}, "
                                    f"spawn_key=({worst},))",
@@ -150,7 +146,7 @@ def figures(folder: Path, rows: list[Row], paths: list, plan_pose: np.ndarray,
     fig, axes = plt.subplots(2, 2, figsize=(10, 7))
     for ax, name in zip(axes.ravel(), OUTCOMES[1:5], strict=True):
         values = np.array([r.outcome[name] for r in rows])
-        ax.hist(values[~np.isnan(values)], bins=30, color="tab:orange")
+        ax.hist(values, bins=30, color="tab:orange")
         ax.set_xlabel(name.replace("_", " "))
         ax.set_ylabel("samples")
     fig.tight_layout()
