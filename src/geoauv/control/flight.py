@@ -293,6 +293,7 @@ class Tracker:
         self.allocator = allocator = Allocator(self.model)
         self.forces = self.plan.motion_forces(self.model)
         self.feedback_plan = None  # plan at the feedback samples, for the compiled loop
+        self.step_plan = None  # plan (sigma, pose, twist) at the steps t, made on the first fly
         sigma_mid, pose_mid, velocity_mid = planned_samples(self.plan, self.forces, mid)
         ff = allocate_rows(allocator, sigma_mid)
         self.feedforward = np.clip(ff, allocator.low, allocator.high)
@@ -378,7 +379,11 @@ def fly(planned, truth: Vehicle, settings: FlightSettings | None = None,
     sub = max(1, round(TELEMETRY_HZ * dt))  # samples per step
     lag = round(settings.latency_s * sub / dt)  # samples between measurement and command
     delays, wiggles = _delays(settings, steps, dt), _noise(settings, steps * sub + 1)
-    _, plan_pose, plan_velocity = planned_samples(plan, tracker.forces, t)
+    if tracker.step_plan is None:  # once per tracker (read-only: results hold views of it)
+        tracker.step_plan = planned_samples(plan, tracker.forces, t)
+        for part in tracker.step_plan:
+            part.setflags(write=False)
+    _, plan_pose, plan_velocity = tracker.step_plan
     start = plan.motions[0].start
     y = np.concatenate((start[:3, 3], se3.matrix_to_quat(start[:3, :3]), np.zeros(6)))
     compiled = None

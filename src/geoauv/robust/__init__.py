@@ -29,7 +29,8 @@ def run_robust(job: Job, samples: int, out: OutputFolder, workers: int = 1,
         raise InputError(f"--workers {workers}: expected a positive number of processes")
     ctx = context(job)  # plans here first: a plan error is one line before any worker starts
     truth_of(job, 0)  # so is a spread the nominal values refuse
-    rows = _with_progress(job, samples, workers, dask, show_progress)
+    ctx.tracker(job.options)  # gains once, here: the local workers fork with them
+    rows = _with_progress(job, samples, workers, dask, show_progress, paths)
     n = len(ctx.planned.vehicle.thrusters)
     columns = job.uncertainty.columns(n)
     with out as staging:
@@ -45,10 +46,9 @@ def run_robust(job: Job, samples: int, out: OutputFolder, workers: int = 1,
             f"Sampled from {job.uncertainty.source}; [sensors]: its onboard sensors' "
             f"errors."), sensors_of(truth.flight)))
         if paths > 0:
-            flown = []
-            for i in sorted({*range(min(paths, samples)), worst}):
-                sample = truth_of(job, i)
-                flown.append(fly_sample(ctx, sample.vehicle, sample.flight,
+            flown = [rows[i].path for i in range(min(paths, samples))]
+            if worst >= paths:  # the only path not kept by the workers: flown again here
+                flown.append(fly_sample(ctx, truth.vehicle, truth.flight,
                                         job.options).states[:, :3])
             figures(staging, rows, flown, ctx.plan_pose,
                     data["importance_spearman_final_position"])
@@ -68,12 +68,12 @@ def reproduce(job: Job, truth) -> str:
 
 
 def _with_progress(job: Job, samples: int, workers: int, dask: str | None,
-                   show: bool) -> list:
+                   show: bool, paths: int) -> list:
     from tqdm import tqdm
 
     with tqdm(total=samples, unit="flight", disable=None if show else True,
               desc="robust") as bar:
-        return run(job, samples, workers, dask, bar.update)
+        return run(job, samples, workers, dask, bar.update, paths=paths)
 
 
 __all__ = ["FlightOptions", "Job", "run_robust"]

@@ -69,7 +69,16 @@ class PlanContext:
         plan = planned.plan
         times = np.linspace(0.0, plan.duration, int(plan.duration * FIGURE_RATE) + 1)
         _, self.plan_pose, _ = planned_samples(plan, plan.motion_forces(planned.vehicle), times)
-        self.trackers: dict[FlightOptions, object] = {}  # made on the first flight
+        self.trackers: dict[FlightOptions, object] = {}
+
+    def tracker(self, options: FlightOptions):
+        """issue 12's Tracker of ``options`` (the same for every sample of the run), made
+        once: in the parent before the local worker processes fork, so they inherit it."""
+        from geoauv.control.flight import Tracker
+
+        if options not in self.trackers:
+            self.trackers[options] = Tracker(self.planned, flight_settings(options))
+        return self.trackers[options]
 
 
 def flight_settings(options: FlightOptions, flight: dict[str, float] | None = None):
@@ -94,17 +103,19 @@ def flight_settings(options: FlightOptions, flight: dict[str, float] | None = No
 def fly_sample(ctx: PlanContext, vehicle: Vehicle, flight: dict[str, float],
                options: FlightOptions):
     """issue 12's FlightResult of one sample."""
-    from geoauv.control.flight import Tracker, fly
+    from geoauv.control.flight import fly
 
-    if options not in ctx.trackers:  # the same for every sample of the run
-        ctx.trackers[options] = Tracker(ctx.planned, flight_settings(options))
-    return fly(ctx.planned, vehicle, flight_settings(options, flight), ctx.trackers[options])
+    return fly(ctx.planned, vehicle, flight_settings(options, flight), ctx.tracker(options))
 
 
 def outcome(ctx: PlanContext, vehicle: Vehicle, flight: dict[str, float],
             options: FlightOptions) -> dict[str, float]:
     """Fly one sample and measure it against the plan."""
-    result = fly_sample(ctx, vehicle, flight, options)
+    return measured(fly_sample(ctx, vehicle, flight, options))
+
+
+def measured(result) -> dict[str, float]:
+    """The outcomes (OUTCOMES) of issue 12's FlightResult of a sample."""
     final, worst = result.final_error, result.max_tracking_error
     return {"success": float(result.flight == "within tolerance"),
             "final_position_m": final["position_m"], "final_attitude_deg": final["attitude_deg"],

@@ -1,8 +1,9 @@
 """Fly a plan on N sampled truths, in chunks, on local processes or a Dask cluster.
 
-Each chunk is one task: a worker plans the mission once (cached per process, so no mission or
-vehicle file is parsed per sample), draws each sample's truth from its own seed
-(:func:`geoauv.robust.uncertainty.sample_seed`) and flies it. Rows are put back in sample
+Each chunk is one task: a worker plans the mission and builds the tracker once (cached per
+process, so no mission or vehicle file is parsed and no gain computed per sample; local
+processes fork from the parent, which has built both already), draws each sample's truth
+from its own seed (:func:`geoauv.robust.uncertainty.sample_seed`) and flies it. Rows are put back in sample
 order, so the result does not depend on the number of workers or the scheduler.
 """
 
@@ -16,7 +17,7 @@ import numpy as np
 
 from geoauv.control.sensors import sensor_errors
 from geoauv.errors import InputError
-from geoauv.robust.flights import FlightOptions, PlanContext, nominal_flight, outcome
+from geoauv.robust.flights import FlightOptions, PlanContext, fly_sample, measured, nominal_flight
 from geoauv.robust.uncertainty import Truth, Uncertainty, sample_truth
 from geoauv.runner import plan_mission_ref
 from geoauv.vehicle import Vehicle
@@ -38,11 +39,14 @@ class Job:
 
 @dataclass(frozen=True)
 class Row:
-    """One sample: its index, sampled values and outcomes."""
+    """One sample: its index, sampled values and outcomes; for the first ``paths`` samples
+    of a run also the flown positions (m, NED, one row a command step) the tube figure
+    draws."""
 
     index: int
     values: dict[str, float]
     outcome: dict[str, float]
+    path: np.ndarray | None = None
 
 
 _CONTEXTS: dict[tuple[str, str | None, str | None], PlanContext] = {}
@@ -76,13 +80,16 @@ def truth_of(job: Job, index: int) -> Truth:
     return truth
 
 
-def run_chunk(job: Job, indices: list[int]) -> list[Row]:
-    """Fly the samples ``indices`` (one task)."""
+def run_chunk(job: Job, indices: list[int], paths: int = 0) -> list[Row]:
+    """Fly the samples ``indices`` (one task), keeping the flown positions of those below
+    ``paths``."""
     ctx = context(job)
     rows = []
     for i in indices:
         truth = truth_of(job, i)
-        rows.append(Row(i, truth.values, outcome(ctx, truth.vehicle, truth.flight, job.options)))
+        result = fly_sample(ctx, truth.vehicle, truth.flight, job.options)
+        rows.append(Row(i, truth.values, measured(result),
+                        result.states[:, :3].copy() if i < paths else None))
     return rows
 
 
@@ -91,26 +98,28 @@ def chunks(samples: int, size: int = CHUNK) -> list[list[int]]:
 
 
 def run(job: Job, samples: int, workers: int = 1, dask: str | None = None,
-        progress: Callable[[int], None] | None = None, chunk: int = CHUNK) -> list[Row]:
-    """All samples' rows in index order (``progress(n)`` after each chunk of n samples)."""
+        progress: Callable[[int], None] | None = None, chunk: int = CHUNK,
+        paths: int = 0) -> list[Row]:
+    """All samples' rows in index order (``progress(n)`` after each chunk of n samples), the
+    first ``paths`` with their flown positions."""
     parts = chunks(samples, chunk)
     if dask:
-        done = _run_dask(job, parts, dask, workers, progress)
+        done = _run_dask(job, parts, dask, workers, progress, paths)
     elif workers <= 1:
         done = []
         for part in parts:
-            done += run_chunk(job, part)
+            done += run_chunk(job, part, paths)
             if progress:
                 progress(len(part))
     else:
-        done = _run_processes(job, parts, workers, progress)
+        done = _run_processes(job, parts, workers, progress, paths)
     return sorted(done, key=lambda r: r.index)
 
 
 def _run_processes(job: Job, parts: list[list[int]], workers: int,
-                   progress: Callable[[int], None] | None) -> list[Row]:
+                   progress: Callable[[int], None] | None, paths: int) -> list[Row]:
     with ProcessPoolExecutor(max_workers=workers) as pool:
-        futures = [pool.submit(run_chunk, job, part) for part in parts]
+        futures = [pool.submit(run_chunk, job, part, paths) for part in parts]
         return _collect(as_completed(futures), progress)
 
 
@@ -127,7 +136,7 @@ def _collect(finished, progress: Callable[[int], None] | None) -> list[Row]:
 
 
 def _run_dask(job: Job, parts: list[list[int]], address: str, workers: int,
-              progress: Callable[[int], None] | None) -> list[Row]:
+              progress: Callable[[int], None] | None, paths: int) -> list[Row]:
     """Client.map over the chunks: a LocalCluster of ``workers`` processes for "local", else
     the scheduler at ``address`` (tcp://host:8786)."""
     from dask.distributed import Client, LocalCluster
@@ -147,7 +156,8 @@ def _run_dask(job: Job, parts: list[list[int]], address: str, workers: int,
         raise InputError(f"--dask {address}: {exc}: expected local or a scheduler address "
                          "tcp://HOST:PORT") from None
     try:
-        futures = client.map(run_chunk, [job] * len(parts), parts, pure=False)
+        futures = client.map(run_chunk, [job] * len(parts), parts, [paths] * len(parts),
+                             pure=False)
         return _collect(dask_completed(futures), progress)
     finally:
         client.close()
