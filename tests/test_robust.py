@@ -149,7 +149,7 @@ def _rows_csv(tmp_path: Path, job: Job, rows, name: str) -> str:
 
 
 def test_same_samples_on_one_process_two_processes_and_a_dask_cluster(small, tmp_path):
-    job = Job("mission1", None, None, load_uncertainty(small), FlightOptions(), 11)
+    job = Job("mission1", None, None, load_uncertainty(small), FlightOptions(control="lqr"), 11)
     one = _rows_csv(tmp_path, job, run(job, 6, chunk=2), "one.csv")
     two = _rows_csv(tmp_path, job, run(job, 6, workers=2, chunk=2), "two.csv")
     dask = _rows_csv(tmp_path, job, run(job, 6, workers=2, dask="local", chunk=2), "dask.csv")
@@ -157,6 +157,7 @@ def test_same_samples_on_one_process_two_processes_and_a_dask_cluster(small, tmp
     rows = list(csv.DictReader(one.splitlines()))
     assert [r["index"] for r in rows] == ["0", "1", "2", "3", "4", "5"]
     assert len({r["drag.D1"] for r in rows}) == 6  # six different truths
+    assert len({r["final_position_m"] for r in rows}) == 6
 
 
 def test_report_and_worst_vehicle_file_reproduce_the_sample(small, tmp_path):
@@ -205,3 +206,66 @@ def test_identified_sigmas_are_written_and_read_back(tmp_path):
     d1 = params["drag.D1"]  # log-normal with the same 1-sigma to first order
     assert d1.scale == "log10"
     assert d1.spread[0] * np.log(10.0) * 7.569 == pytest.approx(0.5, rel=1e-12)
+
+
+def test_a_flight_that_cannot_finish_is_a_failure_and_the_worst(monkeypatch):
+    """A controller that stops on a rotation by pi (a vehicle turned over): the sample is a
+    failure with nan errors, counted apart, left out of the percentiles, the worst."""
+    import geoauv.robust.flights as flights
+    from geoauv.robust.montecarlo import Row
+    from geoauv.robust.report import summary, worst_index
+    from geoauv.robust.uncertainty import Uncertainty
+
+    def turned_over(*_args):
+        raise ValueError("log of a rotation by pi is not unique")
+
+    monkeypatch.setattr(flights, "fly_sample", turned_over)
+    lost = flights.outcome(None, None, {}, FlightOptions())
+    assert lost["success"] == 0.0 and np.isnan(lost["final_position_m"])
+
+    def row(i, final, ok):
+        return Row(i, {"x": float(i)}, {"success": ok, "final_position_m": final,
+                                        "final_attitude_deg": 1.0, "max_position_m": final,
+                                        "max_attitude_deg": 1.0, "saturated_fraction": 0.1})
+    rows = [row(0, 0.01, 1.0), row(1, 0.5, 0.0), Row(2, {"x": 2.0}, lost), row(3, 0.02, 1.0)]
+    assert worst_index(rows) == 2 and worst_index(rows[:2] + rows[3:]) == 1
+    job = Job("mission1", None, None, Uncertainty(()), FlightOptions(), 0)
+    data = summary(job, rows, ["x"], "w.toml", "mission1")
+    assert data["unfinished"] == 1 and data["success_rate"] == 0.5
+    assert data["final_position_m"]["p50"] == 0.02  # the median of 0.01, 0.02, 0.5
+    assert data["saturated_fraction"]["mean"] == pytest.approx(0.1)
+
+
+def test_worst_onboard_sample_with_sensor_errors_is_reproduced(tmp_path):
+    """Onboard feedback: the sensors' sampled errors go to the worst vehicle's [sensors]
+    table, and the printed mission run line flies the sample again bit for bit."""
+    from tests.test_truth_actuators import SHORT
+
+    mission = tmp_path / "short.toml"
+    mission.write_text(SHORT)
+    spec = tmp_path / "sensors.toml"
+    spec.write_text('[parameter."sensor.pressure_bias_pa"]\ndistribution = "normal"\n'
+                    'sigma = 300.0\nscale = "absolute"\n\n[parameter."sensor.accel_bias_y"]\n'
+                    'distribution = "normal"\nsigma = 5.0\nscale = "absolute"\n')
+    job = Job(str(mission), None, None, load_uncertainty(spec),
+              FlightOptions(control="lqr", feedback="onboard"), 3)
+    data = run_robust(job, 2, OutputFolder(tmp_path / "out"), paths=0, show_progress=False)
+    out = tmp_path / "out"
+    worst = truth_of(job, data["worst"]["index"])
+    table = (out / "worst_vehicle.toml").read_text()
+    assert f"pressure_bias_pa = {worst.flight['sensor.pressure_bias_pa']!r}" in table
+    line = next(x for x in table.splitlines() if x.startswith("# Reproduce: geoauv "))
+    words = line.removeprefix("# Reproduce: geoauv ").split()
+    words[words.index("worst_vehicle.toml")] = str(out / "worst_vehicle.toml")
+    words[words.index("DIR")] = str(tmp_path / "again")
+    assert main([*words, "--no-figures"]) == 0
+    flown = json.loads((tmp_path / "again" / "summary.json").read_text())
+    assert flown["final_error"]["position_m"] == data["worst"]["final_position_m"]
+    assert flown["final_error"]["attitude_deg"] == data["worst"]["final_attitude_deg"]
+    plain = tmp_path / "plain.toml"  # the same truth with the default sensors: flies otherwise
+    plain.write_text(table[:table.index("\n[sensors]\n")])
+    words[words.index(str(out / "worst_vehicle.toml"))] = str(plain)
+    words[words.index(str(tmp_path / "again"))] = str(tmp_path / "plain")
+    assert main([*words, "--no-figures"]) == 0
+    other = json.loads((tmp_path / "plain" / "summary.json").read_text())
+    assert other["final_error"]["position_m"] != flown["final_error"]["position_m"]
