@@ -18,6 +18,7 @@ from geoauv.station.server import Station, run_station
 from geoauv.station.virtual import VirtualVehicle, serve
 from geoauv.vehicle import Vehicle
 
+_RUNNING: set[concurrent.futures.Future] = set()  # the stations started here, until they end
 CHROMIUM, DRIVER = "/usr/bin/chromium", "/usr/bin/chromedriver"
 CHROMIUM_FLAGS = ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage",
                   "--disable-background-networking", "--disable-component-update",
@@ -91,6 +92,8 @@ def start_station(vehicle_port: int, vehicle: Vehicle, table: ManeuverMap
     station = Station(open_link(f"tcp://127.0.0.1:{vehicle_port}"), vehicle, table)
     task = asyncio.run_coroutine_threadsafe(run_station(station, "127.0.0.1", 0, urls.append),
                                             _loop_thread())
+    _RUNNING.add(task)  # held until done: a caller that drops it must not end the station
+    task.add_done_callback(_RUNNING.discard)
     _wait_for(urls)
     return station, urls[0], task
 
