@@ -147,6 +147,14 @@ def file_case(doc: dict | None, folder: Path, name: str) -> tuple[str, tuple, st
     return bad_file(kind, folder, name), (name,), kind
 
 
+def _g(text: str) -> str:
+    """Numbers as %g writes them ("0,1e9" -> "0,1e+09"), the text itself if not numbers."""
+    try:
+        return ",".join(f"{float(v):g}" for v in text.split(","))
+    except ValueError:
+        return text
+
+
 def vec(n: int) -> str:
     values = ["0.1"] * n
     if n >= 3:
@@ -440,10 +448,9 @@ def _spoiled(command: str, argv: list[str], option: str, kind, folder: Path) -> 
         return Case(set_option(argv, option, value), names=names, note=note)
     if kind == "pad-profile":
         value, names, note = file_case(PROFILE, folder, "p.toml")
-        if note == "missing":  # a missing profile is where the page will save one: valid
-            names = ()
-        return Case(set_option(argv, option, value), names=names, note=note,
-                    ok=note == "missing")
+        valid = note in ("missing", "empty")  # where the page will save one / all defaults
+        return Case(set_option(argv, option, value), names=() if valid else names, note=note,
+                    ok=valid)
     if kind == "components":
         value, names, note = file_case(IDENT["lauv-components.toml"], folder, "c.toml")
         return Case(set_option(argv, option, value), names=names, note=note)
@@ -460,7 +467,7 @@ def _spoiled(command: str, argv: list[str], option: str, kind, folder: Path) -> 
         value = random.choice([vec(2), "2,1", "5,5", "0,1e9", "-1,0.5"])
         argv = [*argv[:2], "--from-log", str(RECORDING), "--vehicle", "lauv", "--window",
                 value]
-        return Case(argv, names=(option, value), timeout=180)
+        return Case(argv, names=(option, (value, _g(value))), timeout=180)
     if kind == "mesh":
         path = bad_file(random.choice(["missing", "binary", "empty", "folder"]), folder,
                         "hull.stl")
