@@ -22,6 +22,7 @@ from geoauv.runner import plan_mission_ref
 from geoauv.simulate import integrate
 from geoauv.station.virtual import SensorModel
 from geoauv.vehicle import GRAVITY
+from tests.test_simulate_core import _reference
 
 WEAK = 0.4  # the truth's thrusters reach 40 % of the model's limits (the plan needs 58 %)
 
@@ -58,14 +59,6 @@ def _weak(vehicle: Vehicle, factor: float) -> Vehicle:
         replace(t, motor=replace(t.motor, max_thrust=factor * t.motor.max_thrust,
                                  min_thrust=factor * t.motor.min_thrust))
         for t in vehicle.thrusters))
-
-
-def _reference(monkeypatch, fn):
-    monkeypatch.setenv("GEOAUV_REFERENCE", "1")
-    try:
-        return fn()
-    finally:
-        monkeypatch.delenv("GEOAUV_REFERENCE")
 
 
 def _step(monkeypatch, truth: Vehicle, y, pieces) -> np.ndarray:
