@@ -33,9 +33,10 @@ def write_samples(path: Path, job: Job, rows: list[Row], columns: list[str]) -> 
 
 
 def worst_index(rows: list[Row]) -> int:
-    """The sample off the plan by the most (final position error; failures first)."""
-    return max(rows, key=lambda r: (1.0 - r.outcome["success"], r.outcome["final_position_m"],
-                                    -r.index)).index
+    """The sample off the plan by the most (failures first, then the final position error)."""
+    def badness(r: Row) -> tuple:
+        return 1.0 - r.outcome["success"], r.outcome["final_position_m"], -r.index
+    return max(rows, key=badness).index
 
 
 def importance(rows: list[Row], columns: list[str]) -> dict[str, float]:
@@ -70,8 +71,8 @@ def summary(job: Job, rows: list[Row], columns: list[str], worst_file: str,
                               f"final attitude error <= {job.options.tolerance[1]} deg",
         **{name: {f"p{q}": float(np.percentile(data[name], q)) for q in PERCENTILES}
            for name in OUTCOMES[1:5]},
-        "saturated_fraction": {"mean": float(data["saturated_fraction"].mean()),
-                               "max": float(data["saturated_fraction"].max())},
+        "saturated_fraction": {"mean": float(np.mean(data["saturated_fraction"])),
+                               "max": float(np.max(data["saturated_fraction"]))},
         "worst": {"index": worst, "seed": job.seed, "spawn_key": [worst],
                   "seed_sequence": f"numpy.random.SeedSequence({job.seed}, "
                                    f"spawn_key=({worst},))",
@@ -144,7 +145,8 @@ def figures(folder: Path, rows: list[Row], paths: list, plan_pose: np.ndarray,
     out.append(_save(fig, folder / "tube.png"))
     fig, axes = plt.subplots(2, 2, figsize=(10, 7))
     for ax, name in zip(axes.ravel(), OUTCOMES[1:5], strict=True):
-        ax.hist([r.outcome[name] for r in rows], bins=30, color="tab:orange")
+        values = np.array([r.outcome[name] for r in rows])
+        ax.hist(values, bins=30, color="tab:orange")
         ax.set_xlabel(name.replace("_", " "))
         ax.set_ylabel("samples")
     fig.tight_layout()
