@@ -3,8 +3,9 @@
 Each chunk is one task: a worker plans the mission and builds the tracker once (cached per
 process, so no mission or vehicle file is parsed and no gain computed per sample; local
 processes fork from the parent, which has built both already), draws each sample's truth
-from its own seed (:func:`geoauv.robust.uncertainty.sample_seed`) and flies it. Rows are put back in sample
-order, so the result does not depend on the number of workers or the scheduler.
+from its own seed (:func:`geoauv.robust.uncertainty.sample_seed`) and flies it. Rows are put
+back in sample order, so the result does not depend on the number of workers or the
+scheduler.
 """
 
 from __future__ import annotations
