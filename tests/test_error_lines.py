@@ -105,6 +105,9 @@ CASES = [
     ("mission check: infeasible", ["mission", "check", "m.toml"],
      {"m.toml": toml(replaced(MISSION1, ("segment", 0, "amount"), 200.0))},
      ["m.toml", "segment 1", "thruster 5", "t = ", "beyond its limit -1.5 N"]),
+    ("mission check: motion and twist", ["mission", "check", "m.toml"],
+     {"m.toml": toml(replaced(MISSION1, ("segment", 0, "twist"), [0.1, 0, 0, 0, 0, 0]))},
+     ["m.toml", "segment[1]", "'motion' and 'twist'", "expected exactly one of"]),
     ("mission check: unknown", ["mission", "check", "nope"], {},
      ["mission 'nope'", "expected a file or one of mission1"]),
     # flight options (mission run, plan)
@@ -159,6 +162,11 @@ CASES = [
      {"u.toml": '[parameter."metric.m1"]\ndistribution = "beta"\nsigma = 1\n'
                 'scale = "log10"\n'},
      ["u.toml", "parameter.metric.m1.distribution", "beta", "expected 'normal' or"]),
+    ("uncertainty: metric below zero", ["robust", "mission1", "--samples", "2",
+                                        "--uncertainty", "u.toml", "--out", "o"],
+     {"u.toml": '[parameter."metric.m1"]\ndistribution = "uniform"\nrange = [-1e3, -9e2]\n'
+                'scale = "absolute"\n'},  # m1 + x < 0 for every draw
+     ["u.toml", "sample 0", "parameter.metric.", "not positive definite", "expected spreads"]),
     ("robust: --samples", ["robust", "mission1", "--samples", "0", "--uncertainty", "u.toml",
                            "--out", "o"], {}, ["--samples", "'0'", "expected a whole number"]),
     ("robust: --from-identified", ["robust", "mission1", "--samples", "2",

@@ -240,8 +240,9 @@ def _segment_twist(seg: Reader) -> Array:
     (m, deg) or twist = [6 numbers] (m, rad)."""
     given = [key for key in ("motion", "twist") if seg.has(key)]
     if len(given) != 1:
-        raise MissionFileError(f"{seg.file}: {seg.prefix.rstrip('.')}: expected exactly one of "
-                               "'motion' (with 'amount') or 'twist'")
+        raise MissionFileError(f"{seg.file}: {seg.prefix.rstrip('.')}: has "
+                               f"{' and '.join(repr(k) for k in given) or 'neither'}: expected "
+                               "exactly one of 'motion' (with 'amount') or 'twist'")
     if given[0] == "twist":
         return np.array(seg.vector("twist", 6, "", rng=TWIST))
     motion = seg.get("motion")

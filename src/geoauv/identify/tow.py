@@ -171,8 +171,9 @@ def _accelerating_trial(trial: Trial, exp: TowExperiment, axis: AxisData) -> tup
     explain the fall time (``impossible`` says why)."""
     force = trial.weight * exp.gravity - exp.friction
     if force <= 0:
-        raise DataFileError(f"{exp.file}: axis {axis.axis}: a {trial.weight:.4g} kg weight does "
-                            f"not overcome the pulley friction {exp.friction} N")
+        raise DataFileError(f"{exp.file}: axis {axis.axis}: weight_kg = {trial.weight:.4g}: "
+                            f"expected a weight above {exp.friction / exp.gravity:.4g} kg, "
+                            f"which the pulley friction {exp.friction} N holds back")
     inertia = trial.weight + axis.inertia
     if impossible(trial, exp, axis):
         return float("nan"), force, float("nan")
@@ -205,8 +206,8 @@ def _steady_trial(trial: Trial, exp: TowExperiment) -> tuple[float, float, float
     speed = exp.height / trial.fall_time
     force = float(np.mean(trial.tension)) - exp.friction
     if force <= 0:
-        raise DataFileError(f"{exp.file}: mean tension {np.mean(trial.tension):.4g} N does not "
-                            f"exceed the pulley friction {exp.friction} N")
+        raise DataFileError(f"{exp.file}: mean tension {np.mean(trial.tension):.4g} N: expected "
+                            f"more than the pulley friction {exp.friction} N")
     return speed, force, force / speed**2
 
 

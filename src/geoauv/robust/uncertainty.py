@@ -209,6 +209,11 @@ def sample_truth(uncertainty: Uncertainty, nominal: Vehicle, seed: int, index: i
                 target[k] = values[f"{p.name}[{k + 1}]"] = p.apply(base[k], draws[k])
         else:
             flight[p.name] = values[p.name] = p.apply(flight.get(p.name, 0.0), draws[0])
+    if not np.all(np.linalg.eigvalsh(metric) > 0):
+        raise InputError(f"{uncertainty.source}: sample {index}: the sampled metric (diagonal "
+                         f"{np.round(np.diag(metric), 6).tolist()}) is not positive definite: "
+                         "expected spreads of the 'parameter.metric.*' entries that keep them "
+                         "positive (scale = \"log10\" always does)")
     vehicle = _truth_vehicle(nominal, metric, drag, mass, cg, cb, new_limits / limits,
                              efficiency, index)
     return Truth(vehicle, flight, values)
@@ -229,8 +234,6 @@ def _truth_vehicle(nominal: Vehicle, metric: np.ndarray, drag: np.ndarray,
                    mass: dict[str, float], cg: np.ndarray, cb: np.ndarray,
                    limit_scale: np.ndarray, efficiency: np.ndarray, index: int) -> Vehicle:
     """The nominal vehicle with the sampled values (mass follows the weight: W = m g)."""
-    if not np.all(np.linalg.eigvalsh(metric) > 0):
-        raise InputError(f"sample {index}: the sampled metric is not positive definite")
     thrusters = tuple(
         replace(t, efficiency=float(e), motor=_scaled_motor(t.motor, s, k))
         for k, (t, s, e) in enumerate(zip(nominal.thrusters, limit_scale, efficiency,
