@@ -11,6 +11,20 @@ def lauv() -> Vehicle:
     return Vehicle.load("lauv")
 
 
+@pytest.fixture(scope="session")
+def vehicle(lauv: Vehicle) -> Vehicle:
+    """The LAUV, under the name the station tests use."""
+    return lauv
+
+
+@pytest.fixture(scope="session")
+def table6(lauv: Vehicle):
+    """The thesis's maneuver map (Table 6) for the LAUV."""
+    from geoauv.station.maneuvers import load_map
+
+    return load_map(vehicle=lauv)
+
+
 @pytest.fixture
 def rng() -> np.random.Generator:
     return np.random.default_rng(20261214)

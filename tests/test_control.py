@@ -175,34 +175,25 @@ def test_cli_flight_mistakes_are_one_line(tmp_path, capsys, args, message):
     assert err.count("\n") == 1 and message in err and not (tmp_path / "o").exists()
 
 
-def test_mission_fly_closed_loop_over_tcp(tmp_path):
+def test_mission_fly_closed_loop_over_tcp(tmp_path, table6):
     """``mission fly --control lqr`` to the virtual LAUV: the same fields as mission run,
     measured from the truth the virtual vehicle sends."""
-    import asyncio
     import json
-    import threading
-    import time
 
     from geoauv.cli import main
-    from geoauv.station.maneuvers import load_map
-    from geoauv.station.virtual import VirtualVehicle, serve
+    from geoauv.station.headless import serve_vehicle, stop_serving
+    from geoauv.station.virtual import VirtualVehicle
     from geoauv.vehicle import Vehicle
-    from tests.test_station import _free_port
 
     mission = tmp_path / "short.toml"
     mission.write_text(SHORT)
-    vehicle = Vehicle.load("lauv")
-    sim = VirtualVehicle(vehicle, load_map(vehicle=vehicle))
-    port = _free_port()
-    loop = asyncio.new_event_loop()
-    threading.Thread(target=loop.run_forever, daemon=True).start()
-    server = asyncio.run_coroutine_threadsafe(serve(sim, "127.0.0.1", port), loop)
-    time.sleep(0.3)
+    port, loop, _ = serve_vehicle(VirtualVehicle(Vehicle.load("lauv"), table6))
     out = tmp_path / "fly"
-    assert main(["mission", "fly", str(mission), "--control", "lqr", "--link",
-                 f"tcp://127.0.0.1:{port}", "--http", "127.0.0.1:0", "--out", str(out)]) == 0
-    server.cancel()
-    loop.call_soon_threadsafe(loop.stop)
+    try:
+        assert main(["mission", "fly", str(mission), "--control", "lqr", "--link",
+                     f"tcp://127.0.0.1:{port}", "--http", "127.0.0.1:0", "--out", str(out)]) == 0
+    finally:
+        stop_serving(loop)
     info = json.loads((out / "summary.json").read_text())
     assert info["control"] == "lqr" and info["feedback"] == "onboard"
     assert info["measured_from"].startswith("truth")

@@ -14,7 +14,6 @@ import os
 import re
 import shutil
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -23,7 +22,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from geoauv.station.headless import CHROMIUM, DRIVER, chromium, start_system
+from geoauv.station.headless import CHROMIUM, DRIVER, chromium, free_port, start_system
 
 if not (shutil.which(CHROMIUM) and shutil.which(DRIVER)):
     if os.environ.get("CI"):
@@ -349,12 +348,6 @@ def test_replay_timeline(browser, tmp_path) -> None:
     loop.call_soon_threadsafe(lambda: [t.cancel() for t in asyncio.all_tasks(loop)])
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 def _launch(args: list[str]):
     env = {**os.environ, "PYTHONPATH": str(Path(__file__).parents[1] / "src")}
     return subprocess.Popen([sys.executable, "-m", "geoauv", *args], stdout=subprocess.PIPE,
@@ -399,7 +392,7 @@ def test_clean_shutdown_with_a_page_open(browser, tmp_path) -> None:
     for k in range(600):  # 10 min: still playing when the page opens it
         rec.write("/event", {"code": 2, "name": "tone played", "value": k}, 10**18 + k * 10**9)
     rec.close()
-    port, http = _free_port(), _free_port()
+    port, http = free_port(), free_port()
     # the programs start together (their imports overlap on the shared cores)
     sim = _launch(["vehicle-sim", "--listen", f"127.0.0.1:{port}"])
     replay = _launch(["replay", str(log), "--http", "127.0.0.1:0"])

@@ -14,17 +14,12 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from geoauv import Vehicle, se3
+from geoauv import se3
 from geoauv import simulate_core as core
 from geoauv.allocation import Allocator
 from geoauv.mission import load_mission
 from geoauv.motion import QUINTIC, MotionForce, profile
 from geoauv.simulate import SURFACE_TOLERANCE_M, integrate, planned_forcing, simulate
-
-
-@pytest.fixture(scope="module")
-def lauv() -> Vehicle:
-    return Vehicle.load("lauv")
 
 
 def _reference(monkeypatch, fn):

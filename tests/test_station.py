@@ -12,7 +12,6 @@ import math
 import re
 import shutil
 import socket
-import threading
 import time
 
 import numpy as np
@@ -24,23 +23,13 @@ from hypothesis import strategies as st
 from geoauv.cli import main
 from geoauv.station import protocol as p
 from geoauv.station.estimator import Estimator, tilt_atan2, tilt_thesis
+from geoauv.station.headless import free_port, serve_vehicle, stop_serving
 from geoauv.station.links import open_link
 from geoauv.station.maneuvers import load_map
 from geoauv.station.recording import Recorder, export_csv, read_log
 from geoauv.station.server import Station, run_station
 from geoauv.station.virtual import SensorModel, VirtualVehicle, serve
-from geoauv.vehicle import Vehicle
 from tests.fake_brick import FakeBrick
-
-
-@pytest.fixture(scope="module")
-def vehicle() -> Vehicle:
-    return Vehicle.load("lauv")
-
-
-@pytest.fixture(scope="module")
-def table6(vehicle):
-    return load_map(vehicle=vehicle)
 
 
 def _index(table6, name: str) -> int:
@@ -242,14 +231,8 @@ def test_yaw_wraps_to_plus_minus_180() -> None:
 
 # --- links, station, recording ---------------------------------------------------------------
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 async def _with_sim(sim, body):
-    port = _free_port()
+    port = free_port()
     server = asyncio.ensure_future(serve(sim, "127.0.0.1", port))
     await asyncio.sleep(0.2)
     try:
@@ -478,37 +461,31 @@ def test_recording_survives_a_crash(tmp_path) -> None:
     assert main(["log", "export", str(tmp_path / "a.mcap"), "--out", str(tmp_path / "file")]) == 2
 
 
-def test_mission_fly_streams_a_plan(tmp_path, capsys) -> None:
+def test_mission_fly_streams_a_plan(tmp_path, vehicle, table6) -> None:
     mission = tmp_path / "short.toml"
     mission.write_text('[mission]\nname = "short heave"\nvehicle = "lauv"\n'
                        'reparameterization = "quintic"\n[start]\nposition_m = [0.0, 0.0, 1.0]\n'
                        'euler_deg = [0.0, 0.0, 0.0]\n[[segment]]\nname = "down"\n'
                        'motion = "heave"\namount = 0.1\nduration_s = 4.0\n')
-    vehicle = Vehicle.load("lauv")
-    sim = VirtualVehicle(vehicle, load_map(vehicle=vehicle))
-    port = _free_port()
-
-    loop = asyncio.new_event_loop()
-    threading.Thread(target=loop.run_forever, daemon=True).start()
-    server = asyncio.run_coroutine_threadsafe(serve(sim, "127.0.0.1", port), loop)
-    time.sleep(0.3)
+    port, loop, _ = serve_vehicle(VirtualVehicle(vehicle, table6))
     out = tmp_path / "fly"
-    assert main(["mission", "fly", str(mission), "--link", f"tcp://127.0.0.1:{port}",
-                 "--http", "127.0.0.1:0", "--out", str(out)]) == 0
+    try:
+        assert main(["mission", "fly", str(mission), "--link", f"tcp://127.0.0.1:{port}",
+                     "--http", "127.0.0.1:0", "--out", str(out)]) == 0
+    finally:
+        stop_serving(loop)
     summary = json.loads((out / "summary.json").read_text())
     assert summary["samples"] > 300 and not summary["stopped"]
     assert summary["max_position_error_m"] < 0.05  # 0.1 m heave, open loop, whole powers
     assert (out / "flight.png").stat().st_size > 20000
     assert any(t == "/command" for t, _, _ in read_log(out / "session.mcap"))
-    server.cancel()
-    loop.call_soon_threadsafe(loop.stop)
 
 
 @pytest.mark.parametrize(("argv", "message"), [
     (["station", "--link", "ftp://x"], "expected tcp://HOST:PORT"),
     (["station", "--link", "tcp://127.0.0.1:1", "--http", "0.0.0.0:8000"], "--allow-remote"),
     (["log", "export", "nothing.mcap", "--out", "x"], "no such recording"),
-    (["station", "--link", f"tcp://127.0.0.1:{_free_port()}", "--http", "127.0.0.1:0"],
+    (["station", "--link", f"tcp://127.0.0.1:{free_port()}", "--http", "127.0.0.1:0"],
      "cannot connect"),
 ])
 def test_station_errors_are_one_line(argv, message, capsys, tmp_path, monkeypatch) -> None:

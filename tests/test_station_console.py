@@ -19,12 +19,6 @@ from geoauv.station.proportional import (
     profile_from_dict,
 )
 from geoauv.station.server import LINK_LOST_S, Station
-from geoauv.vehicle import Vehicle
-
-
-@pytest.fixture(scope="module")
-def vehicle() -> Vehicle:
-    return Vehicle.load("lauv")
 
 
 class FakeLink:

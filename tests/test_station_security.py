@@ -4,40 +4,21 @@ failed run must not touch, damaged recordings, malformed page messages."""
 
 import asyncio
 import json
-import socket
 
-import pytest
 from aiohttp import ClientSession, CookieJar, WSServerHandshakeError
 
 from geoauv.cli import main
 from geoauv.station import protocol as p
+from geoauv.station.headless import free_port
 from geoauv.station.links import open_link
-from geoauv.station.maneuvers import load_map
 from geoauv.station.recording import Recorder
 from geoauv.station.server import Station, run_station
 from geoauv.station.virtual import Connections, SensorModel, VirtualVehicle, serve
-from geoauv.vehicle import Vehicle
-
-
-@pytest.fixture(scope="module")
-def vehicle() -> Vehicle:
-    return Vehicle.load("lauv")
-
-
-@pytest.fixture(scope="module")
-def table6(vehicle):
-    return load_map(vehicle=vehicle)
 
 
 def _sim(vehicle, table6) -> VirtualVehicle:
     return VirtualVehicle(vehicle, table6, sensors=SensorModel(gyro_bias=0.0, gyro_noise=0.0,
                                                                accel_noise=0.0))
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def _dive(table6) -> int:
@@ -218,7 +199,7 @@ def test_an_existing_recording_survives_a_failed_run(tmp_path, monkeypatch, caps
     precious = tmp_path / "precious.mcap"
     precious.write_bytes(b"the only copy of yesterday's dive" * 100)
     before = precious.read_bytes()
-    link = f"tcp://127.0.0.1:{_free_port()}"  # nothing listens there
+    link = f"tcp://127.0.0.1:{free_port()}"  # nothing listens there
     args = ["station", "--link", link, "--http", "127.0.0.1:0", "--record", str(precious)]
     assert main(args) == 2
     assert "exists" in capsys.readouterr().err and precious.read_bytes() == before

@@ -94,23 +94,18 @@ PLAN_STYLE = {"color": "tab:orange", "lw": 2.5, "alpha": 0.6}
 SIM_STYLE = {"color": "tab:blue", "lw": 1.0, "ls": "--"}
 
 
-def plot_thrust(flight, path: Path) -> Path:
-    """Thrust per motor against time with the thrust limits (as thesis figs. 4.2, 4.4, 4.6)."""
-    vehicle = flight.planned.vehicle
-    low, high = vehicle.thrust_limits
+def thruster_grid(vehicle) -> tuple:
+    """A figure with one panel per thruster (two columns), each titled, with its thrust
+    limits (N) dashed red: (fig, the panels in thruster order)."""
     n = len(vehicle.thrusters)
-    cols = 2
-    fig, axes = plt.subplots((n + 1) // cols, cols, figsize=(12, 2.4 * ((n + 1) // cols) + 1),
-                             sharex=True, squeeze=False)
-    marks = flight.planned.plan.start_times[1:]
+    rows = (n + 1) // 2
+    fig, axes = plt.subplots(rows, 2, figsize=(12, 2.4 * rows + 1), sharex=True, squeeze=False)
+    low, high = vehicle.thrust_limits
     for k, ax in enumerate(axes.flat[:n]):
         thruster = vehicle.thrusters[k]
-        ax.plot(flight.t, flight.thrust[:, k], color="tab:blue", label="allocated thrust")
         for limit in (low[k], high[k]):
             ax.axhline(limit, color="tab:red", ls="--", lw=1, label="thrust limit"
                        if limit == high[k] else None)
-        for m in marks:
-            ax.axvline(m, color="0.6", lw=0.8, ls=":")
         ax.set_title(f"u{k + 1}: {thruster.name} ({thruster.motor.name})", fontsize=9)
         ax.set_ylabel("thrust (N)")
         ax.grid(True, alpha=0.3)
@@ -118,13 +113,30 @@ def plot_thrust(flight, path: Path) -> Path:
         ax.set_visible(False)
     for ax in axes[-1]:
         ax.set_xlabel("time t (s)")
-    axes.flat[0].legend(loc="best", fontsize=8)
-    fig.suptitle(f"Thruster commands — {flight.planned.mission.name} on {vehicle.name} "
-                 "(segment boundaries dotted)")
+    return fig, list(axes.flat[:n])
+
+
+def finish_thruster_grid(fig, panels: list, title: str, path: Path) -> Path:
+    """Legend on the first panel, the title, and the figure written to ``path``."""
+    panels[0].legend(loc="best", fontsize=8)
+    fig.suptitle(title)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def plot_thrust(flight, path: Path) -> Path:
+    """Thrust per motor against time with the thrust limits (as thesis figs. 4.2, 4.4, 4.6)."""
+    vehicle = flight.planned.vehicle
+    fig, panels = thruster_grid(vehicle)
+    marks = flight.planned.plan.start_times[1:]
+    for k, ax in enumerate(panels):
+        ax.plot(flight.t, flight.thrust[:, k], color="tab:blue", label="allocated thrust")
+        for m in marks:
+            ax.axvline(m, color="0.6", lw=0.8, ls=":")
+    return finish_thruster_grid(fig, panels, f"Thruster commands — {flight.planned.mission.name}"
+                                f" on {vehicle.name} (segment boundaries dotted)", path)
 
 
 def plot_mission_pose(flight, path: Path) -> Path:

@@ -9,7 +9,14 @@ import numpy as np
 
 from geoauv import se3
 from geoauv.control.flight import errors
-from geoauv.plots import PLAN_STYLE, POSE_LABELS, _series_panel, plt
+from geoauv.plots import (
+    PLAN_STYLE,
+    POSE_LABELS,
+    _series_panel,
+    finish_thruster_grid,
+    plt,
+    thruster_grid,
+)
 
 CLOSED_STYLE = {"color": "tab:blue", "lw": 1.2}
 OPEN_STYLE = {"color": "tab:red", "lw": 1.0, "ls": "--"}
@@ -74,36 +81,19 @@ def plot_tracking_error(flight, path: Path, compare=None) -> Path:
 
 def plot_thrust_split(flight, path: Path) -> Path:
     """Per thruster: the plan's feedforward, the controller's feedback, the total, the limits."""
-    vehicle = flight.planned.vehicle
     result = flight.result
-    low, high = vehicle.thrust_limits
-    n = len(vehicle.thrusters)
-    rows = (n + 1) // 2
-    fig, axes = plt.subplots(rows, 2, figsize=(12, 2.4 * rows + 1), sharex=True, squeeze=False)
+    fig, panels = thruster_grid(flight.planned.vehicle)
     t = result.t[:-1]
-    for k, ax in enumerate(axes.flat[:n]):
+    for k, ax in enumerate(panels):
         ax.step(t, result.feedforward[:, k], where="post", color="tab:orange",
                 label="feedforward (plan)")
         ax.step(t, result.commands[:, k] - result.feedforward[:, k], where="post",
                 color="tab:green", lw=0.8, label="feedback")
         ax.step(t, result.commands[:, k], where="post", color="tab:blue", lw=1.0,
                 label="commanded")
-        for limit in (low[k], high[k]):
-            ax.axhline(limit, color="tab:red", ls="--", lw=1)
-        ax.set_title(f"u{k + 1}: {vehicle.thrusters[k].name}", fontsize=9)
-        ax.set_ylabel("thrust (N)")
-        ax.grid(True, alpha=0.3)
-    for ax in axes.flat[n:]:
-        ax.set_visible(False)
-    for ax in axes[-1]:
-        ax.set_xlabel("time t (s)")
-    axes.flat[0].legend(loc="best", fontsize=8)
-    fig.suptitle(f"Thrust split — {_label(flight)}; limits dashed; "
-                 f"{100 * result.saturated_fraction:.1f} % of steps at a limit")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return finish_thruster_grid(fig, panels, f"Thrust split — {_label(flight)}; limits dashed; "
+                                f"{100 * result.saturated_fraction:.1f} % of steps at a limit",
+                                path)
 
 
 def control_figures(flight, folder: Path, compare=None) -> list[Path]:

@@ -6,6 +6,7 @@ from __future__ import annotations
 import asyncio
 import concurrent.futures
 import contextlib
+import socket
 import threading
 import time
 from collections.abc import Callable
@@ -40,11 +41,10 @@ class System:
     def stop(self) -> None:
         """End the station (motors off, pages told) and the virtual vehicle, and wait for both:
         nothing of the system keeps running (or logging) after a test."""
-        for task in (self.station_task, self.vehicle_task):
-            task.cancel()
-            with contextlib.suppress(concurrent.futures.CancelledError, TimeoutError):
-                task.result(timeout=5.0)
-        self.vehicle_loop.call_soon_threadsafe(self.vehicle_loop.stop)
+        self.station_task.cancel()
+        with contextlib.suppress(concurrent.futures.CancelledError, TimeoutError):
+            self.station_task.result(timeout=5.0)
+        stop_serving(self.vehicle_loop)
 
     def stop_vehicle(self) -> None:
         """Kill the virtual vehicle's server (its connections close), as a crash would."""
@@ -70,18 +70,48 @@ def _wait_for(items: list) -> None:
         time.sleep(0.05)
 
 
+def free_port() -> int:
+    """A localhost TCP port free at the time of asking."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def serve_vehicle(sim: VirtualVehicle, port: int = 0,
+                  on_frame: Callable[[int, p.Message], None] | None = None
+                  ) -> tuple[int, asyncio.AbstractEventLoop, concurrent.futures.Future]:
+    """Serve the virtual vehicle on 127.0.0.1:``port`` (0: a free one) in a thread of its own,
+    once it listens: (its port, its loop (end it with :func:`stop_serving`), its task)."""
+    ports: list[int] = []
+    loop = _loop_thread()
+    task = asyncio.run_coroutine_threadsafe(serve(sim, "127.0.0.1", port, ports.append,
+                                                  on_frame), loop)
+    _wait_for(ports)
+    return ports[0], loop, task
+
+
+def stop_serving(loop: asyncio.AbstractEventLoop) -> None:
+    """Cancel every task of a :func:`serve_vehicle` loop, wait until they have unwound
+    (connections closed), then stop the loop."""
+    async def drain() -> None:
+        tasks = [t for t in asyncio.all_tasks() if t is not asyncio.current_task()]
+        for task in tasks:
+            task.cancel()
+        await asyncio.gather(*tasks, return_exceptions=True)
+
+    with contextlib.suppress(TimeoutError):
+        asyncio.run_coroutine_threadsafe(drain(), loop).result(timeout=5.0)
+    loop.call_soon_threadsafe(loop.stop)
+
+
 def start_system(on_frame: Callable[[int, p.Message], None] | None = None) -> System:
     """Virtual LAUV and station on free localhost ports, each in its own thread."""
     vehicle = Vehicle.load("lauv")
     table = load_map(vehicle=vehicle)
     sim = VirtualVehicle(vehicle, table)
-    ports: list[int] = []
-    loop = _loop_thread()
-    task = asyncio.run_coroutine_threadsafe(serve(sim, "127.0.0.1", 0, ports.append, on_frame),
-                                            loop)
-    _wait_for(ports)
-    station, url, station_task = start_station(ports[0], vehicle, table)
-    return System(sim, station, table, url, ports[0], loop, task, station_task, on_frame)
+    port, loop, task = serve_vehicle(sim, on_frame=on_frame)
+    station, url, station_task = start_station(port, vehicle, table)
+    return System(sim, station, table, url, port, loop, task, station_task, on_frame)
 
 
 def start_station(vehicle_port: int, vehicle: Vehicle, table: ManeuverMap
