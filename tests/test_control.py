@@ -277,7 +277,7 @@ def test_the_filter_integrates_a_measured_heading_rate_the_model_would_damp(lauv
 
     dt, steps, rate = 0.05, 40, 0.1
     xi_p = np.r_[0, 0, 0, 0, 0, 0.3]  # the plan turns at 0.3 rad/s
-    a_all, b_all = linear_models(lauv, np.repeat(np.eye(3)[None], steps, 0),
+    a_all, b_all, _ = linear_models(lauv, np.repeat(np.eye(3)[None], steps, 0),
                                  np.repeat(xi_p[None], steps, 0), dt)
     obs = ErrorObserver(a_all, b_all, "gyro1", dt)
     level = np.r_[0.0, 0.0, -GRAVITY]

@@ -211,6 +211,7 @@ def flight_summary(flight: Flight, tolerance: tuple[float, float] = (0.05, 2.0))
         s = result.settings
         return {"control": s.control, "feedback": s.feedback, "rate_hz": s.rate_hz,
                 "quantize": s.quantize, "latency_s": s.latency_s,
+                "disturbance_gain": s.disturbance_gain if s.control == "lqr" else 0.0,
                 "truth_vehicle": result.truth_vehicle,
                 "horizontal_position": "open loop (no onboard sensor)"
                 if result.horizontal_open_loop else "closed loop",

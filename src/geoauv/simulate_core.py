@@ -699,17 +699,44 @@ def _hold_piece(y, t0, t1, t_eval, sigma, veh, rtol, atol, seen, first):
 
 
 @njit(cache=True)
+def _observe_disturbance(k, lag_steps, e_before, e, commands, feedforward, ad, bd, inverse,
+                         gain, d):
+    """One step of :meth:`geoauv.control.disturbance.DisturbanceObserver.update` (all axes):
+    d moves toward the acceleration that explains the velocity error e[6:] beyond the
+    prediction from e_before over step k - 1 under the correction applied in between
+    (:func:`geoauv.control.disturbance.interval_correction`); d is left when that
+    reaches before the first step."""
+    m = int(np.floor(lag_steps + 1e-9))
+    late = lag_steps - m if lag_steps - m > 1e-9 else 0.0
+    j = k - 1 - m
+    if j < 0 or (late > 0.0 and j < 1):
+        return
+    du = (1.0 - late) * (commands[j] - feedforward[j])
+    if late > 0.0:
+        du = du + late * (commands[j - 1] - feedforward[j - 1])
+    else:
+        du = du + 0.0
+    predicted = np.ascontiguousarray(ad[k - 1]) @ e_before + np.ascontiguousarray(bd[k - 1]) @ du
+    raw = np.ascontiguousarray(inverse[k - 1]) @ (e[6:] - predicted[6:])
+    for a in range(6):
+        d[a] = d[a] + gain * (raw[a] - d[a])
+
+
+@njit(cache=True)
 def closed_loop(y0, t, dt, sub, lag, feedforward, seen_pose, seen_twist, gain, use_gain, alloc,
                 model_matrix, truth_matrix, truth_low, truth_high, veh, rtol, atol, saturation,
-                delays, wiggles):
-    """Fly the command steps [t_k, t_k+1) of dt s: u_k = ff_k (- K_k e_k, allocated and
-    clipped to the model's limits, when ``use_gain``); the truth's thrusters deliver
+                delays, wiggles, dob_ad, dob_bd, dob_inverse, metric, dob_gain):
+    """Fly the command steps [t_k, t_k+1) of dt s: u_k = ff_k (- K_k e_k, with the force
+    -M d of the disturbance observer, allocated and clipped to the model's limits, when
+    ``use_gain``); the truth's thrusters deliver
     min(max(u_k, truth_low), truth_high) (times their efficiency, in ``truth_matrix``),
     arriving ``delays[k]`` s after t_k (jitter; the previous step's thrust is held until
     then), while the truth integrates (:func:`dop853`, sampled ``sub`` times a step). The
     error is that of the sample ``lag`` samples before t_k (latency), its pose times
     exp(wiggles[i]) when ``wiggles`` has rows (feedback noise), against the plan there
-    (``seen_pose``/``seen_twist`` at sample times).
+    (``seen_pose``/``seen_twist`` at sample times). The disturbance observer
+    (:class:`geoauv.control.disturbance.DisturbanceObserver` on all six axes, gain
+    ``dob_gain``, 0: off) predicts with ``dob_ad``/``dob_bd`` and ``dob_inverse``.
 
     Returns (states (K+1, 13), commands (K, n), delivered (K, n), saturated (K,), status):
     status 0, or k + 1 when step k could not be computed here (a failed integration) and
@@ -733,16 +760,24 @@ def closed_loop(y0, t, dt, sub, lag, feedforward, seen_pose, seen_twist, gain, u
     low, high = alloc[MOTION_HEADER + 7 * n:MOTION_HEADER + 8 * n], \
         alloc[MOTION_HEADER + 8 * n:MOTION_HEADER + 9 * n]
     t_eval = np.empty(sub)
+    d = np.zeros(6)
+    e_before = np.empty(12)
     for k in range(steps):
         u = feedforward[k].copy()
         if use_gain:
             i = max(0, k * sub - lag)
             _feedback_error(seen_pose[i], seen[i], wiggles[i] if noisy else e[:6], noisy,
                             seen_twist[i], e)
+            if dob_gain > 0.0 and k > 0:
+                _observe_disturbance(k, (k * sub - i) / sub, e_before, e, commands,
+                                     feedforward, dob_ad, dob_bd, dob_inverse, dob_gain, d)
+            e_before[:] = e
             du = np.ascontiguousarray(gain[k]) @ e
             for j in range(n):
                 u[j] -= du[j]
             _mat_vec(model_matrix, u, sigma)
+            if dob_gain > 0.0:
+                sigma -= metric @ d
             if not allocate(sigma, alloc, u) and alloc[F_HASNULL] != 0.0:
                 least_violation(alloc, u)
             for j in range(n):

@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 
 from geoauv.commands.args import number, parse_floats, vehicle_ref
+from geoauv.control.disturbance import DEFAULT_GAIN
 from geoauv.control.flight import CONTROLS, FEEDBACKS, FlightSettings
 from geoauv.control.lqr import Weights
 from geoauv.control.sensors import IMUS, sensor_errors
@@ -19,6 +20,7 @@ LATENCY_S = Range("s", 0.0, 10.0)
 SEED = Range("seed", 0.0, 2.0**32 - 1, whole=True)
 NOISE = Range("m and deg, standard deviations", 0.0, 1e3)
 TOLERANCE = Range("m and deg", 0.0, 1e4, open_low=True)
+DISTURBANCE_GAIN = Range("share per step", 0.0, 1.0)
 LQR_SCALE = Range("Bryson scales, the tolerated error per axis", 0.0, 1e6)  # 0: see Weights
 
 
@@ -58,6 +60,12 @@ def add_flight_arguments(parser: argparse.ArgumentParser) -> None:
                    help="LQR weights as Bryson scales (tolerated error per axis; default from "
                    "the mission file's [control] table, else "
                    + ",".join(f"{getattr(Weights(), f):g}" for f in Weights.FIELDS) + ")")
+    g.add_argument("--disturbance-gain", type=number(DISTURBANCE_GAIN), default=DEFAULT_GAIN,
+                   metavar="BETA",
+                   help="LQR's disturbance observer: each step the estimate of the "
+                   "acceleration the model lacks moves this share toward what the last step "
+                   "showed, and the force that cancels it is added (0: off; default "
+                   f"{DEFAULT_GAIN:g}; docs/control.md)")
     g.add_argument("--compare-open", action="store_true",
                    help="also fly the feedforward alone and draw it beside the flight")
     g.add_argument("--seed", type=number(SEED), default=0, help="noise seed (default 0)")
@@ -76,7 +84,8 @@ def flight_settings(args: argparse.Namespace, weights: Weights | None = None) ->
                           quantize=args.quantize, latency_s=args.latency,
                           tolerance=tuple(tolerance), weights=weights or Weights(),
                           seed=args.seed, noise=tuple(noise), imu=args.imu,
-                          jitter_s=args.jitter, sensors=sensor_errors(args.truth))
+                          jitter_s=args.jitter, sensors=sensor_errors(args.truth),
+                          disturbance_gain=args.disturbance_gain)
 
 
 def check_continuous(args: argparse.Namespace) -> None:

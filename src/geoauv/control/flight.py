@@ -30,6 +30,13 @@ from numpy.typing import NDArray
 
 from geoauv import se3
 from geoauv.allocation import Allocator, whole_power
+from geoauv.control.disturbance import (
+    DEFAULT_GAIN,
+    TRUTH_AXES,
+    DisturbanceObserver,
+    interval_correction,
+    velocity_response_inverse,
+)
 from geoauv.control.linearize import tracking_error
 from geoauv.control.lqr import (
     Weights,
@@ -38,7 +45,7 @@ from geoauv.control.lqr import (
     horizontal_open_loop_costs,
     linear_models,
 )
-from geoauv.control.observer import ErrorObserver
+from geoauv.control.observer import ErrorObserver, own_acceleration
 from geoauv.control.pd import PDGains, pd_force
 from geoauv.control.sensors import CALIBRATION_S, IMUS, OnboardSensors, SensorErrors
 from geoauv.errors import InputError
@@ -84,8 +91,7 @@ class FlightSettings:
     noise: tuple[float, float] = (0.0, 0.0)
     imu: str = "gyro1"
     rtol: float = 1e-9
-    disturbance: bool = False  # onboard LQR: estimate and cancel the acceleration the model
-    # lacks (experimental: on the benchmark it made mission 1 worse, docs/control.md)
+    disturbance_gain: float = DEFAULT_GAIN  # LQR: the disturbance observer's gain (0: off)
     jitter_s: float = 0.0
     sensors: SensorErrors = field(default_factory=SensorErrors)
 
@@ -102,6 +108,9 @@ class FlightSettings:
             raise InputError(f"--latency {self.latency_s}: expected a number of s in [0, 10]")
         if not (math.isfinite(self.jitter_s) and 0 <= self.jitter_s <= 10):
             raise InputError(f"--jitter {self.jitter_s}: expected a number of s in [0, 10]")
+        if not (math.isfinite(self.disturbance_gain) and 0 <= self.disturbance_gain <= 1):
+            raise InputError(f"--disturbance-gain {self.disturbance_gain}: expected a number "
+                             f"in [0, 1] (0: no disturbance observer)")
         pos, att = self.tolerance
         if not (pos > 0 and att > 0 and math.isfinite(pos) and math.isfinite(att)):
             raise InputError(f"--tolerance {pos},{att}: expected two positive numbers "
@@ -297,50 +306,87 @@ class Tracker:
         sigma_mid, pose_mid, velocity_mid = planned_samples(self.plan, self.forces, mid)
         ff = allocate_rows(allocator, sigma_mid)
         self.feedforward = np.clip(ff, allocator.low, allocator.high)
-        self.gain = self.observer = None
+        self.gain = self.observer = self.disturbance = None
         if settings.control == "lqr":
-            a_all, b_all = linear_models(design_model(self.model), pose_mid[:, :3, :3],
-                                         velocity_mid, dt)
+            a_all, b_all, g_all = linear_models(design_model(self.model), pose_mid[:, :3, :3],
+                                                velocity_mid, dt)
             q_all = (horizontal_open_loop_costs(settings.weights, pose_mid[:, :3, :3])
                      if settings.feedback == "onboard" else None)
             self.gain = gains(a_all, b_all, settings.weights, q_all)
-            self.models = (a_all, b_all)
-            if settings.feedback == "onboard":
-                self.observer = ErrorObserver(a_all, b_all, settings.imu, dt,
-                                              settings.disturbance)
+            self.models = (a_all, b_all, velocity_response_inverse(g_all))
+        self._new_flight()
+
+    def _new_flight(self) -> None:
+        """The flight's own state: no command yet, a new filter and disturbance observer,
+        no corrections applied, no carried quantisation error."""
         self.last: Array | None = None  # the thrust applied at step k_last
         self.k_last = 0
         self.carried = np.zeros(len(self.model.thrusters))
+        self.corrections = np.full(self.feedforward.shape, np.nan)  # u_k - ff_k applied
+        if self.gain is None:
+            return
+        a_all, b_all, response_inverse = self.models
+        onboard = self.settings.feedback == "onboard"
+        if onboard:
+            self.observer = ErrorObserver(a_all, b_all, self.settings.imu, self.dt)
+        axes = tuple(3 + i for i in self.observer.rates) if onboard else TRUTH_AXES
+        self.disturbance = DisturbanceObserver(a_all, b_all, response_inverse, axes,
+                                               self.settings.disturbance_gain)
 
     def fresh(self) -> Tracker:
         """A copy sharing the plan's feedforward, models and gains, with its own flight state
-        (a new filter, no last command, no carried quantisation error)."""
+        (a new filter and disturbance observer, no last command, no carried quantisation
+        error)."""
         twin = copy.copy(self)
-        twin.last, twin.k_last, twin.carried = None, 0, np.zeros_like(self.carried)
-        if self.observer is not None:
-            twin.observer = ErrorObserver(*self.models, self.settings.imu, self.dt,
-                                          self.settings.disturbance)
+        twin._new_flight()
         return twin
 
     def command(self, k: int, t_seen: float, pose: Array, twist: Array,
                 measured: tuple[Array, float, Array, Array] | None = None) -> Array:
-        e = None
+        e = d = None
         if self.observer is not None:  # LQG: the error from the Kalman filter
-            if self.last is not None and k > self.k_last:  # steps missed on a slow link: one
-                prior = _propagate(self.model, self.allocator.matrix, self.observer.error,
-                                   self.last, self.plan, self.t[self.k_last],
-                                   self.t[k])  # one prediction over them
-                for j in range(self.k_last, k):
-                    self.observer.predict(j, self.last - self.feedforward[j],
-                                          prior if j == k - 1 else None,
-                                          self.plan.body_velocity(self.t[j])[3:])
-            e = self.observer.correct(self.plan.pose(t_seen), self.plan.body_velocity(t_seen),
-                                      *measured[1:])
+            e = self._estimate(k, t_seen, measured)
+        if self.disturbance is not None:
+            if e is None:
+                e = tracking_error(self.plan.pose(t_seen), self.plan.body_velocity(t_seen),
+                                   pose, twist)
+            lag_steps = max(0.0, (self.t[min(k, self.steps)] - t_seen) / self.dt)
+            du = interval_correction(self.corrections, k, lag_steps)
+            d = self.disturbance.update(k, e, du).copy()
         u = _command(self.settings, self.model, self.allocator, self.feedforward[k], self.gain,
-                     k, self.plan, t_seen, pose, twist, e,
-                     None if self.observer is None else self.observer.disturbance)
-        self.last, self.k_last = u, k
+                     k, self.plan, t_seen, pose, twist, e, d)
+        self._applied(k, u)
         return u
+
+    def disturbance_models(self) -> tuple[Array, Array, Array, float] | None:
+        """(Ad, Bd, G^-1, gain) of the disturbance observer, for the compiled loop."""
+        if self.disturbance is None:
+            return None
+        return (*self.models, self.settings.disturbance_gain)
+
+    def _applied(self, k: int, u: Array) -> None:
+        """Remember u (N) as the thrust of step k."""
+        self.last, self.k_last = u, k
+        self.corrections[k] = u - self.feedforward[k]
+
+    def _estimate(self, k: int, t_seen: float, measured: tuple) -> Array:
+        """The Kalman filter's error at t_seen: predicted over the steps since the last
+        command (missed steps on a slow link: one prediction over them), corrected by the
+        measurement less the acceleration the model expects under the last thrust."""
+        observer, plan = self.observer, self.plan
+        if self.last is not None and k > self.k_last:
+            prior = _propagate(self.model, self.allocator.matrix, observer.error, self.last,
+                               plan, self.t[self.k_last], self.t[k])
+            for j in range(self.k_last, k):
+                observer.predict(j, self.last - self.feedforward[j],
+                                 prior if j == k - 1 else None, plan.body_velocity(self.t[j])[3:])
+        plan_pose, plan_twist = plan.pose(t_seen), plan.body_velocity(t_seen)
+        acceleration = None
+        if self.last is not None:
+            e = observer.error
+            acceleration = own_acceleration(self.model, self.allocator.matrix, self.last,
+                                            plan_pose @ se3.exp(e[:6]), plan_twist + e[6:])
+        return observer.correct(plan_pose, plan_twist, *measured[1:], acceleration).copy()
 
     def powers(self, u: Array) -> tuple[Array, Array]:
         """Whole NXT powers for the forces u (error carried to the next step) and the thrust
@@ -351,7 +397,7 @@ class Tracker:
             motor, wanted = thruster.motor, u[j] + self.carried[j]
             powers[j], delivered[j] = whole_power(motor.curve_power, motor.curve_thrust, wanted)
             self.carried[j] = wanted - delivered[j]
-        self.last = delivered
+        self._applied(self.k_last, delivered)
         return powers, delivered
 
 
@@ -392,7 +438,8 @@ def fly(planned, truth: Vehicle, settings: FlightSettings | None = None,
             tracker.feedback_plan = feedback_plan(plan, tracker.forces, t, sub)
         compiled = fly_steps(model, truth, allocator, y, t, tracker.feedforward,
                              tracker.feedback_plan, tracker.gain, settings.rtol,
-                             SATURATION_FRACTION, sub, lag, delays, wiggles)
+                             SATURATION_FRACTION, sub, lag, delays, wiggles,
+                             tracker.disturbance_models())
     if compiled is not None:  # the loop below, in the compiled core (same method)
         states, commands, delivered, saturated = compiled
         return _result(settings, truth, t, commands, tracker.feedforward, None, states,

@@ -17,13 +17,14 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg import solve
 
-from geoauv.control.linearize import discretize, error_jacobians, input_matrix
+from geoauv.control.linearize import STATE, discretize, error_jacobians, input_matrix
 from geoauv.errors import InputError
 from geoauv.vehicle import Vehicle
 
 Array = NDArray[np.float64]
 OPEN_LOOP_HORIZONTAL = 1.0  # m and m/s: the horizontal scale when nothing measures it
-DESIGN_ROTATIONAL_DRAG = 0.3  # share of the model's rotational drag the design counts on
+DESIGN_ROTATIONAL_DRAG = 0.0  # share of the model's rotational drag the design counts on
+# (0.3 until the disturbance observer: docs/control.md)
 
 
 @dataclass(frozen=True)
@@ -61,25 +62,34 @@ class Weights:
 
 
 def design_model(vehicle: Vehicle) -> Vehicle:
-    """The vehicle the gains (and the Kalman filter's covariance) are designed on: the model
-    with its rotational drag scaled by ``DESIGN_ROTATIONAL_DRAG``. Linearised about a
-    turning plan, quadratic drag is damping 2 D |Omega_p| on the rate error -- for the
-    thesis's yaw drag 8 at 0.16 rad/s, a rate error gone in 7 ms -- and a design that counts
-    on it applies almost no rate feedback; the identification finds drags a thousandth of
-    the thesis's (lauv-as-built), so the design does not count on most of it."""
+    """The vehicle the gains, the Kalman filter's covariance and the disturbance observer's
+    prediction are designed on: the model with its rotational drag scaled by
+    ``DESIGN_ROTATIONAL_DRAG`` (0: none). Linearised about a turning plan, quadratic drag is
+    damping 2 D |Omega_p| on the rate error -- for the thesis's yaw drag 8 at 0.16 rad/s, a
+    rate error gone in 7 ms -- and a design that counts on it applies almost no rate
+    feedback; the identification finds drags a thousandth of the thesis's (lauv-as-built).
+    Designed without it, the rate feedback is what the vehicle needs when it has none, and
+    the disturbance observer (:mod:`geoauv.control.disturbance`) sees the damping of a
+    vehicle that has it as an acceleration it cancels in part (docs/control.md)."""
     drag = np.asarray(vehicle.drag, dtype=float)
     return replace(vehicle, drag=np.r_[drag[:3], DESIGN_ROTATIONAL_DRAG * drag[3:]])
 
 
 def linear_models(vehicle: Vehicle, rotations: Array, twists: Array,
-                  dt: float) -> tuple[Array, Array]:
-    """ZOH-discretised error dynamics (Ad_k, Bd_k), shapes (N, 12, 12) and (N, 12, n), at the
-    plan's attitude ``rotations`` (N, 3, 3) and body twist ``twists`` (N, 6) of each step."""
+                  dt: float) -> tuple[Array, Array, Array]:
+    """ZOH-discretised error dynamics (Ad_k, Bd_k, Gd_k), shapes (N, 12, 12), (N, 12, n) and
+    (N, 12, 6), at the plan's attitude ``rotations`` (N, 3, 3) and body twist ``twists``
+    (N, 6) of each step; Gd_k is the response to a body acceleration (m/s^2, rad/s^2) held
+    over the step (:mod:`geoauv.control.disturbance`)."""
     m_inv, b = vehicle.metric_inverse, input_matrix(vehicle)
-    return discretize(
+    n = b.shape[1]
+    inputs = np.zeros((STATE, n + 6))
+    inputs[:, :n], inputs[6:, n:] = b, np.eye(6)
+    ad, bg = discretize(
         np.array([error_jacobians(vehicle, rot, xi, m_inv, b)[0]
                   for rot, xi in zip(rotations, twists, strict=True)]),
-        np.broadcast_to(b, (len(twists),) + b.shape), dt)
+        np.broadcast_to(inputs, (len(twists),) + inputs.shape), dt)
+    return ad, bg[..., :n], bg[..., n:]
 
 
 def horizontal_open_loop_costs(weights: Weights, rotations: Array) -> Array:

@@ -1,7 +1,7 @@
 """A time-varying Kalman filter on the tracking error, for LQR on onboard feedback (LQG).
 
-The state is the error e = (eta, delta) of :mod:`geoauv.control.linearize`, and optionally
-a slowly varying body acceleration d the model lacks. An extended Kalman filter: the
+The state is the error e = (eta, delta) of :mod:`geoauv.control.linearize`. An extended
+Kalman filter: the
 estimate is carried over a step by the nonlinear model under the thrust actually applied
 (the linearisation alone misses the quadratic drag that damps a rotation the plan does not
 have, and overpredicts), its covariance by the same discretised (Ad_k, Bd_k) the LQR uses --
@@ -12,10 +12,15 @@ identification's drags are a thousandth of the thesis's: a model that damps a ya
 7 ms would otherwise swallow every heading error). It is corrected by the raw sensors, not
 by an attitude computed from them:
 
-* the accelerometer's direction of gravity k = -f / |f| (body axes), which is R^T e3 while
-  the vehicle does not accelerate: k = R^T e3 moves by hat(k) psi for R exp(hat(psi)).
-  Used only while |f| is within ``ACCEL_GATE`` of g (else the reading holds the vehicle's
-  own acceleration, not only gravity);
+* the accelerometer's direction of gravity: the specific force f = a - g R^T e3 (body axes)
+  less the vehicle's own acceleration a = nu_dot + Omega x nu that the model expects under
+  the thrust applied (:func:`own_acceleration`), normalised: k = -(f - a) / |f - a|, which
+  is R^T e3, and k moves by hat(k) psi for R exp(hat(psi)). Without that subtraction a
+  surge that switches from accelerating to braking (0.1 m/s^2 in a step on the planner's
+  routes) reads as a pitch of 0.6 deg, the filter takes it for a pitch rate, and the LQR
+  answers it with a real one (3.5 deg on the route of docs/control.md). Used only while
+  |f - a| is within ``ACCEL_GATE`` of g (else the reading holds more of the vehicle's own
+  acceleration than the model explains);
 * the depth error z - z_p = (R_p eta_translation)_3 to first order;
 * the gyro rate(s) Omega_i - Omega_p,i = delta_Omega,i (yaw only with the HiTechnic gyro,
   three axes with ``imu3``; bias measured during the 1 s hold at the start).
@@ -28,10 +33,11 @@ roll's coupling). Surge, sway and their positions are not measured either: the f
 carries them by the model alone (dead reckoning, no sensor behind it) -- horizontal position
 stays open loop.
 
-With ``disturbance`` the filter also estimates d (6: m/s^2, rad/s^2), a random walk entering
-the velocity error as delta_dot += d; the controller cancels what the thrusters can of it.
 Noise levels (1 sigma): the sensor models of :mod:`geoauv.control.sensors`; process noise on
-the accelerations (and on d) stands for the rest of the model error.
+the accelerations stands for the rest of the model error. The acceleration the model lacks
+is estimated outside the filter, on the gyro's axes only
+(:mod:`geoauv.control.disturbance`): a filter state for it on axes nothing measures let
+the estimate and the controller chase each other (a capsize on the benchmark).
 """
 
 from __future__ import annotations
@@ -43,56 +49,56 @@ from numpy.typing import NDArray
 from scipy.linalg import solve
 
 from geoauv import se3
-from geoauv.vehicle import GRAVITY
+from geoauv.simulate import held_force, make_rhs
+from geoauv.vehicle import GRAVITY, Vehicle
 
 Array = NDArray[np.float64]
-GRAVITY_DIRECTION_SD = 0.01  # per component of k (about 0.6 deg): 1 count of 200 and the
-# vehicle's own acceleration (a few mm/s^2) the reading also holds
-ACCEL_GATE = 0.03  # |f| within 3 % of g: the reading is taken as gravity's direction
+GRAVITY_DIRECTION_SD = 0.0025  # per component of k (about 0.15 deg): half the
+# accelerometer's noise of 1 count of 200 (the vehicle's own acceleration is subtracted:
+# own_acceleration). The filter leans on the reading more than its noise alone would say,
+# because the model it weighs the reading against may have 1000x the vehicle's rotational
+# drag: on the benchmark, 0.005 leaves mission 3 with buoyancy + 1 % at 3.27 deg, 0.0025 at
+# 2.86 deg (docs/control.md, "Onboard feedback")
+ACCEL_GATE = 0.03  # |f - a| within 3 % of g: the rest is taken as gravity's direction
 DEPTH_SD = 0.003  # m
 RATE_SD = math.radians(0.3)  # rad/s, the gyro's white noise
-BIAS_SD = math.radians(0.0005)  # rad/s, the calibration's residual (0.3 deg/s / sqrt(100))
-BIAS_DRIFT_SD = math.radians(0.001)  # rad/s per sqrt(s)
 LINEAR_ACCEL_SD = 0.02  # m/s^2 of model error, white
 ANGULAR_ACCEL_SD = 0.3  # rad/s^2 of model error, white
 MEASURED_ACCEL_SD = 10.0  # rad/s^2 on an axis the gyro measures: the gyro, not the model
-LINEAR_DRIFT_SD = 0.02  # m/s^2 per sqrt(s): random walk of the unknown acceleration d
-ANGULAR_DRIFT_SD = 2.0  # rad/s^2 per sqrt(s) (1 mm of CB offset is 1.6 rad/s^2 on roll)
 ERROR = 12  # (eta, delta)
+
+
+def own_acceleration(model: Vehicle, matrix: Array, thrust: Array, pose: Array,
+                     twist: Array) -> Array:
+    """a = nu_dot + Omega x nu (body axes, m/s^2): the acceleration of the vehicle's centre of
+    gravity that the model (thruster matrix ``matrix``) gives at ``pose`` (4x4) and body
+    ``twist`` under the thrusters' forces ``thrust`` (N), eq. (2.2); an accelerometer there
+    reads f = a - g R^T e3."""
+    y = np.concatenate((pose[:3, 3], se3.matrix_to_quat(pose[:3, :3]), twist))
+    nu_dot = np.asarray(make_rhs(model, held_force(matrix, thrust))(0.0, y))[7:10]
+    return nu_dot + np.cross(twist[3:], twist[:3])
 
 
 class ErrorObserver:
     """Predict with (Ad_k, Bd_k) and the applied du; correct with the onboard measurement."""
 
-    def __init__(self, a_all: Array, b_all: Array, imu: str, dt: float,
-                 disturbance: bool = False) -> None:
-        """``imu``: "gyro1" (yaw rate only) or "imu3"; ``disturbance``: estimate d (else d
-        stays 0)."""
+    def __init__(self, a_all: Array, b_all: Array, imu: str, dt: float) -> None:
+        """``imu``: "gyro1" (yaw rate only) or "imu3"."""
         self.a_all, self.b_all = a_all, b_all
         self.rates = (0, 1, 2) if imu == "imu3" else (2,)
         self.dt = dt
-        self.d = slice(ERROR, ERROR + 6)
-        self.size = ERROR + 6
-        self.x = np.zeros(self.size)
-        self.p = np.diag([1e-6] * ERROR + [1e-6 * float(disturbance)] * 6)
+        self.x = np.zeros(ERROR)
+        self.p = np.diag([1e-6] * ERROR)
         # an acceleration held over a step moves (eta, delta) by (dt^2/2, dt) to first order
-        self.g = np.vstack((0.5 * dt * dt * np.eye(6), dt * np.eye(6)))
+        g = np.vstack((0.5 * dt * dt * np.eye(6), dt * np.eye(6)))
         accel = np.array([LINEAR_ACCEL_SD] * 3 + [ANGULAR_ACCEL_SD] * 3)
         accel[[3 + i for i in self.rates]] = MEASURED_ACCEL_SD
-        drift = np.array([LINEAR_DRIFT_SD] * 3 + [ANGULAR_DRIFT_SD] * 3) * float(disturbance)
-        self.w = np.zeros((self.size, self.size))
-        self.w[:ERROR, :ERROR] = self.g @ np.diag(np.square(accel)) @ self.g.T
-        self.w[self.d, self.d] = np.diag(np.square(drift) * dt)
-
-    @property
-    def disturbance(self) -> Array:
-        """The estimated body acceleration d (m/s^2, rad/s^2) the model lacks."""
-        return self.x[self.d]
+        self.w = g @ np.diag(np.square(accel)) @ g.T
 
     @property
     def error(self) -> Array:
         """The estimated tracking error e (12)."""
-        return self.x[:ERROR]
+        return self.x
 
     def predict(self, k: int, du: Array, prior: Array | None, plan_rate: Array) -> None:
         """From step k to k + 1 under the correction du (N) held over the step; ``prior`` is
@@ -101,38 +107,40 @@ class ErrorObserver:
         held and the attitude error integrates it (psi_dot = -Omega_p x psi + delta_Omega);
         how the rate changes over the step is left to the gyro's next reading
         (MEASURED_ACCEL_SD), not to the model."""
-        a = np.eye(self.size)
-        a[:ERROR, :ERROR], a[:ERROR, self.d] = self.a_all[k], self.g
-        e0 = self.error.copy()
+        a = self.a_all[k].copy()
+        e0 = self.x.copy()
         e = self.a_all[k] @ e0 + self.b_all[k] @ du if prior is None else prior.copy()
         turn = -np.cross(plan_rate, e0[3:6]) * self.dt
         for i in self.rates:
             e[3 + i] = e0[3 + i] + turn[i] + self.dt * e0[9 + i]
             e[9 + i] = e0[9 + i]
-            a[9 + i, :ERROR] = 0.0
+            a[9 + i, :] = 0.0
             a[9 + i, 9 + i] = 1.0
-            a[3 + i, :ERROR] = 0.0
+            a[3 + i, :] = 0.0
             a[3 + i, 3:6] = -self.dt * se3.hat3(plan_rate)[i]
             a[3 + i, 3 + i] += 1.0
             a[3 + i, 9 + i] = self.dt
-        self.x[:ERROR] = e + self.g @ self.x[self.d]
+        self.x = e
         self.p = a @ self.p @ a.T + self.w
 
     def correct(self, plan_pose: Array, plan_twist: Array, depth: float, rates: Array,
-                force: Array) -> Array:
+                force: Array, acceleration: Array | None = None) -> Array:
         """Update with the measured depth (m), gyro rates (rad/s, body axes, calibrated at
-        the start) and accelerometer specific force f (m/s^2, body axes); return the error
-        estimate e (12)."""
+        the start) and accelerometer specific force f (m/s^2, body axes), less the
+        ``acceleration`` a the model expects of the vehicle (:func:`own_acceleration`;
+        None: 0); return the error estimate e (12)."""
         rows, residual, sd = [], [], []
-        norm = float(np.linalg.norm(force))
+        gravity = np.asarray(force, dtype=float) - (0.0 if acceleration is None
+                                                     else np.asarray(acceleration))
+        norm = float(np.linalg.norm(gravity))
         if abs(norm - GRAVITY) <= ACCEL_GATE * GRAVITY:
             k_est = (plan_pose[:3, :3] @ se3.exp(np.r_[0, 0, 0, self.x[3:6]])[:3, :3])[2, :]
-            c = np.zeros((3, self.size))
+            c = np.zeros((3, ERROR))
             c[:, 3:6] = se3.hat3(k_est)
             rows.append(c)
-            residual.append(-np.asarray(force) / norm - k_est)
+            residual.append(-gravity / norm - k_est)
             sd += [GRAVITY_DIRECTION_SD] * 3
-        c = np.zeros((1 + len(self.rates), self.size))
+        c = np.zeros((1 + len(self.rates), ERROR))
         c[0, :3] = plan_pose[2, :3]
         for row, axis in enumerate(self.rates, start=1):
             c[row, 9 + axis] = 1.0
@@ -145,6 +153,6 @@ class ErrorObserver:
         s = c @ self.p @ c.T + np.diag(np.square(sd))
         gain = solve(s, c @ self.p, assume_a="pos").T
         self.x = self.x + gain @ y
-        self.p = (np.eye(self.size) - gain @ c) @ self.p
+        self.p = (np.eye(ERROR) - gain @ c) @ self.p
         self.p = 0.5 * (self.p + self.p.T)
         return self.error

@@ -1,0 +1,185 @@
+"""The LQR's disturbance observer and the accelerometer's own-acceleration correction
+(geoauv.control.disturbance, geoauv.control.observer; docs/control.md).
+
+Expected values are by hand (a double integrator, the weights of an interval, an
+accelerometer on a level vehicle) or from a second method (scipy's solve_ivp of the linear
+error dynamics)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from geoauv import se3
+from geoauv.control.disturbance import (
+    DisturbanceObserver,
+    interval_correction,
+    velocity_response_inverse,
+)
+from geoauv.control.flight import FlightSettings, Tracker, fly
+from geoauv.control.linearize import error_jacobians
+from geoauv.control.lqr import linear_models
+from geoauv.control.observer import ErrorObserver, own_acceleration
+from geoauv.errors import InputError
+from geoauv.vehicle import GRAVITY
+from tests.test_simulate_core import _reference
+from tests.test_truth_actuators import planned  # noqa: F401  (the short mission fixture)
+
+DT = 0.05
+
+
+def _double_integrator(steps: int, n: int = 2) -> tuple[np.ndarray, ...]:
+    """Ad, Bd, G^-1 of eta_dot = delta, delta_dot = (thrust per axis) + d, by hand:
+    Ad = [[I, dt I], [0, I]], Gd = [[dt^2/2 I], [dt I]] so G^-1 = I / dt; Bd: thruster j
+    pushes axis j with 1 m/s^2 per N."""
+    ad = np.eye(12)
+    ad[:6, 6:] = DT * np.eye(6)
+    bd = np.zeros((12, n))
+    for j in range(n):
+        bd[j, j], bd[6 + j, j] = 0.5 * DT * DT, DT
+    inverse = np.eye(6) / DT
+    return (np.repeat(ad[None], steps, 0), np.repeat(bd[None], steps, 0),
+            np.repeat(inverse[None], steps, 0))
+
+
+def test_interval_correction_weighs_the_steps_the_interval_spans():
+    """Feedback 0.25 step late: the interval [t_1 - L, t_2 - L] is 1/4 under step 0's
+    correction and 3/4 under step 1's."""
+    rows = np.array([[1.0, 0.0], [0.0, 2.0], [4.0, 4.0]])
+    assert interval_correction(rows, 2, 0.0) == pytest.approx([0.0, 2.0])
+    assert interval_correction(rows, 2, 0.25) == pytest.approx([0.25, 1.5])
+    assert interval_correction(rows, 3, 1.0) == pytest.approx([0.0, 2.0])
+    assert interval_correction(rows, 1, 0.25) is None  # reaches before the first step
+    assert interval_correction(rows, 0, 0.0) is None
+    rows[1] = np.nan  # step 1 was never sent (a slow link)
+    assert interval_correction(rows, 2, 0.0) is None
+
+
+def test_observer_finds_a_constant_acceleration_of_a_double_integrator():
+    """A yaw acceleration of 0.7 rad/s^2 the model lacks: with gain 1 the estimate is exact
+    after one step; with gain 0.5 it is 0.7 (1 - 0.5^n) after n steps; the axes not
+    estimated stay 0; du is accounted for (the thrust the observer knows of is not a
+    disturbance)."""
+    ad, bd, inverse = _double_integrator(20)
+    true_d = np.zeros(6)
+    true_d[5], true_d[0] = 0.7, 0.3  # surge 0.3 m/s^2 too, on an axis not estimated
+    g = np.vstack((0.5 * DT * DT * np.eye(6), DT * np.eye(6)))
+    for gain in (1.0, 0.5):
+        obs = DisturbanceObserver(ad, bd, inverse, axes=(5,), gain=gain)
+        e = np.zeros(12)
+        du = np.array([0.2, -0.1])
+        obs.update(0, e, None)
+        for k in range(1, 6):
+            e = ad[0] @ e + bd[0] @ du + g @ true_d
+            d = obs.update(k, e, du)
+            assert d[5] == pytest.approx(0.7 * (1 - (1 - gain) ** k), rel=1e-9)
+            assert d[0] == 0.0 and np.all(d[1:5] == 0.0)
+
+
+def test_observer_holds_its_estimate_over_missed_steps():
+    """A step missed (k jumps by 2) or an unknown correction leaves d unchanged."""
+    ad, bd, inverse = _double_integrator(10)
+    obs = DisturbanceObserver(ad, bd, inverse, axes=tuple(range(6)), gain=1.0)
+    obs.update(0, np.zeros(12), None)
+    e1 = np.zeros(12)
+    e1[6] = 0.01  # surge rate 0.01 m/s after one step: 0.2 m/s^2
+    assert obs.update(1, e1, np.zeros(2))[0] == pytest.approx(0.2)
+    assert obs.update(3, np.ones(12), np.zeros(2))[0] == pytest.approx(0.2)
+    assert obs.update(4, np.zeros(12), None)[0] == pytest.approx(0.2)
+
+
+def test_acceleration_response_matches_an_integration_of_the_error_dynamics(lauv):
+    """Gd of linear_models against scipy: the error e' = A e + [0; a] from e = 0 over one
+    step at a turning, pitched plan point, for a unit acceleration on each axis."""
+    rot = se3.euler_to_matrix(np.radians([5.0, 20.0, 30.0]))
+    xi = np.array([0.1, 0.0, 0.02, 0.0, 0.05, 0.16])
+    _, _, gd = linear_models(lauv, rot[None], xi[None], DT)
+    a, _ = error_jacobians(lauv, rot, xi)
+    for axis in range(6):
+        unit = np.zeros(12)
+        unit[6 + axis] = 1.0
+        sol = solve_ivp(lambda _t, e, f=unit: a @ e + f, (0.0, DT), np.zeros(12), rtol=1e-12,
+                        atol=1e-15)
+        assert gd[0][:, axis] == pytest.approx(sol.y[:, -1], rel=1e-7, abs=1e-13)
+    assert velocity_response_inverse(gd)[0] @ gd[0][6:] == pytest.approx(np.eye(6), abs=1e-9)
+
+
+def test_own_acceleration_of_a_vehicle_at_rest_level(lauv):
+    """At rest, level: a = M^-1 (T u + (W - B) e3)_linear by hand -- the heave thrusters'
+    -sum(u1..u4) and the net weight on heave, the horizontal thrusters' -(u5 + u6) on surge
+    (the LAUV's thruster matrix, section 4.2)."""
+    u = np.array([0.1, 0.2, 0.3, 0.4, 0.5, -0.2])
+    pose = se3.pose_matrix([0.0, 0.0, 1.0], np.eye(3))
+    a = own_acceleration(lauv, lauv.thruster_matrix, u, pose, np.zeros(6))
+    m1, m2, m3 = np.diag(lauv.metric)[:3]
+    assert a == pytest.approx([-(0.5 - 0.2) / m1, 0.0,
+                               (-(0.1 + 0.2 + 0.3 + 0.4) + lauv.weight - lauv.buoyancy) / m3],
+                              abs=1e-12)
+
+
+def test_the_filter_does_not_read_a_surge_acceleration_as_pitch(lauv):
+    """Level, surging ahead at 0.1 m/s^2: the accelerometer reads f = (0.1, 0, -g). Taken
+    as gravity it is a pitch of atan(0.1 / g) = 0.58 deg; less the acceleration the model
+    expects, none."""
+    steps = 5
+    a_all, b_all, _ = linear_models(lauv, np.repeat(np.eye(3)[None], steps, 0),
+                                    np.zeros((steps, 6)), DT)
+    plan_pose = se3.pose_matrix([0, 0, 1.0], np.eye(3))
+    force = np.array([0.1, 0.0, -GRAVITY])
+    pitches = []
+    for acceleration in (None, np.array([0.1, 0.0, 0.0])):
+        obs = ErrorObserver(a_all, b_all, "gyro1", DT)
+        for k in range(steps):
+            e = obs.correct(plan_pose, np.zeros(6), 1.0, np.zeros(3), force, acceleration)
+            obs.predict(k, np.zeros(6), None, np.zeros(3))
+        pitches.append(math.degrees(e[4]))
+    tilt = math.degrees(math.atan(0.1 / GRAVITY))
+    assert abs(pitches[0]) > 0.5 * tilt  # drawn toward the false tilt
+    assert abs(pitches[1]) < 1e-9
+
+
+def test_the_observer_removes_the_standing_error_of_a_buoyancy_the_model_lacks(planned):  # noqa: F811
+    """Buoyancy + 1 % on the short surge: the LQR alone ends with a standing depth error
+    (the net force over its depth gain); with the observer the force is cancelled."""
+    truth = replace(planned.vehicle, buoyancy=planned.vehicle.buoyancy * 1.01)
+    alone = fly(planned, truth, FlightSettings(disturbance_gain=0.0))
+    observed = fly(planned, truth, FlightSettings())
+    assert alone.final_error["depth_m"] > 5e-4
+    assert observed.final_error["depth_m"] < 0.1 * alone.final_error["depth_m"]
+
+
+def test_compiled_and_python_observers_agree_with_latency(planned, monkeypatch):  # noqa: F811
+    """Latency 0.035 s (0.8 of a step at 20 Hz with 100 Hz samples: the interval's weights)
+    on a truth with a buoyancy offset: the compiled loop and the Python loop agree."""
+    truth = replace(planned.vehicle, buoyancy=planned.vehicle.buoyancy * 1.01)
+    settings = FlightSettings(latency_s=0.035)
+
+    def run():
+        return fly(planned, truth, settings)
+
+    fast, ref = run(), _reference(monkeypatch, run)
+    assert np.abs(fast.states - ref.states).max() <= 1e-9
+    assert np.abs(fast.commands - ref.commands).max() <= 1e-9
+    off = fly(planned, truth, replace(settings, disturbance_gain=0.0))
+    assert np.abs(off.commands - fast.commands).max() > 1e-3  # the observer reached the loop
+
+
+def test_disturbance_gain_outside_zero_to_one_is_refused():
+    for bad in (-0.1, 1.5, math.nan):
+        with pytest.raises(InputError, match="--disturbance-gain"):
+            FlightSettings(disturbance_gain=bad)
+
+
+def test_the_tracker_estimates_only_the_gyro_axes_onboard(planned):  # noqa: F811
+    """Onboard feedback: the one-axis gyro's yaw, or the three-axis IMU's roll, pitch and
+    yaw; nothing measures the velocities."""
+    one = Tracker(planned, FlightSettings(feedback="onboard"))
+    three = Tracker(planned, FlightSettings(feedback="onboard", imu="imu3"))
+    truth = Tracker(planned, FlightSettings())
+    assert list(one.disturbance.mask) == [0, 0, 0, 0, 0, 1]
+    assert list(three.disturbance.mask) == [0, 0, 0, 1, 1, 1]
+    assert list(truth.disturbance.mask) == [1] * 6
