@@ -137,7 +137,8 @@ def symbolic_families(actuated: tuple[int, ...] | list[int]) -> list[SymbolicFam
     """All families of decoupling fields for pure-motion inputs S (1-based), none redundant."""
     act = tuple(sorted(set(int(i) for i in actuated)))
     free = tuple(C[i - 1] for i in act)
-    found = _recurse(act, {}, free, pure_conditions(act))
+    found = sorted(_recurse(act, {}, free, pure_conditions(act)),  # sympy's factor order
+                   key=lambda fam: (fam.kind, fam.equations()))  # varies between releases
     generic = np.diag([2.3, 3.1, 4.7, 0.37, 0.53, 0.71])  # generic values, for containment
     numeric = [f.numeric(generic) for f in found]
     kept = []
