@@ -80,6 +80,44 @@ def test_observer_finds_a_constant_acceleration_of_a_double_integrator():
             assert d[0] == 0.0 and np.all(d[1:5] == 0.0)
 
 
+def test_observer_learns_a_vehicle_ten_times_as_responsive_as_the_model():
+    """The vehicle turns each newton of correction into 10 x the model's acceleration (a
+    model ten times too heavy) and has a constant 0.4 m/s^2 the model lacks, so per step
+    r = 0.4 + 9 x. The changes from step to step give dr = 9 dx (the disturbance drops
+    out); c is their least squares with forgetting lambda and the prior c = 0 of variance
+    P0, in batch form c = 9 S / (lambda^n / P0 + S), S = sum lambda^(n-i) dx_i^2 (about 9
+    after 200 steps); then d = r - c x, and the acceleration to cancel is d / (1 + c): the
+    force -M d / (1 + c) the vehicle turns into about -0.4. Taking all of r for d instead
+    would have read 0.4 + 9 x."""
+    from geoauv.simulate_core import EXCESS_FORGETTING as lam
+    from geoauv.simulate_core import EXCESS_PRIOR as p0
+
+    ad, bd, inverse = _double_integrator(300)
+    obs = DisturbanceObserver(ad, bd, inverse, axes=(0,), gain=1.0)
+    true_d = np.zeros(6)
+    true_d[0] = 0.4
+    g = np.vstack((0.5 * DT * DT * np.eye(6), DT * np.eye(6)))
+    e = np.zeros(12)
+    obs.update(0, e, None)
+    xs = []
+    for k in range(1, 201):
+        du = np.array([0.5 if k % 2 else -0.3, 0.0])
+        xs.append(du[0])  # x = G^-1 (Bd du)_delta = du (1 m/s^2 per N, by hand)
+        e = ad[0] @ e + 10.0 * (bd[0] @ du) + g @ true_d
+        cancel = obs.update(k, e, du)
+    dx = np.diff(xs)
+    weights = lam ** np.arange(dx.size - 1, -1, -1)
+    s = float(np.sum(weights * dx * dx))
+    c = 9.0 * s / (lam**dx.size / p0 + s)
+    assert obs.excess[0] == pytest.approx(c, rel=1e-9)
+    assert c == pytest.approx(9.0, rel=2e-3)
+    d = 0.4 + 9.0 * xs[-1] - c * xs[-1]
+    assert obs.estimate[0] == pytest.approx(d, rel=1e-9)
+    assert cancel[0] == pytest.approx(d / (1.0 + c), rel=1e-9)
+    assert (1.0 + 9.0) * cancel[0] == pytest.approx(0.4, rel=5e-3)  # what the vehicle makes of it
+    assert np.all(obs.excess[1:] == 0.0)
+
+
 def test_observer_holds_its_estimate_over_missed_steps():
     """A step missed (k jumps by 2) or an unknown correction leaves d unchanged."""
     ad, bd, inverse = _double_integrator(10)

@@ -43,6 +43,12 @@ MOTION_HEADER = 45
 # Status codes of dop853.
 OK, EVENT, STEP_TOO_SMALL, NOT_ALLOCATABLE = 0, 1, -1, -2
 SURFACE_Z = -1e-6  # the surface is reached 1 um above z = 0 (a plan may end at z = 0)
+# The disturbance observer's responsiveness estimate (geoauv.control.disturbance, where they
+# are explained; here because the compiled closed loop reads them as constants):
+EXCESS_FORGETTING = 0.98  # per step: the responsiveness of the last ~50 steps (2.5 s at 20 Hz)
+EXCESS_PRIOR = 1.0  # the least-squares variance of c at the start
+EXCESS_SPREAD_MAX = 1e3  # its bound while nothing excites an axis
+EXCESS_RANGE = (-0.9, 20.0)  # c: the vehicle responds 0.1 to 21 times as the model says
 
 _N_STAGES = _dop.N_STAGES
 _N_EXT = _dop.N_STAGES_EXTENDED
@@ -700,16 +706,18 @@ def _hold_piece(y, t0, t1, t_eval, sigma, veh, rtol, atol, seen, first):
 
 @njit(cache=True)
 def _observe_disturbance(k, lag_steps, e_before, e, commands, feedforward, ad, bd, inverse,
-                         gain, d):
-    """One step of :meth:`geoauv.control.disturbance.DisturbanceObserver.update` (all axes):
-    d moves toward the acceleration that explains the velocity error e[6:] beyond the
-    prediction from e_before over step k - 1 under the correction applied in between
-    (:func:`geoauv.control.disturbance.interval_correction`); d is left when that
-    reaches before the first step."""
+                         gain, state):
+    """One step of :meth:`geoauv.control.disturbance.DisturbanceObserver.update` on all six
+    axes, the same arithmetic: ``state`` rows d, c, the variance of c, the raw d and x of
+    the step before, and (row 5, entry 0) whether that step is known. Returns the
+    acceleration to cancel, d / (1 + c), in state row 6."""
     m = int(np.floor(lag_steps + 1e-9))
     late = lag_steps - m if lag_steps - m > 1e-9 else 0.0
     j = k - 1 - m
     if j < 0 or (late > 0.0 and j < 1):
+        state[5, 0] = 0.0
+        for a in range(6):
+            state[6, a] = state[0, a] / (1.0 + state[1, a])
         return
     du = (1.0 - late) * (commands[j] - feedforward[j])
     if late > 0.0:
@@ -717,9 +725,23 @@ def _observe_disturbance(k, lag_steps, e_before, e, commands, feedforward, ad, b
     else:
         du = du + 0.0
     predicted = np.ascontiguousarray(ad[k - 1]) @ e_before + np.ascontiguousarray(bd[k - 1]) @ du
-    raw = np.ascontiguousarray(inverse[k - 1]) @ (e[6:] - predicted[6:])
+    inv = np.ascontiguousarray(inverse[k - 1])
+    raw = inv @ (e[6:] - predicted[6:])
+    x = inv @ (np.ascontiguousarray(bd[k - 1]) @ du)[6:]
+    low, high = EXCESS_RANGE
     for a in range(6):
-        d[a] = d[a] + gain * (raw[a] - d[a])
+        if state[5, 0] != 0.0:
+            y, phi = raw[a] - state[3, a], x[a] - state[4, a]
+            p, c = state[2, a], state[1, a]
+            den = EXCESS_FORGETTING + phi * phi * p
+            c = c + p * phi * (y - c * phi) / den
+            state[2, a] = min((p - p * p * phi * phi / den) / EXCESS_FORGETTING,
+                              EXCESS_SPREAD_MAX)
+            state[1, a] = min(max(c, low), high) * 1.0
+        state[3, a], state[4, a] = raw[a], x[a]
+        state[0, a] = state[0, a] + gain * ((raw[a] - state[1, a] * x[a]) * 1.0 - state[0, a])
+        state[6, a] = state[0, a] / (1.0 + state[1, a])
+    state[5, 0] = 1.0
 
 
 @njit(cache=True)
@@ -760,7 +782,8 @@ def closed_loop(y0, t, dt, sub, lag, feedforward, seen_pose, seen_twist, gain, u
     low, high = alloc[MOTION_HEADER + 7 * n:MOTION_HEADER + 8 * n], \
         alloc[MOTION_HEADER + 8 * n:MOTION_HEADER + 9 * n]
     t_eval = np.empty(sub)
-    d = np.zeros(6)
+    dob = np.zeros((7, 6))  # the disturbance observer's state (_observe_disturbance)
+    dob[2] = EXCESS_PRIOR
     e_before = np.empty(12)
     for k in range(steps):
         u = feedforward[k].copy()
@@ -770,14 +793,14 @@ def closed_loop(y0, t, dt, sub, lag, feedforward, seen_pose, seen_twist, gain, u
                             seen_twist[i], e)
             if dob_gain > 0.0 and k > 0:
                 _observe_disturbance(k, (k * sub - i) / sub, e_before, e, commands,
-                                     feedforward, dob_ad, dob_bd, dob_inverse, dob_gain, d)
+                                     feedforward, dob_ad, dob_bd, dob_inverse, dob_gain, dob)
             e_before[:] = e
             du = np.ascontiguousarray(gain[k]) @ e
             for j in range(n):
                 u[j] -= du[j]
             _mat_vec(model_matrix, u, sigma)
             if dob_gain > 0.0:
-                sigma -= metric @ d
+                sigma -= metric @ dob[6]
             if not allocate(sigma, alloc, u) and alloc[F_HASNULL] != 0.0:
                 least_violation(alloc, u)
             for j in range(n):

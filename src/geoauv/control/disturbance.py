@@ -17,12 +17,17 @@ A plan's feedforward is computed on the model; on a vehicle whose drag, buoyancy
 buoyancy or thrusters differ, the difference is such an acceleration, slowly varying along
 the plan. The LQR alone holds it with a standing error of d / gain (6.4 deg of heading on
 the route of docs/control.md with the identification's rotational drags); cancelled, it
-leaves the error of the step it takes to see it. The prediction uses the design model
-(:func:`geoauv.control.lqr.design_model`, no rotational drag): a vehicle can only damp more
-than that, which the observer then sees as an acceleration opposing the rate error -- it
-amplifies the command at most by the ratio of the model's step response to the vehicle's,
-and the loop stays stable (a model that damps more than the vehicle would make the observer
-overcorrect: docs/control.md).
+leaves the error of the step it takes to see it.
+
+What the vehicle makes of the correction itself is not a disturbance: a vehicle that
+answers (1 + c) times what the model predicts (the thesis's pitch inertia is ten times the
+LAUV's: c = 9) shows c x in the residual, x the acceleration the model expected of du. An
+observer that took it for d would cancel its own command, and with gain beta it diverges
+once beta (1 + c) > 2 (make demo capsized). So c is estimated too, per axis, by least
+squares on the step-to-step changes of the residual, in which a slowly varying d drops out
+(:meth:`DisturbanceObserver.update`); d is the residual less c x, and the force that
+cancels it is -M d / (1 + c). The prediction uses the design model
+(:func:`geoauv.control.lqr.design_model`, no rotational drag).
 """
 
 from __future__ import annotations
@@ -31,6 +36,13 @@ import math
 
 import numpy as np
 from numpy.typing import NDArray
+
+from geoauv.simulate_core import (  # the compiled loop's constants
+    EXCESS_FORGETTING,
+    EXCESS_PRIOR,
+    EXCESS_RANGE,
+    EXCESS_SPREAD_MAX,
+)
 
 Array = NDArray[np.float64]
 DEFAULT_GAIN = 1.0
@@ -58,7 +70,8 @@ def interval_correction(corrections: Array, k: int, lag_steps: float) -> Array |
 
 
 class DisturbanceObserver:
-    """d from the errors seen at consecutive steps and the corrections applied between."""
+    """d from the errors seen at consecutive steps and the corrections applied between, and
+    the vehicle's responsiveness to those corrections (:meth:`update`)."""
 
     def __init__(self, ad_all: Array, bd_all: Array, response_inverse: Array,
                  axes: tuple[int, ...], gain: float = DEFAULT_GAIN) -> None:
@@ -69,17 +82,43 @@ class DisturbanceObserver:
         self.mask = np.zeros(6)
         self.mask[list(axes)] = 1.0
         self.gain = gain
-        self.estimate = np.zeros(6)
+        self.estimate = np.zeros(6)  # d, m/s^2 and rad/s^2
+        self.excess = np.zeros(6)  # c: the vehicle gives (1 + c) x the model's response
+        self.spread = np.full(6, EXCESS_PRIOR)  # the least-squares variance of c
         self._seen: tuple[int, Array] | None = None
+        self._before: tuple[Array, Array] | None = None  # (raw d, x) of the step before
 
     def update(self, k: int, e: Array, du: Array | None) -> Array:
         """Take the error e (12) seen at step k and the correction du (N) applied since the
-        error seen at step k - 1 (None: unknown); return d (6, m/s^2 and rad/s^2). Steps
-        missed (a slow link) or an unknown du leave d as it was."""
+        error seen at step k - 1 (None: unknown); return the acceleration to cancel,
+        d / (1 + c) (6, m/s^2 and rad/s^2): the force -M d / (1 + c) gives the vehicle -d.
+
+        Per axis, the raw acceleration r = G^-1 (delta_k - prediction) holds the unknown d
+        and what the vehicle made of du beyond the model, c x with x = G^-1 (Bd du)_delta:
+        r = d + c x. A model that is too heavy (the thesis's pitch inertia is ten times the
+        LAUV's) would make an observer that takes all of r for d cancel its own command
+        and oscillate (a gain beyond 2 / (1 + c) diverges). c is found by least squares on
+        the changes from step to step, where the slowly varying d drops out:
+        r_k - r_{k-1} = c (x_k - x_{k-1}) (forgetting factor ``EXCESS_FORGETTING``),
+        within ``EXCESS_RANGE``; then d moves toward r - c x. Steps missed (a slow link) or
+        an unknown du leave both as they were."""
         seen, self._seen = self._seen, (k, np.array(e, dtype=float))
-        if self.gain and seen is not None and seen[0] == k - 1 and du is not None:
-            j, e_before = seen
-            predicted = self.ad_all[j] @ e_before + self.bd_all[j] @ du
-            raw = self.response_inverse[j] @ (e[6:] - predicted[6:])
-            self.estimate = self.estimate + self.gain * (raw * self.mask - self.estimate)
-        return self.estimate
+        if not (self.gain and seen is not None and seen[0] == k - 1 and du is not None):
+            self._before = None
+            return self.estimate / (1.0 + self.excess)
+        j, e_before = seen
+        predicted = self.ad_all[j] @ e_before + self.bd_all[j] @ du
+        raw = self.response_inverse[j] @ (e[6:] - predicted[6:])
+        x = self.response_inverse[j] @ (self.bd_all[j] @ du)[6:]
+        if self._before is not None:
+            y, phi = raw - self._before[0], x - self._before[1]
+            p, c = self.spread, self.excess
+            den = EXCESS_FORGETTING + phi * phi * p
+            c = c + p * phi * (y - c * phi) / den
+            self.spread = np.minimum((p - p * p * phi * phi / den) / EXCESS_FORGETTING,
+                                     EXCESS_SPREAD_MAX)
+            self.excess = np.clip(c, *EXCESS_RANGE) * self.mask
+        self._before = (raw, x)
+        self.estimate = self.estimate + self.gain * (
+            (raw - self.excess * x) * self.mask - self.estimate)
+        return self.estimate / (1.0 + self.excess)
