@@ -221,3 +221,25 @@ def test_the_tracker_estimates_only_the_gyro_axes_onboard(planned):  # noqa: F81
     assert list(one.disturbance.mask) == [0, 0, 0, 0, 0, 1]
     assert list(three.disturbance.mask) == [0, 0, 0, 1, 1, 1]
     assert list(truth.disturbance.mask) == [1] * 6
+
+
+def test_the_observer_finds_the_tenfold_pitch_response_of_the_as_built_vehicle(
+        planned, monkeypatch):  # noqa: F811
+    """Planned on lauv.toml (j2 = 0.2213 kg m^2), flown on lauv-as-built (j2 = 0.0224): the
+    vehicle answers a pitch torque 0.2213 / 0.0224 = 9.88 times as the model predicts, so
+    c = 8.88 by hand. Over the 8 s surge the least squares, which starts from c = 0 and
+    forgets, gets within 15 % of it, and the other axes stay near 0 (their metrics differ by
+    at most 13 % and translational drag damps the difference further)."""
+    from geoauv import Vehicle
+
+    truth = Vehicle.load("lauv-as-built")
+    tracker = Tracker(planned, FlightSettings())
+
+    def run():
+        return fly(planned, truth, FlightSettings(), tracker)  # the Python loop: its observer
+
+    _reference(monkeypatch, run)
+    hand = planned.vehicle.metric[4, 4] / truth.metric[4, 4] - 1.0
+    assert hand == pytest.approx(8.88, abs=0.01)
+    assert tracker.disturbance.excess[4] == pytest.approx(hand, rel=0.15)
+    assert np.all(np.abs(np.delete(tracker.disturbance.excess, 4)) < 0.15)

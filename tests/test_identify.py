@@ -232,11 +232,34 @@ def test_decay_fit_of_buoyancy_offset(tmp_path) -> None:
 
 # --- project and CLI ---------------------------------------------------------------------------
 
+def _same_up_to_round_off(made, shipped) -> bool:
+    """Equal files, or TOML files whose values agree to 1e-12 (a standard deviation's last
+    digit differs between numpy releases: 0.0899741401513082 and 0.08997414015130832)."""
+    if filecmp.cmp(made, shipped, shallow=False):
+        return True
+    if not str(made).endswith(".toml"):
+        return False
+    import tomllib
+
+    def same(a, b) -> bool:
+        if isinstance(a, dict):
+            return isinstance(b, dict) and a.keys() == b.keys() and all(same(a[k], b[k])
+                                                                        for k in a)
+        if isinstance(a, list):
+            return isinstance(b, list) and len(a) == len(b) and all(map(same, a, b))
+        if isinstance(a, float) and isinstance(b, float):
+            return a == pytest.approx(b, rel=1e-12, abs=1e-300)
+        return a == b
+
+    with open(made, "rb") as f, open(shipped, "rb") as g:
+        return same(tomllib.load(f), tomllib.load(g))
+
+
 def test_examples_are_the_seed_1_synthesis(tmp_path) -> None:
     synthetic.write_examples(tmp_path, f"{EXAMPLES}/lauv-components.toml", seed=1)
     for name in ("lauv-truth.toml", "lauv-drag-tow.toml", "lauv-decay.toml", "decay-roll.csv",
                  "decay-pitch.csv", "decay-yaw.csv"):
-        assert filecmp.cmp(tmp_path / name, f"{EXAMPLES}/{name}", shallow=False), name
+        assert _same_up_to_round_off(tmp_path / name, f"{EXAMPLES}/{name}"), name
 
 
 def test_identified_vehicle_loads_and_flies(tmp_path) -> None:

@@ -297,7 +297,7 @@ def fly_steps(model: Vehicle, truth: Vehicle, allocator: Allocator, y0: Array, t
               feedforward: Array, seen_plan: tuple[Array, Array], gain: Array | None,
               rtol: float, saturation: float, sub: int, lag: int,
               delays: Array | None = None, wiggles: Array | None = None,
-              disturbance: tuple[Array, Array, Array, float] | None = None
+              disturbance: tuple[Array, Array, Array, Array, float] | None = None
               ) -> tuple[Array, Array, Array, Array] | None:
     """The command-rate loop of :func:`geoauv.control.flight.fly` on the truth feedback, in the
     compiled core (:func:`geoauv.simulate_core.closed_loop`): (states, commands, delivered,
@@ -306,7 +306,7 @@ def fly_steps(model: Vehicle, truth: Vehicle, allocator: Allocator, y0: Array, t
     samples a step (``seen_plan``: :func:`feedback_plan`), the error read ``lag`` samples
     late; ``delays`` (s, one a step) the jitter of the commands' arrival, ``wiggles`` (one row
     (v, w) a sample) the noise of the feedback pose; the truth's thrusters deliver up to their
-    own limits. ``disturbance``: (Ad, Bd, G^-1, gain) of the disturbance observer
+    own limits. ``disturbance``: (Ad, Bd, G^-1, drift, gain) of the disturbance observer
     (:mod:`geoauv.control.disturbance`, all six axes; None: none)."""
     if core.reference_only():
         return None
@@ -323,8 +323,9 @@ def fly_steps(model: Vehicle, truth: Vehicle, allocator: Allocator, y0: Array, t
     delays = np.zeros(steps) if delays is None else delays
     wiggles = np.zeros((0, 6)) if wiggles is None else wiggles
     if disturbance is None or not use_gain:
-        disturbance = (np.zeros((1, 12, 12)), np.zeros((1, 12, n)), np.zeros((1, 6, 6)), 0.0)
-    dob_ad, dob_bd, dob_inverse, dob_gain = disturbance
+        disturbance = (np.zeros((1, 12, 12)), np.zeros((1, 12, n)), np.zeros((1, 6, 6)),
+                       np.zeros((1, 12)), 0.0)
+    dob_ad, dob_bd, dob_inverse, dob_drift, dob_gain = disturbance
     *out, stopped = core.closed_loop(
         np.ascontiguousarray(y0, dtype=float), np.ascontiguousarray(t, dtype=float), dt,
         int(sub), int(lag), np.ascontiguousarray(feedforward, dtype=float), seen_pose,
@@ -335,7 +336,8 @@ def fly_steps(model: Vehicle, truth: Vehicle, allocator: Allocator, y0: Array, t
         float(rtol) * 1e-3, float(saturation), np.ascontiguousarray(delays, dtype=float),
         np.ascontiguousarray(wiggles, dtype=float), np.ascontiguousarray(dob_ad, dtype=float),
         np.ascontiguousarray(dob_bd, dtype=float), np.ascontiguousarray(dob_inverse, dtype=float),
-        np.ascontiguousarray(model.metric, dtype=float), float(dob_gain))
+        np.ascontiguousarray(dob_drift, dtype=float), np.ascontiguousarray(model.metric, float),
+        float(dob_gain))
     return None if stopped else tuple(out)
 
 

@@ -706,7 +706,7 @@ def _hold_piece(y, t0, t1, t_eval, sigma, veh, rtol, atol, seen, first):
 
 @njit(cache=True)
 def _observe_disturbance(k, lag_steps, e_before, e, commands, feedforward, ad, bd, inverse,
-                         gain, state):
+                         drift, gain, state):
     """One step of :meth:`geoauv.control.disturbance.DisturbanceObserver.update` on all six
     axes, the same arithmetic: ``state`` rows d, c, the variance of c, the raw d and x of
     the step before, and (row 5, entry 0) whether that step is known. Returns the
@@ -724,7 +724,8 @@ def _observe_disturbance(k, lag_steps, e_before, e, commands, feedforward, ad, b
         du = du + late * (commands[j - 1] - feedforward[j - 1])
     else:
         du = du + 0.0
-    predicted = np.ascontiguousarray(ad[k - 1]) @ e_before + np.ascontiguousarray(bd[k - 1]) @ du
+    predicted = (np.ascontiguousarray(ad[k - 1]) @ e_before
+                 + np.ascontiguousarray(bd[k - 1]) @ du + drift[k - 1])
     inv = np.ascontiguousarray(inverse[k - 1])
     raw = inv @ (e[6:] - predicted[6:])
     x = inv @ (np.ascontiguousarray(bd[k - 1]) @ du)[6:]
@@ -747,10 +748,11 @@ def _observe_disturbance(k, lag_steps, e_before, e, commands, feedforward, ad, b
 @njit(cache=True)
 def closed_loop(y0, t, dt, sub, lag, feedforward, seen_pose, seen_twist, gain, use_gain, alloc,
                 model_matrix, truth_matrix, truth_low, truth_high, veh, rtol, atol, saturation,
-                delays, wiggles, dob_ad, dob_bd, dob_inverse, metric, dob_gain):
-    """Fly the command steps [t_k, t_k+1) of dt s: u_k = ff_k (- K_k e_k, with the force
-    -M d of the disturbance observer, allocated and clipped to the model's limits, when
-    ``use_gain``); the truth's thrusters deliver
+                delays, wiggles, dob_ad, dob_bd, dob_inverse, dob_drift, metric, dob_gain):
+    """Fly the command steps [t_k, t_k+1) of dt s: u_k = ff_k (- K_k e_k, with the
+    disturbance observer's force -M d / (1 + c) and the feedback scaled by 1 / (1 + c),
+    allocated and clipped to the model's limits, when ``use_gain``); the truth's thrusters
+    deliver
     min(max(u_k, truth_low), truth_high) (times their efficiency, in ``truth_matrix``),
     arriving ``delays[k]`` s after t_k (jitter; the previous step's thrust is held until
     then), while the truth integrates (:func:`dop853`, sampled ``sub`` times a step). The
@@ -758,7 +760,8 @@ def closed_loop(y0, t, dt, sub, lag, feedforward, seen_pose, seen_twist, gain, u
     exp(wiggles[i]) when ``wiggles`` has rows (feedback noise), against the plan there
     (``seen_pose``/``seen_twist`` at sample times). The disturbance observer
     (:class:`geoauv.control.disturbance.DisturbanceObserver` on all six axes, gain
-    ``dob_gain``, 0: off) predicts with ``dob_ad``/``dob_bd`` and ``dob_inverse``.
+    ``dob_gain``, 0: off) predicts with ``dob_ad``/``dob_bd``, ``dob_drift`` and
+    ``dob_inverse``.
 
     Returns (states (K+1, 13), commands (K, n), delivered (K, n), saturated (K,), status):
     status 0, or k + 1 when step k could not be computed here (a failed integration) and
@@ -783,6 +786,7 @@ def closed_loop(y0, t, dt, sub, lag, feedforward, seen_pose, seen_twist, gain, u
         alloc[MOTION_HEADER + 8 * n:MOTION_HEADER + 9 * n]
     t_eval = np.empty(sub)
     dob = np.zeros((7, 6))  # the disturbance observer's state (_observe_disturbance)
+    feedback = np.empty(6)
     dob[2] = EXCESS_PRIOR
     e_before = np.empty(12)
     for k in range(steps):
@@ -793,14 +797,21 @@ def closed_loop(y0, t, dt, sub, lag, feedforward, seen_pose, seen_twist, gain, u
                             seen_twist[i], e)
             if dob_gain > 0.0 and k > 0:
                 _observe_disturbance(k, (k * sub - i) / sub, e_before, e, commands,
-                                     feedforward, dob_ad, dob_bd, dob_inverse, dob_gain, dob)
+                                     feedforward, dob_ad, dob_bd, dob_inverse, dob_drift,
+                                     dob_gain, dob)
             e_before[:] = e
             du = np.ascontiguousarray(gain[k]) @ e
-            for j in range(n):
-                u[j] -= du[j]
-            _mat_vec(model_matrix, u, sigma)
-            if dob_gain > 0.0:
-                sigma -= metric @ dob[6]
+            if dob_gain > 0.0:  # as control.flight._command: T u_ff - T du s - M d / (1 + c)
+                _mat_vec(model_matrix, u, sigma)
+                _mat_vec(model_matrix, du, feedback)
+                cancel = metric @ dob[6]
+                for a in range(6):
+                    scale = 1.0 / (1.0 + max(dob[1, a], 0.0))
+                    sigma[a] = sigma[a] - feedback[a] * scale - cancel[a]
+            else:
+                for j in range(n):
+                    u[j] -= du[j]
+                _mat_vec(model_matrix, u, sigma)
             if not allocate(sigma, alloc, u) and alloc[F_HASNULL] != 0.0:
                 least_violation(alloc, u)
             for j in range(n):

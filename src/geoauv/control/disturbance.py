@@ -2,10 +2,11 @@
 the velocity error and cancelled (docs/control.md, "Disturbance observer").
 
 Over a command step j the error model of :mod:`geoauv.control.lqr` predicts
-e_{j+1} = Ad_j e_j + Bd_j du_j. What the flown velocity error does beyond that prediction is
+e_{j+1} = Ad_j e_j + Bd_j du_j + f_j, f_j the plan's own drift over the held step
+(:func:`plan_drift`). What the flown velocity error does beyond that prediction is
 taken as a body acceleration d (m/s^2, rad/s^2) held over the step:
 
-    r = delta_{j+1} - (Ad_j e_j + Bd_j du_j)_delta = G_j d,
+    r = delta_{j+1} - (Ad_j e_j + Bd_j du_j + f_j)_delta = G_j d,
 
 with G_j the velocity block of the step's zero-order-hold response Gd_j to a unit
 acceleration (:func:`geoauv.control.lqr.linear_models`). Each step the estimate moves toward
@@ -26,7 +27,10 @@ observer that took it for d would cancel its own command, and with gain beta it 
 once beta (1 + c) > 2 (make demo capsized). So c is estimated too, per axis, by least
 squares on the step-to-step changes of the residual, in which a slowly varying d drops out
 (:meth:`DisturbanceObserver.update`); d is the residual less c x, and the force that
-cancels it is -M d / (1 + c). The prediction uses the design model
+cancels it is -M d / (1 + c). The LQR's own generalized force is scaled by 1 / (1 + c) too
+(:attr:`DisturbanceObserver.scale`): its gains are designed on the model, and on a vehicle
+that answers ten times as hard they make a bang-bang limit cycle. The prediction uses the
+design model
 (:func:`geoauv.control.lqr.design_model`, no rotational drag).
 """
 
@@ -37,12 +41,16 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from geoauv import se3
+from geoauv.control.linearize import tracking_error
+from geoauv.simulate import held_force, integrate
 from geoauv.simulate_core import (  # the compiled loop's constants
     EXCESS_FORGETTING,
     EXCESS_PRIOR,
     EXCESS_RANGE,
     EXCESS_SPREAD_MAX,
 )
+from geoauv.vehicle import Vehicle
 
 Array = NDArray[np.float64]
 DEFAULT_GAIN = 1.0
@@ -53,6 +61,24 @@ def velocity_response_inverse(gd_all: Array) -> Array:
     """G_j^-1 (N, 6, 6): the inverse of the velocity block of each step's response Gd_j
     (N, 12, 6) to a unit body acceleration held (:func:`geoauv.control.lqr.linear_models`)."""
     return np.linalg.inv(gd_all[..., 6:, :])
+
+
+def plan_drift(model: Vehicle, matrix: Array, feedforward: Array, poses: Array, twists: Array,
+               t: Array, rtol: float) -> Array:
+    """The error (N, 12) that the model (thruster matrix ``matrix``) reaches at t_{k+1} from
+    the plan's state at t_k (``poses``/``twists`` at the steps ``t``) under the step's held
+    feedforward: what the plan itself does over a step that the error model does not know
+    (the step in which a segment switches holds the new segment's thrust from its start,
+    a spike of a step; the observer takes it out of the residual)."""
+    out = np.zeros((len(feedforward), 12))
+    for k, u in enumerate(feedforward):
+        g = poses[k]
+        y = np.concatenate((g[:3, 3], se3.matrix_to_quat(g[:3, :3]), twists[k]))
+        y = integrate(model, held_force(matrix, u), y, t[k], t[k + 1], [t[k + 1]], rtol,
+                      rtol * 1e-3).state()
+        out[k] = tracking_error(poses[k + 1], twists[k + 1],
+                                se3.pose_matrix(y[:3], se3.quat_to_matrix(y[3:7])), y[7:])
+    return out
 
 
 def interval_correction(corrections: Array, k: int, lag_steps: float) -> Array | None:
@@ -74,11 +100,14 @@ class DisturbanceObserver:
     the vehicle's responsiveness to those corrections (:meth:`update`)."""
 
     def __init__(self, ad_all: Array, bd_all: Array, response_inverse: Array,
-                 axes: tuple[int, ...], gain: float = DEFAULT_GAIN) -> None:
+                 axes: tuple[int, ...], gain: float = DEFAULT_GAIN,
+                 drift: Array | None = None) -> None:
         """``ad_all``/``bd_all``: the discrete error models (:func:`geoauv.control.lqr.
         linear_models`); ``response_inverse``: :func:`velocity_response_inverse` of the
-        same steps; ``axes``: the body axes estimated; ``gain`` in [0, 1] (0: off)."""
+        same steps; ``axes``: the body axes estimated; ``gain`` in [0, 1] (0: off);
+        ``drift``: :func:`plan_drift` of the steps (None: none)."""
         self.ad_all, self.bd_all, self.response_inverse = ad_all, bd_all, response_inverse
+        self.drift = np.zeros((len(ad_all), 12)) if drift is None else drift
         self.mask = np.zeros(6)
         self.mask[list(axes)] = 1.0
         self.gain = gain
@@ -87,6 +116,14 @@ class DisturbanceObserver:
         self.spread = np.full(6, EXCESS_PRIOR)  # the least-squares variance of c
         self._seen: tuple[int, Array] | None = None
         self._before: tuple[Array, Array] | None = None  # (raw d, x) of the step before
+
+    @property
+    def scale(self) -> Array:
+        """1 / (1 + max(c, 0)) per body axis: the share of the LQR's generalized force to
+        apply on a vehicle that answers (1 + c) times what the model predicts. Never more
+        than 1: a vehicle that answers less (c < 0: one with the rotational drag the design
+        leaves out, which the LQR holds as designed) gets the designed force."""
+        return 1.0 / (1.0 + np.maximum(self.excess, 0.0))
 
     def update(self, k: int, e: Array, du: Array | None) -> Array:
         """Take the error e (12) seen at step k and the correction du (N) applied since the
@@ -107,7 +144,7 @@ class DisturbanceObserver:
             self._before = None
             return self.estimate / (1.0 + self.excess)
         j, e_before = seen
-        predicted = self.ad_all[j] @ e_before + self.bd_all[j] @ du
+        predicted = self.ad_all[j] @ e_before + self.bd_all[j] @ du + self.drift[j]
         raw = self.response_inverse[j] @ (e[6:] - predicted[6:])
         x = self.response_inverse[j] @ (self.bd_all[j] @ du)[6:]
         if self._before is not None:

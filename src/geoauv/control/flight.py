@@ -35,6 +35,7 @@ from geoauv.control.disturbance import (
     TRUTH_AXES,
     DisturbanceObserver,
     interval_correction,
+    plan_drift,
     velocity_response_inverse,
 )
 from geoauv.control.linearize import tracking_error
@@ -313,7 +314,13 @@ class Tracker:
             q_all = (horizontal_open_loop_costs(settings.weights, pose_mid[:, :3, :3])
                      if settings.feedback == "onboard" else None)
             self.gain = gains(a_all, b_all, settings.weights, q_all)
-            self.models = (a_all, b_all, velocity_response_inverse(g_all))
+            self.step_plan = planned_samples(self.plan, self.forces, self.t)
+            for part in self.step_plan:
+                part.setflags(write=False)
+            drift = (plan_drift(self.model, allocator.matrix, self.feedforward,
+                                *self.step_plan[1:], self.t, settings.rtol)
+                     if settings.disturbance_gain else np.zeros((self.steps, 12)))
+            self.models = (a_all, b_all, velocity_response_inverse(g_all), drift)
         self._new_flight()
 
     def _new_flight(self) -> None:
@@ -323,15 +330,17 @@ class Tracker:
         self.k_last = 0
         self.carried = np.zeros(len(self.model.thrusters))
         self.corrections = np.full(self.feedforward.shape, np.nan)  # u_k - ff_k applied
+        self.disturbance = None
         if self.gain is None:
             return
-        a_all, b_all, response_inverse = self.models
+        a_all, b_all, response_inverse, drift = self.models
         onboard = self.settings.feedback == "onboard"
         if onboard:
             self.observer = ErrorObserver(a_all, b_all, self.settings.imu, self.dt)
-        axes = tuple(3 + i for i in self.observer.rates) if onboard else TRUTH_AXES
-        self.disturbance = DisturbanceObserver(a_all, b_all, response_inverse, axes,
-                                               self.settings.disturbance_gain)
+        if self.settings.disturbance_gain:
+            axes = tuple(3 + i for i in self.observer.rates) if onboard else TRUTH_AXES
+            self.disturbance = DisturbanceObserver(a_all, b_all, response_inverse, axes,
+                                                   self.settings.disturbance_gain, drift)
 
     def fresh(self) -> Tracker:
         """A copy sharing the plan's feedforward, models and gains, with its own flight state
@@ -343,7 +352,7 @@ class Tracker:
 
     def command(self, k: int, t_seen: float, pose: Array, twist: Array,
                 measured: tuple[Array, float, Array, Array] | None = None) -> Array:
-        e = d = None
+        e = observed = None
         if self.observer is not None:  # LQG: the error from the Kalman filter
             e = self._estimate(k, t_seen, measured)
         if self.disturbance is not None:
@@ -352,14 +361,14 @@ class Tracker:
                                    pose, twist)
             lag_steps = max(0.0, (self.t[min(k, self.steps)] - t_seen) / self.dt)
             du = interval_correction(self.corrections, k, lag_steps)
-            d = self.disturbance.update(k, e, du).copy()
+            observed = (self.disturbance.update(k, e, du).copy(), self.disturbance.scale)
         u = _command(self.settings, self.model, self.allocator, self.feedforward[k], self.gain,
-                     k, self.plan, t_seen, pose, twist, e, d)
+                     k, self.plan, t_seen, pose, twist, e, observed)
         self._applied(k, u)
         return u
 
-    def disturbance_models(self) -> tuple[Array, Array, Array, float] | None:
-        """(Ad, Bd, G^-1, gain) of the disturbance observer, for the compiled loop."""
+    def disturbance_models(self) -> tuple[Array, Array, Array, Array, float] | None:
+        """(Ad, Bd, G^-1, drift, gain) of the disturbance observer, for the compiled loop."""
         if self.disturbance is None:
             return None
         return (*self.models, self.settings.disturbance_gain)
@@ -519,20 +528,27 @@ def _propagate(model: Vehicle, matrix: Array, e: Array, u: Array, plan, t0: floa
 
 def _command(settings: FlightSettings, model: Vehicle, allocator: Allocator, u_ff: Array,
              gain: Array | None, k: int, plan, t_seen: float, pose: Array,
-             twist: Array, e: Array | None = None, d: Array | None = None) -> Array:
+             twist: Array, e: Array | None = None,
+             observed: tuple[Array, Array] | None = None) -> Array:
     """The step's thruster forces (N): feedforward plus the controller's correction,
     allocated with the same generalized force inside the limits, then clipped to them.
-    ``e``: the error estimate when an observer gives it (else from pose and twist); ``d``:
-    its estimate of the acceleration the model lacks, cancelled by the force -M d."""
+    ``e``: the error estimate when a filter gives it (else from pose and twist);
+    ``observed``: the disturbance observer's (d / (1 + c), 1 / (1 + c)): the force -M d /
+    (1 + c) cancels what the model lacks, and the LQR's generalized force T K e is scaled
+    per body axis by 1 / (1 + c), for a vehicle that answers (1 + c) times what the model
+    predicts (:mod:`geoauv.control.disturbance`)."""
     if settings.control == "open":
         return u_ff.copy()
     plan_pose, plan_twist = plan.pose(t_seen), plan.body_velocity(t_seen)
     if settings.control == "lqr":
         if e is None:
             e = tracking_error(plan_pose, plan_twist, pose, twist)
-        sigma = allocator.matrix @ (u_ff - gain[k] @ e)
-        if d is not None:
-            sigma = sigma - model.metric @ d
+        feedback = allocator.matrix @ (gain[k] @ e)
+        if observed is None:
+            sigma = allocator.matrix @ u_ff - feedback
+        else:
+            cancel, scale = observed
+            sigma = allocator.matrix @ u_ff - feedback * scale - model.metric @ cancel
     else:
         sigma = allocator.matrix @ u_ff + pd_force(model, settings.pd, plan_pose, plan_twist,
                                                    pose, twist)
