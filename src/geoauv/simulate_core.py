@@ -46,7 +46,7 @@ SURFACE_Z = -1e-6  # the surface is reached 1 um above z = 0 (a plan may end at 
 # The disturbance observer's responsiveness estimate (geoauv.control.disturbance, where they
 # are explained; here because the compiled closed loop reads them as constants):
 EXCESS_FORGETTING = 0.98  # per step: the responsiveness of the last ~50 steps (2.5 s at 20 Hz)
-EXCESS_PRIOR = 1.0  # the least-squares variance of c at the start
+EXCESS_PRIOR = 10.0  # the least-squares variance of c at the start
 EXCESS_SPREAD_MAX = 1e3  # its bound while nothing excites an axis
 EXCESS_RANGE = (-0.9, 20.0)  # c: the vehicle responds 0.1 to 21 times as the model says
 
