@@ -750,7 +750,7 @@ def closed_loop(y0, t, dt, sub, lag, feedforward, seen_pose, seen_twist, gain, u
                 model_matrix, truth_matrix, truth_low, truth_high, veh, rtol, atol, saturation,
                 delays, wiggles, dob_ad, dob_bd, dob_inverse, dob_drift, metric, dob_gain):
     """Fly the command steps [t_k, t_k+1) of dt s: u_k = ff_k (- K_k e_k, with the
-    disturbance observer's force -M d / (1 + c) and the feedback scaled by 1 / (1 + c),
+    disturbance observer's force -M d / (1 + c) and the rate feedback scaled by 1 / (1 + c),
     allocated and clipped to the model's limits, when ``use_gain``); the truth's thrusters
     deliver
     min(max(u_k, truth_low), truth_high) (times their efficiency, in ``truth_matrix``),
@@ -786,7 +786,7 @@ def closed_loop(y0, t, dt, sub, lag, feedforward, seen_pose, seen_twist, gain, u
         alloc[MOTION_HEADER + 8 * n:MOTION_HEADER + 9 * n]
     t_eval = np.empty(sub)
     dob = np.zeros((7, 6))  # the disturbance observer's state (_observe_disturbance)
-    feedback = np.empty(6)
+    feedback, rate_feedback = np.empty(6), np.empty(6)
     dob[2] = EXCESS_PRIOR
     e_before = np.empty(12)
     for k in range(steps):
@@ -800,15 +800,18 @@ def closed_loop(y0, t, dt, sub, lag, feedforward, seen_pose, seen_twist, gain, u
                                      feedforward, dob_ad, dob_bd, dob_inverse, dob_drift,
                                      dob_gain, dob)
             e_before[:] = e
-            du = np.ascontiguousarray(gain[k]) @ e
-            if dob_gain > 0.0:  # as control.flight._command: T u_ff - T du s - M d / (1 + c)
+            if dob_gain > 0.0:  # as control.flight._command
+                k_pose = np.ascontiguousarray(gain[k][:, :6])
+                k_rate = np.ascontiguousarray(gain[k][:, 6:])
                 _mat_vec(model_matrix, u, sigma)
-                _mat_vec(model_matrix, du, feedback)
+                _mat_vec(model_matrix, k_pose @ e[:6], feedback)
+                _mat_vec(model_matrix, k_rate @ e[6:], rate_feedback)
                 cancel = metric @ dob[6]
                 for a in range(6):
                     scale = 1.0 / (1.0 + max(dob[1, a], 0.0))
-                    sigma[a] = sigma[a] - feedback[a] * scale - cancel[a]
+                    sigma[a] = sigma[a] - (feedback[a] + rate_feedback[a] * scale) - cancel[a]
             else:
+                du = np.ascontiguousarray(gain[k]) @ e
                 for j in range(n):
                     u[j] -= du[j]
                 _mat_vec(model_matrix, u, sigma)

@@ -27,7 +27,7 @@ observer that took it for d would cancel its own command, and with gain beta it 
 once beta (1 + c) > 2 (make demo capsized). So c is estimated too, per axis, by least
 squares on the step-to-step changes of the residual, in which a slowly varying d drops out
 (:meth:`DisturbanceObserver.update`); d is the residual less c x, and the force that
-cancels it is -M d / (1 + c). The LQR's own generalized force is scaled by 1 / (1 + c) too
+cancels it is -M d / (1 + c). The LQR's rate feedback is scaled by 1 / (1 + c) too
 (:attr:`DisturbanceObserver.scale`): its gains are designed on the model, and on a vehicle
 that answers ten times as hard they make a bang-bang limit cycle. The prediction uses the
 design model
@@ -119,10 +119,13 @@ class DisturbanceObserver:
 
     @property
     def scale(self) -> Array:
-        """1 / (1 + max(c, 0)) per body axis: the share of the LQR's generalized force to
-        apply on a vehicle that answers (1 + c) times what the model predicts. Never more
-        than 1: a vehicle that answers less (c < 0: one with the rotational drag the design
-        leaves out, which the LQR holds as designed) gets the designed force."""
+        """1 / (1 + max(c, 0)) per body axis: the share of the LQR's rate feedback
+        (T K_delta delta) to apply on a vehicle that answers (1 + c) times what the model
+        predicts -- the part that acts within a step, where inertia rules; the pose feedback
+        stays whole (at rest the restoring stiffness, not the inertia, sets what it holds:
+        scaling it too left the as-built vehicle 2.3 deg off its goals). Never more than 1:
+        a vehicle that answers less (c < 0: one with the rotational drag the design leaves
+        out, which the LQR holds as designed) gets the designed force."""
         return 1.0 / (1.0 + np.maximum(self.excess, 0.0))
 
     def update(self, k: int, e: Array, du: Array | None) -> Array:

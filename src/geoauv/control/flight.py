@@ -533,22 +533,23 @@ def _command(settings: FlightSettings, model: Vehicle, allocator: Allocator, u_f
     """The step's thruster forces (N): feedforward plus the controller's correction,
     allocated with the same generalized force inside the limits, then clipped to them.
     ``e``: the error estimate when a filter gives it (else from pose and twist);
-    ``observed``: the disturbance observer's (d / (1 + c), 1 / (1 + c)): the force -M d /
-    (1 + c) cancels what the model lacks, and the LQR's generalized force T K e is scaled
-    per body axis by 1 / (1 + c), for a vehicle that answers (1 + c) times what the model
-    predicts (:mod:`geoauv.control.disturbance`)."""
+    ``observed``: the disturbance observer's (d / (1 + c), s): the force -M d / (1 + c)
+    cancels what the model lacks, and the rate part of the LQR's generalized force,
+    T K_delta delta, is scaled per body axis by s = 1 / (1 + max(c, 0)), for a vehicle that
+    answers (1 + c) times what the model predicts (:mod:`geoauv.control.disturbance`)."""
     if settings.control == "open":
         return u_ff.copy()
     plan_pose, plan_twist = plan.pose(t_seen), plan.body_velocity(t_seen)
     if settings.control == "lqr":
         if e is None:
             e = tracking_error(plan_pose, plan_twist, pose, twist)
-        feedback = allocator.matrix @ (gain[k] @ e)
         if observed is None:
-            sigma = allocator.matrix @ u_ff - feedback
+            sigma = allocator.matrix @ (u_ff - gain[k] @ e)
         else:
             cancel, scale = observed
-            sigma = allocator.matrix @ u_ff - feedback * scale - model.metric @ cancel
+            feedback = (allocator.matrix @ (gain[k][:, :6] @ e[:6])
+                        + (allocator.matrix @ (gain[k][:, 6:] @ e[6:])) * scale)
+            sigma = allocator.matrix @ u_ff - feedback - model.metric @ cancel
     else:
         sigma = allocator.matrix @ u_ff + pd_force(model, settings.pd, plan_pose, plan_twist,
                                                    pose, twist)
