@@ -49,7 +49,7 @@ from numpy.typing import NDArray
 from scipy.linalg import solve
 
 from geoauv import se3
-from geoauv.simulate import held_force, make_rhs
+from geoauv.dynamics import acceleration_coordinate
 from geoauv.vehicle import GRAVITY, Vehicle
 
 Array = NDArray[np.float64]
@@ -74,8 +74,8 @@ def own_acceleration(model: Vehicle, matrix: Array, thrust: Array, pose: Array,
     gravity that the model (thruster matrix ``matrix``) gives at ``pose`` (4x4) and body
     ``twist`` under the thrusters' forces ``thrust`` (N), eq. (2.2); an accelerometer there
     reads f = a - g R^T e3."""
-    y = np.concatenate((pose[:3, 3], se3.matrix_to_quat(pose[:3, :3]), twist))
-    nu_dot = np.asarray(make_rhs(model, held_force(matrix, thrust))(0.0, y))[7:10]
+    twist = np.asarray(twist, dtype=float)
+    nu_dot = acceleration_coordinate(model, pose[:3, :3], twist, matrix @ thrust)[:3]
     return nu_dot + np.cross(twist[3:], twist[:3])
 
 
