@@ -2,7 +2,8 @@
 zero-order hold, on six truth vehicles, under LQR with truth and onboard feedback and open loop.
 
 Run: ``.venv/bin/python benchmarks/bench_control.py [--modes lqr+truth,open+truth,...]
-[--plans mission1,...] [--truths nominal,...]``. Prints one Markdown row per flight:
+[--plans mission1,...] [--truths nominal,...] [--imu gyro1|imu3] [--seeds N]``. Prints one
+Markdown row per flight (onboard: one per sensor-noise seed):
 final error and maximum tracking error (m, deg), the largest depth error, the share of steps
 with a thruster at its limit, the largest command relative to its limit, and whether the
 issue's targets are met (lqr+truth: final <= 5 cm and 2 deg, max <= 10 cm and 5 deg;
@@ -72,30 +73,33 @@ def main() -> None:
     parser.add_argument("--plans", default="")
     parser.add_argument("--truths", default="")
     parser.add_argument("--imu", default="gyro1")
+    parser.add_argument("--seeds", type=int, default=1,
+                        help="onboard flights: one per sensor-noise seed 0..N-1 (default 1)")
     args = parser.parse_args()
     all_plans = plans()
     chosen = [p for p in all_plans if not args.plans or any(s in p for s in
                                                             args.plans.split(","))]
-    print("| plan | truth | control + feedback | final m | final deg | max m | max deg | "
+    print("| plan | truth | control + feedback | seed | final m | final deg | max m | max deg | "
           "max depth m | saturated | peak/limit | target | run s |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for plan_name in chosen:
         planned = all_plans[plan_name]
         low, high = planned.vehicle.thrust_limits
         for truth_name, truth in truths(planned.vehicle).items():
             if args.truths and not any(s in truth_name for s in args.truths.split(",")):
                 continue
-            for mode in args.modes.split(","):
+            for mode, seed in ((m, s) for m in args.modes.split(",")
+                               for s in range(args.seeds if m.endswith("onboard") else 1)):
                 control, feedback = mode.split("+")
                 start = time.perf_counter()
                 result = fly(planned, truth, FlightSettings(control=control, feedback=feedback,
-                                                            imu=args.imu))
+                                                            imu=args.imu, seed=seed))
                 took = time.perf_counter() - start
                 fe, me = result.final_error, result.max_tracking_error
                 peak = float(np.max(np.maximum(result.commands / high, result.commands / low)))
                 _, att, depth = errors(result.plan_pose, result.states)
                 label = f"{mode} ({args.imu})" if feedback == "onboard" else mode
-                print(f"| {plan_name} | {truth_name} | {label} | {fe['position_m']:.4f} | "
+                print(f"| {plan_name} | {truth_name} | {label} | {seed} | {fe['position_m']:.4f} | "
                       f"{fe['attitude_deg']:.2f} | {me['position_m']:.4f} | "
                       f"{me['attitude_deg']:.2f} | {depth.max():.4f} | "
                       f"{100 * result.saturated_fraction:.1f} % | {peak:.3f} | "

@@ -39,7 +39,8 @@ from geoauv.vehicle import GRAVITY
 
 Array = NDArray[np.float64]
 IMUS = ("gyro1", "imu3")
-CALIBRATION_S = 1.0  # held still at the start while the gyro bias is measured
+CALIBRATION_S = 5.0  # held still at the start while the gyro bias is measured (1 s left the
+# bias 0.03 deg/s off, 1 sigma: 2 deg of heading over mission 3; docs/control.md)
 RATE_FILTER_S = 0.2  # time constant of the differentiated tilt and depth (s)
 MAHONY_GAIN = 2.0  # 1/s, pull of the accelerometer's gravity direction on the attitude
 
