@@ -146,6 +146,12 @@ def test_cli_flies_a_truth_at_the_command_rate(tmp_path):
     assert info["max_tracking_error"]["depth_m"] < 0.02
     rows = (out / "controls.csv").read_text().splitlines()
     assert len(rows) == 1 + 40 and rows[1].startswith("0.0,") and rows[2].startswith("0.1,")
+    # the truth has the model's motors (same limits, efficiency 1): it makes what is commanded
+    table = np.loadtxt(out / "controls.csv", delimiter=",", skiprows=1)
+    header = rows[0].split(",")
+    u = table[:, [header.index(f"u_{k}") for k in range(1, 7)]]
+    made = table[:, [header.index(f"delivered_{k}") for k in range(1, 7)]]
+    assert np.array_equal(made, u)
     powers = np.loadtxt(out / "motor_commands.csv", delimiter=",", skiprows=1)[:, 1:]
     assert np.array_equal(powers, np.round(powers)) and np.abs(powers).max() <= 100
     assert len((out / "trajectory.csv").read_text().splitlines()) == 1 + 41
@@ -301,3 +307,23 @@ def test_tilt_rates_give_the_body_roll_rate():
         rates.update(t, se3.euler_to_matrix([0.2 * t, 0.0, 0.0]), 1.0)
     assert rates.omega == pytest.approx([0.2, 0.0, 0.0], abs=1e-3)
     assert rates.depth_rate == pytest.approx(0.0, abs=1e-12)
+
+
+def test_controls_csv_records_what_a_weak_motor_made(tmp_path):
+    """Thruster 5 at efficiency 0.95 on the flown vehicle: controls.csv's delivered_5 is
+    0.95 u_5 (within the limits), the others equal u (by hand)."""
+    from geoauv.runner import fly_at_rate, write_outputs
+
+    planned = plan_mission_ref("mission3")  # its turns use thruster 5
+    weak = tuple(dataclasses.replace(t, efficiency=0.95) if k == 4 else t
+                 for k, t in enumerate(planned.vehicle.thrusters))
+    truth = dataclasses.replace(planned.vehicle, thrusters=weak)
+    write_outputs(fly_at_rate(planned, truth, FlightSettings()), tmp_path / "out",
+                  figures=False)
+    rows = (tmp_path / "out" / "controls.csv").read_text().splitlines()
+    header, table = rows[0].split(","), np.loadtxt(rows[1:], delimiter=",")
+    u = table[:, [header.index(f"u_{k}") for k in range(1, 7)]]
+    made = table[:, [header.index(f"delivered_{k}") for k in range(1, 7)]]
+    scale = np.array([1, 1, 1, 1, 0.95, 1])
+    assert made == pytest.approx(u * scale, abs=1e-12)
+    assert np.abs(u[:, 4]).max() > 0.1  # the weak motor was used

@@ -301,8 +301,11 @@ def write_files(flight: Flight, folder: Path, figures: bool = True,
     rows = slice(None) if flight.result is None else slice(None, -1)  # one row per step
     columns = [flight.t[rows], flight.sigma[rows], flight.thrust[rows]]
     if flight.result is not None:
-        columns.append(flight.result.feedforward)
+        truth = flight.truth or vehicle
+        columns += [flight.result.feedforward,
+                    flight.result.delivered * [t.efficiency for t in truth.thrusters]]
         u_names += [f"feedforward_{k}" for k in range(1, n + 1)]
+        u_names += [f"delivered_{k}" for k in range(1, n + 1)]  # what the flown vehicle made
     write_table(folder / "controls.csv", ["t"] + [f"sigma_{k}" for k in range(1, 7)] + u_names,
                 np.column_stack(columns))
     if flight.result is not None and flight.result.powers is not None:
