@@ -162,6 +162,9 @@ def test_cli_flies_a_truth_at_the_command_rate(tmp_path):
 
 @pytest.mark.parametrize(("args", "message"), [
     (["--rate", "0", "--control", "lqr"], "--rate 0 with --control lqr: expected --control open"),
+    (["--rate", "0", "--control", "open", "--disturbance-gain", "0.5"],
+     "--rate 0 with --disturbance-gain 0.5: expected --control open"),
+    (["--disturbance-gain", "1.5"], "--disturbance-gain: '1.5': expected a number in [0, 1]"),
     (["--tolerance", "0.05"], "--tolerance = '0.05': expected 2"),
     (["--rate", "-5"], "--rate: '-5': expected a number in [0, 1000]"),
     (["--lqr-scales", "1,1,1,1,0,1"], "LQR weight thrust_n = 0.0"),

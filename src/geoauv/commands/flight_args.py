@@ -60,7 +60,7 @@ def add_flight_arguments(parser: argparse.ArgumentParser) -> None:
                    help="LQR weights as Bryson scales (tolerated error per axis; default from "
                    "the mission file's [control] table, else "
                    + ",".join(f"{getattr(Weights(), f):g}" for f in Weights.FIELDS) + ")")
-    g.add_argument("--disturbance-gain", type=number(DISTURBANCE_GAIN), default=DEFAULT_GAIN,
+    g.add_argument("--disturbance-gain", type=number(DISTURBANCE_GAIN), default=None,
                    metavar="BETA",
                    help="LQR's disturbance observer: each step the estimate of the "
                    "acceleration the model lacks moves this share toward what the last step "
@@ -85,7 +85,8 @@ def flight_settings(args: argparse.Namespace, weights: Weights | None = None) ->
                           tolerance=tuple(tolerance), weights=weights or Weights(),
                           seed=args.seed, noise=tuple(noise), imu=args.imu,
                           jitter_s=args.jitter, sensors=sensor_errors(args.truth),
-                          disturbance_gain=args.disturbance_gain)
+                          disturbance_gain=DEFAULT_GAIN if args.disturbance_gain is None
+                          else args.disturbance_gain)
 
 
 def check_continuous(args: argparse.Namespace) -> None:
@@ -98,11 +99,14 @@ def check_continuous(args: argparse.Namespace) -> None:
              f"--latency {args.latency:g}" if args.latency else "",
              f"--jitter {args.jitter:g}" if args.jitter else "",
              f"--noise {args.noise}" if args.noise else "",
+             f"--disturbance-gain {args.disturbance_gain:g}"
+             if args.disturbance_gain is not None else "",
              "--compare-open" if args.compare_open else ""]
     given = [g for g in given if g]
     if given:
         raise InputError(f"--rate 0 with {' '.join(given)}: expected --control open and no "
-                         "--feedback/--quantize/--latency/--jitter/--noise/--compare-open "
+                         "--feedback/--quantize/--latency/--jitter/--noise/--disturbance-gain/"
+                         "--compare-open "
                          "(--rate 0 is the continuous proof: the feedforward alone)")
 
 

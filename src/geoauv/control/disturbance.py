@@ -3,8 +3,8 @@ the velocity error and cancelled (docs/control.md, "Disturbance observer").
 
 Over a command step j the error model of :mod:`geoauv.control.lqr` predicts
 e_{j+1} = Ad_j e_j + Bd_j du_j + f_j, f_j the plan's own drift over the held step
-(:func:`plan_drift`). What the flown velocity error does beyond that prediction is
-taken as a body acceleration d (m/s^2, rad/s^2) held over the step:
+(:func:`geoauv.control.flight.plan_drift`). What the flown velocity error does beyond that
+prediction is taken as a body acceleration d (m/s^2, rad/s^2) held over the step:
 
     r = delta_{j+1} - (Ad_j e_j + Bd_j du_j + f_j)_delta = G_j d,
 
@@ -30,8 +30,7 @@ squares on the step-to-step changes of the residual, in which a slowly varying d
 cancels it is -M d / (1 + c). The LQR's rate feedback is scaled by 1 / (1 + c) too
 (:attr:`DisturbanceObserver.scale`): its gains are designed on the model, and on a vehicle
 that answers ten times as hard they make a bang-bang limit cycle. The prediction uses the
-design model
-(:func:`geoauv.control.lqr.design_model`, no rotational drag).
+design model (:func:`geoauv.control.lqr.design_model`, no rotational drag).
 """
 
 from __future__ import annotations
@@ -41,16 +40,12 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from geoauv import se3
-from geoauv.control.linearize import tracking_error
-from geoauv.simulate import held_force, integrate
 from geoauv.simulate_core import (  # the compiled loop's constants
     EXCESS_FORGETTING,
     EXCESS_PRIOR,
     EXCESS_RANGE,
     EXCESS_SPREAD_MAX,
 )
-from geoauv.vehicle import Vehicle
 
 Array = NDArray[np.float64]
 DEFAULT_GAIN = 1.0
@@ -61,24 +56,6 @@ def velocity_response_inverse(gd_all: Array) -> Array:
     """G_j^-1 (N, 6, 6): the inverse of the velocity block of each step's response Gd_j
     (N, 12, 6) to a unit body acceleration held (:func:`geoauv.control.lqr.linear_models`)."""
     return np.linalg.inv(gd_all[..., 6:, :])
-
-
-def plan_drift(model: Vehicle, matrix: Array, feedforward: Array, poses: Array, twists: Array,
-               t: Array, rtol: float) -> Array:
-    """The error (N, 12) that the model (thruster matrix ``matrix``) reaches at t_{k+1} from
-    the plan's state at t_k (``poses``/``twists`` at the steps ``t``) under the step's held
-    feedforward: what the plan itself does over a step that the error model does not know
-    (the step in which a segment switches holds the new segment's thrust from its start,
-    a spike of a step; the observer takes it out of the residual)."""
-    out = np.zeros((len(feedforward), 12))
-    for k, u in enumerate(feedforward):
-        g = poses[k]
-        y = np.concatenate((g[:3, 3], se3.matrix_to_quat(g[:3, :3]), twists[k]))
-        y = integrate(model, held_force(matrix, u), y, t[k], t[k + 1], [t[k + 1]], rtol,
-                      rtol * 1e-3).state()
-        out[k] = tracking_error(poses[k + 1], twists[k + 1],
-                                se3.pose_matrix(y[:3], se3.quat_to_matrix(y[3:7])), y[7:])
-    return out
 
 
 def interval_correction(corrections: Array, k: int, lag_steps: float) -> Array | None:
@@ -105,7 +82,7 @@ class DisturbanceObserver:
         """``ad_all``/``bd_all``: the discrete error models (:func:`geoauv.control.lqr.
         linear_models`); ``response_inverse``: :func:`velocity_response_inverse` of the
         same steps; ``axes``: the body axes estimated; ``gain`` in [0, 1] (0: off);
-        ``drift``: :func:`plan_drift` of the steps (None: none)."""
+        ``drift``: :func:`geoauv.control.flight.plan_drift` of the steps (None: none)."""
         self.ad_all, self.bd_all, self.response_inverse = ad_all, bd_all, response_inverse
         self.drift = np.zeros((len(ad_all), 12)) if drift is None else drift
         self.mask = np.zeros(6)
@@ -128,10 +105,16 @@ class DisturbanceObserver:
         out, which the LQR holds as designed) gets the designed force."""
         return 1.0 / (1.0 + np.maximum(self.excess, 0.0))
 
+    @property
+    def cancel(self) -> Array:
+        """d / (1 + c) (6, m/s^2 and rad/s^2): the acceleration whose force -M d / (1 + c)
+        gives the vehicle -d."""
+        return self.estimate / (1.0 + self.excess)
+
     def update(self, k: int, e: Array, du: Array | None) -> Array:
         """Take the error e (12) seen at step k and the correction du (N) applied since the
         error seen at step k - 1 (None: unknown); return the acceleration to cancel,
-        d / (1 + c) (6, m/s^2 and rad/s^2): the force -M d / (1 + c) gives the vehicle -d.
+        :attr:`cancel`.
 
         Per axis, the raw acceleration r = G^-1 (delta_k - prediction) holds the unknown d
         and what the vehicle made of du beyond the model, c x with x = G^-1 (Bd du)_delta:
@@ -145,7 +128,7 @@ class DisturbanceObserver:
         seen, self._seen = self._seen, (k, np.array(e, dtype=float))
         if not (self.gain and seen is not None and seen[0] == k - 1 and du is not None):
             self._before = None
-            return self.estimate / (1.0 + self.excess)
+            return self.cancel
         j, e_before = seen
         predicted = self.ad_all[j] @ e_before + self.bd_all[j] @ du + self.drift[j]
         raw = self.response_inverse[j] @ (e[6:] - predicted[6:])
@@ -161,4 +144,4 @@ class DisturbanceObserver:
         self._before = (raw, x)
         self.estimate = self.estimate + self.gain * (
             (raw - self.excess * x) * self.mask - self.estimate)
-        return self.estimate / (1.0 + self.excess)
+        return self.cancel

@@ -35,7 +35,6 @@ from geoauv.control.disturbance import (
     TRUTH_AXES,
     DisturbanceObserver,
     interval_correction,
-    plan_drift,
     velocity_response_inverse,
 )
 from geoauv.control.linearize import tracking_error
@@ -314,11 +313,8 @@ class Tracker:
             q_all = (horizontal_open_loop_costs(settings.weights, pose_mid[:, :3, :3])
                      if settings.feedback == "onboard" else None)
             self.gain = gains(a_all, b_all, settings.weights, q_all)
-            self.step_plan = planned_samples(self.plan, self.forces, self.t)
-            for part in self.step_plan:
-                part.setflags(write=False)
-            drift = (plan_drift(self.model, allocator.matrix, self.feedforward,
-                                *self.step_plan[1:], self.t, settings.rtol)
+            drift = (plan_drift(self.model, allocator.matrix, self.feedforward, self.plan,
+                                self.t, settings.rtol)
                      if settings.disturbance_gain else np.zeros((self.steps, 12)))
             self.models = (a_all, b_all, velocity_response_inverse(g_all), drift)
         self._new_flight()
@@ -361,7 +357,8 @@ class Tracker:
                                    pose, twist)
             lag_steps = max(0.0, (self.t[min(k, self.steps)] - t_seen) / self.dt)
             du = interval_correction(self.corrections, k, lag_steps)
-            observed = (self.disturbance.update(k, e, du).copy(), self.disturbance.scale)
+            self.disturbance.update(k, e, du)
+            observed = (self.disturbance.cancel, self.disturbance.scale)
         u = _command(self.settings, self.model, self.allocator, self.feedforward[k], self.gain,
                      k, self.plan, t_seen, pose, twist, e, observed)
         self._applied(k, u)
@@ -524,6 +521,18 @@ def _propagate(model: Vehicle, matrix: Array, e: Array, u: Array, plan, t0: floa
         return None  # a filter that has diverged: the linear prediction carries on
     y = integrate(model, held_force(matrix, u), y, t0, t1, [t1], rtol, rtol * 1e-3).state()
     return tracking_error(plan.pose(t1), plan.body_velocity(t1), _pose(y), y[7:])
+
+
+def plan_drift(model: Vehicle, matrix: Array, feedforward: Array, plan, t: Array,
+               rtol: float) -> Array:
+    """The error (N, 12) that the model (thruster matrix ``matrix``) reaches at t_{k+1} from
+    the plan's state at t_k under the step's held feedforward (:func:`_propagate` from no
+    error): what the plan itself does over a step that the error model does not know (the
+    step in which a segment switches holds the new segment's thrust from its start, a spike
+    of a step; the disturbance observer takes it out of its residual)."""
+    zero = np.zeros(12)
+    return np.array([_propagate(model, matrix, zero, u, plan, t[k], t[k + 1], rtol)
+                     for k, u in enumerate(feedforward)])
 
 
 def _command(settings: FlightSettings, model: Vehicle, allocator: Allocator, u_ff: Array,

@@ -23,7 +23,8 @@ by an attitude computed from them:
   acceleration than the model explains);
 * the depth error z - z_p = (R_p eta_translation)_3 to first order;
 * the gyro rate(s) Omega_i - Omega_p,i = delta_Omega,i (yaw only with the HiTechnic gyro,
-  three axes with ``imu3``; bias measured during the 1 s hold at the start).
+  three axes with ``imu3``; bias measured during the hold at the start,
+  :data:`geoauv.control.sensors.CALIBRATION_S`).
 
 Heading is not measured by anything onboard: the filter carries it by integrating its own
 body rates through the kinematics (eta_dot = -ad(xi_p) eta + delta), so a yaw rate measured
@@ -57,8 +58,8 @@ GRAVITY_DIRECTION_SD = 0.0025  # per component of k (about 0.15 deg): half the
 # accelerometer's noise of 1 count of 200 (the vehicle's own acceleration is subtracted:
 # own_acceleration). The filter leans on the reading more than its noise alone would say,
 # because the model it weighs the reading against may have 1000x the vehicle's rotational
-# drag: on the benchmark, 0.005 leaves mission 3 with buoyancy + 1 % at 3.27 deg, 0.0025 at
-# 2.86 deg (docs/control.md, "Onboard feedback")
+# drag: on the benchmark, 0.005 left mission 3 with buoyancy + 1 % at 3.27 deg, 0.0025 at
+# 2.75 deg (docs/control.md, "What the controller sees")
 ACCEL_GATE = 0.03  # |f - a| within 3 % of g: the rest is taken as gravity's direction
 DEPTH_SD = 0.003  # m
 RATE_SD = math.radians(0.3)  # rad/s, the gyro's white noise
