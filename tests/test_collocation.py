@@ -53,3 +53,26 @@ def test_cli_collocation_writes_the_optimum_and_its_summary(tmp_path):
     assert info["open_loop_end_error_m"] < 0.01
     rows = np.loadtxt(out / "optimum.csv", delimiter=",", skiprows=1)
     assert rows.shape == (41, 1 + 13 + 6) and rows[-1, 0] == pytest.approx(info["duration_s"])
+
+
+def test_the_casadi_model_is_the_cores_right_hand_side_at_sample_states(lauv):
+    """The CasADi dynamics of the collocation against geoauv.core.rigid_body.dynamics (the
+    simulation's one source of eq. 2.2) at random states and thrusts: r_dot and q_dot
+    equal, and its third block, G xi_dot, equal to G times the core's xi_dot. Velocities
+    are kept away from 0, where the collocation smooths |xi| by sqrt(xi^2 + 1e-10)."""
+    from geoauv.collocation import _dynamics
+    from geoauv.core.rigid_body import dynamics, of_vehicle
+
+    f = _dynamics(lauv)
+    body = of_vehicle(lauv)
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        q = rng.normal(size=4)
+        xi = rng.choice([-1.0, 1.0], 6) * rng.uniform(0.05, 0.5, 6)
+        y = np.concatenate((rng.normal(size=3), q / np.linalg.norm(q), xi))
+        u = rng.uniform(-1.0, 1.0, len(lauv.thrusters))
+        want = np.empty(13)
+        dynamics(y, body, lauv.thruster_matrix @ u, want)
+        got = np.asarray(f(y, u)).ravel()
+        np.testing.assert_allclose(got[:7], want[:7], atol=1e-12)
+        np.testing.assert_allclose(got[7:], lauv.metric @ want[7:], rtol=1e-7, atol=1e-8)

@@ -26,7 +26,7 @@ from geoauv.control.lqr import linear_models
 from geoauv.control.observer import ErrorObserver, own_acceleration
 from geoauv.errors import InputError
 from geoauv.vehicle import GRAVITY
-from tests.test_simulate_core import _reference
+from tests.test_core import _reference
 from tests.test_truth_actuators import planned  # noqa: F401  (the short mission fixture)
 
 DT = 0.05
@@ -89,8 +89,8 @@ def test_observer_learns_a_vehicle_ten_times_as_responsive_as_the_model():
     after 200 steps); then d = r - c x, and the acceleration to cancel is d / (1 + c): the
     force -M d / (1 + c) the vehicle turns into about -0.4. Taking all of r for d instead
     would have read 0.4 + 9 x."""
-    from geoauv.simulate_core import EXCESS_FORGETTING as lam
-    from geoauv.simulate_core import EXCESS_PRIOR as p0
+    from geoauv.core.laws import EXCESS_FORGETTING as lam
+    from geoauv.core.laws import EXCESS_PRIOR as p0
 
     ad, bd, inverse = _double_integrator(300)
     obs = DisturbanceObserver(ad, bd, inverse, axes=(0,), gain=1.0)

@@ -68,19 +68,22 @@ def test_log_of_a_half_turn_is_one_of_its_two_logs(rng):
         assert np.allclose(se3.exp(xi), g, atol=1e-9)
 
 
-def test_compiled_tracking_error_matches_near_a_half_turn(rng):
+def test_tracking_error_near_a_half_turn_recomposes_the_pose(rng):
+    """e = (log(g_p^-1 g), xi - xi_p) of the compiled core: g_p expm(hat(e_pose)) = g by
+    scipy's matrix exponential (an independent method), the angle |w| as built, near pi
+    where the axis comes from the symmetric part of the rotation."""
     from geoauv.control.linearize import tracking_error
-    from geoauv.simulate_core import _se3_log_error
 
     for angle in (np.pi - 1e-9, np.pi - 5e-4, 2.0):
         axis = rng.normal(size=3)
         plan_rot = Rotation.from_rotvec(rng.normal(size=3)).as_matrix()
         rot = plan_rot @ Rotation.from_rotvec(angle * axis / np.linalg.norm(axis)).as_matrix()
         plan, pose = se3.pose_matrix(rng.normal(size=3), plan_rot), rng.normal(size=3)
-        twist, plan_twist, e = rng.normal(size=6), rng.normal(size=6), np.empty(12)
-        _se3_log_error(plan, rot, pose, twist, plan_twist, e)
-        expected = tracking_error(plan, plan_twist, se3.pose_matrix(pose, rot), twist)
-        assert np.allclose(e, expected, atol=1e-7)
+        twist, plan_twist = rng.normal(size=6), rng.normal(size=6)
+        e = tracking_error(plan, plan_twist, se3.pose_matrix(pose, rot), twist)
+        assert np.allclose(plan @ expm(se3.hat(e[:6])), se3.pose_matrix(pose, rot), atol=1e-7)
+        assert np.linalg.norm(e[3:6]) == pytest.approx(angle, abs=1e-9)
+        assert np.allclose(e[6:], twist - plan_twist, atol=1e-15)
 
 
 def test_hat_vee_and_bracket(rng):

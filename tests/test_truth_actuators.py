@@ -22,7 +22,7 @@ from geoauv.runner import plan_mission_ref
 from geoauv.simulate import integrate
 from geoauv.station.virtual import SensorModel
 from geoauv.vehicle import GRAVITY
-from tests.test_simulate_core import _reference
+from tests.test_core import _reference
 
 WEAK = 0.4  # the truth's thrusters reach 40 % of the model's limits (the plan needs 58 %)
 

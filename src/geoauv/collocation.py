@@ -69,7 +69,9 @@ class Optimum:
 
 
 def _dynamics(vehicle: Vehicle) -> ca.Function:
-    """(y, u) -> (r_dot, q_dot, M xi_dot): the equations of simulate.make_rhs in CasADi."""
+    """(y, u) -> (r_dot, q_dot, M xi_dot): eq. (2.2) of :func:`geoauv.core.rigid_body.dynamics`
+    in CasADi, with |xi| smoothed at 0 (tests/test_collocation.py holds the two equal at
+    sample states)."""
     y, u = ca.SX.sym("y", 13), ca.SX.sym("u", len(vehicle.thrusters))
     q, xi = y[3:7], y[7:]
     qw, qx, qy, qz = q[0], q[1], q[2], q[3]

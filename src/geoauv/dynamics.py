@@ -9,7 +9,10 @@ sigma = (phi_1..3, tau_1..3) (N, N m). Both forms give the body acceleration xi_
 * Geometric form, eqs. (2.3)-(2.6): nabla_{gamma'} gamma' = G#(F_drag) + G#(P) + G# sigma, with
   the Levi-Civita connection of G from :mod:`geoauv.connection`.
 
-Differences from the printed equations are listed in ``docs/thesis-differences.md``.
+The coordinate form, the restoring force and the drag are those of the compiled core
+(:mod:`geoauv.core.rigid_body`, one source with the simulation); the geometric form is the
+independent check of them. Differences from the printed equations are listed in
+``docs/thesis-differences.md``.
 """
 
 from __future__ import annotations
@@ -18,6 +21,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from geoauv.connection import covariant_derivative
+from geoauv.core import rigid_body
 from geoauv.se3 import hat3
 from geoauv.vehicle import Vehicle
 
@@ -28,22 +32,30 @@ def restoring_force(vehicle: Vehicle, rot: ArrayLike) -> Array:
     """P(R): gravity W at C_G and buoyancy B at C_B as a body-frame generalized force.
 
     The inertial down axis s3 is k = R^T e3 in body axes; gravity is W k at r_G and buoyancy
-    -B k at r_B. This is -g(eta) of Fossen and G times eq. (2.5) of the thesis.
+    -B k at r_B. This is -g(eta) of Fossen and G times eq. (2.5) of the thesis
+    (:func:`geoauv.core.rigid_body.restoring`).
     """
-    return restoring_matrix(vehicle) @ np.asarray(rot, dtype=float)[2, :]
+    k = np.asarray(rot, dtype=float)[2, :]
+    arm = (vehicle.weight * np.asarray(vehicle.center_of_gravity, dtype=float)
+           - vehicle.buoyancy * np.asarray(vehicle.center_of_buoyancy, dtype=float))
+    return np.array(rigid_body.restoring(float(k[0]), float(k[1]), float(k[2]),
+                                         float(vehicle.weight - vehicle.buoyancy), arm))
 
 
 def restoring_matrix(vehicle: Vehicle) -> Array:
-    """M (6 x 3) with P(R) = M k, k = R^T e3: [(W - B) I; W [r_G]x - B [r_B]x]."""
+    """M (6 x 3) with P(R) = M k, k = R^T e3: [(W - B) I; W [r_G]x - B [r_B]x] (the matrix
+    of :func:`restoring_force`, for many k at once)."""
     return np.vstack(((vehicle.weight - vehicle.buoyancy) * np.eye(3),
                       vehicle.weight * hat3(vehicle.center_of_gravity)
                       - vehicle.buoyancy * hat3(vehicle.center_of_buoyancy)))
 
 
 def drag_force(vehicle: Vehicle, xi: ArrayLike) -> Array:
-    """F_drag = -D |xi| xi, componentwise (eq. 2.4 with |xi| xi in place of xi^2)."""
+    """F_drag = -D |xi| xi, componentwise (eq. 2.4 with |xi| xi in place of xi^2;
+    :func:`geoauv.core.rigid_body.drag`)."""
     xi = np.asarray(xi, dtype=float)
-    return -vehicle.drag * np.abs(xi) * xi
+    return np.array([rigid_body.drag(float(d), float(x)) for d, x in zip(vehicle.drag, xi,
+                                                                          strict=True)])
 
 
 def coriolis_matrix(metric: ArrayLike, xi: ArrayLike) -> Array:
@@ -64,15 +76,14 @@ def coriolis_matrix(metric: ArrayLike, xi: ArrayLike) -> Array:
 def acceleration_coordinate(
     vehicle: Vehicle, rot: ArrayLike, xi: ArrayLike, sigma: ArrayLike
 ) -> Array:
-    """xi_dot from the coordinate form (2.2): M^-1 (sigma - C xi - D|xi| xi + P)."""
-    xi = np.asarray(xi, dtype=float)
-    rhs = (
-        np.asarray(sigma, dtype=float)
-        - coriolis_matrix(vehicle.metric, xi) @ xi
-        + drag_force(vehicle, xi)
-        + restoring_force(vehicle, rot)
-    )
-    return np.linalg.solve(vehicle.metric, rhs)
+    """xi_dot from the coordinate form (2.2): M^-1 (sigma - C xi - D|xi| xi + P)
+    (:func:`geoauv.core.rigid_body.acceleration`)."""
+    k = np.asarray(rot, dtype=float)[2, :]
+    out = np.empty(6)
+    rigid_body.acceleration(rigid_body.of_vehicle(vehicle), float(k[0]), float(k[1]), float(k[2]),
+                            np.ascontiguousarray(xi, dtype=float),
+                            np.ascontiguousarray(sigma, dtype=float), out)
+    return out
 
 
 def acceleration_geometric(

@@ -30,8 +30,10 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.interpolate import PPoly
 
 from geoauv import se3
-from geoauv import simulate_core as core
 from geoauv.connection import covariant_derivative, drag_correction
+from geoauv.core import forcing as core_forcing
+from geoauv.core import reference_only
+from geoauv.core.pieces import profile_pieces
 from geoauv.dynamics import restoring_matrix
 from geoauv.errors import InputError
 from geoauv.formula import parse_formula
@@ -188,7 +190,7 @@ class MotionForce:
     through the attitude R(t) = R0 exp(s(t) xi)_R, the restoring force P (eqs. 3.4 and 3.5).
     P is linear in the body down axis k = R^T e3, P = M k, so it is evaluated for many
     progress values at once (:meth:`at_times`, the Python definition). A call is evaluated by
-    the compiled core (:func:`geoauv.simulate_core.motion_force`) when the profile has a
+    the compiled core (:func:`geoauv.core.forcing.motion_force`) when the profile has a
     piecewise-polynomial form, tested against :meth:`reference`.
     """
 
@@ -209,22 +211,26 @@ class MotionForce:
     def pieces(self) -> tuple[Array, Array] | None:
         """The profile's pieces for the compiled core (None: the Python reference), made on
         first use (the time scaling needs only the constant parts and P)."""
-        return None if core.reference_only() else core.profile_pieces(self.motion.profile)
+        return None if reference_only() else profile_pieces(self.motion.profile)
 
     @cached_property
-    def packed(self) -> Array:
-        """The motion as the compiled core reads it (:func:`geoauv.simulate_core.pack_motion`)."""
+    def kernel(self) -> core_forcing.Motion | None:
+        """The motion as the compiled core reads it (:class:`geoauv.core.forcing.Motion`;
+        None: the Python reference)."""
+        if self.pieces is None:
+            return None
         vehicle, motion = self.vehicle, self.motion
         arm = (vehicle.weight * np.asarray(vehicle.center_of_gravity)
                - vehicle.buoyancy * np.asarray(vehicle.center_of_buoyancy))
-        return core.pack_motion(motion.duration, motion.twist, motion.start, self.g_xi,
-                                self.g_nabla, self.drag, vehicle.weight - vehicle.buoyancy, arm)
+        constants = (self.g_xi, self.g_nabla, self.drag, vehicle.weight - vehicle.buoyancy, arm)
+        return core_forcing.motion(motion.duration, motion.twist, motion.start, constants,
+                                   self.pieces)
 
     def __call__(self, t: float) -> Array:
         if self.pieces is None:
             return self.reference(t)
         out = np.empty(6)
-        core.motion_force(float(t), self.packed, *self.pieces, out)
+        core_forcing.motion_force(float(t), self.kernel, out)
         return out
 
     def at(self, times: ArrayLike) -> tuple[Array, Array]:
@@ -234,7 +240,7 @@ class MotionForce:
             return (self.at_times(times).reshape(times.size, 6),
                     np.array([self.motion.pose(t) for t in times]).reshape(times.size, 4, 4))
         out, poses = np.empty((times.size, 6)), np.empty((times.size, 4, 4))
-        core.motion_samples(times, self.packed, *self.pieces, out, poses)
+        core_forcing.motion_samples(times, self.kernel, out, poses)
         return out, poses
 
     def reference(self, t: float) -> Array:

@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 
 from geoauv import se3
 from geoauv.allocation import Allocator, thrust_to_power
-from geoauv.control.flight import FlightResult, FlightSettings, errors
+from geoauv.control.flight import SATURATION_FRACTION, FlightResult, FlightSettings, errors
 from geoauv.control.flight import fly as fly_closed_loop
 from geoauv.errors import PlanError, attributed
 from geoauv.feasibility import MotionReport, check_plan, shortest_duration
@@ -226,7 +226,8 @@ def flight_summary(flight: Flight, tolerance: tuple[float, float] = (0.05, 2.0))
              "depth_m": float(depth[-1])}
     within = final["position_m"] <= tolerance[0] and final["attitude_deg"] <= tolerance[1]
     low, high = flight.planned.vehicle.thrust_limits
-    at_limit = np.any((flight.thrust >= 0.999 * high) | (flight.thrust <= 0.999 * low), axis=1)
+    at_limit = np.any((flight.thrust >= SATURATION_FRACTION * high)
+                      | (flight.thrust <= SATURATION_FRACTION * low), axis=1)
     return {"control": "open", "feedback": "none", "rate_hz": 0.0,
             "truth_vehicle": (flight.truth or flight.planned.vehicle).name,
             "final_error": final,

@@ -12,6 +12,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from geoauv.core import lie
+
 Array = NDArray[np.float64]
 
 
@@ -52,15 +54,9 @@ def matrix_to_euler(rot: ArrayLike) -> Array:
 
 
 def quat_to_matrix(q: ArrayLike) -> Array:
-    """Rotation matrix of a quaternion (w, x, y, z); the quaternion is normalised first."""
-    w, x, y, z = np.asarray(q, dtype=float) / np.linalg.norm(q)
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ]
-    )
+    """Rotation matrix of a quaternion (w, x, y, z); the quaternion is normalised first
+    (:func:`geoauv.core.lie.quat_matrix`)."""
+    return lie.quat_matrix(np.ascontiguousarray(q, dtype=float))
 
 
 def matrix_to_quat(rot: ArrayLike) -> Array:
@@ -139,29 +135,10 @@ def pose_matrix(position: ArrayLike, rot: ArrayLike) -> Array:
     return g
 
 
-def _exp_coefficients(angle: float) -> tuple[float, float, float]:
-    """A = sin t / t, B = (1 - cos t)/t^2, C = (t - sin t)/t^3, by series near t = 0."""
-    if angle < 1e-4:
-        t2 = angle * angle
-        return 1.0 - t2 / 6.0, 0.5 - t2 / 24.0, 1.0 / 6.0 - t2 / 120.0
-    return (
-        np.sin(angle) / angle,
-        (1.0 - np.cos(angle)) / angle**2,
-        (angle - np.sin(angle)) / angle**3,
-    )
-
-
 def exp(xi: ArrayLike) -> Array:
-    """Group exponential exp(hat(xi)) in SE(3) (closed form: Rodrigues and its V matrix)."""
-    xi = np.asarray(xi, dtype=float)
-    w = xi[3:]
-    a, b, c = _exp_coefficients(float(np.linalg.norm(w)))
-    s = hat3(w)
-    s2 = s @ s
-    g = np.eye(4)
-    g[:3, :3] = np.eye(3) + a * s + b * s2
-    g[:3, 3] = (np.eye(3) + b * s + c * s2) @ xi[:3]
-    return g
+    """Group exponential exp(hat(xi)) in SE(3) (closed form: Rodrigues and its V matrix;
+    :func:`geoauv.core.lie.exp`)."""
+    return lie.exp(np.ascontiguousarray(xi, dtype=float))
 
 
 def exp_along(xi: ArrayLike, s: ArrayLike) -> Array:
@@ -185,40 +162,13 @@ def exp_along(xi: ArrayLike, s: ArrayLike) -> Array:
     return out
 
 
-NEAR_PI = 1e-3  # rad: closer to pi, the axis comes from the symmetric part of R
-
-
-def _axis_near_pi(rot: Array, cos_angle: float) -> Array:
-    """Unit axis n of a rotation R by an angle near pi, from R + R^T = 2 cos(a) I
-    + 2 (1 - cos(a)) n n^T (its largest column), signed by the skew part
-    R - R^T = 2 sin(a) hat(n). At exactly pi, n and -n give the same R: either is a log."""
-    outer = (rot + rot.T - 2.0 * cos_angle * np.eye(3)) / (2.0 * (1.0 - cos_angle))
-    k = int(np.argmax(np.diag(outer)))
-    axis = outer[:, k] / np.sqrt(outer[k, k])
-    return axis if axis @ vee3(rot - rot.T) >= 0.0 else -axis
+NEAR_PI = lie.NEAR_PI  # rad: closer to pi, the axis comes from the symmetric part of R
 
 
 def log(g: ArrayLike) -> Array:
     """Twist xi with exp(xi) = g, rotation angle in [0, pi]; inverse of :func:`exp` (at a
-    rotation by exactly pi, one of the two logs)."""
-    g = np.asarray(g, dtype=float)
-    rot = g[:3, :3]
-    cos_angle = np.clip((np.trace(rot) - 1.0) / 2.0, -1.0, 1.0)
-    angle = float(np.arctan2(np.linalg.norm(vee3(rot - rot.T)) / 2.0, cos_angle))  # exact near pi
-    if angle < 1e-4:
-        w = vee3(rot - rot.T) / 2.0 * (1.0 + angle**2 / 6.0)
-    elif np.pi - angle < NEAR_PI:
-        w = angle * _axis_near_pi(rot, cos_angle)
-    else:
-        w = vee3(rot - rot.T) * angle / (2.0 * np.sin(angle))
-    a, b, _ = _exp_coefficients(angle)
-    s = hat3(w)
-    v_inv = np.eye(3) - 0.5 * s
-    if angle >= 1e-4:
-        v_inv += (1.0 - a / (2.0 * b)) / angle**2 * (s @ s)
-    else:
-        v_inv += (s @ s) / 12.0
-    return np.concatenate((v_inv @ g[:3, 3], w))
+    rotation by exactly pi, one of the two logs; :func:`geoauv.core.lie.log`)."""
+    return lie.log(np.ascontiguousarray(g, dtype=float))
 
 
 def ad(xi: ArrayLike) -> Array:

@@ -2,9 +2,9 @@
 
 State y = (r, q, xi): inertial position r (m, s3 down), unit quaternion q = (w, x, y, z) of
 the body-to-inertial rotation, body twist xi = (nu, Omega). Attitude lives on SO(3) through
-the quaternion, never on Euler angles. The right-hand side is the coordinate form (2.2) of
-:mod:`geoauv.dynamics`, unrolled into scalar arithmetic so that one evaluation allocates no
-6x6 matrix; ``tests/test_simulate.py`` checks it against both forms of the dynamics.
+the quaternion, never on Euler angles. The right-hand side is the one of the compiled core,
+:func:`geoauv.core.rigid_body.dynamics` (eq. 2.2); ``tests/test_simulate.py`` checks it
+against the geometric form (2.6) of :mod:`geoauv.dynamics`.
 """
 
 from __future__ import annotations
@@ -22,8 +22,19 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.integrate import solve_ivp
 
 from geoauv import se3
-from geoauv import simulate_core as core
 from geoauv.allocation import Allocator
+from geoauv.core import forcing as kernel_forcing
+from geoauv.core import lie, reference_only
+from geoauv.core.allocation import Allocation, allocation, bounded
+from geoauv.core.integrator import (
+    EVENT,
+    NOT_ALLOCATABLE,
+    STEP_TOO_SMALL,
+    SURFACE_Z,
+    Tolerance,
+    dop853,
+)
+from geoauv.core.rigid_body import dynamics, of_vehicle
 from geoauv.errors import InputError
 from geoauv.motion import MotionForce, Plan
 from geoauv.ranges import DURATION_S, MAX_SAMPLES, POSITION_M, RTOL, SAMPLE_RATE_HZ, SPEED, Range
@@ -32,7 +43,7 @@ from geoauv.vehicle import Vehicle
 Array = NDArray[np.float64]
 ThrustInput = Callable[[float], ArrayLike] | ArrayLike | tuple[ArrayLike, ArrayLike]
 
-SURFACE_TOLERANCE_M = -core.SURFACE_Z  # the surface is reached 1 um above z = 0
+SURFACE_TOLERANCE_M = -SURFACE_Z  # the surface is reached 1 um above z = 0
 TRAJECTORY_COLUMNS = (
     "t", "x", "y", "z", "phi", "theta", "psi",
     "nu_1", "nu_2", "nu_3", "omega_1", "omega_2", "omega_3",
@@ -52,7 +63,7 @@ class SimulationResult:
     @cached_property
     def rotation(self) -> Array:
         """Body-to-inertial rotation matrices, shape (N, 3, 3)."""
-        return np.array([se3.quat_to_matrix(q) for q in self.quaternion])
+        return lie.quat_matrices(np.ascontiguousarray(self.quaternion, dtype=float))
 
     @cached_property
     def euler(self) -> Array:
@@ -96,26 +107,20 @@ def write_table(path: str | Path, header: list[str], rows: ArrayLike) -> None:
 
 
 class Forcing:
-    """sigma(t) (N, N m) as a Python callable, plus its description for the compiled core.
-
-    ``kind`` and the arrays are those of :mod:`geoauv.simulate_core` (0 constant, 1 table,
-    2 planned motion); ``kind = None`` marks a forcing only Python can evaluate.
+    """sigma(t) (N, N m) as a Python callable, plus the same forcing for the compiled core
+    (``kernel``, a :class:`geoauv.core.forcing.Forcing`; None: only Python can evaluate it).
     """
 
-    def __init__(self, function: Callable[[float], ArrayLike], kind: int | None = None,
-                 fp: ArrayLike = (), tab: ArrayLike | None = None,
-                 pieces: tuple[Array, Array] | None = None) -> None:
-        self.function, self.kind = function, kind
-        self.fp = np.ascontiguousarray(fp, dtype=float)
-        self.tab = np.zeros((2, 7)) if tab is None else np.ascontiguousarray(tab, dtype=float)
-        self.pieces = pieces or (np.array([0.0, 1.0]), np.zeros((1, 6)))
+    def __init__(self, function: Callable[[float], ArrayLike],
+                 kernel: kernel_forcing.Forcing | None = None) -> None:
+        self.function, self.kernel = function, kernel
 
     def __call__(self, t: float) -> ArrayLike:
         return self.function(t)
 
     @property
     def compiled(self) -> bool:
-        return self.kind is not None and not core.reference_only()
+        return self.kernel is not None and not reference_only()
 
 
 def thrust_function(vehicle: Vehicle, thrust: ThrustInput) -> Forcing:
@@ -136,9 +141,9 @@ def thrust_function(vehicle: Vehicle, thrust: ThrustInput) -> Forcing:
             )
         sigmas = rows @ tm.T
         if times.size == 1:
-            return Forcing(lambda t: sigmas[0], 0, fp=sigmas[0])
+            return Forcing(lambda t: sigmas[0], kernel_forcing.held(sigmas[0]))
         return Forcing(lambda t: np.array([np.interp(t, times, sigmas[:, k]) for k in range(6)]),
-                       1, tab=np.column_stack((times, sigmas)))
+                       kernel_forcing.tabled(np.column_stack((times, sigmas))))
     u = np.asarray(thrust, dtype=float)
     if u.shape != (n,):
         raise InputError(f"thrust: expected {n} thruster forces (N), got {u.size}")
@@ -148,52 +153,19 @@ def thrust_function(vehicle: Vehicle, thrust: ThrustInput) -> Forcing:
 def held_force(matrix: Array, u: Array) -> Forcing:
     """The constant sigma = T u (N, N m) of thruster forces u (N) held, T = ``matrix``."""
     sigma = tuple((matrix @ u).tolist())
-    return Forcing(lambda t: sigma, 0, fp=sigma)
+    return Forcing(lambda t: sigma, kernel_forcing.held(sigma))
 
 
-def make_rhs(vehicle: Vehicle, sigma_of_t: Callable[[float], Array]) -> Callable:
-    """dy/dt for y = (r, q, xi) under sigma(t): eq. (2.2) and the kinematics on SE(3).
+def make_rhs(vehicle: Vehicle, sigma_of_t: Callable[[float], ArrayLike]) -> Callable:
+    """dy/dt for y = (r, q, xi) under sigma(t): eq. (2.2) and the kinematics on SE(3), by
+    :func:`geoauv.core.rigid_body.dynamics`."""
+    b = of_vehicle(vehicle)
 
-    Written in Python floats (one ``tolist`` per call): numpy scalar arithmetic on 3-vectors
-    costs more than the arithmetic itself.
-    """
-    m = np.array(vehicle.metric)
-    m_inv = np.linalg.inv(m)
-    d1, d2, d3, d4, d5, d6 = (float(v) for v in vehicle.drag)
-    wb = vehicle.weight - vehicle.buoyancy
-    # Moment arm sums r_G W - r_B B of the restoring couple.
-    mx, my, mz = (vehicle.weight * g - vehicle.buoyancy * b
-                  for g, b in zip(vehicle.center_of_gravity, vehicle.center_of_buoyancy,
-                                  strict=True))
-
-    def rhs(t: float, y: Array) -> list[float]:
-        _, _, _, qw, qx, qy, qz, v1, v2, v3, w1, w2, w3 = y.tolist()
-        s = 2.0 / (qw * qw + qx * qx + qy * qy + qz * qz)
-        k0 = s * (qx * qz - qw * qy)  # third row of R: s3 (down) in body axes
-        k1 = s * (qy * qz + qw * qx)
-        k2 = 1.0 - s * (qx * qx + qy * qy)
-        p1, p2, p3, h1, h2, h3 = (m @ y[7:]).tolist()
-        s1, s2, s3, s4, s5, s6 = sigma_of_t(t)
-        force = np.array((
-            s1 + p2 * w3 - p3 * w2 - d1 * abs(v1) * v1 + wb * k0,
-            s2 + p3 * w1 - p1 * w3 - d2 * abs(v2) * v2 + wb * k1,
-            s3 + p1 * w2 - p2 * w1 - d3 * abs(v3) * v3 + wb * k2,
-            s4 + p2 * v3 - p3 * v2 + h2 * w3 - h3 * w2 - d4 * abs(w1) * w1 + my * k2 - mz * k1,
-            s5 + p3 * v1 - p1 * v3 + h3 * w1 - h1 * w3 - d5 * abs(w2) * w2 + mz * k0 - mx * k2,
-            s6 + p1 * v2 - p2 * v1 + h1 * w2 - h2 * w1 - d6 * abs(w3) * w3 + mx * k1 - my * k0,
-        ))
-        return [
-            (1.0 - s * (qy * qy + qz * qz)) * v1 + s * (qx * qy - qw * qz) * v2
-            + s * (qx * qz + qw * qy) * v3,
-            s * (qx * qy + qw * qz) * v1 + (1.0 - s * (qx * qx + qz * qz)) * v2
-            + s * (qy * qz - qw * qx) * v3,
-            k0 * v1 + k1 * v2 + k2 * v3,
-            0.5 * (-qx * w1 - qy * w2 - qz * w3),
-            0.5 * (qw * w1 + qy * w3 - qz * w2),
-            0.5 * (qw * w2 + qz * w1 - qx * w3),
-            0.5 * (qw * w3 + qx * w2 - qy * w1),
-            *(m_inv @ force).tolist(),
-        ]
+    def rhs(t: float, y: Array) -> Array:
+        out = np.empty(13)
+        dynamics(np.ascontiguousarray(y, dtype=float), b,
+                 np.ascontiguousarray(sigma_of_t(t), dtype=float), out)
+        return out
 
     return rhs
 
@@ -243,9 +215,9 @@ def integrate(vehicle: Vehicle, sigma_of_t: Callable[[float], ArrayLike], y0: Ar
               stop_at_surface: bool = False) -> SimulationResult:
     """Integrate y = (r, q, xi) from y0 at t0 to t1 under sigma(t) (DOP853), sampled at t_eval.
 
-    A :class:`Forcing` the compiled core understands runs there (:func:`geoauv.simulate_core.
-    dop853`, the same method as scipy's to round-off); any other callable, or
-    GEOAUV_REFERENCE=1, runs the Python reference through :func:`scipy.integrate.solve_ivp`.
+    A :class:`Forcing` the compiled core understands runs there (:func:`geoauv.core.
+    integrator.dop853`, the same method as scipy's to round-off); any other callable, or
+    GEOAUV_REFERENCE=1, runs :func:`scipy.integrate.solve_ivp` on the same right-hand side.
     """
     y0, t_eval = np.asarray(y0, dtype=float), np.asarray(t_eval, dtype=float)
     if isinstance(sigma_of_t, Forcing) and sigma_of_t.compiled:
@@ -276,13 +248,10 @@ def planned_forcing(force: MotionForce, allocator: Allocator, t0: float,
     def reference(t: float) -> list[float]:
         return (truth_matrix @ allocator.bounded(force(t - t0))[0]).tolist()
 
-    fp = None
-    if force.pieces is not None:
-        fp = core.pack_allocation(force.packed, allocator.pinv, allocator.null, allocator.low,
-                                  allocator.high, truth_matrix, t0)
-    if fp is None:
+    alloc = kernel_allocation(allocator)
+    if force.kernel is None or alloc is None:
         return Forcing(reference)
-    return Forcing(reference, 2, fp=fp, pieces=force.pieces)
+    return Forcing(reference, kernel_forcing.planned(force.kernel, alloc, truth_matrix, t0))
 
 
 def feedback_plan(plan: Plan, forces: list[MotionForce], t: Array, sub: int
@@ -293,80 +262,28 @@ def feedback_plan(plan: Plan, forces: list[MotionForce], t: Array, sub: int
     return pose, twist
 
 
-def fly_steps(model: Vehicle, truth: Vehicle, allocator: Allocator, y0: Array, t: Array,
-              feedforward: Array, seen_plan: tuple[Array, Array], gain: Array | None,
-              rtol: float, saturation: float, sub: int, lag: int,
-              delays: Array | None = None, wiggles: Array | None = None,
-              disturbance: tuple[Array, Array, Array, Array, float] | None = None
-              ) -> tuple[Array, Array, Array, Array] | None:
-    """The command-rate loop of :func:`geoauv.control.flight.fly` on the truth feedback, in the
-    compiled core (:func:`geoauv.simulate_core.closed_loop`): (states, commands, delivered,
-    saturated), or None when the core cannot fly it (GEOAUV_REFERENCE=1, a null space of more
-    than one dimension, or a step it hands back) and the Python loop must. ``sub`` feedback
-    samples a step (``seen_plan``: :func:`feedback_plan`), the error read ``lag`` samples
-    late; ``delays`` (s, one a step) the jitter of the commands' arrival, ``wiggles`` (one row
-    (v, w) a sample) the noise of the feedback pose; the truth's thrusters deliver up to their
-    own limits. ``disturbance``: (Ad, Bd, G^-1, drift, gain) of the disturbance observer
-    (:mod:`geoauv.control.disturbance`, all six axes; None: none)."""
-    if core.reference_only():
-        return None
-    n = len(model.thrusters)
-    alloc = packed_allocation(allocator)
-    if alloc is None:
-        return None
-    dt = float(t[1] - t[0])
-    steps = len(feedforward)
-    seen_pose, seen_twist = seen_plan  # feedback_plan()
-    use_gain = gain is not None
-    gain = np.zeros((steps, n, 12)) if gain is None else gain
-    truth_low, truth_high = truth.thrust_limits
-    delays = np.zeros(steps) if delays is None else delays
-    wiggles = np.zeros((0, 6)) if wiggles is None else wiggles
-    if disturbance is None or not use_gain:
-        disturbance = (np.zeros((1, 12, 12)), np.zeros((1, 12, n)), np.zeros((1, 6, 6)),
-                       np.zeros((1, 12)), 0.0)
-    dob_ad, dob_bd, dob_inverse, dob_drift, dob_gain = disturbance
-    *out, stopped = core.closed_loop(
-        np.ascontiguousarray(y0, dtype=float), np.ascontiguousarray(t, dtype=float), dt,
-        int(sub), int(lag), np.ascontiguousarray(feedforward, dtype=float), seen_pose,
-        seen_twist, np.ascontiguousarray(gain, dtype=float), use_gain, alloc,
-        np.ascontiguousarray(model.thruster_matrix),
-        np.ascontiguousarray(truth.thruster_matrix), np.ascontiguousarray(truth_low, float),
-        np.ascontiguousarray(truth_high, float), packed_vehicle(truth), float(rtol),
-        float(rtol) * 1e-3, float(saturation), np.ascontiguousarray(delays, dtype=float),
-        np.ascontiguousarray(wiggles, dtype=float), np.ascontiguousarray(dob_ad, dtype=float),
-        np.ascontiguousarray(dob_bd, dtype=float), np.ascontiguousarray(dob_inverse, dtype=float),
-        np.ascontiguousarray(dob_drift, dtype=float), np.ascontiguousarray(model.metric, float),
-        float(dob_gain))
-    return None if stopped else tuple(out)
+_ALLOCATIONS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
-_PACKED: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
-
-
-def packed_allocation(allocator: Allocator) -> Array | None:
+def kernel_allocation(allocator: Allocator) -> Allocation | None:
     """The allocator as the compiled core reads it (once per allocator); None when its null
     space has more than one dimension."""
-    if allocator not in _PACKED:
-        n = allocator.matrix.shape[1]
-        _PACKED[allocator] = core.pack_allocation(
-            np.zeros(core.MOTION_HEADER), allocator.pinv, allocator.null, allocator.low,
-            allocator.high, np.zeros((6, n)), 0.0)
-    return _PACKED[allocator]
+    if allocator not in _ALLOCATIONS:
+        _ALLOCATIONS[allocator] = allocation(allocator.pinv, allocator.null, allocator.low,
+                                             allocator.high)
+    return _ALLOCATIONS[allocator]
 
 
 def bounded_thrust(allocator: Allocator, sigma: Array) -> Array:
     """``allocator.bounded(sigma)[0]``, in the compiled core where it can (a null space of at
     most one dimension; out of the limits its exact least violation instead of scipy's
-    linear program: the same optimum, :func:`geoauv.simulate_core.least_violation`); the
+    linear program: the same optimum, :func:`geoauv.core.allocation.least_violation`); the
     reference with GEOAUV_REFERENCE=1."""
-    alloc = None if core.reference_only() else packed_allocation(allocator)
+    alloc = None if reference_only() else kernel_allocation(allocator)
     if alloc is None:
         return allocator.bounded(sigma)[0]
     u = np.empty(allocator.matrix.shape[1])
-    if not core.allocate(np.ascontiguousarray(sigma, dtype=float), alloc, u) \
-            and alloc[core.F_HASNULL] != 0.0:
-        core.least_violation(alloc, u)
+    bounded(np.ascontiguousarray(sigma, dtype=float), alloc, u)
     return u
 
 
@@ -394,30 +311,23 @@ def allocate_rows(allocator: Allocator, sigma: Array) -> Array:
     return thrust
 
 
-def packed_vehicle(vehicle: Vehicle) -> Array:
-    """The vehicle as the compiled core reads it (:func:`geoauv.simulate_core.pack_vehicle`)."""
-    return core.pack_vehicle(vehicle.metric, vehicle.drag, vehicle.weight, vehicle.buoyancy,
-                             vehicle.center_of_gravity, vehicle.center_of_buoyancy)
-
-
 def _integrate_compiled(vehicle: Vehicle, forcing: Forcing, y0: Array, t0: float, t1: float,
                         t_eval: Array, rtol: float, atol: float,
                         stop_at_surface: bool) -> SimulationResult | None:
     """The compiled DOP853; None when the planned force left the allocation's limits (the
     reference path, which handles that case, then runs)."""
-    breaks, coefs = forcing.pieces
-    ys, count, status, t_event, y_event, _ = core.dop853(
-        y0, float(t0), float(t1), t_eval, float(rtol), float(atol), bool(stop_at_surface),
-        packed_vehicle(vehicle), forcing.kind, forcing.fp, breaks, coefs, forcing.tab)
-    if status == core.NOT_ALLOCATABLE:
+    ys, count, status, t_event, y_event, _ = dop853(
+        y0, float(t0), float(t1), t_eval, Tolerance(float(rtol), float(atol)),
+        bool(stop_at_surface), of_vehicle(vehicle), forcing.kernel)
+    if status == NOT_ALLOCATABLE:
         return None
-    if status == core.STEP_TOO_SMALL:
+    if status == STEP_TOO_SMALL:
         raise InputError(f"simulation failed after t = {t0:.6g} s: required step size is less "
                          f"than spacing between numbers")
     t, y = t_eval[:count], ys[:count]
-    if status == core.EVENT:
+    if status == EVENT:
         t, y = np.append(t, t_event), np.vstack((y, y_event))
-    return _result(t, y, status == core.EVENT)
+    return _result(t, y, status == EVENT)
 
 
 def _result(t: Array, y: Array, surfaced: bool = False) -> SimulationResult:

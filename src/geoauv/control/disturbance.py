@@ -35,17 +35,11 @@ design model (:func:`geoauv.control.lqr.design_model`, no rotational drag).
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numpy.typing import NDArray
 
-from geoauv.simulate_core import (  # the compiled loop's constants
-    EXCESS_FORGETTING,
-    EXCESS_PRIOR,
-    EXCESS_RANGE,
-    EXCESS_SPREAD_MAX,
-)
+from geoauv.core import laws
+from geoauv.core.laws import Disturbance, disturbance_state
 
 Array = NDArray[np.float64]
 DEFAULT_GAIN = 1.0
@@ -62,19 +56,17 @@ def interval_correction(corrections: Array, k: int, lag_steps: float) -> Array |
     """The thrust correction du (N) applied over the interval [t_{k-1} - L, t_k - L] between
     the feedback of steps k - 1 and k (L = ``lag_steps`` steps of latency): the step
     corrections ``corrections[j]`` (rows; NaN where no command was sent) weighted by their
-    share of it; None when it reaches before the first step or over a step not sent."""
-    m = math.floor(lag_steps + 1e-9)
-    late = lag_steps - m if lag_steps - m > 1e-9 else 0.0
-    j = k - 1 - m
-    if j < 0 or (late and j < 1):
-        return None
-    du = (1.0 - late) * corrections[j] + (late * corrections[j - 1] if late else 0.0)
-    return None if np.isnan(du).any() else du
+    share of it; None when it reaches before the first step or over a step not sent
+    (:func:`geoauv.core.laws.interval_correction`)."""
+    rows = np.ascontiguousarray(corrections, dtype=float)
+    du = np.empty(rows.shape[1])
+    return du if laws.interval_correction(rows, int(k), float(lag_steps), du) else None
 
 
 class DisturbanceObserver:
     """d from the errors seen at consecutive steps and the corrections applied between, and
-    the vehicle's responsiveness to those corrections (:meth:`update`)."""
+    the vehicle's responsiveness to those corrections (:meth:`update`, by
+    :func:`geoauv.core.laws.observe`)."""
 
     def __init__(self, ad_all: Array, bd_all: Array, response_inverse: Array,
                  axes: tuple[int, ...], gain: float = DEFAULT_GAIN,
@@ -83,16 +75,28 @@ class DisturbanceObserver:
         linear_models`); ``response_inverse``: :func:`velocity_response_inverse` of the
         same steps; ``axes``: the body axes estimated; ``gain`` in [0, 1] (0: off);
         ``drift``: :func:`geoauv.control.flight.plan_drift` of the steps (None: none)."""
-        self.ad_all, self.bd_all, self.response_inverse = ad_all, bd_all, response_inverse
-        self.drift = np.zeros((len(ad_all), 12)) if drift is None else drift
-        self.mask = np.zeros(6)
-        self.mask[list(axes)] = 1.0
-        self.gain = gain
-        self.estimate = np.zeros(6)  # d, m/s^2 and rad/s^2
-        self.excess = np.zeros(6)  # c: the vehicle gives (1 + c) x the model's response
-        self.spread = np.full(6, EXCESS_PRIOR)  # the least-squares variance of c
-        self._seen: tuple[int, Array] | None = None
-        self._before: tuple[Array, Array] | None = None  # (raw d, x) of the step before
+        mask = np.zeros(6)
+        mask[list(axes)] = 1.0
+        drift = np.zeros((len(ad_all), 12)) if drift is None else drift
+        self.models = Disturbance(*(np.ascontiguousarray(m, dtype=float) for m in
+                                    (ad_all, bd_all, response_inverse, drift, mask)),
+                                  float(gain))
+        self.state = disturbance_state()
+
+    @property
+    def mask(self) -> Array:
+        """1 on the body axes estimated, 0 elsewhere."""
+        return self.models.mask
+
+    @property
+    def estimate(self) -> Array:
+        """d (6), m/s^2 and rad/s^2."""
+        return self.state.estimate
+
+    @property
+    def excess(self) -> Array:
+        """c (6): the vehicle gives (1 + c) x the model's response."""
+        return self.state.excess
 
     @property
     def scale(self) -> Array:
@@ -125,23 +129,8 @@ class DisturbanceObserver:
         r_k - r_{k-1} = c (x_k - x_{k-1}) (forgetting factor ``EXCESS_FORGETTING``),
         within ``EXCESS_RANGE``; then d moves toward r - c x. Steps missed (a slow link) or
         an unknown du leave both as they were."""
-        seen, self._seen = self._seen, (k, np.array(e, dtype=float))
-        if not (self.gain and seen is not None and seen[0] == k - 1 and du is not None):
-            self._before = None
-            return self.cancel
-        j, e_before = seen
-        predicted = self.ad_all[j] @ e_before + self.bd_all[j] @ du + self.drift[j]
-        raw = self.response_inverse[j] @ (e[6:] - predicted[6:])
-        x = self.response_inverse[j] @ (self.bd_all[j] @ du)[6:]
-        if self._before is not None:
-            y, phi = raw - self._before[0], x - self._before[1]
-            p, c = self.spread, self.excess
-            den = EXCESS_FORGETTING + phi * phi * p
-            c = c + p * phi * (y - c * phi) / den
-            self.spread = np.minimum((p - p * p * phi * phi / den) / EXCESS_FORGETTING,
-                                     EXCESS_SPREAD_MAX)
-            self.excess = np.clip(c, *EXCESS_RANGE) * self.mask
-        self._before = (raw, x)
-        self.estimate = self.estimate + self.gain * (
-            (raw - self.excess * x) * self.mask - self.estimate)
+        known = du is not None
+        du = np.zeros(self.models.bd.shape[2]) if du is None else du
+        laws.observe(self.models, self.state, int(k), np.ascontiguousarray(e, dtype=float),
+                     np.ascontiguousarray(du, dtype=float), known)
         return self.cancel

@@ -48,25 +48,31 @@ from geoauv.control.lqr import (
 from geoauv.control.observer import ErrorObserver, own_acceleration
 from geoauv.control.pd import PDGains, pd_force
 from geoauv.control.sensors import CALIBRATION_S, IMUS, OnboardSensors, SensorErrors
+from geoauv.core import laws, lie, loop, reference_only
+from geoauv.core.allocation import allocation, mat_vec
+from geoauv.core.forcing import held
+from geoauv.core.integrator import Tolerance
+from geoauv.core.rigid_body import of_vehicle
 from geoauv.errors import InputError
+from geoauv.sensing.models import TELEMETRY_HZ
 from geoauv.simulate import (
     SURFACE_TOLERANCE_M,
     allocate_rows,
     bounded_thrust,
     feedback_plan,
-    fly_steps,
     held_force,
     integrate,
+    kernel_allocation,
     make_rhs,
     planned_samples,
 )
-from geoauv.station.virtual import TELEMETRY_HZ
 from geoauv.vehicle import Vehicle
 
 Array = NDArray[np.float64]
 CONTROLS = ("open", "lqr", "pd")
 FEEDBACKS = ("truth", "onboard")
-SATURATION_FRACTION = 0.999  # a thrust at >= 99.9 % of its limit counts as saturated
+SATURATION_FRACTION = laws.SATURATION  # a thrust at >= 99.9 % of its limit counts as saturated
+LAWS = {"open": laws.OPEN, "lqr": laws.LQR, "pd": laws.PD}
 
 
 @dataclass(frozen=True)
@@ -155,11 +161,7 @@ def errors(plan_pose: Array, states: Array) -> tuple[Array, Array, Array]:
 
     The attitude error is the angle of R_p^T R from its chord (no arccos round-off)."""
     position = states[:, :3]
-    w, x, y, z = (states[:, 3:7] / np.linalg.norm(states[:, 3:7], axis=1, keepdims=True)).T
-    rot = np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y),
-                    2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x),
-                    2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-                   axis=1).reshape(-1, 3, 3)  # se3.quat_to_matrix of every row
+    rot = lie.quat_matrices(np.ascontiguousarray(states[:, 3:7], dtype=float))
     pos_err = np.linalg.norm(position - plan_pose[:, :3, 3], axis=1)
     chord = np.linalg.norm(plan_pose[:, :3, :3] - rot, axis=(1, 2))
     att_err = np.degrees(2.0 * np.arcsin(np.clip(chord / (2.0 * math.sqrt(2.0)), 0.0, 1.0)))
@@ -228,14 +230,6 @@ def _delays(settings: FlightSettings, steps: int, dt: float) -> Array:
     rng = np.random.default_rng(np.random.SeedSequence(settings.seed,
                                                        spawn_key=(JITTER_STREAM,)))
     return np.minimum(settings.jitter_s * rng.random(steps), dt)
-
-
-def _saturated(u: Array, delivered: Array, allocator: Allocator, truth_low: Array,
-               truth_high: Array) -> bool:
-    """A command at a model limit, or a thrust the truth delivers at its own limit."""
-    s = SATURATION_FRACTION
-    return bool(np.any(u >= s * allocator.high) or np.any(u <= s * allocator.low)
-                or np.any(delivered >= s * truth_high) or np.any(delivered <= s * truth_low))
 
 
 def _hold(truth: Vehicle, matrix: Array, thrust: Array, y: Array, t0: float, t1: float,
@@ -317,7 +311,26 @@ class Tracker:
                                 self.t, settings.rtol)
                      if settings.disturbance_gain else np.zeros((self.steps, 12)))
             self.models = (a_all, b_all, velocity_response_inverse(g_all), drift)
+        self.controller = self._controller()
         self._new_flight()
+
+    def _controller(self) -> laws.Controller:
+        """The control law as the kernels read it. An allocator with a null space of more
+        than one dimension has no kernel (:func:`geoauv.simulate.kernel_allocation`): its
+        Controller has the limits alone and flies in the Python loop."""
+        allocator = self.allocator
+        alloc = kernel_allocation(allocator)
+        self.compiled = alloc is not None
+        n = self.feedforward.shape[1]
+        if alloc is None:
+            alloc = allocation(allocator.pinv, np.zeros((n, 0)), allocator.low, allocator.high)
+        gain = np.zeros((1, n, 12)) if self.gain is None else self.gain
+        return laws.Controller(LAWS[self.settings.control],
+                               np.ascontiguousarray(self.feedforward, dtype=float),
+                               np.ascontiguousarray(gain, dtype=float),
+                               np.ascontiguousarray(self.allocator.matrix, dtype=float),
+                               np.ascontiguousarray(self.model.metric, dtype=float), alloc,
+                               self.settings.pd.array())
 
     def _new_flight(self) -> None:
         """The flight's own state: no command yet, a new filter and disturbance observer,
@@ -348,27 +361,39 @@ class Tracker:
 
     def command(self, k: int, t_seen: float, pose: Array, twist: Array,
                 measured: tuple[Array, float, Array, Array] | None = None) -> Array:
-        e = observed = None
-        if self.observer is not None:  # LQG: the error from the Kalman filter
-            e = self._estimate(k, t_seen, measured)
-        if self.disturbance is not None:
-            if e is None:
-                e = tracking_error(self.plan.pose(t_seen), self.plan.body_velocity(t_seen),
-                                   pose, twist)
-            lag_steps = max(0.0, (self.t[min(k, self.steps)] - t_seen) / self.dt)
-            du = interval_correction(self.corrections, k, lag_steps)
-            self.disturbance.update(k, e, du)
-            observed = (self.disturbance.cancel, self.disturbance.scale)
-        u = _command(self.settings, self.model, self.allocator, self.feedforward[k], self.gain,
-                     k, self.plan, t_seen, pose, twist, e, observed)
+        """The thruster forces (N) of step k (:mod:`geoauv.core.laws`)."""
+        if self.settings.control == "open":
+            u = self.feedforward[k].copy()
+            self._applied(k, u)
+            return u
+        plan_pose, plan_twist = self.plan.pose(t_seen), self.plan.body_velocity(t_seen)
+        sigma = np.empty(6)
+        if self.settings.control == "pd":
+            mat_vec(self.allocator.matrix, self.feedforward[k], sigma)
+            sigma += pd_force(self.model, self.settings.pd, plan_pose, plan_twist, pose, twist)
+        else:
+            e = (self._estimate(k, t_seen, measured) if self.observer is not None  # LQG
+                 else tracking_error(plan_pose, plan_twist, pose, twist))
+            observer = self.disturbance
+            if observer is not None:
+                lag_steps = max(0.0, (self.t[min(k, self.steps)] - t_seen) / self.dt)
+                observer.update(k, e, interval_correction(self.corrections, k, lag_steps))
+            laws.lqr_force(self.controller, k, e,
+                           observer.state if observer else laws.disturbance_state(),
+                           observer is not None, sigma)
+        u = np.clip(bounded_thrust(self.allocator, sigma), self.allocator.low,
+                    self.allocator.high)
         self._applied(k, u)
         return u
 
-    def disturbance_models(self) -> tuple[Array, Array, Array, Array, float] | None:
-        """(Ad, Bd, G^-1, drift, gain) of the disturbance observer, for the compiled loop."""
+    def disturbance_models(self) -> laws.Disturbance:
+        """The disturbance observer's models for the compiled loop (all six axes: truth
+        feedback; gain 0: none)."""
         if self.disturbance is None:
-            return None
-        return (*self.models, self.settings.disturbance_gain)
+            n = self.feedforward.shape[1]
+            return laws.Disturbance(np.zeros((1, 12, 12)), np.zeros((1, 12, n)),
+                                    np.zeros((1, 6, 6)), np.zeros((1, 12)), np.ones(6), 0.0)
+        return self.disturbance.models
 
     def _applied(self, k: int, u: Array) -> None:
         """Remember u (N) as the thrust of step k."""
@@ -412,21 +437,24 @@ def fly(planned, truth: Vehicle, settings: FlightSettings | None = None,
     """Fly ``planned`` (a :class:`geoauv.runner.Planned`) on ``truth`` under ``settings``.
 
     ``tracker``: a Tracker of the same plan and settings, shared by many flights (the
-    feedforward and gains do not depend on the truth); used as it is where the compiled core
-    flies (:func:`geoauv.simulate.fly_steps`: truth feedback, no quantisation, open or LQR),
-    its :meth:`Tracker.fresh` copy elsewhere."""
+    feedforward and gains do not depend on the truth); used as it is where the compiled loop
+    flies (:func:`geoauv.core.loop.fly`: truth feedback without quantisation, any control),
+    and by the Python loop with GEOAUV_REFERENCE=1 (or when an integration failed there),
+    its :meth:`Tracker.fresh` copy with onboard feedback or quantised powers; the Python loop
+    runs the same control laws (:mod:`geoauv.core.laws`) on the
+    Kalman filter's estimate and scipy's integrator."""
     settings = settings or FlightSettings()
     model, plan = planned.vehicle, planned.plan
     if len(truth.thrusters) != len(model.thrusters):
         raise InputError(f"truth vehicle {truth.name}: {len(truth.thrusters)} thrusters, the "
                          f"plan's {model.name} has {len(model.thrusters)} (apply the same "
                          f"failed thrusters)")
-    compiled_ok = (settings.feedback == "truth" and not settings.quantize
-                   and settings.control in ("open", "lqr"))
+    truth_feedback = settings.feedback == "truth" and not settings.quantize
     if tracker is None:
         tracker = Tracker(planned, settings)
-    elif not compiled_ok:  # the Python loop changes a tracker's state: its own copy
+    elif not truth_feedback:  # the Python loop changes a tracker's state: its own copy
         tracker = tracker.fresh()
+    compiled = truth_feedback and tracker.compiled and not reference_only()
     dt, steps, t, allocator = tracker.dt, tracker.steps, tracker.t, tracker.allocator
     sub = max(1, round(TELEMETRY_HZ * dt))  # samples per step
     lag = round(settings.latency_s * sub / dt)  # samples between measurement and command
@@ -438,18 +466,15 @@ def fly(planned, truth: Vehicle, settings: FlightSettings | None = None,
     _, plan_pose, plan_velocity = tracker.step_plan
     start = plan.motions[0].start
     y = np.concatenate((start[:3, 3], se3.matrix_to_quat(start[:3, :3]), np.zeros(6)))
-    compiled = None
-    if compiled_ok:
+    if compiled:
         if tracker.feedback_plan is None:  # once per tracker
             tracker.feedback_plan = feedback_plan(plan, tracker.forces, t, sub)
-        compiled = fly_steps(model, truth, allocator, y, t, tracker.feedforward,
-                             tracker.feedback_plan, tracker.gain, settings.rtol,
-                             SATURATION_FRACTION, sub, lag, delays, wiggles,
-                             tracker.disturbance_models())
-    if compiled is not None:  # the loop below, in the compiled core (same method)
-        states, commands, delivered, saturated = compiled
-        return _result(settings, truth, t, commands, tracker.feedforward, None, states,
-                       plan_pose, plan_velocity, saturated, False, delivered)
+        flown = _fly_compiled(tracker, truth, y, loop.Schedule(t, dt, sub, delays),
+                              loop.Feedback(*tracker.feedback_plan, wiggles, lag))
+        if flown is not None:
+            states, commands, delivered, saturated = flown
+            return _result(settings, truth, t, commands, tracker.feedforward, None, states,
+                           plan_pose, plan_velocity, saturated, False, delivered)
     feedback = _Feedback(settings, truth, tracker.plan, y, wiggles)
     truth_low, truth_high = truth.thrust_limits
     truth_matrix = truth.thruster_matrix
@@ -470,8 +495,8 @@ def fly(planned, truth: Vehicle, settings: FlightSettings | None = None,
             applied = np.array([np.interp(pw, th.motor.curve_power, th.motor.curve_thrust)
                                 for pw, th in zip(powers[k], truth.thrusters, strict=True)])
         commands[k] = u
-        delivered[k] = np.clip(applied, truth_low, truth_high)  # the truth's own limits
-        saturated[k] = _saturated(u, delivered[k], allocator, truth_low, truth_high)
+        saturated[k] = laws.deliver(u, applied, allocator.low, allocator.high, truth_low,
+                                    truth_high, delivered[k])
         times = np.minimum(t[k] + dt * np.arange(1, sub + 1) / sub, t[k + 1])
         arrive = min(t[k] + delays[k], t[k + 1])  # jitter: held thrust until then
         early = int(np.searchsorted(times, arrive, side="right"))
@@ -486,6 +511,22 @@ def fly(planned, truth: Vehicle, settings: FlightSettings | None = None,
     return _result(settings, truth, t, commands, tracker.feedforward, powers, states,
                    plan_pose, plan_velocity, saturated, settings.feedback == "onboard",
                    delivered)
+
+
+def _fly_compiled(tracker: Tracker, truth: Vehicle, y: Array, schedule: loop.Schedule,
+                  feedback: loop.Feedback) -> tuple[Array, Array, Array, Array] | None:
+    """The flight in the compiled loop (:func:`geoauv.core.loop.fly`): (states, commands,
+    delivered, saturated), or None when an integration failed there (the Python loop, with
+    scipy's error, then flies it)."""
+    low, high = truth.thrust_limits
+    flown = loop.Truth(of_vehicle(truth), np.ascontiguousarray(truth.thruster_matrix),
+                       np.ascontiguousarray(low, dtype=float),
+                       np.ascontiguousarray(high, dtype=float), held(np.zeros(6)))
+    rtol = float(tracker.settings.rtol)
+    *out, stopped = loop.fly(np.ascontiguousarray(y, dtype=float), schedule, feedback, flown,
+                             tracker.controller, tracker.disturbance_models(),
+                             laws.disturbance_state(), Tolerance(rtol, rtol * 1e-3))
+    return None if stopped else tuple(out)
 
 
 def _result(settings: FlightSettings, truth: Vehicle, t: Array, commands: Array,
@@ -533,33 +574,3 @@ def plan_drift(model: Vehicle, matrix: Array, feedforward: Array, plan, t: Array
     zero = np.zeros(12)
     return np.array([_propagate(model, matrix, zero, u, plan, t[k], t[k + 1], rtol)
                      for k, u in enumerate(feedforward)])
-
-
-def _command(settings: FlightSettings, model: Vehicle, allocator: Allocator, u_ff: Array,
-             gain: Array | None, k: int, plan, t_seen: float, pose: Array,
-             twist: Array, e: Array | None = None,
-             observed: tuple[Array, Array] | None = None) -> Array:
-    """The step's thruster forces (N): feedforward plus the controller's correction,
-    allocated with the same generalized force inside the limits, then clipped to them.
-    ``e``: the error estimate when a filter gives it (else from pose and twist);
-    ``observed``: the disturbance observer's (d / (1 + c), s): the force -M d / (1 + c)
-    cancels what the model lacks, and the rate part of the LQR's generalized force,
-    T K_delta delta, is scaled per body axis by s = 1 / (1 + max(c, 0)), for a vehicle that
-    answers (1 + c) times what the model predicts (:mod:`geoauv.control.disturbance`)."""
-    if settings.control == "open":
-        return u_ff.copy()
-    plan_pose, plan_twist = plan.pose(t_seen), plan.body_velocity(t_seen)
-    if settings.control == "lqr":
-        if e is None:
-            e = tracking_error(plan_pose, plan_twist, pose, twist)
-        if observed is None:
-            sigma = allocator.matrix @ (u_ff - gain[k] @ e)
-        else:
-            cancel, scale = observed
-            feedback = (allocator.matrix @ (gain[k][:, :6] @ e[:6])
-                        + (allocator.matrix @ (gain[k][:, 6:] @ e[6:])) * scale)
-            sigma = allocator.matrix @ u_ff - feedback - model.metric @ cancel
-    else:
-        sigma = allocator.matrix @ u_ff + pd_force(model, settings.pd, plan_pose, plan_twist,
-                                                   pose, twist)
-    return np.clip(bounded_thrust(allocator, sigma), allocator.low, allocator.high)

@@ -24,6 +24,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import expm
 
 from geoauv import se3
+from geoauv.core import lie
 from geoauv.vehicle import Vehicle
 
 Array = NDArray[np.float64]
@@ -32,10 +33,13 @@ STATE = 12  # (eta, delta)
 
 def tracking_error(plan_pose: ArrayLike, plan_twist: ArrayLike, pose: ArrayLike,
                    twist: ArrayLike) -> Array:
-    """e = (log(g_p^-1 g), xi - xi_p), shape (12,): m, rad, m/s, rad/s in body axes."""
-    g_p = np.asarray(plan_pose, dtype=float)
-    rel = np.linalg.solve(g_p, np.asarray(pose, dtype=float))
-    return np.concatenate((se3.log(rel), np.asarray(twist, float) - np.asarray(plan_twist, float)))
+    """e = (log(g_p^-1 g), xi - xi_p), shape (12,): m, rad, m/s, rad/s in body axes
+    (:func:`geoauv.core.lie.tracking_error`)."""
+    pose = np.asarray(pose, dtype=float)
+    e = np.empty(12)
+    lie.tracking_error(*(np.ascontiguousarray(x, dtype=float) for x in
+                         (plan_pose, plan_twist, pose[:3, :3], pose[:3, 3], twist)), e)
+    return e
 
 
 def gyroscopic_jacobian(metric: ArrayLike, xi: ArrayLike) -> Array:

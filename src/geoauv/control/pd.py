@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from geoauv import se3
+from geoauv.core import laws
 from geoauv.errors import InputError
 from geoauv.vehicle import Vehicle
 
@@ -42,20 +42,17 @@ class PDGains:
             if not (math.isfinite(value) and value > 0):
                 raise InputError(f"PD gain {name} = {value}: expected a positive number")
 
+    def array(self) -> Array:
+        """(attitude, depth, surge, damping) as the kernels read them."""
+        return np.array([self.attitude, self.depth, self.surge, self.damping])
+
 
 def pd_force(vehicle: Vehicle, gains: PDGains, plan_pose: Array, plan_twist: Array,
              pose: Array, twist: Array) -> Array:
-    """The PD correction to sigma (6, body axes) of a measured pose and twist."""
-    diag = np.diag(vehicle.metric)
-    rot_p, rot = plan_pose[:3, :3], pose[:3, :3]
-    e_rot = se3.log(se3.pose_matrix(np.zeros(3), rot_p.T @ rot))[3:]
-    e_rate = twist[3:] - plan_twist[3:]
-    wa, wd, ws, z = gains.attitude, gains.depth, gains.surge, gains.damping
-    tau = -diag[3:] * (wa * wa * e_rot + 2 * z * wa * e_rate)
-    e_z = pose[2, 3] - plan_pose[2, 3]
-    e_zdot = (rot @ twist[:3])[2] - (rot_p @ plan_twist[:3])[2]
-    down = -diag[2] * (wd * wd * e_z + 2 * z * wd * e_zdot)
-    e_s = (rot_p.T @ (pose[:3, 3] - plan_pose[:3, 3]))[0]
-    surge = -diag[0] * (ws * ws * e_s + 2 * z * ws * (twist[0] - plan_twist[0]))
-    force = rot.T @ np.array([0.0, 0.0, down]) + np.array([surge, 0.0, 0.0])
-    return np.concatenate((force, tau))
+    """The PD correction to sigma (6, body axes) of a measured pose and twist
+    (:func:`geoauv.core.laws.pd_force`)."""
+    out = np.empty(6)
+    laws.pd_force(np.ascontiguousarray(vehicle.metric, dtype=float), gains.array(),
+                  *(np.ascontiguousarray(x, dtype=float)
+                    for x in (plan_pose, plan_twist, pose, twist)), out)
+    return out

@@ -1,7 +1,7 @@
 """What the LAUV itself can measure, and the estimate the controller gets from it.
 
 Sensors (body axes x fore, y starboard, z keel), sampled at the telemetry rate (100 Hz) with
-the errors of :class:`geoauv.station.virtual.SensorModel`:
+the errors of :class:`geoauv.sensing.models.SensorModel`:
 
 * the HiTechnic gyro (NGY1044): yaw rate Omega_3 in deg/s, with bias and white noise, sent in
   0.1 deg/s (``gyro1``, as in the thesis); ``imu3`` is a three-axis gyro with the same errors;
@@ -32,9 +32,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from geoauv import se3
+from geoauv.sensing.models import COUNTS_PER_G, TELEMETRY_HZ, SensorModel, specific_force
 from geoauv.station import protocol as p
 from geoauv.station.estimator import Estimator
-from geoauv.station.virtual import COUNTS_PER_G, TELEMETRY_HZ, SensorModel, specific_force
 from geoauv.vehicle import GRAVITY
 
 Array = NDArray[np.float64]
@@ -53,7 +53,7 @@ def specific_force_reading(counts) -> Array:
 @dataclass(frozen=True)
 class SensorErrors:
     """The onboard sensors' errors (1 sigma of the white noise, constant biases) of one
-    flight; defaults: :class:`~geoauv.station.virtual.SensorModel`'s, no bias. The gyro bias
+    flight; defaults: :class:`~geoauv.sensing.models.SensorModel`'s, no bias. The gyro bias
     is measured while the vehicle is held still at the start and subtracted (a constant bias
     leaves only its 0.1 deg/s rounding); the accelerometer's (counts, 200 = 1 g, body axes)
     tilts the attitude; the depth sensor's (Pa) offsets the depth by bias / (rho g)."""

@@ -1,6 +1,7 @@
-"""The compiled core (geoauv.simulate_core) against the Python reference it replaces.
+"""The compiled core (geoauv.core) against the Python references: scipy's integrator and
+allocator (GEOAUV_REFERENCE=1), and the kernels' own source run uncompiled (``py_func``).
 
-The reference is the scipy/numpy path (GEOAUV_REFERENCE=1). Where the two integrate, the runs
+Where the two integrate, the runs
 are chosen well conditioned: the LAUV is open-loop unstable in roll, and a tumbling run
 amplifies a 1e-16 change of the initial state to 1e-8 within 30 s (checked in
 docs/performance.md), so no two correct implementations agree to 1e-9 there.
@@ -15,8 +16,12 @@ import numpy as np
 import pytest
 
 from geoauv import se3
-from geoauv import simulate_core as core
 from geoauv.allocation import Allocator
+from geoauv.core.allocation import allocation, least_violation
+from geoauv.core.forcing import profile_eval
+from geoauv.core.integrator import hold
+from geoauv.core.pieces import profile_pieces
+from geoauv.core.rigid_body import of_vehicle
 from geoauv.mission import load_mission
 from geoauv.motion import QUINTIC, MotionForce, profile
 from geoauv.simulate import SURFACE_TOLERANCE_M, integrate, planned_forcing, simulate
@@ -89,17 +94,17 @@ def test_planned_flight_matches_reference(lauv, monkeypatch):
 
 
 def test_profile_pieces_exact_for_polynomials_and_accurate_otherwise():
-    breaks, coefs = core.profile_pieces(QUINTIC)
+    breaks, coefs = profile_pieces(QUINTIC)
     assert breaks.size == 2  # one quintic piece
     for u in (0.0, 0.3, 0.77, 1.0):  # 10u^3 - 15u^4 + 6u^5 by hand
-        p, dp, ddp = core.profile_eval(breaks, coefs, u)
+        p, dp, ddp = profile_eval(breaks, coefs, u)
         assert p == pytest.approx(10 * u**3 - 15 * u**4 + 6 * u**5, abs=1e-14)
         assert dp == pytest.approx(30 * u**2 - 60 * u**3 + 30 * u**4, abs=1e-14)
         assert ddp == pytest.approx(60 * u - 180 * u**2 + 120 * u**3, abs=1e-13)
-    breaks, coefs = core.profile_pieces(profile("(1 - cos(pi*u))/2"))
+    breaks, coefs = profile_pieces(profile("(1 - cos(pi*u))/2"))
     assert breaks.size > 2
     for u in np.linspace(0, 1, 37):
-        p, dp, ddp = core.profile_eval(breaks, coefs, u)
+        p, dp, ddp = profile_eval(breaks, coefs, u)
         assert p == pytest.approx((1 - math.cos(math.pi * u)) / 2, abs=1e-12)
         assert dp == pytest.approx(math.pi / 2 * math.sin(math.pi * u), abs=2e-10)
         assert ddp == pytest.approx(math.pi**2 / 2 * math.cos(math.pi * u), abs=5e-10)
@@ -110,9 +115,9 @@ def test_piecewise_profile_is_taken_as_it_is():
     1 - 2(1 - u)^2 on [1/2, 1], constant acceleration then deceleration."""
     quadratic = SimpleNamespace(breaks=np.array([0.0, 0.5, 1.0]),
                                 coefficients=np.array([[2.0, 0.0, 0.0], [-2.0, 2.0, 0.5]]))
-    breaks, coefs = core.profile_pieces(quadratic)
+    breaks, coefs = profile_pieces(quadratic)
     for u in np.linspace(0, 1, 21):
-        p, dp, ddp = core.profile_eval(breaks, coefs, u)
+        p, dp, ddp = profile_eval(breaks, coefs, u)
         want = (2 * u**2, 4 * u, 4.0) if u < 0.5 else (1 - 2 * (1 - u) ** 2, 4 * (1 - u), -4.0)
         assert (p, dp, ddp) == pytest.approx(want, abs=1e-15)
 
@@ -122,9 +127,8 @@ def test_hold_rk4_converges_to_the_adaptive_solution(lauv):
     sigma = lauv.thruster_matrix @ np.array([-0.8, -0.6, -0.7, -0.5, 0.6, 0.4])
     y0 = np.concatenate(([0, 0, 10.0], se3.euler_to_quat(np.radians([10, 20, 0])), np.zeros(6)))
     exact = integrate(lauv, lambda t: sigma, y0, 0.0, 1.0, [1.0], 1e-12, 1e-15).state()
-    veh = core.pack_vehicle(lauv.metric, lauv.drag, lauv.weight, lauv.buoyancy,
-                            lauv.center_of_gravity, lauv.center_of_buoyancy)
-    errors = [np.abs(core.hold(y0, np.ascontiguousarray(sigma), veh, 1.0, n) - exact).max()
+    errors = [np.abs(hold(y0, np.ascontiguousarray(sigma), of_vehicle(lauv), 1.0, n)
+                     - exact).max()
               for n in (40, 80)]
     assert errors[1] < 1e-6
     assert 12 < errors[0] / errors[1] < 20  # 2^4 = 16
@@ -134,14 +138,13 @@ def test_least_violation_reaches_the_linear_programs_optimum(lauv):
     """Out of limits, the compiled allocation minimises the worst relative thrust as the
     linear program of Allocator._least_violation (HiGHS) does."""
     allocator = Allocator(lauv)
-    alloc = core.pack_allocation(np.zeros(core.MOTION_HEADER), allocator.pinv, allocator.null,
-                                 allocator.low, allocator.high, np.zeros((6, 6)), 0.0)
+    alloc = allocation(allocator.pinv, allocator.null, allocator.low, allocator.high)
     scale = np.maximum(allocator.high, -allocator.low)
     rng = np.random.default_rng(3)
     for _ in range(20):
         u0 = allocator.pseudo_inverse(lauv.thruster_matrix @ rng.uniform(-3, 3, 6))
         u = u0.copy()
-        core.least_violation(alloc, u)
+        least_violation(alloc, u)
         want = allocator._least_violation(u0)
         assert np.max(np.abs(u) / scale) == pytest.approx(np.max(np.abs(want) / scale),
                                                           rel=1e-9)
@@ -170,3 +173,54 @@ def test_closed_loop_lqr_matches_the_python_loop(lauv, monkeypatch):
         assert np.abs(fast.commands[:steps - 1] - ref.commands[:steps - 1]).max() <= 1e-9
         assert np.array_equal(fast.saturated[:steps - 1], ref.saturated[:steps - 1])
         assert np.abs(ref.commands - ref.feedforward).max() > 1e-9  # the feedback acted
+
+
+def test_closed_loop_pd_matches_the_python_loop(lauv, monkeypatch):
+    """The PD flight of mission 1 on the truth feedback with noise, latency and jitter: the
+    compiled loop against the Python loop with scipy's integrator (the same control law,
+    :func:`geoauv.core.laws.pd_force`, and the same draws); over the first 80 steps."""
+    from geoauv.control.flight import FlightSettings, fly
+    from geoauv.runner import plan_mission_ref
+
+    planned = plan_mission_ref("mission1")
+    settings = FlightSettings(control="pd", noise=(0.01, 0.5), latency_s=0.02, jitter_s=0.03,
+                              seed=3)
+
+    def run():
+        return fly(planned, lauv, settings)
+
+    fast, ref = run(), _reference(monkeypatch, run)
+    assert np.abs(fast.states[:80] - ref.states[:80]).max() <= 1e-9
+    assert np.abs(fast.commands[:79] - ref.commands[:79]).max() <= 1e-9
+    assert np.abs(ref.commands - ref.feedforward).max() > 1e-6  # the feedback acted
+
+
+def test_compiled_loop_runs_its_own_source(lauv):
+    """geoauv.core.loop.fly and the same function run by Python (``py_func``, the kernels it
+    calls compiled): the same flight, an LQR with the disturbance observer on a vehicle
+    whose buoyancy differs from the model's, to round-off."""
+    from dataclasses import replace
+
+    from geoauv.control import flight
+    from geoauv.core import laws, loop
+    from geoauv.core.forcing import held
+    from geoauv.core.integrator import Tolerance
+    from geoauv.runner import plan_mission_ref
+
+    planned = plan_mission_ref("mission1")
+    truth = replace(lauv, buoyancy=lauv.buoyancy * 1.01)
+    tracker = flight.Tracker(planned, flight.FlightSettings())
+    result = flight.fly(planned, truth, tracker.settings, tracker)
+    start = planned.plan.motions[0].start
+    y = np.concatenate((start[:3, 3], se3.matrix_to_quat(start[:3, :3]), np.zeros(6)))
+    low, high = truth.thrust_limits
+    args = (y, loop.Schedule(tracker.t, tracker.dt, 5, np.zeros(tracker.steps)),
+            loop.Feedback(*tracker.feedback_plan, np.zeros((0, 6)), 0),
+            loop.Truth(of_vehicle(truth), truth.thruster_matrix, low, high, held(np.zeros(6))),
+            tracker.controller, tracker.disturbance_models(), laws.disturbance_state(),
+            Tolerance(1e-9, 1e-12))
+    states, commands, _, _, status = loop.fly.py_func(*args)
+    assert status == 0
+    assert np.abs(states - result.states).max() <= 1e-12
+    assert np.abs(commands - result.commands).max() <= 1e-12
+    assert np.abs(tracker.disturbance_models().gain - 1.0) == 0.0  # the observer was on

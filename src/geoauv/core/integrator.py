@@ -1,0 +1,245 @@
+"""Integrators of y = (r, q, xi) (:func:`geoauv.core.rigid_body.dynamics`) for the kernels.
+
+* :func:`dop853`: the adaptive 8(5,3) Dormand-Prince method of :func:`scipy.integrate.solve_ivp`
+  (same coefficients, error norm, step control, first step, dense output and terminal event),
+  so that the two agree to round-off; the optional terminal event is the surface, z =
+  :data:`SURFACE_Z` crossed going up.
+* :func:`hold`: classical RK4 with sub-steps under a force held constant.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+from scipy.integrate._ivp import dop853_coefficients as _dop
+
+from geoauv.core.forcing import force_at
+from geoauv.core.rigid_body import dynamics
+
+WORK_SIZE = 128  # scratch of the forcing: sigma, plan force, up to 122 thrusters
+# Status codes of dop853.
+OK, EVENT, STEP_TOO_SMALL, NOT_ALLOCATABLE = 0, 1, -1, -2
+SURFACE_Z = -1e-6  # the surface is reached 1 um above z = 0 (a plan may end at z = 0)
+
+_N_STAGES = _dop.N_STAGES
+_N_EXT = _dop.N_STAGES_EXTENDED
+_A = np.ascontiguousarray(_dop.A)
+_B = np.ascontiguousarray(_dop.B)
+_C = np.ascontiguousarray(_dop.C)
+_E3 = np.ascontiguousarray(_dop.E3)
+_E5 = np.ascontiguousarray(_dop.E5)
+_D = np.ascontiguousarray(_dop.D)
+_SAFETY, _MIN_FACTOR, _MAX_FACTOR = 0.9, 0.2, 10.0
+_ERR_EXP = -1.0 / 8.0  # error estimator of order 7
+
+
+class Tolerance(NamedTuple):
+    """Relative and absolute tolerance of :func:`dop853` (scipy's rtol, atol)."""
+
+    rtol: float
+    atol: float
+
+
+@njit(cache=True)
+def _rhs(t, y, b, forcing, out, work):
+    """dy/dt at t under the forcing (work: scratch of WORK_SIZE); False when a planned force
+    could not be allocated."""
+    sigma = work[:6]
+    ok = force_at(t, forcing, sigma, work[6:])
+    dynamics(y, b, sigma, out)
+    return ok
+
+
+@njit(cache=True)
+def _combine(y, K, a, s, h, out):
+    """out = y + (sum_j<s a_j K_j) h, summed as scipy's rk_step does."""
+    for i in range(y.size):
+        acc = 0.0
+        for j in range(s):
+            acc += K[j, i] * a[j]
+        out[i] = y[i] + acc * h
+
+
+@njit(cache=True)
+def _rms(x):
+    acc = 0.0
+    for v in x:
+        acc += v * v
+    return np.sqrt(acc / x.size)
+
+
+@njit(cache=True)
+def _dense(x, f_poly, y_old, out):
+    """Dop853DenseOutput at x = (t - t_old)/h."""
+    m = f_poly.shape[0]
+    for k in range(y_old.size):
+        acc = 0.0
+        for i in range(m):
+            acc += f_poly[m - 1 - i, k]
+            acc *= x if i % 2 == 0 else 1.0 - x
+        out[k] = acc + y_old[k]
+
+
+@njit(cache=True)
+def dop853(y0, t0, t1, t_eval, tol, stop_at_surface, b, forcing):
+    """Integrate from (t0, y0) to t1 as solve_ivp(method='DOP853') does; sample at t_eval.
+
+    Returns (samples (len(t_eval), 13), number of samples filled, status, t_event, y_event,
+    rhs evaluations). With ``stop_at_surface`` the terminal event is y[2] = SURFACE_Z crossed
+    going up.
+    """
+    n = y0.size
+    rtol, atol = tol
+    sig = np.empty(WORK_SIZE)
+    ys = np.empty((t_eval.size, n))
+    y = y0.copy()
+    t = t0
+    f = np.empty(n)
+    allok = _rhs(t, y, b, forcing, f, sig)
+    nfev = 1
+    # select_initial_step (Hairer, Norsett, Wanner II.4), as scipy
+    scale = atol + np.abs(y) * rtol
+    d0, d1 = _rms(y / scale), _rms(f / scale)
+    h0 = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
+    h0 = min(h0, abs(t1 - t0))
+    f1 = np.empty(n)
+    _rhs(t + h0, y + h0 * f, b, forcing, f1, sig)
+    nfev += 1
+    d2 = _rms((f1 - f) / scale) / h0
+    if d1 <= 1e-15 and d2 <= 1e-15:
+        h1 = max(1e-6, h0 * 1e-3)
+    else:
+        h1 = (0.01 / max(d1, d2)) ** (1.0 / 8.0)
+    h_abs = min(100 * h0, h1, abs(t1 - t0))
+    K = np.empty((_N_EXT, n))
+    f_poly = np.empty((7, n))
+    y_new = np.empty(n)
+    tmp = np.empty(n)
+    i_eval = np.searchsorted(t_eval, t0, side="left")
+    count = 0
+    status = OK
+    t_event, y_event = np.nan, np.full(n, np.nan)
+    while t < t1:
+        min_step = 10.0 * abs(np.nextafter(t, np.inf) - t)
+        accepted, rejected = False, False
+        h = 0.0
+        while not accepted:
+            if h_abs < min_step:
+                return ys, count, STEP_TOO_SMALL, t_event, y_event, nfev
+            t_new = min(t + h_abs, t1)
+            h = t_new - t
+            h_abs = abs(h)
+            K[0] = f
+            for s in range(1, _N_STAGES):
+                _combine(y, K, _A[s], s, h, tmp)
+                allok &= _rhs(t + _C[s] * h, tmp, b, forcing, K[s], sig)
+            _combine(y, K, _B, _N_STAGES, h, y_new)
+            allok &= _rhs(t + h, y_new, b, forcing, K[_N_STAGES], sig)
+            nfev += _N_STAGES
+            e5 = 0.0
+            e3 = 0.0
+            for i in range(n):
+                sc = atol + max(abs(y[i]), abs(y_new[i])) * rtol
+                a5, a3 = 0.0, 0.0
+                for j in range(_N_STAGES + 1):
+                    a5 += K[j, i] * _E5[j]
+                    a3 += K[j, i] * _E3[j]
+                e5 += (a5 / sc) ** 2
+                e3 += (a3 / sc) ** 2
+            if e5 == 0.0 and e3 == 0.0:
+                err = 0.0
+            else:
+                err = abs(h) * e5 / np.sqrt((e5 + 0.01 * e3) * n)
+            if err < 1.0:
+                factor = _MAX_FACTOR if err == 0.0 else min(_MAX_FACTOR,
+                                                              _SAFETY * err ** _ERR_EXP)
+                if rejected:
+                    factor = min(1.0, factor)
+                h_abs *= factor
+                accepted = True
+            else:
+                h_abs *= max(_MIN_FACTOR, _SAFETY * err ** _ERR_EXP)
+                rejected = True
+        if not allok:
+            return ys, count, NOT_ALLOCATABLE, t_event, y_event, nfev
+        t_old, y_old = t, y.copy()
+        f_new = K[_N_STAGES].copy()
+        t, y = t_new, y_new.copy()
+        hit = stop_at_surface and y_old[2] >= SURFACE_Z and y[2] <= SURFACE_Z
+        i_new = np.searchsorted(t_eval, t, side="right")
+        if i_new > i_eval or hit:
+            _dense_poly(K, h, t_old, y_old, y, f_new, f_poly, b, forcing)
+            nfev += _N_EXT - _N_STAGES - 1
+        if hit:
+            t_event = _surface_root(t_old, t, h, f_poly, y_old, tmp)
+            _dense((t_event - t_old) / h, f_poly, y_old, y_event)
+            i_new = np.searchsorted(t_eval, t_event, side="right")
+            status = EVENT
+        for i in range(i_eval, i_new):
+            _dense((t_eval[i] - t_old) / h, f_poly, y_old, ys[count])
+            count += 1
+        i_eval = i_new
+        if hit:
+            break
+        f = f_new
+    return ys, count, status, t_event, y_event, nfev
+
+
+@njit(cache=True)
+def _dense_poly(K, h, t_old, y_old, y, f_new, f_poly, b, forcing):
+    """The extra stages and the 7th-degree interpolant of the last step (scipy's F)."""
+    n = y.size
+    tmp, sig = np.empty(n), np.empty(WORK_SIZE)
+    for s in range(_N_STAGES + 1, _N_EXT):
+        _combine(y_old, K, _A[s], s, h, tmp)
+        _rhs(t_old + _C[s] * h, tmp, b, forcing, K[s], sig)
+    for i in range(n):
+        delta = y[i] - y_old[i]
+        f_poly[0, i] = delta
+        f_poly[1, i] = h * K[0, i] - delta
+        f_poly[2, i] = 2.0 * delta - h * (f_new[i] + K[0, i])
+        for r in range(4):
+            acc = 0.0
+            for j in range(_N_EXT):
+                acc += K[j, i] * _D[r, j]
+            f_poly[3 + r, i] = h * acc
+
+
+@njit(cache=True)
+def _surface_root(t_old, t, h, f_poly, y_old, tmp):
+    """Time of z = SURFACE_Z on the step's interpolant (bisection to round-off)."""
+    lo, hi = t_old, t
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if mid <= lo or mid >= hi:
+            break
+        _dense((mid - t_old) / h, f_poly, y_old, tmp)
+        if tmp[2] > SURFACE_Z:
+            lo = mid
+        else:
+            hi = mid
+    return hi
+
+
+@njit(cache=True)
+def hold(y0, sigma, b, dt, substeps):
+    """State after dt (s) under sigma (N, N m) held constant: RK4 with ``substeps`` steps."""
+    y = y0.copy()
+    h = dt / substeps
+    k1, k2, k3, k4, tmp = np.empty(13), np.empty(13), np.empty(13), np.empty(13), np.empty(13)
+    for _ in range(substeps):
+        dynamics(y, b, sigma, k1)
+        for i in range(13):
+            tmp[i] = y[i] + 0.5 * h * k1[i]
+        dynamics(tmp, b, sigma, k2)
+        for i in range(13):
+            tmp[i] = y[i] + 0.5 * h * k2[i]
+        dynamics(tmp, b, sigma, k3)
+        for i in range(13):
+            tmp[i] = y[i] + h * k3[i]
+        dynamics(tmp, b, sigma, k4)
+        for i in range(13):
+            y[i] += (h / 6.0) * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+    return y

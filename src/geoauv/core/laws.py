@@ -1,0 +1,206 @@
+"""The control laws of a command step, once for the compiled loop and for the Python trackers
+(:class:`geoauv.control.flight.Tracker`): LQR with the disturbance observer, the geometric PD,
+the allocation of their force and what the truth's thrusters deliver.
+
+Each step's command is u = clip(bounded(T u_ff + sigma_fb)), T the model's thruster matrix,
+u_ff the plan's feedforward (docs/control.md):
+
+* LQR: sigma_fb = -T K_k e, e = (log(g_p^-1 g), xi - xi_p); with the disturbance observer
+  (:func:`observe`) -T K_eta eta - (T K_delta delta) / (1 + max(c, 0)) - M d / (1 + c);
+* PD (:func:`pd_force`): attitude on the SO(3) log error, depth and surge, each a critically
+  damped loop on the vehicle's own inertia.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+from numpy.typing import NDArray
+
+from geoauv.core.allocation import Allocation, bounded, mat_vec
+from geoauv.core.lie import rotation_log
+
+Array = NDArray[np.float64]
+OPEN, LQR, PD = 0, 1, 2  # Controller.kind
+SATURATION = 0.999  # a thrust at >= 99.9 % of its limit counts as saturated
+# The disturbance observer's responsiveness estimate (explained in
+# geoauv.control.disturbance):
+EXCESS_FORGETTING = 0.98  # per step: the responsiveness of the last ~50 steps (2.5 s at 20 Hz)
+EXCESS_PRIOR = 10.0  # the least-squares variance of c at the start
+EXCESS_SPREAD_MAX = 1e3  # its bound while nothing excites an axis
+EXCESS_RANGE = (-0.9, 20.0)  # c: the vehicle responds 0.1 to 21 times as the model says
+
+
+class Controller(NamedTuple):
+    """One plan's controller at its command steps k (n thrusters, K steps)."""
+
+    kind: int  # OPEN, LQR or PD
+    feedforward: Array  # u_ff (K, n), N
+    gain: Array  # LQR gains K_k (K, n, 12); (1, n, 12) zeros for the others
+    matrix: Array  # the model's thruster matrix T (6, n)
+    metric: Array  # the model's G (6, 6)
+    allocation: Allocation  # the model's limits
+    pd: Array  # PD natural frequencies (attitude, depth, surge) rad/s and damping ratio
+
+
+class Disturbance(NamedTuple):
+    """The disturbance observer's error models over the steps and its settings."""
+
+    ad: Array  # Ad_j (K, 12, 12)
+    bd: Array  # Bd_j (K, 12, n)
+    inverse: Array  # G_j^-1 (K, 6, 6)
+    drift: Array  # f_j (K, 12), the plan's own drift over step j
+    mask: Array  # 1 on the body axes observed, 0 elsewhere (6,)
+    gain: float  # in [0, 1], 0: off
+
+
+class DisturbanceState(NamedTuple):
+    """What the disturbance observer has learnt (arrays, changed in place)."""
+
+    estimate: Array  # d (6), m/s^2 and rad/s^2
+    excess: Array  # c (6): the vehicle gives (1 + c) x the model's response
+    spread: Array  # the least-squares variance of c (6)
+    before: Array  # (2, 6): raw d and x of the step before
+    e_seen: Array  # the error seen at the last step (12)
+    steps: Array  # (2,): the last step seen (-2: none), whether ``before`` is known
+
+
+def disturbance_state() -> DisturbanceState:
+    """A disturbance observer that has seen nothing."""
+    return DisturbanceState(np.zeros(6), np.zeros(6), np.full(6, EXCESS_PRIOR),
+                            np.zeros((2, 6)), np.zeros(12), np.array([-2.0, 0.0]))
+
+
+@njit(cache=True)
+def interval_correction(corrections, k, lag_steps, du):
+    """du (N) applied over [t_{k-1} - L, t_k - L], L = ``lag_steps`` steps of latency: the
+    step corrections (rows; NaN where no command was sent) weighted by their share of it.
+    False when it reaches before the first step or over a step not sent."""
+    m = int(np.floor(lag_steps + 1e-9))
+    late = lag_steps - m if lag_steps - m > 1e-9 else 0.0
+    j = k - 1 - m
+    if j < 0 or (late > 0.0 and j < 1):
+        return False
+    for i in range(du.size):
+        du[i] = (1.0 - late) * corrections[j, i]
+        if late > 0.0:
+            du[i] += late * corrections[j - 1, i]
+        if np.isnan(du[i]):
+            return False
+    return True
+
+
+@njit(cache=True)
+def observe(obs, st, k, e, du, du_known):
+    """Take the error e (12) seen at step k and the correction du (N) applied since step
+    k - 1 (``du_known``); update d and c (docs in :mod:`geoauv.control.disturbance`).
+
+    r = G^-1 (delta_k - (Ad e_{k-1} + Bd du + f)_delta) = d + c x, x = G^-1 (Bd du)_delta;
+    c by least squares on r_k - r_{k-1} = c (x_k - x_{k-1}) (forgetting EXCESS_FORGETTING,
+    within EXCESS_RANGE), then d moves toward r - c x by ``gain``. A step missed or an
+    unknown du leaves both as they were."""
+    seen_before = st.steps[0] == k - 1
+    st.steps[0] = k
+    e_before = st.e_seen.copy()
+    st.e_seen[:] = e
+    if not (obs.gain > 0.0 and seen_before and du_known):
+        st.steps[1] = 0.0
+        return
+    j = k - 1
+    bd = np.ascontiguousarray(obs.bd[j])
+    inv = np.ascontiguousarray(obs.inverse[j])
+    predicted = np.ascontiguousarray(obs.ad[j]) @ e_before + bd @ du + obs.drift[j]
+    raw = inv @ (e[6:] - predicted[6:])
+    x = inv @ (bd @ du)[6:]
+    low, high = EXCESS_RANGE
+    for a in range(6):
+        if st.steps[1] != 0.0:
+            y, phi = raw[a] - st.before[0, a], x[a] - st.before[1, a]
+            p, c = st.spread[a], st.excess[a]
+            den = EXCESS_FORGETTING + phi * phi * p
+            c = c + p * phi * (y - c * phi) / den
+            st.spread[a] = min((p - p * p * phi * phi / den) / EXCESS_FORGETTING,
+                               EXCESS_SPREAD_MAX)
+            st.excess[a] = min(max(c, low), high) * obs.mask[a]
+        st.before[0, a], st.before[1, a] = raw[a], x[a]
+        st.estimate[a] = st.estimate[a] + obs.gain * (
+            (raw[a] - st.excess[a] * x[a]) * obs.mask[a] - st.estimate[a])
+    st.steps[1] = 1.0
+
+
+@njit(cache=True)
+def lqr_force(ctrl, k, e, st, observed, sigma):
+    """sigma (6) = T u_ff - T K_k e of step k; with the disturbance observer (``observed``,
+    its state ``st``) the rate part scaled by 1 / (1 + max(c, 0)) and -M d / (1 + c) added."""
+    u_ff = ctrl.feedforward[k]
+    gain = np.ascontiguousarray(ctrl.gain[k])
+    if not observed:
+        u = u_ff - gain @ e
+        mat_vec(ctrl.matrix, u, sigma)
+        return
+    pose_part, rate_part, plan_part = np.empty(6), np.empty(6), np.empty(6)
+    mat_vec(ctrl.matrix, np.ascontiguousarray(gain[:, :6]) @ e[:6], pose_part)
+    mat_vec(ctrl.matrix, np.ascontiguousarray(gain[:, 6:]) @ e[6:], rate_part)
+    mat_vec(ctrl.matrix, u_ff, plan_part)
+    cancel = ctrl.metric @ (st.estimate / (1.0 + st.excess))
+    for a in range(6):
+        scale = 1.0 / (1.0 + max(st.excess[a], 0.0))
+        sigma[a] = plan_part[a] - (pose_part[a] + rate_part[a] * scale) - cancel[a]
+
+
+@njit(cache=True)
+def pd_force(metric, pd, plan_pose, plan_twist, pose, twist, out):
+    """The PD correction (6, body axes) of a pose (4x4) and body twist against the plan's:
+
+        tau = -J (w_a^2 e_R + 2 zeta w_a e_Omega),      e_R = log(R_p^T R)
+        F_z = -m_3 (w_d^2 e_z + 2 zeta w_d e_zdot)      along the inertial down axis
+        F_1 = -m_1 (w_s^2 e_s + 2 zeta w_s e_nu1)       along the surge axis
+
+    J, m_i from the diagonal of G; e_s the surge component of the position error in the
+    plan's body axes; ``pd`` = (w_a, w_d, w_s, zeta)."""
+    rot_p = np.ascontiguousarray(plan_pose[:3, :3])
+    rot = np.ascontiguousarray(pose[:3, :3])
+    wa, wd, ws, z = pd[0], pd[1], pd[2], pd[3]
+    e_rot, _ = rotation_log(rot_p.T @ rot)
+    for i in range(3):
+        e_rate = twist[3 + i] - plan_twist[3 + i]
+        out[3 + i] = -metric[3 + i, 3 + i] * (wa * wa * e_rot[i] + 2 * z * wa * e_rate)
+    e_z = pose[2, 3] - plan_pose[2, 3]
+    e_zdot = ((rot[2, 0] * twist[0] + rot[2, 1] * twist[1] + rot[2, 2] * twist[2])
+              - (rot_p[2, 0] * plan_twist[0] + rot_p[2, 1] * plan_twist[1]
+                 + rot_p[2, 2] * plan_twist[2]))
+    down = -metric[2, 2] * (wd * wd * e_z + 2 * z * wd * e_zdot)
+    e_s = 0.0
+    for i in range(3):
+        e_s += rot_p[i, 0] * (pose[i, 3] - plan_pose[i, 3])
+    surge = -metric[0, 0] * (ws * ws * e_s + 2 * z * ws * (twist[0] - plan_twist[0]))
+    for i in range(3):
+        out[i] = rot[2, i] * down
+    out[0] += surge
+
+
+@njit(cache=True)
+def send(ctrl, sigma, u):
+    """u (N): sigma allocated within the model's limits (the least violation beyond them),
+    then clipped to them: no command beyond a limit, ever."""
+    a = ctrl.allocation
+    bounded(sigma, a, u)
+    for j in range(u.size):
+        u[j] = min(max(u[j], a.low[j]), a.high[j])
+
+
+@njit(cache=True)
+def deliver(u, applied, model_low, model_high, truth_low, truth_high, delivered):
+    """What the truth's thrusters make of the thrust ``applied`` for the command u (the
+    same, or its quantised powers on the truth's curves): min(max(applied, low), high)
+    within their own limits, into ``delivered``; True when u is at SATURATION of a model
+    limit or the delivered thrust at SATURATION of a truth limit (a saturated step)."""
+    sat, s = False, SATURATION
+    for j in range(u.size):
+        delivered[j] = min(max(applied[j], truth_low[j]), truth_high[j])
+        if (u[j] >= s * model_high[j] or u[j] <= s * model_low[j]
+                or delivered[j] >= s * truth_high[j] or delivered[j] <= s * truth_low[j]):
+            sat = True
+    return sat

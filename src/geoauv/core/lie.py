@@ -1,0 +1,118 @@
+"""SE(3) in scalar arithmetic for the compiled core: Rodrigues' exp, the log, the rotation of
+a quaternion and the tracking error e = (log(g_p^-1 g), xi - xi_p) of the controllers.
+
+:mod:`geoauv.se3` is the array-level interface of the same functions (``se3.exp``,
+``se3.log``, ``se3.quat_to_matrix`` call these).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+NEAR_PI = 1e-3  # rad: closer to pi, the log's axis comes from the symmetric part of R
+
+
+@njit(cache=True)
+def exp_coefficients(angle):
+    """A = sin t / t, B = (1 - cos t)/t^2, C = (t - sin t)/t^3, by series near t = 0."""
+    if angle < 1e-4:
+        t2 = angle * angle
+        return 1.0 - t2 / 6.0, 0.5 - t2 / 24.0, 1.0 / 6.0 - t2 / 120.0
+    return (np.sin(angle) / angle, (1.0 - np.cos(angle)) / angle**2,
+            (angle - np.sin(angle)) / angle**3)
+
+
+@njit(cache=True)
+def hat3(w):
+    """The skew matrix [w]x of a 3-vector."""
+    return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+
+
+@njit(cache=True)
+def quat_matrix(q):
+    """Rotation matrix of the quaternion q = (w, x, y, z), normalised first."""
+    qw, qx, qy, qz = q[0], q[1], q[2], q[3]
+    nq = np.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+    qw, qx, qy, qz = qw / nq, qx / nq, qy / nq, qz / nq
+    return np.array([[1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qw * qz),
+                      2 * (qx * qz + qw * qy)],
+                     [2 * (qx * qy + qw * qz), 1 - 2 * (qx * qx + qz * qz),
+                      2 * (qy * qz - qw * qx)],
+                     [2 * (qx * qz - qw * qy), 2 * (qy * qz + qw * qx),
+                      1 - 2 * (qx * qx + qy * qy)]])
+
+
+@njit(cache=True)
+def quat_matrices(qs):
+    """The rotation matrix (N, 3, 3) of each quaternion row of qs (N, 4)."""
+    out = np.empty((qs.shape[0], 3, 3))
+    for i in range(qs.shape[0]):
+        out[i] = quat_matrix(qs[i])
+    return out
+
+
+@njit(cache=True)
+def exp(xi):
+    """exp(hat(xi)) in SE(3), 4x4, xi = (v, w): R = I + A S + B S^2, p = (I + B S + C S^2) v."""
+    w = xi[3:6]
+    a, b, c = exp_coefficients(np.sqrt(w[0] ** 2 + w[1] ** 2 + w[2] ** 2))
+    s = hat3(w)
+    s2 = s @ s
+    eye = np.eye(3)
+    g = np.eye(4)
+    g[:3, :3] = eye + a * s + b * s2
+    g[:3, 3] = (eye + b * s + c * s2) @ np.ascontiguousarray(xi[:3])
+    return g
+
+
+@njit(cache=True)
+def rotation_log(rel):
+    """(w, angle) with exp(hat(w)) = rel, angle in [0, pi] (at exactly pi one of the two)."""
+    cos_angle = min(max((rel[0, 0] + rel[1, 1] + rel[2, 2] - 1.0) / 2.0, -1.0), 1.0)
+    vee = np.array([rel[2, 1] - rel[1, 2], rel[0, 2] - rel[2, 0], rel[1, 0] - rel[0, 1]])
+    angle = np.arctan2(np.sqrt(vee @ vee) / 2.0, cos_angle)  # exact near pi
+    if angle < 1e-4:
+        w = vee / 2.0 * (1.0 + angle**2 / 6.0)
+    elif np.pi - angle < NEAR_PI:  # the axis from the symmetric part R + R^T
+        outer = (rel + rel.T - 2.0 * cos_angle * np.eye(3)) / (2.0 * (1.0 - cos_angle))
+        k = np.argmax(np.diag(outer))
+        w = outer[:, k] * (angle / np.sqrt(outer[k, k]))
+        if w @ vee < 0.0:
+            w = -w
+    else:
+        w = vee * angle / (2.0 * np.sin(angle))
+    return w, angle
+
+
+@njit(cache=True)
+def log_parts(rel, p):
+    """The twist (v, w) of exp(hat(v, w)) = (rel, p), the inverse of :func:`exp`."""
+    w, angle = rotation_log(rel)
+    a, b, _ = exp_coefficients(angle)
+    s = hat3(w)
+    v_inv = np.eye(3) - 0.5 * s
+    if angle >= 1e-4:
+        v_inv += (1.0 - a / (2.0 * b)) / angle**2 * (s @ s)
+    else:
+        v_inv += (s @ s) / 12.0
+    out = np.empty(6)
+    out[:3] = v_inv @ p
+    out[3:] = w
+    return out
+
+
+@njit(cache=True)
+def log(g):
+    """Twist xi (6) with exp(xi) = g (4x4)."""
+    return log_parts(np.ascontiguousarray(g[:3, :3]), np.ascontiguousarray(g[:3, 3]))
+
+
+@njit(cache=True)
+def tracking_error(plan_pose, plan_twist, rot, position, twist, e):
+    """e (12) = (log(g_p^-1 g), xi - xi_p) (m, rad, m/s, rad/s, body axes) of the pose
+    g = (rot, position) with body twist ``twist`` against the plan's pose and twist."""
+    rp = np.ascontiguousarray(plan_pose[:3, :3].T)
+    e[:6] = log_parts(rp @ rot, rp @ (position - plan_pose[:3, 3]))
+    for i in range(6):
+        e[6 + i] = twist[i] - plan_twist[i]

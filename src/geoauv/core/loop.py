@@ -1,0 +1,182 @@
+"""The command-rate flight, compiled: every 1/rate s the controller reads what it sees of the
+truth vehicle (its state ``lag`` samples ago, its pose times exp(wiggle) for feedback noise),
+commands u (:mod:`geoauv.core.laws`), the truth's thrusters deliver it within their own limits
+``delays[k]`` s into the step (jitter: the previous thrust is held until then), and the truth
+integrates eq. (2.2) under that thrust (:func:`geoauv.core.integrator.dop853`), sampled
+``sub`` times a step.
+
+:func:`geoauv.control.flight.fly` builds the tuples; with onboard feedback it runs its own
+step loop around the same laws (the estimator is Python).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+from numpy.typing import NDArray
+
+from geoauv.core.allocation import mat_vec
+from geoauv.core.forcing import Forcing
+from geoauv.core.integrator import OK, dop853
+from geoauv.core.laws import (
+    LQR,
+    OPEN,
+    deliver,
+    interval_correction,
+    lqr_force,
+    observe,
+    pd_force,
+    send,
+)
+from geoauv.core.lie import exp_coefficients, hat3, quat_matrix, tracking_error
+from geoauv.core.rigid_body import Body
+
+Array = NDArray[np.float64]
+
+
+class Schedule(NamedTuple):
+    """The command steps and the feedback samples within them."""
+
+    t: Array  # (K+1,) step times, s
+    dt: float  # the command period, s
+    sub: int  # feedback samples a step
+    delays: Array  # (K,) each command's arrival after its step begins, s
+
+
+class Feedback(NamedTuple):
+    """The plan at the feedback samples (every 1/sub of a step) and what is seen of the
+    truth there."""
+
+    plan_pose: Array  # (S, 4, 4)
+    plan_twist: Array  # (S, 6)
+    wiggles: Array  # (S, 6) pose noise (v m, w rad) in body axes; (0, 6): none
+    lag: int  # samples between the state seen and the command (latency)
+
+
+class Truth(NamedTuple):
+    """The flown vehicle: its body, thrusters (with their efficiencies) and limits."""
+
+    body: Body
+    matrix: Array  # (6, n)
+    low: Array  # (n,) N
+    high: Array
+    held: Forcing  # a HELD forcing whose sigma the loop sets for each piece of a step
+
+
+@njit(cache=True)
+def perturb(rot, position, wiggle):
+    """(R', p') of the pose (R, p) exp(wiggle), wiggle = (v, w) in body axes: R' = R exp(w^),
+    p' = p + R (I + B S + C S^2) v."""
+    w = wiggle[3:6]
+    a, b, c = exp_coefficients(np.sqrt(w[0] ** 2 + w[1] ** 2 + w[2] ** 2))
+    s = hat3(w)
+    s2 = s @ s
+    eye = np.eye(3)
+    v = np.ascontiguousarray(wiggle[:3])
+    return rot @ (eye + a * s + b * s2), position + rot @ ((eye + b * s + c * s2) @ v)
+
+
+@njit(cache=True)
+def _seen_pose(y, feedback, i):
+    """The pose (R, p) the controller sees of the sampled state y (sample i)."""
+    rot, position = quat_matrix(y[3:7]), y[:3].copy()
+    if feedback.wiggles.shape[0] > 0:
+        rot, position = perturb(rot, position, feedback.wiggles[i])
+    return rot, position
+
+
+@njit(cache=True)
+def _command(ctrl, obs, st, k, i, seen, feedback, corrections, sub):
+    """u (N) of step k from sample i of ``seen``."""
+    u = ctrl.feedforward[k].copy()
+    if ctrl.kind == OPEN:
+        return u
+    rot, position = _seen_pose(seen[i], feedback, i)
+    twist = seen[i, 7:13]
+    sigma = np.empty(6)
+    if ctrl.kind == LQR:
+        e = np.empty(12)
+        tracking_error(feedback.plan_pose[i], feedback.plan_twist[i], rot, position, twist, e)
+        observed = obs.gain > 0.0
+        if observed:
+            du = np.empty(u.size)
+            known = interval_correction(corrections, k, (k * sub - i) / sub, du)
+            observe(obs, st, k, e, du, known)
+        lqr_force(ctrl, k, e, st, observed, sigma)
+    else:
+        pose = np.eye(4)
+        pose[:3, :3] = rot
+        pose[:3, 3] = position
+        mat_vec(ctrl.matrix, u, sigma)
+        correction = np.empty(6)
+        pd_force(ctrl.metric, ctrl.pd, feedback.plan_pose[i], feedback.plan_twist[i], pose,
+                 twist, correction)
+        sigma += correction
+    send(ctrl, sigma, u)
+    return u
+
+
+@njit(cache=True)
+def _hold(y, span, t_eval, truth, tol, seen, first):
+    """Integrate from (span[0], y) to span[1] under truth.held, the samples at t_eval
+    written to seen[first:]; (True, state at span[1]), or (False, y) when it failed."""
+    t_all = np.empty(t_eval.size + 1)
+    t_all[:t_eval.size] = t_eval
+    t_all[t_eval.size] = span[1]
+    ys, count, status, _, _, _ = dop853(y, span[0], span[1], t_all, tol, False, truth.body,
+                                        truth.held)
+    if status != OK or count != t_all.size:
+        return False, y
+    for j in range(t_eval.size):
+        seen[first + j] = ys[j]
+    return True, ys[t_eval.size].copy()
+
+
+@njit(cache=True)
+def fly(y0, schedule, feedback, truth, ctrl, obs, st, tol):
+    """Fly the steps [t_k, t_k+1) from the state y0 (r, q, xi).
+
+    Returns (states (K+1, 13), commands (K, n), delivered (K, n), saturated (K,), status):
+    status 0, or k + 1 when the integration of step k failed."""
+    t, sub = schedule.t, schedule.sub
+    steps, n = ctrl.feedforward.shape
+    states = np.zeros((steps + 1, 13))
+    seen = np.zeros((steps * sub + 1, 13))
+    commands, delivered = np.zeros((steps, n)), np.zeros((steps, n))
+    corrections = np.full((steps, n), np.nan)
+    saturated = np.zeros(steps, dtype=np.bool_)
+    states[0], seen[0] = y0, y0
+    y = y0.copy()
+    sigma, held = np.empty(6), np.zeros(6)  # nothing arrives before the first command
+    t_eval = np.empty(sub)
+    for k in range(steps):
+        i = max(0, k * sub - feedback.lag)
+        u = _command(ctrl, obs, st, k, i, seen, feedback, corrections, sub)
+        commands[k] = u
+        corrections[k] = u - ctrl.feedforward[k]
+        a = ctrl.allocation
+        saturated[k] = deliver(u, u, a.low, a.high, truth.low, truth.high, delivered[k])
+        mat_vec(truth.matrix, delivered[k], sigma)
+        for j in range(sub):
+            t_eval[j] = min(t[k] + schedule.dt * (j + 1) / sub, t[k + 1])
+        arrive = min(t[k] + schedule.delays[k], t[k + 1])
+        early = 0  # samples before the command arrives (under the held thrust)
+        if arrive > t[k]:
+            while early < sub and t_eval[early] <= arrive:
+                early += 1
+            truth.held.sigma[:] = held
+            ok, y = _hold(y, (t[k], arrive), t_eval[:early], truth, tol, seen, k * sub + 1)
+            if not ok:
+                return states, commands, delivered, saturated, k + 1
+        if arrive < t[k + 1]:
+            truth.held.sigma[:] = sigma
+            ok, y = _hold(y, (arrive, t[k + 1]), t_eval[early:], truth, tol, seen,
+                          k * sub + 1 + early)
+            if not ok:
+                return states, commands, delivered, saturated, k + 1
+        held[:] = sigma
+        states[k + 1] = y
+    return states, commands, delivered, saturated, 0
+

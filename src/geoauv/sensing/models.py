@@ -1,0 +1,62 @@
+"""The onboard sensors' models (body axes x fore, y starboard, z keel), sampled at the
+telemetry rate: the HiTechnic gyro (deg/s, bias and white noise), the HiTechnic accelerometer
+(specific force f = nu_dot + Omega x nu - g R^T e3 in counts, 200 = 1 g, clipped to +-200) and
+the depth sensor (absolute pressure p_surface + rho g z, with noise, resolution and range).
+
+Below both the simulated flights (:mod:`geoauv.control.flight`) and the station's virtual
+vehicle (:mod:`geoauv.station.virtual`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from geoauv import se3
+from geoauv.vehicle import GRAVITY
+
+TELEMETRY_HZ = 100.0
+COUNTS_PER_G = 200
+
+
+@dataclass
+class SensorModel:
+    """HiTechnic gyro and accelerometer errors (deg/s, counts), the depth sensor (Pa: an
+    MS5837-30BA's 0.2 mbar resolution and 0-30 bar range) and their noise generator."""
+
+    gyro_bias: float = 1.2
+    gyro_noise: float = 0.3
+    accel_noise: float = 1.0
+    surface_pa: float = 101325.0  # air pressure at the surface
+    water_density: float = 1000.0  # kg/m^3
+    pressure_resolution_pa: float = 20.0
+    pressure_noise_pa: float = 10.0
+    pressure_range_pa: tuple[float, float] = (0.0, 3.0e6)
+    battery_mv: float = 12600.0  # at rest; each unit of |power| drops it by battery_sag_mv
+    battery_sag_mv: float = 4.0
+    rng: np.random.Generator = field(default_factory=lambda: np.random.default_rng(7))
+
+    def accel_counts(self, force: np.ndarray) -> tuple[int, int, int]:
+        """The accelerometer's reading of the specific force ``force`` (m/s², body axes):
+        counts (200 = 1 g) with noise, rounded and clipped to +-200."""
+        counts = COUNTS_PER_G * np.asarray(force) / GRAVITY
+        counts = counts + self.accel_noise * self.rng.standard_normal(3)
+        return tuple(int(v) for v in np.clip(np.round(counts), -COUNTS_PER_G, COUNTS_PER_G))
+
+    def pressure_pa(self, depth_m: float) -> int:
+        """The depth sensor's reading at depth z (m, down): absolute pressure
+        p_surface + ρ g z (Pa) with its noise, resolution and range."""
+        exact = self.surface_pa + self.water_density * GRAVITY * depth_m
+        noisy = exact + self.pressure_noise_pa * self.rng.standard_normal()
+        quantised = round(noisy / self.pressure_resolution_pa) * self.pressure_resolution_pa
+        return int(min(max(quantised, self.pressure_range_pa[0]), self.pressure_range_pa[1]))
+
+
+def specific_force(state: np.ndarray, nu_dot: np.ndarray) -> np.ndarray:
+    """f = dv/dt − g in body axes (m/s²): ν' + Ω × ν − R^T (0, 0, g), what an accelerometer
+    at the centre of gravity reads, for the state (r, q, ξ) and the body acceleration ν'."""
+    rot = se3.quat_to_matrix(state[3:7])  # R^T e3 is the third row of R
+    v1, v2, v3, w1, w2, w3 = state[7:13].tolist()
+    return nu_dot + np.array([w2 * v3 - w3 * v2, w3 * v1 - w1 * v3, w1 * v2 - w2 * v1]) \
+        - GRAVITY * rot[2]
