@@ -9,8 +9,9 @@ from __future__ import annotations
 import time
 
 from geoauv.identify import section
-from geoauv.identify.components import estimate, load_components
+from geoauv.identify.components import load_components
 from geoauv.identify.decay import fit_decay, load_decay
+from geoauv.identify.estimate import estimate
 from geoauv.identify.project import identify_project
 
 EXAMPLES = "examples/identify"

@@ -224,3 +224,24 @@ def test_compiled_loop_runs_its_own_source(lauv):
     assert np.abs(states - result.states).max() <= 1e-12
     assert np.abs(commands - result.commands).max() <= 1e-12
     assert np.abs(tracker.disturbance_models().gain - 1.0) == 0.0  # the observer was on
+
+
+def test_quantised_flight_matches_the_python_loop(lauv, monkeypatch):
+    """Whole NXT powers by error diffusion (issue 12's --quantize) in the compiled loop and
+    in the Python loop with scipy's integrator: the same powers at every step of an LQR
+    flight of mission 1, and states within 1e-9 over its first 80 steps."""
+    from geoauv.control.flight import FlightSettings, fly
+    from geoauv.runner import plan_mission_ref
+
+    planned = plan_mission_ref("mission1")
+    settings = FlightSettings(quantize=True)
+
+    def run():
+        return fly(planned, lauv, settings)
+
+    fast, ref = run(), _reference(monkeypatch, run)
+    assert fast.powers is not None and fast.powers.dtype.kind == "i"
+    assert np.array_equal(fast.powers[:79], ref.powers[:79])
+    assert np.abs(fast.states[:80] - ref.states[:80]).max() <= 1e-9
+    assert np.abs(fast.commands[:79] - ref.commands[:79]).max() <= 1e-12
+    assert np.unique(fast.powers).size > 10  # the powers moved

@@ -12,6 +12,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import linprog
 
+from geoauv.core import allocation as kernels
 from geoauv.vehicle import Vehicle
 
 Array = NDArray[np.float64]
@@ -165,26 +166,24 @@ def thrust_to_power(curve_power: ArrayLike, curve_thrust: ArrayLike, thrust: Arr
     """NXT motor power (-100..100) for a thrust (N), inverting a thrust curve.
 
     The curve may have a dead band (zero thrust over a range of powers): a positive thrust
-    maps onto the branch above it, a negative one below it, zero thrust to power 0.
+    maps onto the branch above it, a negative one below it, zero thrust to power 0
+    (:func:`geoauv.core.allocation.thrust_power`).
     """
-    power, force = np.asarray(curve_power, float), np.asarray(curve_thrust, float)
+    power, force = (np.ascontiguousarray(c, dtype=float) for c in (curve_power, curve_thrust))
     thrust = np.asarray(thrust, dtype=float)
-    forward = (power >= 0) & (force > 0)
-    reverse = (power <= 0) & (force < 0)
-    dead_up = power[(force == 0) & (power >= 0)].max(initial=0.0)  # dead band edges
-    dead_down = power[(force == 0) & (power <= 0)].min(initial=0.0)
-    up = np.interp(thrust, np.r_[0.0, force[forward]], np.r_[dead_up, power[forward]])
-    down = np.interp(thrust, np.r_[force[reverse], 0.0], np.r_[power[reverse], dead_down])
-    out = np.where(thrust > 0, up, down)
-    return np.where(thrust == 0, 0.0, out)
+    return np.array([kernels.thrust_power(power, force, float(x)) for x in thrust.ravel()]
+                    ).reshape(thrust.shape)
 
 
 def whole_power(curve_power: ArrayLike, curve_thrust: ArrayLike,
                 wanted: float) -> tuple[int, float]:
     """The whole NXT power (-100..100) nearest a thrust (N) through the curve, and the thrust
-    (N) that power gives on the curve (zero inside the dead band)."""
-    power = int(np.clip(np.round(thrust_to_power(curve_power, curve_thrust, wanted)), -100, 100))
-    return power, float(np.interp(power, curve_power, curve_thrust))
+    (N) that power gives on the curve (zero inside the dead band;
+    :func:`geoauv.core.allocation.whole_power`)."""
+    power, thrust = kernels.whole_power(np.ascontiguousarray(curve_power, dtype=float),
+                                        np.ascontiguousarray(curve_thrust, dtype=float),
+                                        float(wanted))
+    return int(power), float(thrust)
 
 
 def dithered_powers(curve_power: ArrayLike, curve_thrust: ArrayLike, thrust: ArrayLike) -> Array:

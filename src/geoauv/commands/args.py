@@ -107,3 +107,10 @@ def parse_pose(text: str, what: str) -> list[float]:
 def emit_json(data: object) -> None:
     """Print an object as indented JSON on stdout."""
     print(json.dumps(data, indent=2))
+
+
+def add_vehicle_override(parser: argparse.ArgumentParser) -> None:
+    """--vehicle NAME|FILE: fly another vehicle than the mission file's."""
+    parser.add_argument("--vehicle", type=vehicle_ref, metavar="NAME|FILE",
+                        help="fly this vehicle instead of the mission file's (e.g. one written "
+                        "by `geoauv identify vehicle`); the mission's failed thrusters apply")

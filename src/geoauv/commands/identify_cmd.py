@@ -12,8 +12,9 @@ import numpy as np
 from geoauv.commands.args import emit_json, number, vehicle_ref
 from geoauv.errors import GeoauvError, InputError, attributed
 from geoauv.identify.checks import PASS, failures, verdict
-from geoauv.identify.components import estimate, load_components
+from geoauv.identify.components import load_components
 from geoauv.identify.decay import DecayExperiment, ballasted, fit_decay, load_decay
+from geoauv.identify.estimate import estimate
 from geoauv.identify.project import (
     format_vector,
     identify_project,

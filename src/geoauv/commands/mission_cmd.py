@@ -7,7 +7,7 @@ import time
 
 import numpy as np
 
-from geoauv.commands.args import emit_json, number, parse_floats, vehicle_ref
+from geoauv.commands.args import add_vehicle_override, emit_json, number, parse_floats
 from geoauv.commands.flight_args import (
     add_flight_arguments,
     check_continuous,
@@ -70,12 +70,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     from geoauv.commands.station_cmd import add_fly_parser
 
     add_fly_parser(msub)
-
-
-def add_vehicle_override(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--vehicle", type=vehicle_ref, metavar="NAME|FILE",
-                        help="fly this vehicle instead of the mission file's (e.g. one written "
-                        "by `geoauv identify vehicle`); the mission's failed thrusters apply")
 
 
 def run_list(args: argparse.Namespace) -> int:

@@ -9,7 +9,7 @@ import webbrowser
 from datetime import datetime
 from pathlib import Path
 
-from geoauv.commands.args import add_vehicle_argument, number, parse_pose
+from geoauv.commands.args import add_vehicle_argument, add_vehicle_override, number, parse_pose
 from geoauv.errors import InputError
 from geoauv.ranges import Range
 from geoauv.station.maneuvers import load_map
@@ -290,8 +290,6 @@ def add_fly_parser(msub: argparse._SubParsersAction) -> None:
                          "geoauv mission fly mission1 --link tcp://127.0.0.1:5760 --out runs/fly1")
     fl.add_argument("mission", metavar="NAME|FILE")
     fl.add_argument("--out", required=True, metavar="DIR")
-    from geoauv.commands.mission_cmd import add_vehicle_override
-
     add_vehicle_override(fl)
     add_link_arguments(fl, vehicle=False)
     fl.add_argument("--control", choices=("open", "lqr", "pd"), default="open",

@@ -29,7 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from geoauv import se3
-from geoauv.allocation import Allocator, whole_power
+from geoauv.allocation import Allocator
 from geoauv.control.disturbance import (
     DEFAULT_GAIN,
     TRUTH_AXES,
@@ -49,7 +49,7 @@ from geoauv.control.observer import ErrorObserver, own_acceleration
 from geoauv.control.pd import PDGains, pd_force
 from geoauv.control.sensors import CALIBRATION_S, IMUS, OnboardSensors, SensorErrors
 from geoauv.core import laws, lie, loop, reference_only
-from geoauv.core.allocation import allocation, mat_vec
+from geoauv.core.allocation import allocation, curves, mat_vec, powers_thrust, quantise
 from geoauv.core.forcing import held
 from geoauv.core.integrator import Tolerance
 from geoauv.core.rigid_body import of_vehicle
@@ -330,7 +330,8 @@ class Tracker:
                                np.ascontiguousarray(gain, dtype=float),
                                np.ascontiguousarray(self.allocator.matrix, dtype=float),
                                np.ascontiguousarray(self.model.metric, dtype=float), alloc,
-                               self.settings.pd.array())
+                               self.settings.pd.array(), bool(self.settings.quantize),
+                               curves(self.model.thrusters))
 
     def _new_flight(self) -> None:
         """The flight's own state: no command yet, a new filter and disturbance observer,
@@ -422,12 +423,9 @@ class Tracker:
     def powers(self, u: Array) -> tuple[Array, Array]:
         """Whole NXT powers for the forces u (error carried to the next step) and the thrust
         (N) they give on the model's curves; the tracker remembers that thrust as applied."""
-        powers = np.zeros(u.size, dtype=int)
-        delivered = np.zeros(u.size)
-        for j, thruster in enumerate(self.model.thrusters):
-            motor, wanted = thruster.motor, u[j] + self.carried[j]
-            powers[j], delivered[j] = whole_power(motor.curve_power, motor.curve_thrust, wanted)
-            self.carried[j] = wanted - delivered[j]
+        powers = np.zeros(u.size, dtype=np.int64)
+        delivered = np.array(u, dtype=float)
+        quantise(self.controller.curves, delivered, self.carried, powers)
         self._applied(self.k_last, delivered)
         return powers, delivered
 
@@ -437,24 +435,24 @@ def fly(planned, truth: Vehicle, settings: FlightSettings | None = None,
     """Fly ``planned`` (a :class:`geoauv.runner.Planned`) on ``truth`` under ``settings``.
 
     ``tracker``: a Tracker of the same plan and settings, shared by many flights (the
-    feedforward and gains do not depend on the truth); used as it is where the compiled loop
-    flies (:func:`geoauv.core.loop.fly`: truth feedback without quantisation, any control),
-    and by the Python loop with GEOAUV_REFERENCE=1 (or when an integration failed there),
-    its :meth:`Tracker.fresh` copy with onboard feedback or quantised powers; the Python loop
-    runs the same control laws (:mod:`geoauv.core.laws`) on the
-    Kalman filter's estimate and scipy's integrator."""
+    feedforward and gains do not depend on the truth). On the truth feedback the compiled
+    loop flies (:func:`geoauv.core.loop.fly`: any control, quantised or not, latency,
+    jitter, noise) and leaves the tracker as it was; with onboard feedback, or
+    GEOAUV_REFERENCE=1, the Python loop below flies the same laws (:mod:`geoauv.core.laws`,
+    through :meth:`Tracker.command`) on the Kalman filter's estimate or scipy's integrator,
+    with the tracker's :meth:`Tracker.fresh` copy where it keeps a filter or quantisation
+    state."""
     settings = settings or FlightSettings()
     model, plan = planned.vehicle, planned.plan
     if len(truth.thrusters) != len(model.thrusters):
         raise InputError(f"truth vehicle {truth.name}: {len(truth.thrusters)} thrusters, the "
                          f"plan's {model.name} has {len(model.thrusters)} (apply the same "
                          f"failed thrusters)")
-    truth_feedback = settings.feedback == "truth" and not settings.quantize
-    if tracker is None:
-        tracker = Tracker(planned, settings)
-    elif not truth_feedback:  # the Python loop changes a tracker's state: its own copy
-        tracker = tracker.fresh()
-    compiled = truth_feedback and tracker.compiled and not reference_only()
+    shared = tracker is not None
+    tracker = tracker or Tracker(planned, settings)
+    compiled = settings.feedback == "truth" and tracker.compiled and not reference_only()
+    if shared and (settings.feedback == "onboard" or settings.quantize and not compiled):
+        tracker = tracker.fresh()  # the Python loop changes a filter's or powers' state
     dt, steps, t, allocator = tracker.dt, tracker.steps, tracker.t, tracker.allocator
     sub = max(1, round(TELEMETRY_HZ * dt))  # samples per step
     lag = round(settings.latency_s * sub / dt)  # samples between measurement and command
@@ -472,11 +470,13 @@ def fly(planned, truth: Vehicle, settings: FlightSettings | None = None,
         flown = _fly_compiled(tracker, truth, y, loop.Schedule(t, dt, sub, delays),
                               loop.Feedback(*tracker.feedback_plan, wiggles, lag))
         if flown is not None:
-            states, commands, delivered, saturated = flown
-            return _result(settings, truth, t, commands, tracker.feedforward, None, states,
-                           plan_pose, plan_velocity, saturated, False, delivered)
+            states, commands, delivered, saturated, powers = flown
+            return _result(settings, truth, t, commands, tracker.feedforward,
+                           powers if settings.quantize else None, states, plan_pose,
+                           plan_velocity, saturated, False, delivered)
     feedback = _Feedback(settings, truth, tracker.plan, y, wiggles)
     truth_low, truth_high = truth.thrust_limits
+    truth_curves = curves(truth.thrusters)
     truth_matrix = truth.thruster_matrix
     states = np.zeros((steps + 1, 13))
     states[0] = y
@@ -492,8 +492,8 @@ def fly(planned, truth: Vehicle, settings: FlightSettings | None = None,
         applied = u
         if powers is not None:
             powers[k], u = tracker.powers(u)
-            applied = np.array([np.interp(pw, th.motor.curve_power, th.motor.curve_thrust)
-                                for pw, th in zip(powers[k], truth.thrusters, strict=True)])
+            applied = np.empty(u.size)
+            powers_thrust(truth_curves, powers[k], applied)
         commands[k] = u
         saturated[k] = laws.deliver(u, applied, allocator.low, allocator.high, truth_low,
                                     truth_high, delivered[k])
@@ -514,14 +514,15 @@ def fly(planned, truth: Vehicle, settings: FlightSettings | None = None,
 
 
 def _fly_compiled(tracker: Tracker, truth: Vehicle, y: Array, schedule: loop.Schedule,
-                  feedback: loop.Feedback) -> tuple[Array, Array, Array, Array] | None:
+                  feedback: loop.Feedback) -> tuple[Array, ...] | None:
     """The flight in the compiled loop (:func:`geoauv.core.loop.fly`): (states, commands,
-    delivered, saturated), or None when an integration failed there (the Python loop, with
+    delivered, saturated, powers), or None when an integration failed there (the Python loop, with
     scipy's error, then flies it)."""
     low, high = truth.thrust_limits
     flown = loop.Truth(of_vehicle(truth), np.ascontiguousarray(truth.thruster_matrix),
                        np.ascontiguousarray(low, dtype=float),
-                       np.ascontiguousarray(high, dtype=float), held(np.zeros(6)))
+                       np.ascontiguousarray(high, dtype=float), held(np.zeros(6)),
+                       curves(truth.thrusters))
     rtol = float(tracker.settings.rtol)
     *out, stopped = loop.fly(np.ascontiguousarray(y, dtype=float), schedule, feedback, flown,
                              tracker.controller, tracker.disturbance_models(),

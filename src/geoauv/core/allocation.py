@@ -119,3 +119,75 @@ def mat_vec(mat, x, out):
         for j in range(x.size):
             acc += mat[r, j] * x[j]
         out[r] = acc
+
+
+class Curves(NamedTuple):
+    """Each thruster's motor curve, NXT power (-100..100) to thrust (N): thruster j's points
+    are ``power[start[j]:start[j + 1]]``, ``thrust[...]`` (increasing powers)."""
+
+    power: Array
+    thrust: Array
+    start: Array  # int64 (n + 1,)
+
+
+def curves(thrusters) -> Curves:
+    """The :class:`Curves` of a vehicle's thrusters (their ``motor.curve_power`` and
+    ``motor.curve_thrust``)."""
+    power = [np.asarray(t.motor.curve_power, dtype=float) for t in thrusters]
+    thrust = [np.asarray(t.motor.curve_thrust, dtype=float) for t in thrusters]
+    start = np.concatenate(([0], np.cumsum([p.size for p in power]))).astype(np.int64)
+    return Curves(np.concatenate(power), np.concatenate(thrust), start)
+
+
+@njit(cache=True)
+def thrust_power(power, force, thrust):
+    """The NXT power (a real number) for a thrust (N) on the curve (power, force): a
+    positive thrust on the branch above a dead band (zero thrust over a range of powers), a
+    negative one below it, zero thrust at power 0."""
+    if thrust == 0.0:
+        return 0.0
+    up = thrust > 0.0
+    edge = 0.0  # the dead band's edge on that side
+    for i in range(power.size):
+        if force[i] == 0.0 and (power[i] >= 0.0 if up else power[i] <= 0.0):
+            edge = max(edge, power[i]) if up else min(edge, power[i])
+    xs, ys = np.empty(power.size + 1), np.empty(power.size + 1)
+    m = 0
+    if up:
+        xs[0], ys[0] = 0.0, edge
+        m = 1
+    for i in range(power.size):
+        if (power[i] >= 0.0 and force[i] > 0.0) if up else (power[i] <= 0.0 and force[i] < 0.0):
+            xs[m], ys[m] = force[i], power[i]
+            m += 1
+    if not up:
+        xs[m], ys[m] = 0.0, edge
+        m += 1
+    return np.interp(thrust, xs[:m], ys[:m])
+
+
+@njit(cache=True)
+def whole_power(power, force, wanted):
+    """The whole NXT power (-100..100) nearest the thrust ``wanted`` (N) through the curve,
+    and the thrust (N) that power gives on it (zero inside the dead band)."""
+    p = min(max(np.rint(thrust_power(power, force, wanted)), -100.0), 100.0)
+    return int(p), np.interp(p, power, force)
+
+
+@njit(cache=True)
+def quantise(c, u, carried, powers):
+    """Whole powers for the thrusts u (N) by error diffusion (each thruster's error carried
+    to its next command in ``carried``); u becomes the thrust they give on the curves c."""
+    for j in range(u.size):
+        a, b = c.start[j], c.start[j + 1]
+        wanted = u[j] + carried[j]
+        powers[j], u[j] = whole_power(c.power[a:b], c.thrust[a:b], wanted)
+        carried[j] = wanted - u[j]
+
+
+@njit(cache=True)
+def powers_thrust(c, powers, out):
+    """The thrust (N) the whole powers give on the curves c."""
+    for j in range(powers.size):
+        a, b = c.start[j], c.start[j + 1]
+        out[j] = np.interp(float(powers[j]), c.power[a:b], c.thrust[a:b])

@@ -19,7 +19,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
-from geoauv.core.allocation import Allocation, bounded, mat_vec
+from geoauv.core.allocation import Allocation, Curves, bounded, mat_vec
 from geoauv.core.lie import rotation_log
 
 Array = NDArray[np.float64]
@@ -43,6 +43,8 @@ class Controller(NamedTuple):
     metric: Array  # the model's G (6, 6)
     allocation: Allocation  # the model's limits
     pd: Array  # PD natural frequencies (attitude, depth, surge) rad/s and damping ratio
+    quantize: bool  # send whole NXT powers (error diffusion through the model's curves)
+    curves: Curves  # the model's motor curves
 
 
 class Disturbance(NamedTuple):

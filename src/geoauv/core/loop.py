@@ -17,7 +17,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
-from geoauv.core.allocation import mat_vec
+from geoauv.core.allocation import Curves, mat_vec, powers_thrust, quantise
 from geoauv.core.forcing import Forcing
 from geoauv.core.integrator import OK, dop853
 from geoauv.core.laws import (
@@ -63,6 +63,7 @@ class Truth(NamedTuple):
     low: Array  # (n,) N
     high: Array
     held: Forcing  # a HELD forcing whose sigma the loop sets for each piece of a step
+    curves: Curves  # its motor curves (what quantised powers give)
 
 
 @njit(cache=True)
@@ -138,8 +139,10 @@ def _hold(y, span, t_eval, truth, tol, seen, first):
 def fly(y0, schedule, feedback, truth, ctrl, obs, st, tol):
     """Fly the steps [t_k, t_k+1) from the state y0 (r, q, xi).
 
-    Returns (states (K+1, 13), commands (K, n), delivered (K, n), saturated (K,), status):
-    status 0, or k + 1 when the integration of step k failed."""
+    With ``ctrl.quantize`` the commands are whole NXT powers by error diffusion, and the
+    truth delivers what they give on its own curves. Returns (states (K+1, 13), commands
+    (K, n), delivered (K, n), saturated (K,), powers (K, n), status): status 0, or k + 1
+    when the integration of step k failed."""
     t, sub = schedule.t, schedule.sub
     steps, n = ctrl.feedforward.shape
     states = np.zeros((steps + 1, 13))
@@ -147,6 +150,7 @@ def fly(y0, schedule, feedback, truth, ctrl, obs, st, tol):
     commands, delivered = np.zeros((steps, n)), np.zeros((steps, n))
     corrections = np.full((steps, n), np.nan)
     saturated = np.zeros(steps, dtype=np.bool_)
+    powers, carried = np.zeros((steps, n), dtype=np.int64), np.zeros(n)
     states[0], seen[0] = y0, y0
     y = y0.copy()
     sigma, held = np.empty(6), np.zeros(6)  # nothing arrives before the first command
@@ -154,10 +158,15 @@ def fly(y0, schedule, feedback, truth, ctrl, obs, st, tol):
     for k in range(steps):
         i = max(0, k * sub - feedback.lag)
         u = _command(ctrl, obs, st, k, i, seen, feedback, corrections, sub)
+        applied = u
+        if ctrl.quantize:
+            quantise(ctrl.curves, u, carried, powers[k])
+            applied = np.empty(n)
+            powers_thrust(truth.curves, powers[k], applied)
         commands[k] = u
         corrections[k] = u - ctrl.feedforward[k]
         a = ctrl.allocation
-        saturated[k] = deliver(u, u, a.low, a.high, truth.low, truth.high, delivered[k])
+        saturated[k] = deliver(u, applied, a.low, a.high, truth.low, truth.high, delivered[k])
         mat_vec(truth.matrix, delivered[k], sigma)
         for j in range(sub):
             t_eval[j] = min(t[k] + schedule.dt * (j + 1) / sub, t[k + 1])
@@ -169,14 +178,14 @@ def fly(y0, schedule, feedback, truth, ctrl, obs, st, tol):
             truth.held.sigma[:] = held
             ok, y = _hold(y, (t[k], arrive), t_eval[:early], truth, tol, seen, k * sub + 1)
             if not ok:
-                return states, commands, delivered, saturated, k + 1
+                return states, commands, delivered, saturated, powers, k + 1
         if arrive < t[k + 1]:
             truth.held.sigma[:] = sigma
             ok, y = _hold(y, (arrive, t[k + 1]), t_eval[early:], truth, tol, seen,
                           k * sub + 1 + early)
             if not ok:
-                return states, commands, delivered, saturated, k + 1
+                return states, commands, delivered, saturated, powers, k + 1
         held[:] = sigma
         states[k + 1] = y
-    return states, commands, delivered, saturated, 0
+    return states, commands, delivered, saturated, powers, 0
 

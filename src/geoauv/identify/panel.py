@@ -22,11 +22,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from geoauv.errors import DataFileError, InputError
-from geoauv.identify.components import Component
+from geoauv.identify.components import AddedMass, Component, Fluid, mass_properties
 
 Array = NDArray[np.float64]
 PANEL_SIZE = 0.02  # m, default largest panel edge for meshed components
 OMEGA = 1.0  # rad/s: any; without a free surface the added mass is frequency-free
+
+WATER = Fluid()  # the default fluid of the components' estimates
 
 
 def _capytaine():
@@ -134,3 +136,22 @@ def load_hull_mesh(path: str | Path):
         return cpt.load_mesh(str(path))
     except Exception as exc:  # noqa: BLE001 - any reader failure is a bad file
         raise DataFileError(f"{path}: cannot read the mesh: {exc}") from None
+
+
+def panel_added_mass(parts: tuple[Component, ...], fluid: Fluid = WATER,
+                     about: Array | None = None, mesh=None,
+                     panel: float | None = None) -> AddedMass:
+    """3-D added masses (diagonal, rotations about ``about``, the CG by default) by the panel
+    method on ``mesh`` or the wetted components meshed with panels of
+    ``panel`` m; ``spread`` is the change from panels 1.5 times larger (discretisation)."""
+    about = mass_properties(parts, fluid).center_of_gravity if about is None else about
+    size = panel or PANEL_SIZE
+    if mesh is not None:
+        values = np.diag(added_mass_matrix(mesh, fluid.density, about))
+        return AddedMass(values=values, spread=np.zeros(6),
+                         method=f"panel method (Capytaine, mesh of {mesh.nb_faces} panels)")
+    fine = components_mesh(parts, size)
+    values = np.diag(added_mass_matrix(fine, fluid.density, about))
+    coarse = np.diag(added_mass_matrix(components_mesh(parts, 1.5 * size), fluid.density, about))
+    return AddedMass(values=values, spread=np.abs(values - coarse),
+                     method=f"panel method (Capytaine, {fine.nb_faces} panels of <= {size:g} m)")

@@ -17,8 +17,9 @@ import numpy as np
 
 from geoauv.errors import DataFileError, GeoauvError, InputError, attributed
 from geoauv.identify.checks import Check
-from geoauv.identify.components import Estimate, estimate, load_components
+from geoauv.identify.components import load_components
 from geoauv.identify.decay import DecayFit, ballasted, fit_decay, load_decay
+from geoauv.identify.estimate import Estimate, estimate
 from geoauv.identify.tow import AxisResult, TowExperiment, analyse, load_tow, parse_drops
 from geoauv.tomlread import Reader, open_data_file
 from geoauv.vehicle import SIZE_M, Thruster, Vehicle, load_referenced

@@ -19,8 +19,9 @@ from pathlib import Path
 import numpy as np
 
 from geoauv import se3
-from geoauv.identify.components import estimate, load_components
+from geoauv.identify.components import load_components
 from geoauv.identify.decay import ballasted
+from geoauv.identify.estimate import estimate
 from geoauv.identify.project import Identified, vehicle_from_estimate, vehicle_toml
 from geoauv.identify.tow import FORCE_UNITS
 from geoauv.simulate import integrate
@@ -156,10 +157,11 @@ def write_recording(path: str | Path, vehicle: Vehicle, seed: int = 1,
     0.2 s as a heartbeat, then zero powers (the release), and records /telemetry and /command
     at the virtual LAUV's 100 Hz, time-stamped by its clock.
     """
+    from geoauv.sensing.models import SensorModel
     from geoauv.station import protocol as p
     from geoauv.station.maneuvers import load_map
     from geoauv.station.recording import Recorder
-    from geoauv.station.virtual import SensorModel, VirtualVehicle
+    from geoauv.station.virtual import VirtualVehicle
 
     trimmed = ballasted(vehicle)
     sim = VirtualVehicle(trimmed, load_map(None, trimmed),
