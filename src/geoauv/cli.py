@@ -11,7 +11,7 @@ import sys
 from collections.abc import Sequence
 
 from geoauv.commands.args import Parser
-from geoauv.errors import GeoauvError
+from geoauv.errors import GeoauvError, escaped
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -51,8 +51,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(args.run(args) or 0)
     except GeoauvError as exc:
-        sys.stderr.write(f"geoauv: error: {exc}\n")
+        sys.stderr.write(f"geoauv: error: {escaped(str(exc))}\n")
         return 2
+    except KeyboardInterrupt:  # Ctrl-C: output folders are staged, so nothing is half-written
+        sys.stderr.write("geoauv: interrupted (Ctrl-C): staged output discarded\n")
+        return 130
     except BrokenPipeError:  # output piped into head and the like
         sys.stdout = open(os.devnull, "w")  # noqa: SIM115
         return 0

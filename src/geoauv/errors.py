@@ -15,8 +15,25 @@ An error that already names its source (a file reader passes ``source=file``) ke
 
 from __future__ import annotations
 
+import re
 from collections.abc import Iterator
 from contextlib import contextmanager
+
+# Characters that would act on a terminal or a log instead of being shown: C0 and C1 controls
+# (escape codes, newlines, carriage returns), DEL, line separators and bidirectional overrides.
+_CONTROL = re.compile("[\x00-\x1f\x7f-\x9f\u2028\u2029\u202a-\u202e\u2066-\u2069]")
+
+
+def escaped(text: str) -> str:
+    """``text`` with every control character shown as ``\\xNN`` / ``\\uNNNN``: what a file,
+    a recording or a page gave is printed and logged as text, never obeyed by the terminal
+    (a vehicle named ``"\\x1b[2J"`` clears no screen)."""
+    return _CONTROL.sub(_escape, text)
+
+
+def _escape(match: re.Match) -> str:
+    code = ord(match.group())
+    return f"\\x{code:02x}" if code < 0x100 else f"\\u{code:04x}"
 
 
 class GeoauvError(Exception):

@@ -37,13 +37,17 @@ class OutputFolder:
     """
 
     def __init__(self, path: str | Path, option: str = "--out") -> None:
+        if not str(path).strip():
+            raise InputError(f"{option} {str(path)!r}: empty: expected a folder path (write "
+                             "'.' for the current folder)")
         self.target, self.option = Path(path), option
         self.written: list[Path] = []
         self._stage: Path | None = None
         if self.target.exists() and not self.target.is_dir():
             raise InputError(f"{option} {path}: exists and is not a folder: expected a folder")
         base = _nearest_folder(self.target.parent)
-        if base is None or not os.access(base, os.W_OK | os.X_OK):
+        writable = [base] + ([self.target] if self.target.is_dir() else [])
+        if base is None or not all(os.access(d, os.W_OK | os.X_OK) for d in writable):
             raise InputError(f"{option} {path}: cannot write there: expected a folder path "
                              "you can write to")
         self._base = base
@@ -90,6 +94,8 @@ class OutputFile(OutputFolder):
     """
 
     def __init__(self, path: str | Path, option: str) -> None:
+        if not str(path).strip():
+            raise InputError(f"{option} {str(path)!r}: empty: expected a file name")
         path = Path(path)
         if path.is_dir():
             raise InputError(f"{option} {path}: is a folder: expected a file name")

@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
-import tomllib
 from pathlib import Path
 
 from geoauv.errors import GeoauvError, VehicleFileError
 from geoauv.ranges import Range
+from geoauv.readers import read_toml
+
+__all__ = ["Reader", "read_toml", "open_data_file", "resolve", "shipped_names", "FIELD_LIMIT"]
 
 
 class Reader:
@@ -128,19 +130,6 @@ def resolve(name_or_path: str | Path, folder: str, kind: str,
     raise error(f"unknown {kind} '{name_or_path}': expected a file or one of {', '.join(names)}")
 
 
-def read_toml(path: Path, error: type[GeoauvError]) -> dict:
-    """Parse a TOML file; a syntax error becomes one line naming the file."""
-    try:
-        return tomllib.loads(path.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        raise error(f"not valid TOML: {exc}", source=str(path)) from None
-    except UnicodeDecodeError as exc:
-        raise error(f"byte {exc.start}: not UTF-8 text: expected a TOML file",
-                    source=str(path)) from None
-    except OSError as exc:
-        raise error(f"cannot read: {exc.strerror}", source=str(path)) from None
-
-
 def open_data_file(path: Path, kind: str) -> Reader:
     """A Reader on an identification file (component, drag-tow, decay, project)."""
     from geoauv.errors import DataFileError
@@ -149,4 +138,5 @@ def open_data_file(path: Path, kind: str) -> Reader:
         raise DataFileError(f"is a folder: expected a {kind} file", source=str(path))
     if not path.is_file():
         raise DataFileError(f"no such {kind} file", source=str(path))
-    return Reader(read_toml(path, DataFileError), str(path), error=DataFileError)
+    return Reader(read_toml(path, DataFileError, f"{kind} file"), str(path),
+                  error=DataFileError)

@@ -11,6 +11,7 @@ from geoauv.errors import InputError
 from geoauv.output import OutputFolder
 from geoauv.ranges import Range
 from geoauv.robust import FlightOptions, Job, run_robust
+from geoauv.robust.cluster import TIMEOUT_S, DaskOptions
 from geoauv.robust.uncertainty import Uncertainty, load_uncertainty, uncertainty_of_vehicle
 
 SAMPLES = Range("flights", 1.0, 1e6, whole=True)
@@ -71,9 +72,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=number(SEED), default=0, help="seed of the samples (default 0)")
     p.add_argument("--workers", type=number(WORKERS), default=1, metavar="K",
                    help="local worker processes, or LocalCluster workers (default 1)")
-    p.add_argument("--dask", metavar="ADDRESS|local",
-                   help="run on a Dask cluster: a scheduler address (tcp://host:8786) or "
-                   "'local' for a LocalCluster of --workers processes")
+    add_dask_arguments(p)
     p.add_argument("--paths", type=number(PATHS), default=40, metavar="M",
                    help="flown paths drawn in tube.png (default 40; 0: no figures)")
     p.add_argument("--json", action="store_true", help="print summary.json")
@@ -81,11 +80,46 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(run=run)
 
 
+def add_dask_arguments(p: argparse.ArgumentParser) -> None:
+    """--dask and how to reach the cluster (geoauv.robust.cluster; docs/robust.md)."""
+    p.add_argument("--dask", metavar="ADDRESS|local",
+                   help="run on a Dask cluster: 'local' for a LocalCluster of --workers "
+                   "processes, or a scheduler tls://HOST:8786 (with --dask-ca, --dask-cert); "
+                   "tcp:// only on this machine unless --dask-insecure. A cluster runs "
+                   "pickled code: use only clusters you trust")
+    p.add_argument("--dask-timeout", type=number(TIMEOUT_S), default=10.0, metavar="S",
+                   help="give up connecting to the scheduler after S seconds (default 10)")
+    p.add_argument("--dask-wait-workers", type=number(TIMEOUT_S), default=60.0, metavar="S",
+                   help="give up when no worker has joined after S seconds (default 60)")
+    p.add_argument("--dask-ca", metavar="PEM", help="the cluster's certificate authority (tls://)")
+    p.add_argument("--dask-cert", metavar="PEM",
+                   help="this client's certificate (tls://; may hold the key too)")
+    p.add_argument("--dask-key", metavar="PEM", help="this client's private key (tls://)")
+    p.add_argument("--dask-insecure", action="store_true",
+                   help="allow a plain tcp:// scheduler on another machine (unencrypted, "
+                   "unauthenticated: anyone on the network can run code through it)")
+
+
+def dask_options(args: argparse.Namespace) -> DaskOptions | None:
+    """The --dask* options, checked (one line before any work), or None without --dask."""
+    if args.dask is None:
+        for name in ("dask_ca", "dask_cert", "dask_key"):
+            if getattr(args, name):
+                raise InputError(f"--{name.replace('_', '-')} without --dask: expected "
+                                 "--dask tls://HOST:PORT")
+        return None
+    options = DaskOptions(args.dask, args.dask_timeout, args.dask_wait_workers, args.dask_ca,
+                          args.dask_cert, args.dask_key, args.dask_insecure)
+    options.check()
+    return options
+
+
 def run(args: argparse.Namespace) -> int:
     if args.feedback == "onboard" and args.control == "open":
         raise InputError(f"--feedback onboard with --control {args.control}: expected "
                          "--control lqr or pd (open loop uses no feedback)")
     out = OutputFolder(args.out)  # checked now, written only when the run succeeded
+    dask = dask_options(args)
     pos, att = parse_floats(args.tolerance, 2, "--tolerance", TOLERANCE)
     uncertainty: Uncertainty
     truth = args.truth
@@ -98,7 +132,7 @@ def run(args: argparse.Namespace) -> int:
     options = FlightOptions(args.control, args.feedback, args.rate, args.latency, (pos, att),
                             jitter_s=args.jitter, noise=(noise[0], noise[1]))
     job = Job(args.mission, args.vehicle, truth, uncertainty, options, args.seed)
-    data = run_robust(job, args.samples, out, args.workers, args.dask, args.paths)
+    data = run_robust(job, args.samples, out, args.workers, dask, args.paths)
     if args.json:
         emit_json(data)
     else:

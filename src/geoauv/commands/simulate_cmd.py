@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import io
 import json
 import math
 import time
@@ -67,12 +68,12 @@ def read_thrust_table(path: str, count: int, limits: list[Range] | None = None
     must increase strictly from 0 or later, and thrust k must lie inside ``limits[k]``.
     """
     expected = ["t"] + [f"u_{k}" for k in range(1, count + 1)]
+    from geoauv.readers import MAX_CSV_BYTES, read_text
+
+    text = read_text(path, MAX_CSV_BYTES, "CSV thrust table", InputError)
     try:
-        with open(path, newline="", encoding="utf-8") as handle:
-            return _read_rows(csv.reader(handle), path, expected, limits)
-    except OSError as exc:
-        raise InputError(f"{path}: cannot read thrust table: {exc.strerror}") from None
-    except (UnicodeDecodeError, csv.Error) as exc:
+        return _read_rows(csv.reader(io.StringIO(text, newline="")), path, expected, limits)
+    except csv.Error as exc:
         raise InputError(f"{path}: not a CSV text file ({exc}): expected a thrust table"
                          ) from None
 

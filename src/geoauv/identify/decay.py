@@ -18,6 +18,7 @@ by the residuals' integrated autocorrelation time (equal variance assumed).
 from __future__ import annotations
 
 import csv
+import io
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -29,6 +30,7 @@ from scipy.stats import t as student_t
 from geoauv import se3
 from geoauv.errors import DataFileError, GeoauvError
 from geoauv.identify.checks import FAIL, PASS, SKIP, Check, noise_floor, runs_z, time_step_check
+from geoauv.readers import MAX_CSV_BYTES, read_text
 from geoauv.simulate import integrate
 from geoauv.tomlread import Reader, open_data_file
 from geoauv.vehicle import GRAVITY, Vehicle, load_referenced
@@ -161,9 +163,10 @@ def read_gyro_csv(path: Path, where: str) -> tuple[Array, Array]:
     """Columns time_s, rate_deg_s (header required) -> times (s) and rates (rad/s)."""
     if not path.is_file():
         raise DataFileError(f"{where}: {path}: no such data file")
-    with path.open(newline="", encoding="utf-8") as handle:
-        lines = [(n, text) for n, text in enumerate(handle, start=1)
-                 if text.strip() and not text.startswith("#")]
+    handle = io.StringIO(read_text(path, MAX_CSV_BYTES, "CSV gyro record", DataFileError),
+                         newline="")
+    lines = [(n, text) for n, text in enumerate(handle, start=1)
+             if text.strip() and not text.startswith("#")]
     rows = [(n, row) for (n, _), row in zip(lines, csv.reader(t for _, t in lines),
                                             strict=True)]
     if not rows or [c.strip() for c in rows[0][1][:2]] != list(GYRO_COLUMNS):

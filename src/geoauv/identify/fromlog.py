@@ -42,6 +42,11 @@ def telemetry_series(path: str | Path) -> dict[str, np.ndarray]:
             rows.append((stamp, data))
     if not rows:
         raise DataFileError(f"{path}: the recording holds no /telemetry messages")
+    motors = len(rows[0][1]["powers"])  # read_log checked each message's fields and types
+    for n, (_, d) in enumerate(rows, start=1):
+        if len(d["powers"]) != motors:
+            raise DataFileError(f"{path}: /telemetry message {n}: field 'powers' = "
+                                f"{d['powers']}: expected {motors} powers, as in the first")
     log_time = np.array([(s - first) / 1e9 for s, _ in rows])
     ms = np.array([d["vehicle_ms"] for _, d in rows], dtype=np.int64)
     steps = np.diff(ms) % WRAP_MS

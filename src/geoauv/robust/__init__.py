@@ -12,6 +12,7 @@ import json
 
 from geoauv.errors import InputError
 from geoauv.output import OutputFolder
+from geoauv.robust.cluster import DaskOptions
 from geoauv.robust.flights import FlightOptions, fly_sample, sensors_of
 from geoauv.robust.montecarlo import Job, context, run, truth_of
 from geoauv.robust.report import figures, summary, vehicle_toml, worst_index, write_samples
@@ -20,7 +21,8 @@ WORST_FILE = "worst_vehicle.toml"
 
 
 def run_robust(job: Job, samples: int, out: OutputFolder, workers: int = 1,
-               dask: str | None = None, paths: int = 40, show_progress: bool = True) -> dict:
+               dask: str | DaskOptions | None = None, paths: int = 40,
+               show_progress: bool = True) -> dict:
     """Run the job on ``samples`` truths and write the report into ``out`` (staged, then
     renamed: a failure leaves nothing there); the summary."""
     if samples < 1:
@@ -67,7 +69,7 @@ def reproduce(job: Job, truth) -> str:
             f"{int(f['seed'])} --tolerance {o.tolerance[0]!r},{o.tolerance[1]!r} --out DIR")
 
 
-def _with_progress(job: Job, samples: int, workers: int, dask: str | None,
+def _with_progress(job: Job, samples: int, workers: int, dask: str | DaskOptions | None,
                    show: bool, paths: int) -> list:
     from tqdm import tqdm
 

@@ -18,6 +18,7 @@ import numpy as np
 
 from geoauv.control.sensors import sensor_errors
 from geoauv.errors import InputError
+from geoauv.robust.cluster import DaskOptions, connected
 from geoauv.robust.flights import FlightOptions, PlanContext, fly_sample, measured, nominal_flight
 from geoauv.robust.uncertainty import Truth, Uncertainty, sample_truth
 from geoauv.runner import plan_mission_ref
@@ -98,7 +99,7 @@ def chunks(samples: int, size: int = CHUNK) -> list[list[int]]:
     return [list(range(k, min(k + size, samples))) for k in range(0, samples, size)]
 
 
-def run(job: Job, samples: int, workers: int = 1, dask: str | None = None,
+def run(job: Job, samples: int, workers: int = 1, dask: str | DaskOptions | None = None,
         progress: Callable[[int], None] | None = None, chunk: int = CHUNK,
         paths: int = 0) -> list[Row]:
     """All samples' rows in index order (``progress(n)`` after each chunk of n samples), the
@@ -136,31 +137,14 @@ def _collect(finished, progress: Callable[[int], None] | None) -> list[Row]:
     return out
 
 
-def _run_dask(job: Job, parts: list[list[int]], address: str, workers: int,
+def _run_dask(job: Job, parts: list[list[int]], dask: str | DaskOptions, workers: int,
               progress: Callable[[int], None] | None, paths: int) -> list[Row]:
-    """Client.map over the chunks: a LocalCluster of ``workers`` processes for "local", else
-    the scheduler at ``address`` (tcp://host:8786)."""
-    from dask.distributed import Client, LocalCluster
-    from dask.distributed import as_completed as dask_completed
+    """Client.map over the chunks on the cluster of ``dask`` (:mod:`geoauv.robust.cluster`:
+    a LocalCluster of ``workers`` processes for "local", bounded waits, TLS)."""
+    from distributed import as_completed as dask_completed
 
-    cluster = None
-    try:
-        if address == "local":
-            cluster = LocalCluster(n_workers=max(1, workers), threads_per_worker=1,
-                                   processes=True, dashboard_address=None)
-            client = Client(cluster)
-        else:
-            client = Client(address, timeout=10)
-    except OSError as exc:
-        raise InputError(f"--dask {address}: cannot reach the scheduler: {exc}") from None
-    except ValueError as exc:  # e.g. an unknown address scheme
-        raise InputError(f"--dask {address}: {exc}: expected local or a scheduler address "
-                         "tcp://HOST:PORT") from None
-    try:
+    options = DaskOptions(dask) if isinstance(dask, str) else dask
+    with connected(options, workers) as client:
         futures = client.map(run_chunk, [job] * len(parts), parts, [paths] * len(parts),
                              pure=False)
         return _collect(dask_completed(futures), progress)
-    finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()

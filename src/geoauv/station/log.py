@@ -6,8 +6,11 @@ from __future__ import annotations
 import sys
 import time
 
+from geoauv.errors import escaped
+
 
 def say(source: str, text: str) -> None:
-    """``HH:MM:SS source: text`` on stderr, flushed."""
-    sys.stderr.write(f"{time.strftime('%H:%M:%S')} {source}: {text}\n")
+    """``HH:MM:SS source: text`` on stderr, flushed; control characters from the data it
+    quotes (page fields, names) escaped, so each is one line that cannot act on the terminal."""
+    sys.stderr.write(f"{time.strftime('%H:%M:%S')} {source}: {escaped(text)}\n")
     sys.stderr.flush()

@@ -19,7 +19,6 @@ Signs: a positive fraction pushes along the positive body axis: surge forward, h
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -27,6 +26,7 @@ import numpy as np
 
 from geoauv.allocation import AXES, Allocator, axis_envelope, thrust_to_power
 from geoauv.errors import InputError
+from geoauv.readers import read_toml
 from geoauv.vehicle import Vehicle
 
 WRENCH_AXES = ("surge", "heave", "roll", "pitch", "yaw")
@@ -99,9 +99,10 @@ def load_profile(path: str | Path | None) -> dict[str, AxisMap]:
     if path is None or not Path(path).exists():
         return dict(DEFAULT_PROFILE)
     try:
-        data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
-        raise InputError(f"--pad-profile {path}: cannot read: {exc}") from None
+        data = read_toml(path, InputError, "pad profile")
+    except InputError as exc:
+        exc.source = f"--pad-profile {exc.source}"
+        raise
     return profile_from_dict(data, f"--pad-profile {path}")
 
 
