@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from geoauv.errors import GeoauvError, VehicleFileError
+from geoauv.errors import GeoauvError, VehicleFileError, escaped
 from geoauv.ranges import Range
 from geoauv.readers import read_toml
 
@@ -40,6 +40,9 @@ class Reader:
         value = self.get(key, default)
         if not isinstance(value, str):
             raise self.fail(key, value, "a string")
+        plain = value.replace("\n", " ").replace("\t", " ")
+        if escaped(plain) != plain:  # escape codes would act on the terminal that shows it
+            raise self.fail(key, value, "text without control characters (escape codes)")
         return value
 
     def flag(self, key: str, default: object = ...) -> bool:

@@ -149,7 +149,7 @@ def _connect(options: DaskOptions, client_type: type) -> object:
 
     thread = threading.Thread(target=attempt, daemon=True, name="dask-connect")
     thread.start()
-    thread.join(options.connect_s + 5.0)
+    thread.join(options.connect_s + 1.0)
     if "client" in result:
         return result["client"]
     error = result.get("error")
