@@ -68,6 +68,50 @@ def test_a_profile_that_is_complex_or_infinite_on_the_interval_is_refused(text):
         profile(text)
 
 
+# Poles and bad places between the 101 check points (0.01 apart), each at a place found by
+# hand: 1/(u - 0.5037) at u = 0.5037; tan(5u) at 5u = pi/2, u = pi/10; 1/sin(10u - 3.3) at
+# 10u - 3.3 = k pi, first at k = -1, u = (3.3 - pi)/10 = 0.01584 (the search reports the
+# first in [0, 1]); a tiny pole added to the cubic at 0.50371.
+@pytest.mark.parametrize("text,where", [
+    ("3*u**2 - 2*u**3 + 1e-6/(u - 0.5037)", 0.5037),
+    ("3*u**2 - 2*u**3 + 1e-9*tan(5*u)", math.pi / 10),
+    ("3*u**2 - 2*u**3 + 1e-9/sin(10*u - 3.3)", (3.3 - math.pi) / 10),
+    ("3*u**2 - 2*u**3 + 0.001/(u - 0.50371)", 0.50371),
+])
+def test_a_pole_between_the_check_points_is_found(text, where):
+    assert profile_pole_free_on_grid(text)  # the 101 points alone would let it through
+    with pytest.raises(InputError, match="real and finite") as caught:
+        profile(text)
+    at = float(str(caught.value).split("near u = ")[1].split(":")[0])
+    assert at == pytest.approx(where, abs=1e-6)
+
+
+def profile_pole_free_on_grid(text: str) -> bool:
+    import numpy as np
+
+    f = sp.lambdify(U, parse_formula(text, {"u": U}), "numpy")
+    return bool(np.all(np.isfinite(f(np.linspace(0.0, 1.0, 101)))))
+
+
+def test_a_mission_with_a_pole_between_check_points_is_refused_at_check(tmp_path, capsys):
+    mission = mission_file(tmp_path / "pole.toml", "3*u**2 - 2*u**3 + 1e-6/(u - 0.5037)")
+    clock = time.perf_counter()
+    assert main(["mission", "check", str(mission)]) == 2  # used to be "feasible", then a hang
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "near u = 0.5037" in err
+    assert time.perf_counter() - clock < 30  # a guard against a hang, not a speed claim
+
+
+@pytest.mark.parametrize("text", ["3*u**2 - 2*u**3", "(1 - cos(pi*u))/2",
+                                  "10*u**3 - 15*u**4 + 6*u**5",
+                                  "3*u**2 - 2*u**3 + 1e-3*u**2*(1 - u)**2/(u**2 - 2*u + 2)"])
+def test_smooth_profiles_are_proved_finite(text):
+    from geoauv.intervals import finite_on
+
+    expr = parse_formula(text, {"u": U})
+    assert all(finite_on(sp.diff(expr, U, k), U, 0.0, 1.0) is None for k in range(3))
+
+
 def test_valid_profiles_give_the_hand_derived_numbers():
     # cubic p = 3u^2 - 2u^3: p(1/4) = 3/16 - 2/64, p' = 6u - 6u^2, p'' = 6 - 12u.
     p, dp, ddp = profile("3*u**2 - 2*u**3")(0.25)

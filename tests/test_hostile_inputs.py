@@ -215,3 +215,100 @@ def test_a_scheduler_without_workers_is_given_up(tmp_path) -> None:
         assert time.monotonic() - start < 20.0
     assert "no worker joined the scheduler within 1 s (--dask-wait-workers)" in str(
         caught.value)
+
+
+# -- accepted input that would run away --------------------------------------------------
+LAUV_TEXT = (resources.files("geoauv") / "vehicles" / "lauv.toml").read_text()
+THRUSTER = LAUV_TEXT[LAUV_TEXT.index("[[thruster]]"):LAUV_TEXT.index("[[thruster]]", LAUV_TEXT
+                                                                    .index("[[thruster]]") + 1)]
+
+
+def vehicle_file(path: Path, old: str = "", new: str = "", extra: str = "") -> Path:
+    assert old in LAUV_TEXT
+    path.write_text(LAUV_TEXT.replace(old, new, 1) + extra)
+    return path
+
+
+@pytest.mark.parametrize("old,new,pieces", [
+    ("mass_kg = 2.268", "mass_kg = 1e-300", ["mass.mass_kg", "1e-300", "at least 0.001 kg"]),
+    ("translational_kg = [4.0021, 4.3360, 7.4976]", "translational_kg = [4.0021, 4.3360, 1e-200]",
+     ["metric.translational_kg", "at least 0.001 kg"]),
+    # condition number 7.4976 / 1e-8 = 7.5e8 > 1e8 (the hand figure: the largest and the
+    # smallest diagonal entries of a diagonal G)
+    ("rotational_kg_m2 = [0.0153, 0.2213, 0.0178]", "rotational_kg_m2 = [1e-8, 0.2213, 0.0178]",
+     ["metric.rotational_kg_m2", "condition number", "7.5e+08", "nearly singular"]),
+])
+def test_vehicle_values_that_would_run_away_are_refused(tmp_path, capsys, old, new, pieces):
+    code, err = run(["vehicle", "show", str(vehicle_file(tmp_path / "v.toml", old, new))],
+                    capsys)
+    assert code == 2
+    for piece in pieces:
+        assert piece in err, err
+
+
+def test_a_nearly_singular_full_metric_is_refused(tmp_path, capsys) -> None:
+    # G = diag(4, 4, 7.5, 0.0153, 0.2213, 0.0178) with rows 1 and 2 made nearly equal:
+    # [[4, 4 - 1e-9], [4 - 1e-9, 4]] has eigenvalues 8 - 1e-9 and 1e-9: condition 8e9
+    rows = [[4.0, 4.0 - 1e-9, 0, 0, 0, 0], [4.0 - 1e-9, 4.0, 0, 0, 0, 0], [0, 0, 7.5, 0, 0, 0],
+            [0, 0, 0, 0.0153, 0, 0], [0, 0, 0, 0, 0.2213, 0], [0, 0, 0, 0, 0, 0.0178]]
+    matrix = "matrix = [" + ", ".join(str(r) for r in rows) + "]"
+    path = vehicle_file(tmp_path / "v.toml", "translational_kg = [4.0021, 4.3360, 7.4976]\n"
+                        "rotational_kg_m2 = [0.0153, 0.2213, 0.0178]", matrix)
+    start = time.process_time()
+    code, err = run(["simulate", "--vehicle", str(path), "--thrust", "0,0,0,0,0,0",
+                     "--duration", "1", "--out", str(tmp_path / "o")], capsys)
+    assert code == 2 and "metric.matrix" in err and "condition number" in err
+    assert time.process_time() - start < 5.0 and not (tmp_path / "o").exists()
+
+
+def test_thruster_counts_are_bounded(tmp_path, capsys) -> None:
+    path = vehicle_file(tmp_path / "v.toml", extra="\n" + "".join(
+        THRUSTER.replace('name = "vertical_front_starboard"', f'name = "extra{k}"')
+        for k in range(1000)))  # 1006 thrusters: mission check used to run > 150 s
+    start = time.process_time()
+    code, err = run(["mission", "check", "mission1", "--vehicle", str(path)], capsys)
+    assert code == 2 and "field 'thruster' = '1006 tables'" in err and "1 to 16" in err
+    assert time.process_time() - start < 5.0
+
+
+def test_a_thrust_curve_is_bounded(tmp_path, capsys) -> None:
+    power = ", ".join(str(-100 + 200 * k / 1999) for k in range(2000))
+    text = LAUV_TEXT
+    start = text.index("thrust_curve_power")
+    line_end = text.index("\n", start)
+    path = tmp_path / "v.toml"
+    path.write_text(text[:start] + f"thrust_curve_power = [{power}]" + text[line_end:])
+    code, err = run(["vehicle", "show", str(path)], capsys)
+    assert code == 2 and "thrust_curve" in err
+
+
+def test_a_vehicle_the_link_cannot_carry_is_refused_up_front(tmp_path, capsys,
+                                                             monkeypatch) -> None:
+    monkeypatch.chdir(tmp_path)
+    seven = vehicle_file(tmp_path / "v7.toml", extra="\n" + THRUSTER.replace(
+        'name = "vertical_front_starboard"', 'name = "seventh"'))
+    for argv in (["station", "--link", "tcp://127.0.0.1:9", "--vehicle", str(seven),
+                  "--http", "127.0.0.1:0"],
+                 ["mission", "fly", "mission1", "--vehicle", str(seven), "--link",
+                  "tcp://127.0.0.1:9", "--http", "127.0.0.1:0", "--out", "fly"],
+                 ["vehicle-sim", "--vehicle", str(seven), "--listen", "127.0.0.1:0"]):
+        code, err = run(argv, capsys)
+        assert code == 2 and "v7.toml: 7 thrusters: expected 6" in err, (argv, err)
+        assert "link protocol carries 6 motor powers" in err
+    assert sorted(os.listdir()) == ["v7.toml"]  # no recording, no --out
+
+
+def test_a_stiff_vehicle_stops_the_simulation_in_one_line(tmp_path, capsys) -> None:
+    # condition 2.3e7 (allowed) but a roll time constant of 1e-7 / 1e8 = 1e-15 s: the step
+    # size collapses; the integration stops at its step budget instead of running for hours
+    path = vehicle_file(tmp_path / "s.toml", "rotational_kg_m2 = [0.0153, 0.2213, 0.0178]",
+                        "rotational_kg_m2 = [1e-7, 0.2213, 0.0178]")
+    text = path.read_text()
+    drag = text.index("rotational_kg_m2", text.index("[drag]"))
+    path.write_text(text[:drag] + "rotational_kg_m2 = [1e8, 1e8, 1e8]" +
+                    text[text.index("\n", drag):])
+    start = time.process_time()
+    code, err = run(["simulate", "--vehicle", str(path), "--thrust", "0.1,0,0,0,0.1,0",
+                     "--duration", "10", "--out", str(tmp_path / "o")], capsys)
+    assert code == 2 and "the step size collapsed" in err and "250000 steps for 10 s" in err
+    assert time.process_time() - start < 60.0 and not (tmp_path / "o").exists()

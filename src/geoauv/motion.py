@@ -35,6 +35,7 @@ from geoauv.connection import covariant_derivative, drag_correction
 from geoauv.dynamics import restoring_matrix
 from geoauv.errors import InputError
 from geoauv.formula import parse_formula
+from geoauv.intervals import finite_on
 from geoauv.vehicle import Vehicle
 
 Array = NDArray[np.float64]
@@ -51,7 +52,15 @@ class Profile:
 
     def __post_init__(self) -> None:
         expr = parse_formula(self.expression, {"u": _U})  # whitelist parser, never eval
-        derivs = [sp.lambdify(_U, sp.diff(expr, _U, k), "numpy") for k in range(3)]
+        symbolic = [sp.diff(expr, _U, k) for k in range(3)]
+        for k, name in enumerate(("p(u)", "p'(u)", "p''(u)")):  # the whole of [0, 1], proved
+            at = finite_on(symbolic[k], _U, 0.0, 1.0)
+            if at is not None:
+                raise InputError(f"reparameterization '{self.expression}': expected {name} "
+                                 f"real and finite for u in [0, 1] (not shown so near u = "
+                                 f"{at:.6g}: a pole, a root or logarithm of a negative "
+                                 "number, or an overflow)")
+        derivs = [sp.lambdify(_U, d, "numpy") for d in symbolic]
         object.__setattr__(self, "_funcs", derivs)
         grid = np.linspace(0.0, 1.0, _CHECK_POINTS)
         for k, name in enumerate(("p(u)", "p'(u)", "p''(u)")):

@@ -412,8 +412,11 @@ def _integrate_compiled(vehicle: Vehicle, forcing: Forcing, y0: Array, t0: float
     if status == core.NOT_ALLOCATABLE:
         return None
     if status == core.STEP_TOO_SMALL:
-        raise InputError(f"simulation failed after t = {t0:.6g} s: required step size is less "
-                         f"than spacing between numbers")
+        raise InputError(f"simulation stopped at t = {t_event:.6g} s: the step size collapsed "
+                         f"(below the spacing of numbers, or more than "
+                         f"{core.STEP_BUDGET + core.STEP_BUDGET_PER_S * (t1 - t0):.0f} steps "
+                         f"for {t1 - t0:.6g} s): expected a vehicle whose dynamics are not so "
+                         "stiff (metric G against drag) and forces that stay finite")
     t, y = t_eval[:count], ys[:count]
     if status == core.EVENT:
         t, y = np.append(t, t_event), np.vstack((y, y_event))

@@ -42,6 +42,9 @@ F_N, F_HASNULL, F_T0, F_P0, F_DRAG = 32, 33, 35, 36, 39
 MOTION_HEADER = 45
 # Status codes of dop853.
 OK, EVENT, STEP_TOO_SMALL, NOT_ALLOCATABLE = 0, 1, -1, -2
+# Steps (tried) one dop853 call may take: STEP_BUDGET + STEP_BUDGET_PER_S per simulated second
+# (the LAUV takes about 100 a second at rtol 1e-8): beyond, the step size has collapsed.
+STEP_BUDGET, STEP_BUDGET_PER_S = 50_000, 20_000.0
 SURFACE_Z = -1e-6  # the surface is reached 1 um above z = 0 (a plan may end at z = 0)
 # The disturbance observer's responsiveness estimate (geoauv.control.disturbance, where they
 # are explained; here because the compiled closed loop reads them as constants):
@@ -379,13 +382,18 @@ def dop853(y0, t0, t1, t_eval, rtol, atol, stop_at_surface, veh, kind, fp, break
     count = 0
     status = OK
     t_event, y_event = np.nan, np.full(n, np.nan)
+    # issue 24: the step size has collapsed when more steps are tried than any sane flight
+    # needs (a stiff or nearly singular vehicle); STEP_TOO_SMALL then returns t in t_event
+    max_steps = STEP_BUDGET + STEP_BUDGET_PER_S * abs(t1 - t0)
+    steps = 0
     while t < t1:
         min_step = 10.0 * abs(np.nextafter(t, np.inf) - t)
         accepted, rejected = False, False
         h = 0.0
         while not accepted:
-            if h_abs < min_step:
-                return ys, count, STEP_TOO_SMALL, t_event, y_event, nfev
+            steps += 1
+            if h_abs < min_step or steps > max_steps:
+                return ys, count, STEP_TOO_SMALL, t, y_event, nfev
             t_new = min(t + h_abs, t1)
             h = t_new - t
             h_abs = abs(h)

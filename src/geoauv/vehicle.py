@@ -32,6 +32,10 @@ BODY_M = Range("m", -100.0, 100.0)  # body axes
 SIZE_M = Range("m", 0.0, 100.0, open_low=True)
 METRIC_MASS = Range("kg", 0.0, 1e7, open_low=True)
 METRIC_INERTIA = Range("kg m^2", 0.0, 1e8, open_low=True)
+SMALLEST = {"kg": 1e-3, "kg m^2": 1e-9}  # a gram; a gram at 1 mm: below, a typo or a hazard
+MAX_CONDITION = 1e8  # of G: beyond, its inverse amplifies rounding beyond 1e-8 (near-singular)
+MAX_THRUSTERS = 16  # thrusters and motor kinds of one vehicle
+MAX_CURVE_POINTS = 1000  # of a thrust curve
 METRIC_ENTRY = Range("kg, kg m, kg m^2", -1e8, 1e8)
 DRAG_LINEAR = Range("kg/m", 0.0, 1e8)
 DRAG_ANGULAR = Range("kg m^2", 0.0, 1e8)
@@ -172,7 +176,7 @@ def _parse_vehicle(data: dict, file: str) -> Vehicle:
     thrusters = _parse_thrusters(top, motors, file)
     top.get("uncertainty", None)  # identified 1-sigma values, read by geoauv.robust
     top.get("sensors", None)  # the vehicle's sensor errors, read by geoauv.control.sensors
-    mass = mass_t.number("mass_kg", "kg", rng=MASS_KG)
+    mass = _at_least(mass_t, "mass_kg", mass_t.number("mass_kg", "kg", rng=MASS_KG), "kg")
     weight = mass_t.number("weight_N", "N", rng=FORCE_N)
     if abs(weight - mass * GRAVITY) > WEIGHT_TOLERANCE * weight:
         raise VehicleFileError(
@@ -217,14 +221,44 @@ def _parse_metric(table: Reader, file: str) -> Array:
             raise table.fail("matrix", rows, "a symmetric matrix")
         if np.linalg.eigvalsh(metric).min() <= 0:
             raise table.fail("matrix", rows, "a positive-definite matrix")
+        _check_condition(table, "matrix", rows, metric)
         return metric
-    translational = table.vector("translational_kg", 3, "", rng=METRIC_MASS)
-    rotational = table.vector("rotational_kg_m2", 3, "", rng=METRIC_INERTIA)
-    return np.diag(translational + rotational)
+    translational = _at_least(table, "translational_kg",
+                              table.vector("translational_kg", 3, "", rng=METRIC_MASS), "kg")
+    rotational = _at_least(table, "rotational_kg_m2",
+                           table.vector("rotational_kg_m2", 3, "", rng=METRIC_INERTIA),
+                           "kg m^2")
+    metric = np.diag(translational + rotational)
+    _check_condition(table, "rotational_kg_m2", list(rotational), metric)
+    return metric
+
+
+def _at_least(table: Reader, key: str, value, unit: str):
+    """``value`` (a number or a tuple) when every part is at least SMALLEST[unit]."""
+    parts = value if isinstance(value, tuple) else (value,)
+    if min(parts) < SMALLEST[unit]:
+        shown = list(value) if isinstance(value, tuple) else value
+        raise table.fail(key, shown, f"{'values' if len(parts) > 1 else 'a value'} of at "
+                         f"least {SMALLEST[unit]:g} {unit}")
+    return value
+
+
+def _check_condition(table: Reader, key: str, value: object, metric: Array) -> None:
+    """G well conditioned: largest over smallest eigenvalue at most MAX_CONDITION (a nearly
+    singular G makes the accelerations G^-1 sigma meaningless and the integration stiff)."""
+    eigenvalues = np.linalg.eigvalsh(metric)
+    condition = float(eigenvalues.max() / eigenvalues.min())
+    if condition > MAX_CONDITION:
+        raise table.fail(key, value, f"a metric G whose condition number (largest over "
+                         f"smallest eigenvalue) is at most {MAX_CONDITION:g}; it is "
+                         f"{condition:.3g} (nearly singular)")
 
 
 def _parse_motors(table: Reader) -> dict[str, Motor]:
     motors = {}
+    if len(table.data) > MAX_THRUSTERS:
+        raise table.error(f"{len(table.data)} [motor.*] tables: expected at most "
+                          f"{MAX_THRUSTERS}", source=table.file)
     for name in table.data:
         if not name.strip():
             raise table.fail(name, name, "a motor table with a name, e.g. [motor.xl]")
@@ -250,9 +284,10 @@ def _parse_motors(table: Reader) -> dict[str, Motor]:
 def _check_curve(m: Reader, motor: Motor) -> None:
     if motor.min_thrust >= 0:
         raise m.fail("min_thrust_N", motor.min_thrust, "a negative number (N, reverse thrust)")
-    if len(motor.curve_power) != len(motor.curve_thrust) or len(motor.curve_power) < 2:
-        raise m.fail("thrust_curve_N", list(motor.curve_thrust),
-                      "as many values as thrust_curve_power, at least two")
+    if (len(motor.curve_power) != len(motor.curve_thrust) or len(motor.curve_power) < 2
+            or len(motor.curve_power) > MAX_CURVE_POINTS):
+        raise m.fail("thrust_curve_N", list(motor.curve_thrust)[:8],
+                     f"as many values as thrust_curve_power, 2 to {MAX_CURVE_POINTS}")
     if any(b <= a for a, b in zip(motor.curve_power, motor.curve_power[1:], strict=False)):
         raise m.fail("thrust_curve_power", list(motor.curve_power), "strictly increasing powers")
     if any(b < a for a, b in zip(motor.curve_thrust, motor.curve_thrust[1:], strict=False)):
@@ -266,8 +301,9 @@ def _check_curve(m: Reader, motor: Motor) -> None:
 
 def _parse_thrusters(top: Reader, motors: dict[str, Motor], file: str) -> tuple[Thruster, ...]:
     entries = top.get("thruster")
-    if not isinstance(entries, list) or not entries:
-        raise top.fail("thruster", entries, "one or more [[thruster]] tables")
+    if not isinstance(entries, list) or not entries or len(entries) > MAX_THRUSTERS:
+        shown = f"{len(entries)} tables" if isinstance(entries, list) and entries else entries
+        raise top.fail("thruster", shown, f"1 to {MAX_THRUSTERS} [[thruster]] tables")
     thrusters = []
     for k, entry in enumerate(entries, start=1):
         if not isinstance(entry, dict):

@@ -156,7 +156,7 @@ def run_sim(args: argparse.Namespace) -> int:
     if not is_loopback(host) and not args.allow_remote:
         raise InputError(f"--listen {args.listen}: listening beyond loopback lets anyone who "
                          "can reach it command the vehicle: add --allow-remote")
-    vehicle = Vehicle.load(args.vehicle)
+    vehicle = carried(Vehicle.load(args.vehicle))
     sim = VirtualVehicle(vehicle, load_map(args.maneuvers, vehicle),
                          tuple(parse_pose(args.start, "--start")))
 
@@ -185,6 +185,18 @@ def run_sim(args: argparse.Namespace) -> int:
     return 0
 
 
+def carried(vehicle: Vehicle) -> Vehicle:
+    """``vehicle`` if the link protocol carries its motors (one power per thruster), else one
+    line before any link, page or recording is opened."""
+    from geoauv.station.protocol import MOTORS
+
+    if len(vehicle.thrusters) != MOTORS:
+        raise InputError(f"vehicle {vehicle.path or vehicle.name}: {len(vehicle.thrusters)} "
+                         f"thrusters: expected {MOTORS} (the link protocol carries {MOTORS} "
+                         "motor powers, docs/protocol.md)")
+    return vehicle
+
+
 def make_station(args: argparse.Namespace, vehicle: Vehicle, record: Path, force: bool = False,
                  profile: Path | None = None):
     """The link of --link and the station around it, for ``vehicle`` and its maneuver map,
@@ -195,6 +207,7 @@ def make_station(args: argparse.Namespace, vehicle: Vehicle, record: Path, force
     from geoauv.station.recording import Recorder
     from geoauv.station.server import Station
 
+    carried(vehicle)
     table = load_map(args.maneuvers, vehicle)
     load_profile(profile)  # a bad pad profile is refused before the recording exists
     host, _, token = http_access(args)
