@@ -312,3 +312,14 @@ def test_a_stiff_vehicle_stops_the_simulation_in_one_line(tmp_path, capsys) -> N
                      "--duration", "10", "--out", str(tmp_path / "o")], capsys)
     assert code == 2 and "the step size collapsed" in err and "250000 steps for 10 s" in err
     assert time.process_time() - start < 60.0 and not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("rate", ["1e12", "-1e300", "1.5e4"])
+def test_huge_finite_gyro_rates_are_one_line(tmp_path, capsys, monkeypatch, rate) -> None:
+    monkeypatch.chdir(tmp_path)
+    Path("g.csv").write_text("time_s,rate_deg_s\n# spin-down\n0,5\n0.01," + rate + "\n")
+    Path("d.toml").write_text('[experiment]\nvehicle = "lauv"\n[[record]]\naxis = "yaw"\n'
+                              'data = "g.csv"\n')
+    code, err = run(["identify", "decay", "d.toml"], capsys)
+    assert code == 2 and f"g.csv: line 4: rate_deg_s = '{rate}'" in err
+    assert "expected a number in [-10000, 10000] (deg/s" in err

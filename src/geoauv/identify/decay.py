@@ -30,6 +30,7 @@ from scipy.stats import t as student_t
 from geoauv import se3
 from geoauv.errors import DataFileError, GeoauvError
 from geoauv.identify.checks import FAIL, PASS, SKIP, Check, noise_floor, runs_z, time_step_check
+from geoauv.ranges import Range
 from geoauv.readers import MAX_CSV_BYTES, read_text
 from geoauv.simulate import integrate
 from geoauv.tomlread import Reader, open_data_file
@@ -191,10 +192,15 @@ def read_gyro_csv(path: Path, where: str) -> tuple[Array, Array]:
 
 
 GYRO_COLUMNS = ("time_s", "rate_deg_s")
+# What a gyro record can hold: a day of samples; rates a MEMS or fibre gyro can measure (the
+# HiTechnic reads +-360 deg/s): beyond, the fit's start values leave their bounds.
+GYRO_RANGES = {"time_s": Range("s", -86400.0, 86400.0),
+               "rate_deg_s": Range("deg/s, a gyro's measuring range", -1e4, 1e4)}
 
 
 def _gyro_cell(path: Path, line: int, name: str, text: str) -> float:
-    """One finite number of a gyro CSV; the error names the file line and the column."""
+    """One finite number of a gyro CSV inside its column's range; the error names the file
+    line and the column."""
     try:
         value = float(text)
     except ValueError:
@@ -202,6 +208,9 @@ def _gyro_cell(path: Path, line: int, name: str, text: str) -> float:
     if value is None or not np.isfinite(value):
         raise DataFileError(f"{path}: line {line}: {name} = {text.strip()!r}: expected a "
                             f"finite number ({'s' if name == 'time_s' else 'deg/s'})")
+    if not GYRO_RANGES[name].ok(value):
+        raise DataFileError(f"{path}: line {line}: {name} = {text.strip()!r}: expected "
+                            f"{GYRO_RANGES[name].expected()}")
     return value
 
 
