@@ -317,7 +317,7 @@ class _TooLarge(Exception):
     """Decompression went beyond the ceiling."""
 
 
-def _inflate(compression: str, data: bytes, ceiling: int) -> bytes:
+def _inflate(compression: str, data: bytes, ceiling: int) -> bytes | bytearray:
     """Decompress ``data``, never holding more than ``ceiling`` + 1 bytes of output."""
     if compression == "":
         out = data
@@ -327,14 +327,12 @@ def _inflate(compression: str, data: bytes, ceiling: int) -> bytes:
         window = 1 << max(10, min(31, (ceiling - 1).bit_length()))
         reader = zstandard.ZstdDecompressor(max_window_size=window).stream_reader(
             data, read_across_frames=True)
-        parts, size = [], 0
-        while size <= ceiling:
-            part = reader.read(min(2**20, ceiling + 1 - size))
+        out = bytearray()  # grown in place: the peak is the output, not twice it
+        while len(out) <= ceiling:
+            part = reader.read(min(2**20, ceiling + 1 - len(out)))
             if not part:
                 break
-            parts.append(part)
-            size += len(part)
-        out = b"".join(parts)
+            out += part
     elif compression == "lz4":
         import lz4.frame
 
