@@ -65,6 +65,7 @@ def main() -> None:
             handle.write(b"#" + b"x" * (100 * 2**20) + b"\n")
         _, v_wall, v_rss, _ = child(["vehicle", "show", "lauv"], here)
         report("100 MiB TOML (vehicle show)", child(["vehicle", "show", str(big)], here), v_rss)
+        print(f"|   the refusal itself (read_toml in this process) | | {toml_time(big):.3f} | | |")
         with silent_server() as address:
             report("silent Dask scheduler (--dask-timeout 1)", child(
                 ["robust", "mission1", "--samples", "1", "--uncertainty",
@@ -88,6 +89,19 @@ def refusal_time(log: Path) -> float:
     try:
         list(read_log(log))
     except InputError:
+        pass
+    return time.perf_counter() - start
+
+
+def toml_time(path: Path) -> float:
+    """Seconds to refuse the TOML file ``path`` (imports done)."""
+    from geoauv.errors import VehicleFileError
+    from geoauv.readers import read_toml
+
+    start = time.perf_counter()
+    try:
+        read_toml(path, VehicleFileError)
+    except VehicleFileError:
         pass
     return time.perf_counter() - start
 
