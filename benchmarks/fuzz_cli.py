@@ -225,6 +225,18 @@ def _chunks() -> list[tuple[int, int]]:
     return out
 
 
+def hostile_recording(folder: Path) -> tuple[str, str]:
+    """A crafted recording of issue 24 (a compression bomb or an odd message), and its kind."""
+    sys.path.insert(0, str(ROOT))
+    from tests.test_hostile_recordings import ODD, _bombs, mcap_file
+
+    if random.random() < 0.3:
+        kind, path = random.choice(sorted(_bombs(folder).items()))
+        return str(path.rename(folder / "h.mcap")), f"bomb: {kind}"
+    what, messages, _ = random.choice(ODD)
+    return str(mcap_file(folder / "h.mcap", messages)), f"odd message: {what}"
+
+
 def damaged_recording(folder: Path) -> str:
     """The example recording with one flipped byte in the messages of a chunk."""
     data = bytearray(RECORDING.read_bytes())
@@ -391,7 +403,8 @@ def _spoiled(command: str, argv: list[str], option: str, kind, folder: Path) -> 
         value = random.choice(["", "short", "1234567"])
         return Case(set_option(argv, option, value), names=(option,))  # a secret: not echoed
     if kind == "dask":
-        value = random.choice(["tcp://127.0.0.1:1", "x://y", "local:5"])
+        value = random.choice(["tcp://127.0.0.1:1", "x://y", "local:5", "ucx://h:1",
+                               "tcp://10.1.2.3:8786", "tls://10.1.2.3:8786"])
         return Case(set_option(argv, option, value), names=(option, value), timeout=120)
     if kind in ("vehicle", "vehicle-pos"):
         if random.random() < 0.15:
@@ -478,8 +491,12 @@ def _spoiled(command: str, argv: list[str], option: str, kind, folder: Path) -> 
         return Case(set_option(argv, option, str(folder / "precious.mcap")),
                     names=(option, "precious.mcap"))
     if kind == "mcap":
-        if random.random() < 0.4:
+        draw = random.random()
+        if draw < 0.3:
             path, names, note = damaged_recording(folder), ("d.mcap", "damaged"), "damaged"
+        elif draw < 0.5:
+            path, note = hostile_recording(folder)
+            names = ("h.mcap",)
         else:
             note = random.choice(BAD_FILE_KINDS)
             path, names = bad_file(note, folder, "x.mcap"), ("x.mcap",)

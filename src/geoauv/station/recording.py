@@ -217,6 +217,7 @@ def _scan(path: Path, scan: _Scan) -> Iterator[tuple[str, int, dict]]:
                 records: list = [record]
                 if isinstance(record, Chunk):
                     records, last = _open_chunk(record, path, start, scan, ceiling), None
+                    chunks.setdefault(start, {})  # a chunk index may point here, damaged or not
                     if records is None:
                         scan.damaged.append((start, end, "chunk"))
                         records = []
@@ -379,7 +380,7 @@ def _indexed(index, places: dict[int, set[tuple[int, int]]]) -> bool:
 
 
 def _chunk_indexed(index, chunks: dict[int, dict]) -> bool:
-    """A chunk index points at a chunk the file holds (one that could be opened)."""
+    """A chunk index points at the start of a chunk the file holds."""
     return index.chunk_start_offset in chunks
 
 
