@@ -13,7 +13,7 @@ import pytest
 from geoauv import Vehicle
 from geoauv.cli import main
 from geoauv.control.sensors import SensorErrors
-from geoauv.identify.project import _uncertainty_lines
+from geoauv.identify.project import _uncertainty_tables
 from geoauv.output import OutputFolder
 from geoauv.robust import FlightOptions, Job, run_robust
 from geoauv.robust.flights import flight_settings, nominal_flight, outcome
@@ -24,6 +24,7 @@ from geoauv.robust.uncertainty import (
     sample_truth,
     uncertainty_of_vehicle,
 )
+from geoauv.tomlwrite import dumps
 
 SHIPPED = Path(__file__).resolve().parents[1] / "vehicles" / "lauv-uncertainty.toml"
 SMALL = """
@@ -197,7 +198,7 @@ def test_identified_sigmas_are_written_and_read_back(tmp_path):
                              drag_sigma=np.array([0.5, 0.5, 0.6, np.nan, np.nan, np.nan]))
     path = tmp_path / "v.toml"
     path.write_text(SHIPPED.parent.parent.joinpath("src/geoauv/vehicles/lauv.toml").read_text()
-                    + "\n".join(_uncertainty_lines(result)) + "\n")
+                    + "\n" + dumps({"uncertainty": _uncertainty_tables(result)}))
     assert Vehicle.load(path).name == "lauv"  # the table does not disturb the vehicle
     params = {p.name: p for p in uncertainty_of_vehicle(path).parameters}
     assert "drag.D4" not in params and "center_of_gravity.y" not in params  # nan, 0: none

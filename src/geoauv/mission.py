@@ -23,6 +23,7 @@ from geoauv.motion import KinematicMotion, PiecewiseProfile, Plan, Profile, prof
 from geoauv.obstacles import SURFACE, SURFACE_ONLY, Obstacles, parse_obstacles
 from geoauv.ranges import DURATION_S, POSITION_M, Range
 from geoauv.tomlread import Reader, read_toml, resolve, shipped_names
+from geoauv.tomlwrite import Commented, dumps
 from geoauv.vehicle import Vehicle, load_referenced
 
 Array = NDArray[np.float64]
@@ -84,36 +85,44 @@ class Mission:
 
     def to_toml(self) -> str:
         """The mission as a mission file (twists written exactly, in m and rad)."""
-        lines = ["[mission]", f"name = {_q(self.name)}", f"description = {_q(self.description)}",
-                 f"vehicle = {_q(self.vehicle)}"]
+        return dumps(self.document())
+
+    def document(self) -> dict:
+        """The mission file's tables as plain data (:func:`geoauv.tomlwrite.dumps` writes it)."""
+        head: dict = {"name": self.name, "description": self.description,
+                      "vehicle": self.vehicle}
         if self.failed_thrusters:
-            lines.append(f"failed_thrusters = {list(self.failed_thrusters)}")
+            head["failed_thrusters"] = [int(k) for k in self.failed_thrusters]
         if SURFACE not in self.obstacles.items:
-            lines.append("surface = false")
+            head["surface"] = False
         if self.obstacles.clearance:
-            lines.append(f"clearance_m = {self.obstacles.clearance!r}")
-        lines += ["", "[start]", f"position_m = {_floats(self.start_position)}",
-                  f"euler_deg = {_floats(np.degrees(self.start_euler))}"]
-        for seg in self.segments:
-            lines += ["", "[[segment]]", f"name = {_q(seg.name)}",
-                      f"twist = {_floats(seg.twist)}  # m and rad, surge..yaw",
-                      f"duration_s = {seg.duration!r}",
-                      f"reparameterization = {_q(_profile_spec(seg.profile))}"]
-            if isinstance(seg.profile, PiecewiseProfile):
-                lines += [f"profile_breaks = {_floats(seg.profile.breaks)}",
-                          "profile_coefficients = [" + ", ".join(
-                              _floats(row) for row in seg.profile.coefficients) + "]"]
-        for o in self.obstacles.items:
-            if o is SURFACE:
-                continue
-            lines += ["", "[[obstacle]]", f"name = {_q(o.name)}", f"kind = {_q(o.kind)}"]
-            lines += ([f"min_m = {_floats(o.low)}", f"max_m = {_floats(o.high)}"]
-                      if o.kind == "box" else
-                      [f"normal = {_floats(o.normal)}", f"offset_m = {o.offset!r}"])
+            head["clearance_m"] = self.obstacles.clearance
+        doc: dict = {"mission": head,
+                     "start": {"position_m": self.start_position,
+                               "euler_deg": np.degrees(self.start_euler)},
+                     "segment": [_segment_table(seg) for seg in self.segments]}
+        obstacles = [_obstacle_table(o) for o in self.obstacles.items if o is not SURFACE]
+        if obstacles:
+            doc["obstacle"] = obstacles
         if self.control_weights is not None:  # the [control] table, every field written
-            lines += ["", "[control]"] + [f"{name} = {float(getattr(self.control_weights, name))!r}"
-                                          for name in Weights.FIELDS]
-        return "\n".join(lines) + "\n"
+            doc["control"] = {name: getattr(self.control_weights, name)
+                              for name in Weights.FIELDS}
+        return doc
+
+
+def _segment_table(seg: Segment) -> dict:
+    table = {"name": seg.name, "twist": Commented(seg.twist, "m and rad, surge..yaw"),
+             "duration_s": seg.duration, "reparameterization": _profile_spec(seg.profile)}
+    if isinstance(seg.profile, PiecewiseProfile):
+        table["profile_breaks"] = seg.profile.breaks
+        table["profile_coefficients"] = seg.profile.coefficients
+    return table
+
+
+def _obstacle_table(o) -> dict:
+    shape = ({"min_m": o.low, "max_m": o.high} if o.kind == "box" else
+             {"normal": o.normal, "offset_m": o.offset})
+    return {"name": o.name, "kind": o.kind, **shape}
 
 
 def _control_weights(top: Reader) -> Weights | None:
@@ -133,14 +142,6 @@ def _profile_spec(prof: Profile | PiecewiseProfile) -> str:
     if isinstance(prof, PiecewiseProfile):
         return "piecewise"
     return prof.expression if prof.name == "custom" else prof.name
-
-
-def _q(text: str) -> str:
-    return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
-
-
-def _floats(values: Array) -> str:
-    return "[" + ", ".join(repr(float(v)) for v in values) + "]"
 
 
 def builtin_missions() -> list[str]:

@@ -323,3 +323,43 @@ def _name(table: Reader, key: str, default: object = ...) -> str:
 def _efficiency(t: Reader) -> float:
     """The thruster's ``efficiency`` (thrust delivered per newton commanded); 1.0 when absent."""
     return t.number("efficiency", "", default=1.0, rng=EFFICIENCY)
+
+
+def vehicle_document(vehicle: Vehicle) -> dict:
+    """The vehicle file's tables as plain data, every number at full precision, for
+    :func:`geoauv.tomlwrite.dumps` (read back by :meth:`Vehicle.load`: the same vehicle).
+
+    The metric is written as its diagonal (translational_kg, rotational_kg_m2) where it is
+    diagonal, else as the full 6x6 matrix.
+    """
+    g = np.asarray(vehicle.metric, dtype=float)
+    metric = ({"translational_kg": np.diag(g)[:3], "rotational_kg_m2": np.diag(g)[3:]}
+              if np.array_equal(g, np.diag(np.diag(g))) else {"matrix": g})
+    motors = {}
+    for t in vehicle.thrusters:
+        m = t.motor
+        motors.setdefault(m.name, {
+            "kind": m.kind, "max_thrust_N": m.max_thrust, "min_thrust_N": m.min_thrust,
+            "estimate": m.estimate, "estimate_source": m.estimate_source,
+            "thrust_curve_power": list(m.curve_power), "thrust_curve_N": list(m.curve_thrust)})
+    thrusters = []
+    for t in vehicle.thrusters:
+        table = {"name": t.name, "motor": t.motor.name, "port": t.port,
+                 "position_m": list(t.position), "direction": list(t.direction)}
+        if t.efficiency != 1.0:
+            table["efficiency"] = t.efficiency
+        thrusters.append(table)
+    return {
+        "vehicle": {"name": vehicle.name, "description": vehicle.description,
+                    "source": vehicle.source},
+        "mass": {"mass_kg": vehicle.mass, "weight_N": vehicle.weight,
+                 "buoyancy_N": vehicle.buoyancy,
+                 "center_of_gravity_m": list(vehicle.center_of_gravity),
+                 "center_of_buoyancy_m": list(vehicle.center_of_buoyancy),
+                 "dimensions_m": list(vehicle.dimensions)},
+        "metric": metric,
+        "drag": {"translational_kg_per_m": vehicle.drag[:3],
+                 "rotational_kg_m2": vehicle.drag[3:]},
+        "motor": motors,
+        "thruster": thrusters,
+    }

@@ -74,12 +74,10 @@ class SensorErrors:
                            accel_noise=self.accel_noise_counts,
                            pressure_noise_pa=self.pressure_noise_pa, rng=rng)
 
-    def toml(self) -> list[str]:
-        """The ``[sensors]`` table of a vehicle file, every number at full precision."""
-        return (["[sensors]"] + [f"{name} = {float(getattr(self, name))!r}"
-                                 for name in self.FIELDS]
-                + ["accel_bias_counts = [" + ", ".join(repr(float(v))
-                                                       for v in self.accel_bias_counts) + "]"])
+    def document(self) -> dict:
+        """The ``[sensors]`` table of a vehicle file as plain data (geoauv.tomlwrite)."""
+        return {**{name: float(getattr(self, name)) for name in self.FIELDS},
+                "accel_bias_counts": [float(v) for v in self.accel_bias_counts]}
 
 
 def sensor_errors(path: str | Path | None) -> SensorErrors:

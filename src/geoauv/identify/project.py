@@ -21,7 +21,8 @@ from geoauv.identify.components import Estimate, estimate, load_components
 from geoauv.identify.decay import DecayFit, ballasted, fit_decay, load_decay
 from geoauv.identify.tow import AxisResult, TowExperiment, analyse, load_tow, parse_drops
 from geoauv.tomlread import Reader, open_data_file
-from geoauv.vehicle import SIZE_M, Thruster, Vehicle, load_referenced
+from geoauv.tomlwrite import Commented, Table, dumps
+from geoauv.vehicle import SIZE_M, Thruster, Vehicle, load_referenced, vehicle_document
 
 AXIS_INDEX = {"surge": 0, "sway": 1, "heave": 2}
 
@@ -152,68 +153,49 @@ def _pm(value: float, sigma: float, unit: str, how: str) -> str:
 
 def vehicle_toml(result: Identified, drag_note: str | None = None) -> str:
     """The identified vehicle as a vehicle file, uncertainties as comments (``drag_note``
-    replaces the drag comments, e.g. for a synthetic truth)."""
+    replaces the drag comments, e.g. for a synthetic truth); every number at full precision."""
     v, est = result.vehicle, result.estimate
     sig, props = est.sigma, est.properties
-    m, d = np.diag(v.metric), v.drag
-    ms = est.metric_sigma
-    ds = result.drag_sigma
-    lines = [
-        "# Vehicle identified by `geoauv identify vehicle` from",
-        f"# {', '.join(result.sources.values())}.",
-        "# Frames: body axes b1 fore, b2 starboard, b3 keel; origin at the centre of gravity",
-        "# (component positions shifted by the CG found). Units SI. 1-sigma uncertainties in",
-        "# comments: Monte Carlo over the component sigmas; strip-theory model spread in",
-        "# quadrature for the metric; standard error over trials (tow) and least squares",
-        "# (decay) for drag.",
+    header = [
+        "Vehicle identified by `geoauv identify vehicle` from",
+        f"{', '.join(result.sources.values())}.",
+        "Frames: body axes b1 fore, b2 starboard, b3 keel; origin at the centre of gravity",
+        "(component positions shifted by the CG found). Units SI. 1-sigma uncertainties in",
+        "comments: Monte Carlo over the component sigmas; strip-theory model spread in",
+        "quadrature for the metric; standard error over trials (tow) and least squares",
+        "(decay) for drag.",
     ]
     if result.accepted:
-        lines += ["# ACCEPTED DESPITE FAILED CHECKS (--accept); do not trust these entries:"]
-        lines += [f"#   {c.subject}: {c.name}: {c.detail}" for c in result.accepted]
-    lines += [
-        "",
-        "[vehicle]",
-        f"name = {_q(v.name)}",
-        f"description = {_q(v.description)}",
-        f"source = {_q(v.source)}",
-        "",
-        "[mass]",
-        f"mass_kg = {v.mass:.6g}  # +- {sig['mass']:.2g} kg",
-        f"weight_N = {v.weight:.6g}  # +- {sig['weight']:.2g} N",
-        f"buoyancy_N = {v.buoyancy:.6g}  # +- {sig['buoyancy']:.2g} N; B - W = "
-        f"{v.net_buoyancy:.4g} N",
-        "center_of_gravity_m = [0.0, 0.0, 0.0]  # components' CG at "
-        f"{format_vector(props.center_of_gravity)} m +- "
-        f"{format_vector(sig['center_of_gravity'], 2)} m",
-        f"center_of_buoyancy_m = {format_vector(v.center_of_buoyancy)}  # +- "
-        + (f"{result.decay.sigma[result.decay.names.index('z_B')]:.2g} m in z (decay fit)"
-           if result.decay and "z_B" in result.decay.names
-           else f"{format_vector(sig['center_of_buoyancy'], 2)} m"),
-        f"dimensions_m = {format_vector(v.dimensions)}",
-        "",
-        "[metric]",
-        f"# rigid body + added mass by {est.added.method} (every entry m1..j3); "
-        "uncertainty: " + ", ".join(
-            f"{n} +- {s:.2g}" for n, s in zip(("m1", "m2", "m3", "j1", "j2", "j3"), ms,
-                                               strict=True)),
-        f"translational_kg = {format_vector(m[:3])}",
-        f"rotational_kg_m2 = {format_vector(m[3:])}",
-        "",
-        "[drag]",
-    ]
-    for k, label in enumerate(("D1", "D2", "D3", "D4", "D5", "D6")):
+        header += ["ACCEPTED DESPITE FAILED CHECKS (--accept); do not trust these entries:"]
+        header += [f"  {c.subject}: {c.name}: {c.detail}" for c in result.accepted]
+    doc = vehicle_document(v)
+    mass = doc["mass"]
+    cb_sigma = (f"{result.decay.sigma[result.decay.names.index('z_B')]:.2g} m in z (decay fit)"
+                if result.decay and "z_B" in result.decay.names
+                else f"{format_vector(sig['center_of_buoyancy'], 2)} m")
+    notes = {"mass_kg": f"+- {sig['mass']:.2g} kg", "weight_N": f"+- {sig['weight']:.2g} N",
+             "buoyancy_N": f"+- {sig['buoyancy']:.2g} N; B - W = {v.net_buoyancy:.4g} N",
+             "center_of_gravity_m": f"components' CG at {format_vector(props.center_of_gravity)}"
+             f" m +- {format_vector(sig['center_of_gravity'], 2)} m",
+             "center_of_buoyancy_m": f"+- {cb_sigma}"}
+    for key, note in notes.items():
+        mass[key] = Commented(mass[key], note)
+    names = ("m1", "m2", "m3", "j1", "j2", "j3")
+    doc["metric"] = Table(doc["metric"], comment=(
+        f"rigid body + added mass by {est.added.method} (every entry m1..j3); uncertainty: "
+        + ", ".join(f"{n} +- {s:.2g}" for n, s in zip(names, est.metric_sigma, strict=True))))
+    d, ds = v.drag, result.drag_sigma
+    drag_lines = []
+    for k in range(6):
         how = "falling-weight tow" if k < 3 else "free-decay fit"
         unit = "kg/m" if k < 3 else "kg m^2"
-        note = drag_note or _pm(d[k], ds[k], unit, how)
-        lines.append(f"# {label} = {d[k]:.6g} {note}")
-    lines += [f"translational_kg_per_m = {format_vector(d[:3])}",
-              f"rotational_kg_m2 = {format_vector(d[3:])}"]
-    lines += _thruster_lines(v.thrusters)
-    lines += _uncertainty_lines(result)
-    return "\n".join(lines) + "\n"
+        drag_lines.append(f"D{k + 1} = {d[k]:.6g} {drag_note or _pm(d[k], ds[k], unit, how)}")
+    doc["drag"] = Table(doc["drag"], comment="\n".join(drag_lines))
+    doc["uncertainty"] = _uncertainty_tables(result)
+    return dumps(doc, header="\n".join(header))
 
 
-def _uncertainty_lines(result: Identified) -> list[str]:
+def _uncertainty_tables(result: Identified) -> Table:
     """The 1-sigma values above, machine-readable: an [uncertainty] table that
     `geoauv robust --from-identified` samples (docs/robust.md). Positive quantities (metric,
     drag, weight, buoyancy) as log-normal with log10 sigma = sigma / (value ln 10), the same
@@ -235,34 +217,10 @@ def _uncertainty_lines(result: Identified) -> list[str]:
                           ("center_of_buoyancy", cb)):
         entries |= {f"{group}.{a}": (float(s), "absolute")
                     for a, s in zip("xyz", values, strict=True)}
-    lines = ["", "# 1-sigma of the values above, for geoauv robust --from-identified"]
-    for name, (value, scale) in entries.items():
-        if np.isfinite(value) and value > 0:
-            lines += ["", f'[uncertainty."{name}"]', 'distribution = "normal"',
-                      f"sigma = {float(value)!r}", f'scale = "{scale}"']
-    return lines
-
-
-def _thruster_lines(thrusters: tuple[Thruster, ...]) -> list[str]:
-    lines, motors = [], {}
-    for t in thrusters:
-        motors.setdefault(t.motor.name, t.motor)
-    for name, motor in motors.items():
-        lines += ["", f"[motor.{name}]", f"kind = {_q(motor.kind)}",
-                  f"max_thrust_N = {motor.max_thrust}", f"min_thrust_N = {motor.min_thrust}",
-                  f"estimate = {str(motor.estimate).lower()}",
-                  f"estimate_source = {_q(motor.estimate_source)}",
-                  f"thrust_curve_power = {format_vector(motor.curve_power)}",
-                  f"thrust_curve_N = {format_vector(motor.curve_thrust)}"]
-    for t in thrusters:
-        lines += ["", "[[thruster]]", f"name = {_q(t.name)}", f"motor = {_q(t.motor.name)}",
-                  f"port = {_q(t.port)}", f"position_m = {format_vector(t.position)}",
-                  f"direction = {format_vector(t.direction)}"]
-    return lines
-
-
-def _q(text: str) -> str:
-    return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    return Table({name: {"distribution": "normal", "sigma": value, "scale": scale}
+                  for name, (value, scale) in entries.items()
+                  if np.isfinite(value) and value > 0},
+                 comment="1-sigma of the values above, for geoauv robust --from-identified")
 
 
 def format_vector(values, digits: int = 6) -> str:

@@ -7,8 +7,7 @@ correlation of each sampled column with the final position error (scipy.stats.sp
 from __future__ import annotations
 
 import csv
-import json
-from dataclasses import asdict, fields
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
@@ -16,7 +15,8 @@ import numpy as np
 from geoauv.control.sensors import SensorErrors
 from geoauv.robust.flights import OUTCOMES
 from geoauv.robust.montecarlo import Job, Row
-from geoauv.vehicle import Thruster, Vehicle
+from geoauv.tomlwrite import dumps
+from geoauv.vehicle import Vehicle, vehicle_document
 
 PERCENTILES = (50, 95, 99)
 
@@ -82,42 +82,12 @@ def summary(job: Job, rows: list[Row], columns: list[str], worst_file: str,
 
 
 def vehicle_toml(vehicle: Vehicle, comment: str, sensors: SensorErrors | None = None) -> str:
-    """A vehicle file of ``vehicle`` with every number at full precision (repr), and the
+    """A vehicle file of ``vehicle`` with every number at full precision, and the
     ``[sensors]`` table of its sensors' errors when given."""
-    def vec(values) -> str:
-        return "[" + ", ".join(repr(float(v)) for v in values) + "]"
-
-    lines = [f"# {line}" for line in comment.splitlines()] + [
-        "", "[vehicle]", f"name = {json.dumps(vehicle.name)}",
-        f"description = {json.dumps(vehicle.description)}",
-        f"source = {json.dumps(vehicle.source)}", "", "[mass]",
-        f"mass_kg = {float(vehicle.mass)!r}", f"weight_N = {float(vehicle.weight)!r}",
-        f"buoyancy_N = {float(vehicle.buoyancy)!r}",
-        f"center_of_gravity_m = {vec(vehicle.center_of_gravity)}",
-        f"center_of_buoyancy_m = {vec(vehicle.center_of_buoyancy)}",
-        f"dimensions_m = {vec(vehicle.dimensions)}", "", "[metric]",
-        "matrix = [" + ", ".join(vec(r) for r in vehicle.metric) + "]", "", "[drag]",
-        f"translational_kg_per_m = {vec(vehicle.drag[:3])}",
-        f"rotational_kg_m2 = {vec(vehicle.drag[3:])}"]
-    motors = {t.motor.name: t.motor for t in vehicle.thrusters}
-    for name, m in motors.items():
-        lines += ["", f"[motor.{name}]", f"kind = {json.dumps(m.kind)}",
-                  f"max_thrust_N = {float(m.max_thrust)!r}",
-                  f"min_thrust_N = {float(m.min_thrust)!r}",
-                  f"estimate = {str(m.estimate).lower()}",
-                  f"estimate_source = {json.dumps(m.estimate_source)}",
-                  f"thrust_curve_power = {vec(m.curve_power)}",
-                  f"thrust_curve_N = {vec(m.curve_thrust)}"]
-    extra = [f.name for f in fields(Thruster)
-             if f.name not in ("name", "motor", "port", "position", "direction")]
-    for t in vehicle.thrusters:
-        lines += ["", "[[thruster]]", f"name = {json.dumps(t.name)}",
-                  f"motor = {json.dumps(t.motor.name)}", f"port = {json.dumps(t.port)}",
-                  f"position_m = {vec(t.position)}", f"direction = {vec(t.direction)}"]
-        lines += [f"{name} = {float(getattr(t, name))!r}" for name in extra]
+    doc = vehicle_document(vehicle)
     if sensors is not None:
-        lines += ["", *sensors.toml()]
-    return "\n".join(lines) + "\n"
+        doc["sensors"] = sensors.document()
+    return dumps(doc, header=comment)
 
 
 def figures(folder: Path, rows: list[Row], paths: list, plan_pose: np.ndarray,
