@@ -3,6 +3,7 @@ scenario (symbolic against numeric), thruster failures, and the CLI."""
 
 import itertools
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -168,11 +169,39 @@ def test_cli_errors(args, message):
     assert proc.returncode == 2 and message in proc.stderr and proc.stderr.count("\n") == 1
 
 
+def _canonical(markdown: str) -> list[tuple]:
+    """The catalogue's content without its order: per row the scenario and the set of
+    families in each cell, numbers to 4 significant digits (the last digits of an eigen-
+    decomposition differ between BLAS builds)."""
+    def family(text: str) -> str:
+        return re.sub(r"\d+\.\d+(e-?\d+)?", lambda m: f"{float(m.group()):.4g}", text)
+
+    rows = []
+    for line in markdown.splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if len(cells) == 5 and cells[0].isdigit():
+            rows.append((cells[1], cells[2], *(tuple(sorted(family(f) for f in c.split("<br>")))
+                                               for c in cells[3:])))
+    return rows
+
+
 def test_catalogue_in_docs_is_current():
     doc = Path(__file__).parents[1] / "docs" / "dvf-catalogue.md"
     proc = run_cli("dvf", "--catalogue")
     assert proc.returncode == 0
-    assert doc.read_text().strip() == proc.stdout.strip(), "regenerate: geoauv dvf --catalogue"
+    made, shipped = _canonical(proc.stdout), _canonical(doc.read_text())
+    assert len(made) == 63
+    assert made == shipped, "regenerate: geoauv dvf --catalogue > docs/dvf-catalogue.md"
+
+
+def test_families_are_listed_in_content_order():
+    """families() sorts by family_key (kind, dimension, equations), not by solver order."""
+    from geoauv.decoupling import family_key
+
+    for actuated in [(2, 3, 5, 6), (1, 2, 3), (3, 4, 5, 6)]:
+        found = families(pure_inputs(actuated, GENERIC, np.zeros(6)))
+        assert [family_key(f) for f in found] == sorted(family_key(f) for f in found)
+        assert len(found) >= 2
 
 
 def test_cli_all_thrusters_failed_is_one_line():

@@ -477,7 +477,14 @@ def families(inputs: Inputs) -> list[Family]:
                   and not (is_subfamily(o, fam) and m > k)]
         if not bigger:
             kept.append(fam)
-    return kept
+    return sorted(kept, key=family_key)
+
+
+def family_key(family: Family) -> tuple:
+    """The order families are listed in: kind, then dimension (largest first), then the text
+    of their equations; computed from the family itself, never from the order an eigen- or
+    root solver found them in (which differs between machines and BLAS builds)."""
+    return (family.kind, -family.span_dimension, tuple(equations(family)))
 
 
 def format_linear(row: ArrayLike, digits: int = 6) -> str:
@@ -508,9 +515,8 @@ def format_quadric(form: ArrayLike, digits: int = 6) -> str:
     return text + " = 0"
 
 
-def describe(family: Family, rng: np.random.Generator | None = None) -> dict:
-    """A family as plain data: kind, dimensions, equations in c, basis, one member."""
-    rng = rng or np.random.default_rng(0)
+def equations(family: Family) -> list[str]:
+    """The family's defining equations in the c_i of V = sum c_i X_i, as text."""
     rows = family.linear_equations()
     unit = [r for r in rows if np.count_nonzero(r) == 1]
     eqs = [" = ".join(f"c{int(np.flatnonzero(r)[0]) + 1}" for r in unit) + " = 0"] if unit else []
@@ -518,11 +524,17 @@ def describe(family: Family, rng: np.random.Generator | None = None) -> dict:
     eqs += [format_quadric(family.quadric_in_x(k)) for k in range(len(family.quadrics))]
     eqs += [" + ".join(f"{a[i]:.6g}*|c{i + 1}|*c{i + 1}" for i in range(6) if abs(a[i]) > 1e-12)
             + " = 0" for a in family.drag_conditions]
+    return eqs
+
+
+def describe(family: Family, rng: np.random.Generator | None = None) -> dict:
+    """A family as plain data: kind, dimensions, equations in c, basis, one member."""
+    rng = rng or np.random.default_rng(0)
     return {
         "kind": family.kind,
         "dimension": family.dimension if not family.drag_conditions else None,
         "span_dimension": family.span_dimension,
-        "equations": eqs,
+        "equations": equations(family),
         "basis": family.span.T.round(12).tolist(),
         "example": family.sample(rng).round(12).tolist(),
     }
