@@ -6,7 +6,15 @@ rigid body on SE(3) (``vehicle``, ``se3``, ``dynamics``, ``simulate``) and the g
 """
 
 from geoauv.errors import GeoauvError
-from geoauv.vehicle import Vehicle
 
 __all__ = ["GeoauvError", "Vehicle"]
 __version__ = "0.1.0"
+
+
+def __getattr__(name: str):
+    """``geoauv.Vehicle`` on first use, so that ``geoauv --help`` does not import numpy."""
+    if name == "Vehicle":
+        from geoauv.vehicle import Vehicle
+
+        return Vehicle
+    raise AttributeError(f"module 'geoauv' has no attribute {name!r}")

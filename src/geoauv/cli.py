@@ -33,6 +33,9 @@ def build_parser() -> argparse.ArgumentParser:
         description="Geometric motion planning and simulation for under-actuated underwater "
         "vehicles (Andonian, Geometric Path Planning for a Lego AUV).",
     )
+    from geoauv import __version__
+
+    parser.add_argument("--version", action="version", version=f"geoauv {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser,
                                 metavar="COMMAND")
     for module in (vehicle_cmd, simulate_cmd, connection_cmd, dvf_cmd, mission_cmd, plan_cmd,

@@ -20,10 +20,10 @@ import sympy as sp
 
 from geoauv.connection import METRIC_SYMBOLS, symbolic_christoffel
 from geoauv.decoupling import Family, is_subfamily
+from geoauv.options import MOTION_NAMES
 
 C = sp.symbols("c1:7")
 H = sp.symbols("h1:7")
-MOTION_NAMES = ("surge", "sway", "heave", "roll", "pitch", "yaw")
 
 
 @dataclass(frozen=True)

@@ -61,6 +61,7 @@ from geoauv.obstacles import (
     first_collision,
     pose_collision,
 )
+from geoauv.options import PROFILE_CHOICES  # noqa: F401 (re-exported: the choices)
 from geoauv.topp import time_optimal
 from geoauv.vehicle import Vehicle
 
@@ -68,7 +69,6 @@ Array = NDArray[np.float64]
 EPS_POSITION = 1e-9  # m: displacements below this are not flown
 EPS_ANGLE = 1e-9  # rad
 DURATION_PAD = 1.0 + 1e-6  # on the exact shortest durations: round-off at the binding limit
-PROFILE_CHOICES = ("time-optimal", "quintic", "cubic")
 TRANSLATIONS = ("turn-surge-heave", "heave-turn-surge", "line", "aim", "back-surge-heave",
                 "back-line")
 

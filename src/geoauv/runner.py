@@ -26,6 +26,7 @@ from geoauv.feasibility import MotionReport, check_plan, shortest_duration
 from geoauv.mission import Mission, check_decoupling, load_mission
 from geoauv.motion import Plan
 from geoauv.obstacles import first_collision
+from geoauv.options import DEFAULT_RTOL  # noqa: F401 (re-exported: the choices)
 from geoauv.output import OutputFolder
 from geoauv.ranges import Range
 from geoauv.simulate import (
@@ -42,7 +43,6 @@ from geoauv.simulate import (
 from geoauv.vehicle import Vehicle
 
 Array = NDArray[np.float64]
-DEFAULT_RTOL = 1e-12  # open-loop flights amplify integration error (docs/missions.md)
 
 
 @dataclass(frozen=True)

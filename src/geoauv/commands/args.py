@@ -41,6 +41,20 @@ def add_vehicle_argument(parser: argparse.ArgumentParser) -> None:
                         help="shipped vehicle name or vehicle TOML file (default: lauv)")
 
 
+def add_out_argument(parser: argparse.ArgumentParser, default: str) -> None:
+    """--out DIR, optional: ``default`` (e.g. runs/<mission name>) is used and printed."""
+    parser.add_argument("--out", metavar="DIR",
+                        help=f"output folder (default {default}; the folder is printed)")
+
+
+def default_out(name: str, prefix: str = "") -> str:
+    """runs/<prefix><name>: the default output folder of a run of ``name`` (a mission name,
+    or a file's stem)."""
+    from pathlib import Path
+
+    return str(Path("runs") / f"{prefix}{Path(name).stem or 'run'}")
+
+
 def vehicle_ref(text: str) -> str:
     """An argparse ``type``: a shipped vehicle name or an existing vehicle file (returned as
     typed), so that ``--truth nope`` is refused naming the option."""

@@ -3,20 +3,16 @@
 from __future__ import annotations
 
 import argparse
+from typing import TYPE_CHECKING
 
 import numpy as np
-import sympy as sp
 
 from geoauv.commands.args import add_vehicle_argument, emit_json
-from geoauv.connection import (
-    METRIC_SYMBOLS,
-    christoffel,
-    input_basis_table,
-    symbolic_christoffel,
-    symbolic_modified_table,
-)
 from geoauv.errors import InputError
 from geoauv.vehicle import Vehicle
+
+if TYPE_CHECKING:  # sympy (1-2 s to import) is imported by the commands that use it
+    import sympy as sp
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -43,6 +39,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def numeric_table(vehicle: Vehicle, basis: str, drag: bool) -> np.ndarray:
+    from geoauv.connection import christoffel, input_basis_table
+
     """[i, j, :] = coefficients in X1..X6 of nabla~ of the chosen basis fields."""
     gamma = christoffel(vehicle.metric) if basis == "standard" else input_basis_table(
         vehicle.metric)
@@ -61,6 +59,10 @@ def symbolic_entries(basis: str, drag: bool) -> list[list[sp.Matrix]]:
     In the input basis I_i = X_i / G_ii every entry, drag included, is the standard one
     divided by G_ii G_jj (the connection is bilinear over constants).
     """
+    import sympy as sp
+
+    from geoauv.connection import METRIC_SYMBOLS, symbolic_christoffel, symbolic_modified_table
+
     table = symbolic_modified_table() if drag else symbolic_christoffel()
     if basis == "input":
         g = METRIC_SYMBOLS
@@ -70,6 +72,8 @@ def symbolic_entries(basis: str, drag: bool) -> list[list[sp.Matrix]]:
 
 
 def _formula(vec: sp.Matrix) -> str:
+    import sympy as sp
+
     terms = [f"({sp.factor(v)}) X{k + 1}" for k, v in enumerate(vec) if v != 0]
     return " + ".join(terms) if terms else "0"
 

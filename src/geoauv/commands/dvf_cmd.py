@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -13,11 +14,13 @@ from geoauv.commands.args import (
     parse_floats,
     parse_indices,
 )
-from geoauv.decoupling import Inputs, check_field, describe, families, pure_inputs, thruster_inputs
-from geoauv.decoupling_symbolic import MOTION_NAMES, H, catalogue, symbolic_families
 from geoauv.errors import attributed
+from geoauv.options import MOTION_NAMES
 from geoauv.ranges import Range
 from geoauv.vehicle import Vehicle
+
+if TYPE_CHECKING:  # the decoupling modules (scipy, sympy) are imported by the runs
+    from geoauv.decoupling import Inputs
 
 
 def _common() -> argparse.ArgumentParser:
@@ -68,6 +71,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def scenario(args: argparse.Namespace, vehicle: Vehicle) -> Inputs:
     """The input distribution the arguments name (default: the LAUV's pure inputs)."""
+    from geoauv.decoupling import pure_inputs, thruster_inputs
+
     if args.thrusters:
         return thruster_inputs(vehicle)
     if args.failed_thrusters is not None:
@@ -82,6 +87,8 @@ def scenario(args: argparse.Namespace, vehicle: Vehicle) -> Inputs:
 
 
 def _symbolic(inputs: Inputs, vehicle: Vehicle) -> list[dict] | None:
+    from geoauv.decoupling_symbolic import H, symbolic_families
+
     if inputs.pure is None or not vehicle.is_diagonal:
         return None
     return [{"kind": f.kind, "dimension": f.dimension, "equations": f.equations(),
@@ -91,6 +98,8 @@ def _symbolic(inputs: Inputs, vehicle: Vehicle) -> list[dict] | None:
 def run_families(args: argparse.Namespace) -> int:
     if args.catalogue:
         return run_catalogue(args)
+    from geoauv.decoupling import describe, families
+
     vehicle = Vehicle.load(args.vehicle)
     inputs = scenario(args, vehicle)
     numeric = [describe(f) for f in families(inputs)]
@@ -117,6 +126,8 @@ def run_families(args: argparse.Namespace) -> int:
 
 
 def run_check(args: argparse.Namespace) -> int:
+    from geoauv.decoupling import check_field
+
     vehicle = Vehicle.load(args.vehicle)
     inputs = scenario(args, vehicle)
     xi = parse_floats(args.xi, 6, "--xi", Range("m and rad", -1e4, 1e4))
@@ -134,6 +145,9 @@ def run_check(args: argparse.Namespace) -> int:
 
 def catalogue_rows(vehicle: Vehicle) -> list[dict]:
     """One row per non-empty subset of the six pure motions (symbolic and for the vehicle)."""
+    from geoauv.decoupling import describe, families, pure_inputs
+    from geoauv.decoupling_symbolic import H, catalogue
+
     rows = []
     for actuated, fams in catalogue():
         numeric = families(pure_inputs(actuated, vehicle.metric, vehicle.drag))

@@ -4,16 +4,25 @@ the controller and its feedback (docs/control.md)."""
 from __future__ import annotations
 
 import argparse
+from typing import TYPE_CHECKING
 
 from geoauv.commands.args import number, parse_floats, vehicle_ref
-from geoauv.control.disturbance import DEFAULT_GAIN
-from geoauv.control.flight import CONTROLS, FEEDBACKS, FlightSettings
-from geoauv.control.lqr import Weights
-from geoauv.control.sensors import IMUS, sensor_errors
 from geoauv.errors import InputError, attributed
+from geoauv.options import (
+    CONTROLS,
+    DEFAULT_CONTROL,
+    DEFAULT_DISTURBANCE_GAIN,
+    DEFAULT_LQR_SCALES,
+    FEEDBACKS,
+    IMUS,
+)
 from geoauv.ranges import Range
-from geoauv.runner import Flight, fly, fly_at_rate
-from geoauv.vehicle import Vehicle
+
+if TYPE_CHECKING:  # the flight modules are imported when a flight is flown, not for --help
+    from geoauv.control.flight import FlightSettings
+    from geoauv.control.lqr import Weights
+    from geoauv.runner import Flight
+    from geoauv.vehicle import Vehicle
 
 RATE_HZ = Range("Hz, 0 = the continuous proof", 0.0, 1000.0)
 LATENCY_S = Range("s", 0.0, 10.0)
@@ -33,7 +42,7 @@ def add_flight_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--rate", type=number(RATE_HZ), default=20.0, metavar="HZ",
                    help="command rate, zero-order hold (default 20; 0: the continuous proof "
                    "that plan and model agree, open loop only)")
-    g.add_argument("--control", choices=CONTROLS, default="lqr",
+    g.add_argument("--control", choices=CONTROLS, default=DEFAULT_CONTROL,
                    help="open: the plan's feedforward alone; lqr: time-varying LQR along the "
                    "plan; pd: geometric PD on attitude, depth and surge (default lqr)")
     g.add_argument("--feedback", choices=FEEDBACKS, default="truth",
@@ -59,13 +68,13 @@ def add_flight_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--lqr-scales", metavar="POS_M,ATT_DEG,VEL_M_S,RATE_DEG_S,THRUST_N,TERMINAL",
                    help="LQR weights as Bryson scales (tolerated error per axis; default from "
                    "the mission file's [control] table, else "
-                   + ",".join(f"{getattr(Weights(), f):g}" for f in Weights.FIELDS) + ")")
+                   + ",".join(f"{v:g}" for v in DEFAULT_LQR_SCALES) + ")")
     g.add_argument("--disturbance-gain", type=number(DISTURBANCE_GAIN), default=None,
                    metavar="BETA",
                    help="LQR's disturbance observer: each step the estimate of the "
                    "acceleration the model lacks moves this share toward what the last step "
                    "showed, and the force that cancels it is added (0: off; default "
-                   f"{DEFAULT_GAIN:g}; docs/control.md)")
+                   f"{DEFAULT_DISTURBANCE_GAIN:g}; docs/control.md)")
     g.add_argument("--compare-open", action="store_true",
                    help="also fly the feedforward alone and draw it beside the flight")
     g.add_argument("--seed", type=number(SEED), default=0, help="noise seed (default 0)")
@@ -74,6 +83,10 @@ def add_flight_arguments(parser: argparse.ArgumentParser) -> None:
 def flight_settings(args: argparse.Namespace, weights: Weights | None = None) -> FlightSettings:
     """FlightSettings from the options; ``weights`` (e.g. a mission file's) unless
     --lqr-scales is given."""
+    from geoauv.control.flight import FlightSettings
+    from geoauv.control.lqr import Weights
+    from geoauv.control.sensors import sensor_errors
+
     tolerance = parse_floats(args.tolerance, 2, "--tolerance", TOLERANCE)
     if args.lqr_scales:
         with attributed(f"--lqr-scales {args.lqr_scales}"):
@@ -85,7 +98,8 @@ def flight_settings(args: argparse.Namespace, weights: Weights | None = None) ->
                           tolerance=tuple(tolerance), weights=weights or Weights(),
                           seed=args.seed, noise=tuple(noise), imu=args.imu,
                           jitter_s=args.jitter, sensors=sensor_errors(args.truth),
-                          disturbance_gain=DEFAULT_GAIN if args.disturbance_gain is None
+                          disturbance_gain=DEFAULT_DISTURBANCE_GAIN
+                          if args.disturbance_gain is None
                           else args.disturbance_gain)
 
 
@@ -114,6 +128,8 @@ def truth_vehicle(ref: str | None, failed: tuple[int, ...]) -> Vehicle | None:
     """The --truth vehicle with the plan's failed thrusters removed (None without --truth)."""
     if not ref:
         return None
+    from geoauv.vehicle import Vehicle
+
     truth = Vehicle.load(ref)
     return truth.without_thrusters(failed) if failed else truth
 
@@ -121,6 +137,8 @@ def truth_vehicle(ref: str | None, failed: tuple[int, ...]) -> Vehicle | None:
 def fly_from_args(args: argparse.Namespace, planned, failed: tuple[int, ...],
                   weights=None) -> tuple[Flight, Flight | None]:
     """The flight the options ask for, and the open-loop one with --compare-open."""
+    from geoauv.runner import fly, fly_at_rate
+
     truth = truth_vehicle(args.truth, failed)
     if args.rate == 0:
         return fly(planned, rtol=args.rtol, sample_rate=args.sample_rate, truth=truth), None

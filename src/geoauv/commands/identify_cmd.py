@@ -6,24 +6,19 @@ import argparse
 import sys
 from dataclasses import replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from geoauv.commands.args import emit_json, number, vehicle_ref
 from geoauv.errors import GeoauvError, InputError, attributed
 from geoauv.identify.checks import PASS, failures, verdict
-from geoauv.identify.components import estimate, load_components
-from geoauv.identify.decay import DecayExperiment, ballasted, fit_decay, load_decay
-from geoauv.identify.project import (
-    format_vector,
-    identify_project,
-    vehicle_toml,
-    with_axis_inertia,
-)
-from geoauv.identify.tow import analyse, load_tow, parse_drops
 from geoauv.output import OutputFile, OutputFolder
 from geoauv.ranges import Range
 from geoauv.vehicle import Vehicle
+
+if TYPE_CHECKING:  # the identification modules (scipy) are imported by the runs
+    from geoauv.identify.decay import DecayExperiment
 
 METRIC_NAMES = ("m1", "m2", "m3", "j1", "j2", "j3")
 DOCS = "Experiments, file formats and assumptions: docs/identification.md."
@@ -143,6 +138,10 @@ def _print_checks(checks) -> None:
 
 
 def run_tow(args: argparse.Namespace) -> int:
+    from geoauv.identify.decay import ballasted
+    from geoauv.identify.project import with_axis_inertia
+    from geoauv.identify.tow import analyse, load_tow, parse_drops
+
     plot = OutputFile(args.plot, "--plot") if args.plot else None  # checked before the work
     exp = load_tow(args.file)
     if args.model:
@@ -192,6 +191,8 @@ def run_tow(args: argparse.Namespace) -> int:
 
 def _decay_experiment(args: argparse.Namespace) -> DecayExperiment:
     """The decay file, or the records cut from --from-log with its or --vehicle's model."""
+    from geoauv.identify.decay import DecayExperiment, load_decay
+
     if not args.from_log:
         if args.window or args.vehicle:
             raise InputError("--window and --vehicle need --from-log SESSION.mcap")
@@ -214,6 +215,8 @@ def _decay_experiment(args: argparse.Namespace) -> DecayExperiment:
 
 
 def run_decay(args: argparse.Namespace) -> int:
+    from geoauv.identify.decay import fit_decay
+
     plot = OutputFile(args.plot, "--plot") if args.plot else None  # checked before the work
     exp = _decay_experiment(args)
     fit = fit_decay(exp)
@@ -249,6 +252,9 @@ def _decay_unit(name: str) -> str:
 
 
 def run_added_mass(args: argparse.Namespace) -> int:
+    from geoauv.identify.components import estimate, load_components
+    from geoauv.identify.project import format_vector
+
     parts, fluid = load_components(args.file)
     other = Vehicle.load(args.compare) if args.compare else None  # checked before the work
     if args.mesh and args.method != "panel":
@@ -317,6 +323,8 @@ def run_added_mass(args: argparse.Namespace) -> int:
 
 
 def run_vehicle(args: argparse.Namespace) -> int:
+    from geoauv.identify.project import format_vector, identify_project, vehicle_toml
+
     target = Path(args.out)
     if target.is_dir():
         raise InputError(f"--out {args.out}: is a folder: expected a vehicle file name")

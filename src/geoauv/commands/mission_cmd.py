@@ -7,18 +7,23 @@ import time
 
 import numpy as np
 
-from geoauv.commands.args import emit_json, number, parse_floats, vehicle_ref
+from geoauv.commands.args import (
+    add_out_argument,
+    default_out,
+    emit_json,
+    number,
+    parse_floats,
+    vehicle_ref,
+)
 from geoauv.commands.flight_args import (
     add_flight_arguments,
     check_continuous,
     fly_from_args,
     print_flight,
 )
-from geoauv.feasibility import margin_left, shortest_duration
-from geoauv.mission import builtin_missions, load_mission
+from geoauv.options import DEFAULT_RTOL
 from geoauv.output import OutputFolder
 from geoauv.ranges import RTOL, SAMPLE_RATE_HZ
-from geoauv.runner import DEFAULT_RTOL, plan_mission_ref, summary, write_outputs
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -26,8 +31,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                        description="Missions: a start pose and concatenated kinematic motions "
                        "(decoupling fields flown rest to rest). Format: docs/missions.md.")
     msub = p.add_subparsers(dest="mission_command", required=True, metavar="ACTION")
-    lst = msub.add_parser("list", help="list the built-in missions",
-                          description="List the built-in missions (the thesis's three).")
+    lst = msub.add_parser("list", help="list the built-in missions and where their files are",
+                          description="List the built-in missions (the thesis's three): "
+                          "segments, duration, description and the file each is read from.")
+    lst.add_argument("--json", action="store_true", help="print JSON")
     lst.set_defaults(run=run_list)
     check = msub.add_parser(
         "check", help="validate a mission and check it can be flown, without simulating",
@@ -56,7 +63,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         epilog="example: geoauv mission run mission3 --truth lauv-as-built --compare-open "
         "--out runs/mission3")
     run.add_argument("mission", metavar="NAME|FILE", help="built-in mission or mission file")
-    run.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    add_out_argument(run, "runs/<mission name>")
+    run.add_argument("--json", action="store_true",
+                     help="print the summary (summary.json's content) as JSON on stdout")
     add_vehicle_override(run)
     run.add_argument("--rtol", type=number(RTOL), default=DEFAULT_RTOL,
                      help=f"integrator relative tolerance (default {DEFAULT_RTOL:g}; "
@@ -79,15 +88,28 @@ def add_vehicle_override(parser: argparse.ArgumentParser) -> None:
 
 
 def run_list(args: argparse.Namespace) -> int:
+    from geoauv.mission import builtin_missions, load_mission
+
+    rows = []
     for name in builtin_missions():
         mission = load_mission(name)
-        duration = sum(s.duration for s in mission.segments)
-        print(f"{name:<10} {len(mission.segments)} segment(s), {duration:g} s: "
-              f"{mission.description}")
+        rows.append({"name": name, "segments": len(mission.segments),
+                     "duration_s": sum(s.duration for s in mission.segments),
+                     "description": mission.description, "vehicle": mission.vehicle,
+                     "file": mission.path})
+    if args.json:
+        emit_json({"missions": rows})
+        return 0
+    for r in rows:
+        print(f"{r['name']:<10} {r['segments']} segment(s), {r['duration_s']:g} s: "
+              f"{r['description']}\n{'':<10} {r['file']}")
     return 0
 
 
 def run_check(args: argparse.Namespace) -> int:
+    from geoauv.feasibility import margin_left, shortest_duration
+    from geoauv.runner import plan_mission_ref
+
     planned = plan_mission_ref(args.mission, args.vehicle)
     rows = []
     margins = margin_left(planned.vehicle, planned.plan)
@@ -107,8 +129,9 @@ def run_check(args: argparse.Namespace) -> int:
     obstacles = planned.mission.obstacles
     print(f"{planned.mission.name} on {planned.vehicle.name}: feasible "
           f"(every field decoupling, realizable, within the thrust limits; clear of "
-          f"{', '.join(o.name for o in obstacles.items) or 'no obstacles'} by "
-          f"{obstacles.clearance:g} m)")
+          f"{', '.join(o.name for o in obstacles.items) or 'no obstacles'}"
+          + (f" (required clearance {obstacles.clearance:g} m)" if obstacles.clearance else "")
+          + ")")
     for r in rows:
         print(f"  {r['segment']}. {r['name']:<24} {r['duration_s']:7.2f} s  peak thrust "
               f"{r['peak_thrust_N']:.3f} N  margin left {100 * r['thrust_margin_left']:.1f} % "
@@ -117,6 +140,9 @@ def run_check(args: argparse.Namespace) -> int:
 
 
 def run_run(args: argparse.Namespace) -> int:
+    from geoauv.runner import plan_mission_ref, summary, write_outputs
+
+    args.out = args.out or default_out(args.mission)
     OutputFolder(args.out)  # a bad --out is refused before the work
     check_continuous(args)
     clock = time.perf_counter()
@@ -127,6 +153,10 @@ def run_run(args: argparse.Namespace) -> int:
     flown_at = time.perf_counter()
     written = write_outputs(flight, args.out, figures=not args.no_figures, compare=compare)
     info = summary(flight, tuple(parse_floats(args.tolerance, 2, "--tolerance")))
+    if args.json:
+        emit_json(info | {"planning_s": planned_at - clock, "flight_s": flown_at - planned_at,
+                          "folder": str(args.out), "written": [str(p) for p in written]})
+        return 0
     low = min(lo for lo, _ in info["thrust_limits_N"])
     high = max(hi for _, hi in info["thrust_limits_N"])
     print(f"{info['mission']} on {info['vehicle']}: feasible, {info['duration_s']:g} s, "

@@ -6,10 +6,18 @@ import argparse
 import json
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from geoauv.commands.args import add_vehicle_argument, number, parse_indices, parse_pose
+from geoauv.commands.args import (
+    add_out_argument,
+    add_vehicle_argument,
+    emit_json,
+    number,
+    parse_indices,
+    parse_pose,
+)
 from geoauv.commands.flight_args import (
     add_flight_arguments,
     check_continuous,
@@ -17,14 +25,15 @@ from geoauv.commands.flight_args import (
     print_flight,
 )
 from geoauv.errors import attributed
-from geoauv.mission import load_mission
-from geoauv.obstacles import SURFACE_ONLY, load_obstacles
+from geoauv.options import DEFAULT_RTOL, PROFILE_CHOICES
 from geoauv.output import OutputFolder
-from geoauv.planner import PROFILE_CHOICES, PlannedRoute, plan_route
 from geoauv.ranges import DURATION_S, RTOL, SAMPLE_RATE_HZ, Range
-from geoauv.runner import DEFAULT_RTOL, plan_mission, summary, write_files
-from geoauv.simulate import write_table
-from geoauv.vehicle import Vehicle
+
+if TYPE_CHECKING:  # imported when a plan is made, not for --help
+    from geoauv.planner import PlannedRoute
+    from geoauv.vehicle import Vehicle
+
+DEFAULT_OUT = "runs/plan"
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -73,7 +82,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help=f"integrator relative tolerance of the simulation (default "
                    f"{DEFAULT_RTOL:g}; long open-loop routes may need less)")
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
-    p.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    add_out_argument(p, DEFAULT_OUT)
+    p.add_argument("--json", action="store_true",
+                   help="print the plan and the flight's summary as JSON on stdout")
     p.add_argument("--sample-rate", type=number(SAMPLE_RATE_HZ), default=10.0,
                    help="output samples per second of the continuous proof, --rate 0 "
                    "(default 10)")
@@ -91,6 +102,13 @@ def _vehicle_ref(spec: str) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    from geoauv.mission import load_mission
+    from geoauv.obstacles import SURFACE_ONLY, load_obstacles
+    from geoauv.planner import plan_route
+    from geoauv.runner import plan_mission, summary, write_files
+    from geoauv.vehicle import Vehicle
+
+    args.out = args.out or DEFAULT_OUT
     output = OutputFolder(args.out)  # checked now, written only when the run succeeded
     vehicle = Vehicle.load(args.vehicle)
     start = parse_pose(args.start, "--from")
@@ -123,6 +141,13 @@ def run(args: argparse.Namespace) -> int:
         write_files(flight, stage, figures=not args.no_figures, compare=compare, extra=extra)
     folder, plan_file = output.target, output.target / "plan.toml"
     info = summary(flight)
+    if args.json:
+        emit_json({"plan": extra | {"file": str(plan_file), "candidates": routed.candidates,
+                                    "total_s": routed.total,
+                                    "segments": [{"name": s.name, "duration_s": s.duration}
+                                                 for s in routed.mission.segments]},
+                   "flight": info, "folder": str(folder)})
+        return 0
     lost = f", without thrusters {','.join(map(str, failed))}" if failed else ""
     print(f"planned {len(routed.mission.segments)} motion(s) for {vehicle.name}{lost} "
           f"({args.objective}, {routed.profile}, thrust margin {routed.margin:g}) in "
@@ -138,7 +163,7 @@ def run(args: argparse.Namespace) -> int:
           + (f"; reached the surface at t = {info['end_time_s']:.2f} s and stopped there"
              if flight.surfaced else ""))
     print_flight(info, compare)
-    print(f"  wrote {plan_file} (run it again with: geoauv mission run {plan_file} --out DIR) "
+    print(f"  wrote {plan_file} (run it again with: geoauv mission run {plan_file}) "
           f"and the mission outputs in {folder}/")
     return 0
 
@@ -147,6 +172,7 @@ def _collocation(routed: PlannedRoute, vehicle: Vehicle, args: argparse.Namespac
                  output: OutputFolder) -> int:
     """--method collocation: solve, write optimum.csv and summary.json, print the comparison."""
     from geoauv.collocation import optimum
+    from geoauv.simulate import write_table
 
     began = time.perf_counter()
     best = optimum(vehicle, routed.mission.plan(), routed.margin)

@@ -4,14 +4,19 @@ from __future__ import annotations
 
 import argparse
 
-from geoauv.commands.args import emit_json, number, parse_floats, vehicle_ref
+from geoauv.commands.args import (
+    add_out_argument,
+    default_out,
+    emit_json,
+    number,
+    parse_floats,
+    vehicle_ref,
+)
 from geoauv.commands.flight_args import LATENCY_S, NOISE, TOLERANCE
-from geoauv.control.flight import CONTROLS, FEEDBACKS
 from geoauv.errors import InputError
+from geoauv.options import CONTROLS, DEFAULT_CONTROL, FEEDBACKS
 from geoauv.output import OutputFolder
 from geoauv.ranges import Range
-from geoauv.robust import FlightOptions, Job, run_robust
-from geoauv.robust.uncertainty import Uncertainty, load_uncertainty, uncertainty_of_vehicle
 
 SAMPLES = Range("flights", 1.0, 1e6, whole=True)
 RATE_HZ = Range("Hz", 0.0, 1000.0, open_low=True)
@@ -28,8 +33,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         "drags, weight and buoyancy, centres of gravity and buoyancy, thruster efficiency "
         "and limits, sensor noise and bias, feedback noise, command latency and jitter; "
         "docs/robust.md) or from the 1-sigma "
-        "values an identified vehicle file carries, flies the plan on each (open loop, or "
-        "closed loop with --control lqr|pd), and writes DIR/samples.csv (a row per sample: "
+        "values an identified vehicle file carries, flies the plan on each (closed loop "
+        "under --control, default lqr, or open loop with --control open), and writes "
+        "DIR/samples.csv (a row per sample: "
         "parameters and outcomes), DIR/summary.json (success rate, p50/p95/p99 of the final "
         "and maximum position and attitude errors, saturated fraction, the worst sample, "
         "parameter importance), DIR/tube.png, DIR/errors.png, DIR/importance.png and "
@@ -51,9 +57,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--truth", type=vehicle_ref, metavar="NAME|FILE",
                    help="nominal truth the samples are drawn around (default: the planning "
                    "vehicle)")
-    p.add_argument("--control", choices=CONTROLS, default="open",
+    p.add_argument("--control", choices=CONTROLS, default=DEFAULT_CONTROL,
                    help="open: the plan's thrusts played back; lqr/pd: closed loop (default "
-                   "open)")
+                   f"{DEFAULT_CONTROL})")
     p.add_argument("--feedback", choices=FEEDBACKS, default="truth",
                    help="closed loop: true state or onboard sensors (default truth)")
     p.add_argument("--rate", type=number(RATE_HZ), default=20.0, metavar="HZ",
@@ -77,7 +83,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--paths", type=number(PATHS), default=40, metavar="M",
                    help="flown paths drawn in tube.png (default 40; 0: no figures)")
     p.add_argument("--json", action="store_true", help="print summary.json")
-    p.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    add_out_argument(p, "runs/robust-<mission name>")
     p.set_defaults(run=run)
 
 
@@ -85,9 +91,12 @@ def run(args: argparse.Namespace) -> int:
     if args.feedback == "onboard" and args.control == "open":
         raise InputError(f"--feedback onboard with --control {args.control}: expected "
                          "--control lqr or pd (open loop uses no feedback)")
+    from geoauv.robust import FlightOptions, Job, run_robust
+    from geoauv.robust.uncertainty import load_uncertainty, uncertainty_of_vehicle
+
+    args.out = args.out or default_out(args.mission, "robust-")
     out = OutputFolder(args.out)  # checked now, written only when the run succeeded
     pos, att = parse_floats(args.tolerance, 2, "--tolerance", TOLERANCE)
-    uncertainty: Uncertainty
     truth = args.truth
     if args.uncertainty:
         uncertainty = load_uncertainty(args.uncertainty)

@@ -10,12 +10,20 @@ import time
 
 import numpy as np
 
-from geoauv.commands.args import add_vehicle_argument, number, parse_floats, parse_pose
+from geoauv.commands.args import (
+    add_out_argument,
+    add_vehicle_argument,
+    emit_json,
+    number,
+    parse_floats,
+    parse_pose,
+)
 from geoauv.errors import InputError, attributed
 from geoauv.output import OutputFolder
 from geoauv.ranges import DURATION_S, MAX_SAMPLES, RTOL, SAMPLE_RATE_HZ, SPEED, Range
-from geoauv.simulate import check_run, simulate
 from geoauv.vehicle import Vehicle
+
+DEFAULT_OUT = "runs/simulate"
 
 TABLE_TIME_S = Range("s", 0.0, 1e5)
 
@@ -55,7 +63,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "when the centre of gravity reaches the surface, and says so")
     p.add_argument("--plot", action="store_true",
                    help="also draw DIR/pose.png and DIR/velocity.png")
-    p.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    add_out_argument(p, DEFAULT_OUT)
+    p.add_argument("--json", action="store_true", help="print summary.json on stdout")
     p.set_defaults(run=run)
 
 
@@ -132,6 +141,9 @@ def _check_thrusts(values: list[float], limits: list[Range] | None, what: str) -
 
 
 def run(args: argparse.Namespace) -> int:
+    from geoauv.simulate import check_run, simulate
+
+    args.out = args.out or DEFAULT_OUT
     output = OutputFolder(args.out)  # checked now, written only when the run succeeded
     vehicle = Vehicle.load(args.vehicle)
     start = parse_pose(args.start, "--start")
@@ -150,7 +162,10 @@ def run(args: argparse.Namespace) -> int:
                       stop_at_surface=args.stop_at_surface)
     wall = time.perf_counter() - clock
     with output as folder:
-        _write(args, vehicle, start, velocity, result, wall, folder)
+        summary = _write(args, vehicle, start, velocity, result, wall, folder)
+    if args.json:
+        emit_json(summary | {"folder": str(args.out)})
+        return 0
     final = result.final_pose()
     surfaced = (f"; reached the surface at t = {result.t[-1]:.6g} s and stopped there "
                 "(--through-surface to go on)" if result.surfaced else "")
@@ -162,7 +177,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _write(args: argparse.Namespace, vehicle: Vehicle, start: list[float],
-           velocity: list[float], result, wall: float, folder) -> None:
+           velocity: list[float], result, wall: float, folder) -> dict:
     result.write_csv(folder / "trajectory.csv")
     summary = {
         "vehicle": vehicle.name,
@@ -184,3 +199,4 @@ def _write(args: argparse.Namespace, vehicle: Vehicle, start: list[float],
         label = f"{vehicle.name}: start {start} (m, deg)"
         plot_pose(result, folder / "pose.png", f"Pose — {label}")
         plot_velocity(result, folder / "velocity.png", f"Body velocity — {label}")
+    return summary

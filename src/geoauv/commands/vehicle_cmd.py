@@ -6,15 +6,20 @@ import argparse
 
 import numpy as np
 
-from geoauv.allocation import AXES, AXIS_UNITS, axis_envelope
 from geoauv.commands.args import emit_json
-from geoauv.vehicle import Vehicle
+from geoauv.vehicle import Vehicle, available_vehicles
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     vehicle = sub.add_parser("vehicle", help="inspect vehicle files",
-                             description="Inspect vehicle files (shipped: lauv).")
+                             description="Inspect vehicle files (shipped: "
+                             + ", ".join(available_vehicles()) + "; `geoauv vehicle list`).")
     vsub = vehicle.add_subparsers(dest="vehicle_command", required=True, metavar="ACTION")
+    lst = vsub.add_parser("list", help="list the shipped vehicles and where their files are",
+                          description="List the shipped vehicle files: name, description, "
+                          "mass, B - W and the file each is read from.")
+    lst.add_argument("--json", action="store_true", help="print JSON")
+    lst.set_defaults(run=run_list)
     show = vsub.add_parser(
         "show", help="print a vehicle's parameters and derived quantities",
         description="Print a vehicle's parameters (thesis Table 4) and derived quantities: "
@@ -28,8 +33,25 @@ def register(sub: argparse._SubParsersAction) -> None:
     show.set_defaults(run=run_show)
 
 
+def run_list(args: argparse.Namespace) -> int:
+    rows = []
+    for name in available_vehicles():
+        v = Vehicle.load(name)
+        rows.append({"name": name, "description": v.description, "mass_kg": v.mass,
+                     "net_buoyancy_N": v.net_buoyancy, "file": v.path})
+    if args.json:
+        emit_json({"vehicles": rows})
+        return 0
+    for r in rows:
+        print(f"{r['name']:<14} {r['mass_kg']:g} kg, B - W = {r['net_buoyancy_N']:.3f} N: "
+              f"{r['description']}\n{'':<14} {r['file']}")
+    return 0
+
+
 def vehicle_summary(vehicle: Vehicle) -> dict:
     """Everything `vehicle show --json` prints, as plain Python data."""
+    from geoauv.allocation import AXES, AXIS_UNITS, axis_envelope
+
     tm = vehicle.thruster_matrix
     envelope = axis_envelope(vehicle)
     return {
@@ -99,7 +121,7 @@ def run_show(args: argparse.Namespace) -> int:
                      f"[{t['min_thrust_N']}, {t['max_thrust_N']}]{est}")
     lines.append(f"  thruster matrix T (6 x {len(vehicle.thrusters)}), "
                  f"rank {info['thruster_matrix_rank']}:")
-    lines += _matrix_lines(vehicle.thruster_matrix, AXES)
+    lines += _matrix_lines(vehicle.thruster_matrix, tuple(info["thrust_envelope"]))
     lines.append("  thrust envelope (pure force/moment per axis within the limits):")
     for axis, e in info["thrust_envelope"].items():
         lines.append(f"    {axis:<6} {e['min']:8.4f} .. {e['max']:8.4f} {e['unit']}")

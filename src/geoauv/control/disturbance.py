@@ -40,6 +40,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from geoauv.options import DEFAULT_DISTURBANCE_GAIN as DEFAULT_GAIN
 from geoauv.simulate_core import (  # the compiled loop's constants
     EXCESS_FORGETTING,
     EXCESS_PRIOR,
@@ -48,7 +49,6 @@ from geoauv.simulate_core import (  # the compiled loop's constants
 )
 
 Array = NDArray[np.float64]
-DEFAULT_GAIN = 1.0
 TRUTH_AXES = (0, 1, 2, 3, 4, 5)  # body axes (surge, sway, heave, roll, pitch, yaw)
 
 

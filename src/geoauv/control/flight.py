@@ -49,6 +49,7 @@ from geoauv.control.observer import ErrorObserver, own_acceleration
 from geoauv.control.pd import PDGains, pd_force
 from geoauv.control.sensors import CALIBRATION_S, IMUS, OnboardSensors, SensorErrors
 from geoauv.errors import InputError
+from geoauv.options import CONTROLS, FEEDBACKS  # noqa: F401 (re-exported: the choices)
 from geoauv.simulate import (
     SURFACE_TOLERANCE_M,
     allocate_rows,
@@ -64,8 +65,6 @@ from geoauv.station.virtual import TELEMETRY_HZ
 from geoauv.vehicle import Vehicle
 
 Array = NDArray[np.float64]
-CONTROLS = ("open", "lqr", "pd")
-FEEDBACKS = ("truth", "onboard")
 SATURATION_FRACTION = 0.999  # a thrust at >= 99.9 % of its limit counts as saturated
 
 

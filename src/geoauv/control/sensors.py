@@ -32,13 +32,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from geoauv import se3
+from geoauv.options import IMUS  # noqa: F401 (re-exported: the choices)
 from geoauv.station import protocol as p
 from geoauv.station.estimator import Estimator
 from geoauv.station.virtual import COUNTS_PER_G, TELEMETRY_HZ, SensorModel, specific_force
 from geoauv.vehicle import GRAVITY
 
 Array = NDArray[np.float64]
-IMUS = ("gyro1", "imu3")
 CALIBRATION_S = 5.0  # held still at the start while the gyro bias is measured (1 s left the
 # bias 0.03 deg/s off, 1 sigma: 2 deg of heading over mission 3; docs/control.md)
 RATE_FILTER_S = 0.2  # time constant of the differentiated tilt and depth (s)

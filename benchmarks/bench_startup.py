@@ -1,0 +1,59 @@
+"""Start-up of the command: `geoauv --help` and `geoauv SUB --help`, median of 5 runs each.
+
+Run: ``.venv/bin/python benchmarks/bench_startup.py [--repeats N]``. Prints the wall time of
+each (a fresh process each run, as a user types it) and, independent of the machine's load,
+which of the heavy packages (numba, scipy, sympy, matplotlib, toppra, casadi, aiohttp, dask)
+each imported: none should (the target, on an idle 2-core machine, is <= 0.5 s).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import subprocess
+import sys
+import time
+
+HEAVY = ("numba", "scipy", "sympy", "matplotlib", "toppra", "casadi", "aiohttp", "dask")
+COMMANDS = ([], ["vehicle"], ["simulate"], ["connection"], ["dvf"], ["mission"],
+            ["mission", "run"], ["mission", "fly"], ["plan"], ["identify"],
+            ["identify", "vehicle"], ["vehicle-sim"], ["station"], ["replay"], ["log"],
+            ["robust"])
+
+
+def heavy_imports(command: list[str]) -> list[str]:
+    """The heavy top-level packages `python -X importtime -m geoauv COMMAND --help` imports."""
+    proc = subprocess.run([sys.executable, "-X", "importtime", "-m", "geoauv", *command,
+                           "--help"], capture_output=True, text=True, check=True)
+    names = {line.rsplit("|", 1)[-1].strip() for line in proc.stderr.splitlines()}
+    return [h for h in HEAVY if h in names]
+
+
+def wall_time(command: list[str], repeats: int) -> float:
+    """Median wall time of `python -m geoauv COMMAND --help` over ``repeats`` fresh processes."""
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        subprocess.run([sys.executable, "-m", "geoauv", *command, "--help"],
+                       capture_output=True, check=True)
+        times.append(time.perf_counter() - start)
+    return statistics.median(times)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=5)
+    args = parser.parse_args()
+    load = os.getloadavg()[0]
+    print(f"geoauv SUB --help, median of {args.repeats} fresh processes (1-minute load "
+          f"{load:.1f} on {os.cpu_count()} cores)")
+    for command in COMMANDS:
+        heavy = heavy_imports(command)
+        print(f"  geoauv {' '.join(command + ['--help']):<28} "
+              f"{wall_time(command, args.repeats):6.3f} s   heavy imports: "
+              f"{', '.join(heavy) or 'none'}")
+
+
+if __name__ == "__main__":
+    main()
