@@ -142,7 +142,8 @@ def run_check(args: argparse.Namespace) -> int:
 def run_run(args: argparse.Namespace) -> int:
     from geoauv.runner import plan_mission_ref, summary, write_outputs
 
-    args.out = args.out or default_out(args.mission)
+    if args.out is None:  # '' is refused by the output folder, not replaced
+        args.out = default_out(args.mission)
     OutputFolder(args.out)  # a bad --out is refused before the work
     check_continuous(args)
     clock = time.perf_counter()

@@ -108,7 +108,8 @@ def run(args: argparse.Namespace) -> int:
     from geoauv.runner import plan_mission, summary, write_files
     from geoauv.vehicle import Vehicle
 
-    args.out = args.out or DEFAULT_OUT
+    if args.out is None:  # '' is refused by the output folder, not replaced
+        args.out = DEFAULT_OUT
     output = OutputFolder(args.out)  # checked now, written only when the run succeeded
     vehicle = Vehicle.load(args.vehicle)
     start = parse_pose(args.start, "--from")

@@ -132,7 +132,8 @@ def run(args: argparse.Namespace) -> int:
     from geoauv.robust import FlightOptions, Job, run_robust
     from geoauv.robust.uncertainty import load_uncertainty, uncertainty_of_vehicle
 
-    args.out = args.out or default_out(args.mission, "robust-")
+    if args.out is None:  # '' is refused by the output folder, not replaced
+        args.out = default_out(args.mission, "robust-")
     out = OutputFolder(args.out)  # checked now, written only when the run succeeded
     dask = dask_options(args)
     pos, att = parse_floats(args.tolerance, 2, "--tolerance", TOLERANCE)

@@ -144,7 +144,8 @@ def _check_thrusts(values: list[float], limits: list[Range] | None, what: str) -
 def run(args: argparse.Namespace) -> int:
     from geoauv.simulate import check_run, simulate
 
-    args.out = args.out or DEFAULT_OUT
+    if args.out is None:  # '' is refused by the output folder, not replaced
+        args.out = DEFAULT_OUT
     output = OutputFolder(args.out)  # checked now, written only when the run succeeded
     vehicle = Vehicle.load(args.vehicle)
     start = parse_pose(args.start, "--start")
