@@ -22,9 +22,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from geoauv.errors import InputError
-from geoauv.ranges import Range
+from geoauv.ranges import DURATION_S as TIMEOUT_S
 
-TIMEOUT_S = Range("s", 0.0, 3600.0, open_low=True)
 SCHEMES = ("tcp", "tls")
 
 
