@@ -145,21 +145,22 @@ def _bombs(tmp_path: Path) -> dict[str, Path]:
 
 @pytest.mark.parametrize("command", sorted(READERS))
 def test_compression_bombs_are_refused_at_once(tmp_path, capsys, command) -> None:
-    for kind, log in _bombs(tmp_path).items():
+    main(READERS[command](mcap_file(tmp_path / "warm.mcap", telemetry(2)), tmp_path / "w"))
+    for kind, log in _bombs(tmp_path).items():  # the imports done, the bombs timed
         capsys.readouterr()
         out = tmp_path / f"out-{log.stem}"
         tracemalloc.start()
-        start = time.perf_counter()
+        start = time.process_time()  # CPU time: the machine's load does not inflate it
         assert main(READERS[command](log, out)) == 2, kind
-        elapsed = time.perf_counter() - start
+        elapsed = time.process_time() - start
         peak = tracemalloc.get_traced_memory()[1]
         tracemalloc.stop()
         err = one_line(capsys, log.name, "expected chunks of at most 32 MiB decompressed",
                        "GEOAUV_MAX_CHUNK_MB")
         assert ("declares" in err) == (kind == "zstd declares 200 MiB"), err
         # memory is the bound asserted (CPU-independent); the time is measured in
-        # benchmarks/bench_hostile.py (about 0.01 s), here only "no hang" on a loaded machine
-        assert peak < 100 * 2**20 and elapsed < 20.0, (kind, elapsed, peak)
+        # benchmarks/bench_hostile.py (0.001-0.2 s), here only "no hang" (the bombs took 75 s)
+        assert peak < 100 * 2**20 and elapsed < 10.0, (kind, elapsed, peak)
         assert not out.exists()
 
 
