@@ -102,13 +102,13 @@ def test_a_read_only_out_is_refused_before_the_work(tmp_path, capsys) -> None:
 
 
 def test_ctrl_c_is_one_line_exit_130_and_nothing_written(tmp_path, capsys, monkeypatch) -> None:
-    import geoauv.commands.simulate_cmd as simulate_cmd
+    import geoauv.simulate as simulate_module  # simulate_cmd imports it when it runs
 
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
 
     monkeypatch.chdir(tmp_path)
-    monkeypatch.setattr(simulate_cmd, "simulate", interrupted)
+    monkeypatch.setattr(simulate_module, "simulate", interrupted)
     code, err = run(["simulate", "--thrust", "0,0,0,0,0,0", "--duration", "1", "--out", "o"],
                     capsys)
     assert code == 130 and "interrupted (Ctrl-C)" in err
