@@ -49,14 +49,17 @@ const pad = {id: 'bench pad', index: 0, connected: true, mapping: 'standard', ti
 window.__pad = pad; navigator.getGamepads = () => [pad];
 const ev = new Event('gamepadconnected'); ev.gamepad = pad; window.dispatchEvent(ev);
 window.__rearmed = 0;  // Start: arm, and again whenever the station disarmed (a starved page
-setInterval(() => {    // timer or link on a loaded machine disarms it: counted, reported)
+let arming = false;    // timer or link on a loaded machine disarms it: counted, reported);
+setInterval(() => {    // as a pilot: East released first (ARM needs neutral input)
   const s = window.geoauv.snapshot;
-  if (s && !s.armed && !pad.buttons[9].pressed) {
-    pad.buttons[9] = {pressed: true, value: 1}; window.__rearmed += 1;
-    setTimeout(() => { pad.buttons[9] = {pressed: false, value: 0}; }, 300);
+  if (s && !s.armed && !arming) {
+    arming = true; pad.buttons[15] = {pressed: false, value: 0}; window.__rearmed += 1;
+    setTimeout(() => { pad.buttons[9] = {pressed: true, value: 1}; }, 150);
+    setTimeout(() => { pad.buttons[9] = {pressed: false, value: 0}; arming = false; }, 450);
   }
 }, 1000);
 setInterval(() => {
+  if (arming) return;
   const b = pad.buttons[15]; b.pressed = !b.pressed; b.value = +b.pressed;
 }, 500);
 """

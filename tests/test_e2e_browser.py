@@ -88,8 +88,21 @@ def _tap(driver, index: int, until=None) -> None:
         time.sleep(0.2)
 
 
+def _arm(driver, station) -> None:
+    """Arm as a pilot does: inputs neutral (the pad's state put aside), pad Start until the
+    station is armed, then the inputs back as they were (issue 23: ARM needs neutral input)."""
+    held = driver.execute_script(
+        "const p = window.__pad, held = JSON.stringify([p.buttons, p.axes]);"
+        "p.buttons = p.buttons.map(() => ({pressed: false, touched: false, value: 0}));"
+        "p.axes = p.axes.map(() => 0); return held;")
+    time.sleep(0.15)  # a neutral command sent first (the page's 20 Hz timer)
+    _tap(driver, START, lambda: station.armed)
+    driver.execute_script("const [b, a] = JSON.parse(arguments[0]); window.__pad.buttons = b;"
+                          " window.__pad.axes = a;", held)
+
+
 def _armed_until(driver, station, predicate, timeout=15.0) -> bool:
-    """Wait for ``predicate`` while armed, arming again (pad Start) whenever the station was
+    """Wait for ``predicate`` while armed, arming again (``_arm``) whenever the station was
     disarmed meanwhile: on this loaded machine a starved loop now and then trips the 0.5 s
     link or page timers, which disarm as they must (tested on their own)."""
     end = time.monotonic() + timeout
@@ -97,7 +110,7 @@ def _armed_until(driver, station, predicate, timeout=15.0) -> bool:
         if predicate():
             return True
         if not station.armed:
-            _tap(driver, START, lambda: station.armed)
+            _arm(driver, station)
         time.sleep(0.05)
     return False
 
@@ -131,7 +144,11 @@ def test_motors_run_only_when_armed_and_stop_latches(system) -> None:
     time.sleep(0.6)
     assert sim.maneuver == 255 and not any(sim.powers)  # disarmed: the press does nothing
     assert "DISARMED" in _text(driver, "armed")
-    _tap(driver, START, lambda: running.station.armed)  # pad Start arms
+    _tap(driver, START)  # pad Start while the button is held: refused (not neutral)
+    time.sleep(0.3)
+    assert not station.armed and "not neutral" in " ".join(
+        driver.execute_script("return window.geoauv.notices"))
+    _arm(driver, station)  # released, Start, held again
     assert _armed_until(driver, station, lambda: sim.maneuver == roll_index)
     assert _armed_until(driver, station, lambda: "ARMED" == _text(driver, "armed"))
     assert _armed_until(driver, station, lambda: sim.euler_deg[0] > 8.0)  # rolls to starboard
@@ -148,8 +165,15 @@ def test_motors_run_only_when_armed_and_stop_latches(system) -> None:
     assert not any(sim.powers) and not station.armed
     assert "DISARMED: STOP (button)" in _text(driver, "armed")
     assert "STOP sent" in _text(driver, "notice")  # not wiped by the next tick
-    driver.find_element("id", "arm").click()  # re-armed: the held button drives again
-    assert _wait(lambda: sim.maneuver == roll_index, 5)
+    driver.find_element("id", "arm").click()  # ARM while the button is still held: refused
+    time.sleep(1.0)
+    assert not station.armed and not any(sim.powers)
+    _button(driver, east, 0)  # released: ARM takes, and the button drives again
+    time.sleep(0.15)
+    driver.find_element("id", "arm").click()
+    assert _wait(lambda: station.armed, 3)
+    _button(driver, east, 1)
+    assert _armed_until(driver, station, lambda: sim.maneuver == roll_index)
     _tap(driver, BACK, lambda: not station.armed)  # the pad's STOP button
     assert _wait(lambda: not any(sim.powers), 2) and not station.armed
     _button(driver, east, 0)

@@ -424,7 +424,8 @@ def test_station_forwards_page_commands_and_guards_remote(vehicle, table6, tmp_p
             async with http.ws_connect(base + "ws?token=secret") as ws:
                 hello = json.loads((await ws.receive()).data)
                 await asyncio.sleep(0.3)  # telemetry arriving: the link is up
-                await ws.send_json({"type": "arm"})  # motors run only when armed
+                await ws.send_json({"type": "command", "maneuver": None})  # neutral, then
+                await ws.send_json({"type": "arm"})  # ARM: motors run only when armed
                 for _ in range(10):
                     await ws.send_json({"type": "command", "maneuver": _index(table6, "dive")})
                     await asyncio.sleep(0.05)

@@ -54,7 +54,8 @@ def test_motors_only_when_armed_and_stop_latches(vehicle, capsys) -> None:
         await station.handle_page(command)
         reply = await station.handle_page({"type": "arm"})  # no telemetry yet: refused
         _telemetry(station)
-        await station.handle_page({"type": "arm"})
+        await station.handle_page({"type": "command", "maneuver": None})  # neutral
+        await station.handle_page({"type": "arm"})  # ARM needs neutral input (issue 23)
         await station.handle_page(command)
         await station.handle_page({"type": "stop", "by": "key"})
         await station.handle_page(command)  # the held button after STOP
@@ -63,7 +64,7 @@ def test_motors_only_when_armed_and_stop_latches(vehicle, capsys) -> None:
 
     reply = asyncio.run(body())
     kinds = [type(m).__name__ for m in link.sent]
-    assert kinds == ["Heartbeat", "Maneuver", "Stop", "Heartbeat", "Heartbeat"]
+    assert kinds == ["Heartbeat", "Heartbeat", "Maneuver", "Stop", "Heartbeat", "Heartbeat"]
     assert "cannot arm: the link is connecting" in reply["text"]
     assert not station.armed and station.disarm_reason == "STOP (key)" and station.stopped
     err = capsys.readouterr().err

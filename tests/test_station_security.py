@@ -46,7 +46,7 @@ def test_page_refuses_foreign_host_origin_and_missing_token(vehicle, table6, cap
         while not urls:
             await asyncio.sleep(0.02)
         base = urls[0].split("?")[0]
-        own = base.removeprefix("http://").rstrip("/")
+        own = base.removeprefix("http://").partition("/")[0]  # host:port
         status = {}
         async with ClientSession(cookie_jar=CookieJar(unsafe=True)) as http:  # IP cookies
             async def get(name, path, **headers):
@@ -75,7 +75,8 @@ def test_page_refuses_foreign_host_origin_and_missing_token(vehicle, table6, cap
             async with http.ws_connect(base + "ws", headers={"Origin": f"http://{own}"}) as ws:
                 hello = json.loads((await ws.receive()).data)
                 await asyncio.sleep(0.3)
-                await ws.send_json({"type": "arm"})
+                await ws.send_json({"type": "command", "maneuver": None})  # neutral input,
+                await ws.send_json({"type": "arm"})  # then ARM (issue 23)
                 for bad in ("[1]", '"str"', '{"type":"tone","hz":Infinity}', "{", '{"type":1}',
                             '{"type":"command","maneuver":true}'):
                     await ws.send_str(bad)

@@ -16,6 +16,7 @@ from geoauv.station.maneuvers import load_map
 from geoauv.vehicle import Vehicle
 
 DOCS = "Guide: docs/station.md; the byte protocol: docs/protocol.md."
+TOKEN_ENV = "GEOAUV_STATION_TOKEN"
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -96,9 +97,14 @@ def add_http_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--allow-remote", action="store_true",
                         help="allow --http on an address other than 127.0.0.1 (the token "
                         "is still needed)")
-    parser.add_argument("--token", help="the page's access token: a secret that the printed "
-                        "URL carries (?token=...) and every request must show; default: a "
-                        "fresh random one per session")
+    parser.add_argument("--token-file", metavar="FILE",
+                        help="read the page's access token (a secret that the printed URL "
+                        "carries, ?token=..., and every request must show) from FILE, its "
+                        f"first line; or set ${TOKEN_ENV}; default: a fresh random one per "
+                        "session")
+    parser.add_argument("--token", help="the token on the command line (readable by every "
+                        "user of the machine in ps: prefer --token-file or "
+                        f"${TOKEN_ENV})")
 
 
 def add_link_arguments(parser: argparse.ArgumentParser, vehicle: bool = True) -> None:
@@ -144,9 +150,30 @@ def http_access(args: argparse.Namespace) -> tuple[str, int, str]:
     host, port = parse_address(args.http, "--http")
     if not is_loopback(host) and not args.allow_remote:
         raise InputError(f"--http {args.http}: serving beyond 127.0.0.1 needs --allow-remote")
-    if args.token is not None and len(args.token) < 8:
-        raise InputError(f"--token: {len(args.token)} characters: expected at least 8")
-    return host, port, args.token or new_token()
+    token, source = given_token(args)
+    if token is not None and len(token) < 8:
+        raise InputError(f"{source}: {len(token)} characters: expected at least 8")
+    return host, port, token or new_token()
+
+
+def given_token(args: argparse.Namespace) -> tuple[str | None, str]:
+    """The token of --token, --token-file or $GEOAUV_STATION_TOKEN (in that order) and where
+    it came from; (None, "") for none."""
+    import os
+
+    if args.token is not None:
+        return args.token, "--token"
+    if getattr(args, "token_file", None):
+        try:
+            text = Path(args.token_file).read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as exc:
+            raise InputError(f"--token-file {args.token_file}: cannot read: "
+                             f"{getattr(exc, 'strerror', None) or exc}") from None
+        lines = text.splitlines()
+        return (lines[0].strip() if lines else ""), f"--token-file {args.token_file}"
+    if os.environ.get(TOKEN_ENV):
+        return os.environ[TOKEN_ENV].strip(), f"${TOKEN_ENV}"
+    return None, ""
 
 
 def run_sim(args: argparse.Namespace) -> int:

@@ -8,14 +8,19 @@ vehicle"):
 * ``Origin``, when the browser sends one (always for a WebSocket and for cross-site requests),
   must be this page's own origin (``http://`` + the request's Host). Another web page the user
   visits therefore can neither open the WebSocket nor read ``/api``.
-* The token: a random secret made per session (or ``--token``), carried by the printed URL
-  (``?token=...``, as Jupyter does); the page passes it to the WebSocket, and the first visit
-  with it sets a same-site, HTTP-only cookie so that a reload works. The page's own static
-  files (script, style) are served without the token, so the page loads in every mode.
+* The token: a random secret made per session (or ``--token-file``, ``$GEOAUV_STATION_TOKEN``
+  or ``--token``), carried by the printed URL (``?token=...``, as Jupyter does); the page
+  passes it to the WebSocket. The page lives under a path of its own, ``/<session path>/``
+  (``session_path``: derived from the token, revealing nothing of it), and the first visit with
+  the token sets a same-site, HTTP-only cookie bound to that path, so that a reload works and
+  no other server on 127.0.0.1 gets it (a browser sends cookies to every port of a host, but
+  only to the paths they are bound to). The page's own static files (script, style) are
+  served without the token, so the page loads in every mode.
 """
 
 from __future__ import annotations
 
+import hashlib
 import ipaddress
 import secrets
 
@@ -28,6 +33,12 @@ LOCAL_NAMES = ("localhost", "127.0.0.1", "::1")
 def new_token() -> str:
     """A fresh per-session token (128 bits, URL-safe)."""
     return secrets.token_urlsafe(16)
+
+
+def session_path(token: str) -> str:
+    """The page's own path, ``/s-<16 hex>/``: a hash of the token (one-way: it tells nothing
+    of the token), so that the cookie bound to it reaches this station only."""
+    return f"/s-{hashlib.sha256(b'geoauv station path:' + token.encode()).hexdigest()[:16]}/"
 
 
 def _hostname(host_header: str) -> str:
@@ -72,7 +83,7 @@ def refusal(request: web.Request, token: str, served: str) -> str | None:
     origin = request.headers.get("Origin")
     if not origin_allowed(origin, host):
         return f"foreign Origin {origin!r}"
-    if request.path.startswith("/static/"):
+    if request.path.startswith(("/static/", session_path(token) + "static/")):
         return None
     if not token_given(request, token):
         return "missing or wrong token"

@@ -14,6 +14,13 @@ y starboard, z keel; at rest f = −g in body axes):
   right at 0 and ±90 degrees (raw = 200 sin θ), up to 18.9 degrees too large between
   (at 50.5 degrees).
 
+Across a loss of telemetry (docs/station.md, "Across a lost link"): a step of the vehicle's
+clock up to ``BRIDGE_S`` is integrated at the rate just received (error at most the change of
+rate over the step times the step); a longer gap is not integrated (yaw held, ``gaps``
+counted); a vehicle clock that goes back, or that jumps by more than the receiver's own clock
+saw pass (``CLOCK_SLIP_S``), is a restarted vehicle: the yaw starts again from the start
+heading (``start_yaw``), as at the first start (``restarts`` counted), the gyro bias is kept.
+
 Both are tilt from gravity: while the vehicle accelerates they include its acceleration.
 
 Depth (m, +down) from the depth sensor's absolute pressure: the hydrostatic law
@@ -30,7 +37,9 @@ import numpy as np
 from geoauv.station.protocol import Telemetry
 from geoauv.vehicle import GRAVITY
 
-CALIBRATION_SAMPLES = 100  # 1 s at 100 Hz
+CALIBRATION_SAMPLES = 100  # 1 s at 100 Hz (the station and mission fly ask for more)
+BRIDGE_S = 1.0  # the longest step of the vehicle's clock integrated (a short gap bridged)
+CLOCK_SLIP_S = 1.0  # vehicle and receiver clocks disagreeing by more over a gap: restarted
 METHODS = ("atan2", "thesis")
 SURFACE_PA = 101325.0  # standard atmosphere at the surface (Pa)
 WATER_DENSITY = 1000.0  # kg/m^3, fresh water
@@ -91,28 +100,60 @@ class Estimator:
     density: float = WATER_DENSITY
     yaw: float = 0.0
     bias: float = 0.0
+    start_yaw: float = 0.0  # deg: the heading a (re)started vehicle is taken to have
+    gaps: int = 0  # steps of the vehicle's clock beyond BRIDGE_S (not integrated)
+    restarts: int = 0  # vehicle clock restarts seen
     _samples: list[float] = field(default_factory=list)
     _last_ms: int | None = None
+    _last_arrival: float | None = None
     orientation: Orientation | None = None
 
     @property
     def calibrated(self) -> bool:
         return len(self._samples) >= self.calibration_samples
 
+    def _step(self, vehicle_ms: int, arrival: float | None) -> float | None:
+        """The step of the vehicle's clock to integrate over (s), or None: the first sample,
+        a gap beyond BRIDGE_S, or a restarted vehicle (yaw back to ``start_yaw``)."""
+        if self._last_ms is None:
+            return None
+        ms = (vehicle_ms - self._last_ms) % 2**32
+        dt = ms / 1000.0
+        if ms >= 2**31:  # the clock went back
+            return self._restarted()
+        if dt <= BRIDGE_S:
+            return dt
+        if (arrival is not None and self._last_arrival is not None
+                and abs(dt - (arrival - self._last_arrival)) > CLOCK_SLIP_S):
+            return self._restarted()
+        self.gaps += 1
+        return None
+
+    def _restarted(self) -> None:
+        self.restarts += 1
+        self.yaw = self.start_yaw
+        return None
+
     def restart_clock(self) -> None:
         """The next sample starts a new stretch of time (a replay was moved): no integration
         across the jump."""
         self._last_ms = None
 
-    def update(self, t: Telemetry) -> Orientation:
+    def start_heading(self, yaw: float) -> None:
+        """Heading now and after a vehicle restart: ``yaw`` (deg)."""
+        self.yaw = self.start_yaw = wrap180(yaw)
+
+    def update(self, t: Telemetry, arrival: float | None = None) -> Orientation:
+        """Take one telemetry sample, ``arrival`` the receiver's clock (s, monotonic) when it
+        came (None offline: no restart check against a second clock)."""
+        step = self._step(t.vehicle_ms, arrival)
         if not self.calibrated:
             self._samples.append(t.gyro_deg_s)
             if self.calibrated:
                 self.bias = sum(self._samples) / len(self._samples)
-        elif self._last_ms is not None:
-            dt = ((t.vehicle_ms - self._last_ms) % 2**32) / 1000.0
-            self.yaw = wrap180(self.yaw + (t.gyro_deg_s - self.bias) * dt)
-        self._last_ms = t.vehicle_ms
+        elif step is not None:
+            self.yaw = wrap180(self.yaw + (t.gyro_deg_s - self.bias) * step)
+        self._last_ms, self._last_arrival = t.vehicle_ms, arrival
         roll, pitch = tilt_atan2(t.accel)
         roll_t, pitch_t = tilt_thesis(t.accel)
         if self.method == "thesis":

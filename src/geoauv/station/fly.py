@@ -154,7 +154,7 @@ async def _hold(station: Station, plan: Schedule) -> None:
     while time.monotonic() < until and not station.stopped:
         await station.send_powers(hold)
         await asyncio.sleep(1.0 / COMMAND_HZ)
-    station.estimator.yaw = float(plan.plan_euler[0, 2]) % 360.0
+    station.estimator.start_heading(float(plan.plan_euler[0, 2]))
 
 
 def compare(plan: Schedule, samples: list[dict], folder: Path) -> dict:

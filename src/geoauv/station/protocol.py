@@ -10,6 +10,7 @@ garbage between frames), resynchronising on the next ``A5 5A``.
 from __future__ import annotations
 
 import binascii
+import math
 import struct
 from dataclasses import dataclass, field
 
@@ -123,6 +124,38 @@ _SPEC: dict[int, tuple[type, str]] = {
 _CODE = {cls: code for code, (cls, _) in _SPEC.items()}
 Message = Heartbeat | Maneuver | Powers | Tone | Stop | Claim | Telemetry | Event | Truth
 COMMANDS = (Maneuver, Powers, Tone, Stop)  # what only the commanding station may send
+
+
+# What a sensor can report (docs/protocol.md, "Plausible values"): the HiTechnic
+# accelerometer's 10-bit counts, the gyro's raw range, the MS5837-30BA's 0-30 bar, NXT powers;
+# the virtual vehicle's true pose finite, angles in degrees.
+ACCEL_MAX_COUNTS = 512
+GYRO_MAX_DEG_S = 1023.0
+PRESSURE_MAX_PA = 3.0e6
+POWER_MAX = 100
+TRUTH_MAX_M = 1.0e4
+TRUTH_MAX_DEG = 360.0
+
+
+def implausible(msg: Message) -> str | None:
+    """Why a vehicle's message holds a value no sensor gives (non-finite or out of range),
+    naming the field and the value, or None when it is plausible."""
+    if isinstance(msg, Telemetry):
+        checks = [("gyro_deg_s", msg.gyro_deg_s, GYRO_MAX_DEG_S)]
+        checks += [(f"accel[{k}]", v, ACCEL_MAX_COUNTS) for k, v in enumerate(msg.accel)]
+        checks += [(f"powers[{k}]", v, POWER_MAX) for k, v in enumerate(msg.powers)]
+        for name, value, limit in checks:
+            if not (math.isfinite(value) and abs(value) <= limit):
+                return f"Telemetry {name} = {value!r}: expected within +-{limit:g}"
+        if not 0 <= msg.pressure_pa <= PRESSURE_MAX_PA:
+            return (f"Telemetry pressure_pa = {msg.pressure_pa!r}: expected "
+                    f"0..{PRESSURE_MAX_PA:g}")
+    elif isinstance(msg, Truth):
+        for k, value in enumerate(msg.pose):
+            limit = TRUTH_MAX_M if k < 3 else TRUTH_MAX_DEG
+            if not (math.isfinite(value) and abs(value) <= limit):
+                return f"Truth pose[{k}] = {value!r}: expected within +-{limit:g}"
+    return None
 
 
 def _fields(msg: Message) -> tuple:

@@ -43,6 +43,14 @@ from geoauv.station import protocol as p
 from geoauv.station.estimator import Estimator
 from geoauv.station.log import say
 from geoauv.station.maneuvers import TONE_MS, ManeuverMap
+from geoauv.station.pages import (
+    HEARTBEAT_S,
+    KEEPALIVE_S,
+    MAX_MESSAGE_BYTES,
+    Page,
+    limit_connections,
+    page_json,
+)
 from geoauv.station.proportional import (
     WRENCH_AXES,
     WrenchMap,
@@ -78,10 +86,17 @@ class Station:
         self.link, self.vehicle, self.maneuvers = link, vehicle, maneuvers
         self.recorder, self.token = recorder, token or access.new_token()
         self.served_host = served_host
+        self.path = access.session_path(self.token)  # the page's own path (cookie bound)
         self.refused = 0  # requests refused by the access checks
         self.on_telemetry: list[Callable[[], None]] = []  # called after each estimate
         self.estimator = Estimator(method=method)
         self.sockets: set[web.WebSocketResponse] = set()
+        self.pages: dict[web.WebSocketResponse, Page] = {}
+        self.holder: Page | None = None  # the page that holds command (ARM from it only)
+        self._local_page = Page(None, 0)  # handle_page without a page: tests, benchmarks
+        self._trusted = None  # connections that showed the token (limit_connections)
+        self.invalid = 0  # implausible frames from the vehicle (counted among "bad")
+        self.page_refused = 0  # page messages refused
         self.started = time.monotonic()
         self.last_telemetry: float | None = None
         self.state: dict = {"link": "connecting", "orientation": None, "truth": None,
@@ -106,8 +121,10 @@ class Station:
         return int((time.monotonic() - self.started) * 1000) & 0xFFFFFFFF
 
     def record(self, topic: str, data: dict) -> None:
+        """Record ``data`` on ``topic``; a non-finite number is recorded as null (valid JSON)."""
         if self.recorder:
-            self.recorder.write(topic, data)
+            self.recorder.write(topic, json.loads(page_json(data)) if _has_nonfinite(data)
+                                else data)
 
     # -- from the vehicle ------------------------------------------------------------------
     async def pump(self) -> None:
@@ -139,7 +156,13 @@ class Station:
             return
 
     def handle_vehicle(self, msg: p.Message) -> None:
-        if isinstance(msg, p.Telemetry):
+        """A message from the vehicle; an implausible one (protocol.implausible) is counted
+        as a bad frame, told to the pages and dropped, and bad telemetry disarms (the
+        vehicle's state is unknown)."""
+        why = p.implausible(msg)
+        if why:
+            self._implausible(msg, why)
+        elif isinstance(msg, p.Telemetry):
             self._telemetry(msg)
         elif isinstance(msg, p.Truth):
             keys = ("x", "y", "z", "roll", "pitch", "yaw")
@@ -154,13 +177,29 @@ class Station:
             self.record("/event", event)
             self.broadcast({"type": "event", **event})
 
+    def _implausible(self, msg: p.Message, why: str) -> None:
+        self.invalid += 1
+        if self.invalid == 1 or self.invalid % 100 == 0:
+            say("station", f"bad frame from the vehicle dropped: {why} "
+                f"({self.invalid} so far)")
+        self.record("/event", {"code": -1, "name": f"bad frame: {why}", "value": self.invalid})
+        self.broadcast({"type": "notice", "text": f"bad frame from the vehicle: {why}"})
+        if isinstance(msg, p.Telemetry):
+            self.disarm(f"vehicle state unknown ({why})")
+
     def _telemetry(self, t: p.Telemetry) -> None:
         arrived = time.time()
         self.last_telemetry = time.monotonic()
         self._arrivals.append(self.last_telemetry)
         if self.state["link"] != "up":
             self.set_link("up", "telemetry arriving")
-        estimate = self.estimator.update(t)
+        restarts = self.estimator.restarts
+        estimate = self.estimator.update(t, self.last_telemetry)
+        if self.estimator.restarts != restarts:
+            why = "the vehicle restarted (its clock went back): heading reset to the start's"
+            say("station", why)
+            self.disarm("the vehicle restarted")
+            self.broadcast({"type": "notice", "text": why})
         orientation = {f.name: getattr(estimate, f.name) for f in fields(estimate)}
         rtt = (self.now_ms() - t.echo_ms) % 2**32 if t.echo_ms else None
         rtt = rtt if rtt is not None and rtt < 10000 else None
@@ -175,7 +214,7 @@ class Station:
         for listener in self.on_telemetry:
             listener()
         self.broadcast({"type": "telemetry", "arrived": arrived * 1000.0,
-                        **self.snapshot(full=False)})
+                        **self.snapshot(full=False)}, telemetry=True)
 
     # -- health ----------------------------------------------------------------------------
     def set_link(self, state: str, why: str) -> None:
@@ -197,7 +236,8 @@ class Station:
             arrivals.popleft()
         rate = len(arrivals)
         rtts = sorted(self._rtts)
-        return {"rate_hz": rate, "frames": d.frames, "bad": d.bad, "lost": d.lost,
+        return {"rate_hz": rate, "frames": d.frames, "bad": d.bad + self.invalid,
+                "implausible": self.invalid, "lost": d.lost,
                 "round_trip_ms": self.state["round_trip_ms"],
                 "round_trip_p95_ms": rtts[int(0.95 * (len(rtts) - 1))] if rtts else None}
 
@@ -232,12 +272,48 @@ class Station:
                     await self.link.reopen()
 
     # -- arming ----------------------------------------------------------------------------
-    def arm(self, by: str) -> str | None:
-        """Arm; the reason it cannot be, or None."""
+    def _holds_command(self, page: Page) -> bool:
+        """Whether ``page`` holds command: it does, or no page holds it (the holder closed or
+        has sent no command for PAGE_QUIET_S), and then it takes it."""
+        holder, now = self.holder, time.monotonic()
+        if holder is page:
+            return True
+        if (holder is None or (holder.ws is not None and holder.ws.closed)
+                or holder.last_command is None or now - holder.last_command > PAGE_QUIET_S):
+            self.holder = page
+            if self.sockets:
+                say("station", f"page {page.number} holds command")
+            return True
+        return False
+
+    def _cannot_arm(self) -> str | None:
         if self.replay:
             return "a replay takes no commands"
         if self.state["link"] != "up":
             return f"the link is {self.state['link']}"
+        return None
+
+    def arm_page(self, page: Page, by: str) -> str | None:
+        """ARM from a page: only from the page holding command, only while its input is
+        neutral (as ArduSub arms on neutral throttle); the reason it cannot be, or None."""
+        why = self._cannot_arm()
+        if why:
+            return why
+        if page.last_command is None:
+            return "no input from this page yet (connect a pad or press a mapped key)"
+        if not self._holds_command(page):
+            return f"page {self.holder.number} holds command"
+        if not page.neutral:
+            return "the inputs are not neutral: release every button and stick first"
+        if time.monotonic() - (page.last_command or -1e9) > PAGE_QUIET_S:
+            return "no input from this page for 0.5 s"
+        return self.arm(by)
+
+    def arm(self, by: str) -> str | None:
+        """Arm (mission fly; a page through ``arm_page``); the reason it cannot be, or None."""
+        why = self._cannot_arm()
+        if why:
+            return why
         if not self.armed:
             self.armed, self.stopped, self.disarm_reason = True, False, ""
             say("station", f"armed ({by})")
@@ -282,21 +358,30 @@ class Station:
         return self.link.position() if self.replay else None
 
     # -- from the page ---------------------------------------------------------------------
-    async def handle_text(self, text: str) -> dict | None:
-        """A message from the page, and the reply for it if any; a malformed one is refused
-        with one logged line."""
+    async def handle_text(self, text: str, page: Page | None = None) -> dict | None:
+        """A message from ``page``, and the reply for it if any; a malformed one (not JSON,
+        nested too deep, too long, a wrong field) is refused with one logged line and a
+        notice to the page, which stays open (only a page that showed the token gets here)."""
         data = parse_page(text, len(self.maneuvers.maneuvers))
         if isinstance(data, str):
+            self.page_refused += 1
             say("station", f"page message refused: {data}: {text[:80]!r}")
-            return None
-        return await self.handle_page(data)
+            return {"type": "notice", "text": f"message refused: {data}"[:200]}
+        return await self.handle_page(data, page)
 
-    async def handle_page(self, data: dict) -> dict | None:
-        """A checked page message (``parse_page``); the reply for the page, if any."""
+    async def handle_page(self, data: dict, page: Page | None = None) -> dict | None:
+        """A checked page message (``parse_page``) from ``page`` (None: the one local page);
+        the reply for the page, if any. Commands from a page that does not hold command are
+        not forwarded; STOP from any page is."""
+        page = page or self._local_page
         kind = data["type"]
         sent = self.now_ms()
         if kind in ("command", "wrench"):
-            self.last_page_command = time.monotonic()
+            if not self._holds_command(page):
+                return None
+            page.last_command = self.last_page_command = time.monotonic()
+            page.neutral = (data.get("maneuver") is None if kind == "command"
+                            else not any(data["axes"].values()))
             if self.page_times is not None and isinstance(data.get("t_page"), int | float):
                 self.page_times[sent] = float(data["t_page"])
             if not self.armed or self.mission is not None:
@@ -312,7 +397,7 @@ class Station:
             self.disarm(f"STOP ({data.get('by', 'page')})")
             self.record("/command", {"kind": "stop", "sent_ms": sent})
         elif kind == "arm":
-            why = self.arm(data.get("by", "page"))
+            why = self.arm_page(page, data.get("by", "page"))
             return {"type": "notice", "text": f"cannot arm: {why}"} if why else None
         elif kind == "disarm":
             self.disarm(str(data.get("reason", "page")))
@@ -372,11 +457,13 @@ class Station:
         await self.link.send(p.Powers(powers + (0,) * (p.MOTORS - len(powers)), sent))
         self.record("/command", {"kind": "powers", "powers": list(powers), "sent_ms": sent})
 
-    def broadcast(self, message: dict) -> None:
-        text = json.dumps(message)
-        for ws in list(self.sockets):
-            if not ws.closed:
-                asyncio.ensure_future(_send(ws, text))
+    def broadcast(self, message: dict, telemetry: bool = False) -> None:
+        """Queue ``message`` for every page (pages.Page: bounded; old telemetry dropped)."""
+        if not self.pages:
+            return
+        text = page_json(message)
+        for page in self.pages.values():
+            page.put(text, telemetry)
 
     # -- mission fly (station/fly.py's hook) ---------------------------------------------------
     def show_mission(self, name: str, segments: list[tuple[str, float]], plan_path: list,
@@ -413,17 +500,22 @@ class Station:
                 "low_battery_mv": LOW_BATTERY_MV, "link_lost_s": LINK_LOST_S}
 
     def app(self) -> web.Application:
+        """The page at ``/`` and at its own path (``access.session_path``: where the cookie is
+        bound), its API, WebSocket and static files under both."""
         app = web.Application(middlewares=[self._guard])
-        app.router.add_get("/", self._index)
-        app.router.add_get("/api/config", self._config)
-        app.router.add_get("/api/state", self._state)
-        app.router.add_get("/ws", self._websocket)
-        app.router.add_static("/static", STATIC)
+        for base in ("/", self.path):
+            app.router.add_get(base, self._index)
+            app.router.add_get(base + "api/config", self._config)
+            app.router.add_get(base + "api/state", self._state)
+            app.router.add_get(base + "ws", self._websocket)
+            app.router.add_static(base + "static", STATIC)
         return app
 
     @web.middleware
     async def _guard(self, request: web.Request, handler):
         why = access.refusal(request, self.token, self.served_host)
+        if not why and self._trusted is not None and request.protocol is not None:
+            self._trusted.add(request.protocol)  # outside the per-client connection cap
         if why:
             self.refused += 1
             if self.refused == 1 or self.refused % 100 == 0:
@@ -432,8 +524,9 @@ class Station:
             return web.Response(status=403, text=f"geoauv station: {why}: open the URL the "
                                 "station printed (it carries the session's token)")
         response = await handler(request)
-        if request.query.get("token") and request.path == "/":
-            response.set_cookie(access.COOKIE, self.token, httponly=True, samesite="Strict")
+        if request.query.get("token") and request.path == self.path:
+            response.set_cookie(access.COOKIE, self.token, path=self.path, httponly=True,
+                                samesite="Strict")
         return response
 
     async def _config(self, request: web.Request) -> web.Response:
@@ -446,21 +539,33 @@ class Station:
         return web.FileResponse(STATIC / "index.html")
 
     async def _websocket(self, request: web.Request) -> web.WebSocketResponse:
-        ws = web.WebSocketResponse(heartbeat=None)
+        """One page: its messages in, its bounded queue out (pages.Page), pinged every
+        HEARTBEAT_S; messages longer than MAX_MESSAGE_BYTES close it (aiohttp)."""
+        ws = web.WebSocketResponse(heartbeat=HEARTBEAT_S, max_msg_size=MAX_MESSAGE_BYTES)
         await ws.prepare(request)
         if self.closing.is_set():
             await ws.close()
             return ws
+        self._pages_opened = getattr(self, "_pages_opened", 0) + 1
+        page = Page(ws, self._pages_opened)
         self.sockets.add(ws)
-        await ws.send_str(json.dumps({"type": "hello", **self.config()}))
+        self.pages[ws] = page
+        page.put(page_json({"type": "hello", **self.config()}))
+        sender = asyncio.create_task(page.run())
         try:
             async for msg in ws:
                 if msg.type == WSMsgType.TEXT:
-                    reply = await self.handle_text(msg.data)
+                    reply = await self.handle_text(msg.data, page)
                     if reply:
-                        await ws.send_str(json.dumps(reply))
+                        page.put(page_json(reply))
         finally:
+            sender.cancel()
             self.sockets.discard(ws)
+            self.pages.pop(ws, None)
+            if self.holder is page:
+                self.holder = None
+                if self.mission is None:
+                    self.disarm("the page holding command closed")
             if not self.sockets and self.mission is None:
                 self.disarm("no page open")
         return ws
@@ -509,8 +614,9 @@ async def run_station(station: Station, host: str, port: int,
     """Open the link, serve the page and pump telemetry until cancelled, ``until`` is done or
     (``signals``) SIGINT/SIGTERM arrives; then close everything within SHUTDOWN_S."""
     await station.link.open()  # a link that cannot open raises one clear InputError here
-    runner = web.AppRunner(station.app(), shutdown_timeout=0.5)
+    runner = web.AppRunner(station.app(), shutdown_timeout=0.5, keepalive_timeout=KEEPALIVE_S)
     await runner.setup()
+    station._trusted = limit_connections(runner.server)
     site = web.TCPSite(runner, host, port)
     try:
         await site.start()
@@ -521,7 +627,7 @@ async def run_station(station: Station, host: str, port: int,
                          f"{exc.strerror or exc}") from None
     bound = runner.addresses[0][1]
     shown = "127.0.0.1" if host in access.LOCAL_NAMES else host
-    url = f"http://{shown}:{bound}/?token={station.token}"
+    url = f"http://{shown}:{bound}{station.path}?token={station.token}"
     if ready:
         ready(url)
     tasks = [asyncio.create_task(station.pump()), asyncio.create_task(station.health())]
@@ -547,6 +653,16 @@ async def run_station(station: Station, host: str, port: int,
             station.recorder.close()
 
 
+def _has_nonfinite(value) -> bool:
+    if isinstance(value, float):
+        return not math.isfinite(value)
+    if isinstance(value, dict):
+        return any(_has_nonfinite(v) for v in value.values())
+    if isinstance(value, list | tuple):
+        return any(_has_nonfinite(v) for v in value)
+    return False
+
+
 def _no_constant(name: str):
     raise ValueError(f"{name} is not a number")
 
@@ -556,6 +672,33 @@ def _number(value: object, low: float, high: float) -> bool:
             and math.isfinite(value) and low <= value <= high)
 
 
+MAX_PAGE_TEXT = 16384  # characters in one page message (a pad profile is about 1000)
+MAX_PAGE_DEPTH = 4  # arrays and objects nested in a page message (a profile: 3)
+
+
+def _nesting(text: str) -> int:
+    """The deepest nesting of JSON arrays and objects in ``text``, strings skipped (an
+    upper bound for text that is not JSON)."""
+    depth = deepest = 0
+    quoted = escaped = False
+    for ch in text:
+        if quoted:
+            if escaped:
+                escaped = False
+            elif ch == "\\":
+                escaped = True
+            elif ch == '"':
+                quoted = False
+        elif ch == '"':
+            quoted = True
+        elif ch in "[{":
+            depth += 1
+            deepest = max(deepest, depth)
+        elif ch in "]}":
+            depth -= 1
+    return deepest
+
+
 def parse_page(text: str, maneuvers: int) -> dict | str:
     """A page message checked field by field, or the reason it is refused.
 
@@ -563,9 +706,14 @@ def parse_page(text: str, maneuvers: int) -> dict | str:
     ``{"type": "wrench", "axes": {surge|heave|roll|pitch|yaw: -1..1}}``, ``stop``, ``arm``,
     ``disarm``, ``{"type": "tone", "hz": 20..20000}``, ``{"type": "profile", "profile": {}}``,
     ``{"type": "replay", "action": "play"|"pause"|"seek"|"speed", "t": s, "speed": x}``."""
+    if len(text) > MAX_PAGE_TEXT:
+        return f"{len(text)} characters: expected at most {MAX_PAGE_TEXT}"
+    depth = _nesting(text)
+    if depth > MAX_PAGE_DEPTH:
+        return f"nested {depth} deep: expected at most {MAX_PAGE_DEPTH}"
     try:
         data = json.loads(text, parse_constant=_no_constant)
-    except ValueError as exc:
+    except (ValueError, RecursionError) as exc:
         return f"not JSON ({exc})"
     if not isinstance(data, dict):
         return f"expected a JSON object, got {type(data).__name__}"

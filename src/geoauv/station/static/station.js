@@ -14,11 +14,12 @@ const LOST_S = 0.5;  // no telemetry / no station message for this long: lost (p
 const BACKOFF_MS = [250, 500, 1000, 2000];  // reconnection to the station
 const STOP_BUTTON = 8, ARM_BUTTON = 9;  // W3C standard: Back/Select, Start
 const KEEP = 20000;  // latency samples kept (for the benchmark)
+const UNREADABLE_MS = 1000;  // after an unreadable station message: no commands for this long
 const G = (window.geoauv = {
   config: null, snapshot: null, shown: null, source: "none", maneuver: null, sent: 0,
   telemetryLatency: [], drawnLatency: [], keys: new Set(), padIndex: null, mode: "table6",
   axes: {}, lastTelemetry: 0, lastStation: 0, alarms: 0, banner: "", reconnects: 0,
-  gone: false, profile: null, notices: [],
+  gone: false, profile: null, notices: [], unreadable: 0, unreadableAt: -1e9,
   view: { where: null, frames: 0, drawnLatency: [], renderer: null, antialias: null },
 });
 const elements = {};
@@ -27,15 +28,20 @@ const keep = (list, value) => { list.push(value); if (list.length > KEEP) list.s
 
 // ---------- connection (reconnects with back-off) ----------
 const token = query.get("token");
-const wsUrl = `${location.protocol === "https:" ? "wss" : "ws"}://${location.host}/ws` +
-  (token ? `?token=${encodeURIComponent(token)}` : "");
+const wsUrl = new URL("ws" + (token ? `?token=${encodeURIComponent(token)}` : ""), location.href);
+wsUrl.protocol = location.protocol === "https:" ? "wss:" : "ws:";  // beside the page: its path
 const nowMs = () => performance.timeOrigin + performance.now();
 let ws = null, attempt = 0;
 function connect() {
   ws = new WebSocket(wsUrl);
   ws.onopen = () => { attempt = 0; };
   ws.onmessage = (ev) => {
-    const msg = JSON.parse(ev.data);
+    let msg;
+    try { msg = JSON.parse(ev.data); } catch (e) {  // unreadable: stop commanding, say so
+      G.unreadable += 1; G.unreadableAt = performance.now();
+      send({ type: "disarm", reason: "the page cannot read the station's messages" });
+      return;
+    }
     G.lastStation = performance.now();
     if (msg.type === "hello") { G.gone = false; G.config = msg; setup(); }
     else if (msg.type === "telemetry") {  // store it; the next animation frame draws it
@@ -70,6 +76,7 @@ function health() {
   const now = performance.now();
   let text = "";
   if (G.gone) text = "STATION GONE: the station has stopped";
+  else if (now - G.unreadableAt < UNREADABLE_MS) text = "STATION UNREADABLE: a message from the station could not be read: commands stopped, disarmed";
   else if (!G.lastStation || now - G.lastStation > LOST_S * 1000) text = "STATION LOST: no messages from the station (reconnecting)";
   else if (G.config && G.config.mode !== "replay" && G.snapshot &&
            (G.snapshot.link.state === "lost" || (G.lastTelemetry && now - G.lastTelemetry > LOST_S * 1000)))
@@ -132,6 +139,8 @@ function tick() {
   if (!G.config || G.config.mode === "replay") return;
   if (document.visibilityState !== "visible") { notice("tab hidden: commands stopped (the vehicle's watchdog stops it)"); return; }
   if (G.source === "pad" && pad()) padEdges(pad());
+  if (G.banner.startsWith("STATION")) return;  // lost, unreadable or gone: no commands (the
+  // station disarms after 0.5 s without them, the vehicle's watchdog stops it)
   const held = heldButtons();
   if (held === null) {
     notice(G.config.mode === "mission" ? "" : (G.source === "none" ? "no input: connect a gamepad or press a mapped key" : "input lost: commands stopped"));
