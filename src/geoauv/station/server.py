@@ -377,11 +377,12 @@ class Station:
         kind = data["type"]
         sent = self.now_ms()
         if kind in ("command", "wrench"):
-            if not self._holds_command(page):
-                return None
-            page.last_command = self.last_page_command = time.monotonic()
+            page.last_command = time.monotonic()
             page.neutral = (data.get("maneuver") is None if kind == "command"
                             else not any(data["axes"].values()))
+            if not self._holds_command(page):
+                return None
+            self.last_page_command = page.last_command
             if self.page_times is not None and isinstance(data.get("t_page"), int | float):
                 self.page_times[sent] = float(data["t_page"])
             if not self.armed or self.mission is not None:
