@@ -216,7 +216,9 @@ def make_station(args: argparse.Namespace, vehicle: Vehicle, record: Path, force
                  profile: Path | None = None):
     """The link of --link and the station around it, for ``vehicle`` and its maneuver map,
     recording to ``record`` (created only once the arguments are known to be good; an existing
-    file is replaced, on success only, when ``force``)."""
+    file is replaced, on success only, when ``force``); the gyro calibrated as long as the
+    offline flights assume (control/sensors.CALIBRATION_S)."""
+    from geoauv.control.sensors import CALIBRATION_S
     from geoauv.station.links import open_link
     from geoauv.station.proportional import load_profile
     from geoauv.station.recording import Recorder
@@ -228,7 +230,18 @@ def make_station(args: argparse.Namespace, vehicle: Vehicle, record: Path, force
     link = open_link(args.link, vehicle, table)
     link.take_over = args.take_over
     return Station(link, vehicle, table, Recorder(record, force), args.tilt, token, host,
-                   profile)
+                   profile, calibration_s=CALIBRATION_S)
+
+
+def settle_memory() -> None:
+    """Collect once and freeze what is alive (the plan, the controller, the libraries): the
+    garbage collector's full passes then leave those ~200 000 objects alone. A full pass over
+    them took 0.3 s on the shared 2-core machine, and longer beside busy processes: it stopped
+    the event loop (telemetry, commands) for up to 2.3 s during a flight (issue 23)."""
+    import gc
+
+    gc.collect()
+    gc.freeze()
 
 
 def default_record(prefix: str) -> Path:
@@ -252,6 +265,7 @@ def run_station_cmd(args: argparse.Namespace) -> int:
 
     try:
         with contextlib.suppress(KeyboardInterrupt):
+            settle_memory()
             asyncio.run(run_station(station, host, port, ready, signals=True))
     finally:
         recorder.discard_if_empty()
@@ -340,7 +354,14 @@ def _fly(args: argparse.Namespace, folder: Path) -> int:
 
     from geoauv.control.flight import FlightSettings, Tracker
     from geoauv.runner import plan_mission_ref
-    from geoauv.station.fly import closed_loop_schedule, compare, schedule, stream, track
+    from geoauv.station.fly import (
+        closed_loop_schedule,
+        compare,
+        schedule,
+        start_mismatch,
+        stream,
+        track,
+    )
     from geoauv.station.server import run_station
 
     host, port, _ = http_access(args)
@@ -368,12 +389,17 @@ def _fly(args: argparse.Namespace, folder: Path) -> int:
                 if station.arm("mission fly") is None:
                     break
                 await asyncio.sleep(0.05)
+            await asyncio.sleep(0.1)  # a few frames: the virtual vehicle's truth too
+            off = start_mismatch(station, plan)
+            if off:
+                raise InputError(f"mission fly {args.mission}: {off}")
             if args.control == "open":
-                flown, samples = plan, await stream(station, plan)
+                flown, (samples, timer) = plan, await stream(station, plan)
             else:
-                flown, samples = await track(station, tracker, closed)
+                flown, samples, timer = await track(station, tracker, closed)
             station.mission_finished()
             result.update(compare(flown, samples, folder) if samples else {"samples": 0})
+            result.update(command_timing=timer.timing(), stopped_why=timer.stopped_why)
 
         def on_ready(url: str) -> None:
             print(f"flying {mission.name} ({plan.t[-1]:.0f} s) over {args.link}; page {url} "
@@ -384,6 +410,7 @@ def _fly(args: argparse.Namespace, folder: Path) -> int:
                           signals=True)
 
     try:
+        settle_memory()
         asyncio.run(main())
     except KeyboardInterrupt:
         print("stopped: the vehicle's watchdog stops its motors within 0.5 s")
@@ -401,6 +428,13 @@ def _fly(args: argparse.Namespace, folder: Path) -> int:
               f"max attitude error roll/pitch/yaw {errors[0]:.2f}/{errors[1]:.2f}/"
               f"{errors[2]:.2f} deg{extra}; wrote {args.out}/flight.csv, flight.png, "
               "summary.json, session.mcap")
+    if result.get("stopped_why"):
+        print(f"  {result['stopped_why']}")
+    written = result.get("command_timing", {}).get("written")
+    if written:
+        print(f"  command timing: written {written['p50_ms']:.1f} / {written['p99_ms']:.1f} ms "
+              f"late (p50 / p99) against the 20 Hz deadlines, "
+              f"{result['command_timing']['skipped_steps']} steps skipped")
     if result.get("final_error"):
         fe, me = result["final_error"], result["max_tracking_error"]
         where = "n/a" if fe["position_m"] is None else f"{fe['position_m']:.3f} m"

@@ -96,6 +96,7 @@ class Estimator:
 
     method: str = "atan2"
     calibration_samples: int = CALIBRATION_SAMPLES
+    calibration_s: float | None = None  # instead: this long on the vehicle's clock
     surface_pa: float = SURFACE_PA
     density: float = WATER_DENSITY
     yaw: float = 0.0
@@ -104,12 +105,17 @@ class Estimator:
     gaps: int = 0  # steps of the vehicle's clock beyond BRIDGE_S (not integrated)
     restarts: int = 0  # vehicle clock restarts seen
     _samples: list[float] = field(default_factory=list)
+    _calibrated_s: float = 0.0  # vehicle time covered by the calibration samples
     _last_ms: int | None = None
     _last_arrival: float | None = None
     orientation: Orientation | None = None
 
     @property
     def calibrated(self) -> bool:
+        """The gyro's bias is measured: ``calibration_samples`` samples, or, when
+        ``calibration_s`` is given, that long of the vehicle's clock (any telemetry rate)."""
+        if self.calibration_s is not None:
+            return len(self._samples) >= 2 and self._calibrated_s >= self.calibration_s - 1e-9
         return len(self._samples) >= self.calibration_samples
 
     def _step(self, vehicle_ms: int, arrival: float | None) -> float | None:
@@ -148,6 +154,8 @@ class Estimator:
         came (None offline: no restart check against a second clock)."""
         step = self._step(t.vehicle_ms, arrival)
         if not self.calibrated:
+            if step is not None and self._samples:
+                self._calibrated_s += step
             self._samples.append(t.gyro_deg_s)
             if self.calibrated:
                 self.bias = sum(self._samples) / len(self._samples)

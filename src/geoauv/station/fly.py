@@ -6,16 +6,30 @@ measured path drifts from the plan (docs/missions.md explains why the LAUV is la
 unstable while it moves). Closed loop (``track``): every 1/20 s the controller of
 :mod:`geoauv.control.flight` (LQR with its Kalman filter, or PD) reads the station's live
 estimate -- accelerometer tilt, gyro yaw and rate, depth from the pressure sensor -- and sends
-whole powers (error diffusion). Either way the start's commands are first held for the
-estimator's gyro calibration (1 s); at the end, Stop. The telemetry is recorded and the
+whole powers (error diffusion). Either way the vehicle's telemetry is first compared with the
+mission's start (``start_mismatch``: a flight never starts off it silently), then the vehicle
+is held still, motors off, while the estimator calibrates the gyro (as long as the offline
+flights, control/sensors.CALIBRATION_S); at the end, Stop. The telemetry is recorded and the
 estimated attitude (and, from the virtual vehicle, the true pose) is compared with the plan.
+
+Real time (``CommandLoop``): the commands are timed by a thread of their own on the monotonic
+clock, apart from the event loop that handles telemetry, pages and recording: each step is
+computed at its deadline from the newest estimate and the measured time; a missed deadline
+is skipped, not caught up; the frame is written to the link from that thread (TCP, serial:
+``send_now``), or through the event loop where the link needs it (NXT). Telemetry older than
+``TELEMETRY_GAP_S`` (or a restarted vehicle) stops the flight with a message; a shorter gap
+is bridged by the estimate last received (and, LQR, its Kalman filter's prediction over the
+steps since its last command).
 """
 
 from __future__ import annotations
 
 import asyncio
+import math
+import threading
 import time
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -24,12 +38,18 @@ from geoauv import se3
 from geoauv.allocation import dithered_powers
 from geoauv.control.flight import Tracker
 from geoauv.control.sensors import TiltRates, specific_force_reading
+from geoauv.errors import InputError
 from geoauv.runner import Planned, fly
 from geoauv.station import protocol as p
 from geoauv.station.server import Station
 
 COMMAND_HZ = 20.0
-CALIBRATION_S = 1.2
+MIN_HOLD_S = 1.2  # the start's commands are held at least this long (and until calibrated)
+CALIBRATION_WAIT_S = 10.0  # the gyro not calibrated after this long of holding: refused
+TELEMETRY_GAP_S = 0.5  # telemetry older than this stops the flight (the station's LINK_LOST_S)
+START_DEPTH_M = 0.10  # the vehicle's depth within this of the mission's start,
+START_ANGLE_DEG = 3.0  # its roll and pitch (and, from a virtual vehicle, yaw) within this,
+START_POSITION_M = 0.10  # and (virtual vehicle) its horizontal position within this
 
 
 @dataclass
@@ -50,29 +70,124 @@ def schedule(planned: Planned) -> Schedule:
     return Schedule(flight.t, powers, euler, flight.plan_pose[:, :3, 3])
 
 
-async def stream(station: Station, plan: Schedule) -> list[dict]:
-    """Send the schedule in real time; return one sample per telemetry received meanwhile."""
+@dataclass
+class CommandLoop:
+    """The flight's command timer: a thread of its own on the monotonic clock.
+
+    ``run(step)`` calls ``step(k, t)`` at each deadline k / ``rate_hz`` (t: the measured time
+    since the start, s) until ``steps`` deadlines have passed or ``step`` returns None; what
+    it returns (NXT powers) is sent to the vehicle. A deadline already
+    missed is skipped. ``computed_late_ms``: how late each step began; ``written_late_ms``:
+    how late its frame was written to the link (both against the deadline). The frame is
+    written from the thread where the link can (``Station.send_powers_now``), else on the
+    event loop."""
+
+    station: Station
+    steps: int
+    rate_hz: float = COMMAND_HZ
+    started: float | None = None  # time.monotonic() of the first deadline
+    stopped_why: str = ""
+    skipped: int = 0
+    computed_late_ms: list[float] = field(default_factory=list)
+    written_late_ms: list[float] = field(default_factory=list)
+
+    async def run(self, step: Callable[[int, float], tuple[int, ...] | None]) -> None:
+        loop = asyncio.get_running_loop()
+        halt = threading.Event()
+        self.started = time.monotonic() + 0.05  # the thread starts before the first deadline
+        worker = asyncio.ensure_future(asyncio.to_thread(self._timer, step, loop, halt))
+        try:
+            await asyncio.shield(worker)
+        finally:
+            halt.set()  # cancelled (Ctrl-C, the station ends): the thread stops at its next tick
+
+    def _timer(self, step, loop: asyncio.AbstractEventLoop, halt: threading.Event) -> None:
+        period, k = 1.0 / self.rate_hz, 0
+        while k < self.steps and not halt.is_set() and not self.station.stopped:
+            deadline = self.started + k * period
+            if halt.wait(max(0.0, deadline - time.monotonic())):
+                return
+            now = time.monotonic() - self.started
+            self.computed_late_ms.append(1000.0 * (now - k * period))
+            powers = step(k, now)
+            if powers is None:
+                return
+            if self.station.send_powers_now(powers, loop):  # straight to the link
+                self.written_late_ms.append(1000.0 * (time.monotonic() - deadline))
+            else:  # a link the loop must write (NXT)
+                asyncio.run_coroutine_threadsafe(self._send(powers, deadline), loop)
+            following = max(k + 1, math.floor(now / period) + 1)  # a missed deadline: skipped
+            self.skipped += following - k - 1
+            k = following
+
+    async def _send(self, powers: tuple[int, ...], deadline: float) -> None:
+        await self.station.send_powers(powers)
+        self.written_late_ms.append(1000.0 * (time.monotonic() - deadline))
+
+    def timing(self) -> dict:
+        """Command timing: lateness against the deadlines (ms, p50/p99/max), skipped steps."""
+        def stats(values: list[float]) -> dict:
+            if not values:
+                return {}
+            v = np.abs(np.asarray(values))
+            return {"p50_ms": round(float(np.percentile(v, 50)), 3),
+                    "p99_ms": round(float(np.percentile(v, 99)), 3),
+                    "max_ms": round(float(v.max()), 3)}
+        return {"computed": stats(self.computed_late_ms), "written": stats(self.written_late_ms),
+                "skipped_steps": self.skipped, "steps": len(self.computed_late_ms)}
+
+
+def _still_flying(station: Station, loop: CommandLoop, restarts: int) -> bool:
+    """False, with the reason in ``loop.stopped_why``, once the telemetry is older than
+    TELEMETRY_GAP_S or the vehicle restarted."""
+    age = time.monotonic() - (station.last_telemetry or 0.0)
+    if age > TELEMETRY_GAP_S:
+        loop.stopped_why = (f"no telemetry for {age:.2f} s (beyond {TELEMETRY_GAP_S:g} s): "
+                            "flight stopped")
+    elif station.estimator.restarts != restarts:
+        loop.stopped_why = "the vehicle restarted during the flight: flight stopped"
+    return not loop.stopped_why
+
+
+async def stream(station: Station, plan: Schedule) -> tuple[list[dict], CommandLoop]:
+    """Send the schedule in real time (``CommandLoop``: the plan's powers at the measured
+    time); return one sample per telemetry received meanwhile, and the loop (its timing)."""
     samples: list[dict] = []
-    start_of_flight = None
+    timer = CommandLoop(station, len(plan.t))
 
     def sample() -> None:
-        if start_of_flight is not None:
+        if timer.started is not None:
             o = station.state["orientation"]
-            samples.append({"t": time.monotonic() - start_of_flight, "roll": o["roll"],
+            samples.append({"t": time.monotonic() - timer.started, "roll": o["roll"],
                             "pitch": o["pitch"], "yaw": o["yaw"], "truth": station.state["truth"]})
 
     station.on_telemetry.append(sample)
     await _hold(station, plan)
-    start_of_flight = time.monotonic()
-    station.mission_started(start_of_flight)  # the page's mission clock
-    for k, t in enumerate(plan.t):
-        if station.stopped:
-            break
-        await asyncio.sleep(max(0.0, start_of_flight + t - time.monotonic()))
-        await station.send_powers(tuple(int(v) for v in plan.powers[k]))
-    await station.link.send(p.Stop(station.now_ms()))
+    restarts = station.estimator.restarts
+
+    def step(k: int, now: float) -> tuple[int, ...] | None:
+        if not _still_flying(station, timer, restarts):
+            return None
+        index = min(int(round(now * timer.rate_hz)), len(plan.t) - 1)
+        return tuple(int(v) for v in plan.powers[index])
+
+    station.mission_started(time.monotonic() + 0.05)  # the page's mission clock
+    await _fly(station, timer, step)
     station.on_telemetry.remove(sample)
-    return samples
+    return samples, timer
+
+
+async def _fly(station: Station, timer: CommandLoop, step) -> None:
+    """Run the command loop, then Stop; say why it stopped early, if it did."""
+    try:
+        await timer.run(step)
+    finally:
+        await station.link.send(p.Stop(station.now_ms()))
+    if timer.stopped_why:
+        from geoauv.station.log import say
+
+        say("mission fly", timer.stopped_why)
+        station.broadcast({"type": "notice", "text": timer.stopped_why})
 
 
 def closed_loop_schedule(tracker: Tracker, planned: Planned) -> Schedule:
@@ -115,46 +230,89 @@ async def track(station: Station, tracker: Tracker, plan: Schedule) -> tuple:
     """Fly the plan closed loop on live telemetry with ``tracker`` and its
     :func:`closed_loop_schedule` (both made before the link is up: they take seconds on a
     loaded machine, and an event loop blocked for 0.5 s makes the station call the link
-    lost and disarm); return (schedule, samples)."""
+    lost and disarm); each command computed on the ``CommandLoop``'s thread at the measured
+    time; return (schedule, samples, the loop)."""
     samples: list[dict] = []
-    start_of_flight = None
+    timer = CommandLoop(station, len(plan.t), 1.0 / tracker.dt)
     rates = TiltRates()
 
     def sample() -> None:
         rates.update(station.state["telemetry"]["vehicle_ms"] / 1000.0,  # the vehicle's clock
                      *_attitude_depth(station, 0.0))
-        if start_of_flight is not None:
+        if timer.started is not None:
             o = station.state["orientation"]
-            samples.append({"t": time.monotonic() - start_of_flight, "roll": o["roll"],
+            samples.append({"t": time.monotonic() - timer.started, "roll": o["roll"],
                             "pitch": o["pitch"], "yaw": o["yaw"], "depth": o.get("depth"),
                             "truth": station.state["truth"]})
 
     station.on_telemetry.append(sample)
     await _hold(station, plan)
-    start_of_flight = time.monotonic()
-    k = 0
-    while k < len(plan.t) and not station.stopped:
-        await asyncio.sleep(max(0.0, start_of_flight + plan.t[k] - time.monotonic()))
-        now = time.monotonic() - start_of_flight
-        k = max(k, min(int(now / tracker.dt), len(plan.t) - 1))  # a late step is skipped
-        u = tracker.command(k, now, *_seen(station, tracker, now, rates))
-        k += 1
+    restarts = station.estimator.restarts
+    last = [-1]
+
+    def step(k: int, now: float) -> tuple[int, ...] | None:
+        if not _still_flying(station, timer, restarts):
+            return None
+        index = max(last[0] + 1, min(int(now / tracker.dt), len(plan.t) - 1))
+        last[0] = index
+        u = tracker.command(index, now, *_seen(station, tracker, now, rates))
         powers, _ = tracker.powers(u)
-        await station.send_powers(tuple(int(v) for v in powers))
-    await station.link.send(p.Stop(station.now_ms()))
+        return tuple(int(v) for v in powers)
+
+    station.mission_started(time.monotonic() + 0.05)
+    await _fly(station, timer, step)
     station.on_telemetry.remove(sample)
-    return plan, samples
+    return plan, samples, timer
 
 
 async def _hold(station: Station, plan: Schedule) -> None:
-    """Hold the start's commands while the estimator calibrates the gyro; heading: the
-    plan's start."""
-    hold = tuple(int(v) for v in plan.powers[0])
-    until = time.monotonic() + CALIBRATION_S
-    while time.monotonic() < until and not station.stopped:
-        await station.send_powers(hold)
+    """Heartbeats (motors off: the vehicle held still at its start, by hand or, virtual, by
+    the simulator until its first command) at least MIN_HOLD_S and until the estimator has
+    calibrated the gyro (InputError after CALIBRATION_WAIT_S); heading: the plan's start."""
+    began = time.monotonic()
+    station.mission_state("calibrating the gyro (hold the vehicle still)")
+    while not station.stopped:
+        held = time.monotonic() - began
+        if held >= MIN_HOLD_S and station.estimator.calibrated:
+            break
+        if held > CALIBRATION_WAIT_S:
+            raise InputError(f"mission fly: the gyro is not calibrated after "
+                             f"{CALIBRATION_WAIT_S:g} s of telemetry (is it arriving?)")
+        await station.link.send(p.Heartbeat(station.now_ms()))
         await asyncio.sleep(1.0 / COMMAND_HZ)
     station.estimator.start_heading(float(plan.plan_euler[0, 2]))
+
+
+def start_mismatch(station: Station, plan: Schedule) -> str | None:
+    """Where the vehicle is off the mission's start, in one line, or None: its depth (depth
+    sensor), roll and pitch (accelerometer) against the plan's first pose; from a virtual
+    vehicle (Truth frames) also its horizontal position and yaw."""
+    o, truth = station.state["orientation"], station.state["truth"]
+    if o is None:
+        return "no telemetry from the vehicle"
+    x, y, z = (float(v) for v in plan.plan_position[0])
+    roll, pitch, yaw = (float(v) for v in plan.plan_euler[0])
+    off = []
+    if o.get("depth") is not None and abs(o["depth"] - z) > START_DEPTH_M:
+        off.append(f"depth {o['depth']:.2f} m (start {z:.2f} m)")
+    for name, seen, want in (("roll", o["roll"], roll), ("pitch", o["pitch"], pitch)):
+        if abs(_wrap(seen - want)) > START_ANGLE_DEG:
+            off.append(f"{name} {seen:.1f} deg (start {want:.1f})")
+    if truth is not None:
+        if math.hypot(truth["x"] - x, truth["y"] - y) > START_POSITION_M:
+            off.append(f"position {truth['x']:.2f}, {truth['y']:.2f} m (start {x:.2f}, "
+                       f"{y:.2f})")
+        if abs(_wrap(truth["yaw"] - yaw)) > START_ANGLE_DEG:
+            off.append(f"yaw {truth['yaw']:.1f} deg (start {yaw:.1f})")
+    if not off:
+        return None
+    return (f"the vehicle is off the mission's start: {'; '.join(off)} (tolerance "
+            f"{START_DEPTH_M:g} m, {START_ANGLE_DEG:g} deg): bring it there (virtual: "
+            f"vehicle-sim --start {x:g},{y:g},{z:g},{roll:g},{pitch:g},{yaw:g})")
+
+
+def _wrap(angle: float) -> float:
+    return (angle + 180.0) % 360.0 - 180.0
 
 
 def compare(plan: Schedule, samples: list[dict], folder: Path) -> dict:

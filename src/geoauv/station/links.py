@@ -21,6 +21,8 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import os
+import socket
 import threading
 from urllib.parse import parse_qs, urlsplit
 
@@ -69,6 +71,11 @@ class LossReporting:
     async def close(self) -> None:
         raise NotImplementedError
 
+    def send_now(self, msg: p.Message) -> bool:
+        """Send ``msg`` from any thread without the event loop (mission fly's command
+        thread); False when this link cannot (then send it through the loop)."""
+        return False
+
     async def reopen(self) -> None:
         """Close the connection (if any) and open it again; InputError when it cannot."""
         await self.close()
@@ -99,6 +106,7 @@ class TcpLink(FramedLink):
         super().__init__(url)
         self.host, self.port = host, port
         self._writer: asyncio.StreamWriter | None = None
+        self._direct: socket.socket | None = None  # the same connection, for send_now
         self._task: asyncio.Task | None = None
 
     async def open(self) -> None:
@@ -106,6 +114,10 @@ class TcpLink(FramedLink):
             reader, self._writer = await asyncio.open_connection(self.host, self.port)
         except OSError as exc:
             raise InputError(f"--link {self.url}: cannot connect: {exc.strerror or exc}") from None
+        raw = self._writer.get_extra_info("socket")
+        self._direct = socket.socket(fileno=os.dup(raw.fileno())) if raw is not None else None
+        if self._direct is not None:
+            self._direct.settimeout(0.05)
         self._task = asyncio.create_task(self._pump(reader, self._opened()))
         if self.take_over:
             await self.send(p.Claim(0))
@@ -115,6 +127,21 @@ class TcpLink(FramedLink):
             while data := await reader.read(4096):
                 self._feed(data)
         self._mark_lost("the vehicle closed the connection", generation)
+
+    def send_now(self, msg: p.Message) -> bool:
+        """Write the frame to the socket directly, from any thread (a duplicate of the
+        connection's socket, blocking for at most 50 ms), when nothing is waiting in the
+        event loop's buffer (frames stay whole and in order); False otherwise."""
+        writer, sock = self._writer, self._direct
+        if (not self.up or writer is None or sock is None or writer.is_closing()
+                or writer.transport.get_write_buffer_size()):
+            return False
+        frame = self.sequencer.frame(msg)
+        try:
+            sock.sendall(frame)
+        except OSError:
+            return True  # the loop's reader sees the loss and reconnects
+        return True
 
     async def send(self, msg: p.Message) -> None:
         """Send a frame; while the connection is down the frame is dropped (counted in
@@ -131,6 +158,9 @@ class TcpLink(FramedLink):
         if self._task:
             self._task.cancel()
             self._task = None
+        if self._direct is not None:
+            self._direct.close()
+            self._direct = None
         if self._writer:
             self._writer.close()
 
@@ -172,6 +202,17 @@ class SerialLink(FramedLink):
     def _deliver(self, data: bytes) -> None:
         with contextlib.suppress(RuntimeError):  # the loop closed: nobody listens
             self._loop.call_soon_threadsafe(self._feed, data)
+
+    def send_now(self, msg: p.Message) -> bool:
+        """Write the frame from any thread (pyserial's write blocks until written)."""
+        if not self.up or self._port is None:
+            return False
+        generation = self._generation
+        try:
+            self._port.write(self.sequencer.frame(msg))
+        except Exception as exc:  # noqa: BLE001 - pyserial raises several kinds
+            self._lost(f"the port failed: {exc}", generation)
+        return True
 
     async def send(self, msg: p.Message) -> None:
         """Write a frame; dropped (counted) while the port is down."""

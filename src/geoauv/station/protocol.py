@@ -12,6 +12,7 @@ from __future__ import annotations
 import binascii
 import math
 import struct
+import threading
 from dataclasses import dataclass, field
 
 SYNC = b"\xa5\x5a"
@@ -258,12 +259,15 @@ class FrameDecoder:
 
 
 class Sequencer:
-    """Sequence numbers 0..255 for one direction of a link."""
+    """Sequence numbers 0..255 for one direction of a link (thread-safe: mission fly's
+    command thread and the event loop frame messages on the same link)."""
 
     def __init__(self) -> None:
         self.next = 0
+        self._lock = threading.Lock()
 
     def frame(self, msg: Message) -> bytes:
-        data = encode(msg, self.next)
-        self.next = (self.next + 1) % 256
+        with self._lock:
+            data = encode(msg, self.next)
+            self.next = (self.next + 1) % 256
         return data

@@ -79,17 +79,20 @@ class Station:
     def __init__(self, link, vehicle: Vehicle, maneuvers: ManeuverMap,
                  recorder: Recorder | None = None, method: str = "atan2",
                  token: str | None = None, served_host: str = "127.0.0.1",
-                 profile_path: Path | None = None) -> None:
+                 profile_path: Path | None = None, calibration_s: float | None = None) -> None:
         """``token``: the page's access token (a fresh one when None); ``served_host``: the
         --http host, accepted in ``Host`` headers besides localhost and IP literals;
-        ``profile_path``: where the page's mapping screen saves the pad profile."""
+        ``profile_path``: where the page's mapping screen saves the pad profile;
+        ``calibration_s``: the vehicle's seconds of the gyro's bias at start, whatever the
+        telemetry rate (the commands give 5 s, control/sensors.CALIBRATION_S, as the offline
+        flights; None: the estimator's 100 samples)."""
         self.link, self.vehicle, self.maneuvers = link, vehicle, maneuvers
         self.recorder, self.token = recorder, token or access.new_token()
         self.served_host = served_host
         self.path = access.session_path(self.token)  # the page's own path (cookie bound)
         self.refused = 0  # requests refused by the access checks
         self.on_telemetry: list[Callable[[], None]] = []  # called after each estimate
-        self.estimator = Estimator(method=method)
+        self.estimator = Estimator(method=method, calibration_s=calibration_s)
         self.sockets: set[web.WebSocketResponse] = set()
         self.pages: dict[web.WebSocketResponse, Page] = {}
         self.holder: Page | None = None  # the page that holds command (ARM from it only)
@@ -458,6 +461,22 @@ class Station:
         await self.link.send(p.Powers(powers + (0,) * (p.MOTORS - len(powers)), sent))
         self.record("/command", {"kind": "powers", "powers": list(powers), "sent_ms": sent})
 
+    def send_powers_now(self, powers: tuple[int, ...],
+                        loop: asyncio.AbstractEventLoop) -> bool:
+        """``send_powers`` from another thread (mission fly's command thread), written to the
+        link without the event loop where the link can (``send_now``), recorded on ``loop``;
+        False when the link cannot: then send it with ``send_powers`` on the loop."""
+        sent = self.now_ms()
+        armed = self.armed
+        msg = (p.Powers(powers + (0,) * (p.MOTORS - len(powers)), sent) if armed
+               else p.Heartbeat(sent))
+        if not self.link.send_now(msg):
+            return False
+        if armed:
+            loop.call_soon_threadsafe(self.record, "/command", {
+                "kind": "powers", "powers": list(powers), "sent_ms": sent})
+        return True
+
     def broadcast(self, message: dict, telemetry: bool = False) -> None:
         """Queue ``message`` for every page (pages.Page: bounded; old telemetry dropped)."""
         if not self.pages:
@@ -478,6 +497,11 @@ class Station:
         self.mission = {"name": name, "segments": ends, "duration_s": total,
                         "plan": plan_path, "controller": controller, "flying": False,
                         "state": "calibrating the gyro", "started": None, "flown": []}
+
+    def mission_state(self, text: str) -> None:
+        """What the mission is doing now (shown on the page)."""
+        if self.mission is not None:
+            self.mission["state"] = text
 
     def mission_started(self, at: float | None = None) -> None:
         """fly.py's hook: the flight's clock starts now (time.monotonic())."""

@@ -104,9 +104,10 @@ class VirtualVehicle(CommandExecutor):
 
     # -- commands (CommandExecutor) -------------------------------------------------------
     def handle(self, msg: p.Message) -> None:
-        """A valid command: executed now; the first one releases the held vehicle."""
+        """A valid message: executed now; the first command (maneuver, powers, tone, stop;
+        not a heartbeat) releases the held vehicle."""
         super().handle(msg)
-        if not isinstance(msg, p.Telemetry | p.Event | p.Truth):
+        if isinstance(msg, p.COMMANDS):
             self.held = False
 
     def _now(self) -> float:
