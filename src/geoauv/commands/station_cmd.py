@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import contextlib
+import sys
 import webbrowser
 from datetime import datetime
 from pathlib import Path
@@ -17,6 +18,7 @@ from geoauv.vehicle import Vehicle
 
 DOCS = "Guide: docs/station.md; the byte protocol: docs/protocol.md."
 TOKEN_ENV = "GEOAUV_STATION_TOKEN"
+SWITCH_INTERVAL_S = 0.001
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -237,11 +239,14 @@ def settle_memory() -> None:
     """Collect once and freeze what is alive (the plan, the controller, the libraries): the
     garbage collector's full passes then leave those ~200 000 objects alone. A full pass over
     them took 0.3 s on the shared 2-core machine, and longer beside busy processes: it stopped
-    the event loop (telemetry, commands) for up to 2.3 s during a flight (issue 23)."""
+    the event loop (telemetry, commands) for up to 2.3 s during a flight (issue 23). Threads
+    hand the interpreter over every SWITCH_INTERVAL_S (Python's default: 5 ms), so that
+    mission fly's command thread waits less for it."""
     import gc
 
     gc.collect()
     gc.freeze()
+    sys.setswitchinterval(SWITCH_INTERVAL_S)
 
 
 def default_record(prefix: str) -> Path:
