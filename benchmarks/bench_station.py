@@ -33,6 +33,8 @@ import asyncio
 import multiprocessing
 import os
 import statistics
+import subprocess
+import sys
 import time
 
 import numpy as np
@@ -142,6 +144,9 @@ def main() -> None:
                         "as in earlier figures) or in a process of its own (as vehicle-sim "
                         "runs it)")
     parser.add_argument("--no-screenshot", action="store_true")
+    parser.add_argument("--busy", type=int, default=0, metavar="N",
+                        help="N CPU-bound processes (while 1: pass) beside it during the "
+                        "measurement, killed at its end (issue 23: latency under load)")
     args = parser.parse_args()
     load_before = os.getloadavg()
     station, url, collect = _start(args.vehicle == "process")
@@ -151,9 +156,16 @@ def main() -> None:
         while not driver.execute_script("return !!window.geoauv.snapshot"):
             time.sleep(0.1)
         driver.execute_script(PAD + START)
-        station.page_times = {}  # start measuring now
-        time.sleep(args.seconds)
-        page = driver.execute_script(RESULTS)
+        busy = [subprocess.Popen([sys.executable, "-c", "while 1: pass"])
+                for _ in range(args.busy)]
+        try:
+            station.page_times = {}  # start measuring now
+            time.sleep(args.seconds)
+            page = driver.execute_script(RESULTS)
+        finally:
+            for proc in busy:
+                proc.kill()
+                proc.wait()
         quality = station.quality()
         rearmed = driver.execute_script("return window.__rearmed")
         if not args.no_screenshot:
@@ -167,7 +179,8 @@ def main() -> None:
     commands = [arrivals[k] - t for k, t in list(station.page_times.items()) if k in arrivals]
     print(f"station latency over {args.seconds:g} s (page commands asked at 100 Hz, telemetry "
           f"100 Hz, instruments and 3-D view at {args.fps} fps at most; "
-          f"{station.commands} commands forwarded; the vehicle in a {args.vehicle}):")
+          f"{station.commands} commands forwarded; the vehicle in a {args.vehicle}; "
+          f"{args.busy} CPU-bound processes beside it):")
     _stats("command: page gamepad read -> vehicle frame", commands)
     _stats("telemetry: station frame -> page received", page["received"])
     _stats("telemetry: station frame -> page drawn", page["drawn"])
