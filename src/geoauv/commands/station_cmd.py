@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import contextlib
+import sys
 import webbrowser
 from datetime import datetime
 from pathlib import Path
@@ -16,6 +17,8 @@ from geoauv.station.maneuvers import load_map
 from geoauv.vehicle import Vehicle
 
 DOCS = "Guide: docs/station.md; the byte protocol: docs/protocol.md."
+TOKEN_ENV = "GEOAUV_STATION_TOKEN"
+SWITCH_INTERVAL_S = 0.001
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -96,9 +99,14 @@ def add_http_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--allow-remote", action="store_true",
                         help="allow --http on an address other than 127.0.0.1 (the token "
                         "is still needed)")
-    parser.add_argument("--token", help="the page's access token: a secret that the printed "
-                        "URL carries (?token=...) and every request must show; default: a "
-                        "fresh random one per session")
+    parser.add_argument("--token-file", metavar="FILE",
+                        help="read the page's access token (a secret that the printed URL "
+                        "carries, ?token=..., and every request must show) from FILE, its "
+                        f"first line; or set ${TOKEN_ENV}; default: a fresh random one per "
+                        "session")
+    parser.add_argument("--token", help="the token on the command line (readable by every "
+                        "user of the machine in ps: prefer --token-file or "
+                        f"${TOKEN_ENV})")
 
 
 def add_link_arguments(parser: argparse.ArgumentParser, vehicle: bool = True) -> None:
@@ -144,9 +152,30 @@ def http_access(args: argparse.Namespace) -> tuple[str, int, str]:
     host, port = parse_address(args.http, "--http")
     if not is_loopback(host) and not args.allow_remote:
         raise InputError(f"--http {args.http}: serving beyond 127.0.0.1 needs --allow-remote")
-    if args.token is not None and len(args.token) < 8:
-        raise InputError(f"--token: {len(args.token)} characters: expected at least 8")
-    return host, port, args.token or new_token()
+    token, source = given_token(args)
+    if token is not None and len(token) < 8:
+        raise InputError(f"{source}: {len(token)} characters: expected at least 8")
+    return host, port, token or new_token()
+
+
+def given_token(args: argparse.Namespace) -> tuple[str | None, str]:
+    """The token of --token, --token-file or $GEOAUV_STATION_TOKEN (in that order) and where
+    it came from; (None, "") for none."""
+    import os
+
+    if args.token is not None:
+        return args.token, "--token"
+    if getattr(args, "token_file", None):
+        try:
+            text = Path(args.token_file).read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as exc:
+            raise InputError(f"--token-file {args.token_file}: cannot read: "
+                             f"{getattr(exc, 'strerror', None) or exc}") from None
+        lines = text.splitlines()
+        return (lines[0].strip() if lines else ""), f"--token-file {args.token_file}"
+    if os.environ.get(TOKEN_ENV):
+        return os.environ[TOKEN_ENV].strip(), f"${TOKEN_ENV}"
+    return None, ""
 
 
 def run_sim(args: argparse.Namespace) -> int:
@@ -201,7 +230,9 @@ def make_station(args: argparse.Namespace, vehicle: Vehicle, record: Path, force
                  profile: Path | None = None):
     """The link of --link and the station around it, for ``vehicle`` and its maneuver map,
     recording to ``record`` (created only once the arguments are known to be good; an existing
-    file is replaced, on success only, when ``force``)."""
+    file is replaced, on success only, when ``force``); the gyro calibrated as long as the
+    offline flights assume (control/sensors.CALIBRATION_S)."""
+    from geoauv.control.sensors import CALIBRATION_S
     from geoauv.station.links import open_link
     from geoauv.station.proportional import load_profile
     from geoauv.station.recording import Recorder
@@ -214,7 +245,21 @@ def make_station(args: argparse.Namespace, vehicle: Vehicle, record: Path, force
     link = open_link(args.link, vehicle, table)
     link.take_over = args.take_over
     return Station(link, vehicle, table, Recorder(record, force), args.tilt, token, host,
-                   profile)
+                   profile, calibration_s=CALIBRATION_S)
+
+
+def settle_memory() -> None:
+    """Collect once and freeze what is alive (the plan, the controller, the libraries): the
+    garbage collector's full passes then leave those ~200 000 objects alone. A full pass over
+    them took 0.3 s on the shared 2-core machine, and longer beside busy processes: it stopped
+    the event loop (telemetry, commands) for up to 2.3 s during a flight (issue 23). Threads
+    hand the interpreter over every SWITCH_INTERVAL_S (Python's default: 5 ms), so that
+    mission fly's command thread waits less for it."""
+    import gc
+
+    gc.collect()
+    gc.freeze()
+    sys.setswitchinterval(SWITCH_INTERVAL_S)
 
 
 def default_record(prefix: str) -> Path:
@@ -238,6 +283,7 @@ def run_station_cmd(args: argparse.Namespace) -> int:
 
     try:
         with contextlib.suppress(KeyboardInterrupt):
+            settle_memory()
             asyncio.run(run_station(station, host, port, ready, signals=True))
     finally:
         recorder.discard_if_empty()
@@ -326,7 +372,14 @@ def _fly(args: argparse.Namespace, folder: Path) -> int:
 
     from geoauv.control.flight import FlightSettings, Tracker
     from geoauv.runner import plan_mission_ref
-    from geoauv.station.fly import closed_loop_schedule, compare, schedule, stream, track
+    from geoauv.station.fly import (
+        closed_loop_schedule,
+        compare,
+        schedule,
+        start_mismatch,
+        stream,
+        track,
+    )
     from geoauv.station.server import run_station
 
     host, port, _ = http_access(args)
@@ -354,12 +407,17 @@ def _fly(args: argparse.Namespace, folder: Path) -> int:
                 if station.arm("mission fly") is None:
                     break
                 await asyncio.sleep(0.05)
+            await asyncio.sleep(0.1)  # a few frames: the virtual vehicle's truth too
+            off = start_mismatch(station, plan)
+            if off:
+                raise InputError(f"mission fly {args.mission}: {off}")
             if args.control == "open":
-                flown, samples = plan, await stream(station, plan)
+                flown, (samples, timer) = plan, await stream(station, plan)
             else:
-                flown, samples = await track(station, tracker, closed)
+                flown, samples, timer = await track(station, tracker, closed)
             station.mission_finished()
             result.update(compare(flown, samples, folder) if samples else {"samples": 0})
+            result.update(command_timing=timer.timing(), stopped_why=timer.stopped_why)
 
         def on_ready(url: str) -> None:
             print(f"flying {mission.name} ({plan.t[-1]:.0f} s) over {args.link}; page {url} "
@@ -370,6 +428,7 @@ def _fly(args: argparse.Namespace, folder: Path) -> int:
                           signals=True)
 
     try:
+        settle_memory()
         asyncio.run(main())
     except KeyboardInterrupt:
         print("stopped: the vehicle's watchdog stops its motors within 0.5 s")
@@ -387,6 +446,13 @@ def _fly(args: argparse.Namespace, folder: Path) -> int:
               f"max attitude error roll/pitch/yaw {errors[0]:.2f}/{errors[1]:.2f}/"
               f"{errors[2]:.2f} deg{extra}; wrote {args.out}/flight.csv, flight.png, "
               "summary.json, session.mcap")
+    if result.get("stopped_why"):
+        print(f"  {result['stopped_why']}")
+    written = result.get("command_timing", {}).get("written")
+    if written:
+        print(f"  command timing: written {written['p50_ms']:.1f} / {written['p99_ms']:.1f} ms "
+              f"late (p50 / p99) against the 20 Hz deadlines, "
+              f"{result['command_timing']['skipped_steps']} steps skipped")
     if result.get("final_error"):
         fe, me = result["final_error"], result["max_tracking_error"]
         where = "n/a" if fe["position_m"] is None else f"{fe['position_m']:.3f} m"
