@@ -14,6 +14,7 @@ from geoauv.commands.flight_args import (
     fly_from_args,
     print_flight,
 )
+from geoauv.commands.target_args import add_target_arguments, mission_to_target, wants_target
 from geoauv.feasibility import margin_left, shortest_duration
 from geoauv.mission import builtin_missions, load_mission
 from geoauv.output import OutputFolder
@@ -66,6 +67,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                      f"(default 10; {SAMPLE_RATE_HZ.expected()})")
     run.add_argument("--no-figures", action="store_true", help="skip the figures")
     add_flight_arguments(run)
+    add_target_arguments(run)
     run.set_defaults(run=run_run)
     from geoauv.commands.station_cmd import add_fly_parser
 
@@ -118,6 +120,8 @@ def run_check(args: argparse.Namespace) -> int:
 
 def run_run(args: argparse.Namespace) -> int:
     OutputFolder(args.out)  # a bad --out is refused before the work
+    if wants_target(args, {}):
+        return mission_to_target(args)
     check_continuous(args)
     clock = time.perf_counter()
     planned = plan_mission_ref(args.mission, args.vehicle)

@@ -39,8 +39,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--uncertainty vehicles/lauv-uncertainty.toml --workers 2 --out runs/robust3")
     p.add_argument("mission", metavar="MISSION|PLAN.toml",
                    help="built-in mission or mission/plan file (as `mission run` takes)")
-    p.add_argument("--samples", type=number(SAMPLES), required=True, metavar="N",
-                   help="number of truths")
+    add_sampling_arguments(p)
     source = p.add_mutually_exclusive_group(required=True)
     source.add_argument("--uncertainty", metavar="FILE", help="uncertainty file (TOML)")
     source.add_argument("--from-identified", type=vehicle_ref, metavar="VEHICLE.toml",
@@ -68,17 +67,29 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "file can spread them)")
     p.add_argument("--tolerance", default="0.05,2", metavar="POS_M,ATT_DEG",
                    help="final pose error that counts as a success (default 0.05 m, 2 deg)")
-    p.add_argument("--seed", type=number(SEED), default=0, help="seed of the samples (default 0)")
-    p.add_argument("--workers", type=number(WORKERS), default=1, metavar="K",
-                   help="local worker processes, or LocalCluster workers (default 1)")
-    p.add_argument("--dask", metavar="ADDRESS|local",
-                   help="run on a Dask cluster: a scheduler address (tcp://host:8786) or "
-                   "'local' for a LocalCluster of --workers processes")
     p.add_argument("--paths", type=number(PATHS), default=40, metavar="M",
                    help="flown paths drawn in tube.png (default 40; 0: no figures)")
     p.add_argument("--json", action="store_true", help="print summary.json")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     p.set_defaults(run=run)
+
+
+def add_sampling_arguments(parser, samples: int | None = None, seed: bool = True) -> None:
+    """--samples N (required unless a default ``samples`` is given), --seed (unless the
+    command has its own), --workers K and --dask ADDRESS|local: how the samples are drawn
+    and flown (also `plan`/`mission run --robust`)."""
+    parser.add_argument("--samples", type=number(SAMPLES), required=samples is None,
+                        default=samples, metavar="N",
+                        help="number of truths" + (f" (at most, per candidate; default "
+                                                   f"{samples})" if samples else ""))
+    if seed:
+        parser.add_argument("--seed", type=number(SEED), default=0,
+                            help="seed of the samples (default 0)")
+    parser.add_argument("--workers", type=number(WORKERS), default=1, metavar="K",
+                        help="local worker processes, or LocalCluster workers (default 1)")
+    parser.add_argument("--dask", metavar="ADDRESS|local",
+                        help="run on a Dask cluster: a scheduler address (tcp://host:8786) "
+                        "or 'local' for a LocalCluster of --workers processes")
 
 
 def run(args: argparse.Namespace) -> int:

@@ -115,9 +115,11 @@ def outcome(ctx: PlanContext, vehicle: Vehicle, flight: dict[str, float],
 
 
 def measured(result) -> dict[str, float]:
-    """The outcomes (OUTCOMES) of issue 12's FlightResult of a sample."""
+    """The outcomes (OUTCOMES) of issue 12's FlightResult of a sample, and ``surfaced`` (1/0:
+    the flight reached the surface and stopped there)."""
     final, worst = result.final_error, result.max_tracking_error
     return {"success": float(result.flight == "within tolerance"),
             "final_position_m": final["position_m"], "final_attitude_deg": final["attitude_deg"],
             "max_position_m": worst["position_m"], "max_attitude_deg": worst["attitude_deg"],
-            "saturated_fraction": result.saturated_fraction}
+            "saturated_fraction": result.saturated_fraction,
+            "surfaced": float(result.surfaced)}

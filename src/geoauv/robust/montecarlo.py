@@ -94,16 +94,19 @@ def run_chunk(job: Job, indices: list[int], paths: int = 0) -> list[Row]:
     return rows
 
 
-def chunks(samples: int, size: int = CHUNK) -> list[list[int]]:
-    return [list(range(k, min(k + size, samples))) for k in range(0, samples, size)]
+def chunks(samples: int, size: int = CHUNK, first: int = 0) -> list[list[int]]:
+    """Sample indices first .. first + samples - 1 in chunks of ``size``."""
+    end = first + samples
+    return [list(range(k, min(k + size, end))) for k in range(first, end, size)]
 
 
 def run(job: Job, samples: int, workers: int = 1, dask: str | None = None,
         progress: Callable[[int], None] | None = None, chunk: int = CHUNK,
-        paths: int = 0) -> list[Row]:
-    """All samples' rows in index order (``progress(n)`` after each chunk of n samples), the
-    first ``paths`` with their flown positions."""
-    parts = chunks(samples, chunk)
+        paths: int = 0, first: int = 0) -> list[Row]:
+    """The rows of samples ``first`` .. ``first + samples - 1`` in index order
+    (``progress(n)`` after each chunk of n samples), those below ``paths`` with their flown
+    positions."""
+    parts = chunks(samples, chunk, first)
     if dask:
         done = _run_dask(job, parts, dask, workers, progress, paths)
     elif workers <= 1:
