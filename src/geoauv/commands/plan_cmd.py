@@ -16,6 +16,7 @@ from geoauv.commands.flight_args import (
     fly_from_args,
     print_flight,
 )
+from geoauv.commands.target_args import add_target_arguments, route_to_target, wants_target
 from geoauv.errors import attributed
 from geoauv.mission import load_mission
 from geoauv.obstacles import SURFACE_ONLY, load_obstacles
@@ -78,6 +79,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="output samples per second of the continuous proof, --rate 0 "
                    "(default 10)")
     add_flight_arguments(p)
+    add_target_arguments(p)
     p.set_defaults(run=run)
 
 
@@ -105,12 +107,21 @@ def run(args: argparse.Namespace) -> int:
     if margin is None:  # feedback needs room: 0.2 when a controller flies the plan
         margin = 0.2 if args.rate > 0 and args.control != "open" else 0.0
     obstacles = load_obstacles(args.obstacles) if args.obstacles else SURFACE_ONLY
-    with attributed(f"--from {args.start} --to {args.goal}"):  # an unreachable goal
-        routed = plan_route(vehicle, (start[:3], np.radians(start[3:])),
-                            (goal[:3], np.radians(goal[3:])), failed, args.objective,
-                            args.total_time, args.segment_duration,
-                            vehicle_ref=_vehicle_ref(args.vehicle), profile=args.profile,
-                            margin=margin, obstacles=obstacles)
+
+    def route_at(margin: float) -> PlannedRoute:
+        with attributed(f"--from {args.start} --to {args.goal}"):  # an unreachable goal
+            return plan_route(vehicle, (start[:3], np.radians(start[3:])),
+                              (goal[:3], np.radians(goal[3:])), failed, args.objective,
+                              args.total_time, args.segment_duration,
+                              vehicle_ref=_vehicle_ref(args.vehicle), profile=args.profile,
+                              margin=margin, obstacles=obstacles)
+
+    routed = route_at(margin)
+    if wants_target(args, {"--objective energy": args.objective == "energy",
+                           f"--profile {args.profile}": args.profile not in (None,
+                                                                            "time-optimal"),
+                           "--method collocation": args.method == "collocation"}):
+        return route_to_target(args, route_at, routed)
     if args.method == "collocation":
         return _collocation(routed, vehicle.without_thrusters(failed), args, output)
     extra = {"planning_s": routed.planning_s, "method": args.method,

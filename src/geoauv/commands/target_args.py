@@ -95,3 +95,23 @@ def mission_to_target(args: argparse.Namespace) -> int:
                "thrust_margin": nominal_margin(planned.vehicle, planned.plan)}
     return plan_to_target(args, lambda f: time_optimal_mission(mission, planned.vehicle, f),
                           nominal, args.vehicle, "mission.toml")
+
+
+def route_to_target(args: argparse.Namespace, route_at: Callable, nominal) -> int:
+    """`plan --robust`: the planner's fastest route at each margin (``route_at(F)``, a
+    PlannedRoute) searched; ``nominal`` is the route at the command's own margin."""
+    from geoauv.planner import Unreachable
+    from geoauv.robust.target import nominal_margin
+
+    def build(margin: float) -> Mission | None:
+        try:
+            return route_at(margin).mission
+        except Unreachable:
+            if margin == 0:
+                raise
+            return None  # no route keeps this margin
+
+    reduced = nominal.mission.load_vehicle()
+    info = {"duration_s": nominal.total, "thrust_margin": nominal_margin(
+        reduced, nominal.mission.plan()), "planned_margin": nominal.margin}
+    return plan_to_target(args, build, info, None, "plan.toml")
