@@ -58,14 +58,14 @@ def tradeoff_figure(path: Path, search: Search, chosen: Evaluation | None,
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(8, 4.8))
-    for k, ev in enumerate(sorted(search.evaluations, key=lambda e: e.candidate.duration)):
+    for ev in sorted(search.evaluations, key=lambda e: e.candidate.duration):
         low, high = ev.interval
         colour = "tab:green" if ev.decision == "reached" else "tab:red"
         ax.errorbar(ev.candidate.duration, ev.rate, yerr=[[ev.rate - low], [high - ev.rate]],
                     fmt="o", color=colour, capsize=4)
         ax.annotate(f"{ev.candidate.label}\n{ev.samples} flights",
                     (ev.candidate.duration, ev.rate), textcoords="offset points",
-                    xytext=(6, -22 if k % 2 else 8), fontsize=7)
+                    xytext=(6, -24 if ev.rate > 0.5 else 8), fontsize=7)
     if chosen is not None:
         ax.plot(chosen.candidate.duration, chosen.rate, marker="*", markersize=18,
                 color="gold", markeredgecolor="k", linestyle="none", label="chosen")
