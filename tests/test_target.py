@@ -201,3 +201,38 @@ def test_robust_needs_success_and_refuses_what_it_cannot_fly(heave, tmp_path, ca
                  str(limits), "--success", "0.9", "--objective", "energy",
                  "--out", str(tmp_path / "c")]) == 2
     assert "--objective energy" in capsys.readouterr().err
+
+
+def test_the_thrust_bound_is_infinite_exactly_when_the_hold_cannot_be_shared(heave):
+    """Level at rest the four vertical thrusters must make (B - W) = 2.746 N with no roll or
+    pitch moment: u1 = u3 = a, u2 = u4 = b (the diagonals), a + b = 1.373 N, so the best
+    allocation holds the vehicle iff min(l1, l3) + min(l2, l4) >= 1.373 N; on the slow heave
+    a few mN more."""
+    from geoauv.robust.montecarlo import context, truth_of
+    from geoauv.robust.target import needed_stretch
+
+    mission, limits = heave
+    job = Job(str(mission), None, None, load_uncertainty(limits), FlightOptions("open"), 5)
+    planned = context(job).planned
+    for i in range(60):
+        truth = truth_of(job, i)
+        lim = [truth.values[f"thruster.limit_N[{k}]"] for k in range(1, 5)]
+        pair = min(lim[0], lim[2]) + min(lim[1], lim[3])
+        need = needed_stretch(truth.vehicle, planned.vehicle, planned.plan)
+        if pair < 1.373 - 1e-6:
+            assert need == math.inf
+        elif pair > 1.373 + 0.02:
+            assert math.isfinite(need) and need <= 1.0
+
+
+def test_plan_to_a_target_writes_the_route_reached(heave, tmp_path, capsys):
+    _, limits = heave
+    out = tmp_path / "p"
+    assert main(["plan", "--from", "0,0,1,0,0,0", "--to", "0,0,1.3,0,0,0", "--control", "open",
+                 "--robust", str(limits), "--success", "0.3", "--samples", "100",
+                 "--out", str(out)]) == 0
+    data = json.loads((out / "summary.json").read_text())
+    assert data["reached"] and data["chosen"]["wilson_95"][0] >= 0.3
+    assert data["nominal"]["planned_margin"] == 0.0  # open loop: the planner's default 0
+    assert "planned to success 0.3" in (out / "plan.toml").read_text()
+    assert "success 0.3 reached" in capsys.readouterr().out

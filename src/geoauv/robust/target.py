@@ -374,7 +374,13 @@ def run_target(search: Search, candidates: list[Candidate], nominal: dict,
     data = summary(search, chosen, nominal, file_name if chosen else None, why)
     with out as staging:
         if chosen is not None:
-            (staging / file_name).write_text(chosen.candidate.mission.to_toml())
+            mission = chosen.candidate.mission
+            low = chosen.interval[0]
+            note = (f"{mission.description} -- planned to success {search.target:g} over "
+                    f"{search.job.uncertainty.source}: {chosen.candidate.label}, "
+                    f"{chosen.rate:.1%} of {chosen.samples} flights (Wilson low {low:.3f})")
+            (staging / file_name).write_text(
+                dataclasses.replace(mission, description=note).to_toml())
         (staging / "summary.json").write_text(json.dumps(data, indent=2) + "\n")
         tradeoff_figure(staging / "tradeoff.png", search, chosen, nominal)
     if chosen is None:
