@@ -236,3 +236,16 @@ def test_plan_to_a_target_writes_the_route_reached(heave, tmp_path, capsys):
     assert data["nominal"]["planned_margin"] == 0.0  # open loop: the planner's default 0
     assert "planned to success 0.3" in (out / "plan.toml").read_text()
     assert "success 0.3 reached" in capsys.readouterr().out
+
+
+def test_a_lost_thruster_that_cannot_hold_the_vehicle_is_refused_before_any_flight(
+        heave, tmp_path, capsys):
+    # without thruster 1, zero roll and pitch moment force u3 = 0 and u2 = u4 = (B - W)/2 =
+    # 1.373 N (heave u2 + u3 + u4 = B - W, roll u2 = u3 + u4, pitch u4 = u2 + u3): beyond 1.2 N
+    _, limits = heave
+    assert main(["plan", "--from", "0,0,1,0,0,0", "--to", "0,0,1.3,0,0,0",
+                 "--failed-thrusters", "1", "--robust", str(limits), "--success", "0.9",
+                 "--out", str(tmp_path / "lost")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "-1.373 N" in err and "beyond its limit" in err
+    assert not (tmp_path / "lost").exists()
