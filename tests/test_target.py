@@ -88,8 +88,7 @@ class _Scripted(Search):
     """A search whose candidate i succeeds on a rate known in advance (no flights)."""
 
     def __init__(self, decisions: list[str]) -> None:
-        super().__init__(job=None, target=0.9, rule=SuccessRule(), samples=100,
-                         folder=Path("."))
+        super().__init__(job=None, target=0.9, rule=SuccessRule(), samples=100)
         self.decisions = decisions
 
     def evaluate(self, candidate: Candidate) -> Evaluation:

@@ -69,7 +69,7 @@ def plan_to_target(args: argparse.Namespace, candidates: Callable[[float], Missi
                             noise=(noise[0], noise[1]))
     job = Job("", vehicle, args.truth, load_uncertainty(args.robust), options, args.seed)
     search = Search(job, args.success, SuccessRule(final=options.tolerance), args.samples,
-                    out.target, args.workers, args.dask)
+                    args.workers, args.dask)
     data = run_target(search, margin_candidates(candidates), nominal, out, file_name)
     c = data["chosen"]
     low, high = c["wilson_95"]

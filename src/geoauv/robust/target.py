@@ -40,7 +40,7 @@ from geoauv.mission import Mission, load_mission
 from geoauv.motion import Plan
 from geoauv.output import OutputFolder
 from geoauv.planner import DURATION_PAD
-from geoauv.robust.montecarlo import Job, Row, context, run, truth_of
+from geoauv.robust.montecarlo import CHUNK, Job, Row, context, run, truth_of
 from geoauv.topp import time_optimal
 from geoauv.vehicle import Vehicle
 
@@ -192,9 +192,9 @@ class Search:
     target: float
     rule: SuccessRule
     samples: int
-    folder: Path  # candidate mission files are written here (the workers read them)
     workers: int = 1
     dask: str | None = None
+    folder: Path = Path(".")  # candidate mission files go here (run_target: a temporary one)
     progress: Callable[[int, str], None] | None = None
     evaluations: list[Evaluation] = field(default_factory=list)
 
@@ -215,7 +215,9 @@ class Search:
                 self.progress(n, candidate.label)
 
         for k, n in enumerate(schedule):
-            ev.rows += run(job, n - ev.samples, self.workers, self.dask, tick,
+            count = n - ev.samples  # in chunks that keep every worker busy
+            chunk = max(1, min(CHUNK, math.ceil(count / (2 * self.workers))))
+            ev.rows += run(job, count, self.workers, self.dask, tick, chunk=chunk,
                            first=ev.samples)
             ev.samples = n
             ev.successes = sum(self.rule(r.outcome) for r in ev.rows)
@@ -360,6 +362,9 @@ def run_target(search: Search, candidates: list[Candidate], nominal: dict,
 
     from geoauv.robust.target_report import summary, tradeoff_figure
 
+    if not candidates:
+        raise TargetMissed(f"--success {search.target:g} not reached: no time scaling of the "
+                           "route keeps its attitudes within the thrust limits")
     with tempfile.TemporaryDirectory(prefix="geoauv-target-") as folder, \
             tqdm(unit="flight", desc="target", disable=None if show_progress else True) as bar:
         search.folder = Path(folder)
