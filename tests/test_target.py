@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -63,6 +64,24 @@ def test_wilson_ends_by_hand():
     # p = 0 mirrors it: high = z^2 / (n + z^2)
     assert wilson(40, 40)[0] == pytest.approx(40 / (40 + Z2), rel=1e-12)
     assert wilson(0, 40)[1] == pytest.approx(Z2 / (40 + Z2), rel=1e-12)
+
+
+def test_no_success_and_all_successes_end_exactly_at_0_and_1(tmp_path):
+    from geoauv.robust.target_report import tradeoff_figure
+
+    assert wilson(0, 25)[0] == 0.0 and wilson(25, 25)[1] == 1.0
+    search = _Scripted([])
+    search.evaluations = [Evaluation(Candidate(0.0, 1.0, _Mission(d)), k, 25, "missed")
+                          for d, k in ((20.0, 0), (40.0, 25))]
+    tradeoff_figure(tmp_path / "t.png", search, None, {"duration_s": 30.0})
+    assert (tmp_path / "t.png").stat().st_size > 0
+
+
+class _Mission:
+    """Stands in for a Mission: one segment of the given duration."""
+
+    def __init__(self, duration: float) -> None:
+        self.segments = (SimpleNamespace(duration=duration),)
 
 
 def test_looks_double_from_25_to_the_samples():

@@ -59,7 +59,8 @@ def wilson(successes: int, n: int, z: float = Z95) -> tuple[float, float]:
     p, z2 = successes / n, z * z
     centre = (p + z2 / (2 * n)) / (1 + z2 / n)
     half = z / (1 + z2 / n) * math.sqrt(p * (1 - p) / n + z2 / (4 * n * n))
-    return max(0.0, centre - half), min(1.0, centre + half)
+    low = 0.0 if successes == 0 else max(0.0, centre - half)  # exact ends, no round-off
+    return low, 1.0 if successes == n else min(1.0, centre + half)
 
 
 def decide(successes: int, n: int, target: float, last: bool) -> str | None:

@@ -61,8 +61,8 @@ def tradeoff_figure(path: Path, search: Search, chosen: Evaluation | None,
     for ev in sorted(search.evaluations, key=lambda e: e.candidate.duration):
         low, high = ev.interval
         colour = "tab:green" if ev.decision == "reached" else "tab:red"
-        ax.errorbar(ev.candidate.duration, ev.rate, yerr=[[ev.rate - low], [high - ev.rate]],
-                    fmt="o", color=colour, capsize=4)
+        bar = [[max(0.0, ev.rate - low)], [max(0.0, high - ev.rate)]]
+        ax.errorbar(ev.candidate.duration, ev.rate, yerr=bar, fmt="o", color=colour, capsize=4)
         ax.annotate(f"{ev.candidate.label}\n{ev.samples} flights",
                     (ev.candidate.duration, ev.rate), textcoords="offset points",
                     xytext=(6, -24 if ev.rate > 0.5 else 8), fontsize=7)
