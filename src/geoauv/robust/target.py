@@ -38,9 +38,9 @@ from geoauv.errors import PlanError
 from geoauv.feasibility import margin_left, shortest_duration
 from geoauv.mission import Mission, load_mission
 from geoauv.motion import Plan
-from geoauv.robust.cluster import DaskOptions
 from geoauv.output import OutputFolder
 from geoauv.planner import DURATION_PAD
+from geoauv.robust.cluster import DaskOptions
 from geoauv.robust.montecarlo import CHUNK, Job, Row, context, run, truth_of
 from geoauv.topp import time_optimal
 from geoauv.vehicle import Vehicle
