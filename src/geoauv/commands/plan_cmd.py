@@ -6,25 +6,35 @@ import argparse
 import json
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from geoauv.commands.args import add_vehicle_argument, number, parse_indices, parse_pose
+from geoauv.commands.args import (
+    add_out_argument,
+    add_vehicle_argument,
+    emit_json,
+    number,
+    parse_indices,
+    parse_pose,
+)
 from geoauv.commands.flight_args import (
     add_flight_arguments,
     check_continuous,
     fly_from_args,
     print_flight,
 )
+from geoauv.commands.target_args import add_target_arguments, route_to_target, wants_target
 from geoauv.errors import attributed
-from geoauv.mission import load_mission
-from geoauv.obstacles import SURFACE_ONLY, load_obstacles
+from geoauv.options import DEFAULT_RTOL, PROFILE_CHOICES
 from geoauv.output import OutputFolder
-from geoauv.planner import PROFILE_CHOICES, PlannedRoute, plan_route
 from geoauv.ranges import DURATION_S, RTOL, SAMPLE_RATE_HZ, Range
-from geoauv.runner import DEFAULT_RTOL, plan_mission, summary, write_files
-from geoauv.simulate import write_table
-from geoauv.vehicle import Vehicle
+
+if TYPE_CHECKING:  # imported when a plan is made, not for --help
+    from geoauv.planner import PlannedRoute
+    from geoauv.vehicle import Vehicle
+
+DEFAULT_OUT = "runs/plan"
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -73,11 +83,14 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help=f"integrator relative tolerance of the simulation (default "
                    f"{DEFAULT_RTOL:g}; long open-loop routes may need less)")
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
-    p.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    add_out_argument(p, DEFAULT_OUT)
+    p.add_argument("--json", action="store_true",
+                   help="print the plan and the flight's summary as JSON on stdout")
     p.add_argument("--sample-rate", type=number(SAMPLE_RATE_HZ), default=10.0,
                    help="output samples per second of the continuous proof, --rate 0 "
                    "(default 10)")
     add_flight_arguments(p)
+    add_target_arguments(p)
     p.set_defaults(run=run)
 
 
@@ -91,6 +104,14 @@ def _vehicle_ref(spec: str) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    from geoauv.mission import load_mission
+    from geoauv.obstacles import SURFACE_ONLY, load_obstacles
+    from geoauv.planner import plan_route
+    from geoauv.runner import plan_mission, summary, write_files
+    from geoauv.vehicle import Vehicle
+
+    if args.out is None:  # '' is refused by the output folder, not replaced
+        args.out = DEFAULT_OUT
     output = OutputFolder(args.out)  # checked now, written only when the run succeeded
     vehicle = Vehicle.load(args.vehicle)
     start = parse_pose(args.start, "--from")
@@ -105,12 +126,21 @@ def run(args: argparse.Namespace) -> int:
     if margin is None:  # feedback needs room: 0.2 when a controller flies the plan
         margin = 0.2 if args.rate > 0 and args.control != "open" else 0.0
     obstacles = load_obstacles(args.obstacles) if args.obstacles else SURFACE_ONLY
-    with attributed(f"--from {args.start} --to {args.goal}"):  # an unreachable goal
-        routed = plan_route(vehicle, (start[:3], np.radians(start[3:])),
-                            (goal[:3], np.radians(goal[3:])), failed, args.objective,
-                            args.total_time, args.segment_duration,
-                            vehicle_ref=_vehicle_ref(args.vehicle), profile=args.profile,
-                            margin=margin, obstacles=obstacles)
+
+    def route_at(margin: float) -> PlannedRoute:
+        with attributed(f"--from {args.start} --to {args.goal}"):  # an unreachable goal
+            return plan_route(vehicle, (start[:3], np.radians(start[3:])),
+                              (goal[:3], np.radians(goal[3:])), failed, args.objective,
+                              args.total_time, args.segment_duration,
+                              vehicle_ref=_vehicle_ref(args.vehicle), profile=args.profile,
+                              margin=margin, obstacles=obstacles)
+
+    routed = route_at(margin)
+    if wants_target(args, {"--objective energy": args.objective == "energy",
+                           f"--profile {args.profile}": args.profile not in (None,
+                                                                            "time-optimal"),
+                           "--method collocation": args.method == "collocation"}):
+        return route_to_target(args, route_at, routed)
     if args.method == "collocation":
         return _collocation(routed, vehicle.without_thrusters(failed), args, output)
     extra = {"planning_s": routed.planning_s, "method": args.method,
@@ -123,6 +153,13 @@ def run(args: argparse.Namespace) -> int:
         write_files(flight, stage, figures=not args.no_figures, compare=compare, extra=extra)
     folder, plan_file = output.target, output.target / "plan.toml"
     info = summary(flight)
+    if args.json:
+        emit_json({"plan": extra | {"file": str(plan_file), "candidates": routed.candidates,
+                                    "total_s": routed.total,
+                                    "segments": [{"name": s.name, "duration_s": s.duration}
+                                                 for s in routed.mission.segments]},
+                   "flight": info, "folder": str(folder)})
+        return 0
     lost = f", without thrusters {','.join(map(str, failed))}" if failed else ""
     print(f"planned {len(routed.mission.segments)} motion(s) for {vehicle.name}{lost} "
           f"({args.objective}, {routed.profile}, thrust margin {routed.margin:g}) in "
@@ -138,7 +175,7 @@ def run(args: argparse.Namespace) -> int:
           + (f"; reached the surface at t = {info['end_time_s']:.2f} s and stopped there"
              if flight.surfaced else ""))
     print_flight(info, compare)
-    print(f"  wrote {plan_file} (run it again with: geoauv mission run {plan_file} --out DIR) "
+    print(f"  wrote {plan_file} (run it again with: geoauv mission run {plan_file}) "
           f"and the mission outputs in {folder}/")
     return 0
 
@@ -147,6 +184,7 @@ def _collocation(routed: PlannedRoute, vehicle: Vehicle, args: argparse.Namespac
                  output: OutputFolder) -> int:
     """--method collocation: solve, write optimum.csv and summary.json, print the comparison."""
     from geoauv.collocation import optimum
+    from geoauv.simulate import write_table
 
     began = time.perf_counter()
     best = optimum(vehicle, routed.mission.plan(), routed.margin)

@@ -40,9 +40,9 @@ from numpy.typing import NDArray
 
 from geoauv.core import laws
 from geoauv.core.laws import Disturbance, disturbance_state
+from geoauv.options import DEFAULT_DISTURBANCE_GAIN as DEFAULT_GAIN
 
 Array = NDArray[np.float64]
-DEFAULT_GAIN = 1.0
 TRUTH_AXES = (0, 1, 2, 3, 4, 5)  # body axes (surge, sway, heave, roll, pitch, yaw)
 
 

@@ -54,6 +54,7 @@ from geoauv.core.forcing import held
 from geoauv.core.integrator import Tolerance
 from geoauv.core.rigid_body import of_vehicle
 from geoauv.errors import InputError
+from geoauv.options import CONTROLS, FEEDBACKS  # noqa: F401 (re-exported: the choices)
 from geoauv.sensing.models import TELEMETRY_HZ
 from geoauv.simulate import (
     SURFACE_TOLERANCE_M,
@@ -69,8 +70,6 @@ from geoauv.simulate import (
 from geoauv.vehicle import Vehicle
 
 Array = NDArray[np.float64]
-CONTROLS = ("open", "lqr", "pd")
-FEEDBACKS = ("truth", "onboard")
 SATURATION_FRACTION = laws.SATURATION  # a thrust at >= 99.9 % of its limit counts as saturated
 LAWS = {"open": laws.OPEN, "lqr": laws.LQR, "pd": laws.PD}
 
