@@ -110,14 +110,19 @@ def closed_loop(repeats: int) -> None:
     from geoauv.control.flight import FlightSettings, Tracker, fly
 
     planned, truth = plan_mission_ref("mission3"), Vehicle.load("lauv")
-    for control in ("lqr", "open"):
-        settings = FlightSettings(control=control)
+    for control, quantize in (("lqr", False), ("pd", False), ("open", False), ("lqr", True)):
+        settings = FlightSettings(control=control, quantize=quantize)
         start = time.perf_counter()
         tracker = Tracker(planned, settings)
         prep = time.perf_counter() - start
+        fly(planned, truth, settings, tracker)  # the tracker remembers the plan's samples
+        cpu = time.process_time()
         wall = median_wall(lambda s=settings, p=tracker: fly(planned, truth, s, p), repeats)
-        print(f"closed loop mission 3, {control}, 20 Hz, truth feedback: prepare (feedforward, "
-              f"plan, gains; once per plan) {prep * 1e3:.0f} ms, flight {wall * 1e3:.1f} ms")
+        cpu = (time.process_time() - cpu) / repeats
+        label = control + (", quantised powers" if quantize else "")
+        print(f"closed loop mission 3, {label}, 20 Hz, truth feedback: prepare (feedforward, "
+              f"plan, gains; once per plan) {prep * 1e3:.0f} ms, flight {wall * 1e3:.1f} ms "
+              f"wall, {cpu * 1e3:.1f} ms CPU")
     noisy = FlightSettings(jitter_s=0.03, noise=(0.005, 0.2), seed=1)
     tracker = Tracker(planned, noisy)
     wall = median_wall(lambda: fly(planned, truth, noisy, tracker), repeats)

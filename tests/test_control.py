@@ -302,7 +302,7 @@ def test_the_filter_integrates_a_measured_heading_rate_the_model_would_damp(lauv
 def test_tilt_rates_give_the_body_roll_rate():
     """A vehicle rolling at 0.2 rad/s, level otherwise: Omega_1 = phi_dot = 0.2 by hand
     (zyx Euler at zero pitch and yaw), once the 0.2 s filter has settled."""
-    from geoauv.control.sensors import TiltRates
+    from geoauv.sensing.onboard import TiltRates
 
     rates = TiltRates()
     for j in range(300):

@@ -17,7 +17,7 @@ import pytest
 
 from geoauv import se3
 from geoauv.allocation import Allocator
-from geoauv.core.allocation import allocation, least_violation
+from geoauv.core.allocation import allocation, curves, least_violation
 from geoauv.core.forcing import profile_eval
 from geoauv.core.integrator import hold
 from geoauv.core.pieces import profile_pieces
@@ -216,10 +216,11 @@ def test_compiled_loop_runs_its_own_source(lauv):
     low, high = truth.thrust_limits
     args = (y, loop.Schedule(tracker.t, tracker.dt, 5, np.zeros(tracker.steps)),
             loop.Feedback(*tracker.feedback_plan, np.zeros((0, 6)), 0),
-            loop.Truth(of_vehicle(truth), truth.thruster_matrix, low, high, held(np.zeros(6))),
+            loop.Truth(of_vehicle(truth), truth.thruster_matrix, low, high, held(np.zeros(6)),
+                       curves(truth.thrusters)),
             tracker.controller, tracker.disturbance_models(), laws.disturbance_state(),
             Tolerance(1e-9, 1e-12))
-    states, commands, _, _, status = loop.fly.py_func(*args)
+    states, commands, _, _, _, status = loop.fly.py_func(*args)
     assert status == 0
     assert np.abs(states - result.states).max() <= 1e-12
     assert np.abs(commands - result.commands).max() <= 1e-12

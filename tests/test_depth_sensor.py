@@ -4,8 +4,8 @@ the station's depth from it (docs/protocol.md, "Depth from pressure")."""
 import numpy as np
 import pytest
 
+from geoauv.sensing.estimator import Estimator, depth_from_pressure
 from geoauv.station import protocol as p
-from geoauv.station.estimator import Estimator, depth_from_pressure
 from geoauv.station.maneuvers import load_map
 from geoauv.station.virtual import SensorModel, VirtualVehicle
 from geoauv.vehicle import Vehicle

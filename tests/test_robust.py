@@ -12,7 +12,6 @@ import pytest
 
 from geoauv import Vehicle
 from geoauv.cli import main
-from geoauv.control.sensors import SensorErrors
 from geoauv.identify.project import _uncertainty_tables
 from geoauv.output import OutputFolder
 from geoauv.robust import FlightOptions, Job, run_robust
@@ -24,6 +23,7 @@ from geoauv.robust.uncertainty import (
     sample_truth,
     uncertainty_of_vehicle,
 )
+from geoauv.sensing.onboard import SensorErrors
 from geoauv.tomlwrite import dumps
 
 SHIPPED = Path(__file__).resolve().parents[1] / "vehicles" / "lauv-uncertainty.toml"

@@ -21,8 +21,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from geoauv.cli import main
+from geoauv.sensing.estimator import Estimator, tilt_atan2, tilt_thesis
 from geoauv.station import protocol as p
-from geoauv.station.estimator import Estimator, tilt_atan2, tilt_thesis
 from geoauv.station.headless import free_port, serve_vehicle, stop_serving
 from geoauv.station.links import open_link
 from geoauv.station.maneuvers import load_map

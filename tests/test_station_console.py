@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from geoauv.errors import InputError
+from geoauv.sensing.estimator import break_at_wraps
 from geoauv.station import protocol as p
-from geoauv.station.estimator import break_at_wraps
 from geoauv.station.maneuvers import load_map
 from geoauv.station.proportional import (
     DEFAULT_PROFILE,

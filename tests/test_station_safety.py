@@ -20,10 +20,10 @@ from yarl import URL
 
 from geoauv.commands.station_cmd import TOKEN_ENV, http_access
 from geoauv.errors import InputError
+from geoauv.sensing.estimator import Estimator, wrap180
 from geoauv.station import access, pages
 from geoauv.station import protocol as p
 from geoauv.station import server as server_module
-from geoauv.station.estimator import Estimator, wrap180
 from geoauv.station.links import open_link
 from geoauv.station.maneuvers import load_map
 from geoauv.station.pages import Page, page_json

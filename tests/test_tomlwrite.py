@@ -63,7 +63,7 @@ def test_shipped_vehicles_read_back_equal(tmp_path, name):
 
 
 def test_robust_worst_vehicle_with_sensors_reads_back(tmp_path):
-    from geoauv.control.sensors import SensorErrors, sensor_errors
+    from geoauv.sensing.onboard import SensorErrors, sensor_errors
 
     vehicle = Vehicle.load("lauv-as-built")
     sensors = SensorErrors()

@@ -16,9 +16,9 @@ import pytest
 
 from geoauv import Vehicle, se3
 from geoauv.control.flight import FlightSettings, fly
-from geoauv.control.sensors import OnboardSensors, SensorErrors, sensor_errors
 from geoauv.errors import InputError
 from geoauv.runner import plan_mission_ref
+from geoauv.sensing.onboard import OnboardSensors, SensorErrors, sensor_errors
 from geoauv.simulate import integrate
 from geoauv.station.virtual import SensorModel
 from geoauv.vehicle import GRAVITY

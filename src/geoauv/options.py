@@ -8,7 +8,7 @@ that own each meaning (the names re-exported there). Plain Python only.
 CONTROLS = ("open", "lqr", "pd")  # geoauv.control.flight: the controllers
 DEFAULT_CONTROL = "lqr"  # every command that flies a plan
 FEEDBACKS = ("truth", "onboard")  # geoauv.control.flight: what the controller measures
-IMUS = ("gyro1", "imu3")  # geoauv.control.sensors: the onboard rate sensors
+IMUS = ("gyro1", "imu3")  # geoauv.sensing.onboard: the onboard rate sensors
 PROFILE_CHOICES = ("time-optimal", "quintic", "cubic")  # geoauv.planner: time scalings
 DEFAULT_RTOL = 1e-12  # geoauv.runner: open-loop flights amplify integration error
 DEFAULT_DISTURBANCE_GAIN = 1.0  # geoauv.control.disturbance: the observer's share per step

@@ -175,7 +175,7 @@ def _parse_vehicle(data: dict, file: str) -> Vehicle:
     motors = _parse_motors(top.table("motor"))
     thrusters = _parse_thrusters(top, motors, file)
     top.get("uncertainty", None)  # identified 1-sigma values, read by geoauv.robust
-    top.get("sensors", None)  # the vehicle's sensor errors, read by geoauv.control.sensors
+    top.get("sensors", None)  # the vehicle's sensor errors, read by geoauv.sensing.onboard
     mass = _at_least(mass_t, "mass_kg", mass_t.number("mass_kg", "kg", rng=MASS_KG), "kg")
     weight = mass_t.number("weight_N", "N", rng=FORCE_N)
     if abs(weight - mass * GRAVITY) > WEIGHT_TOLERANCE * weight:

@@ -85,7 +85,7 @@ def flight_settings(args: argparse.Namespace, weights: Weights | None = None) ->
     --lqr-scales is given."""
     from geoauv.control.flight import FlightSettings
     from geoauv.control.lqr import Weights
-    from geoauv.control.sensors import sensor_errors
+    from geoauv.sensing.onboard import sensor_errors
 
     tolerance = parse_floats(args.tolerance, 2, "--tolerance", TOLERANCE)
     if args.lqr_scales:

@@ -3,7 +3,7 @@
 ``fly(planned, truth, settings)`` is the closed loop of ``mission run``, ``plan`` and the
 benchmarks. Every 1/rate s the controller reads its feedback -- the truth's state (with
 optional noise), or what the onboard sensors and the estimator make of it
-(:mod:`geoauv.control.sensors`) -- as it was ``latency_s`` ago, adds its correction to the
+(:mod:`geoauv.sensing.onboard`) -- as it was ``latency_s`` ago, adds its correction to the
 plan's feedforward, and allocates inside the thrust limits (:class:`geoauv.allocation.Allocator`,
 then clipped: no command beyond a limit, ever); with ``quantize`` it sends whole NXT powers
 (error diffusion through each motor's thrust curve). The truth vehicle integrates eq. (2.2)
@@ -47,7 +47,6 @@ from geoauv.control.lqr import (
 )
 from geoauv.control.observer import ErrorObserver, own_acceleration
 from geoauv.control.pd import PDGains, pd_force
-from geoauv.control.sensors import CALIBRATION_S, IMUS, OnboardSensors, SensorErrors
 from geoauv.core import laws, lie, loop, reference_only
 from geoauv.core.allocation import allocation, curves, mat_vec, powers_thrust, quantise
 from geoauv.core.forcing import held
@@ -56,6 +55,7 @@ from geoauv.core.rigid_body import of_vehicle
 from geoauv.errors import InputError
 from geoauv.options import CONTROLS, FEEDBACKS  # noqa: F401 (re-exported: the choices)
 from geoauv.sensing.models import TELEMETRY_HZ
+from geoauv.sensing.onboard import CALIBRATION_S, IMUS, OnboardSensors, SensorErrors
 from geoauv.simulate import (
     SURFACE_TOLERANCE_M,
     allocate_rows,

@@ -24,7 +24,7 @@ by an attitude computed from them:
 * the depth error z - z_p = (R_p eta_translation)_3 to first order;
 * the gyro rate(s) Omega_i - Omega_p,i = delta_Omega,i (yaw only with the HiTechnic gyro,
   three axes with ``imu3``; bias measured during the hold at the start,
-  :data:`geoauv.control.sensors.CALIBRATION_S`).
+  :data:`geoauv.sensing.onboard.CALIBRATION_S`).
 
 Heading is not measured by anything onboard: the filter carries it by integrating its own
 body rates through the kinematics (eta_dot = -ad(xi_p) eta + delta), so a yaw rate measured
@@ -34,7 +34,7 @@ roll's coupling). Surge, sway and their positions are not measured either: the f
 carries them by the model alone (dead reckoning, no sensor behind it) -- horizontal position
 stays open loop.
 
-Noise levels (1 sigma): the sensor models of :mod:`geoauv.control.sensors`; process noise on
+Noise levels (1 sigma): the sensor models of :mod:`geoauv.sensing.onboard`; process noise on
 the accelerations stands for the rest of the model error. The acceleration the model lacks
 is estimated outside the filter, on the gyro's axes only
 (:mod:`geoauv.control.disturbance`): a filter state for it on axes nothing measures let

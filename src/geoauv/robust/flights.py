@@ -11,9 +11,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from geoauv.control.sensors import SensorErrors
 from geoauv.robust.uncertainty import AXES
 from geoauv.runner import Planned
+from geoauv.sensing.onboard import SensorErrors
 from geoauv.simulate import planned_samples
 from geoauv.vehicle import Vehicle
 

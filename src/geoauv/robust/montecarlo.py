@@ -16,12 +16,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from geoauv.control.sensors import sensor_errors
 from geoauv.errors import InputError
 from geoauv.robust.cluster import DaskOptions, connected
 from geoauv.robust.flights import FlightOptions, PlanContext, fly_sample, measured, nominal_flight
 from geoauv.robust.uncertainty import Truth, Uncertainty, sample_truth
 from geoauv.runner import plan_mission_ref
+from geoauv.sensing.onboard import sensor_errors
 from geoauv.vehicle import Vehicle
 
 CHUNK = 25  # samples per task

@@ -12,9 +12,9 @@ from pathlib import Path
 
 import numpy as np
 
-from geoauv.control.sensors import SensorErrors
 from geoauv.robust.flights import OUTCOMES
 from geoauv.robust.montecarlo import Job, Row
+from geoauv.sensing.onboard import SensorErrors
 from geoauv.tomlwrite import dumps
 from geoauv.vehicle import Vehicle, vehicle_document
 

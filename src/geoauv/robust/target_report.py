@@ -5,8 +5,10 @@ from __future__ import annotations
 
 from dataclasses import asdict
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from geoauv.robust.target import Evaluation, Search
+if TYPE_CHECKING:  # the search imports this module to report
+    from geoauv.robust.target import Evaluation, Search
 
 
 def _evaluation(ev: Evaluation) -> dict:

@@ -47,7 +47,7 @@ FLIGHT_PARAMETERS = {  # FlightSettings of the sample's flight (geoauv.control.f
     "feedback.position_noise_m": ("m", "nonneg"),  # --feedback truth: sd of the pose read
     "feedback.attitude_noise_deg": ("deg", "nonneg"),
 }
-SENSOR_PARAMETERS = {  # the truth's onboard sensors (geoauv.control.sensors.SensorErrors)
+SENSOR_PARAMETERS = {  # the truth's onboard sensors (geoauv.sensing.onboard.SensorErrors)
     "sensor.gyro_bias_deg_s": ("deg/s", ""),
     "sensor.gyro_noise_deg_s": ("deg/s", "nonneg"),
     "sensor.accel_noise_counts": ("counts", "nonneg"),

@@ -10,11 +10,23 @@ vehicle (:mod:`geoauv.station.virtual`).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
 from geoauv import se3
 from geoauv.vehicle import GRAVITY
+
+
+class Reading(NamedTuple):
+    """The sensors' readings of one telemetry sample, as the vehicle sends them (the station's
+    :class:`geoauv.station.protocol.Telemetry` carries the same fields)."""
+
+    gyro_deg_s: float  # yaw rate, 0.1 deg/s resolution
+    accel: tuple[int, int, int]  # specific force, counts (200 = 1 g), body axes
+    vehicle_ms: int  # the vehicle's clock, ms (wraps at 2^32)
+    pressure_pa: int  # absolute pressure, Pa
+
 
 TELEMETRY_HZ = 100.0
 COUNTS_PER_G = 200

@@ -37,9 +37,9 @@ import numpy as np
 from geoauv import se3
 from geoauv.allocation import dithered_powers
 from geoauv.control.flight import Tracker
-from geoauv.control.sensors import TiltRates, specific_force_reading
 from geoauv.errors import InputError
 from geoauv.runner import Planned, fly
+from geoauv.sensing.onboard import TiltRates, specific_force_reading
 from geoauv.station import protocol as p
 from geoauv.station.server import Station
 
@@ -389,7 +389,7 @@ def _figure(t, planned, measured, position, path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from geoauv.station.estimator import break_at_wraps
+    from geoauv.sensing.estimator import break_at_wraps
 
     panels = 3 + (3 if position is not None else 0)
     fig, axes = plt.subplots(panels, 1, figsize=(9, 2.0 * panels), sharex=True)

@@ -8,7 +8,7 @@ link allows (about 100 Hz on USB) and turns them into the same Telemetry the rad
 carries; the watchdog runs here (no command for 0.5 s: motors off, an event).
 
 A direct command that fails (USB unplugged, Bluetooth out of range) is the link's loss
-(links.LossReporting): one "closed" event, commands dropped until ``reopen`` finds the brick
+(loss.LossReporting): one "closed" event, commands dropped until ``reopen`` finds the brick
 again (a brick handed in, as the tests' fake one, is reused) and sets its motors to zero.
 The brick itself has no watchdog in this mode: unplugged, it keeps the last powers it got.
 
@@ -27,7 +27,7 @@ from urllib.parse import urlsplit
 from geoauv.errors import GeoauvError, InputError
 from geoauv.station import protocol as p
 from geoauv.station.executor import CommandExecutor
-from geoauv.station.links import LossReporting
+from geoauv.station.loss import LossReporting
 from geoauv.station.maneuvers import ManeuverMap, load_map
 from geoauv.station.nxt_hardware import (
     ACCEL_PORT,

@@ -10,7 +10,7 @@ disarms until re-armed; link loss, pad loss (the page says so) and a quiet page 
 Timers, not message arrival, watch both ways (``HEALTH_HZ``): no telemetry for
 ``LINK_LOST_S`` and the link is "lost" (one log line, recorded, sent to the pages); a link
 that closes (the vehicle closed the socket, the serial port failed, the brick stopped
-answering: links.LossReporting) is reopened with back-off. The pages get a status message at
+answering: loss.LossReporting) is reopened with back-off. The pages get a status message at
 ``STATUS_HZ`` whatever happens, so a page shows "station lost" on its own timer when they stop.
 
 Access (station/access.py): the server binds 127.0.0.1 unless ``--allow-remote``; every
@@ -38,9 +38,9 @@ from pathlib import Path
 from aiohttp import WSMsgType, web
 
 from geoauv.errors import GeoauvError, InputError
+from geoauv.sensing.estimator import Estimator
 from geoauv.station import access
 from geoauv.station import protocol as p
-from geoauv.station.estimator import Estimator
 from geoauv.station.log import say
 from geoauv.station.maneuvers import TONE_MS, ManeuverMap
 from geoauv.station.pages import (

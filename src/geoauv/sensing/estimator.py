@@ -34,7 +34,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from geoauv.station.protocol import Telemetry
+from geoauv.sensing.models import Reading
 from geoauv.vehicle import GRAVITY
 
 CALIBRATION_SAMPLES = 100  # 1 s at 100 Hz (the station and mission fly ask for more)
@@ -149,7 +149,7 @@ class Estimator:
         """Heading now and after a vehicle restart: ``yaw`` (deg)."""
         self.yaw = self.start_yaw = wrap180(yaw)
 
-    def update(self, t: Telemetry, arrival: float | None = None) -> Orientation:
+    def update(self, t: Reading, arrival: float | None = None) -> Orientation:
         """Take one telemetry sample, ``arrival`` the receiver's clock (s, monotonic) when it
         came (None offline: no restart check against a second clock)."""
         step = self._step(t.vehicle_ms, arrival)

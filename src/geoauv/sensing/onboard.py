@@ -11,7 +11,7 @@ the errors of :class:`geoauv.sensing.models.SensorModel`:
   pressure p_surface + rho g z, 0-30 bar, 0.2 mbar (20 Pa = 2 mm of water) resolution,
   10 Pa noise.
 
-``gyro1`` goes through the station's :class:`~geoauv.station.estimator.Estimator` (tilt by
+``gyro1`` goes through the station's :class:`~geoauv.sensing.estimator.Estimator` (tilt by
 atan2 of the accelerometer, yaw by the integrated gyro, depth from pressure), exactly what
 ``mission fly`` sees; ``imu3`` through a complementary (Mahony) filter on SO(3) with the
 accelerometer's gravity direction. Nothing onboard measures horizontal position or velocity:
@@ -33,9 +33,8 @@ from numpy.typing import NDArray
 
 from geoauv import se3
 from geoauv.options import IMUS  # noqa: F401 (re-exported: the choices)
-from geoauv.sensing.models import COUNTS_PER_G, TELEMETRY_HZ, SensorModel, specific_force
-from geoauv.station import protocol as p
-from geoauv.station.estimator import Estimator
+from geoauv.sensing.estimator import Estimator
+from geoauv.sensing.models import COUNTS_PER_G, TELEMETRY_HZ, Reading, SensorModel, specific_force
 from geoauv.vehicle import GRAVITY
 
 Array = NDArray[np.float64]
@@ -159,17 +158,15 @@ class OnboardSensors:
     def calibrated(self) -> bool:
         return self.estimator.calibrated
 
-    def read(self, t: float, state: Array, nu_dot: Array) -> tuple[p.Telemetry, Array]:
-        """Telemetry (as the vehicle sends it) and the three gyro rates (deg/s) at state."""
+    def read(self, t: float, state: Array, nu_dot: Array) -> tuple[Reading, Array]:
+        """The readings (as the vehicle sends them) and the three gyro rates (deg/s) at state."""
         s = self.model
         rates = np.degrees(state[10:13]) + s.gyro_bias + s.gyro_noise * s.rng.standard_normal(3)
         accel = s.accel_counts(specific_force(state, nu_dot) + self.accel_bias)
         pressure = s.pressure_pa(float(state[2]) + self.depth_bias)
-        telemetry = p.Telemetry(gyro_deg_s=round(float(rates[2]), 1), accel=accel, battery_mv=0,
-                                vehicle_ms=int(round(t * 1000)) & 0xFFFFFFFF, echo_ms=0,
-                                powers=(0,) * p.MOTORS, maneuver=0, watchdog=False,
-                                pressure_pa=pressure)
-        return telemetry, np.round(rates, 1)
+        reading = Reading(gyro_deg_s=round(float(rates[2]), 1), accel=accel,
+                          vehicle_ms=int(round(t * 1000)) & 0xFFFFFFFF, pressure_pa=pressure)
+        return reading, np.round(rates, 1)
 
     def update(self, t: float, state: Array, nu_dot: Array) -> None:
         """Read the sensors at the true state (r, q, xi) and its nu_dot; update the estimate."""
