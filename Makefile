@@ -4,12 +4,19 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test bench lint clean
+.PHONY: demo test bench lint docs-check clean
 
+# Set-up ends by compiling the numba kernels once (cached on disk), so that the first run
+# reports the compiled times: a short closed-loop and an open-loop flight of mission 3.
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e ".[dev]"
+	@echo "compiling the numba kernels once (about a minute)"
+	@warm=$$(mktemp -d) && \
+	$(BIN)/geoauv mission run mission3 --truth lauv-as-built --compare-open --no-figures --out $$warm/a >/dev/null && \
+	$(BIN)/geoauv mission run mission3 --rate 0 --control open --no-figures --out $$warm/b >/dev/null && \
+	rm -rf $$warm
 	touch $(STAMP)
 
 demo: $(STAMP)
@@ -27,8 +34,11 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_station.py
 	$(BIN)/python benchmarks/bench_control.py
 
+docs-check: $(STAMP)
+	$(BIN)/python tools/docs_check.py
+
 lint: $(STAMP)
-	$(BIN)/ruff check src tests benchmarks
+	$(BIN)/ruff check src tests benchmarks tools
 
 clean:
 	rm -rf $(VENV) runs

@@ -470,8 +470,8 @@ def test_mission_fly_streams_a_plan(tmp_path, vehicle, table6) -> None:
     port, loop, _ = serve_vehicle(VirtualVehicle(vehicle, table6))
     out = tmp_path / "fly"
     try:
-        assert main(["mission", "fly", str(mission), "--link", f"tcp://127.0.0.1:{port}",
-                     "--http", "127.0.0.1:0", "--out", str(out)]) == 0
+        assert main(["mission", "fly", str(mission), "--control", "open", "--link",
+                     f"tcp://127.0.0.1:{port}", "--http", "127.0.0.1:0", "--out", str(out)]) == 0
     finally:
         stop_serving(loop)
     summary = json.loads((out / "summary.json").read_text())

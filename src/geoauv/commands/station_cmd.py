@@ -280,7 +280,8 @@ def add_fly_parser(msub: argparse._SubParsersAction) -> None:
     fl = msub.add_parser("fly", help="stream a planned mission's motor commands to a vehicle",
                          description="Plan and allocate the mission, then stream its motor "
                          "commands (NXT power, 20 Hz) to the vehicle through the link at their "
-                         "times, open loop; record the session, and save the planned against "
+                         "times, closed loop under --control (default lqr) or open loop with "
+                         "--control open; record the session, and save the planned against "
                          "the measured attitude (and, on the virtual vehicle, position): "
                          "DIR/flight.csv, flight.png, summary.json, session.mcap. The station "
                          "page is served meanwhile, with a STOP button; the vehicle's watchdog "
@@ -294,10 +295,12 @@ def add_fly_parser(msub: argparse._SubParsersAction) -> None:
 
     add_vehicle_override(fl)
     add_link_arguments(fl, vehicle=False)
-    fl.add_argument("--control", choices=("open", "lqr", "pd"), default="open",
+    from geoauv.options import CONTROLS, DEFAULT_CONTROL
+
+    fl.add_argument("--control", choices=CONTROLS, default=DEFAULT_CONTROL,
                     help="open: stream the plan's powers; lqr / pd: fly it closed loop on the "
                     "live estimate (tilt, gyro, depth sensor) at 20 Hz, docs/control.md "
-                    "(default open)")
+                    f"(default {DEFAULT_CONTROL})")
     fl.set_defaults(run=run_fly)
 
 

@@ -1,0 +1,218 @@
+"""Run every command the docs show: each ```sh block of README.md and docs/*.md, and each
+```python block, as written, in a scratch folder, each command with a time limit.
+
+Run: ``make docs-check`` (``.ci/run`` calls it), or ``.venv/bin/python tools/docs_check.py
+[FILE.md ...] [--list]``. A block runs in a scratch copy of the project's layout (the source,
+examples, vehicles, benchmarks, docs and the virtual environment linked in, the firmware
+copied, a fresh ``runs/``), with ``.venv/bin`` first on the PATH, so ``geoauv ...`` and
+``.venv/bin/geoauv ...`` both work. A line ending in ``&`` is started in the background and
+killed when its block ends; the servers (``geoauv vehicle-sim``, ``station``, ``replay``) pass
+when they are still serving after a few seconds, and are killed then. Every other command must
+exit 0 within the time limit. ``make test`` is not run again (CI runs it just before).
+
+Blocks whose info string says ``sh hardware`` (a brick, a radio, a USB port) or ``sh
+benchmark`` (the measurements of docs/performance.md and docs/control.md: minutes each, run
+by ``make bench``) are listed, not run. Exit code 1 when any command failed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+LINKED = ("src", "examples", "vehicles", "benchmarks", "docs", "tests", ".venv", "pyproject.toml",
+          "README.md")
+COPIED = ("firmware", "Makefile")
+SERVERS = re.compile(r"^(\S*/)?geoauv (vehicle-sim|station|replay)\b")
+NOT_AGAIN = {"make test"}  # .ci/run runs it just before this check
+SERVE_S = 8.0  # a server still up after this long is serving
+LIMIT_S = float(os.environ.get("DOCS_CHECK_LIMIT_S", "600"))
+BLOCK = re.compile(r"^```(?P<info>[^\n`]*)\n(?P<body>.*?)^```", re.S | re.M)
+
+
+@dataclass
+class Block:
+    file: str
+    line: int
+    info: str
+    body: str
+
+
+def blocks(files: list[Path]) -> list[Block]:
+    """The ```sh and ```python blocks of ``files``, in order."""
+    out = []
+    for path in files:
+        text = path.read_text(encoding="utf-8")
+        for m in BLOCK.finditer(text):
+            info = m.group("info").strip()
+            if info.split(" ")[0] in ("sh", "python"):
+                out.append(Block(str(path.relative_to(ROOT)), text[:m.start()].count("\n") + 1,
+                                 info, m.group("body")))
+    return out
+
+
+def commands(body: str) -> list[str]:
+    """The commands of a sh block: continuation lines joined, comments dropped."""
+    joined = re.sub(r"\\\n\s*", " ", body)
+    out = []
+    for line in joined.splitlines():
+        line = _strip_comment(line).strip()
+        if line:
+            out.append(line)
+    return out
+
+
+def _strip_comment(line: str) -> str:
+    """The line without its ``# comment`` (outside quotes)."""
+    quote = None
+    for k, ch in enumerate(line):
+        if quote:
+            quote = None if ch == quote else quote
+        elif ch in "'\"":
+            quote = ch
+        elif ch == "#" and (k == 0 or line[k - 1].isspace()):
+            return line[:k]
+    return line
+
+
+def scratch() -> Path:
+    """A fresh folder laid out like the project (read-only parts linked, firmware copied)."""
+    folder = Path(tempfile.mkdtemp(prefix="geoauv-docs-check-"))
+    for name in LINKED:
+        if (ROOT / name).exists():
+            (folder / name).symlink_to(ROOT / name)
+    for name in COPIED:
+        src = ROOT / name
+        if src.is_dir():
+            shutil.copytree(src, folder / name, ignore=shutil.ignore_patterns("build"))
+        elif src.exists():
+            shutil.copy(src, folder / name)
+    return folder
+
+
+def environment() -> dict[str, str]:
+    env = dict(os.environ)
+    env["PATH"] = f"{ROOT / '.venv' / 'bin'}{os.pathsep}{env.get('PATH', '')}"
+    env["BROWSER"] = "true"  # `station --open` opens nothing on a check
+    env["MPLBACKEND"] = "Agg"
+    return env
+
+
+def _start(command: str, folder: Path, env: dict) -> subprocess.Popen:
+    return subprocess.Popen(["bash", "-c", command], cwd=folder, env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            start_new_session=True)
+
+
+def _stop(proc: subprocess.Popen) -> str:
+    if proc.poll() is None:
+        os.killpg(proc.pid, signal.SIGTERM)
+        try:
+            proc.wait(5)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    return proc.stdout.read() if proc.stdout else ""
+
+
+def run_sh(block: Block, folder: Path, env: dict) -> list[tuple[str, bool, str, float]]:
+    """Run a block's commands in order; results (command, passed, output tail, seconds)."""
+    results, background = [], []
+    try:
+        for command in commands(block.body):
+            began = time.perf_counter()
+            if command in NOT_AGAIN:
+                results.append((command, True, "skipped: CI runs it just before", 0.0))
+                continue
+            if command.endswith("&"):
+                proc = _start(command[:-1], folder, env)
+                background.append((command, proc))
+                time.sleep(2.0)  # let it open its port
+                if proc.poll() not in (None, 0):
+                    results.append((command, False, _stop(proc)[-2000:], 0.0))
+                continue
+            proc = _start(command, folder, env)
+            server = bool(SERVERS.match(command))
+            try:
+                proc.wait(SERVE_S if server else LIMIT_S)
+                passed = proc.returncode == 0
+            except subprocess.TimeoutExpired:
+                passed = server  # a server still serving is what was asked for
+            output = _stop(proc)
+            results.append((command, passed, output[-2000:], time.perf_counter() - began))
+        for command, proc in background:
+            alive = proc.poll() is None
+            output = _stop(proc)
+            if not alive and proc.returncode != 0:
+                results.append((command, False, output[-2000:], 0.0))
+    finally:
+        for _, proc in background:
+            _stop(proc)
+    return results
+
+
+def run_python(block: Block, folder: Path, env: dict) -> list[tuple[str, bool, str, float]]:
+    script = folder / f"block-{Path(block.file).stem}-{block.line}.py"
+    script.write_text(block.body, encoding="utf-8")
+    began = time.perf_counter()
+    proc = _start(f"{ROOT / '.venv' / 'bin' / 'python'} {script.name}", folder, env)
+    try:
+        proc.wait(LIMIT_S)
+        passed = proc.returncode == 0
+    except subprocess.TimeoutExpired:
+        passed = False
+    output = _stop(proc)
+    return [(f"python block ({len(block.body.splitlines())} lines)", passed, output[-2000:],
+             time.perf_counter() - began)]
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("files", nargs="*", type=Path,
+                        help="Markdown files (default README.md and docs/*.md)")
+    parser.add_argument("--list", action="store_true", help="list the commands, run nothing")
+    args = parser.parse_args()
+    files = [p.resolve() for p in args.files] or [ROOT / "README.md",
+                                                   *sorted((ROOT / "docs").glob("*.md"))]
+    env, failed, ran, began = environment(), [], 0, time.perf_counter()
+    folders: dict[str, Path] = {}
+    for block in blocks(files):
+        where = f"{block.file}:{block.line}"
+        tag = block.info.split(" ")[1] if " " in block.info else ""
+        if tag in ("hardware", "benchmark"):
+            for command in commands(block.body):
+                print(f"  listed ({tag}, not run) {where}: {command}")
+            continue
+        if args.list:
+            for command in (commands(block.body) if block.info == "sh" else ["python block"]):
+                print(f"  {where}: {command}")
+            continue
+        folder = folders.setdefault(block.file, scratch())  # one scratch folder per file
+        run = run_sh if block.info.startswith("sh") else run_python
+        for command, passed, output, seconds in run(block, folder, env):
+            ran += 1
+            print(f"  {'ok  ' if passed else 'FAIL'} {seconds:6.1f} s  {where}: {command}",
+                  flush=True)
+            if not passed:
+                failed.append(where)
+                print("      " + output.strip().replace("\n", "\n      "), flush=True)
+    for folder in folders.values():
+        shutil.rmtree(folder, ignore_errors=True)
+    if not args.list:
+        print(f"docs-check: {ran} commands, {len(failed)} failed, "
+              f"{time.perf_counter() - began:.0f} s")
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
