@@ -238,3 +238,14 @@ def test_cli_unreachable_is_one_line(tmp_path):
                            str(tmp_path / "x")], capture_output=True, text=True)
     assert proc.returncode == 2 and proc.stderr.count("\n") == 1
     assert "nearest goal" in proc.stderr and not (tmp_path / "x").exists()
+
+
+def test_the_nearest_goal_offered_for_an_unholdable_goal_can_be_planned(lauv):
+    """Without thruster 5 the pitched goal cannot be held, and no yaw is left: the goal it
+    offers instead must be one the planner then accepts (it once offered a yawed goal)."""
+    start = (np.array([0.0, 0.0, 1.0]), np.zeros(3))
+    with pytest.raises(Unreachable) as info:
+        plan_route(lauv, start, (np.array([2.0, 1.0, 1.5]), np.radians([0, 10, 90])), (5,))
+    assert info.value.nearest is not None
+    routed = plan_route(lauv, start, info.value.nearest, (5,))
+    assert routed.mission.segments

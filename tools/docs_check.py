@@ -22,6 +22,7 @@ import os
 import re
 import shutil
 import signal
+import socket
 import subprocess
 import sys
 import tempfile
@@ -125,6 +126,21 @@ def _stop(proc: subprocess.Popen) -> str:
     return proc.stdout.read() if proc.stdout else ""
 
 
+def _wait_listening(command: str, proc: subprocess.Popen, limit_s: float = 120.0) -> None:
+    """Until the background command's --listen HOST:PORT accepts connections (or it ended)."""
+    m = re.search(r"--listen (\S+):(\d+)", command)
+    if not m:
+        time.sleep(2.0)
+        return
+    end = time.monotonic() + limit_s
+    while time.monotonic() < end and proc.poll() is None:
+        try:
+            socket.create_connection((m.group(1), int(m.group(2))), timeout=1.0).close()
+            return
+        except OSError:
+            time.sleep(0.5)
+
+
 def run_sh(block: Block, folder: Path, env: dict) -> list[tuple[str, bool, str, float]]:
     """Run a block's commands in order; results (command, passed, output tail, seconds)."""
     results, background = [], []
@@ -137,7 +153,7 @@ def run_sh(block: Block, folder: Path, env: dict) -> list[tuple[str, bool, str, 
             if command.endswith("&"):
                 proc = _start(command[:-1], folder, env)
                 background.append((command, proc))
-                time.sleep(2.0)  # let it open its port
+                _wait_listening(command, proc)
                 if proc.poll() not in (None, 0):
                     results.append((command, False, _stop(proc)[-2000:], 0.0))
                 continue

@@ -373,8 +373,9 @@ def plan_route(vehicle: Vehicle, start: tuple[ArrayLike, ArrayLike],
     goal_pos, goal_eul = (np.asarray(v, dtype=float) for v in goal)
     reduced = vehicle.without_thrusters(failed)
     timer = _Timer(reduced, profile, margin)
-    _check_holdable(reduced, timer.allocator, goal_pos, start_eul, goal_eul)
     available = available_motions(vehicle, failed)
+    _check_holdable(reduced, timer.allocator, available, (start_pos, start_eul),
+                    (goal_pos, goal_eul))
     start_pose = se3.pose_matrix(start_pos, se3.euler_to_matrix(start_eul))
     for what, pos, eul in (("start", start_pos, start_eul), ("goal", goal_pos, goal_eul)):
         hit = pose_collision(se3.pose_matrix(pos, se3.euler_to_matrix(eul)),
@@ -407,15 +408,20 @@ def plan_route(vehicle: Vehicle, start: tuple[ArrayLike, ArrayLike],
                         time.perf_counter() - began)
 
 
-def _check_holdable(vehicle: Vehicle, allocator: Allocator, goal_pos: Array, start_eul: Array,
-                    goal_eul: Array) -> None:
-    for what, eul in (("start", start_eul), ("goal", goal_eul)):
+def _check_holdable(vehicle: Vehicle, allocator: Allocator, available: set[str],
+                    start: tuple[Array, Array], goal: tuple[Array, Array]) -> None:
+    """Start and goal attitudes can be held at rest; the nearest goal offered is one that can
+    be both held and reached with the ``available`` motions."""
+    for what, eul in (("start", start[1]), ("goal", goal[1])):
         problem = hold_problem(vehicle, allocator, se3.euler_to_matrix(eul))
         if problem:
             nearest = None
             if what == "goal":
                 held = _holdable_near(vehicle, allocator, eul)
-                nearest = (goal_pos, held) if held is not None else None
+                if held is not None:
+                    nearest = nearest_goal(available, *start, goal[0], held)
+                    if hold_problem(vehicle, allocator, se3.euler_to_matrix(nearest[1])):
+                        nearest = None
             raise Unreachable(f"the {what} attitude cannot be held at rest: {problem}", nearest)
 
 

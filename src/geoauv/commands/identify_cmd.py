@@ -367,7 +367,8 @@ def run_vehicle(args: argparse.Namespace) -> int:
           f"(+- {format_vector(result.drag_sigma, 4)}, 1 sigma)")
     print(f"  self-checks: {verdict(result.checks)}"
           + (" (ACCEPTED, marked in the file)" if result.accepted else ""))
-    print(f"  try: geoauv vehicle show {target}; geoauv mission run mission1 --vehicle {target}")
+    print(f"  try: geoauv vehicle show {target}; geoauv mission run mission1 --vehicle {target} "
+          f"--out runs/mission1-{Path(target).stem}")
     return 0
 
 
