@@ -133,3 +133,35 @@ def test_efficiency_scales_the_thruster_column(tmp_path, lauv):
     assert [t.efficiency for t in weak.thrusters] == [1.0] * 4 + [0.95, 1.0]
     assert np.allclose(weak.thruster_matrix[:, 4], 0.95 * lauv.thruster_matrix[:, 4])
     assert np.array_equal(weak.thruster_matrix[:, :4], lauv.thruster_matrix[:, :4])
+
+
+def test_a_mass_above_the_metric_is_refused_in_one_line(tmp_path):
+    # m2 = 4.336 kg in lauv.toml: a body of 5 kg cannot have it (added mass >= 0)
+    path = write_variant(tmp_path, "mass_kg = 2.268\nweight_N = 22.241",
+                         "mass_kg = 5.0\nweight_N = 49.03325")
+    with pytest.raises(VehicleFileError, match=r"'metric\.translational_kg' = \[4\.0021, "
+                       r"4\.336, 7\.4976\]: expected m1, m2, m3 >= mass_kg = 5 kg") as info:
+        Vehicle.load(path)
+    assert "\n" not in str(info.value)
+
+
+def test_the_metric_derived_from_mass_and_added_mass(tmp_path):
+    """added_mass_kg: m_i = mass_kg + added_i, j_i = rigid + added inertia (Table 4's sums),
+    so that a changed mass_kg changes the metric with it."""
+    derived = ("added_mass_kg = [1.7341, 2.068, 5.2296]\nrigid_inertia_kg_m2 = [0.01, 0.02, "
+               "0.012]\nadded_inertia_kg_m2 = [0.0053, 0.2013, 0.0058]")
+    text = Path(resolve_vehicle_path("lauv")).read_text()
+    text = re.sub(r"translational_kg = .*\nrotational_kg_m2 = .*\n", derived + "\n", text)
+    (tmp_path / "a.toml").write_text(text)
+    a = Vehicle.load(tmp_path / "a.toml")
+    # 2.268 + 1.7341 = 4.0021 etc.: the thesis's Table 4 entries, by hand
+    assert np.allclose(np.diag(a.metric), [4.0021, 4.3360, 7.4976, 0.0153, 0.2213, 0.0178],
+                       rtol=0, atol=1e-12)
+    heavier = text.replace("mass_kg = 2.268\nweight_N = 22.241", "mass_kg = 3.0\nweight_N = 29.42")
+    (tmp_path / "b.toml").write_text(heavier)
+    b = Vehicle.load(tmp_path / "b.toml")
+    assert np.allclose(np.diag(b.metric)[:3], [4.7341, 5.068, 8.2296], rtol=0, atol=1e-12)
+    both = text.replace(derived, derived + "\ntranslational_kg = [4.0, 4.3, 7.5]")
+    (tmp_path / "c.toml").write_text(both)
+    with pytest.raises(VehicleFileError, match="no given metric beside added_mass_kg"):
+        Vehicle.load(tmp_path / "c.toml")

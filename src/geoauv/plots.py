@@ -170,18 +170,44 @@ def plot_velocity_position(flight, path: Path) -> Path:
 
 
 def plot_tracking(flight, path: Path) -> Path:
-    """Planned-minus-simulated position (m) and attitude (rad) error, log scale."""
-    fig, ax = plt.subplots(figsize=(10, 4))
-    tiny = 1e-17
-    ax.semilogy(flight.t, flight.position_error + tiny, label="position error |r_plan - r_sim| (m)")
-    ax.semilogy(flight.t, flight.attitude_error + tiny, label="attitude error angle (rad)")
-    ax.axhline(1e-6, color="tab:red", ls="--", lw=1, label="1e-6")
-    ax.set_xlabel("time t (s)")
-    ax.set_ylabel("error")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
-    ax.set_title(f"Tracking: full-dynamics simulation against the plan — "
-                 f"{flight.planned.mission.name} (rtol {flight.rtol:g})")
+    """Planned-minus-flown position (m) and attitude (deg) error, one panel each.
+
+    The continuous proof (no command rate) on a log scale against its 1e-6 agreement; a
+    command-rate flight on a linear scale against its own tolerance (--tolerance), titled
+    with what was flown (controller, feedback, rate, truth vehicle).
+    """
+    fig, (ax_p, ax_a) = plt.subplots(2, 1, figsize=(10, 5.5), sharex=True)
+    position, attitude = flight.position_error, np.degrees(flight.attitude_error)
+    name = flight.planned.mission.name
+    if flight.result is None:
+        tiny = 1e-17
+        ax_p.semilogy(flight.t, position + tiny, color="tab:blue")
+        ax_a.semilogy(flight.t, attitude + tiny, color="tab:purple")
+        ax_p.axhline(1e-6, color="tab:red", ls="--", lw=1, label="1e-6 m")
+        ax_a.axhline(np.degrees(1e-6), color="tab:red", ls="--", lw=1, label="1e-6 rad")
+        title = (f"Continuous proof: full-dynamics simulation against the plan, open loop — "
+                 f"{name} (rtol {flight.rtol:g})")
+    else:
+        s = flight.result.settings
+        ax_p.plot(flight.t, position, color="tab:blue")
+        ax_a.plot(flight.t, attitude, color="tab:purple")
+        ax_p.axhline(s.tolerance[0], color="tab:red", ls="--", lw=1,
+                     label=f"tolerance {s.tolerance[0]:g} m")
+        ax_a.axhline(s.tolerance[1], color="tab:red", ls="--", lw=1,
+                     label=f"tolerance {s.tolerance[1]:g} deg")
+        ax_p.set_ylim(bottom=0)
+        ax_a.set_ylim(bottom=0)
+        truth = flight.truth.name if flight.truth is not None else flight.planned.vehicle.name
+        how = ("open loop (the feedforward alone)" if s.control == "open" else
+               f"under {s.control.upper()} control ({s.feedback} feedback)")
+        title = f"Tracking error — {name} flown {how} at {s.rate_hz:g} Hz on {truth}"
+    ax_p.set_ylabel("position error (m)")
+    ax_a.set_ylabel("attitude error (deg)")
+    ax_a.set_xlabel("time t (s)")
+    for ax in (ax_p, ax_a):
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=8, loc="upper right")
+    fig.suptitle(title, fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -228,8 +254,9 @@ def plot_path_3d(flight, path: Path, bodies: int = 9) -> Path:
             label="path seen from above")
     ax.view_init(elev=22, azim=-35)
     ax.set_title(f"{flight.planned.mission.name}: path, body and heading (red: bow b1)")
-    ax.legend(loc="upper left", fontsize=8)
-    fig.tight_layout()
+    fig.legend(*ax.get_legend_handles_labels(), loc="lower center", ncol=5, fontsize=8,
+               frameon=False)  # below the axes: it hides no label or marker
+    fig.subplots_adjust(left=0.02, right=0.98, top=0.95, bottom=0.07)
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path

@@ -33,6 +33,8 @@ SIZE_M = Range("m", 0.0, 100.0, open_low=True)
 METRIC_MASS = Range("kg", 0.0, 1e7, open_low=True)
 METRIC_INERTIA = Range("kg m^2", 0.0, 1e8, open_low=True)
 METRIC_ENTRY = Range("kg, kg m, kg m^2", -1e8, 1e8)
+ADDED_MASS = Range("kg", 0.0, 1e7)
+ADDED_INERTIA = Range("kg m^2", 0.0, 1e8)
 DRAG_LINEAR = Range("kg/m", 0.0, 1e8)
 DRAG_ANGULAR = Range("kg m^2", 0.0, 1e8)
 POWER = Range("NXT power", -100.0, 100.0)
@@ -189,7 +191,7 @@ def _parse_vehicle(data: dict, file: str) -> Vehicle:
         center_of_gravity=mass_t.vector("center_of_gravity_m", 3, "m", rng=BODY_M),
         center_of_buoyancy=mass_t.vector("center_of_buoyancy_m", 3, "m", rng=BODY_M),
         dimensions=mass_t.vector("dimensions_m", 3, "m", rng=SIZE_M),
-        metric=_parse_metric(metric_t, file),
+        metric=_parse_metric(metric_t, file, mass),
         drag=np.array(
             drag_t.vector("translational_kg_per_m", 3, "", rng=DRAG_LINEAR)
             + drag_t.vector("rotational_kg_m2", 3, "", rng=DRAG_ANGULAR)
@@ -204,8 +206,34 @@ def _parse_vehicle(data: dict, file: str) -> Vehicle:
     return vehicle
 
 
-def _parse_metric(table: Reader, file: str) -> Array:
-    """G from either the diagonal (translational_kg, rotational_kg_m2) or a full matrix."""
+def _parse_metric(table: Reader, file: str, mass: float) -> Array:
+    """G from the diagonal (translational_kg, rotational_kg_m2), a full matrix, or derived
+    from mass_kg: m_i = mass_kg + added_mass_kg_i, j_i = rigid_inertia_kg_m2_i +
+    added_inertia_kg_m2_i (thesis Table 4: rigid body plus added mass). A given G whose
+    translational entries are below mass_kg (a negative added mass) is refused: the file's
+    mass and metric disagree."""
+    if table.has("added_mass_kg"):
+        added = table.vector("added_mass_kg", 3, "", rng=ADDED_MASS)
+        rigid = table.vector("rigid_inertia_kg_m2", 3, "", rng=METRIC_INERTIA)
+        added_j = table.vector("added_inertia_kg_m2", 3, "", rng=ADDED_INERTIA)
+        for key in ("translational_kg", "rotational_kg_m2", "matrix"):
+            if table.has(key):
+                raise table.fail(key, table.get(key), "no given metric beside added_mass_kg "
+                                 "(the metric is derived from mass_kg and the added masses)")
+        return np.diag([mass + a for a in added] + [r + a for r, a in zip(rigid, added_j,
+                                                                         strict=True)])
+    metric = _given_metric(table, file)
+    low = np.diag(metric)[:3]
+    if np.any(low < mass * (1 - WEIGHT_TOLERANCE)):
+        key = "matrix" if table.has("matrix") else "translational_kg"
+        raise table.fail(key, [float(v) for v in low], f"m1, m2, m3 >= mass_kg = {mass:g} kg "
+                         "(rigid body + added mass: the file's mass and metric disagree; give "
+                         "added_mass_kg instead to derive the metric from mass_kg)")
+    return metric
+
+
+def _given_metric(table: Reader, file: str) -> Array:
+    """G as the file gives it: the diagonal or the full matrix."""
     if table.has("matrix"):
         rows = table.get("matrix")
         shaped = isinstance(rows, list) and len(rows) == 6

@@ -44,7 +44,8 @@ def plot_decay(fit: DecayFit, path: str | Path, accepted: bool = False) -> Path:
         bottom.set_ylabel("residual (deg/s)")
         bottom.set_xlabel("time after release t (s)")
         bottom.grid(True, alpha=0.3)
-    fitted = ", ".join(f"{name} = {value:.4g} ± {1.96 * sigma:.2g}"
+    fitted = ", ".join(f"{name} = {value:.4g} ± {1.96 * sigma:.2g} "
+                       + ("m" if name == "z_B" else "kg m²")
                        for name, value, sigma in zip(fit.names, fit.values, fit.sigma,
                                                      strict=True) if name.startswith("D")
                        or name == "z_B")

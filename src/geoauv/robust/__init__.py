@@ -51,7 +51,7 @@ def run_robust(job: Job, samples: int, out: OutputFolder, workers: int = 1,
                 flown.append(fly_sample(ctx, truth.vehicle, truth.flight,
                                         job.options).states[:, :3])
             figures(staging, rows, flown, ctx.plan_pose,
-                    data["importance_spearman_final_position"])
+                    data["importance_spearman_final_position"], job.options.tolerance)
     return data
 
 

@@ -91,8 +91,11 @@ def vehicle_toml(vehicle: Vehicle, comment: str, sensors: SensorErrors | None = 
 
 
 def figures(folder: Path, rows: list[Row], paths: list, plan_pose: np.ndarray,
-            ranking: dict[str, float]) -> list[Path]:
-    """tube.png (flown paths around the plan), errors.png (histograms), importance.png."""
+            ranking: dict[str, float], tolerance: tuple[float, float] = (0.05, 2.0),
+            shown: int = 15) -> list[Path]:
+    """tube.png (flown paths around the plan), errors.png (histograms of the final and
+    largest errors against the success ``tolerance``, m and deg), importance.png (the
+    ``shown`` parameters of largest |Spearman| correlation, out of all sampled)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -117,14 +120,25 @@ def figures(folder: Path, rows: list[Row], paths: list, plan_pose: np.ndarray,
     for ax, name in zip(axes.ravel(), OUTCOMES[1:5], strict=True):
         values = np.array([r.outcome[name] for r in rows])
         ax.hist(values, bins=30, color="tab:orange")
-        ax.set_xlabel(name.replace("_", " "))
+        limit = tolerance[0] if name.endswith("_m") else tolerance[1]
+        ax.axvline(limit, color="tab:red", ls="--", lw=1,
+                   label=f"tolerance {limit:g} {'m' if name.endswith('_m') else 'deg'}")
+        ax.set_xlabel(name.replace("_", " ").replace(" m", " (m)").replace(" deg", " (deg)"))
         ax.set_ylabel("samples")
+        ax.legend(fontsize=8)
+    success = np.mean([r.outcome["success"] for r in rows])
+    fig.suptitle(f"Errors of {len(rows)} flights on sampled truths: {success:.1%} within "
+                 f"tolerance at the end ({tolerance[0]:g} m, {tolerance[1]:g} deg)")
     fig.tight_layout()
     out.append(_save(fig, folder / "errors.png"))
-    names = list(ranking)[:15]
+    names = list(ranking)[:shown]
     fig, ax = plt.subplots(figsize=(8, 0.35 * len(names) + 1.5))
     ax.barh(names[::-1], [ranking[n] for n in names[::-1]], color="tab:green")
     ax.set_xlabel("Spearman rank correlation with the final position error")
+    ax.set_title(f"The {len(names)} of {len(ranking)} sampled parameters most correlated "
+                 "with the final position error" if len(names) < len(ranking) else
+                 f"All {len(ranking)} sampled parameters: correlation with the final "
+                 "position error", fontsize=9)
     fig.tight_layout()
     out.append(_save(fig, folder / "importance.png"))
     return out
