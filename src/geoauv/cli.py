@@ -36,6 +36,8 @@ def build_parser() -> argparse.ArgumentParser:
     from geoauv import __version__
 
     parser.add_argument("--version", action="version", version=f"geoauv {__version__}")
+    parser.add_argument("--quiet", action="store_true",
+                        help="no progress bars on stderr (they show only on a terminal)")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser,
                                 metavar="COMMAND")
     for module in (vehicle_cmd, simulate_cmd, connection_cmd, dvf_cmd, mission_cmd, plan_cmd,
@@ -51,6 +53,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # --help, or a usage error already written as one line
         return int(exc.code or 0)
+    if args.quiet:
+        os.environ["GEOAUV_QUIET"] = "1"  # read by geoauv.progress, inherited by workers
     try:
         return int(args.run(args) or 0)
     except GeoauvError as exc:

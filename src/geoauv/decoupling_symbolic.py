@@ -156,7 +156,7 @@ def scenario_name(actuated: tuple[int, ...]) -> str:
     return "+".join(MOTION_NAMES[i - 1] for i in actuated)
 
 
-def catalogue() -> list[tuple[tuple[int, ...], list[SymbolicFamily]]]:
-    """Every non-empty subset of the six pure motions with its decoupling families."""
-    return [(s, symbolic_families(s)) for r in range(1, 7)
-            for s in itertools.combinations(range(1, 7), r)]
+def scenarios() -> list[tuple[int, ...]]:
+    """Every non-empty subset of the six pure motions (1-based), by size, then in order."""
+    return [s for r in range(1, 7) for s in itertools.combinations(range(1, 7), r)]
+

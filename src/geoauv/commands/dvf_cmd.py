@@ -144,20 +144,26 @@ def run_check(args: argparse.Namespace) -> int:
 
 
 def catalogue_rows(vehicle: Vehicle) -> list[dict]:
-    """One row per non-empty subset of the six pure motions (symbolic and for the vehicle)."""
+    """One row per non-empty subset of the six pure motions (symbolic and for the vehicle),
+    with a progress bar over the 63 scenarios."""
     from geoauv.decoupling import describe, families, pure_inputs
-    from geoauv.decoupling_symbolic import H, catalogue
+    from geoauv.decoupling_symbolic import H, scenarios, symbolic_families
+    from geoauv.progress import bar
 
     rows = []
-    for actuated, fams in catalogue():
-        numeric = families(pure_inputs(actuated, vehicle.metric, vehicle.drag))
-        rows.append({
-            "actuated": list(actuated),
-            "motions": [MOTION_NAMES[i - 1] for i in actuated],
-            "families": [{"kind": f.kind, "dimension": f.dimension, "equations": f.equations(),
-                          "equations_h": f.equations(H)} for f in fams],
-            "vehicle_families": [describe(f) | {"example": None} for f in numeric],
-        })
+    every = scenarios()
+    with bar(len(every), "dvf --catalogue", unit="scenario") as progress:
+        for actuated in every:
+            numeric = families(pure_inputs(actuated, vehicle.metric, vehicle.drag))
+            rows.append({
+                "actuated": list(actuated),
+                "motions": [MOTION_NAMES[i - 1] for i in actuated],
+                "families": [{"kind": f.kind, "dimension": f.dimension,
+                              "equations": f.equations(), "equations_h": f.equations(H)}
+                             for f in symbolic_families(actuated)],
+                "vehicle_families": [describe(f) | {"example": None} for f in numeric],
+            })
+            progress.update(1)
     return rows
 
 

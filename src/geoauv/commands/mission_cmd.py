@@ -23,6 +23,7 @@ from geoauv.commands.flight_args import (
 )
 from geoauv.options import DEFAULT_RTOL
 from geoauv.output import OutputFolder
+from geoauv.progress import stages
 from geoauv.ranges import RTOL, SAMPLE_RATE_HZ
 
 
@@ -145,13 +146,17 @@ def run_run(args: argparse.Namespace) -> int:
     args.out = args.out or default_out(args.mission)
     OutputFolder(args.out)  # a bad --out is refused before the work
     check_continuous(args)
-    clock = time.perf_counter()
-    planned = plan_mission_ref(args.mission, args.vehicle)
-    planned_at = time.perf_counter()
-    flight, compare = fly_from_args(args, planned, planned.mission.failed_thrusters,
-                                    planned.mission.control_weights)
-    flown_at = time.perf_counter()
-    written = write_outputs(flight, args.out, figures=not args.no_figures, compare=compare)
+    with stages("mission run", ("planning", "flying", "writing")) as step:
+        step("planning")
+        clock = time.perf_counter()
+        planned = plan_mission_ref(args.mission, args.vehicle)
+        planned_at = time.perf_counter()
+        step("flying")
+        flight, compare = fly_from_args(args, planned, planned.mission.failed_thrusters,
+                                        planned.mission.control_weights)
+        flown_at = time.perf_counter()
+        step("writing")
+        written = write_outputs(flight, args.out, figures=not args.no_figures, compare=compare)
     info = summary(flight, tuple(parse_floats(args.tolerance, 2, "--tolerance")))
     if args.json:
         emit_json(info | {"planning_s": planned_at - clock, "flight_s": flown_at - planned_at,

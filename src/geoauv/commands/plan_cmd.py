@@ -27,6 +27,7 @@ from geoauv.commands.flight_args import (
 from geoauv.errors import attributed
 from geoauv.options import DEFAULT_RTOL, PROFILE_CHOICES
 from geoauv.output import OutputFolder
+from geoauv.progress import stages
 from geoauv.ranges import DURATION_S, RTOL, SAMPLE_RATE_HZ, Range
 
 if TYPE_CHECKING:  # imported when a plan is made, not for --help
@@ -123,22 +124,26 @@ def run(args: argparse.Namespace) -> int:
     if margin is None:  # feedback needs room: 0.2 when a controller flies the plan
         margin = 0.2 if args.rate > 0 and args.control != "open" else 0.0
     obstacles = load_obstacles(args.obstacles) if args.obstacles else SURFACE_ONLY
-    with attributed(f"--from {args.start} --to {args.goal}"):  # an unreachable goal
-        routed = plan_route(vehicle, (start[:3], np.radians(start[3:])),
-                            (goal[:3], np.radians(goal[3:])), failed, args.objective,
-                            args.total_time, args.segment_duration,
-                            vehicle_ref=_vehicle_ref(args.vehicle), profile=args.profile,
-                            margin=margin, obstacles=obstacles)
-    if args.method == "collocation":
-        return _collocation(routed, vehicle.without_thrusters(failed), args, output)
-    extra = {"planning_s": routed.planning_s, "method": args.method,
-             "profile": routed.profile, "thrust_margin": routed.margin,
-             "shortest_quintic_s": routed.smooth}
-    with output as stage:
-        (stage / "plan.toml").write_text(routed.mission.to_toml())
-        planned = plan_mission(load_mission(stage / "plan.toml"))
-        flight, compare = fly_from_args(args, planned, failed)
-        write_files(flight, stage, figures=not args.no_figures, compare=compare, extra=extra)
+    with stages("plan", ("planning", "flying", "writing")) as step:
+        step("planning")
+        with attributed(f"--from {args.start} --to {args.goal}"):  # an unreachable goal
+            routed = plan_route(vehicle, (start[:3], np.radians(start[3:])),
+                                (goal[:3], np.radians(goal[3:])), failed, args.objective,
+                                args.total_time, args.segment_duration,
+                                vehicle_ref=_vehicle_ref(args.vehicle), profile=args.profile,
+                                margin=margin, obstacles=obstacles)
+        if args.method == "collocation":
+            return _collocation(routed, vehicle.without_thrusters(failed), args, output)
+        extra = {"planning_s": routed.planning_s, "method": args.method,
+                 "profile": routed.profile, "thrust_margin": routed.margin,
+                 "shortest_quintic_s": routed.smooth}
+        with output as stage:
+            (stage / "plan.toml").write_text(routed.mission.to_toml())
+            planned = plan_mission(load_mission(stage / "plan.toml"))
+            step("flying")
+            flight, compare = fly_from_args(args, planned, failed)
+            step("writing")
+            write_files(flight, stage, figures=not args.no_figures, compare=compare, extra=extra)
     folder, plan_file = output.target, output.target / "plan.toml"
     info = summary(flight)
     if args.json:
