@@ -343,6 +343,15 @@ class PlannedRoute:
     def total(self) -> float:
         return float(sum(s.duration for s in self.mission.segments))
 
+    def __str__(self) -> str:
+        lost = f", without thrusters {','.join(map(str, self.lost))}" if self.lost else ""
+        lines = [f"plan of {len(self.mission.segments)} motion(s) for "
+                 f"{self.mission.vehicle}{lost}: {self.total:.2f} s ({self.profile}, thrust "
+                 f"margin {self.margin:g}; best of {self.candidates} route(s), planned in "
+                 f"{1e3 * self.planning_s:.0f} ms)"]
+        lines += [f"  {s.name:<32} {s.duration:7.2f} s" for s in self.mission.segments]
+        return "\n".join(lines)
+
 
 def plan_route(vehicle: Vehicle, start: tuple[ArrayLike, ArrayLike],
                goal: tuple[ArrayLike, ArrayLike], failed: tuple[int, ...] = (),

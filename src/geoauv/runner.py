@@ -135,6 +135,16 @@ class Flight:
     result: FlightResult | None = None  # the command-rate flight (None: the continuous proof)
     surfaced: bool = False  # the simulated vehicle reached the surface and the run stopped
 
+    def __str__(self) -> str:
+        info = summary(self, self.result.settings.tolerance if self.result else (0.05, 2.0))
+        fe, me = info["final_error"], info["max_tracking_error"]
+        how = ("the continuous proof (open loop)" if info["rate_hz"] == 0 else
+               f"{info['control']} control, {info['feedback']} feedback, {info['rate_hz']:g} "
+               "Hz")
+        return (f"{info['mission']} flown on {info['truth_vehicle']} under {how}: final error "
+                f"{fe['position_m']:.4f} m, {fe['attitude_deg']:.3f} deg; largest "
+                f"{me['position_m']:.4f} m, {me['attitude_deg']:.3f} deg; {info['flight']}")
+
     @property
     def position_error(self) -> Array:
         return np.linalg.norm(self.plan_pose[:, :3, 3] - self.sim.position, axis=1)
