@@ -21,6 +21,7 @@ from geoauv.commands.flight_args import (
     fly_from_args,
     print_flight,
 )
+from geoauv.commands.target_args import add_target_arguments, mission_to_target, wants_target
 from geoauv.options import DEFAULT_RTOL
 from geoauv.output import OutputFolder
 from geoauv.progress import stages
@@ -76,6 +77,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                      f"(default 10; {SAMPLE_RATE_HZ.expected()})")
     run.add_argument("--no-figures", action="store_true", help="skip the figures")
     add_flight_arguments(run)
+    add_target_arguments(run)
     run.set_defaults(run=run_run)
     from geoauv.commands.station_cmd import add_fly_parser
 
@@ -143,8 +145,11 @@ def run_check(args: argparse.Namespace) -> int:
 def run_run(args: argparse.Namespace) -> int:
     from geoauv.runner import plan_mission_ref, summary, write_outputs
 
-    args.out = args.out or default_out(args.mission)
+    if args.out is None:  # '' is refused by the output folder, not replaced
+        args.out = default_out(args.mission)
     OutputFolder(args.out)  # a bad --out is refused before the work
+    if wants_target(args, {}):
+        return mission_to_target(args)
     check_continuous(args)
     with stages("mission run", ("planning", "flying", "writing")) as step:
         step("planning")
