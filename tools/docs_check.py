@@ -27,6 +27,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -141,21 +142,21 @@ def _wait_listening(command: str, proc: subprocess.Popen, limit_s: float = 120.0
             time.sleep(0.5)
 
 
-def run_sh(block: Block, folder: Path, env: dict) -> list[tuple[str, bool, str, float]]:
+def run_sh(block: Block, folder: Path, env: dict) -> Iterator[tuple[str, bool, str, float]]:
     """Run a block's commands in order; results (command, passed, output tail, seconds)."""
-    results, background = [], []
+    background = []
     try:
         for command in commands(block.body):
             began = time.perf_counter()
             if command in NOT_AGAIN:
-                results.append((command, True, "skipped: CI runs it just before", 0.0))
+                yield (command, True, "skipped: CI runs it just before", 0.0)
                 continue
             if command.endswith("&"):
                 proc = _start(command[:-1], folder, env)
                 background.append((command, proc))
                 _wait_listening(command, proc)
                 if proc.poll() not in (None, 0):
-                    results.append((command, False, _stop(proc)[-2000:], 0.0))
+                    yield ((command, False, _stop(proc)[-2000:], 0.0))
                 continue
             proc = _start(command, folder, env)
             server = bool(SERVERS.match(command))
@@ -165,16 +166,15 @@ def run_sh(block: Block, folder: Path, env: dict) -> list[tuple[str, bool, str, 
             except subprocess.TimeoutExpired:
                 passed = server  # a server still serving is what was asked for
             output = _stop(proc)
-            results.append((command, passed, output[-2000:], time.perf_counter() - began))
+            yield ((command, passed, output[-2000:], time.perf_counter() - began))
         for command, proc in background:
             alive = proc.poll() is None
             output = _stop(proc)
             if not alive and proc.returncode != 0:
-                results.append((command, False, output[-2000:], 0.0))
+                yield (command, False, output[-2000:], 0.0)
     finally:
         for _, proc in background:
             _stop(proc)
-    return results
 
 
 def run_python(block: Block, folder: Path, env: dict) -> list[tuple[str, bool, str, float]]:
