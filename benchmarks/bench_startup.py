@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -30,15 +31,19 @@ def heavy_imports(command: list[str]) -> list[str]:
     return [h for h in HEAVY if h in names]
 
 
-def wall_time(command: list[str], repeats: int) -> float:
-    """Median wall time of `python -m geoauv COMMAND --help` over ``repeats`` fresh processes."""
-    times = []
+def wall_time(command: list[str], repeats: int) -> tuple[float, float]:
+    """Median wall time and median CPU time (user + system, less sensitive to a loaded
+    machine) of `python -m geoauv COMMAND --help` over ``repeats`` fresh processes."""
+    times, cpus = [], []
     for _ in range(repeats):
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
         start = time.perf_counter()
         subprocess.run([sys.executable, "-m", "geoauv", *command, "--help"],
                        capture_output=True, check=True)
         times.append(time.perf_counter() - start)
-    return statistics.median(times)
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpus.append(after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime)
+    return statistics.median(times), statistics.median(cpus)
 
 
 def main() -> None:
@@ -50,9 +55,9 @@ def main() -> None:
           f"{load:.1f} on {os.cpu_count()} cores)")
     for command in COMMANDS:
         heavy = heavy_imports(command)
-        print(f"  geoauv {' '.join(command + ['--help']):<28} "
-              f"{wall_time(command, args.repeats):6.3f} s   heavy imports: "
-              f"{', '.join(heavy) or 'none'}")
+        wall, cpu = wall_time(command, args.repeats)
+        print(f"  geoauv {' '.join(command + ['--help']):<28} {wall:6.3f} s wall, {cpu:6.3f} s "
+              f"CPU   heavy imports: {', '.join(heavy) or 'none'}")
 
 
 if __name__ == "__main__":
