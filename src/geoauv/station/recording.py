@@ -217,6 +217,7 @@ def _scan(path: Path, scan: _Scan) -> Iterator[tuple[str, int, dict]]:
                 records: list = [record]
                 if isinstance(record, Chunk):
                     records, last = _open_chunk(record, path, start, scan, ceiling), None
+                    chunks.setdefault(start, {})  # a chunk index may point here, damaged or not
                     if records is None:
                         scan.damaged.append((start, end, "chunk"))
                         records = []
@@ -317,7 +318,7 @@ class _TooLarge(Exception):
     """Decompression went beyond the ceiling."""
 
 
-def _inflate(compression: str, data: bytes, ceiling: int) -> bytes:
+def _inflate(compression: str, data: bytes, ceiling: int) -> bytes | bytearray:
     """Decompress ``data``, never holding more than ``ceiling`` + 1 bytes of output."""
     if compression == "":
         out = data
@@ -327,14 +328,12 @@ def _inflate(compression: str, data: bytes, ceiling: int) -> bytes:
         window = 1 << max(10, min(31, (ceiling - 1).bit_length()))
         reader = zstandard.ZstdDecompressor(max_window_size=window).stream_reader(
             data, read_across_frames=True)
-        parts, size = [], 0
-        while size <= ceiling:
-            part = reader.read(min(2**20, ceiling + 1 - size))
+        out = bytearray()  # grown in place: the peak is the output, not twice it
+        while len(out) <= ceiling:
+            part = reader.read(min(2**20, ceiling + 1 - len(out)))
             if not part:
                 break
-            parts.append(part)
-            size += len(part)
-        out = b"".join(parts)
+            out += part
     elif compression == "lz4":
         import lz4.frame
 
@@ -381,7 +380,7 @@ def _indexed(index, places: dict[int, set[tuple[int, int]]]) -> bool:
 
 
 def _chunk_indexed(index, chunks: dict[int, dict]) -> bool:
-    """A chunk index points at a chunk the file holds (one that could be opened)."""
+    """A chunk index points at the start of a chunk the file holds."""
     return index.chunk_start_offset in chunks
 
 
