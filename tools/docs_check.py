@@ -213,7 +213,9 @@ def main() -> int:
             for command in (commands(block.body) if block.info == "sh" else ["python block"]):
                 print(f"  {where}: {command}")
             continue
-        folder = folders.setdefault(block.file, scratch())  # one scratch folder per file
+        if block.file not in folders:  # one scratch folder per file
+            folders[block.file] = scratch()
+        folder = folders[block.file]
         run = run_sh if block.info.startswith("sh") else run_python
         for command, passed, output, seconds in run(block, folder, env):
             ran += 1
