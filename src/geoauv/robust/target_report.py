@@ -65,7 +65,8 @@ def tradeoff_figure(path: Path, search: Search, chosen: Evaluation | None,
         ax.errorbar(ev.candidate.duration, ev.rate, yerr=bar, fmt="o", color=colour, capsize=4)
         ax.annotate(f"{ev.candidate.label}\n{ev.samples} flights",
                     (ev.candidate.duration, ev.rate), textcoords="offset points",
-                    xytext=(6, -24 if ev.rate > 0.5 else 8), fontsize=7)
+                    xytext=(6, -24 if ev.rate > 0.5 else 8), fontsize=7,
+                    bbox={"fc": "white", "ec": "none", "alpha": 0.8})
     if chosen is not None:
         ax.plot(chosen.candidate.duration, chosen.rate, marker="*", markersize=18,
                 color="gold", markeredgecolor="k", linestyle="none", label="chosen")
