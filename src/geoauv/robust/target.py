@@ -266,7 +266,7 @@ class TargetMissed(PlanError):
 def diagnosis(search: Search, best: Evaluation) -> str:
     """Why the failures of ``best`` failed: how many cannot hold the plan's rest attitudes
     with their own thrust (efficiency times the lesser of their and the model's limit) at any
-    speed, how many left the 5 deg band (or capsized) or surfaced."""
+    speed, how many left the 5 deg band (or capsized), surfaced, or ended off the goal."""
     job = dataclasses.replace(search.job, mission=_path_of(search, best))
     planned = context(job).planned
     rests = [m.start[:3, :3] for m in planned.plan.motions] + [planned.plan.motions[-1].end[:3,
@@ -278,9 +278,13 @@ def diagnosis(search: Search, best: Evaluation) -> str:
                for r in failed)
     tilted = sum(r.outcome["max_attitude_deg"] > search.rule.on_the_way[1] for r in failed)
     surfaced = sum(bool(r.outcome.get("surfaced", 0.0)) for r in failed)
+    pos, att = search.rule.final
+    ended = sum(r.outcome["final_position_m"] > pos or r.outcome["final_attitude_deg"] > att
+                for r in failed)
     return (f"of its {len(failed)} failures {weak} cannot hold the plan's attitudes at rest "
             f"with their own thrust (at any speed), {tilted} turned beyond "
-            f"{search.rule.on_the_way[1]:g} deg on the way, {surfaced} reached the surface")
+            f"{search.rule.on_the_way[1]:g} deg on the way, {surfaced} reached the surface, "
+            f"{ended} ended beyond {pos:g} m or {att:g} deg")
 
 
 def _path_of(search: Search, ev: Evaluation) -> str:
