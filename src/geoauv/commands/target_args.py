@@ -5,17 +5,17 @@ from __future__ import annotations
 
 import argparse
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 from geoauv.commands.args import parse_floats
 from geoauv.commands.flight_args import NOISE, TOLERANCE
-from geoauv.commands.robust_cmd import add_sampling_arguments
+from geoauv.commands.robust_cmd import add_sampling_arguments, dask_options
 from geoauv.errors import InputError
-from geoauv.mission import Mission
 from geoauv.output import OutputFolder
 from geoauv.ranges import Range
-from geoauv.robust import FlightOptions, Job
-from geoauv.robust.target import Search, SuccessRule, margin_candidates, run_target
-from geoauv.robust.uncertainty import load_uncertainty
+
+if TYPE_CHECKING:  # imported when a search runs: `--help` stays light
+    from geoauv.mission import Mission
 
 SUCCESS = Range("probability", 0.0, 0.9999, open_low=True)
 DEFAULT_SAMPLES = 1000
@@ -61,6 +61,10 @@ def wants_target(args: argparse.Namespace, refused: dict[str, bool]) -> bool:
 def plan_to_target(args: argparse.Namespace, candidates: Callable[[float], Mission | None],
                    nominal: dict, vehicle: str | None, file_name: str) -> int:
     """Run the search over the margins ``candidates(F)`` builds and print the answer."""
+    from geoauv.robust import FlightOptions, Job
+    from geoauv.robust.target import Search, SuccessRule, margin_candidates, run_target
+    from geoauv.robust.uncertainty import load_uncertainty
+
     out = OutputFolder(args.out)
     tolerance = parse_floats(args.tolerance, 2, "--tolerance", TOLERANCE)
     noise = parse_floats(args.noise, 2, "--noise", NOISE) if args.noise else (0.0, 0.0)
@@ -69,7 +73,7 @@ def plan_to_target(args: argparse.Namespace, candidates: Callable[[float], Missi
                             noise=(noise[0], noise[1]))
     job = Job("", vehicle, args.truth, load_uncertainty(args.robust), options, args.seed)
     search = Search(job, args.success, SuccessRule(final=options.tolerance), args.samples,
-                    args.workers, args.dask)
+                    args.workers, dask_options(args))
     data = run_target(search, margin_candidates(candidates), nominal, out, file_name)
     c = data["chosen"]
     low, high = c["wilson_95"]

@@ -40,6 +40,7 @@ from geoauv.mission import Mission, load_mission
 from geoauv.motion import Plan
 from geoauv.output import OutputFolder
 from geoauv.planner import DURATION_PAD
+from geoauv.robust.cluster import DaskOptions
 from geoauv.robust.montecarlo import CHUNK, Job, Row, context, run, truth_of
 from geoauv.topp import time_optimal
 from geoauv.vehicle import Vehicle
@@ -194,7 +195,7 @@ class Search:
     rule: SuccessRule
     samples: int
     workers: int = 1
-    dask: str | None = None
+    dask: str | DaskOptions | None = None
     folder: Path = Path(".")  # candidate mission files go here (run_target: a temporary one)
     progress: Callable[[int, str], None] | None = None
     evaluations: list[Evaluation] = field(default_factory=list)
