@@ -87,6 +87,18 @@ def test_an_empty_out_is_refused(tmp_path, capsys, monkeypatch) -> None:
     assert os.listdir() == []
 
 
+def test_an_out_under_a_file_is_refused_before_the_work(tmp_path, capsys) -> None:
+    """The same refusal as a read-only folder, in a form root cannot write through either
+    (CI runs as root, where the read-only case below is skipped)."""
+    (tmp_path / "notes.txt").write_text("the user's\n")
+    start = time.process_time()
+    code, err = run(["mission", "run", "mission1", "--out", str(tmp_path / "notes.txt" / "o")],
+                    capsys)
+    assert code == 2 and "cannot write there" in err
+    assert time.process_time() - start < 5.0  # before the plan, not after it
+    assert (tmp_path / "notes.txt").read_text() == "the user's\n"
+
+
 @pytest.mark.skipif(os.geteuid() == 0, reason="root may write into a read-only folder")
 def test_a_read_only_out_is_refused_before_the_work(tmp_path, capsys) -> None:
     out = tmp_path / "ro"
