@@ -231,7 +231,7 @@ def make_station(args: argparse.Namespace, vehicle: Vehicle, record: Path, force
     """The link of --link and the station around it, for ``vehicle`` and its maneuver map,
     recording to ``record`` (created only once the arguments are known to be good; an existing
     file is replaced, on success only, when ``force``); the gyro calibrated as long as the
-    offline flights assume (control/sensors.CALIBRATION_S)."""
+    offline flights assume (sensing/onboard.CALIBRATION_S)."""
     from geoauv.sensing.onboard import CALIBRATION_S
     from geoauv.station.links import open_link
     from geoauv.station.proportional import load_profile

@@ -9,7 +9,7 @@ estimate -- accelerometer tilt, gyro yaw and rate, depth from the pressure senso
 whole powers (error diffusion). Either way the vehicle's telemetry is first compared with the
 mission's start (``start_mismatch``: a flight never starts off it silently), then the vehicle
 is held still, motors off, while the estimator calibrates the gyro (as long as the offline
-flights, control/sensors.CALIBRATION_S); at the end, Stop. The telemetry is recorded and the
+flights, sensing/onboard.CALIBRATION_S); at the end, Stop. The telemetry is recorded and the
 estimated attitude (and, from the virtual vehicle, the true pose) is compared with the plan.
 
 Real time (``CommandLoop``): the commands are timed by a thread of their own on the monotonic

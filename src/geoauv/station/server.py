@@ -84,7 +84,7 @@ class Station:
         --http host, accepted in ``Host`` headers besides localhost and IP literals;
         ``profile_path``: where the page's mapping screen saves the pad profile;
         ``calibration_s``: the vehicle's seconds of the gyro's bias at start, whatever the
-        telemetry rate (the commands give 5 s, control/sensors.CALIBRATION_S, as the offline
+        telemetry rate (the commands give 5 s, sensing/onboard.CALIBRATION_S, as the offline
         flights; None: the estimator's 100 samples)."""
         self.link, self.vehicle, self.maneuvers = link, vehicle, maneuvers
         self.recorder, self.token = recorder, token or access.new_token()
