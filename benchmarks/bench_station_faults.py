@@ -114,16 +114,19 @@ async def pages_that_never_read(vehicle_port: int, pages: int, seconds: float) -
         socks = [raw_page(http, path) for _ in range(pages)]
         samples = []
         began = time.monotonic()
-        while time.monotonic() - began < seconds:
-            await asyncio.sleep(5.0)
-            samples.append((time.monotonic() - began, rss_mb(proc.pid),
-                            sum(still_open(s) for s in socks)))
+        async with ClientSession() as http_client:
+            while time.monotonic() - began < seconds:
+                await asyncio.sleep(5.0)
+                async with http_client.get(base + f"api/state?token={TOKEN}") as r:
+                    held = (await r.json())["pages"]
+                samples.append((time.monotonic() - began, rss_mb(proc.pid), held))
         peak = max(m for _, m, _ in samples)
         print(f"pages that never read: {pages} pages, {seconds:.0f} s; station RSS "
               f"{before:.1f} MB before, peak {peak:.1f} MB (+{peak - before:.1f} MB), "
               f"end {samples[-1][1]:.1f} MB")
         opened = [(round(t), n) for t, _, n in samples]
-        print(f"  pages still open (s, count): {opened[:4]} ... {opened[-1]}")
+        print(f"  pages the station still serves (s, count): {opened[:4]} ... {opened[-1]}; "
+              f"their sockets still open here: {sum(still_open(s) for s in socks)}")
         for s in socks:
             s.close()
     finally:

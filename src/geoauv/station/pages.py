@@ -12,7 +12,9 @@ or ``Infinity`` (a browser's ``JSON.parse`` refuses them): a non-finite number b
 
 ``limit_connections`` caps the connections a client (IP address) holds open before it has
 shown the token: the oldest is closed when one more arrives, so a flood of unauthenticated
-connections cannot lock the token holder out (its own new connection is the newest).
+connections cannot lock the token holder out (its own new connection is the newest). (A
+limit on the rate of new connections per address would cut what a flood costs the event
+loop, but on 127.0.0.1 every client shares one address: it locked the token holder out.)
 """
 
 from __future__ import annotations
@@ -111,3 +113,4 @@ def limit_connections(server: web.Server, per_client: int = PENDING_PER_CLIENT) 
 
     server.connection_made, server.connection_lost = connection_made, connection_lost
     return trusted
+

@@ -339,7 +339,7 @@ class Station:
         out = {"orientation": self.state["orientation"], "truth": self.state["truth"],
                "telemetry": self.state["telemetry"], "link": link, "commands": self.commands,
                "armed": self.armed, "disarm_reason": self.disarm_reason,
-               "station_ms": self.now_ms()}
+               "station_ms": self.now_ms(), "pages": len(self.pages)}
         if full:
             out.update(mission=self._mission_view(), replay=self._replay_view(),
                        events=self.state["events"])
@@ -396,7 +396,8 @@ class Station:
                 await self._proportional(data["axes"], sent)
             self.commands += 1
         elif kind == "stop":
-            await self.link.send(p.Stop(sent))
+            if not self._send_now(p.Stop(sent)):  # at once, no wait for the loop's writer
+                await self.link.send(p.Stop(sent))
             self.stopped = True
             self.disarm(f"STOP ({data.get('by', 'page')})")
             self.record("/command", {"kind": "stop", "sent_ms": sent})
@@ -470,12 +471,17 @@ class Station:
         armed = self.armed
         msg = (p.Powers(powers + (0,) * (p.MOTORS - len(powers)), sent) if armed
                else p.Heartbeat(sent))
-        if not self.link.send_now(msg):
+        if not self._send_now(msg):
             return False
         if armed:
             loop.call_soon_threadsafe(self.record, "/command", {
                 "kind": "powers", "powers": list(powers), "sent_ms": sent})
         return True
+
+    def _send_now(self, msg: p.Message) -> bool:
+        """``msg`` written to the link at once where it can (links.LossReporting.send_now)."""
+        send_now = getattr(self.link, "send_now", None)
+        return bool(send_now and send_now(msg))
 
     def broadcast(self, message: dict, telemetry: bool = False) -> None:
         """Queue ``message`` for every page (pages.Page: bounded; old telemetry dropped)."""
@@ -577,6 +583,7 @@ class Station:
         self.pages[ws] = page
         page.put(page_json({"type": "hello", **self.config()}))
         sender = asyncio.create_task(page.run())
+        transport = request.transport
         try:
             async for msg in ws:
                 if msg.type == WSMsgType.TEXT:
@@ -585,6 +592,8 @@ class Station:
                         page.put(page_json(reply))
         finally:
             sender.cancel()
+            if transport is not None and transport.get_write_buffer_size():
+                transport.abort()  # a page that stopped reading: its buffer freed now
             self.sockets.discard(ws)
             self.pages.pop(ws, None)
             if self.holder is page:
