@@ -27,7 +27,7 @@ from geoauv.station.estimator import Estimator, wrap180
 from geoauv.station.links import open_link
 from geoauv.station.maneuvers import load_map
 from geoauv.station.pages import Page, page_json
-from geoauv.station.recording import Recorder
+from geoauv.station.recording import Recorder, read_log
 from geoauv.station.server import Station, run_station
 from geoauv.station.virtual import VirtualVehicle, serve
 
@@ -78,6 +78,8 @@ def test_a_nan_truth_frame_is_a_bad_frame_and_every_page_message_stays_json(vehi
     station.recorder.close()
     raw = (tmp_path / "s.mcap").read_bytes()
     assert b"NaN" not in raw and b"Infinity" not in raw
+    events = [m for t, _, m in read_log(tmp_path / "s.mcap") if t == "/event"]  # reads back
+    assert [e["code"] for e in events] == [server_module.BAD_FRAME_EVENT]
     assert "bad frame from the vehicle dropped: Truth pose[1] = nan" in capsys.readouterr().err
 
 

@@ -71,6 +71,7 @@ BACKOFF_S = (0.25, 0.5, 1.0, 2.0)  # reconnection delays, the last repeated
 SILENT_RECONNECT_S = 3.0  # a link open but silent this long is closed and reopened
 SHUTDOWN_S = 1.5
 LOW_BATTERY_MV = 7200  # NXT: six cells at 1.2 V
+BAD_FRAME_EVENT = 128  # the station's own event code in the recording (the vehicle's: 1..4)
 
 
 class Station:
@@ -185,7 +186,8 @@ class Station:
         if self.invalid == 1 or self.invalid % 100 == 0:
             say("station", f"bad frame from the vehicle dropped: {why} "
                 f"({self.invalid} so far)")
-        self.record("/event", {"code": -1, "name": f"bad frame: {why}", "value": self.invalid})
+        self.record("/event", {"code": BAD_FRAME_EVENT, "name": f"bad frame: {why}",
+                               "value": self.invalid})
         self.broadcast({"type": "notice", "text": f"bad frame from the vehicle: {why}"})
         if isinstance(msg, p.Telemetry):
             self.disarm(f"vehicle state unknown ({why})")
