@@ -4,18 +4,27 @@ from __future__ import annotations
 
 import argparse
 import csv
+import io
 import json
 import math
 import time
 
 import numpy as np
 
-from geoauv.commands.args import add_vehicle_argument, number, parse_floats, parse_pose
+from geoauv.commands.args import (
+    add_out_argument,
+    add_vehicle_argument,
+    emit_json,
+    number,
+    parse_floats,
+    parse_pose,
+)
 from geoauv.errors import InputError, attributed
 from geoauv.output import OutputFolder
 from geoauv.ranges import DURATION_S, MAX_SAMPLES, RTOL, SAMPLE_RATE_HZ, SPEED, Range
-from geoauv.simulate import check_run, simulate
 from geoauv.vehicle import Vehicle
+
+DEFAULT_OUT = "runs/simulate"
 
 TABLE_TIME_S = Range("s", 0.0, 1e5)
 
@@ -55,7 +64,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "when the centre of gravity reaches the surface, and says so")
     p.add_argument("--plot", action="store_true",
                    help="also draw DIR/pose.png and DIR/velocity.png")
-    p.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    add_out_argument(p, DEFAULT_OUT)
+    p.add_argument("--json", action="store_true", help="print summary.json on stdout")
     p.set_defaults(run=run)
 
 
@@ -67,12 +77,12 @@ def read_thrust_table(path: str, count: int, limits: list[Range] | None = None
     must increase strictly from 0 or later, and thrust k must lie inside ``limits[k]``.
     """
     expected = ["t"] + [f"u_{k}" for k in range(1, count + 1)]
+    from geoauv.readers import MAX_CSV_BYTES, read_text
+
+    text = read_text(path, MAX_CSV_BYTES, "CSV thrust table", InputError)
     try:
-        with open(path, newline="", encoding="utf-8") as handle:
-            return _read_rows(csv.reader(handle), path, expected, limits)
-    except OSError as exc:
-        raise InputError(f"{path}: cannot read thrust table: {exc.strerror}") from None
-    except (UnicodeDecodeError, csv.Error) as exc:
+        return _read_rows(csv.reader(io.StringIO(text, newline="")), path, expected, limits)
+    except csv.Error as exc:
         raise InputError(f"{path}: not a CSV text file ({exc}): expected a thrust table"
                          ) from None
 
@@ -132,6 +142,10 @@ def _check_thrusts(values: list[float], limits: list[Range] | None, what: str) -
 
 
 def run(args: argparse.Namespace) -> int:
+    from geoauv.simulate import check_run, simulate
+
+    if args.out is None:  # '' is refused by the output folder, not replaced
+        args.out = DEFAULT_OUT
     output = OutputFolder(args.out)  # checked now, written only when the run succeeded
     vehicle = Vehicle.load(args.vehicle)
     start = parse_pose(args.start, "--start")
@@ -150,7 +164,10 @@ def run(args: argparse.Namespace) -> int:
                       stop_at_surface=args.stop_at_surface)
     wall = time.perf_counter() - clock
     with output as folder:
-        _write(args, vehicle, start, velocity, result, wall, folder)
+        summary = _write(args, vehicle, start, velocity, result, wall, folder)
+    if args.json:
+        emit_json(summary | {"folder": str(args.out)})
+        return 0
     final = result.final_pose()
     surfaced = (f"; reached the surface at t = {result.t[-1]:.6g} s and stopped there "
                 "(--through-surface to go on)" if result.surfaced else "")
@@ -162,7 +179,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _write(args: argparse.Namespace, vehicle: Vehicle, start: list[float],
-           velocity: list[float], result, wall: float, folder) -> None:
+           velocity: list[float], result, wall: float, folder) -> dict:
     result.write_csv(folder / "trajectory.csv")
     summary = {
         "vehicle": vehicle.name,
@@ -184,3 +201,4 @@ def _write(args: argparse.Namespace, vehicle: Vehicle, start: list[float],
         label = f"{vehicle.name}: start {start} (m, deg)"
         plot_pose(result, folder / "pose.png", f"Pose — {label}")
         plot_velocity(result, folder / "velocity.png", f"Body velocity — {label}")
+    return summary
