@@ -379,6 +379,7 @@ def _fly(args: argparse.Namespace, folder: Path) -> int:
         start_mismatch,
         stream,
         track,
+        warm_up,
     )
     from geoauv.station.server import run_station
 
@@ -397,6 +398,8 @@ def _fly(args: argparse.Namespace, folder: Path) -> int:
         control=args.control, feedback="onboard", rate_hz=20.0, quantize=True))  # before
     # the link is up: the gains and the schedule take seconds on a loaded machine
     closed = None if tracker is None else closed_loop_schedule(tracker, planned)
+    if tracker is not None:
+        warm_up(tracker)
 
     async def main() -> None:
         ready = asyncio.Event()

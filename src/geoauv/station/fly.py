@@ -201,6 +201,17 @@ def closed_loop_schedule(tracker: Tracker, planned: Planned) -> Schedule:
     return Schedule(tracker.t[:-1], powers, euler, position)
 
 
+def warm_up(tracker: Tracker) -> None:
+    """One command of a copy of ``tracker`` at the plan's start (its first call compiles the
+    filter's kernels: 16 s on the loaded machine, which, in flight, left the vehicle without
+    commands), before the link is up."""
+    twin = tracker.fresh()
+    pose, twist = twin.plan.pose(0.0), twin.plan.body_velocity(0.0)
+    force = specific_force_reading((0, 0, -200))
+    twin.powers(twin.command(0, 0.0, pose, twist, (pose[:3, :3], float(pose[2, 3]),
+                                                    np.zeros(3), force)))
+
+
 def _attitude_depth(station: Station, fallback_depth: float) -> tuple[np.ndarray, float]:
     """The station's estimated attitude R and depth (m; ``fallback_depth`` without a depth
     sensor)."""
