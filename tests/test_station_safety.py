@@ -377,3 +377,25 @@ async def _eof_soon(reader) -> bool:
         return await asyncio.wait_for(reader.read(1), 0.05) == b""
     except TimeoutError:
         return False
+
+
+# --- start where the mission starts ----------------------------------------------------------
+
+def test_a_vehicle_off_the_start_is_named_in_one_line(vehicle) -> None:
+    import numpy as np
+
+    from geoauv.station.fly import Schedule, start_mismatch
+
+    plan = Schedule(np.arange(3) / 20.0, np.zeros((3, 6)), np.array([[0.0, 45.0, 0.0]] * 3),
+                    np.array([[0.0, 0.0, 1.2]] * 3))  # mission 3's start: 1.2 m, pitch 45
+    station = Station(FakeLink(), vehicle, load_map(vehicle=vehicle))
+    assert start_mismatch(station, plan) == "no telemetry from the vehicle"
+    tilted = (141, 0, -141)  # 200 sin 45 = 141.4: pitch 45.0 deg by atan2
+    pressure = int(101325 + 1000 * 9.80665 * 1.2)
+    station.handle_vehicle(p.Telemetry(0.0, tilted, 12000, 0, 0, (0,) * 6, 255, False, pressure))
+    assert start_mismatch(station, plan) is None
+    station.handle_vehicle(p.Truth((1.0, 0.0, 1.2, 0.0, 45.0, 5.6), 10))  # left 1 m, 5.6 deg
+    why = start_mismatch(station, plan)
+    assert why == ("the vehicle is off the mission's start: position 1.00, 0.00 m (start 0.00, "
+                   "0.00); yaw 5.6 deg (start 0.0) (tolerance 0.1 m, 3 deg): bring it there "
+                   "(virtual: vehicle-sim --start 0,0,1.2,0,45,0)")

@@ -301,8 +301,8 @@ def start_mismatch(station: Station, plan: Schedule) -> str | None:
     o, truth = station.state["orientation"], station.state["truth"]
     if o is None:
         return "no telemetry from the vehicle"
-    x, y, z = (float(v) for v in plan.plan_position[0])
-    roll, pitch, yaw = (float(v) for v in plan.plan_euler[0])
+    x, y, z = (float(v) + 0.0 for v in plan.plan_position[0])  # + 0.0: no "-0" printed
+    roll, pitch, yaw = (round(float(v), 6) + 0.0 for v in plan.plan_euler[0])
     off = []
     if o.get("depth") is not None and abs(o["depth"] - z) > START_DEPTH_M:
         off.append(f"depth {o['depth']:.2f} m (start {z:.2f} m)")
