@@ -130,3 +130,21 @@ def test_cli_simulate_errors_are_one_line(tmp_path, args, message):
                           cwd=tmp_path)
     assert proc.returncode == 2
     assert message in proc.stderr and proc.stderr.count("\n") == 1
+
+
+def test_a_reference_integration_failing_before_its_first_sample_is_one_error() -> None:
+    """The scipy path (any callable force) ends in InputError naming where it started, not in
+    an IndexError, when the solver gives up before the first requested sample (sol.t empty)."""
+    import warnings
+
+    from geoauv.simulate import integrate
+    from geoauv.vehicle import Vehicle
+
+    lauv = Vehicle.load("lauv")
+    y0 = np.zeros(13)
+    y0[2], y0[3] = 1.0, 1.0  # 1 m deep, level (unit quaternion)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # the overflowing force itself
+        with pytest.raises(InputError, match="simulation failed after t = 0 s"):
+            integrate(lauv, lambda t: np.full(6, 1e300 if t > 1e-3 else 0.0), y0, 0.0, 1.0,
+                      [1.0], 1e-9, 1e-12)

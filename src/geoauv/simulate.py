@@ -256,8 +256,9 @@ def integrate(vehicle: Vehicle, sigma_of_t: Callable[[float], ArrayLike], y0: Ar
     rhs = make_rhs(vehicle, sigma_of_t)
     sol = solve_ivp(rhs, (t0, t1), y0, method="DOP853", rtol=rtol,
                     atol=atol, t_eval=t_eval, events=_surface_event if stop_at_surface else None)
-    if not sol.success:
-        raise InputError(f"simulation failed at t = {sol.t[-1]:.6g} s: {sol.message}")
+    if not sol.success:  # sol.t is empty when it failed before the first sample
+        where = f"at t = {sol.t[-1]:.6g} s" if len(sol.t) else f"after t = {t0:.6g} s"
+        raise InputError(f"simulation failed {where}: {sol.message}")
     t, y = sol.t, sol.y.T
     surfaced = bool(stop_at_surface and sol.t_events[0].size)
     if surfaced and (t.size == 0 or sol.t_events[0][0] > t[-1]):
