@@ -263,7 +263,10 @@ def test_examples_are_the_seed_1_synthesis(tmp_path) -> None:
 
 
 def test_identified_vehicle_loads_and_flies(tmp_path) -> None:
-    result = identify_project(f"{EXAMPLES}/lauv-project.toml")
+    told: list[str] = []
+    result = identify_project(f"{EXAMPLES}/lauv-project.toml", stage=told.append)
+    # the project has components, a tow and a decay file: every stage, in order (progress)
+    assert told == ["reading", "added mass", "drag tow", "decay fit"]
     out = tmp_path / "v.toml"
     out.write_text(vehicle_toml(result))
     vehicle = Vehicle.load(out)

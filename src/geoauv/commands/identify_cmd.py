@@ -323,7 +323,8 @@ def run_added_mass(args: argparse.Namespace) -> int:
 
 
 def run_vehicle(args: argparse.Namespace) -> int:
-    from geoauv.identify.project import format_vector, identify_project, vehicle_toml
+    from geoauv.identify.project import STAGES, format_vector, identify_project, vehicle_toml
+    from geoauv.progress import stages
 
     target = Path(args.out)
     if target.is_dir():
@@ -332,7 +333,8 @@ def run_vehicle(args: argparse.Namespace) -> int:
         raise InputError(f"--out {args.out}: expected a .toml file name")
     OutputFile(target, "--out")  # where it cannot be written, refused before the work
     figures = OutputFolder(args.figures, "--figures") if args.figures else None
-    result = identify_project(args.file, tuple(args.drop))
+    with stages("identify vehicle", STAGES) as stage:
+        result = identify_project(args.file, tuple(args.drop), stage)
     code = checks_verdict(result.checks, args.accept)
     if code:
         sys.stderr.write(f"geoauv: {args.out} not written\n")

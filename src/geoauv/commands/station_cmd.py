@@ -392,9 +392,10 @@ def _fly(args: argparse.Namespace, folder: Path) -> int:
     plan = schedule(planned)
     station = make_station(args, planned.vehicle, folder / "session.mcap", force=True)
     step = max(1, len(plan.t) // 400)
+    flown = ("open loop (the planned NXT powers at 20 Hz)" if args.control == "open" else
+             f"closed loop ({args.control.upper()} on the onboard estimate, NXT powers at 20 Hz)")
     station.show_mission(mission.name, [(s.name, s.duration) for s in mission.segments],
-                         plan.plan_position[::step].round(4).tolist(),
-                         "open loop: planned NXT powers at 20 Hz")
+                         plan.plan_position[::step].round(4).tolist(), flown)
     recorder = station.recorder
     result: dict = {}
     tracker = None if args.control == "open" else Tracker(planned, FlightSettings(
@@ -418,11 +419,12 @@ def _fly(args: argparse.Namespace, folder: Path) -> int:
             if off:
                 raise InputError(f"mission fly {args.mission}: {off}")
             if args.control == "open":
-                flown, (samples, timer) = plan, await stream(station, plan)
+                flown_plan, (samples, timer) = plan, await stream(station, plan)
             else:
-                flown, samples, timer = await track(station, tracker, closed)
+                flown_plan, samples, timer = await track(station, tracker, closed)
             station.mission_finished()
-            result.update(compare(flown, samples, folder) if samples else {"samples": 0})
+            result.update(compare(flown_plan, samples, folder, flown) if samples
+                          else {"samples": 0})
             result.update(command_timing=timer.timing(), stopped_why=timer.stopped_why)
 
         def on_ready(url: str) -> None:

@@ -10,6 +10,7 @@ vehicle TOML file with every estimated value's uncertainty as a comment.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -63,9 +64,14 @@ def vehicle_from_estimate(est: Estimate, name: str, description: str, source: st
                    thrusters=moved)
 
 
-def identify_project(path: str | Path, drop: tuple[str, ...] = ()) -> Identified:
+STAGES = ("reading", "added mass", "drag tow", "decay fit")  # the steps of identify_project
+
+
+def identify_project(path: str | Path, drop: tuple[str, ...] = (),
+                     stage: Callable[[str], None] = lambda name: None) -> Identified:
     """Run an identification project file end to end (tow trials AXIS:N in ``drop`` left
-    out)."""
+    out); ``stage(name)`` is told each of :data:`STAGES` as it begins (progress)."""
+    stage("reading")
     path = Path(path)
     top = open_data_file(path, "identification project")
     head = top.table("vehicle")
@@ -92,6 +98,7 @@ def identify_project(path: str | Path, drop: tuple[str, ...] = ()) -> Identified
         reader.finish()
     if "decay" in files:  # a bad decay file is refused before the work, not after it
         load_decay(files["decay"], base)
+    stage("added mass")
     with attributed(str(files["components"])):  # e.g. no wetted component to mesh
         est = estimate(parts, fluid, method=method)
     drag, sigma = np.array(base.drag, dtype=float), np.full(6, np.nan)
@@ -99,6 +106,7 @@ def identify_project(path: str | Path, drop: tuple[str, ...] = ()) -> Identified
                                     base.thrusters, drag, dims)
     tow = ()
     if tow_file is not None:
+        stage("drag tow")
         experiment = with_axis_inertia(tow_file, ballasted(vehicle))
         tow = analyse(experiment, drops)
         for result in tow:
@@ -107,6 +115,7 @@ def identify_project(path: str | Path, drop: tuple[str, ...] = ()) -> Identified
         vehicle = replace(vehicle, drag=drag.copy())
     fit = None
     if "decay" in files:
+        stage("decay fit")
         fit = fit_decay(load_decay(files["decay"], vehicle))
         for k in range(3):
             if f"D{4 + k}" in fit.names:

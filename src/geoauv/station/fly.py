@@ -326,8 +326,9 @@ def _wrap(angle: float) -> float:
     return (angle + 180.0) % 360.0 - 180.0
 
 
-def compare(plan: Schedule, samples: list[dict], folder: Path) -> dict:
-    """Write flight.csv and flight.png (planned against measured); return the errors."""
+def compare(plan: Schedule, samples: list[dict], folder: Path, flown: str = "open loop") -> dict:
+    """Write flight.csv and flight.png (planned against measured, titled with how it was
+    ``flown``); return the errors."""
     from geoauv.simulate import write_table
 
     t = np.array([s["t"] for s in samples])
@@ -351,7 +352,8 @@ def compare(plan: Schedule, samples: list[dict], folder: Path) -> dict:
                                                               axis=1).max())
     result.update(_flight_errors(t, plan, measured, samples, truths if have_truth else None))
     write_table(folder / "flight.csv", columns, np.column_stack(rows))
-    _figure(t, planned, measured, rows[7:] if have_truth else None, folder / "flight.png")
+    _figure(t, planned, measured, rows[7:] if have_truth else None, folder / "flight.png",
+            flown)
     return result
 
 
@@ -373,7 +375,8 @@ def _flight_errors(t: np.ndarray, plan: Schedule, measured: np.ndarray, samples:
     if truths is not None:
         position = np.array([[tr["x"], tr["y"], tr["z"]] for tr in truths])
         euler = np.array([[tr["roll"], tr["pitch"], tr["yaw"]] for tr in truths])
-        source = "truth (the link sends the vehicle's true pose)"
+        source = ("truth (the link sends the vehicle's true pose; used for these errors only, "
+                  "never by the controller)")
     else:
         depth = [s["depth"] if s.get("depth") is not None else np.nan for s in samples]
         position = np.column_stack((plan_pos[:, :2], depth))
@@ -394,7 +397,7 @@ def _num(value: float) -> float | None:
     return None if not np.isfinite(value) else float(value)
 
 
-def _figure(t, planned, measured, position, path: Path) -> None:
+def _figure(t, planned, measured, position, path: Path, flown: str) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -420,7 +423,7 @@ def _figure(t, planned, measured, position, path: Path) -> None:
             _min_span(axes[3 + k], 0.02)
     axes[0].legend(loc="upper right", fontsize=8)
     axes[-1].set_xlabel("time t (s)")
-    fig.suptitle("Mission flown open loop: planned against measured")
+    fig.suptitle(f"Mission flown {flown}: planned against measured")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
