@@ -82,6 +82,7 @@ class _Mission:
 
     def __init__(self, duration: float) -> None:
         self.segments = (SimpleNamespace(duration=duration),)
+        self.duration = duration  # Mission.duration: the segments' durations added
 
 
 def test_looks_double_from_25_to_the_samples():

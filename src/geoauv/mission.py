@@ -61,6 +61,11 @@ class Mission:
     control_weights: Weights | None = None  # the [control] table's LQR scales
 
     @property
+    def duration(self) -> float:
+        """The whole mission's time (s): its segments' durations added."""
+        return float(sum(seg.duration for seg in self.segments))
+
+    @property
     def start_pose(self) -> Array:
         return se3.pose_matrix(self.start_position, se3.euler_to_matrix(self.start_euler))
 

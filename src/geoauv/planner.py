@@ -341,7 +341,7 @@ class PlannedRoute:
 
     @property
     def total(self) -> float:
-        return float(sum(s.duration for s in self.mission.segments))
+        return self.mission.duration
 
     def __str__(self) -> str:
         lost = f", without thrusters {','.join(map(str, self.lost))}" if self.lost else ""

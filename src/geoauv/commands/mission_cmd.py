@@ -97,7 +97,7 @@ def run_list(args: argparse.Namespace) -> int:
     for name in builtin_missions():
         mission = load_mission(name)
         rows.append({"name": name, "segments": len(mission.segments),
-                     "duration_s": sum(s.duration for s in mission.segments),
+                     "duration_s": mission.duration,
                      "description": mission.description, "vehicle": mission.vehicle,
                      "file": mission.path})
     if args.json:

@@ -117,7 +117,7 @@ class Candidate:
 
     @property
     def duration(self) -> float:
-        return float(sum(s.duration for s in self.mission.segments))
+        return self.mission.duration
 
     @property
     def label(self) -> str:
