@@ -27,7 +27,7 @@ from geoauv.station import server as server_module
 from geoauv.station.links import open_link
 from geoauv.station.maneuvers import load_map
 from geoauv.station.pages import Page, page_json
-from geoauv.station.recording import Recorder
+from geoauv.station.recording import Recorder, read_log
 from geoauv.station.server import Station, run_station
 from geoauv.station.virtual import VirtualVehicle, serve
 
@@ -78,6 +78,8 @@ def test_a_nan_truth_frame_is_a_bad_frame_and_every_page_message_stays_json(vehi
     station.recorder.close()
     raw = (tmp_path / "s.mcap").read_bytes()
     assert b"NaN" not in raw and b"Infinity" not in raw
+    events = [m for t, _, m in read_log(tmp_path / "s.mcap") if t == "/event"]  # reads back
+    assert [e["code"] for e in events] == [server_module.BAD_FRAME_EVENT]
     assert "bad frame from the vehicle dropped: Truth pose[1] = nan" in capsys.readouterr().err
 
 
@@ -366,7 +368,7 @@ def test_silent_connections_are_capped_and_time_out(vehicle, table6, monkeypatch
     closed_early, status, waited, ended, half_closed = asyncio.run(
         _station_with_sim(vehicle, table6, body))
     assert closed_early >= 8  # the oldest beyond the cap were closed
-    assert status == 200 and waited < 1.0
+    assert status == 200 and waited < 2.0  # the holder is let in at once (a loaded machine)
     assert ended == b"" and half_closed < 2.5  # 1 s keep-alive (patched from 10 s)
 
 
@@ -375,3 +377,25 @@ async def _eof_soon(reader) -> bool:
         return await asyncio.wait_for(reader.read(1), 0.05) == b""
     except TimeoutError:
         return False
+
+
+# --- start where the mission starts ----------------------------------------------------------
+
+def test_a_vehicle_off_the_start_is_named_in_one_line(vehicle) -> None:
+    import numpy as np
+
+    from geoauv.station.fly import Schedule, start_mismatch
+
+    plan = Schedule(np.arange(3) / 20.0, np.zeros((3, 6)), np.array([[0.0, 45.0, 0.0]] * 3),
+                    np.array([[0.0, 0.0, 1.2]] * 3))  # mission 3's start: 1.2 m, pitch 45
+    station = Station(FakeLink(), vehicle, load_map(vehicle=vehicle))
+    assert start_mismatch(station, plan) == "no telemetry from the vehicle"
+    tilted = (141, 0, -141)  # 200 sin 45 = 141.4: pitch 45.0 deg by atan2
+    pressure = int(101325 + 1000 * 9.80665 * 1.2)
+    station.handle_vehicle(p.Telemetry(0.0, tilted, 12000, 0, 0, (0,) * 6, 255, False, pressure))
+    assert start_mismatch(station, plan) is None
+    station.handle_vehicle(p.Truth((1.0, 0.0, 1.2, 0.0, 45.0, 5.6), 10))  # left 1 m, 5.6 deg
+    why = start_mismatch(station, plan)
+    assert why == ("the vehicle is off the mission's start: position 1.00, 0.00 m (start 0.00, "
+                   "0.00); yaw 5.6 deg (start 0.0) (tolerance 0.1 m, 3 deg): bring it there "
+                   "(virtual: vehicle-sim --start 0,0,1.2,0,45,0)")

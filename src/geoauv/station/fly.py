@@ -201,6 +201,17 @@ def closed_loop_schedule(tracker: Tracker, planned: Planned) -> Schedule:
     return Schedule(tracker.t[:-1], powers, euler, position)
 
 
+def warm_up(tracker: Tracker) -> None:
+    """One command of a copy of ``tracker`` at the plan's start (its first call compiles the
+    filter's kernels: 16 s on the loaded machine, which, in flight, left the vehicle without
+    commands), before the link is up."""
+    twin = tracker.fresh()
+    pose, twist = twin.plan.pose(0.0), twin.plan.body_velocity(0.0)
+    force = specific_force_reading((0, 0, -200))
+    twin.powers(twin.command(0, 0.0, pose, twist, (pose[:3, :3], float(pose[2, 3]),
+                                                    np.zeros(3), force)))
+
+
 def _attitude_depth(station: Station, fallback_depth: float) -> tuple[np.ndarray, float]:
     """The station's estimated attitude R and depth (m; ``fallback_depth`` without a depth
     sensor)."""
@@ -290,8 +301,8 @@ def start_mismatch(station: Station, plan: Schedule) -> str | None:
     o, truth = station.state["orientation"], station.state["truth"]
     if o is None:
         return "no telemetry from the vehicle"
-    x, y, z = (float(v) for v in plan.plan_position[0])
-    roll, pitch, yaw = (float(v) for v in plan.plan_euler[0])
+    x, y, z = (float(v) + 0.0 for v in plan.plan_position[0])  # + 0.0: no "-0" printed
+    roll, pitch, yaw = (round(float(v), 6) + 0.0 for v in plan.plan_euler[0])
     off = []
     if o.get("depth") is not None and abs(o["depth"] - z) > START_DEPTH_M:
         off.append(f"depth {o['depth']:.2f} m (start {z:.2f} m)")
@@ -315,8 +326,9 @@ def _wrap(angle: float) -> float:
     return (angle + 180.0) % 360.0 - 180.0
 
 
-def compare(plan: Schedule, samples: list[dict], folder: Path) -> dict:
-    """Write flight.csv and flight.png (planned against measured); return the errors."""
+def compare(plan: Schedule, samples: list[dict], folder: Path, flown: str = "open loop") -> dict:
+    """Write flight.csv and flight.png (planned against measured, titled with how it was
+    ``flown``); return the errors."""
     from geoauv.simulate import write_table
 
     t = np.array([s["t"] for s in samples])
@@ -340,7 +352,8 @@ def compare(plan: Schedule, samples: list[dict], folder: Path) -> dict:
                                                               axis=1).max())
     result.update(_flight_errors(t, plan, measured, samples, truths if have_truth else None))
     write_table(folder / "flight.csv", columns, np.column_stack(rows))
-    _figure(t, planned, measured, rows[7:] if have_truth else None, folder / "flight.png")
+    _figure(t, planned, measured, rows[7:] if have_truth else None, folder / "flight.png",
+            flown)
     return result
 
 
@@ -362,7 +375,8 @@ def _flight_errors(t: np.ndarray, plan: Schedule, measured: np.ndarray, samples:
     if truths is not None:
         position = np.array([[tr["x"], tr["y"], tr["z"]] for tr in truths])
         euler = np.array([[tr["roll"], tr["pitch"], tr["yaw"]] for tr in truths])
-        source = "truth (the link sends the vehicle's true pose)"
+        source = ("truth (the link sends the vehicle's true pose; used for these errors only, "
+                  "never by the controller)")
     else:
         depth = [s["depth"] if s.get("depth") is not None else np.nan for s in samples]
         position = np.column_stack((plan_pos[:, :2], depth))
@@ -383,7 +397,7 @@ def _num(value: float) -> float | None:
     return None if not np.isfinite(value) else float(value)
 
 
-def _figure(t, planned, measured, position, path: Path) -> None:
+def _figure(t, planned, measured, position, path: Path, flown: str) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -409,7 +423,7 @@ def _figure(t, planned, measured, position, path: Path) -> None:
             _min_span(axes[3 + k], 0.02)
     axes[0].legend(loc="upper right", fontsize=8)
     axes[-1].set_xlabel("time t (s)")
-    fig.suptitle("Mission flown open loop: planned against measured")
+    fig.suptitle(f"Mission flown {flown}: planned against measured")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

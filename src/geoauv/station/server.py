@@ -71,6 +71,7 @@ BACKOFF_S = (0.25, 0.5, 1.0, 2.0)  # reconnection delays, the last repeated
 SILENT_RECONNECT_S = 3.0  # a link open but silent this long is closed and reopened
 SHUTDOWN_S = 1.5
 LOW_BATTERY_MV = 7200  # NXT: six cells at 1.2 V
+BAD_FRAME_EVENT = 128  # the station's own event code in the recording (the vehicle's: 1..4)
 
 
 class Station:
@@ -185,7 +186,8 @@ class Station:
         if self.invalid == 1 or self.invalid % 100 == 0:
             say("station", f"bad frame from the vehicle dropped: {why} "
                 f"({self.invalid} so far)")
-        self.record("/event", {"code": -1, "name": f"bad frame: {why}", "value": self.invalid})
+        self.record("/event", {"code": BAD_FRAME_EVENT, "name": f"bad frame: {why}",
+                               "value": self.invalid})
         self.broadcast({"type": "notice", "text": f"bad frame from the vehicle: {why}"})
         if isinstance(msg, p.Telemetry):
             self.disarm(f"vehicle state unknown ({why})")
@@ -339,7 +341,7 @@ class Station:
         out = {"orientation": self.state["orientation"], "truth": self.state["truth"],
                "telemetry": self.state["telemetry"], "link": link, "commands": self.commands,
                "armed": self.armed, "disarm_reason": self.disarm_reason,
-               "station_ms": self.now_ms()}
+               "station_ms": self.now_ms(), "pages": len(self.pages)}
         if full:
             out.update(mission=self._mission_view(), replay=self._replay_view(),
                        events=self.state["events"])
@@ -396,7 +398,8 @@ class Station:
                 await self._proportional(data["axes"], sent)
             self.commands += 1
         elif kind == "stop":
-            await self.link.send(p.Stop(sent))
+            if not self._send_now(p.Stop(sent)):  # at once, no wait for the loop's writer
+                await self.link.send(p.Stop(sent))
             self.stopped = True
             self.disarm(f"STOP ({data.get('by', 'page')})")
             self.record("/command", {"kind": "stop", "sent_ms": sent})
@@ -470,12 +473,17 @@ class Station:
         armed = self.armed
         msg = (p.Powers(powers + (0,) * (p.MOTORS - len(powers)), sent) if armed
                else p.Heartbeat(sent))
-        if not self.link.send_now(msg):
+        if not self._send_now(msg):
             return False
         if armed:
             loop.call_soon_threadsafe(self.record, "/command", {
                 "kind": "powers", "powers": list(powers), "sent_ms": sent})
         return True
+
+    def _send_now(self, msg: p.Message) -> bool:
+        """``msg`` written to the link at once where it can (links.LossReporting.send_now)."""
+        send_now = getattr(self.link, "send_now", None)
+        return bool(send_now and send_now(msg))
 
     def broadcast(self, message: dict, telemetry: bool = False) -> None:
         """Queue ``message`` for every page (pages.Page: bounded; old telemetry dropped)."""
@@ -577,6 +585,7 @@ class Station:
         self.pages[ws] = page
         page.put(page_json({"type": "hello", **self.config()}))
         sender = asyncio.create_task(page.run())
+        transport = request.transport
         try:
             async for msg in ws:
                 if msg.type == WSMsgType.TEXT:
@@ -585,6 +594,8 @@ class Station:
                         page.put(page_json(reply))
         finally:
             sender.cancel()
+            if transport is not None and transport.get_write_buffer_size():
+                transport.abort()  # a page that stopped reading: its buffer freed now
             self.sockets.discard(ws)
             self.pages.pop(ws, None)
             if self.holder is page:
