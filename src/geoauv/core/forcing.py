@@ -13,43 +13,62 @@ from typing import NamedTuple
 
 import numpy as np
 from numba import njit
+from numba.extending import overload
 from numpy.typing import NDArray
 
 from geoauv.core.allocation import Allocation, allocate
 from geoauv.core.lie import exp_coefficients, hat3
 
 Array = NDArray[np.float64]
-HELD, TABLE, PLANNED = 0, 1, 2  # Forcing.kind
+
+
+Vec3 = tuple[float, float, float]
+Vec6 = tuple[float, float, float, float, float, float]
 
 
 class Motion(NamedTuple):
-    """A planned motion start exp(s(t) xi) and the constant parts of its force."""
+    """A planned motion start exp(s(t) xi) and the constant parts of its force.
+
+    The fixed-size parts are tuples of floats, not arrays: numba passes them by value, with
+    no reference counting (an array in a tuple costs two atomic counts each time the tuple is
+    passed: on the integrator's hot path, more than the equations)."""
 
     duration: float  # T (s)
-    twist: Array  # xi (6)
-    start_rot: Array  # R0 (3, 3)
-    start_pos: Array  # p0 (3,)
-    g_xi: Array  # G xi (6)
-    g_quad: Array  # G nabla_xi xi (6)
-    drag: Array  # D |xi| xi (6)
+    twist: Vec6  # xi
+    start_rot: tuple[Vec3, Vec3, Vec3]  # R0, rows
+    start_pos: Vec3  # p0
+    g_xi: Vec6  # G xi
+    g_quad: Vec6  # G nabla_xi xi
+    drag: Vec6  # D |xi| xi
     weight_minus_buoyancy: float  # W - B (N)
-    arm: Array  # W r_G - B r_B (N m, 3)
+    arm: Vec3  # W r_G - B r_B (N m)
     breaks: Array  # the profile's pieces on [0, 1]
     coefs: Array
 
 
-class Forcing(NamedTuple):
-    """sigma(t) for the integrator: ``kind`` HELD (``sigma``), TABLE (rows t, sigma_1..6,
-    linear, held at the ends) or PLANNED (``motion`` from mission time ``t0``, allocated by
-    ``allocation``, delivered through ``truth_matrix``, 6 x n)."""
+class Held(NamedTuple):
+    """sigma (N, N m) held constant (the command loop sets it for each piece of a step)."""
 
-    kind: int
     sigma: Array
+
+
+class Tabled(NamedTuple):
+    """sigma interpolated linearly in the rows (t, sigma_1..6) of ``table``, held at its ends."""
+
     table: Array
+
+
+class Planned(NamedTuple):
+    """The truth's thrust under the allocated force of ``motion`` flown from mission time
+    ``t0``: allocated by ``allocation``, delivered through ``truth_matrix`` (6 x n)."""
+
     motion: Motion
     allocation: Allocation
     truth_matrix: Array
     t0: float
+
+
+Forcing = Held | Tabled | Planned
 
 
 @njit(cache=True)
@@ -88,7 +107,7 @@ def motion_force(t, m, out):
     wx, wy, wz = p * m.twist[3], p * m.twist[4], p * m.twist[5]
     th2 = wx * wx + wy * wy + wz * wz
     a, b, _ = exp_coefficients(np.sqrt(th2))
-    rx, ry, rz = m.start_rot[2, 0], m.start_rot[2, 1], m.start_rot[2, 2]
+    rx, ry, rz = m.start_rot[2]
     rw = b * (rx * wx + ry * wy + rz * wz)
     diag = 1.0 - b * th2
     k0 = rx * diag + a * (ry * wz - rz * wy) + rw * wx
@@ -110,13 +129,17 @@ def motion_force(t, m, out):
 def motion_pose(t, m, out):
     """4x4 pose start exp(s(t) xi) of a motion at local time t (the plan, for outputs)."""
     p, _, _ = progress(t, m)
-    v, w = p * m.twist[:3], p * m.twist[3:]
+    twist, rot, pos = np.array(m.twist), np.empty((3, 3)), np.array(m.start_pos)
+    for i in range(3):
+        for j in range(3):
+            rot[i, j] = m.start_rot[i][j]
+    v, w = p * twist[:3], p * twist[3:]
     a, b, c = exp_coefficients(np.sqrt(w[0] ** 2 + w[1] ** 2 + w[2] ** 2))
     s = hat3(w)
     s2 = s @ s
     eye = np.eye(3)
-    out[:3, :3] = m.start_rot @ (eye + a * s + b * s2)
-    out[:3, 3] = m.start_rot @ ((eye + b * s + c * s2) @ v) + m.start_pos
+    out[:3, :3] = rot @ (eye + a * s + b * s2)
+    out[:3, 3] = rot @ ((eye + b * s + c * s2) @ v) + pos
     out[3, :3] = 0.0
     out[3, 3] = 1.0
 
@@ -144,16 +167,25 @@ def _interp_table(t, tab, out):
         out[i] = a + x * (b - a) if x < 1.0 else b
 
 
+@njit(cache=True, inline="always")
+def held_force(t, f, out, work):
+    """sigma of a :class:`Held` forcing into out; True."""
+    for i in range(6):
+        out[i] = f.sigma[i]
+    return True
+
+
+@njit(cache=True, inline="always")
+def tabled_force(t, f, out, work):
+    """sigma(t) of a :class:`Tabled` forcing into out; True."""
+    _interp_table(t, f.table, out)
+    return True
+
+
 @njit(cache=True)
-def force_at(t, f, out, work):
-    """sigma(t) of the forcing f into out (work: scratch of 6 + n); False when a planned
-    force could not be allocated within the planning vehicle's limits."""
-    if f.kind == HELD:
-        out[:] = f.sigma
-        return True
-    if f.kind == TABLE:
-        _interp_table(t, f.table, out)
-        return True
+def planned_force(t, f, out, work):
+    """sigma(t) of a :class:`Planned` forcing into out (work: scratch of 6 + n); False when
+    the planned force could not be allocated within the planning vehicle's limits."""
     n = f.allocation.low.size
     sigma, u = work[:6], work[6:6 + n]
     motion_force(t - f.t0, f.motion, sigma)
@@ -166,13 +198,29 @@ def force_at(t, f, out, work):
     return ok
 
 
+_FORCES = {Held: held_force, Tabled: tabled_force, Planned: planned_force}
+
+
+def force_at(t, f, out, work):
+    """sigma(t) (N, N m) of the forcing f into out (work: scratch of 6 + n); False when a
+    planned force could not be allocated within the planning vehicle's limits. Compiled
+    callers get the function of f's type, chosen when they are compiled."""
+    return _FORCES[type(f)](t, f, out, work)
+
+
+@overload(force_at, inline="always")
+def _force_at_compiled(t, f, out, work):
+    force = _FORCES.get(getattr(f, "instance_class", None))
+    if force is None:
+        return None
+
+    def call(t, f, out, work):
+        return force(t, f, out, work)
+    return call
+
+
 # ---- the tuples, from the project's arrays (Python side) ------------------------------------
 
-_NO_MOTION = Motion(1.0, np.zeros(6), np.eye(3), np.zeros(3), np.zeros(6), np.zeros(6),
-                    np.zeros(6), 0.0, np.zeros(3), np.array([0.0, 1.0]), np.zeros((1, 6)))
-_NO_ALLOCATION = Allocation(np.zeros((1, 6)), np.zeros(1), False, np.zeros(1), np.zeros(1))
-_NO_TABLE = np.zeros((2, 7))
-_NO_THRUSTERS = np.zeros((6, 1))
 
 
 def motion(duration: float, twist, start, constants, pieces: tuple[Array, Array]) -> Motion:
@@ -182,28 +230,27 @@ def motion(duration: float, twist, start, constants, pieces: tuple[Array, Array]
     g_xi, g_quad, drag, weight_minus_buoyancy, arm = constants
     start = np.asarray(start, dtype=float)
 
-    def vec(x):
-        return np.ascontiguousarray(x, dtype=float)
+    def floats(x):
+        return tuple(float(v) for v in np.ravel(x))
 
-    return Motion(float(duration), vec(twist), vec(start[:3, :3]), vec(start[:3, 3]),
-                  vec(g_xi), vec(g_quad), vec(drag), float(weight_minus_buoyancy), vec(arm),
-                  vec(pieces[0]), vec(pieces[1]))
+    return Motion(float(duration), floats(twist), tuple(floats(row) for row in start[:3, :3]),
+                  floats(start[:3, 3]), floats(g_xi), floats(g_quad), floats(drag),
+                  float(weight_minus_buoyancy), floats(arm),
+                  np.ascontiguousarray(pieces[0], dtype=float),
+                  np.ascontiguousarray(pieces[1], dtype=float))
 
 
-def held(sigma) -> Forcing:
+def held(sigma) -> Held:
     """sigma (N, N m) held constant."""
-    return Forcing(HELD, np.array(sigma, dtype=float), _NO_TABLE, _NO_MOTION, _NO_ALLOCATION,
-                   _NO_THRUSTERS, 0.0)
+    return Held(np.array(sigma, dtype=float))
 
 
-def tabled(table) -> Forcing:
+def tabled(table) -> Tabled:
     """sigma interpolated linearly in the rows (t, sigma_1..6) of ``table``, held at its ends."""
-    return Forcing(TABLE, np.zeros(6), np.ascontiguousarray(table, dtype=float), _NO_MOTION,
-                   _NO_ALLOCATION, _NO_THRUSTERS, 0.0)
+    return Tabled(np.ascontiguousarray(table, dtype=float))
 
 
-def planned(m: Motion, allocation: Allocation, truth_matrix, t0: float) -> Forcing:
+def planned(m: Motion, allocation: Allocation, truth_matrix, t0: float) -> Planned:
     """The truth's thrust (``truth_matrix`` 6 x n) under the allocated force of the motion m
     flown from mission time t0."""
-    return Forcing(PLANNED, np.zeros(6), _NO_TABLE, m, allocation,
-                   np.ascontiguousarray(truth_matrix, dtype=float), float(t0))
+    return Planned(m, allocation, np.ascontiguousarray(truth_matrix, dtype=float), float(t0))

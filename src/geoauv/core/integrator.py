@@ -45,7 +45,7 @@ class Tolerance(NamedTuple):
     atol: float
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _rhs(t, y, b, forcing, out, work):
     """dy/dt at t under the forcing (work: scratch of WORK_SIZE); False when a planned force
     could not be allocated."""

@@ -18,7 +18,7 @@ from numba import njit
 from numpy.typing import NDArray
 
 from geoauv.core.allocation import Curves, mat_vec, powers_thrust, quantise
-from geoauv.core.forcing import Forcing
+from geoauv.core.forcing import Held
 from geoauv.core.integrator import OK, dop853
 from geoauv.core.laws import (
     LQR,
@@ -62,7 +62,7 @@ class Truth(NamedTuple):
     matrix: Array  # (6, n)
     low: Array  # (n,) N
     high: Array
-    held: Forcing  # a HELD forcing whose sigma the loop sets for each piece of a step
+    held: Held  # a Held forcing whose sigma the loop sets for each piece of a step
     curves: Curves  # its motor curves (what quantised powers give)
 
 

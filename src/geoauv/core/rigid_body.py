@@ -57,7 +57,7 @@ def _row(mat, r, a, b, c, d, e, f):
             + mat[r, 4] * e + mat[r, 5] * f)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def restoring(k0, k1, k2, weight_minus_buoyancy, arm):
     """P(k) (N, N m) of eq. (2.5) times G: gravity at r_G and buoyancy at r_B for the down
     axis k in body axes."""
@@ -65,13 +65,13 @@ def restoring(k0, k1, k2, weight_minus_buoyancy, arm):
     return (wb * k0, wb * k1, wb * k2, my * k2 - mz * k1, mz * k0 - mx * k2, mx * k1 - my * k0)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def drag(d, x):
     """F_drag = -D |x| x of one axis (eq. 2.4 with |x| x for x^2)."""
     return -(d * abs(x) * x)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def force_balance(b, k0, k1, k2, xi, sigma):
     """G xi_dot (N, N m, a 6-tuple) of eq. (2.2): sigma, the gyroscopic force of the
     momentum (p, h) = G xi, drag and the restoring force at the down axis k (body axes)."""
@@ -90,7 +90,7 @@ def force_balance(b, k0, k1, k2, xi, sigma):
             sigma[5] + p1 * v2 - p2 * v1 + h1 * w2 - h2 * w1 + drag(d[5], w3) + r6)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def acceleration(b, k0, k1, k2, xi, sigma, out):
     """xi_dot (m/s^2, rad/s^2) of eq. (2.2) into out (6): G^-1 of :func:`force_balance`."""
     f1, f2, f3, f4, f5, f6 = force_balance(b, k0, k1, k2, xi, sigma)
@@ -98,7 +98,7 @@ def acceleration(b, k0, k1, k2, xi, sigma, out):
         out[i] = _row(b.metric_inv, i, f1, f2, f3, f4, f5, f6)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def dynamics(y, b, sigma, out):
     """dy/dt (13) of y = (r, q, xi) under the body force sigma into out: r_dot = R nu,
     q_dot = q (0, Omega) / 2 and eq. (2.2)."""
