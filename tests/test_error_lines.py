@@ -293,3 +293,41 @@ def test_a_source_is_attached_once_and_survives_pickling():
     error.source = "--to 1,0,1,0,0,0"
     copy = pickle.loads(pickle.dumps(error))
     assert type(copy) is Unreachable and str(copy) == str(error) and copy.nearest is None
+
+
+def test_library_errors_name_their_field_and_the_cli_shows_the_option():
+    """A library function names its parameter and value (Python users never read an option
+    they did not type); the CLI shows the option the value came from, with the same value."""
+    from geoauv.station.links import open_link
+
+    with pytest.raises(InputError) as caught:
+        open_link("foo://x", None, None)
+    assert str(caught.value).startswith("link = 'foo://x': expected tcp://HOST:PORT")
+    assert "--link" not in str(caught.value)
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err):
+        code = main(["station", "--link", "foo://x", "--http", "127.0.0.1:0"])
+    assert code == 2
+    assert err.getvalue().startswith("geoauv: error: --link foo://x: expected tcp://HOST:PORT")
+
+
+# Library modules whose errors still begin with a command-line option (issue 25, point 5: to be
+# given fields as above). A module leaves this list when it is converted; none may join it.
+STILL_NAMING_OPTIONS = {
+    "control/flight.py", "identify/panel.py", "robust/__init__.py", "robust/cluster.py",
+    "robust/uncertainty.py", "station/server.py",
+}
+
+
+def test_no_new_library_module_raises_errors_that_name_options():
+    import re
+
+    root = Path(__file__).resolve().parents[1] / "src" / "geoauv"
+    naming = set()
+    for path in root.rglob("*.py"):
+        rel = path.relative_to(root).as_posix()
+        if rel.startswith("commands/") or rel in ("cli.py", "errors.py"):
+            continue
+        if re.search(r"Error\(\s*f?\"--[a-z]", path.read_text()):
+            naming.add(rel)
+    assert naming <= STILL_NAMING_OPTIONS, naming - STILL_NAMING_OPTIONS

@@ -46,6 +46,20 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def options_by_dest(parser: argparse.ArgumentParser) -> dict[str, str]:
+    """Each option's ``dest`` -> its long form, over every sub-command (``link`` ->
+    ``--link``): how a library error's field is shown as the option it came from."""
+    found: dict[str, str] = {}
+    stack = [parser]
+    while stack:
+        for action in stack.pop()._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                stack.extend(action.choices.values())
+            elif action.option_strings:
+                found.setdefault(action.dest, max(action.option_strings, key=len))
+    return found
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``geoauv`` and ``python -m geoauv``."""
     parser = build_parser()
@@ -58,7 +72,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(args.run(args) or 0)
     except GeoauvError as exc:
-        sys.stderr.write(f"geoauv: error: {escaped(str(exc))}\n")
+        option = options_by_dest(parser).get(exc.field or "")
+        line = exc.as_option(option) if option else str(exc)
+        sys.stderr.write(f"geoauv: error: {escaped(line)}\n")
         return 2
     except KeyboardInterrupt:  # Ctrl-C: output folders are staged, so nothing is half-written
         sys.stderr.write("geoauv: interrupted (Ctrl-C): staged output discarded\n")

@@ -11,10 +11,17 @@ it was ``--failed-thrusters``); the caller that does know wraps the call in
     # geoauv: error: --failed-thrusters: failed thrusters = [1, 2, 3, 4, 5, 6]: ...
 
 An error that already names its source (a file reader passes ``source=file``) keeps it.
+
+A library function that checks one of its own parameters names it and its value, never a
+command-line option: ``InputError("cannot connect: refused", field="link", value=url)`` reads
+``link = 'tcp://...': cannot connect: refused`` from Python, and the CLI, which knows that the
+parameter came from ``--link``, prints ``--link tcp://...: cannot connect: refused``
+(:func:`geoauv.cli.main` maps a field to the option whose ``dest`` it is).
 """
 
 from __future__ import annotations
 
+import os
 import re
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -40,15 +47,28 @@ class GeoauvError(Exception):
     """Base of every mistake a user can make (bad file, bad value, infeasible request).
 
     ``source``: the file or option the mistake is in (None until someone knows it); the
-    message is printed after it, ``"{source}: {message}"``.
+    message is printed after it, ``"{source}: {message}"``. ``field`` and ``value``: the
+    parameter a library function was given and its value (``"{field} = {value!r}: ..."``;
+    the CLI shows the option instead, :meth:`as_option`).
     """
 
-    def __init__(self, message: str, source: str | None = None) -> None:
+    def __init__(self, message: str, source: str | None = None, field: str | None = None,
+                 value: object = None) -> None:
         super().__init__(message)
-        self.message, self.source = message, source
+        self.message, self.source, self.field, self.value = message, source, field, value
 
     def __str__(self) -> str:
-        return f"{self.source}: {self.message}" if self.source else self.message
+        text = self.message
+        if self.field is not None:
+            value = os.fspath(self.value) if isinstance(self.value, os.PathLike) else self.value
+            text = f"{self.field} = {value!r}: {text}"
+        return f"{self.source}: {text}" if self.source else text
+
+    def as_option(self, option: str) -> str:
+        """The line as the CLI shows it when ``field`` came from ``option``:
+        ``"--link tcp://h:1: cannot connect"``."""
+        text = f"{option} {self.value}: {self.message}"
+        return f"{self.source}: {text}" if self.source else text
 
     def __reduce__(self):  # keeps the source (and a subclass's own fields) across processes
         return _rebuilt, (type(self), self.args, self.__dict__)

@@ -169,11 +169,12 @@ def _obstacle(r: Reader, k: int) -> Obstacle:
 def load_obstacles(path: str) -> Obstacles:
     """An obstacle file (``--obstacles FILE``)."""
     if not Path(path).is_file():
-        raise InputError(f"--obstacles {path}: no such file (expected a TOML obstacle file)")
+        raise InputError("no such file (expected a TOML obstacle file)",
+                         field="obstacles", value=path)
     top = Reader(read_toml(Path(path), MissionFileError), path, error=MissionFileError)
     if not top.data:
-        raise InputError(f"--obstacles {path}: an empty file: expected [[obstacle]] tables "
-                         "(or the surface and clearance_m settings)")
+        raise InputError("an empty file: expected [[obstacle]] tables "
+                         "(or the surface and clearance_m settings)", field="obstacles", value=path)
     out = parse_obstacles(top)
     top.finish()
     return out

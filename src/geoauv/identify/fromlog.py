@@ -62,9 +62,9 @@ def parse_window(text: str) -> tuple[float, float]:
     try:
         t0, t1 = (float(v) for v in text.split(","))
     except ValueError:
-        raise InputError(f"--window {text}: expected T0,T1 (two numbers, s)") from None
+        raise InputError("expected T0,T1 (two numbers, s)", field="window", value=text) from None
     if not (np.isfinite(t0) and np.isfinite(t1) and t0 < t1):
-        raise InputError(f"--window {text}: expected T0 < T1 (s)")
+        raise InputError("expected T0 < T1 (s)", field="window", value=text)
     return t0, t1
 
 

@@ -87,8 +87,8 @@ def identify_project(path: str | Path, drop: tuple[str, ...] = (),
     parts, fluid = load_components(files["components"])
     tow_file = load_tow(files["drag_tow"]) if "drag_tow" in files else None
     if drop and tow_file is None:
-        raise InputError(f"--drop {drop[0]}: {path} has no drag-tow file (sources.drag_tow): "
-                         "expected no --drop")
+        raise InputError(f"{path} has no drag-tow file (sources.drag_tow): "
+                         "expected no trials dropped", field="drop", value=drop[0])
     drops = parse_drops(list(drop), tow_file) if tow_file else frozenset()  # before the work
     method = src.text("added_mass_method", "strip")
     if method not in ("strip", "panel"):

@@ -295,8 +295,8 @@ def parse_drops(texts: list[str], exp: TowExperiment) -> frozenset[str]:
     labels = {tr.label for axis in exp.axes for tr in axis.trials}
     for text in texts:
         if text not in labels:
-            raise InputError(f"--drop {text}: no such trial in {exp.file}: expected AXIS:N, one "
-                             f"of {', '.join(sorted(labels))}")
+            raise InputError(f"no such trial in {exp.file}: expected AXIS:N, one "
+                             f"of {', '.join(sorted(labels))}", field="drop", value=text)
     return frozenset(texts)
 
 

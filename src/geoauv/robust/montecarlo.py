@@ -65,9 +65,10 @@ def context(job: Job) -> PlanContext:
             if planned.mission.failed_thrusters:
                 truth = truth.without_thrusters(planned.mission.failed_thrusters)
             if len(truth.thrusters) != len(planned.vehicle.thrusters):
-                raise InputError(f"--truth {job.truth}: {len(truth.thrusters)} thrusters, the "
+                raise InputError(f"{len(truth.thrusters)} thrusters, the "
                                  f"plan's {planned.vehicle.name} has "
-                                 f"{len(planned.vehicle.thrusters)}")
+                                 f"{len(planned.vehicle.thrusters)}",
+                                 field="truth", value=job.truth)
         _CONTEXTS[key] = PlanContext(planned, truth, sensor_errors(job.truth))
     return _CONTEXTS[key]
 

@@ -63,7 +63,8 @@ class TcpLink(FramedLink):
         try:
             reader, self._writer = await asyncio.open_connection(self.host, self.port)
         except OSError as exc:
-            raise InputError(f"--link {self.url}: cannot connect: {exc.strerror or exc}") from None
+            raise InputError(f"cannot connect: {exc.strerror or exc}",
+                             field="link", value=self.url) from None
         raw = self._writer.get_extra_info("socket")
         self._direct = socket.socket(fileno=os.dup(raw.fileno())) if raw is not None else None
         if self._direct is not None:
@@ -133,7 +134,7 @@ class SerialLink(FramedLink):
         try:
             port = serial.serial_for_url(self.target, baudrate=self.baud, timeout=0.05)
         except (serial.SerialException, ValueError, OSError) as exc:
-            raise InputError(f"--link {self.url}: cannot open: {exc}") from None
+            raise InputError(f"cannot open: {exc}", field="link", value=self.url) from None
         self._port, self._stop = port, threading.Event()
         threading.Thread(target=self._read, args=(port, self._stop, self._opened()),
                          daemon=True).start()
@@ -195,19 +196,20 @@ def open_link(url: str, vehicle=None, maneuvers=None):
         except ValueError:  # not a number or beyond 65535
             port = None
         if not parts.hostname or not port:
-            raise InputError(f"--link {url}: expected tcp://HOST:PORT with a port 1..65535")
+            raise InputError("expected tcp://HOST:PORT with a port 1..65535",
+                             field="link", value=url)
         return TcpLink(url, parts.hostname, port)
     if parts.scheme == "serial":
         rest = url[len("serial://"):]
         target, _, query = rest.partition("?")
         baud = parse_qs(query).get("baud", [str(DEFAULT_BAUD)])[0]
         if not target or not baud.isdigit():
-            raise InputError(f"--link {url}: expected serial:///dev/ttyUSB0[?baud=N] or "
-                             "serial://<pyserial URL>")
+            raise InputError("expected serial:///dev/ttyUSB0[?baud=N] or "
+                             "serial://<pyserial URL>", field="link", value=url)
         return SerialLink(url, target, int(baud))
     if parts.scheme == "nxt":
         from geoauv.station.nxt_link import NxtLink
 
         return NxtLink(url, vehicle, maneuvers)
-    raise InputError(f"--link {url}: expected tcp://HOST:PORT, serial://PORT or nxt://usb|"
-                     "bluetooth")
+    raise InputError("expected tcp://HOST:PORT, serial://PORT or nxt://usb|"
+                     "bluetooth", field="link", value=url)

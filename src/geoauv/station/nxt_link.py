@@ -83,7 +83,8 @@ class NxtLink(CommandExecutor, LossReporting):
         except GeoauvError:
             raise
         except Exception as exc:  # noqa: BLE001 - nxt-python and USB raise several kinds
-            raise InputError(f"--link {self.url}: the brick does not answer: {exc}") from None
+            raise InputError(f"the brick does not answer: {exc}",
+                             field="link", value=self.url) from None
         self._stop = threading.Event()
         threading.Thread(target=self._poll, args=(self._stop, self._opened()),
                          daemon=True).start()
@@ -92,18 +93,20 @@ class NxtLink(CommandExecutor, LossReporting):
         try:
             import nxt.locator
         except ImportError:
-            raise InputError(f"--link {self.url}: nxt-python is not installed (pip install "
-                             "'geoauv[nxt]'; it is GPL-3.0, see docs/station.md)") from None
+            raise InputError("nxt-python is not installed (pip install "
+                             "'geoauv[nxt]'; it is GPL-3.0, see docs/station.md)",
+                             field="link", value=self.url) from None
         parts = urlsplit(self.url)
         options = {"usb": parts.netloc == "usb", "bluetooth": parts.netloc == "bluetooth",
                    "device": False}
         if parts.netloc not in ("usb", "bluetooth"):
-            raise InputError(f"--link {self.url}: expected nxt://usb or nxt://bluetooth[/ADDR]")
+            raise InputError("expected nxt://usb or nxt://bluetooth[/ADDR]",
+                             field="link", value=self.url)
         address = parts.path.strip("/") or None
         try:
             return nxt.locator.find(host=address, **options)
         except Exception as exc:  # noqa: BLE001 - nxt-python raises several kinds
-            raise InputError(f"--link {self.url}: no NXT brick found: {exc}") from None
+            raise InputError(f"no NXT brick found: {exc}", field="link", value=self.url) from None
 
     def _setup(self) -> None:
         import nxt.motor

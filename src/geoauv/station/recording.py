@@ -86,8 +86,8 @@ class Recorder:
     def __init__(self, path: str | Path, force: bool = False) -> None:
         self.path = Path(path)
         if self.path.exists() and not force:
-            raise InputError(f"--record {path}: exists; choose another file or add --force to "
-                             "replace it")
+            raise InputError("exists; choose another file or add --force to "
+                             "replace it", field="record", value=path)
         replacing = self.path.exists()
         self._target = (self.path.with_name(f".{self.path.name}.partial") if replacing
                         else self.path)
@@ -97,7 +97,7 @@ class Recorder:
             self._file = self._target.open("wb" if replacing else "xb")
         except OSError as exc:
             self._remove_made()
-            raise InputError(f"--record {path}: cannot write: {exc.strerror}") from None
+            raise InputError(f"cannot write: {exc.strerror}", field="record", value=path) from None
         self._writer = Writer(self._file, compression=CompressionType.NONE)
         self._writer.start(profile="", library="geoauv")
         self._channels = {}
