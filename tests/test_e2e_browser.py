@@ -9,7 +9,11 @@ The browser has no real gamepad: the test installs a W3C-standard pad object beh
 the page listens for.
 """
 
+import argparse
+import asyncio
+import concurrent.futures
 import contextlib
+import math
 import os
 import re
 import shutil
@@ -22,7 +26,20 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from geoauv.station.headless import CHROMIUM, DRIVER, chromium, free_port, start_system
+from geoauv.sensing.estimator import wrap180
+from geoauv.station.headless import (
+    CHROMIUM,
+    DRIVER,
+    chromium,
+    free_port,
+    serve_vehicle,
+    start_station,
+    start_system,
+    stop_serving,
+)
+from geoauv.station.maneuvers import load_map
+from geoauv.station.virtual import VirtualVehicle
+from geoauv.vehicle import Vehicle
 
 if not (shutil.which(CHROMIUM) and shutil.which(DRIVER)):
     if os.environ.get("CI"):
@@ -222,6 +239,88 @@ def test_link_lost_is_shown_within_half_a_second_and_found_again(system, capfd) 
     assert "socket.send() raised" not in err
 
 
+ATTITUDE_JS = ("return ['roll', 'pitch', 'yaw'].map((id) => "
+               "parseFloat(document.getElementById(id).textContent))")
+
+
+def _page_off_truth(driver, sim) -> float:
+    """The largest difference (deg) between the attitude the page shows (its roll, pitch and
+    heading figures) and the virtual vehicle's truth; inf while the page shows none."""
+    shown = driver.execute_script(ATTITUDE_JS)
+    truth = sim.euler_deg
+    if any(v is None or not math.isfinite(v) for v in shown):
+        return math.inf
+    return max(abs(shown[0] - truth[0]), abs(shown[1] - truth[1]),
+               abs(wrap180(shown[2] - truth[2])))
+
+
+def _turn(driver, running, station, degrees: float = 12.0) -> None:
+    """Once the gyro is calibrated (still), turn the vehicle with one XL motor (pad L1) until
+    its heading has changed by ``degrees``, then STOP."""
+    assert _wait(lambda: station.estimator.calibrated, 10)
+    sim = running.sim
+    start = sim.euler_deg[2]
+    _arm(driver, station)
+    _button(driver, running.table.buttons["L1"], 1)
+    assert _armed_until(driver, station,
+                        lambda: abs(wrap180(sim.euler_deg[2] - start)) > degrees, 20.0)
+    _button(driver, running.table.buttons["L1"], 0)
+    _tap(driver, BACK, lambda: not station.armed)
+
+
+def _slow(sim, deg_s: float = 0.3) -> bool:
+    """The vehicle turns at most ``deg_s`` (its heading over 0.3 s)."""
+    yaw = sim.euler_deg[2]
+    time.sleep(0.3)
+    return abs(wrap180(sim.euler_deg[2] - yaw)) < 0.3 * deg_s
+
+
+def _first_telemetry(station) -> list[float]:
+    """A list that gets the monotonic time of the next telemetry the station takes in."""
+    arrived: list[float] = []
+    station.on_telemetry.append(lambda: arrived or arrived.append(time.monotonic()))
+    return arrived
+
+
+def _settles(driver, sims, since: float, seconds: float = 3.0) -> tuple[float, float]:
+    """Watch the page against the truth for ``seconds`` from ``since`` (the link's first
+    telemetry): (the time from ``since`` after which every sample agreed within 2 deg, the
+    worst difference after that time). ``sims()`` is the vehicle now."""
+    samples = []
+    while (now := time.monotonic()) - since < seconds:
+        samples.append((now - since, _page_off_truth(driver, sims())))
+        time.sleep(0.05)
+    late = [t for t, off in samples if off > 2.0]
+    settled = max(late, default=0.0)
+    return settled, max((off for t, off in samples if t > settled), default=math.inf)
+
+
+def test_after_a_restarted_vehicle_the_page_shows_its_attitude_within_2_s(system) -> None:
+    """Issue 23: vehicle-sim stopped and started again on the same port (a new vehicle: clock
+    0, heading 0, held at rest until its first command). Before the fix the page kept showing a
+    heading of -90.8 deg. (The vehicle is restarted once first, to turn it from a known pose:
+    the virtual LAUV left free at the surface tumbles, and a one-axis gyro's heading cannot
+    follow a tumble.)"""
+    running, driver = system
+    station = running.station
+    running.stop_vehicle()
+    running.restart_vehicle()
+    assert _wait(lambda: _page_off_truth(driver, running.sim) < 2.0, 5)
+    _turn(driver, running, station)
+    assert _wait(lambda: _page_off_truth(driver, running.sim) < 2.0, 3)  # followed the turn
+    assert abs(wrap180(running.sim.euler_deg[2])) > 10.0  # far from a new vehicle's heading
+    restarts = station.estimator.restarts
+    running.stop_vehicle()
+    assert _wait(lambda: "LINK LOST" in driver.execute_script("return window.geoauv.banner"), 3)
+    time.sleep(1.0)
+    arrived = _first_telemetry(station)
+    running.restart_vehicle()
+    assert _wait(lambda: arrived, 15)
+    settled, worst = _settles(driver, lambda: running.sim, arrived[0])
+    assert station.estimator.restarts == restarts + 1
+    assert settled <= 2.0 and worst <= 2.0, (settled, worst)
+
+
 def test_proportional_sticks_and_triggers_through_the_allocation(system) -> None:
     running, driver = system
     sim, station, vehicle = running.sim, running.station, running.sim.vehicle
@@ -316,6 +415,102 @@ def test_the_3d_view_is_drawn_by_a_worker(system) -> None:
     r, g, b = rgb[..., 0], rgb[..., 1], rgb[..., 2]
     hull = (r > 150) & (g > 90) & (b < 120) & (r > b + 70)  # the estimate's yellow (f2c14e)
     assert hull.mean() > 0.002, hull.mean()  # the vehicle is on the screen
+
+
+class _Cable:
+    """A TCP cable from a port of its own to the vehicle's, that a test pulls out (every
+    connection through it closed, the port shut) and plugs in again on the same port, while
+    the vehicle runs on. In a thread of its own."""
+
+    def __init__(self, vehicle_port: int) -> None:
+        import threading
+
+        self.vehicle_port, self.port = vehicle_port, free_port()
+        self.loop = asyncio.new_event_loop()
+        threading.Thread(target=self.loop.run_forever, daemon=True).start()
+        self.writers: list[asyncio.StreamWriter] = []
+        self.server = None
+        self.plug()
+
+    async def _client(self, reader, writer) -> None:
+        try:
+            up_reader, up_writer = await asyncio.open_connection("127.0.0.1", self.vehicle_port)
+        except OSError:
+            writer.close()
+            return
+        self.writers += [writer, up_writer]
+        await asyncio.gather(_pipe(reader, up_writer), _pipe(up_reader, writer))
+
+    def _run(self, coroutine):
+        return asyncio.run_coroutine_threadsafe(coroutine, self.loop).result(timeout=5.0)
+
+    def plug(self) -> None:
+        async def listen():
+            self.server = await asyncio.start_server(self._client, "127.0.0.1", self.port)
+        self._run(listen())
+
+    def pull(self) -> None:
+        async def cut():
+            self.server.close()
+            for writer in self.writers:
+                writer.close()
+            self.writers.clear()
+        self._run(cut())
+
+    def close(self) -> None:
+        self.pull()
+        stop_serving(self.loop)
+
+
+async def _pipe(reader, writer) -> None:
+    try:
+        while data := await reader.read(4096):
+            writer.write(data)
+            await writer.drain()
+    except (ConnectionError, asyncio.CancelledError):
+        pass
+    finally:
+        writer.close()
+
+
+def test_after_a_link_loss_the_page_shows_the_running_vehicles_attitude_within_2_s(
+        browser) -> None:
+    """Issue 23: the link lost for 1.5 s while the vehicle runs on (its clock too): a gap,
+    not integrated and not a restart; once telemetry comes again the page's attitude and
+    heading agree with the truth within 2 deg within 2 s."""
+    vehicle = Vehicle.load("lauv")
+    table = load_map(vehicle=vehicle)
+    sim = VirtualVehicle(vehicle, table)
+    port, vehicle_loop, _ = serve_vehicle(sim)
+    cable = _Cable(port)
+    station, url, station_task = start_station(cable.port, vehicle, table)
+    running = argparse.Namespace(sim=sim, table=table)
+    try:
+        browser.get(url)
+        assert _wait(lambda: browser.execute_script("return !!window.geoauv.snapshot"))
+        browser.execute_script(FAKE_PAD)
+        _turn(browser, running, station)
+        assert _wait(lambda: _slow(sim), 5)  # coasting no more (the heading held)
+        assert _wait(lambda: _page_off_truth(browser, sim) < 2.0, 3)
+        assert abs(wrap180(sim.euler_deg[2])) > 10.0  # a restart's 0 would be far off
+        gaps, restarts, clock = station.estimator.gaps, station.estimator.restarts, sim.clock
+        cable.pull()
+        assert _wait(lambda: "LINK LOST" in browser.execute_script(
+            "return window.geoauv.banner"), 3)
+        time.sleep(1.0)
+        arrived = _first_telemetry(station)
+        cable.plug()
+        assert _wait(lambda: arrived, 15)
+        settled, worst = _settles(browser, lambda: sim, arrived[0])
+        assert sim.clock - clock > 1.5  # the vehicle ran on meanwhile
+        assert station.estimator.gaps == gaps + 1 and station.estimator.restarts == restarts
+        assert settled <= 2.0 and worst <= 2.0, (settled, worst)
+    finally:
+        station_task.cancel()
+        with contextlib.suppress(concurrent.futures.CancelledError, TimeoutError):
+            station_task.result(timeout=5.0)
+        cable.close()
+        stop_serving(vehicle_loop)
 
 
 def test_replay_timeline(browser, tmp_path) -> None:

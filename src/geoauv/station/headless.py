@@ -50,6 +50,12 @@ class System:
         """Kill the virtual vehicle's server (its connections close), as a crash would."""
         self.vehicle_task.cancel()
 
+    def restart_vehicle(self) -> None:
+        """Serve a new virtual vehicle on the same port (clock 0, at rest, heading 0), as a
+        vehicle switched off and on again; ``sim`` is the new one."""
+        self.sim = VirtualVehicle(self.sim.vehicle, self.table)
+        self.start_vehicle()
+
     def start_vehicle(self) -> None:
         """Serve the same virtual vehicle again on the same port."""
         started: list[int] = []
