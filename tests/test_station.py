@@ -12,6 +12,7 @@ import math
 import re
 import shutil
 import socket
+import sys
 import time
 
 import numpy as np
@@ -462,7 +463,13 @@ def test_recording_survives_a_crash(tmp_path) -> None:
     assert main(["log", "export", str(tmp_path / "a.mcap"), "--out", str(tmp_path / "file")]) == 2
 
 
-def test_mission_fly_streams_a_plan(tmp_path, vehicle, table6) -> None:
+def test_mission_fly_streams_a_plan(tmp_path, vehicle, table6, monkeypatch, capsys) -> None:
+    """... and shows on a terminal what it does and how far (issue 22: progress)."""
+    from tests.test_progress import Terminal
+
+    screen = Terminal()
+    monkeypatch.setattr(sys, "stderr", screen)
+    monkeypatch.delenv("GEOAUV_QUIET", raising=False)
     mission = tmp_path / "short.toml"
     mission.write_text('[mission]\nname = "short heave"\nvehicle = "lauv"\n'
                        'reparameterization = "quintic"\n[start]\nposition_m = [0.0, 0.0, 1.0]\n'
@@ -475,6 +482,12 @@ def test_mission_fly_streams_a_plan(tmp_path, vehicle, table6) -> None:
                      f"tcp://127.0.0.1:{port}", "--http", "127.0.0.1:0", "--out", str(out)]) == 0
     finally:
         stop_serving(loop)
+    shown = screen.getvalue()
+    for stage in ("planning", "connecting", "calibrating the gyro", "flying", "writing"):
+        assert f"mission fly: {stage}" in shown, shown  # each stage, by name
+    assert re.search(r"mission fly: flying[^\r]* [1-3] of 4 s", shown), shown  # how far
+    assert "preparing the controller" not in shown  # open loop: none to prepare
+    assert "flying short heave (4 s)" in capsys.readouterr().out
     summary = json.loads((out / "summary.json").read_text())
     assert summary["samples"] > 300 and not summary["stopped"]
     assert summary["max_position_error_m"] < 0.05  # 0.1 m heave, open loop, whole powers

@@ -141,22 +141,27 @@ def run_tow(args: argparse.Namespace) -> int:
     from geoauv.identify.decay import ballasted
     from geoauv.identify.project import with_axis_inertia
     from geoauv.identify.tow import analyse, load_tow, parse_drops
+    from geoauv.progress import stages
 
     plot = OutputFile(args.plot, "--plot") if args.plot else None  # checked before the work
-    exp = load_tow(args.file)
-    if args.model:
-        exp = replace(exp, model=args.model)
-    if args.friction is not None:
-        exp = replace(exp, friction=args.friction)
-    if args.vehicle:
-        exp = with_axis_inertia(exp, ballasted(Vehicle.load(args.vehicle)))
-    results = analyse(exp, parse_drops(args.drop, exp))
-    checks = [c for r in results for c in r.checks]
-    if plot:
-        from geoauv.identify.figures import plot_tow
+    with stages("identify drag-tow", ("reading", "fitting", "drawing")) as stage:
+        stage("reading")
+        exp = load_tow(args.file)
+        if args.model:
+            exp = replace(exp, model=args.model)
+        if args.friction is not None:
+            exp = replace(exp, friction=args.friction)
+        if args.vehicle:
+            exp = with_axis_inertia(exp, ballasted(Vehicle.load(args.vehicle)))
+        stage("fitting")
+        results = analyse(exp, parse_drops(args.drop, exp))
+        if plot:
+            from geoauv.identify.figures import plot_tow
 
-        with plot as png:
-            plot_tow(results, png, accepted=args.accept)
+            stage("drawing")
+            with plot as png:
+                plot_tow(results, png, accepted=args.accept)
+    checks = [c for r in results for c in r.checks]
     if args.json:
         emit_json({"file": exp.file, "model": exp.model, "synthetic": exp.synthetic,
                    "axes": [{"axis": r.axis, "D_kg_per_m": r.drag, "sigma": r.sigma,
@@ -216,15 +221,20 @@ def _decay_experiment(args: argparse.Namespace) -> DecayExperiment:
 
 def run_decay(args: argparse.Namespace) -> int:
     from geoauv.identify.decay import fit_decay
+    from geoauv.progress import stages
 
     plot = OutputFile(args.plot, "--plot") if args.plot else None  # checked before the work
-    exp = _decay_experiment(args)
-    fit = fit_decay(exp)
-    if plot:
-        from geoauv.identify.figures import plot_decay
+    with stages("identify decay", ("reading", "fitting", "drawing")) as stage:
+        stage("reading")
+        exp = _decay_experiment(args)
+        stage("fitting")
+        fit = fit_decay(exp)
+        if plot:
+            from geoauv.identify.figures import plot_decay
 
-        with plot as png:
-            plot_decay(fit, png, accepted=args.accept)
+            stage("drawing")
+            with plot as png:
+                plot_decay(fit, png, accepted=args.accept)
     rows = [{"name": n, "value": float(v), "sigma": float(s), "interval95": list(map(float, i))}
             for n, v, s, i in zip(fit.names, fit.values, fit.sigma, fit.interval, strict=True)]
     if args.json:
@@ -255,6 +265,7 @@ def run_added_mass(args: argparse.Namespace) -> int:
     from geoauv.identify.components import load_components
     from geoauv.identify.estimate import estimate
     from geoauv.identify.project import format_vector
+    from geoauv.progress import stages
 
     parts, fluid = load_components(args.file)
     other = Vehicle.load(args.compare) if args.compare else None  # checked before the work
@@ -266,8 +277,11 @@ def run_added_mass(args: argparse.Namespace) -> int:
 
         with attributed("--mesh"):
             mesh = load_hull_mesh(args.mesh)
-    with attributed(args.file):  # e.g. no wetted component to mesh
-        est = estimate(parts, fluid, method=args.method, mesh=mesh)
+    names = ("nominal added mass", "Monte Carlo draws")
+    with attributed(args.file), stages("identify added-mass", names) as stage:
+        stage(names[0])
+        est = estimate(parts, fluid, method=args.method, mesh=mesh,  # e.g. nothing to mesh
+                       tick=lambda k, n: stage(names[1], f"{k} of {n}"))
     if args.method == "panel" and mesh is None:
         from geoauv.identify.panel import overlaps
 
@@ -376,11 +390,12 @@ def run_vehicle(args: argparse.Namespace) -> int:
 
 
 def run_synthesize(args: argparse.Namespace) -> int:
-    from geoauv.identify.synthetic import write_examples
+    from geoauv.identify.synthetic import SYNTHESIS_STAGES, write_examples
+    from geoauv.progress import stages
 
     output = OutputFolder(args.out)
-    with output as folder:
-        write_examples(folder, args.components, args.seed)
+    with output as folder, stages("identify synthesize", SYNTHESIS_STAGES) as stage:
+        write_examples(folder, args.components, args.seed, stage)
     for path in output.written:
         print(f"wrote {path}")
     return 0

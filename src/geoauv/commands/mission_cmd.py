@@ -104,21 +104,12 @@ def run_list(args: argparse.Namespace) -> int:
 
 
 def run_check(args: argparse.Namespace) -> int:
-    from geoauv.feasibility import margin_left, shortest_duration
     from geoauv.runner import plan_mission_ref
 
-    planned = plan_mission_ref(args.mission, args.vehicle)
-    rows = []
-    margins = margin_left(planned.vehicle, planned.plan)
-    for motion, report, margin in zip(planned.plan.motions, planned.reports, margins,
-                                      strict=True):
-        best = shortest_duration(planned.vehicle, motion)
-        rows.append({"segment": report.index + 1, "name": motion.name,
-                     "duration_s": motion.duration,
-                     "peak_thrust_N": float(report.peak_thrust.max()),
-                     "thrust_margin_left": margin,
-                     "shortest_duration_s": best, "realizable": report.realizable,
-                     "saturated": report.saturated})
+    with stages("mission check", ("planning", "shortest durations")) as stage:
+        stage("planning")
+        planned = plan_mission_ref(args.mission, args.vehicle)
+        rows = _check_rows(planned, stage)
     if args.json:
         emit_json({"mission": planned.mission.name, "vehicle": planned.vehicle.name,
                    "feasible": True, "segments": rows})
@@ -134,6 +125,27 @@ def run_check(args: argparse.Namespace) -> int:
               f"{r['peak_thrust_N']:.3f} N  margin left {100 * r['thrust_margin_left']:.1f} % "
               f"of the limits  shortest in limits {r['shortest_duration_s']:.2f} s")
     return 0
+
+
+def _check_rows(planned, stage) -> list[dict]:
+    """Per segment: duration, peak thrust, thrust margin left, the shortest duration within
+    the thrust limits (``stage`` told how many segments are done)."""
+    from geoauv.feasibility import margin_left, shortest_duration
+
+    rows = []
+    margins = margin_left(planned.vehicle, planned.plan)
+    count = len(planned.plan.motions)
+    for k, (motion, report, margin) in enumerate(zip(planned.plan.motions, planned.reports,
+                                                     margins, strict=True)):
+        stage("shortest durations", f"{k} of {count} segments")
+        best = shortest_duration(planned.vehicle, motion)
+        rows.append({"segment": report.index + 1, "name": motion.name,
+                     "duration_s": motion.duration,
+                     "peak_thrust_N": float(report.peak_thrust.max()),
+                     "thrust_margin_left": margin,
+                     "shortest_duration_s": best, "realizable": report.realizable,
+                     "saturated": report.saturated})
+    return rows
 
 
 def run_run(args: argparse.Namespace) -> int:

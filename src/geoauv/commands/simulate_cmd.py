@@ -142,6 +142,7 @@ def _check_thrusts(values: list[float], limits: list[Range] | None, what: str) -
 
 
 def run(args: argparse.Namespace) -> int:
+    from geoauv.progress import stages
     from geoauv.simulate import check_run, simulate
 
     if args.out is None:  # '' is refused by the output folder, not replaced
@@ -158,13 +159,16 @@ def run(args: argparse.Namespace) -> int:
         _check_thrusts(list(thrust), limits, f"--thrust {args.thrust}: u")
     else:
         thrust = read_thrust_table(args.thrust_table, n, limits)
-    clock = time.perf_counter()
-    result = simulate(vehicle, thrust, args.duration, start[:3], np.radians(start[3:]),
-                      velocity, rtol=args.rtol, sample_rate=args.sample_rate,
-                      stop_at_surface=args.stop_at_surface)
-    wall = time.perf_counter() - clock
-    with output as folder:
-        summary = _write(args, vehicle, start, velocity, result, wall, folder)
+    with stages("simulate", ("simulating", "writing")) as stage:
+        stage("simulating")
+        clock = time.perf_counter()
+        result = simulate(vehicle, thrust, args.duration, start[:3], np.radians(start[3:]),
+                          velocity, rtol=args.rtol, sample_rate=args.sample_rate,
+                          stop_at_surface=args.stop_at_surface)
+        wall = time.perf_counter() - clock
+        stage("writing")
+        with output as folder:
+            summary = _write(args, vehicle, start, velocity, result, wall, folder)
     if args.json:
         emit_json(summary | {"folder": str(args.out)})
         return 0

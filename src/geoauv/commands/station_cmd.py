@@ -368,82 +368,22 @@ def run_fly(args: argparse.Namespace) -> int:
         return _fly(args, folder)
 
 
+FLY_STAGES = ("planning", "preparing the controller", "connecting", "calibrating the gyro",
+              "flying", "writing")  # mission fly's progress on a terminal (geoauv.progress)
+
+
 def _fly(args: argparse.Namespace, folder: Path) -> int:
     import json
 
-    from geoauv.control.flight import FlightSettings, Tracker
+    from geoauv.progress import stages
     from geoauv.runner import plan_mission_ref
-    from geoauv.station.fly import (
-        closed_loop_schedule,
-        compare,
-        schedule,
-        start_mismatch,
-        stream,
-        track,
-        warm_up,
-    )
-    from geoauv.station.server import run_station
 
     host, port, _ = http_access(args)
-    planned = plan_mission_ref(args.mission, args.vehicle)
-    mission = planned.mission
-    plan = schedule(planned)
-    station = make_station(args, planned.vehicle, folder / "session.mcap", force=True)
-    step = max(1, len(plan.t) // 400)
-    flown = ("open loop (the planned NXT powers at 20 Hz)" if args.control == "open" else
-             f"closed loop ({args.control.upper()} on the onboard estimate, NXT powers at 20 Hz)")
-    station.show_mission(mission.name, [(s.name, s.duration) for s in mission.segments],
-                         plan.plan_position[::step].round(4).tolist(), flown)
-    recorder = station.recorder
-    result: dict = {}
-    tracker = None if args.control == "open" else Tracker(planned, FlightSettings(
-        control=args.control, feedback="onboard", rate_hz=20.0, quantize=True))  # before
-    # the link is up: the gains and the schedule take seconds on a loaded machine
-    closed = None if tracker is None else closed_loop_schedule(tracker, planned)
-    if tracker is not None:
-        warm_up(tracker)
-
-    async def main() -> None:
-        ready = asyncio.Event()
-
-        async def flight() -> None:
-            await ready.wait()
-            for _ in range(100):  # up to 5 s for the first telemetry, then armed
-                if station.arm("mission fly") is None:
-                    break
-                await asyncio.sleep(0.05)
-            await asyncio.sleep(0.1)  # a few frames: the virtual vehicle's truth too
-            off = start_mismatch(station, plan)
-            if off:
-                raise InputError(f"mission fly {args.mission}: {off}")
-            if args.control == "open":
-                flown_plan, (samples, timer) = plan, await stream(station, plan)
-            else:
-                flown_plan, samples, timer = await track(station, tracker, closed)
-            station.mission_finished()
-            result.update(compare(flown_plan, samples, folder, flown) if samples
-                          else {"samples": 0})
-            result.update(command_timing=timer.timing(), stopped_why=timer.stopped_why)
-
-        def on_ready(url: str) -> None:
-            print(f"flying {mission.name} ({plan.t[-1]:.0f} s) over {args.link}; page {url} "
-                  "(STOP button); Ctrl-C stops too", flush=True)
-            ready.set()
-
-        await run_station(station, host, port, on_ready, until=asyncio.ensure_future(flight()),
-                          signals=True)
-
-    try:
-        settle_memory()
-        asyncio.run(main())
-    except KeyboardInterrupt:
-        print("stopped: the vehicle's watchdog stops its motors within 0.5 s")
-    finally:
-        recorder.discard_if_empty()
-    result.update(mission=mission.name, link=args.link, stopped=station.stopped,
-                  control=args.control, feedback="onboard" if args.control != "open" else "none",
-                  rate_hz=20.0)
-    (folder / "summary.json").write_text(json.dumps(result, indent=2) + "\n")
+    with stages("mission fly", FLY_STAGES) as stage:
+        stage("planning")
+        planned = plan_mission_ref(args.mission, args.vehicle)
+        result, station = _fly_planned(args, folder, planned, host, port, stage)
+        (folder / "summary.json").write_text(json.dumps(result, indent=2) + "\n")
     errors = result.get("max_attitude_error_deg")
     if errors:
         extra = (f", position {result['max_position_error_m']:.3f} m"
@@ -467,3 +407,102 @@ def _fly(args: argparse.Namespace, folder: Path) -> int:
               f"{me['attitude_deg']:.2f} deg, depth {me['depth_m']:.3f} m (from the "
               f"{result['measured_from']})")
     return 0
+
+
+def _fly_planned(args: argparse.Namespace, folder: Path, planned, host: str, port: int,
+                 stage) -> tuple[dict, object]:
+    """Fly ``planned`` over --link with the station serving its page: (the summary, the
+    station). ``stage(name, detail)`` is told each of FLY_STAGES after planning as it
+    begins, and the flight's seconds as they pass (the page's mission line, on the
+    terminal)."""
+    from geoauv.control.flight import FlightSettings, Tracker
+    from geoauv.progress import write
+    from geoauv.station.fly import (
+        closed_loop_schedule,
+        compare,
+        schedule,
+        start_mismatch,
+        stream,
+        track,
+        warm_up,
+    )
+    from geoauv.station.server import run_station
+
+    mission = planned.mission
+    plan = schedule(planned)
+    station = make_station(args, planned.vehicle, folder / "session.mcap", force=True)
+    step = max(1, len(plan.t) // 400)
+    flown = ("open loop (the planned NXT powers at 20 Hz)" if args.control == "open" else
+             f"closed loop ({args.control.upper()} on the onboard estimate, NXT powers at 20 Hz)")
+    station.show_mission(mission.name, [(s.name, s.duration) for s in mission.segments],
+                         plan.plan_position[::step].round(4).tolist(), flown)
+    recorder = station.recorder
+    result: dict = {}
+    tracker = None if args.control == "open" else Tracker(planned, FlightSettings(
+        control=args.control, feedback="onboard", rate_hz=20.0, quantize=True))  # before
+    # the link is up: the gains and the schedule take seconds on a loaded machine
+    closed = None
+    if tracker is not None:
+        stage("preparing the controller")
+        closed = closed_loop_schedule(tracker, planned)
+        warm_up(tracker)
+
+    async def follow() -> None:  # the terminal's progress follows the page's mission line
+        while True:
+            view = station.mission_view()
+            if view["flying"]:
+                stage("flying", f"{view['elapsed_s']:.0f} of {view['duration_s']:.0f} s")
+            elif view["state"].startswith("calibrating"):
+                stage("calibrating the gyro")
+            await asyncio.sleep(0.5)
+
+    async def main() -> None:
+        ready = asyncio.Event()
+
+        async def flight() -> None:
+            await ready.wait()
+            stage("connecting")
+            following = asyncio.ensure_future(follow())
+            try:
+                await fly_it()
+            finally:
+                following.cancel()
+
+        async def fly_it() -> None:
+            for _ in range(100):  # up to 5 s for the first telemetry, then armed
+                if station.arm("mission fly") is None:
+                    break
+                await asyncio.sleep(0.05)
+            await asyncio.sleep(0.1)  # a few frames: the virtual vehicle's truth too
+            off = start_mismatch(station, plan)
+            if off:
+                raise InputError(f"mission fly {args.mission}: {off}")
+            if args.control == "open":
+                flown_plan, (samples, timer) = plan, await stream(station, plan)
+            else:
+                flown_plan, samples, timer = await track(station, tracker, closed)
+            station.mission_finished()
+            stage("writing")
+            result.update(compare(flown_plan, samples, folder, flown) if samples
+                          else {"samples": 0})
+            result.update(command_timing=timer.timing(), stopped_why=timer.stopped_why)
+
+        def on_ready(url: str) -> None:
+            write(f"flying {mission.name} ({plan.t[-1]:.0f} s) over {args.link}; page {url} "
+                  "(STOP button); Ctrl-C stops too", sys.stdout)
+            ready.set()
+
+        await run_station(station, host, port, on_ready, until=asyncio.ensure_future(flight()),
+                          signals=True)
+
+    try:
+        settle_memory()
+        asyncio.run(main())
+    except KeyboardInterrupt:
+        write("stopped: the vehicle's watchdog stops its motors within 0.5 s", sys.stdout)
+    finally:
+        recorder.discard_if_empty()
+    result.update(mission=mission.name, link=args.link, stopped=station.stopped,
+                  control=args.control, feedback="onboard" if args.control != "open" else "none",
+                  rate_hz=20.0)
+    return result, station

@@ -4,6 +4,7 @@ mass (strip theory, :mod:`geoauv.identify.components`, or the panel method,
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -39,13 +40,15 @@ class Estimate:
 
 
 def estimate(parts: tuple[Component, ...], fluid: Fluid = WATER, samples: int = 200,
-             seed: int = 0, method: str = "strip", mesh=None) -> Estimate:
+             seed: int = 0, method: str = "strip", mesh=None,
+             tick: Callable[[int, int], None] | None = None) -> Estimate:
     """Mass properties, added mass and metric, with uncertainties propagated by Monte Carlo
     over the components' ``mass_sigma_kg`` and ``size_sigma_m`` (normal, independent).
 
     ``method`` "strip" (strip theory, its Monte Carlo redone per draw) or "panel" (3-D panel
     method on ``mesh`` or the meshed components; the draws then vary the rigid-body part only
-    and hold the panel added mass, whose spread is its discretisation change)."""
+    and hold the panel added mass, whose spread is its discretisation change). ``tick(k, n)``
+    before each draw, k of the n done (progress)."""
     props = mass_properties(parts, fluid)
     panel = method == "panel"
     added = panel_added_mass(parts, fluid, mesh=mesh) if panel else added_mass(parts, fluid)
@@ -55,7 +58,9 @@ def estimate(parts: tuple[Component, ...], fluid: Fluid = WATER, samples: int = 
                                               "center_of_gravity", "center_of_buoyancy",
                                               "inertia", "metric")}
     if any(p.mass_sigma or p.size_sigma for p in parts):
-        for _ in range(samples):
+        for k in range(samples):
+            if tick:
+                tick(k, samples)
             sample = tuple(_perturbed(p, rng) for p in parts)
             sp = mass_properties(sample, fluid)
             for key in draws:

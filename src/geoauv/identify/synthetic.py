@@ -13,6 +13,7 @@ rounded to whole deg/s (its resolution).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 
@@ -122,16 +123,25 @@ def decay_file(csv_names: dict[str, str]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_examples(folder: str | Path, components: str | Path, seed: int) -> list[Path]:
-    """Write the truth vehicle and synthetic tow and decay experiments into ``folder``."""
+SYNTHESIS_STAGES = ("truth vehicle", "drag tow", "decay records")  # write_examples' steps
+
+
+def write_examples(folder: str | Path, components: str | Path, seed: int,
+                   stage: Callable[[str], None] | None = None) -> list[Path]:
+    """Write the truth vehicle and synthetic tow and decay experiments into ``folder``;
+    ``stage(name)`` is told each of SYNTHESIS_STAGES as it begins (progress)."""
+    stage = stage or (lambda name: None)
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng(seed)
+    stage("truth vehicle")
     vehicle, ident = truth_vehicle(components)
     written = {"lauv-truth.toml": vehicle_toml(replace(ident, vehicle=vehicle),
-                                                drag_note="(synthetic truth)"),
-               "lauv-drag-tow.toml": tow_file(vehicle, rng)}
+                                                drag_note="(synthetic truth)")}
+    stage("drag tow")
+    written["lauv-drag-tow.toml"] = tow_file(vehicle, rng)
     csvs = {axis: f"decay-{axis}.csv" for axis, _, _ in DECAYS}
+    stage("decay records")
     for axis, text in decay_records(vehicle, rng).items():
         written[csvs[axis]] = text
     written["lauv-decay.toml"] = decay_file(csvs)

@@ -71,11 +71,10 @@ def reproduce(job: Job, truth) -> str:
 
 def _with_progress(job: Job, samples: int, workers: int, dask: str | DaskOptions | None,
                    show: bool, paths: int) -> list:
-    from tqdm import tqdm
+    from geoauv.progress import bar
 
-    with tqdm(total=samples, unit="flight", disable=None if show else True,
-              desc="robust") as bar:
-        return run(job, samples, workers, dask, bar.update, paths=paths)
+    with bar(samples, "robust", unit="flight", show=show) as progress:
+        return run(job, samples, workers, dask, progress.update, paths=paths)
 
 
 __all__ = ["FlightOptions", "Job", "run_robust"]

@@ -364,20 +364,19 @@ def run_target(search: Search, candidates: list[Candidate], nominal: dict,
     the figure are written and :class:`TargetMissed` says why, with the highest success."""
     import tempfile
 
-    from tqdm import tqdm
-
+    from geoauv.progress import bar
     from geoauv.robust.target_report import summary, tradeoff_figure
 
     if not candidates:
         raise TargetMissed(f"--success {search.target:g} not reached: no time scaling of the "
                            "route keeps its attitudes within the thrust limits")
     with tempfile.TemporaryDirectory(prefix="geoauv-target-") as folder, \
-            tqdm(unit="flight", desc="target", disable=None if show_progress else True) as bar:
+            bar(None, "target", unit="flight", show=show_progress) as progress:
         search.folder = Path(folder)
 
         def tick(n: int, label: str) -> None:
-            bar.set_postfix_str(label, refresh=False)
-            bar.update(n)
+            progress.set_postfix_str(label, refresh=False)
+            progress.update(n)
 
         search.progress = tick
         chosen = search.fastest(candidates)

@@ -7,10 +7,11 @@ import sys
 import time
 
 from geoauv.errors import escaped
+from geoauv.progress import write
 
 
 def say(source: str, text: str) -> None:
     """``HH:MM:SS source: text`` on stderr, flushed; control characters from the data it
-    quotes (page fields, names) escaped, so each is one line that cannot act on the terminal."""
-    sys.stderr.write(f"{time.strftime('%H:%M:%S')} {source}: {escaped(text)}\n")
-    sys.stderr.flush()
+    quotes (page fields, names) escaped, so each is one line that cannot act on the terminal
+    (and, under a progress bar, a line above it: ``progress.write``)."""
+    write(f"{time.strftime('%H:%M:%S')} {source}: {escaped(text)}", sys.stderr)

@@ -343,11 +343,13 @@ class Station:
                "armed": self.armed, "disarm_reason": self.disarm_reason,
                "station_ms": self.now_ms(), "pages": len(self.pages)}
         if full:
-            out.update(mission=self._mission_view(), replay=self._replay_view(),
+            out.update(mission=self.mission_view(), replay=self._replay_view(),
                        events=self.state["events"])
         return out
 
-    def _mission_view(self) -> dict | None:
+    def mission_view(self) -> dict | None:
+        """The mission the page shows (None without one): name, state, elapsed and left (s),
+        segment, the flown path."""
         m = self.mission
         if m is None:
             return None
