@@ -19,17 +19,7 @@ from geoauv.station.proportional import (
     profile_from_dict,
 )
 from geoauv.station.server import LINK_LOST_S, Station
-
-
-class FakeLink:
-    url = "fake://vehicle"
-
-    def __init__(self) -> None:
-        self.decoder = p.FrameDecoder()
-        self.sent: list[p.Message] = []
-
-    async def send(self, msg: p.Message) -> None:
-        self.sent.append(msg)
+from tests.fake_link import FakeLink
 
 
 def _telemetry(station: Station) -> None:

@@ -30,17 +30,7 @@ from geoauv.station.pages import Page, page_json
 from geoauv.station.recording import Recorder, read_log
 from geoauv.station.server import Station, run_station
 from geoauv.station.virtual import VirtualVehicle, serve
-
-
-class FakeLink:
-    url = "fake://vehicle"
-
-    def __init__(self) -> None:
-        self.decoder = p.FrameDecoder()
-        self.sent: list[p.Message] = []
-
-    async def send(self, msg: p.Message) -> None:
-        self.sent.append(msg)
+from tests.fake_link import FakeLink
 
 
 def _level(ms: int = 0, gyro: float = 0.0, accel=(0, 0, -200)) -> p.Telemetry:
