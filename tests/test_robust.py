@@ -260,3 +260,32 @@ def test_worst_onboard_sample_with_sensor_errors_is_reproduced(tmp_path):
     assert main([*words, "--no-figures"]) == 0
     other = json.loads((tmp_path / "plain" / "summary.json").read_text())
     assert other["final_error"]["position_m"] != flown["final_error"]["position_m"]
+
+
+def test_a_worst_sample_below_its_mass_writes_no_unreadable_vehicle_file(tmp_path, capsys):
+    """m2 drawn at 0.3..0.4 of lauv's 4.336 kg (1.30..1.73 kg) is below its mass 2.268 kg: a
+    negative added mass, which the vehicle reader refuses. The robust run flies it (the
+    dynamics take G and W as drawn) but writes no worst_vehicle.toml that geoauv would then
+    refuse to read, and says why."""
+    from tests.test_truth_actuators import SHORT
+
+    mission = tmp_path / "short.toml"
+    mission.write_text(SHORT)
+    spec = tmp_path / "light.toml"
+    spec.write_text('[parameter."metric.m2"]\ndistribution = "uniform"\nrange = [-0.7, -0.6]\n'
+                    'scale = "relative"\n')
+    out = tmp_path / "out"
+    assert main(["robust", str(mission), "--samples", "2", "--uncertainty", str(spec),
+                 "--paths", "0", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert not (out / "worst_vehicle.toml").exists()
+    worst = json.loads((out / "summary.json").read_text())["worst"]
+    assert worst["vehicle_file"] is None
+    why = worst["vehicle_file_refused"]
+    assert why.startswith("worst_vehicle.toml: field 'metric.translational_kg'")  # no staging
+    assert "m1, m2, m3 >= mass_kg = 2.268 kg" in why
+    m2 = json.loads(why.split(" = ", 1)[1].split(":")[0])[1]
+    assert 0.3 * 4.336 <= m2 <= 0.4 * 4.336
+    assert f"no worst_vehicle.toml: the worst sample is not a vehicle file geoauv reads " \
+           f"({why})" in printed
+    assert (out / "samples.csv").exists()  # the rest of the report is written

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import tomllib
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -97,3 +98,68 @@ def test_missions_read_back_equal(name):
     again = parse_mission(tomllib.loads(text), mission.path)
     assert again.to_toml() == text  # a fixed point: nothing lost or changed in the round trip
     assert len(again.obstacles.items) == len(mission.obstacles.items)
+
+
+def test_the_pad_profile_file_reads_back(tmp_path):
+    """The station's mapping screen saves the pad profile through tomlwrite."""
+    from geoauv.station.proportional import AxisMap, load_profile, profile_toml
+
+    profile = {"surge": AxisMap("triggers", 0, 1, 0.05), "heave": AxisMap("axis", 1, -1, 0.15),
+               "roll": AxisMap("axis", 2, 1, 0.0), "pitch": AxisMap("axis", 3, -1, 0.9),
+               "yaw": AxisMap("axis", 7, 1, 1 / 3)}
+    text = profile_toml(profile)
+    path = tmp_path / "pad.toml"
+    path.write_text(text)
+    assert load_profile(path) == profile
+    assert text.startswith("# geoauv station pad profile: wrench axis <- pad axis")
+    assert tomllib.loads(text)["yaw"] == {"source": "axis", "index": 7, "sign": 1,
+                                          "dead_zone": 1 / 3}  # full precision
+
+
+def test_the_synthetic_tow_file_reads_back(tmp_path):
+    """identify synthesize's drag-tow file through tomlwrite: read by the tow reader as the
+    experiment it describes (lb and kgf converted by the reader: 1 lb = 0.45359237 kg,
+    1 kgf = 9.80665 N)."""
+    from geoauv.identify.synthetic import LABEL, tow_file
+    from geoauv.identify.tow import load_tow
+
+    vehicle = Vehicle.load("lauv")
+    text = tow_file(vehicle, np.random.default_rng(3))
+    path = tmp_path / "tow.toml"
+    path.write_text(text)
+    tow = load_tow(path)
+    assert text.startswith(f"# {LABEL}.\n") and tow.synthetic and tow.description == LABEL
+    assert (tow.height, tow.model, tow.friction) == (0.94, "accelerating", 0.0)
+    length, beam, height = vehicle.dimensions
+    assert [a.axis for a in tow.axes] == ["surge", "sway", "heave"]
+    assert [a.area for a in tow.axes] == pytest.approx([beam * height, length * height,
+                                                        length * beam], rel=1e-5)
+    raw = tomllib.loads(text)["axis"]
+    for axis in tow.axes:
+        assert [t.weight for t in axis.trials] == pytest.approx([0.45359237] * 4
+                                                                + [3 * 0.45359237] * 4)
+        written = raw[axis.axis]["trial"]
+        for trial, row in zip(axis.trials, written, strict=True):
+            assert trial.fall_time == row["fall_time_s"] == round(row["fall_time_s"], 2)
+            assert trial.tension == pytest.approx(np.array(row["tension"]) * 9.80665)
+
+
+def test_the_synthetic_decay_file_reads_back(tmp_path):
+    """identify synthesize's decay file through tomlwrite: its records (the shipped seed-1
+    CSVs) are read with the release angles of the synthesis, 30 and 25 deg, none for yaw."""
+    import shutil
+
+    from geoauv.identify.decay import load_decay
+    from geoauv.identify.synthetic import decay_file
+
+    examples = Path(__file__).resolve().parents[1] / "examples" / "identify"
+    names = {axis: f"decay-{axis}.csv" for axis in ("roll", "pitch", "yaw")}
+    for name in [*names.values(), "lauv-truth.toml"]:
+        shutil.copy(examples / name, tmp_path / name)
+    text = decay_file(names)
+    (tmp_path / "decay.toml").write_text(text)
+    decay = load_decay(tmp_path / "decay.toml")
+    assert decay.synthetic and decay.neutral_ballast and not decay.fit_buoyancy_offset
+    assert [(r.axis, r.release_angle) for r in decay.records] == [
+        (0, pytest.approx(np.radians(30.0))), (1, pytest.approx(np.radians(25.0))), (2, 0.0)]
+    assert "release_angle_deg" not in tomllib.loads(text)["record"][2]

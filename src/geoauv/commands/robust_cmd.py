@@ -167,4 +167,7 @@ def run(args: argparse.Namespace) -> int:
               f"{data['final_position_m']['p50']:.3g}/{data['final_position_m']['p95']:.3g}/"
               f"{data['final_position_m']['p99']:.3g} m; worst sample {data['worst']['index']}"
               f" -> {out.target}")
+        if data["worst"].get("vehicle_file_refused"):
+            print(f"  no worst_vehicle.toml: the worst sample is not a vehicle file geoauv "
+                  f"reads ({data['worst']['vehicle_file_refused']})")
     return 0

@@ -26,6 +26,7 @@ from geoauv.identify.estimate import estimate
 from geoauv.identify.project import Identified, vehicle_from_estimate, vehicle_toml
 from geoauv.identify.tow import FORCE_UNITS
 from geoauv.simulate import integrate
+from geoauv.tomlwrite import dumps
 from geoauv.vehicle import GRAVITY, Vehicle
 
 TRUE_DRAG = np.array([7.569, 7.717, 11.764, 0.0012, 0.0030, 0.0020])
@@ -54,23 +55,26 @@ def truth_vehicle(components: str | Path) -> tuple[Vehicle, Identified]:
 
 
 def tow_file(vehicle: Vehicle, rng: np.random.Generator) -> str:
-    """A drag-tow experiment (TOML text) of the vehicle trimmed neutral, all three axes."""
+    """A drag-tow experiment (TOML text, tomlwrite) of the vehicle trimmed neutral, all three
+    axes; times read to 0.01 s, tensions to 0.01 kgf (a stopwatch, a filmed spring scale)."""
     trimmed = ballasted(vehicle)
     length, beam, height = vehicle.dimensions
     areas = {"surge": beam * height, "sway": length * height, "heave": length * beam}
-    lines = [f"# {LABEL}.", "[experiment]", f'description = "{LABEL}"', "synthetic = true",
-             f"drop_height_m = {DROP_HEIGHT}", 'model = "accelerating"', 'weight_unit = "lb"',
-             'tension_unit = "kgf"', "pulley_friction_N = 0.0"]
+    axes = {}
     for k, (axis, area) in enumerate(areas.items()):
-        lines += ["", f"[axis.{axis}]", f"reference_area_m2 = {area:.6g}"]
+        trials = []
         for pounds in WEIGHTS_LB:
             for _ in range(TRIALS_PER_WEIGHT):
                 time, tension = _fall(pounds * 0.45359237, float(trimmed.metric[k, k]),
                                       float(vehicle.drag[k]), rng)
-                readings = ", ".join(f"{v:.2f}" for v in tension / FORCE_UNITS["kgf"])
-                lines += ["", f"[[axis.{axis}.trial]]", f"weight = {pounds}",
-                          f"fall_time_s = {time:.2f}", f"tension = [{readings}]"]
-    return "\n".join(lines) + "\n"
+                trials.append({"weight": pounds, "fall_time_s": round(time, 2),
+                               "tension": [round(float(v), 2)
+                                           for v in tension / FORCE_UNITS["kgf"]]})
+        axes[axis] = {"reference_area_m2": float(f"{area:.6g}"), "trial": trials}
+    experiment = {"description": LABEL, "synthetic": True, "drop_height_m": DROP_HEIGHT,
+                  "model": "accelerating", "weight_unit": "lb", "tension_unit": "kgf",
+                  "pulley_friction_N": 0.0}
+    return dumps({"experiment": experiment, "axis": axes}, f"{LABEL}.")
 
 
 def _fall(weight: float, inertia: float, drag: float,
@@ -112,15 +116,14 @@ def decay_records(vehicle: Vehicle, rng: np.random.Generator) -> dict[str, str]:
 
 
 def decay_file(csv_names: dict[str, str]) -> str:
-    """The decay experiment TOML referring to the CSV records."""
-    lines = [f"# {LABEL}.", "[experiment]", f'description = "{LABEL}"', "synthetic = true",
-             'vehicle = "lauv-truth.toml"', "neutral_ballast = true",
-             "fit_buoyancy_offset = false"]
+    """The decay experiment TOML (tomlwrite) referring to the CSV records."""
+    records = []
     for (axis, start, _), name in zip(DECAYS, csv_names.values(), strict=True):
-        lines += ["", "[[record]]", f'axis = "{axis}"', f'data = "{name}"']
-        if axis != "yaw":
-            lines.append(f"release_angle_deg = {start}")
-    return "\n".join(lines) + "\n"
+        records.append({"axis": axis, "data": name}
+                       | ({} if axis == "yaw" else {"release_angle_deg": start}))
+    experiment = {"description": LABEL, "synthetic": True, "vehicle": "lauv-truth.toml",
+                  "neutral_ballast": True, "fit_buoyancy_offset": False}
+    return dumps({"experiment": experiment, "record": records}, f"{LABEL}.")
 
 
 SYNTHESIS_STAGES = ("truth vehicle", "drag tow", "decay records")  # write_examples' steps

@@ -15,7 +15,14 @@ from geoauv.output import OutputFolder
 from geoauv.robust.cluster import DaskOptions
 from geoauv.robust.flights import FlightOptions, fly_sample, sensors_of
 from geoauv.robust.montecarlo import Job, context, run, truth_of
-from geoauv.robust.report import figures, summary, vehicle_toml, worst_index, write_samples
+from geoauv.robust.report import (
+    figures,
+    summary,
+    vehicle_toml,
+    worst_index,
+    write_if_readable,
+    write_samples,
+)
 
 WORST_FILE = "worst_vehicle.toml"
 
@@ -40,13 +47,15 @@ def run_robust(job: Job, samples: int, out: OutputFolder, workers: int = 1,
         truth = truth_of(job, worst)
         data = summary(job, rows, columns, WORST_FILE, ctx.planned.mission.name)
         write_samples(staging / "samples.csv", job, rows, columns)
-        (staging / "summary.json").write_text(json.dumps(data, indent=2) + "\n")
-        (staging / WORST_FILE).write_text(vehicle_toml(truth.vehicle, (
+        refused = write_if_readable(staging / WORST_FILE, vehicle_toml(truth.vehicle, (
             f"Worst sample ({worst}) of `geoauv robust {job.mission} --seed {job.seed}` "
             f"(final position error {data['worst']['final_position_m']:.4g} m).\n"
             f"Reproduce: {reproduce(job, truth)}\n"
             f"Sampled from {job.uncertainty.source}; [sensors]: its onboard sensors' "
             f"errors."), sensors_of(truth.flight)))
+        if refused:
+            data["worst"].update(vehicle_file=None, vehicle_file_refused=refused)
+        (staging / "summary.json").write_text(json.dumps(data, indent=2) + "\n")
         if paths > 0:
             flown = [rows[i].path for i in range(min(paths, samples))]
             if worst >= paths:  # the only path not kept by the workers: flown again here

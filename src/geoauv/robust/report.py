@@ -90,6 +90,22 @@ def vehicle_toml(vehicle: Vehicle, comment: str, sensors: SensorErrors | None = 
     return dumps(doc, header=comment)
 
 
+def write_if_readable(path: Path, text: str) -> str | None:
+    """Write the vehicle file ``text`` to ``path`` if the vehicle reader accepts it, else
+    write nothing (never a file that geoauv itself refuses to read) and return the reader's
+    one line: a sample can draw m1, m2 or m3 below its mass W/g (with the shipped uncertainty
+    file, m2 in about 8 % of samples), a negative added mass that no vehicle file may hold."""
+    from geoauv.errors import GeoauvError
+
+    path.write_text(text, encoding="utf-8")
+    try:
+        Vehicle.load(path)
+    except GeoauvError as exc:
+        path.unlink()
+        return str(exc).replace(str(path), path.name)
+    return None
+
+
 def figures(folder: Path, rows: list[Row], paths: list, plan_pose: np.ndarray,
             ranking: dict[str, float], tolerance: tuple[float, float] = (0.05, 2.0),
             shown: int = 15) -> list[Path]:

@@ -107,16 +107,14 @@ def load_profile(path: str | Path | None) -> dict[str, AxisMap]:
 
 
 def profile_toml(profile: dict[str, AxisMap]) -> str:
-    """The profile as TOML text (the page's mapping screen saves it)."""
-    lines = ["# geoauv station pad profile: wrench axis <- pad axis (W3C standard layout)",
-             "# source: axis (stick axis index) or triggers (R2 - L2); sign +1/-1; dead_zone",
-             "# 0..0.9. Positive: surge forward, heave down, roll starboard down, pitch bow up,",
-             "# yaw bow to starboard."]
-    for axis in WRENCH_AXES:
-        m = profile[axis]
-        lines += ["", f"[{axis}]", f'source = "{m.source}"', f"index = {m.index}",
-                  f"sign = {m.sign}", f"dead_zone = {m.dead_zone}"]
-    return "\n".join(lines) + "\n"
+    """The profile as TOML text (the page's mapping screen saves it; tomlwrite.dumps)."""
+    from geoauv.tomlwrite import dumps
+
+    header = ("geoauv station pad profile: wrench axis <- pad axis (W3C standard layout)\n"
+              "source: axis (stick axis index) or triggers (R2 - L2); sign +1/-1; dead_zone\n"
+              "0..0.9. Positive: surge forward, heave down, roll starboard down, pitch bow up,\n"
+              "yaw bow to starboard.")
+    return dumps({axis: vars(profile[axis]) for axis in WRENCH_AXES}, header)
 
 
 def profile_json(profile: dict[str, AxisMap]) -> dict:
