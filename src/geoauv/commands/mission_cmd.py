@@ -7,6 +7,7 @@ import time
 
 import numpy as np
 
+from geoauv import kernels
 from geoauv.commands.args import (
     add_out_argument,
     add_vehicle_override,
@@ -157,7 +158,9 @@ def run_run(args: argparse.Namespace) -> int:
     if wants_target(args, {}):
         return mission_to_target(args)
     check_continuous(args)
-    with stages("mission run", ("planning", "flying", "writing")) as step:
+    with stages("mission run", ("start-up", "planning", "flying", "writing")) as step:
+        step("start-up")
+        started = kernels.start(kernels.mission_kernels(args.rate))  # once per process
         step("planning")
         clock = time.perf_counter()
         planned = plan_mission_ref(args.mission, args.vehicle)
@@ -170,7 +173,8 @@ def run_run(args: argparse.Namespace) -> int:
         written = write_outputs(flight, args.out, figures=not args.no_figures, compare=compare)
     info = summary(flight, tuple(parse_floats(args.tolerance, 2, "--tolerance")))
     if args.json:
-        emit_json(info | {"planning_s": planned_at - clock, "flight_s": flown_at - planned_at,
+        emit_json(info | {"startup_s": started, "planning_s": planned_at - clock,
+                          "flight_s": flown_at - planned_at,
                           "folder": str(args.out), "written": [str(p) for p in written]})
         return 0
     low = min(lo for lo, _ in info["thrust_limits_N"])
@@ -178,7 +182,8 @@ def run_run(args: argparse.Namespace) -> int:
     print(f"{info['mission']} on {info['vehicle']}: feasible, {info['duration_s']:g} s, "
           f"{len(info['segments'])} segment(s); peak thrust {max(info['peak_thrust_N']):.3f} N "
           f"(limits {low:g}..{high:g} N)")
-    print(f"  planned in {planned_at - clock:.2f} s, flown in {flown_at - planned_at:.2f} s")
+    print(f"  start-up {started:.2f} s (numba and its cached kernels, once per process), "
+          f"planned in {planned_at - clock:.2f} s, flown in {flown_at - planned_at:.2f} s")
     final = info["final_simulated"]
     print(f"  final position {np.round(final['position'], 4).tolist()} m, attitude "
           f"{np.round(final['euler_deg'], 3).tolist()} deg")
