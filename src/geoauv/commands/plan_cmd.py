@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from geoauv import kernels
 from geoauv.commands.args import (
     add_out_argument,
     add_vehicle_argument,
@@ -135,7 +136,9 @@ def run(args: argparse.Namespace) -> int:
                               vehicle_ref=_vehicle_ref(args.vehicle), profile=args.profile,
                               margin=margin, obstacles=obstacles)
 
-    with stages("plan", ("planning", "flying", "writing")) as step:
+    with stages("plan", ("start-up", "planning", "flying", "writing")) as step:
+        step("start-up")
+        started = kernels.start(kernels.mission_kernels(args.rate))  # once per process
         step("planning")
         routed = route_at(margin)
         if wants_target(args, {"--objective energy": args.objective == "energy",
@@ -145,7 +148,7 @@ def run(args: argparse.Namespace) -> int:
             return route_to_target(args, route_at, routed)
         if args.method == "collocation":
             return _collocation(routed, vehicle.without_thrusters(failed), args, output)
-        extra = {"planning_s": routed.planning_s, "method": args.method,
+        extra = {"startup_s": started, "planning_s": routed.planning_s, "method": args.method,
                  "profile": routed.profile, "thrust_margin": routed.margin,
                  "shortest_quintic_s": routed.smooth}
         with output as stage:
@@ -167,7 +170,8 @@ def run(args: argparse.Namespace) -> int:
     lost = f", without thrusters {','.join(map(str, failed))}" if failed else ""
     print(f"planned {len(routed.mission.segments)} motion(s) for {vehicle.name}{lost} "
           f"({args.objective}, {routed.profile}, thrust margin {routed.margin:g}) in "
-          f"{1e3 * routed.planning_s:.0f} ms, best of {routed.candidates} route(s): "
+          f"{1e3 * routed.planning_s:.0f} ms (after a start-up of {started:.2f} s: numba and its "
+          f"cached kernels), best of {routed.candidates} route(s): "
           f"{routed.total:.2f} s (quintic profiles: {sum(routed.smooth):.2f} s; the same route "
           f"at {args.segment_duration:g} s per motion: {routed.fixed_duration_total:g} s)")
     for seg, best, smooth in zip(routed.mission.segments, routed.shortest, routed.smooth,
