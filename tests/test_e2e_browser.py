@@ -298,13 +298,13 @@ def _settles(driver, sims, since: float, seconds: float = 3.0) -> tuple[float, f
 def test_after_a_restarted_vehicle_the_page_shows_its_attitude_within_2_s(system) -> None:
     """Issue 23: vehicle-sim stopped and started again on the same port (a new vehicle: clock
     0, heading 0, held at rest until its first command). Before the fix the page kept showing a
-    heading of -90.8 deg. (The vehicle is restarted once first, to turn it from a known pose:
-    the virtual LAUV left free at the surface tumbles, and a one-axis gyro's heading cannot
-    follow a tumble.)"""
+    heading of -90.8 deg. (The vehicle is restarted once first, to turn it from a known pose,
+    5 m down: the virtual LAUV left free at the surface tumbles, and a one-axis gyro's heading
+    cannot follow a tumble.)"""
     running, driver = system
     station = running.station
     running.stop_vehicle()
-    running.restart_vehicle()
+    running.restart_vehicle(DEEP)
     assert _wait(lambda: _page_off_truth(driver, running.sim) < 2.0, 5)
     _turn(driver, running, station)
     assert _wait(lambda: _page_off_truth(driver, running.sim) < 2.0, 3)  # followed the turn
@@ -314,7 +314,7 @@ def test_after_a_restarted_vehicle_the_page_shows_its_attitude_within_2_s(system
     assert _wait(lambda: "LINK LOST" in driver.execute_script("return window.geoauv.banner"), 3)
     time.sleep(1.0)
     arrived = _first_telemetry(station)
-    running.restart_vehicle()
+    running.restart_vehicle()  # at 1 m, as the module's vehicle started (the later tests)
     assert _wait(lambda: arrived, 15)
     settled, worst = _settles(driver, lambda: running.sim, arrived[0])
     assert station.estimator.restarts == restarts + 1
@@ -473,6 +473,10 @@ async def _pipe(reader, writer) -> None:
         writer.close()
 
 
+DEEP = (0.0, 0.0, 5.0, 0.0, 0.0, 0.0)  # a start 5 m down: the LAUV, buoyant, rises level for
+# 10 s after release (from 1 m it reaches the surface in 3 s, where the virtual one tumbles)
+
+
 def test_after_a_link_loss_the_page_shows_the_running_vehicles_attitude_within_2_s(
         browser) -> None:
     """Issue 23: the link lost for 1.5 s while the vehicle runs on (its clock too): a gap,
@@ -480,7 +484,7 @@ def test_after_a_link_loss_the_page_shows_the_running_vehicles_attitude_within_2
     heading agree with the truth within 2 deg within 2 s."""
     vehicle = Vehicle.load("lauv")
     table = load_map(vehicle=vehicle)
-    sim = VirtualVehicle(vehicle, table)
+    sim = VirtualVehicle(vehicle, table, start=DEEP)
     port, vehicle_loop, _ = serve_vehicle(sim)
     cable = _Cable(port)
     station, url, station_task = start_station(cable.port, vehicle, table)

@@ -50,10 +50,11 @@ class System:
         """Kill the virtual vehicle's server (its connections close), as a crash would."""
         self.vehicle_task.cancel()
 
-    def restart_vehicle(self) -> None:
-        """Serve a new virtual vehicle on the same port (clock 0, at rest, heading 0), as a
-        vehicle switched off and on again; ``sim`` is the new one."""
-        self.sim = VirtualVehicle(self.sim.vehicle, self.table)
+    def restart_vehicle(self, start: tuple[float, ...] = (0.0, 0.0, 1.0, 0.0, 0.0, 0.0)
+                        ) -> None:
+        """Serve a new virtual vehicle on the same port (clock 0, at rest at ``start``, m and
+        deg), as a vehicle switched off and on again; ``sim`` is the new one."""
+        self.sim = VirtualVehicle(self.sim.vehicle, self.table, start)
         self.start_vehicle()
 
     def start_vehicle(self) -> None:
