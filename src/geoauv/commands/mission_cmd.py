@@ -7,6 +7,7 @@ import time
 
 import numpy as np
 
+from geoauv import kernels
 from geoauv.commands.args import (
     add_out_argument,
     add_vehicle_override,
@@ -104,21 +105,12 @@ def run_list(args: argparse.Namespace) -> int:
 
 
 def run_check(args: argparse.Namespace) -> int:
-    from geoauv.feasibility import margin_left, shortest_duration
     from geoauv.runner import plan_mission_ref
 
-    planned = plan_mission_ref(args.mission, args.vehicle)
-    rows = []
-    margins = margin_left(planned.vehicle, planned.plan)
-    for motion, report, margin in zip(planned.plan.motions, planned.reports, margins,
-                                      strict=True):
-        best = shortest_duration(planned.vehicle, motion)
-        rows.append({"segment": report.index + 1, "name": motion.name,
-                     "duration_s": motion.duration,
-                     "peak_thrust_N": float(report.peak_thrust.max()),
-                     "thrust_margin_left": margin,
-                     "shortest_duration_s": best, "realizable": report.realizable,
-                     "saturated": report.saturated})
+    with stages("mission check", ("planning", "shortest durations")) as stage:
+        stage("planning")
+        planned = plan_mission_ref(args.mission, args.vehicle)
+        rows = _check_rows(planned, stage)
     if args.json:
         emit_json({"mission": planned.mission.name, "vehicle": planned.vehicle.name,
                    "feasible": True, "segments": rows})
@@ -136,6 +128,27 @@ def run_check(args: argparse.Namespace) -> int:
     return 0
 
 
+def _check_rows(planned, stage) -> list[dict]:
+    """Per segment: duration, peak thrust, thrust margin left, the shortest duration within
+    the thrust limits (``stage`` told how many segments are done)."""
+    from geoauv.feasibility import margin_left, shortest_duration
+
+    rows = []
+    margins = margin_left(planned.vehicle, planned.plan)
+    count = len(planned.plan.motions)
+    for k, (motion, report, margin) in enumerate(zip(planned.plan.motions, planned.reports,
+                                                     margins, strict=True)):
+        stage("shortest durations", f"{k} of {count} segments")
+        best = shortest_duration(planned.vehicle, motion)
+        rows.append({"segment": report.index + 1, "name": motion.name,
+                     "duration_s": motion.duration,
+                     "peak_thrust_N": float(report.peak_thrust.max()),
+                     "thrust_margin_left": margin,
+                     "shortest_duration_s": best, "realizable": report.realizable,
+                     "saturated": report.saturated})
+    return rows
+
+
 def run_run(args: argparse.Namespace) -> int:
     from geoauv.runner import plan_mission_ref, summary, write_outputs
 
@@ -145,7 +158,9 @@ def run_run(args: argparse.Namespace) -> int:
     if wants_target(args, {}):
         return mission_to_target(args)
     check_continuous(args)
-    with stages("mission run", ("planning", "flying", "writing")) as step:
+    with stages("mission run", ("start-up", "planning", "flying", "writing")) as step:
+        step("start-up")
+        started = kernels.start(kernels.mission_kernels(args.rate))  # once per process
         step("planning")
         clock = time.perf_counter()
         planned = plan_mission_ref(args.mission, args.vehicle)
@@ -158,7 +173,8 @@ def run_run(args: argparse.Namespace) -> int:
         written = write_outputs(flight, args.out, figures=not args.no_figures, compare=compare)
     info = summary(flight, tuple(parse_floats(args.tolerance, 2, "--tolerance")))
     if args.json:
-        emit_json(info | {"planning_s": planned_at - clock, "flight_s": flown_at - planned_at,
+        emit_json(info | {"startup_s": started, "planning_s": planned_at - clock,
+                          "flight_s": flown_at - planned_at,
                           "folder": str(args.out), "written": [str(p) for p in written]})
         return 0
     low = min(lo for lo, _ in info["thrust_limits_N"])
@@ -166,7 +182,8 @@ def run_run(args: argparse.Namespace) -> int:
     print(f"{info['mission']} on {info['vehicle']}: feasible, {info['duration_s']:g} s, "
           f"{len(info['segments'])} segment(s); peak thrust {max(info['peak_thrust_N']):.3f} N "
           f"(limits {low:g}..{high:g} N)")
-    print(f"  planned in {planned_at - clock:.2f} s, flown in {flown_at - planned_at:.2f} s")
+    print(f"  start-up {started:.2f} s (numba and its cached kernels, once per process), "
+          f"planned in {planned_at - clock:.2f} s, flown in {flown_at - planned_at:.2f} s")
     final = info["final_simulated"]
     print(f"  final position {np.round(final['position'], 4).tolist()} m, attitude "
           f"{np.round(final['euler_deg'], 3).tolist()} deg")
