@@ -88,7 +88,8 @@ def _dynamics(vehicle: Vehicle) -> ca.Function:
     arm = ca.DM(vehicle.weight * np.array(vehicle.center_of_gravity)
                 - vehicle.buoyancy * np.array(vehicle.center_of_buoyancy))
     restoring = ca.vertcat(wb * down, ca.cross(arm, down))
-    drag = ca.DM(vehicle.drag) * ca.sqrt(xi * xi + 1e-10) * xi  # |xi| xi, smoothed at 0
+    drag = (ca.DM(vehicle.drag) * ca.sqrt(xi * xi + 1e-10) * xi  # |xi| xi, smoothed at 0
+            + ca.DM(vehicle.linear_drag) * xi)
     forces = ca.DM(vehicle.thruster_matrix) @ u + coriolis - drag + restoring
     q_dot = 0.5 * ca.vertcat(-qx * w[0] - qy * w[1] - qz * w[2],
                              qw * w[0] + qy * w[2] - qz * w[1],

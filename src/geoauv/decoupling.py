@@ -42,6 +42,8 @@ class Inputs:
 
     ``fields`` holds the input fields as columns (I_i = G# pi_i, or G^-1 T_k for thrusters);
     ``basis`` and ``annihilator`` are orthonormal: x in I iff annihilator @ x = 0.
+    ``linear`` is the linear damping L (6; None: none): a field V then decouples only if
+    G^-1 L V is in I as well (the s_dot term of the motion's force).
     """
 
     label: str
@@ -49,6 +51,7 @@ class Inputs:
     metric: Array
     drag: Array
     pure: tuple[int, ...] | None = None
+    linear: Array | None = None
     basis: Array = field(init=False, repr=False)
     annihilator: Array = field(init=False, repr=False)
 
@@ -100,7 +103,9 @@ def thruster_inputs(vehicle, failed: tuple[int, ...] | list[int] = ()) -> Inputs
     fields = np.linalg.solve(vehicle.metric, vehicle.thruster_matrix[:, keep])
     label = "thrusters " + ",".join(str(k + 1) for k in keep) + (
         f" (failed {','.join(map(str, bad))})" if bad else "")
-    return Inputs(label, fields.reshape(6, len(keep)), vehicle.metric, vehicle.drag)
+    linear = vehicle.linear_drag if vehicle.has_linear_drag else None
+    return Inputs(label, fields.reshape(6, len(keep)), vehicle.metric, vehicle.drag,
+                  linear=linear)
 
 
 @dataclass(frozen=True)
@@ -133,7 +138,8 @@ def check_field(inputs: Inputs, xi: ArrayLike, tol: float = 1e-9) -> FieldCheck:
     """Is V = sum xi_i X_i decoupling for ``inputs``? Residuals are G-norms off the span.
 
     ``residual`` is |nabla~_V V mod I|_G; V is decoupling when it is in I (relative residual
-    below ``tol``) and residual <= tol |V|_G^2. ``reverse_decoupling`` is the same for -V.
+    below ``tol``) and residual <= tol |V|_G^2, and (with a linear damping L) G^-1 L V is in
+    I to ``tol`` relative. ``reverse_decoupling`` is the same for -V.
     """
     xi = np.asarray(xi, dtype=float)
     if xi.shape != (6,) or not np.all(np.isfinite(xi)):
@@ -146,7 +152,7 @@ def check_field(inputs: Inputs, xi: ArrayLike, tol: float = 1e-9) -> FieldCheck:
     lc = inputs.outside(covariant_derivative(inputs.metric, xi, xi))
     dr = inputs.outside(drag_correction(inputs.metric, inputs.drag, xi))
     forward, backward = inputs.g_norm(lc + dr), inputs.g_norm(lc - dr)
-    in_span = span_res <= tol * scale
+    in_span = span_res <= tol * scale and _linear_in_span(inputs, xi, tol)
     return FieldCheck(
         in_span=in_span,
         decoupling=in_span and forward <= tol * scale**2,
@@ -158,6 +164,14 @@ def check_field(inputs: Inputs, xi: ArrayLike, tol: float = 1e-9) -> FieldCheck:
         drag_residual=inputs.g_norm(dr),
         outside_component=lc + dr,
     )
+
+
+def _linear_in_span(inputs: Inputs, xi: Array, tol: float) -> bool:
+    """Is G^-1 L xi (the linear damping's acceleration) in I, to ``tol`` of its G-norm?"""
+    if inputs.linear is None:
+        return True
+    damping = np.linalg.solve(inputs.metric, inputs.linear * xi)
+    return inputs.g_norm(inputs.outside(damping)) <= tol * inputs.g_norm(damping)
 
 
 # --------------------------------------------------------------------------------------------
@@ -470,7 +484,10 @@ def families(inputs: Inputs) -> list[Family]:
     b = inputs.basis
     quadrics = [b.T @ (0.5 * (s + s.T)) @ b for s in np.einsum("lk,ijk->lij", n, gamma)]
     drag = [row * inputs.drag for row in n @ np.linalg.inv(inputs.metric)]
-    found = [f for f in _decompose(_State(inputs.basis, quadrics, drag)) if f.span_dimension]
+    state = _State(inputs.basis, quadrics, drag)
+    if inputs.linear is not None:  # G^-1 L V in I: linear in V = basis g
+        state = state.restrict(n @ np.linalg.solve(inputs.metric, np.diag(inputs.linear)) @ b)
+    found = [f for f in _decompose(state) if f.span_dimension]
     kept: list[Family] = []
     for k, fam in enumerate(found):
         bigger = [o for m, o in enumerate(found) if m != k and is_subfamily(fam, o)

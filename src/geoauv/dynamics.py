@@ -51,11 +51,11 @@ def restoring_matrix(vehicle: Vehicle) -> Array:
 
 
 def drag_force(vehicle: Vehicle, xi: ArrayLike) -> Array:
-    """F_drag = -D |xi| xi, componentwise (eq. 2.4 with |xi| xi in place of xi^2;
-    :func:`geoauv.core.rigid_body.drag`)."""
+    """F_drag = -(D |xi| xi + L xi), componentwise (eq. 2.4 with |xi| xi in place of xi^2,
+    and the linear damping L; :func:`geoauv.core.rigid_body.drag`)."""
     xi = np.asarray(xi, dtype=float)
-    return np.array([rigid_body.drag(float(d), float(x)) for d, x in zip(vehicle.drag, xi,
-                                                                          strict=True)])
+    return np.array([rigid_body.drag(float(d), float(lin), float(x)) for d, lin, x
+                     in zip(vehicle.drag, vehicle.linear_drag, xi, strict=True)])
 
 
 def coriolis_matrix(metric: ArrayLike, xi: ArrayLike) -> Array:

@@ -154,12 +154,38 @@ def shortest_duration(vehicle: Vehicle, motion: KinematicMotion, margin: float =
     force = MotionForce(vehicle, motion)
     pull = force.scaled(dp, ddp) @ allocator.facets.T  # H A, samples x facets
     room = (1.0 - margin) * allocator.support + force.restoring(p) @ allocator.facets.T
+    if vehicle.has_linear_drag:
+        return _shortest_with_linear(pull, force.scaled_linear(dp) @ allocator.facets.T, room)
     scale = np.abs(pull).max()
     binding = pull > 1e-12 * scale
     if np.any(room[~binding] < -1e-12) or not binding.any():
         return None
     w = float(np.min(room[binding] / pull[binding]))
     return 1.0 / np.sqrt(w) if w > 0 else None
+
+
+def _shortest_with_linear(pull: Array, lin: Array, room: Array) -> float | None:
+    """The shortest T when sigma = A y^2 + B y - P with y = 1/T (a linear damping): every row
+    a y^2 + b y <= r must hold for all y in [0, y*], so y* is the least positive root of
+    a y^2 + b y - r over the rows (r >= 0 at rest, else None); T = 1/y*, exactly."""
+    a, b, r = pull.ravel(), lin.ravel(), room.ravel()
+    scale = max(np.abs(a).max(), np.abs(b).max())
+    rising = (b > 0) | ((b == 0) & (a > 0))  # the row's load grows as the motion speeds up
+    if np.any(r < -1e-12 * max(scale, 1.0)) or np.any((r <= 0) & rising):
+        return None
+    roots = np.full(a.shape, np.inf)
+    quad = np.abs(a) > 1e-12 * scale
+    disc = b * b + 4.0 * a * np.maximum(r, 0.0)
+    real = quad & (disc >= 0)
+    sq = np.sqrt(np.where(real, disc, 0.0))
+    for sign in (1.0, -1.0):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            root = np.where(real, (-b + sign * sq) / (2.0 * np.where(quad, a, 1.0)), np.inf)
+        roots = np.where((root > 0) & (root < roots), root, roots)
+    flat = ~quad & (b > 1e-12 * scale)
+    roots[flat] = np.minimum(roots[flat], np.maximum(r[flat], 0.0) / b[flat])
+    y = float(roots.min())
+    return 1.0 / y if 0 < y < np.inf else None
 
 
 def margin_left(vehicle: Vehicle, plan: Plan, samples: int = SAMPLES) -> list[float]:

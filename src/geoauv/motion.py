@@ -182,7 +182,8 @@ class KinematicMotion:
         return np.multiply.outer(ds, self.twist)
 
     def force(self, vehicle: Vehicle, t: float) -> Array:
-        """sigma(t) = G (s_ddot xi + s_dot^2 nabla_xi xi) + D|s_dot xi| s_dot xi - P(R(t))."""
+        """sigma(t) = G (s_ddot xi + s_dot^2 nabla_xi xi) + D|s_dot xi| s_dot xi + L s_dot xi
+        - P(R(t))."""
         return MotionForce(vehicle, self)(t)
 
     def with_duration(self, duration: float) -> KinematicMotion:
@@ -195,7 +196,8 @@ class KinematicMotion:
 class MotionForce:
     """sigma(t) of one motion for one vehicle, with the constant parts computed once.
 
-    G xi, G nabla_xi xi and D |xi| xi do not depend on t; what does is the progress s(t) and,
+    G xi, G nabla_xi xi, D |xi| xi and L xi (the linear damping's part, zero for the LAUV)
+    do not depend on t; what does is the progress s(t) and,
     through the attitude R(t) = R0 exp(s(t) xi)_R, the restoring force P (eqs. 3.4 and 3.5).
     P is linear in the body down axis k = R^T e3, P = M k, so it is evaluated for many
     progress values at once (:meth:`at_times`, the Python definition). A call is evaluated by
@@ -210,6 +212,7 @@ class MotionForce:
         self.g_nabla = metric @ covariant_derivative(metric, xi, xi)
         # D |xi| xi, from the connection's |v| v drag term (eq. 2.7)
         self.drag = metric @ drag_correction(metric, vehicle.drag, xi)
+        self.linear = vehicle.linear_drag * xi  # L xi
         self._down_matrix = restoring_matrix(vehicle)
         angle = float(np.linalg.norm(xi[3:]))
         self._angle = angle
@@ -231,7 +234,8 @@ class MotionForce:
         vehicle, motion = self.vehicle, self.motion
         arm = (vehicle.weight * np.asarray(vehicle.center_of_gravity)
                - vehicle.buoyancy * np.asarray(vehicle.center_of_buoyancy))
-        constants = (self.g_xi, self.g_nabla, self.drag, vehicle.weight - vehicle.buoyancy, arm)
+        constants = (self.g_xi, self.g_nabla, self.drag, self.linear,
+                     vehicle.weight - vehicle.buoyancy, arm)
         return core_forcing.motion(motion.duration, motion.twist, motion.start, constants,
                                    self.pieces)
 
@@ -258,10 +262,15 @@ class MotionForce:
 
     def scaled(self, dp: ArrayLike, ddp: ArrayLike) -> Array:
         """A = p'' G xi + p'^2 G nabla_xi xi + p'|p'| D|xi| xi (rows per sample): sigma is
-        A / T^2 - P for a profile with these derivatives in u = t / T."""
+        A / T^2 + p' L xi / T - P for a profile with these derivatives in u = t / T (the
+        linear part: :meth:`scaled_linear`)."""
         dp, ddp = np.asarray(dp, dtype=float), np.asarray(ddp, dtype=float)
         return (np.multiply.outer(ddp, self.g_xi) + np.multiply.outer(dp * dp, self.g_nabla)
                 + np.multiply.outer(dp * np.abs(dp), self.drag))
+
+    def scaled_linear(self, dp: ArrayLike) -> Array:
+        """p' L xi (rows per sample): the linear damping's part of sigma times T."""
+        return np.multiply.outer(np.asarray(dp, dtype=float), self.linear)
 
     def restoring(self, s: ArrayLike) -> Array:
         """P(R0 exp(s xi)_R) for each progress s (rows), N and N m."""
@@ -276,7 +285,8 @@ class MotionForce:
         """sigma at local times t (rows), vectorized, in Python."""
         s, ds, dds = self.motion.progress(t)
         return (np.multiply.outer(dds, self.g_xi) + np.multiply.outer(ds * ds, self.g_nabla)
-                + np.multiply.outer(ds * np.abs(ds), self.drag) - self.restoring(s))
+                + np.multiply.outer(ds * np.abs(ds), self.drag)
+                + np.multiply.outer(ds, self.linear) - self.restoring(s))
 
 
 @dataclass(frozen=True)

@@ -41,7 +41,10 @@ ADDED_MASS = Range("kg", 0.0, 1e7)
 ADDED_INERTIA = Range("kg m^2", 0.0, 1e8)
 DRAG_LINEAR = Range("kg/m", 0.0, 1e8)
 DRAG_ANGULAR = Range("kg m^2", 0.0, 1e8)
+DAMPING_LINEAR = Range("kg/s", 0.0, 1e8)  # N s/m
+DAMPING_ANGULAR = Range("kg m^2/s", 0.0, 1e8)  # N m s/rad
 POWER = Range("NXT power", -100.0, 100.0)
+VOLTAGE = Range("V", 0.0, 1e4, open_low=True)
 THRUST_N = Range("N", -1e6, 1e6)
 DIRECTION = Range("direction in body axes, any length", -1e3, 1e3)
 EFFICIENCY = Range("thrust delivered per newton commanded, 1 = nominal", 0.0, 2.0, open_low=True)
@@ -49,7 +52,8 @@ EFFICIENCY = Range("thrust delivered per newton commanded, 1 = nominal", 0.0, 2.
 
 @dataclass(frozen=True)
 class Motor:
-    """A motor type: thrust limits (N) and its thrust curve, NXT power (-100..100) -> N."""
+    """A motor type: thrust limits (N) and its thrust curve, power (-100..100) -> N, measured
+    at ``voltage`` (V; None when the file states none)."""
 
     name: str
     kind: str
@@ -59,6 +63,7 @@ class Motor:
     estimate_source: str
     curve_power: tuple[float, ...]
     curve_thrust: tuple[float, ...]
+    voltage: float | None = None
 
 
 @dataclass(frozen=True)
@@ -88,7 +93,9 @@ class Vehicle:
     """A submerged rigid body with thrusters (thesis sections 2 and 4.2).
 
     ``metric`` is G, the 6x6 kinetic-energy metric (rigid body + added mass) in the body basis
-    (nu, Omega); ``drag`` the six coefficients D_i of the drag force -D_i |xi_i| xi_i.
+    (nu, Omega); ``drag`` the six coefficients D_i of the quadratic drag -D_i |xi_i| xi_i and
+    ``linear_drag`` the six L_i of the linear damping -L_i xi_i (zero unless the file gives
+    them: the LAUV has none).
     """
 
     name: str
@@ -104,6 +111,7 @@ class Vehicle:
     drag: Array
     thrusters: tuple[Thruster, ...]
     path: str = field(default="", compare=False)
+    linear_drag: Array = field(default_factory=lambda: _frozen(np.zeros(6)), compare=False)
 
     @classmethod
     def load(cls, name_or_path: str | Path) -> Vehicle:
@@ -146,6 +154,20 @@ class Vehicle:
     def thruster_matrix(self) -> Array:
         """T, 6 x n: sigma = T u for thruster forces u (N); rows surge..yaw (section 4.2)."""
         return np.column_stack([t.column for t in self.thrusters])
+
+    @property
+    def has_linear_drag(self) -> bool:
+        """True when some L_i is non-zero (the planner then keeps the s_dot term of sigma)."""
+        return bool(np.any(self.linear_drag != 0))
+
+    def terminal_speed(self, axis: int, force: float) -> float:
+        """Steady speed (m/s or rad/s) along body axis ``axis`` (0..5) under a constant
+        ``force`` (N or N m) on that axis alone: the root of D v^2 + L v = F (eq. 2.4 with the
+        linear term), v = 2 F / (L + sqrt(L^2 + 4 D F)); inf when the axis has no damping."""
+        d, lin, f = float(self.drag[axis]), float(self.linear_drag[axis]), abs(float(force))
+        if d == 0 and lin == 0:
+            return float("inf")
+        return float(np.sign(force) * 2.0 * f / (lin + np.sqrt(lin * lin + 4.0 * d * f)))
 
     @property
     def thrust_limits(self) -> tuple[Array, Array]:
@@ -202,12 +224,29 @@ def _parse_vehicle(data: dict, file: str) -> Vehicle:
         ),
         thrusters=thrusters,
         path=file,
+        linear_drag=_frozen(np.array(
+            _optional_vector(drag_t, "linear_translational_kg_per_s", DAMPING_LINEAR)
+            + _optional_vector(drag_t, "linear_rotational_kg_m2_per_s", DAMPING_ANGULAR))),
     )
     for reader in (top, head, mass_t, metric_t, drag_t):
         reader.finish()
     for array in (vehicle.metric, vehicle.drag):
         array.flags.writeable = False
     return vehicle
+
+
+def _optional_vector(table: Reader, key: str, rng: Range) -> tuple[float, ...]:
+    """Three numbers of ``key``, zeros when the table has none (the field is marked known)."""
+    if not table.has(key):
+        table.get(key, None)
+        return (0.0, 0.0, 0.0)
+    return table.vector(key, 3, "", rng=rng)
+
+
+def _frozen(array: Array) -> Array:
+    """``array``, read-only (a vehicle's arrays are shared by every flight of it)."""
+    array.flags.writeable = False
+    return array
 
 
 def _parse_metric(table: Reader, file: str, mass: float) -> Array:
@@ -302,6 +341,7 @@ def _parse_motors(table: Reader) -> dict[str, Motor]:
             estimate_source=m.text("estimate_source", ""),
             curve_power=power,
             curve_thrust=thrust,
+            voltage=m.number("voltage_V", "", default=None, rng=VOLTAGE),
         )
         _check_curve(m, motor)
         m.finish()
@@ -406,6 +446,8 @@ def vehicle_document(vehicle: Vehicle) -> dict:
             "kind": m.kind, "max_thrust_N": m.max_thrust, "min_thrust_N": m.min_thrust,
             "estimate": m.estimate, "estimate_source": m.estimate_source,
             "thrust_curve_power": list(m.curve_power), "thrust_curve_N": list(m.curve_thrust)})
+        if m.voltage is not None:
+            motors[m.name]["voltage_V"] = m.voltage
     thrusters = []
     for t in vehicle.thrusters:
         table = {"name": t.name, "motor": t.motor.name, "port": t.port,
@@ -422,8 +464,16 @@ def vehicle_document(vehicle: Vehicle) -> dict:
                  "center_of_buoyancy_m": list(vehicle.center_of_buoyancy),
                  "dimensions_m": list(vehicle.dimensions)},
         "metric": metric,
-        "drag": {"translational_kg_per_m": vehicle.drag[:3],
-                 "rotational_kg_m2": vehicle.drag[3:]},
+        "drag": _drag_document(vehicle),
         "motor": motors,
         "thruster": thrusters,
     }
+
+
+def _drag_document(vehicle: Vehicle) -> dict:
+    """The [drag] table: quadratic drags, and the linear damping where there is some."""
+    table = {"translational_kg_per_m": vehicle.drag[:3], "rotational_kg_m2": vehicle.drag[3:]}
+    if vehicle.has_linear_drag:
+        table["linear_translational_kg_per_s"] = vehicle.linear_drag[:3]
+        table["linear_rotational_kg_m2_per_s"] = vehicle.linear_drag[3:]
+    return table

@@ -24,12 +24,16 @@ def register(sub: argparse._SubParsersAction) -> None:
         "show", help="print a vehicle's parameters and derived quantities",
         description="Print a vehicle's parameters (thesis Table 4) and derived quantities: "
         "net buoyancy B-W, the metric G, the thruster matrix T (rows surge, sway, heave, roll, "
-        "pitch, yaw) and its rank, and the thrust envelope (largest pure force or moment per "
-        "body axis within the thrust limits).",
+        "pitch, yaw) and its rank, the thrust envelope (largest pure force or moment per "
+        "body axis within the thrust limits) and the terminal speeds the damping gives at "
+        "those forces (and at any --at AXIS=FORCE).",
     )
     show.add_argument("vehicle", nargs="?", default="lauv", metavar="NAME|FILE",
                       help="shipped vehicle name or path to a vehicle TOML file (default: lauv)")
     show.add_argument("--json", action="store_true", help="print one JSON object instead")
+    show.add_argument("--at", action="append", default=[], metavar="AXIS=FORCE",
+                      help="also the terminal speed under this steady force (N, or N m for "
+                      "roll, pitch, yaw) on one axis alone, e.g. --at surge=85; repeatable")
     show.set_defaults(run=run_show)
 
 
@@ -68,13 +72,14 @@ def vehicle_summary(vehicle: Vehicle) -> dict:
         "dimensions_m": list(vehicle.dimensions),
         "metric": vehicle.metric.tolist(),
         "drag": vehicle.drag.tolist(),
+        "linear_drag": vehicle.linear_drag.tolist(),
         "thruster_matrix": tm.tolist(),
         "thruster_matrix_rank": int(np.linalg.matrix_rank(tm)),
         "thrusters": [
             {"name": t.name, "motor": t.motor.name, "port": t.port,
              "position_m": list(t.position), "direction": list(t.direction),
              "min_thrust_N": t.motor.min_thrust, "max_thrust_N": t.motor.max_thrust,
-             "limits_are_estimates": t.motor.estimate}
+             "limits_are_estimates": t.motor.estimate, "curve_voltage_V": t.motor.voltage}
             for t in vehicle.thrusters
         ],
         "thrust_envelope": {
@@ -82,7 +87,37 @@ def vehicle_summary(vehicle: Vehicle) -> dict:
                    "unit": AXIS_UNITS[k]}
             for k, axis in enumerate(AXES)
         },
+        "terminal_speed": {
+            axis: {"at_max": vehicle.terminal_speed(k, float(envelope[k, 1])),
+                   "at_min": vehicle.terminal_speed(k, float(envelope[k, 0])),
+                   "unit": SPEED_UNITS[k]}
+            for k, axis in enumerate(AXES)
+        },
     }
+
+
+SPEED_UNITS = ("m/s", "m/s", "m/s", "rad/s", "rad/s", "rad/s")
+
+
+def _forces_at(vehicle: Vehicle, items: list[str]) -> list[dict]:
+    """The --at AXIS=FORCE requests, each with its terminal speed; bad text: InputError."""
+    from geoauv.allocation import AXES
+    from geoauv.errors import InputError
+
+    out = []
+    for item in items:
+        axis, _, value = item.partition("=")
+        try:
+            force = float(value)
+        except ValueError:
+            force = float("nan")
+        if axis not in AXES or not np.isfinite(force):
+            raise InputError(f"--at {item!r}: expected AXIS=FORCE with AXIS one of "
+                             f"{', '.join(AXES)} and FORCE a finite number (N or N m)")
+        k = AXES.index(axis)
+        out.append({"axis": axis, "force": force,
+                    "terminal_speed": vehicle.terminal_speed(k, force), "unit": SPEED_UNITS[k]})
+    return out
 
 
 def _matrix_lines(matrix: np.ndarray, rows: tuple[str, ...] | None = None) -> list[str]:
@@ -96,6 +131,7 @@ def _matrix_lines(matrix: np.ndarray, rows: tuple[str, ...] | None = None) -> li
 def run_show(args: argparse.Namespace) -> int:
     vehicle = Vehicle.load(args.vehicle)
     info = vehicle_summary(vehicle)
+    info["terminal_speed_at"] = _forces_at(vehicle, args.at)
     if args.json:
         emit_json(info)
         return 0
@@ -112,6 +148,7 @@ def run_show(args: argparse.Namespace) -> int:
         "  metric G (rigid body + added mass; kg, kg m^2):",
         *_matrix_lines(vehicle.metric),
         f"  drag D (kg/m x3, kg m^2 x3): {vehicle.drag.tolist()}",
+        f"  linear damping L (kg/s x3, kg m^2/s x3): {vehicle.linear_drag.tolist()}",
         "  thrusters (position m, direction, limits N):",
     ]
     for k, t in enumerate(info["thrusters"], start=1):
@@ -125,5 +162,11 @@ def run_show(args: argparse.Namespace) -> int:
     lines.append("  thrust envelope (pure force/moment per axis within the limits):")
     for axis, e in info["thrust_envelope"].items():
         lines.append(f"    {axis:<6} {e['min']:8.4f} .. {e['max']:8.4f} {e['unit']}")
+    lines.append("  terminal speed at those forces (D v^2 + L v = F on one axis):")
+    for axis, v in info["terminal_speed"].items():
+        lines.append(f"    {axis:<6} {v['at_min']:8.4f} .. {v['at_max']:8.4f} {v['unit']}")
+    for r in info["terminal_speed_at"]:
+        lines.append(f"  terminal {r['axis']} speed at {r['force']:g}: "
+                     f"{r['terminal_speed']:.4f} {r['unit']}")
     print("\n".join(lines))
     return 0

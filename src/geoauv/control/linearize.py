@@ -76,7 +76,8 @@ def error_jacobians(vehicle: Vehicle, rot: ArrayLike, xi: ArrayLike,
     a[:6, 6:] = np.eye(6)
     a[6:, 3:6] = m_inv @ restoring_jacobian(vehicle, rot)
     a[6:, 6:] = m_inv @ (gyroscopic_jacobian(vehicle.metric, xi)
-                         - 2.0 * np.diag(vehicle.drag * np.abs(xi)))
+                         - 2.0 * np.diag(vehicle.drag * np.abs(xi))
+                         - np.diag(vehicle.linear_drag))
     return a, (input_matrix(vehicle) if b is None else b)
 
 

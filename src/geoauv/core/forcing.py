@@ -1,6 +1,7 @@
 """sigma(t) (N, N m, body axes) for the integrator: held constant, interpolated in a table,
 or the thrust of a planned motion -- its force sigma(t) = G (s_ddot xi + s_dot^2 nabla_xi xi)
-+ D |s_dot xi| s_dot xi - P(R(t)) (eqs. 3.4, 3.5), allocated (:mod:`geoauv.core.allocation`)
++ D |s_dot xi| s_dot xi + L s_dot xi - P(R(t)) (eqs. 3.4, 3.5; L the linear damping, zero
+for the LAUV), allocated (:mod:`geoauv.core.allocation`)
 and delivered by the truth vehicle's thrusters.
 
 The profile s = p(t/T) is a piecewise polynomial (``breaks``, ``coefs``: ascending powers of
@@ -32,6 +33,7 @@ class Motion(NamedTuple):
     g_xi: Array  # G xi (6)
     g_quad: Array  # G nabla_xi xi (6)
     drag: Array  # D |xi| xi (6)
+    linear: Array  # L xi (6), the linear damping's part
     weight_minus_buoyancy: float  # W - B (N)
     arm: Array  # W r_G - B r_B (N m, 3)
     breaks: Array  # the profile's pieces on [0, 1]
@@ -97,12 +99,13 @@ def motion_force(t, m, out):
     wb, ax, ay, az = m.weight_minus_buoyancy, m.arm[0], m.arm[1], m.arm[2]
     g, q, d = m.g_xi, m.g_quad, m.drag
     ds2, dsa = ds * ds, ds * abs(ds)  # the drag needs s'|s'|: a profile may run backwards
-    out[0] = dds * g[0] + ds2 * q[0] + dsa * d[0] - wb * k0
-    out[1] = dds * g[1] + ds2 * q[1] + dsa * d[1] - wb * k1
-    out[2] = dds * g[2] + ds2 * q[2] + dsa * d[2] - wb * k2
-    out[3] = dds * g[3] + ds2 * q[3] + dsa * d[3] - (ay * k2 - az * k1)
-    out[4] = dds * g[4] + ds2 * q[4] + dsa * d[4] - (az * k0 - ax * k2)
-    out[5] = dds * g[5] + ds2 * q[5] + dsa * d[5] - (ax * k1 - ay * k0)
+    lin = m.linear
+    out[0] = dds * g[0] + ds2 * q[0] + dsa * d[0] + ds * lin[0] - wb * k0
+    out[1] = dds * g[1] + ds2 * q[1] + dsa * d[1] + ds * lin[1] - wb * k1
+    out[2] = dds * g[2] + ds2 * q[2] + dsa * d[2] + ds * lin[2] - wb * k2
+    out[3] = dds * g[3] + ds2 * q[3] + dsa * d[3] + ds * lin[3] - (ay * k2 - az * k1)
+    out[4] = dds * g[4] + ds2 * q[4] + dsa * d[4] + ds * lin[4] - (az * k0 - ax * k2)
+    out[5] = dds * g[5] + ds2 * q[5] + dsa * d[5] + ds * lin[5] - (ax * k1 - ay * k0)
     return p
 
 
@@ -169,7 +172,8 @@ def force_at(t, f, out, work):
 # ---- the tuples, from the project's arrays (Python side) ------------------------------------
 
 _NO_MOTION = Motion(1.0, np.zeros(6), np.eye(3), np.zeros(3), np.zeros(6), np.zeros(6),
-                    np.zeros(6), 0.0, np.zeros(3), np.array([0.0, 1.0]), np.zeros((1, 6)))
+                    np.zeros(6), np.zeros(6), 0.0, np.zeros(3), np.array([0.0, 1.0]),
+                    np.zeros((1, 6)))
 _NO_ALLOCATION = Allocation(np.zeros((1, 6)), np.zeros(1), False, np.zeros(1), np.zeros(1))
 _NO_TABLE = np.zeros((2, 7))
 _NO_THRUSTERS = np.zeros((6, 1))
@@ -177,16 +181,17 @@ _NO_THRUSTERS = np.zeros((6, 1))
 
 def motion(duration: float, twist, start, constants, pieces: tuple[Array, Array]) -> Motion:
     """The :class:`Motion` from the start pose (4x4), the force's constant parts
-    ``constants`` = (G xi, G nabla_xi xi, D |xi| xi, W - B, W r_G - B r_B) and the profile's
-    ``pieces`` (:func:`geoauv.core.pieces.profile_pieces`)."""
-    g_xi, g_quad, drag, weight_minus_buoyancy, arm = constants
+    ``constants`` = (G xi, G nabla_xi xi, D |xi| xi, L xi, W - B, W r_G - B r_B) and the
+    profile's ``pieces`` (:func:`geoauv.core.pieces.profile_pieces`)."""
+    g_xi, g_quad, drag, linear, weight_minus_buoyancy, arm = constants
     start = np.asarray(start, dtype=float)
 
     def vec(x):
         return np.ascontiguousarray(x, dtype=float)
 
     return Motion(float(duration), vec(twist), vec(start[:3, :3]), vec(start[:3, 3]),
-                  vec(g_xi), vec(g_quad), vec(drag), float(weight_minus_buoyancy), vec(arm),
+                  vec(g_xi), vec(g_quad), vec(drag), vec(linear), float(weight_minus_buoyancy),
+                  vec(arm),
                   vec(pieces[0]), vec(pieces[1]))
 
 

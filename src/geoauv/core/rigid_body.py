@@ -1,11 +1,12 @@
 """The submerged rigid body of thesis section 2, in body axes: the right-hand side (2.2)
-(with the restoring force of eq. 2.5 and the quadratic drag of eq. 2.4) and the kinematics
-of y = (r, q, xi) on SE(3).
+(with the restoring force of eq. 2.5, the quadratic drag of eq. 2.4 and a linear damping
+-L xi beside it: zero for the LAUV, identified for the BlueROV2) and the kinematics of
+y = (r, q, xi) on SE(3).
 
 y: inertial position r (m, s3 down), unit quaternion q = (w, x, y, z) of the body-to-inertial
 rotation, body twist xi = (nu, Omega) (m/s, rad/s); sigma = (phi, tau) (N, N m).
 
-    G xi_dot = sigma + (p x Omega, p x nu + h x Omega) - D |xi| xi + P(k),   (p, h) = G xi
+    G xi_dot = sigma + (p x Omega, p x nu + h x Omega) - D |xi| xi - L xi + P(k),   (p, h) = G xi
 
 with k = R^T e3 the down axis in body axes and P(k) = ((W - B) k, (W r_G - B r_B) x k).
 :mod:`geoauv.dynamics` gives the same equations to array code, and its geometric form (2.6)
@@ -29,25 +30,26 @@ class Body(NamedTuple):
     metric: Array  # G (6, 6), rigid body and added mass
     metric_inv: Array  # G^-1 (6, 6)
     drag: Array  # D (6,), quadratic drag coefficients
+    linear: Array  # L (6,), linear damping coefficients (N s/m, N m s/rad)
     weight_minus_buoyancy: float  # W - B (N)
     arm: Array  # W r_G - B r_B (N m, 3)
 
 
 def body(metric: ArrayLike, drag: ArrayLike, weight: float, buoyancy: float, cg: ArrayLike,
-         cb: ArrayLike) -> Body:
-    """The :class:`Body` of a vehicle's metric, drags, weight and buoyancy (N) and centres
-    of gravity and buoyancy (m, body axes)."""
+         cb: ArrayLike, linear: ArrayLike = (0.0,) * 6) -> Body:
+    """The :class:`Body` of a vehicle's metric, quadratic drags, weight and buoyancy (N),
+    centres of gravity and buoyancy (m, body axes) and linear damping (none by default)."""
     m = np.ascontiguousarray(metric, dtype=float)
     arm = weight * np.asarray(cg, float) - buoyancy * np.asarray(cb, float)
     return Body(m, np.ascontiguousarray(np.linalg.inv(m)),
-                np.ascontiguousarray(drag, dtype=float), float(weight - buoyancy),
-                np.ascontiguousarray(arm))
+                np.ascontiguousarray(drag, dtype=float), np.ascontiguousarray(linear, dtype=float),
+                float(weight - buoyancy), np.ascontiguousarray(arm))
 
 
 def of_vehicle(vehicle) -> Body:
     """The :class:`Body` of a :class:`geoauv.vehicle.Vehicle`."""
     return body(vehicle.metric, vehicle.drag, vehicle.weight, vehicle.buoyancy,
-                vehicle.center_of_gravity, vehicle.center_of_buoyancy)
+                vehicle.center_of_gravity, vehicle.center_of_buoyancy, vehicle.linear_drag)
 
 
 @njit(cache=True, inline="always")
@@ -66,9 +68,10 @@ def restoring(k0, k1, k2, weight_minus_buoyancy, arm):
 
 
 @njit(cache=True)
-def drag(d, x):
-    """F_drag = -D |x| x of one axis (eq. 2.4 with |x| x for x^2)."""
-    return -(d * abs(x) * x)
+def drag(d, lin, x):
+    """F_drag = -(D |x| x + L x) of one axis (eq. 2.4 with |x| x for x^2, and the linear
+    damping L; L = 0 adds an exact zero)."""
+    return -(d * abs(x) * x + lin * x)
 
 
 @njit(cache=True)
@@ -76,18 +79,18 @@ def force_balance(b, k0, k1, k2, xi, sigma):
     """G xi_dot (N, N m, a 6-tuple) of eq. (2.2): sigma, the gyroscopic force of the
     momentum (p, h) = G xi, drag and the restoring force at the down axis k (body axes)."""
     v1, v2, v3, w1, w2, w3 = xi[0], xi[1], xi[2], xi[3], xi[4], xi[5]
-    m, d = b.metric, b.drag
+    m, d, lin = b.metric, b.drag, b.linear
     p1, p2, p3 = (_row(m, 0, v1, v2, v3, w1, w2, w3), _row(m, 1, v1, v2, v3, w1, w2, w3),
                   _row(m, 2, v1, v2, v3, w1, w2, w3))
     h1, h2, h3 = (_row(m, 3, v1, v2, v3, w1, w2, w3), _row(m, 4, v1, v2, v3, w1, w2, w3),
                   _row(m, 5, v1, v2, v3, w1, w2, w3))
     r1, r2, r3, r4, r5, r6 = restoring(k0, k1, k2, b.weight_minus_buoyancy, b.arm)
-    return (sigma[0] + p2 * w3 - p3 * w2 + drag(d[0], v1) + r1,
-            sigma[1] + p3 * w1 - p1 * w3 + drag(d[1], v2) + r2,
-            sigma[2] + p1 * w2 - p2 * w1 + drag(d[2], v3) + r3,
-            sigma[3] + p2 * v3 - p3 * v2 + h2 * w3 - h3 * w2 + drag(d[3], w1) + r4,
-            sigma[4] + p3 * v1 - p1 * v3 + h3 * w1 - h1 * w3 + drag(d[4], w2) + r5,
-            sigma[5] + p1 * v2 - p2 * v1 + h1 * w2 - h2 * w1 + drag(d[5], w3) + r6)
+    return (sigma[0] + p2 * w3 - p3 * w2 + drag(d[0], lin[0], v1) + r1,
+            sigma[1] + p3 * w1 - p1 * w3 + drag(d[1], lin[1], v2) + r2,
+            sigma[2] + p1 * w2 - p2 * w1 + drag(d[2], lin[2], v3) + r3,
+            sigma[3] + p2 * v3 - p3 * v2 + h2 * w3 - h3 * w2 + drag(d[3], lin[3], w1) + r4,
+            sigma[4] + p3 * v1 - p1 * v3 + h3 * w1 - h1 * w3 + drag(d[4], lin[4], w2) + r5,
+            sigma[5] + p1 * v2 - p2 * v1 + h1 * w2 - h2 * w1 + drag(d[5], lin[5], w3) + r6)
 
 
 @njit(cache=True)
