@@ -144,3 +144,35 @@ def test_thrust_curve_is_the_t200_16_volt_data():
     assert motor.voltage == 16.0
     for power, thrust in zip(motor.curve_power, motor.curve_thrust, strict=True):
         assert thrust == pytest.approx(data[int(1500 + 4 * power)], abs=1e-4)
+
+
+def test_fully_actuated_every_field_decouples_with_one_thruster_lost():
+    """Rank 6 (eight thrusters, or seven): I is everything, so every constant field and its
+    nabla~_V V and G^-1 L V are in I (random fields)."""
+    from geoauv.decoupling import check_field, families, thruster_inputs
+
+    vehicle = Vehicle.load("bluerov2-heavy")
+    rng = np.random.default_rng(27)
+    for failed in [(), (1,), (5,)]:
+        inputs = thruster_inputs(vehicle, failed)
+        assert inputs.rank == 6
+        assert [(f.kind, f.span_dimension) for f in families(inputs)] == [("linear subspace", 6)]
+        for xi in rng.normal(size=(5, 6)):
+            check = check_field(inputs, xi)
+            assert check.decoupling and check.reverse_decoupling
+
+
+def test_front_verticals_lost_sway_decouples_surge_does_not():
+    """T5, T6 lost. By hand: a horizontal force (Fx, Fy) of T1-T4 (at z = 0.085 m) comes with
+    the moment z (-Fy, Fx) in roll and pitch; T7 and T8 (at x = -0.12, y = +-0.218) give heave
+    u7 + u8, roll 0.218 (u7 - u8) and pitch 0.12 (u7 + u8). So without heave (u7 = -u8) they
+    can cancel a roll moment but no pitch moment: pure sway (and yaw) forces are in the span,
+    a pure surge force is not (it pitches, or heaves)."""
+    from geoauv.decoupling import check_field, thruster_inputs
+
+    inputs = thruster_inputs(Vehicle.load("bluerov2-heavy"), (5, 6))
+    assert inputs.rank == 5
+    surge, sway, yaw = (check_field(inputs, np.eye(6)[k]) for k in (0, 1, 5))
+    assert not surge.in_span
+    assert sway.decoupling and sway.reverse_decoupling
+    assert yaw.decoupling and yaw.reverse_decoupling

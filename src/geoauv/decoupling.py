@@ -485,8 +485,8 @@ def families(inputs: Inputs) -> list[Family]:
     quadrics = [b.T @ (0.5 * (s + s.T)) @ b for s in np.einsum("lk,ijk->lij", n, gamma)]
     drag = [row * inputs.drag for row in n @ np.linalg.inv(inputs.metric)]
     state = _State(inputs.basis, quadrics, drag)
-    if inputs.linear is not None:  # G^-1 L V in I: linear in V = basis g
-        state = state.restrict(n @ np.linalg.solve(inputs.metric, np.diag(inputs.linear)) @ b)
+    if inputs.linear is not None:
+        state = state.restrict(_linear_rows(inputs))
     found = [f for f in _decompose(state) if f.span_dimension]
     kept: list[Family] = []
     for k, fam in enumerate(found):
@@ -495,6 +495,18 @@ def families(inputs: Inputs) -> list[Family]:
         if not bigger:
             kept.append(fam)
     return sorted(kept, key=family_key)
+
+
+def _linear_rows(inputs: Inputs) -> Array:
+    """Rows w with w . g = 0 iff G^-1 L V is in I for V = basis g: the annihilator of I
+    times G^-1 L, its round-off (singular values below RANK_TOL of |G^-1 L|) dropped (where
+    G^-1 L maps I into itself the rows are zero, not a condition)."""
+    damping = np.linalg.solve(inputs.metric, np.diag(inputs.linear))
+    rows = inputs.annihilator @ damping @ inputs.basis
+    if rows.size == 0:
+        return rows
+    _, sv, vt = np.linalg.svd(rows, full_matrices=False)
+    return vt[sv > RANK_TOL * np.abs(damping).max()]
 
 
 def family_key(family: Family) -> tuple:
