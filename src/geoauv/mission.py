@@ -28,6 +28,7 @@ from geoauv.vehicle import Vehicle, load_referenced
 
 Array = NDArray[np.float64]
 MOTIONS = ("surge", "sway", "heave", "roll", "pitch", "yaw")
+HOLD = "hold"  # motion = "hold": stay at rest where the previous segment ended, duration_s
 MAX_SEGMENTS = 1000
 START_EULER = Range("deg, roll pitch yaw", -360.0, 360.0)
 AMOUNT = Range("m or deg", -1e4, 1e4)
@@ -116,7 +117,9 @@ class Mission:
 
 
 def _segment_table(seg: Segment) -> dict:
-    table = {"name": seg.name, "twist": Commented(seg.twist, "m and rad, surge..yaw"),
+    motion = ({"motion": HOLD} if not np.any(seg.twist) else
+              {"twist": Commented(seg.twist, "m and rad, surge..yaw")})
+    table = {"name": seg.name, **motion,
              "duration_s": seg.duration, "reparameterization": _profile_spec(seg.profile)}
     if isinstance(seg.profile, PiecewiseProfile):
         table["profile_breaks"] = seg.profile.breaks
@@ -220,10 +223,11 @@ def _parse_segment(seg: Reader | None, default_profile: str, k: int, file: str) 
         raise seg.fail("reparameterization", spec, f"cubic, quintic, piecewise (with "
                        f"profile_breaks and profile_coefficients) or a formula in u ({exc})"
                        ) from None
-    name = seg.text("name", describe_twist(twist))
+    hold = seg.get("motion", None) == HOLD
+    name = seg.text("name", "hold" if hold else describe_twist(twist))
     seg.finish()
-    if not np.any(twist):
-        raise seg.fail("motion", twist.tolist(), "a non-zero motion")
+    if not np.any(twist) and not hold:
+        raise seg.fail("motion", twist.tolist(), 'a non-zero motion (or motion = "hold")')
     return Segment(name, twist, duration, prof)
 
 
@@ -252,12 +256,15 @@ def _segment_twist(seg: Reader) -> Array:
     if given[0] == "twist":
         return np.array(seg.vector("twist", 6, "", rng=TWIST))
     motion = seg.get("motion")
+    if motion == HOLD:
+        return np.zeros(6)
     if isinstance(motion, str):
         amounts = {motion: seg.number("amount", "", rng=AMOUNT)}
     elif isinstance(motion, dict):
         amounts = motion
     else:
-        raise seg.fail("motion", motion, f"a motion name ({', '.join(MOTIONS)}) or a table")
+        raise seg.fail("motion", motion, f"a motion name ({', '.join(MOTIONS)}), "
+                       f"\"{HOLD}\" or a table")
     twist = np.zeros(6)
     for name, amount in amounts.items():
         if name not in MOTIONS:
@@ -280,6 +287,8 @@ def check_decoupling(mission: Mission, vehicle: Vehicle) -> None:
     """Every segment's field must be decoupling for the vehicle's thrusters, else PlanError."""
     inputs = thruster_inputs(vehicle)
     for k, seg in enumerate(mission.segments, start=1):
+        if not np.any(seg.twist):
+            continue  # a hold: at rest, only the restoring force to hold (realizability)
         result = check_field(inputs, seg.twist)
         where = f"segment {k} '{seg.name}'"
         hint = f"choose a field from `geoauv dvf --thrusters --vehicle {vehicle.name}`"

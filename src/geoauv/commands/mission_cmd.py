@@ -130,9 +130,11 @@ def run_check(args: argparse.Namespace) -> int:
           + (f" (required clearance {obstacles.clearance:g} m)" if obstacles.clearance else "")
           + ")")
     for r in rows:
+        best = r["shortest_duration_s"]
+        shortest = "(a hold: any)" if best is None else f"{best:.2f} s"
         print(f"  {r['segment']}. {r['name']:<24} {r['duration_s']:7.2f} s  peak thrust "
               f"{r['peak_thrust_N']:.3f} N  margin left {100 * r['thrust_margin_left']:.1f} % "
-              f"of the limits  shortest in limits {r['shortest_duration_s']:.2f} s")
+              f"of the limits  shortest in limits {shortest}")
     return 0
 
 
