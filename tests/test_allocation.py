@@ -5,6 +5,7 @@ import pytest
 from scipy.optimize import linprog
 
 from geoauv.allocation import Allocator, axis_envelope, thrust_to_power
+from geoauv.vehicle import Vehicle
 
 NET = 24.987 - 22.241
 
@@ -67,3 +68,45 @@ def test_thrust_to_power_inverts_the_curve(lauv):
     assert thrust_to_power(power, thrust, 0.0) == 0.0
     tiny = thrust_to_power(power, thrust, np.array([-1e-6, 1e-6]))
     assert tiny == pytest.approx([-10, 10], abs=0.01)  # the dead band's edges
+
+
+def test_null_plane_allocation_is_exact_against_scipy():
+    """Eight thrusters of rank 6 (the BlueROV2 Heavy): a null plane. Inside the limits the
+    compiled least move equals scipy's QP (SLSQP, started feasible from HiGHS) in norm and is
+    feasible exactly when HiGHS finds the polygon non-empty; beyond them its worst thrust
+    share equals HiGHS's linear program's optimum."""
+    from scipy.optimize import minimize
+
+    from geoauv.core import allocation as kernels
+
+    a = Allocator(Vehicle.load("bluerov2-heavy"))
+    assert a.null.shape[1] == 2
+    compiled = kernels.allocation(a.pinv, a.null, a.low, a.high)
+    rng = np.random.default_rng(28)
+    scale = np.maximum(a.high, -a.low)
+    inside = outside = 0
+    for _ in range(150):
+        sigma = rng.normal(size=6) * np.array([80, 80, 100, 20, 12, 20]) * rng.uniform(0.2, 1.6)
+        u0 = a.pseudo_inverse(sigma)
+        u, ok = a.bounded(sigma)
+        lp = linprog(np.zeros(2), A_ub=np.vstack((a.null, -a.null)),
+                     b_ub=np.r_[a.high - u0, u0 - a.low], bounds=[(None, None)] * 2,
+                     method="highs")
+        assert ok == (lp.status == 0)
+        assert np.allclose(a.matrix @ u, a.matrix @ u0, atol=1e-9)
+        if ok:
+            inside += 1
+            cons = [{"type": "ineq", "fun": lambda z, u0=u0: a.high - (u0 + a.null @ z)},
+                    {"type": "ineq", "fun": lambda z, u0=u0: (u0 + a.null @ z) - a.low}]
+            qp = minimize(lambda z: z @ z, lp.x, jac=lambda z: 2 * z, constraints=cons,
+                          method="SLSQP", options={"ftol": 1e-14, "maxiter": 500})
+            assert np.linalg.norm(u - u0) == pytest.approx(np.linalg.norm(qp.x), abs=1e-6)
+            assert np.all(u <= a.high + 1e-8) and np.all(u >= a.low - 1e-8)
+        else:
+            outside += 1
+            mine = u0.copy()
+            kernels.least_violation(compiled, mine)
+            best = a._least_violation(u0)
+            assert np.max(np.abs(mine) / scale) == pytest.approx(np.max(np.abs(best) / scale),
+                                                                 rel=1e-9)
+    assert inside > 20 and outside > 20

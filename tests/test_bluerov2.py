@@ -176,3 +176,90 @@ def test_front_verticals_lost_sway_decouples_surge_does_not():
     assert not surge.in_span
     assert sway.decoupling and sway.reverse_decoupling
     assert yaw.decoupling and yaw.reverse_decoupling
+
+
+BLUEROV_TEXT = Path(__file__).parents[1].joinpath(
+    "src/geoauv/vehicles/bluerov2-heavy.toml").read_text()
+
+
+@pytest.mark.parametrize(("old", "new", "message"), [
+    ("linear_translational_kg_per_s = [13.7, 0.0, 33.0]",
+     "linear_translational_kg_per_s = [13.7, -1.0, 33.0]",
+     r"'drag\.linear_translational_kg_per_s' = \[13\.7, -1\.0, 33\.0\]: expected 3 numbers"),
+    ("linear_rotational_kg_m2_per_s = [0.0, 0.8, 0.0]",
+     "linear_rotational_kg_m2_per_s = [0.0, 0.8]",
+     r"'drag\.linear_rotational_kg_m2_per_s'.*expected a list of 3 numbers"),
+    ("voltage_V = 16.0", "voltage_V = 0", r"'motor\.t200\.voltage_V' = 0: expected"),
+    ("voltage_V = 16.0", 'voltage_V = "16 V"', r"'motor\.t200\.voltage_V' = '16 V'"),
+])
+def test_damping_and_voltage_mistakes_are_one_line(tmp_path, old, new, message):
+    from geoauv.errors import VehicleFileError
+
+    assert old in BLUEROV_TEXT
+    path = tmp_path / "rov.toml"
+    path.write_text(BLUEROV_TEXT.replace(old, new, 1))
+    with pytest.raises(VehicleFileError, match=message) as info:
+        Vehicle.load(path)
+    assert "\n" not in str(info.value) and str(path) in str(info.value)
+
+
+def surge(amount: float):
+    from geoauv.motion import KinematicMotion, profile
+
+    return KinematicMotion("surge", np.array([amount, 0, 0, 0, 0, 0.0]), np.eye(4), 1.0,
+                           profile("quintic"))
+
+
+def test_shortest_duration_with_linear_damping_agrees_with_bisection():
+    """The closed form (least root of a y^2 + b y = r, y = 1/T) against a bisection on T of
+    the allocator's own check (fits), a second method."""
+    from geoauv.allocation import Allocator
+    from geoauv.feasibility import fits, shortest_duration
+
+    vehicle = Vehicle.load("bluerov2-heavy")
+    allocator = Allocator(vehicle)
+    motion = surge(4.0)
+    best = shortest_duration(vehicle, motion, allocator=allocator)
+    low, high = 1.0, 30.0
+    for _ in range(40):
+        mid = 0.5 * (low + high)
+        low, high = (low, mid) if fits(vehicle, allocator, motion.with_duration(mid)) else (mid,
+                                                                                           high)
+    assert best == pytest.approx(high, rel=1e-3)
+    assert fits(vehicle, allocator, motion.with_duration(best * 1.001))
+    assert not fits(vehicle, allocator, motion.with_duration(best * 0.99))
+
+
+def test_time_optimal_with_linear_damping_stays_in_the_limits():
+    """The tangent bound keeps every sample of the time-optimal surge inside the limits, and
+    it is faster than the quintic's shortest duration."""
+    from geoauv.allocation import Allocator
+    from geoauv.feasibility import fits, shortest_duration
+    from geoauv.topp import time_optimal
+
+    vehicle = Vehicle.load("bluerov2-heavy")
+    allocator = Allocator(vehicle)
+    prof, duration = time_optimal(vehicle, surge(4.0), allocator=allocator)
+    fast = surge(4.0).with_profile(prof).with_duration(duration)
+    assert fits(vehicle, allocator, fast, samples=2001)
+    assert duration < shortest_duration(vehicle, surge(4.0), allocator=allocator)
+
+
+def test_transect_is_proven_and_flown_on_wu_2018_within_tolerance():
+    """The shipped mission: the continuous proof on the model is exact (the linear damping in
+    the feedforward), and the 20 Hz LQR on Wu 2018's parameters ends within 5 cm / 2 deg and
+    stays within 10 cm / 5 deg."""
+    from geoauv.control.flight import FlightSettings, fly
+    from geoauv.mission import load_mission
+    from geoauv.runner import fly as prove
+    from geoauv.runner import plan_mission
+
+    planned = plan_mission(load_mission("bluerov2-transect"))
+    assert len(planned.plan.motions) == 8 and planned.plan.duration == pytest.approx(120.0)
+    proof = prove(planned)
+    assert np.abs(proof.sim.position - proof.plan_pose[:, :3, 3]).max() < 1e-6
+    result = fly(planned, Vehicle.load("bluerov2-heavy-wu2018"), FlightSettings())
+    assert result.final_error["position_m"] <= 0.05 and result.final_error["attitude_deg"] <= 2
+    assert result.max_tracking_error["position_m"] <= 0.10
+    assert result.max_tracking_error["attitude_deg"] <= 5
+    assert np.allclose(result.states[-1, :3], [4.0, 2.0, 0.5], atol=0.05)

@@ -6,6 +6,7 @@ sigma = T u with T the 6 x n thruster matrix of :attr:`geoauv.vehicle.Vehicle.th
 
 from __future__ import annotations
 
+from functools import cached_property
 from itertools import combinations
 
 import numpy as np
@@ -122,7 +123,21 @@ class Allocator:
             return u0, False
         if self.null.shape[1] == 1:
             return self._bounded_line(u0)
+        if self.null.shape[1] == kernels.MAX_NULL:
+            return self._bounded_plane(u0)
         return self._bounded_qp(u0)
+
+    def _bounded_plane(self, u0: Array) -> tuple[Array, bool]:
+        """A null plane (eight thrusters of rank 6): the exact least move of the compiled
+        core (:func:`geoauv.core.allocation.allocate_plane`), tested against scipy's QP."""
+        u = np.array(u0, dtype=float)
+        if kernels.allocate_plane(self._kernel, u):
+            return u, True
+        return self._least_violation(u0), False
+
+    @cached_property
+    def _kernel(self) -> kernels.Allocation:
+        return kernels.allocation(self.pinv, self.null, self.low, self.high)
 
     def _bounded_line(self, u0: Array) -> tuple[Array, bool]:
         n = self.null[:, 0]

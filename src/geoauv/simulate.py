@@ -270,7 +270,7 @@ _ALLOCATIONS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 def kernel_allocation(allocator: Allocator) -> Allocation | None:
     """The allocator as the compiled core reads it (once per allocator); None when its null
-    space has more than one dimension."""
+    space has more than two dimensions."""
     if allocator not in _ALLOCATIONS:
         _ALLOCATIONS[allocator] = allocation(allocator.pinv, allocator.null, allocator.low,
                                              allocator.high)
@@ -279,7 +279,7 @@ def kernel_allocation(allocator: Allocator) -> Allocation | None:
 
 def bounded_thrust(allocator: Allocator, sigma: Array) -> Array:
     """``allocator.bounded(sigma)[0]``, in the compiled core where it can (a null space of at
-    most one dimension; out of the limits its exact least violation instead of scipy's
+    most two dimensions; out of the limits its exact least violation instead of scipy's
     linear program: the same optimum, :func:`geoauv.core.allocation.least_violation`); the
     reference with GEOAUV_REFERENCE=1."""
     alloc = None if reference_only() else kernel_allocation(allocator)

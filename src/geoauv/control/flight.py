@@ -315,7 +315,7 @@ class Tracker:
 
     def _controller(self) -> laws.Controller:
         """The control law as the kernels read it. An allocator with a null space of more
-        than one dimension has no kernel (:func:`geoauv.simulate.kernel_allocation`): its
+        than two dimensions has no kernel (:func:`geoauv.simulate.kernel_allocation`): its
         Controller has the limits alone and flies in the Python loop."""
         allocator = self.allocator
         alloc = kernel_allocation(allocator)

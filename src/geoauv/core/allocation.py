@@ -1,6 +1,8 @@
-"""Thrust allocation for the kernels: u = T^+ sigma, moved along a one-dimensional null space
-of T into the thrust limits (:meth:`geoauv.allocation.Allocator.bounded`, whose linear
-program beyond the limits :func:`least_violation` solves exactly).
+"""Thrust allocation for the kernels: u = T^+ sigma, moved along a one- or two-dimensional
+null space of T into the thrust limits (:meth:`geoauv.allocation.Allocator.bounded`, whose
+linear program beyond the limits :func:`least_violation` solves exactly). A line (the LAUV:
+six thrusters, rank 5) or a plane (the BlueROV2 Heavy: eight, rank 6) is solved exactly by
+enumeration; a larger null space has no kernel (the Python allocator's programs).
 """
 
 from __future__ import annotations
@@ -23,19 +25,26 @@ class Allocation(NamedTuple):
     has_null: bool
     low: Array  # thrust limits (N, n)
     high: Array
+    null2: Array = np.zeros(0)  # second null-space vector (n,) of a plane; size 0: none
+
+
+MAX_NULL = 2  # null-space dimensions the kernels solve
 
 
 def allocation(pinv, null, low, high) -> Allocation | None:
-    """The :class:`Allocation` of an allocator's arrays; None when its null space has more
-    than one dimension (the Python allocator, a quadratic program, is then used)."""
+    """The :class:`Allocation` of an allocator's arrays (``null`` n x k, orthonormal); None
+    when its null space has more than :data:`MAX_NULL` dimensions (the Python allocator's
+    programs are then used)."""
     null = np.asarray(null, float)
-    if null.ndim == 2 and null.shape[1] > 1:
+    null = null.reshape(null.shape[0], -1) if null.ndim == 2 else null.reshape(-1, 1)
+    if null.shape[1] > MAX_NULL:
         return None
     n = np.asarray(pinv).shape[0]
-    vec = null.ravel() if null.size else np.zeros(n)
-    return Allocation(np.ascontiguousarray(pinv, dtype=float), np.ascontiguousarray(vec),
-                      bool(null.size > 0), np.ascontiguousarray(low, dtype=float),
-                      np.ascontiguousarray(high, dtype=float))
+    vec = np.ascontiguousarray(null[:, 0]) if null.size else np.zeros(n)
+    second = np.ascontiguousarray(null[:, 1]) if null.shape[1] == 2 else np.zeros(0)
+    return Allocation(np.ascontiguousarray(pinv, dtype=float), vec, bool(null.size > 0),
+                      np.ascontiguousarray(low, dtype=float),
+                      np.ascontiguousarray(high, dtype=float), second)
 
 
 @njit(cache=True)
@@ -55,6 +64,8 @@ def allocate(sigma, a, u):
         return True
     if not a.has_null:
         return False
+    if a.null2.size:
+        return allocate_plane(a, u)
     lo, hi = -np.inf, np.inf
     for i in range(n):
         if abs(a.null[i]) <= SLACK:
@@ -71,12 +82,119 @@ def allocate(sigma, a, u):
     return True
 
 
+PLANE_SLACK = 1e-9  # N: the plane's vertices are computed, not given: this far out is inside
+
+
+@njit(cache=True)
+def _plane_rows(a, u, i):
+    """Row i of the polygon {z : A z <= b} of the plane's allowed moves (2n rows: the upper
+    limits, then the lower ones): A_i (two numbers) and b_i."""
+    n = a.low.size
+    k = i % n
+    if i < n:
+        return a.null[k], a.null2[k], a.high[k] - u[k]
+    return -a.null[k], -a.null2[k], u[k] - a.low[k]
+
+
+@njit(cache=True)
+def _in_polygon(a, u, z0, z1):
+    for i in range(2 * a.low.size):
+        p, q, r = _plane_rows(a, u, i)
+        if p * z0 + q * z1 > r + PLANE_SLACK:
+            return False
+    return True
+
+
+@njit(cache=True)
+def allocate_plane(a, u):
+    """u moved by the least z in the null plane, u + z1 n1 + z2 n2, into the limits: the
+    least-norm point of the polygon of allowed z lies on an edge (the foot of the
+    perpendicular from 0 to its line) or at a vertex (two lines crossing); every candidate is
+    tried, the feasible one nearest 0 kept. False (u unchanged) when the polygon is empty."""
+    m = 2 * a.low.size
+    best, b0, b1 = np.inf, 0.0, 0.0
+    for i in range(m):
+        p, q, r = _plane_rows(a, u, i)
+        norm = p * p + q * q
+        if norm <= SLACK:
+            if r < -SLACK:
+                return False  # a thruster the plane does not move is beyond its limit
+            continue
+        z0, z1 = r * p / norm, r * q / norm
+        if z0 * z0 + z1 * z1 < best and _in_polygon(a, u, z0, z1):
+            best, b0, b1 = z0 * z0 + z1 * z1, z0, z1
+        for j in range(i + 1, m):
+            s, t, w = _plane_rows(a, u, j)
+            det = p * t - q * s
+            if abs(det) <= 1e-12 * (norm + s * s + t * t):
+                continue
+            z0, z1 = (r * t - q * w) / det, (p * w - r * s) / det
+            if z0 * z0 + z1 * z1 < best and _in_polygon(a, u, z0, z1):
+                best, b0, b1 = z0 * z0 + z1 * z1, z0, z1
+    if best == np.inf:
+        return False
+    for i in range(a.low.size):
+        u[i] += b0 * a.null[i] + b1 * a.null2[i]
+    return True
+
+
+@njit(cache=True)
+def _worst(p, q0, q1, z0, z1):
+    """max_i |p_i + q0_i z0 + q1_i z1|: the largest thrust relative to its limit."""
+    worst = 0.0
+    for i in range(p.size):
+        worst = max(worst, abs(p[i] + q0[i] * z0 + q1[i] * z1))
+    return worst
+
+
+@njit(cache=True)
+def _least_violation_plane(a, u):
+    """least_violation on a null plane: min over z of max_i |p_i + q_i . z| is a linear
+    program in (z, t); its optimum is at a vertex where three of the 2n planes
+    t = +-(p_i + q_i . z) meet (or at z = 0). Every triple is solved (2 x 2 after
+    eliminating t), the least worst kept; among equals the one nearest 0."""
+    n = a.low.size
+    p, q0, q1 = np.empty(n), np.empty(n), np.empty(n)
+    for i in range(n):
+        scale = max(a.high[i], -a.low[i])
+        p[i], q0[i], q1[i] = u[i] / scale, a.null[i] / scale, a.null2[i] / scale
+    best, b0, b1 = _worst(p, q0, q1, 0.0, 0.0), 0.0, 0.0
+    m = 2 * n
+    for i in range(m):
+        si = 1.0 if i < n else -1.0
+        for j in range(i + 1, m):
+            sj = 1.0 if j < n else -1.0
+            for k in range(j + 1, m):
+                sk = 1.0 if k < n else -1.0
+                ii, jj, kk = i % n, j % n, k % n
+                # si f_i = sj f_j = sk f_k: two equations in (z0, z1)
+                a00 = si * q0[ii] - sj * q0[jj]
+                a01 = si * q1[ii] - sj * q1[jj]
+                c0 = sj * p[jj] - si * p[ii]
+                a10 = si * q0[ii] - sk * q0[kk]
+                a11 = si * q1[ii] - sk * q1[kk]
+                c1 = sk * p[kk] - si * p[ii]
+                det = a00 * a11 - a01 * a10
+                if abs(det) <= 1e-12:
+                    continue
+                z0, z1 = (c0 * a11 - a01 * c1) / det, (a00 * c1 - c0 * a10) / det
+                worst = _worst(p, q0, q1, z0, z1)
+                if worst < best * (1.0 - 1e-12) or (worst <= best * (1.0 + 1e-12)
+                                                     and z0 * z0 + z1 * z1 < b0 * b0 + b1 * b1):
+                    best, b0, b1 = min(best, worst), z0, z1
+    for i in range(n):
+        u[i] += b0 * a.null[i] + b1 * a.null2[i]
+
+
 @njit(cache=True)
 def least_violation(a, u):
     """Move u (n) along the null-space line to minimise max_i |u_i| / max(high_i, -low_i)
     (Allocator._least_violation's linear program, solved exactly: the optimum of this convex
     piecewise-linear function of one variable lies at a breakpoint; among optimal moves the
-    one closest to 0)."""
+    one closest to 0). A null plane: :func:`_least_violation_plane`."""
+    if a.null2.size:
+        _least_violation_plane(a, u)
+        return
     n = a.low.size
     p, q = np.empty(n), np.empty(n)
     for i in range(n):

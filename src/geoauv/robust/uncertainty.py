@@ -32,6 +32,7 @@ VEHICLE_PARAMETERS = {
     **{f"metric.{n}": ("kg" if n[0] == "m" else "kg m^2", "positive")
        for n in ("m1", "m2", "m3", "j1", "j2", "j3")},
     **{f"drag.D{k}": ("kg/m" if k <= 3 else "kg m^2", "nonneg") for k in range(1, 7)},
+    **{f"drag.L{k}": ("kg/s" if k <= 3 else "kg m^2/s", "nonneg") for k in range(1, 7)},
     "mass.weight_N": ("N", "positive"),
     "mass.buoyancy_N": ("N", "positive"),
     **{f"center_of_gravity.{a}": ("m", "") for a in AXES},
@@ -180,6 +181,7 @@ def sample_truth(uncertainty: Uncertainty, nominal: Vehicle, seed: int, index: i
     n = len(nominal.thrusters)
     metric = np.array(nominal.metric, dtype=float)
     drag = np.array(nominal.drag, dtype=float)
+    linear = np.array(nominal.linear_drag, dtype=float)
     mass = {"mass.weight_N": nominal.weight, "mass.buoyancy_N": nominal.buoyancy}
     cg, cb = np.array(nominal.center_of_gravity), np.array(nominal.center_of_buoyancy)
     efficiency = np.array([t.efficiency for t in nominal.thrusters], dtype=float)
@@ -196,7 +198,8 @@ def sample_truth(uncertainty: Uncertainty, nominal: Vehicle, seed: int, index: i
             metric[k, k] = values[p.name] = p.apply(metric[k, k], draws[0])
         elif group == "drag":
             k = int(key[1]) - 1
-            drag[k] = values[p.name] = p.apply(drag[k], draws[0])
+            damping = drag if key[0] == "D" else linear
+            damping[k] = values[p.name] = p.apply(damping[k], draws[0])
         elif group == "mass":
             mass[p.name] = values[p.name] = p.apply(mass[p.name], draws[0])
         elif group in ("center_of_gravity", "center_of_buoyancy"):
@@ -214,8 +217,8 @@ def sample_truth(uncertainty: Uncertainty, nominal: Vehicle, seed: int, index: i
                          f"{np.round(np.diag(metric), 6).tolist()}) is not positive definite: "
                          "expected spreads of the 'parameter.metric.*' entries that keep them "
                          "positive (scale = \"log10\" always does)")
-    vehicle = _truth_vehicle(nominal, metric, drag, mass, cg, cb, new_limits / limits,
-                             efficiency, index)
+    vehicle = replace(_truth_vehicle(nominal, metric, drag, mass, cg, cb, new_limits / limits,
+                                     efficiency, index), linear_drag=linear)
     return Truth(vehicle, flight, values)
 
 
