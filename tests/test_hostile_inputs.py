@@ -294,19 +294,20 @@ def test_a_thrust_curve_is_bounded(tmp_path, capsys) -> None:
     assert code == 2 and "thrust_curve" in err
 
 
-def test_a_vehicle_the_link_cannot_carry_is_refused_up_front(tmp_path, capsys,
-                                                             monkeypatch) -> None:
+def test_a_vehicle_of_seven_thrusters_is_carried_to_the_link(tmp_path, capsys,
+                                                              monkeypatch) -> None:
+    """Issue 27 lifted issue 24's six-motor limit (the wide frames carry up to 16 powers): a
+    seven-thruster vehicle gets as far as the link, whose refusal is the one line; nothing is
+    written."""
     monkeypatch.chdir(tmp_path)
     seven = vehicle_file(tmp_path / "v7.toml", extra="\n" + THRUSTER.replace(
         'name = "vertical_front_starboard"', 'name = "seventh"'))
     for argv in (["station", "--link", "tcp://127.0.0.1:9", "--vehicle", str(seven),
                   "--http", "127.0.0.1:0"],
                  ["mission", "fly", "mission1", "--vehicle", str(seven), "--link",
-                  "tcp://127.0.0.1:9", "--http", "127.0.0.1:0", "--out", "fly"],
-                 ["vehicle-sim", "--vehicle", str(seven), "--listen", "127.0.0.1:0"]):
+                  "tcp://127.0.0.1:9", "--http", "127.0.0.1:0", "--out", "fly"]):
         code, err = run(argv, capsys)
-        assert code == 2 and "v7.toml: 7 thrusters: expected 6" in err, (argv, err)
-        assert "link protocol carries 6 motor powers" in err
+        assert code == 2 and "thrusters" not in err and "127.0.0.1:9" in err, (argv, err)
     assert sorted(os.listdir()) == ["v7.toml"]  # no recording, no --out
 
 

@@ -557,3 +557,61 @@ def test_page_port_in_use_is_one_line(vehicle, table6, tmp_path, capsys) -> None
     err = capsys.readouterr().err
     assert "cannot serve the page" in err and err.count("\n") == 1
     assert not (tmp_path / "s.mcap").exists()
+
+
+# --- a vehicle with eight thrusters (issue 27) ------------------------------------------------
+
+def test_wide_frames_carry_eight_motors_and_the_lauv_frames_are_unchanged() -> None:
+    """Six powers keep the 0x03 / 0x10 frames the brick reads (byte for byte the same as
+    before: 6 x s8); any other count goes in 0x07 / 0x13 with the count before 16 slots."""
+    six = p.encode(p.Powers((1, 2, 3, 4, 5, 6), 0x01020304), 0)
+    assert six[2] == 0x03 and six[4] == 10 and six[5:11] == bytes((1, 2, 3, 4, 5, 6))
+    eight = p.encode(p.Powers((1, -2, 3, -4, 5, -6, 7, -8), 0x01020304), 1)
+    assert eight[2] == 0x07 and eight[4] == 1 + 16 + 4 and eight[5] == 8
+    assert eight[6:14] == bytes(v & 0xFF for v in (1, -2, 3, -4, 5, -6, 7, -8))
+    assert eight[14:22] == bytes(8)  # unused slots
+    telemetry = p.Telemetry(1.5, (0, 0, -200), 12000, 5, 6, tuple(range(-4, 4)), 255, True, 7)
+    frames = p.encode(p.Powers((0,) * 8, 0), 2) + p.encode(telemetry, 3)
+    assert [m for _, m in p.FrameDecoder().feed(frames)] == [p.Powers((0,) * 8, 0), telemetry]
+    with pytest.raises(ValueError, match="at most 16"):
+        p.encode(p.Powers((0,) * 17, 0), 0)
+
+
+def test_a_wide_frame_claiming_six_or_seventeen_motors_is_dropped() -> None:
+    import binascii
+    import struct
+
+    for count in (6, 17):
+        payload = struct.pack("<B16bI", count, *([0] * 16), 0)
+        body = bytes((0x07, 0, len(payload))) + payload
+        frame = p.SYNC + body + struct.pack("<H", binascii.crc_hqx(body, 0xFFFF))
+        decoder = p.FrameDecoder()
+        assert decoder.feed(frame) == [] and decoder.bad == 1
+
+
+def test_the_virtual_bluerov2_takes_eight_powers_and_reports_them() -> None:
+    from geoauv.vehicle import Vehicle
+
+    rov = Vehicle.load("bluerov2-heavy")
+    table = load_map(None, rov)
+    assert table.path.endswith("maneuvers-bluerov2-heavy.toml")
+    sim = _quiet(rov, table)
+    powers = (-40, -40, 40, 40, 10, 10, 10, 10)  # surge forward, a little down
+
+    async def body(port):
+        link = open_link(f"tcp://127.0.0.1:{port}")
+        await link.open()
+        await link.send(p.Powers(powers, 5))
+        seen = []
+        for _ in range(60):
+            msg = await asyncio.wait_for(link.receive(), 2)
+            if isinstance(msg, p.Telemetry):
+                seen.append(msg.powers)
+        await link.close()
+        return seen
+
+    seen = asyncio.run(_with_sim(sim, body))
+    assert seen[-1] == powers and all(len(s) == 8 for s in seen)
+    assert sim.state[7] > 0  # it surges forward
+    sim.handle(p.Maneuver([m.name for m in table.maneuvers].index("dive"), 6))
+    assert sim.powers == (0, 0, 0, 0, 50, 50, 50, 50)

@@ -215,14 +215,15 @@ def run_sim(args: argparse.Namespace) -> int:
 
 
 def carried(vehicle: Vehicle) -> Vehicle:
-    """``vehicle`` if the link protocol carries its motors (one power per thruster), else one
-    line before any link, page or recording is opened."""
-    from geoauv.station.protocol import MOTORS
+    """``vehicle`` if the link protocol carries its motors (one power per thruster: six in the
+    LAUV's frames, up to MAX_MOTORS in the wide ones), else one line before any link, page or
+    recording is opened."""
+    from geoauv.station.protocol import MAX_MOTORS
 
-    if len(vehicle.thrusters) != MOTORS:
+    if len(vehicle.thrusters) > MAX_MOTORS:
         raise InputError(f"vehicle {vehicle.path or vehicle.name}: {len(vehicle.thrusters)} "
-                         f"thrusters: expected {MOTORS} (the link protocol carries {MOTORS} "
-                         "motor powers, docs/protocol.md)")
+                         f"thrusters: expected at most {MAX_MOTORS} (the link protocol "
+                         f"carries up to {MAX_MOTORS} motor powers, docs/protocol.md)")
     return vehicle
 
 

@@ -54,13 +54,18 @@ class ManeuverMap:
                               for m in self.maneuvers]}
 
 
-def default_map_path() -> Path:
-    return Path(str(resources.files("geoauv") / "station" / "maneuvers.toml"))
+def default_map_path(vehicle: Vehicle | None = None) -> Path:
+    """The shipped map: ``maneuvers-<vehicle name>.toml`` where there is one (the BlueROV2
+    Heavy's), else thesis Table 6's ``maneuvers.toml`` (the LAUV's)."""
+    folder = Path(str(resources.files("geoauv") / "station"))
+    own = folder / f"maneuvers-{vehicle.name}.toml" if vehicle else None
+    return own if own is not None and own.is_file() else folder / "maneuvers.toml"
 
 
 def load_map(path: str | Path | None = None, vehicle: Vehicle | None = None) -> ManeuverMap:
-    """Read and check a maneuver map; thruster names are checked against ``vehicle``."""
-    path = Path(path) if path else default_map_path()
+    """Read and check a maneuver map (the vehicle's shipped one when ``path`` is None);
+    thruster names are checked against ``vehicle``."""
+    path = Path(path) if path else default_map_path(vehicle)
     if not path.is_file():
         raise InputError(f"{path}: no such maneuver map file")
     top = Reader(read_toml(path, InputError), str(path), error=InputError)

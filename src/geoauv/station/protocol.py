@@ -38,7 +38,9 @@ class Maneuver:
 
 @dataclass(frozen=True)
 class Powers:
-    """Station -> vehicle: NXT power (-100..100) per motor, in the vehicle file's order."""
+    """Station -> vehicle: NXT power (-100..100) per motor, in the vehicle file's order: six
+    in a 0x03 frame (the LAUV's, as the brick reads it), any other count up to
+    :data:`MAX_MOTORS` in a 0x07 frame that carries the count."""
 
     powers: tuple[int, ...]
     sent_ms: int
@@ -74,8 +76,9 @@ class Telemetry:
 
     gyro in deg/s (sent in 0.1 deg/s), accelerometer in counts (200 = 1 g), battery in mV,
     vehicle time in ms; ``echo_ms`` is the ``sent_ms`` of the last valid command (the
-    station's round-trip clock); ``powers`` the motor powers applied now; ``pressure_pa`` the
-    depth sensor's absolute pressure in Pa (uint32; 0: the vehicle has no depth sensor).
+    station's round-trip clock); ``powers`` the motor powers applied now (six: a 0x10 frame;
+    another count: 0x13, which carries it); ``pressure_pa`` the depth sensor's absolute
+    pressure in Pa (uint32; 0: the vehicle has no depth sensor).
     """
 
     gyro_deg_s: float
@@ -108,7 +111,8 @@ class Truth:
 
 EVENT_NAMES = {1: "watchdog: motors stopped", 2: "tone played", 3: "commands resumed",
                4: "command expired: motors stopped"}
-MOTORS = 6
+MOTORS = 6  # motor powers of the LAUV's frames (0x03, 0x10), which the brick's program reads
+MAX_MOTORS = 16  # of the wide frames (0x07, 0x13): a vehicle file's most thrusters
 
 # type code, class, struct format of the payload (after the fields' conversion)
 _SPEC: dict[int, tuple[type, str]] = {
@@ -122,6 +126,15 @@ _SPEC: dict[int, tuple[type, str]] = {
     0x11: (Event, "<BIH"),
     0x12: (Truth, "<6fI"),
 }
+# The wide frames: the same messages for a vehicle with another number of motors (the
+# BlueROV2 Heavy's eight), a u8 count before MAX_MOTORS slots (unused: 0). Kept apart from
+# _SPEC, which firmware/gen_protocol.py writes into the brick's header: the LAUV's program
+# never sees them (it would drop them as an unknown type).
+_WIDE: dict[int, tuple[type, str]] = {
+    0x07: (Powers, f"<B{MAX_MOTORS}bI"),
+    0x13: (Telemetry, f"<h3hHIIB{MAX_MOTORS}bBBI"),
+}
+_WIDE_CODE = {cls: code for code, (cls, _) in _WIDE.items()}
 _CODE = {cls: code for code, (cls, _) in _SPEC.items()}
 Message = Heartbeat | Maneuver | Powers | Tone | Stop | Claim | Telemetry | Event | Truth
 COMMANDS = (Maneuver, Powers, Tone, Stop)  # what only the commanding station may send
@@ -159,15 +172,51 @@ def implausible(msg: Message) -> str | None:
     return None
 
 
+def padded(powers: tuple[int, ...]) -> tuple[int, ...]:
+    """A vehicle's motor powers as a frame carries them: fewer than six padded with zeros
+    (the LAUV's frames: unused motors 0), six or more as they are."""
+    return tuple(powers) + (0,) * (MOTORS - len(powers))
+
+
+def _wide(msg: Message) -> bool:
+    """Does ``msg`` need a wide frame (a motor count other than six)?"""
+    return isinstance(msg, Powers | Telemetry) and len(msg.powers) != MOTORS
+
+
+def _slots(powers: tuple[int, ...]) -> tuple[int, ...]:
+    """The count and MAX_MOTORS slots of a wide frame."""
+    if len(powers) > MAX_MOTORS:
+        raise ValueError(f"{len(powers)} motor powers: expected at most {MAX_MOTORS}")
+    return (len(powers), *powers, *(0,) * (MAX_MOTORS - len(powers)))
+
+
 def _fields(msg: Message) -> tuple:
+    wide = _wide(msg)
     if isinstance(msg, Powers):
-        return (*msg.powers, msg.sent_ms)
+        return (*(_slots(msg.powers) if wide else msg.powers), msg.sent_ms)
     if isinstance(msg, Telemetry):
         return (round(msg.gyro_deg_s * 10), *msg.accel, msg.battery_mv, msg.vehicle_ms,
-                msg.echo_ms, *msg.powers, msg.maneuver, int(msg.watchdog), msg.pressure_pa)
+                msg.echo_ms, *(_slots(msg.powers) if wide else msg.powers), msg.maneuver,
+                int(msg.watchdog), msg.pressure_pa)
     if isinstance(msg, Truth):
         return (*msg.pose, msg.vehicle_ms)
     return tuple(getattr(msg, f) for f in msg.__dataclass_fields__)
+
+
+def _build_wide(cls: type, values: tuple) -> Message | None:
+    """A wide frame's message (None when its count is beyond MAX_MOTORS or is six: a frame
+    no encoder writes)."""
+    if cls is Powers:
+        count = values[0]
+        if count > MAX_MOTORS or count == MOTORS:
+            return None
+        return Powers(tuple(values[1:1 + count]), values[1 + MAX_MOTORS])
+    count = values[7]
+    if count > MAX_MOTORS or count == MOTORS:
+        return None
+    rest = values[8 + MAX_MOTORS:]
+    return Telemetry(values[0] / 10.0, tuple(values[1:4]), values[4], values[5], values[6],
+                     tuple(values[8:8 + count]), rest[0], bool(rest[1]), rest[2])
 
 
 def _build(cls: type, values: tuple) -> Message:
@@ -184,12 +233,13 @@ def _build(cls: type, values: tuple) -> Message:
 
 def encode(msg: Message, seq: int) -> bytes:
     """One frame carrying ``msg`` with sequence number ``seq`` (mod 256)."""
-    fmt = _SPEC[_CODE[type(msg)]][1]
+    code = _WIDE_CODE[type(msg)] if _wide(msg) else _CODE[type(msg)]
+    fmt = (_WIDE if code in _WIDE else _SPEC)[code][1]
     try:
         payload = struct.pack(fmt, *_fields(msg))
     except struct.error as exc:
         raise ValueError(f"{type(msg).__name__}: field out of range: {exc}") from None
-    body = bytes((_CODE[type(msg)], seq & 0xFF, len(payload))) + payload
+    body = bytes((code, seq & 0xFF, len(payload))) + payload
     return SYNC + body + struct.pack("<H", binascii.crc_hqx(body, 0xFFFF))
 
 
@@ -223,7 +273,8 @@ class FrameDecoder:
             if len(self._buffer) < HEADER:
                 return out
             kind, seq, length = self._buffer[2], self._buffer[3], self._buffer[4]
-            if kind not in _SPEC or length != struct.calcsize(_SPEC[kind][1]):
+            spec = _SPEC.get(kind) or _WIDE.get(kind)
+            if spec is None or length != struct.calcsize(spec[1]):
                 self._drop()
                 continue
             end = HEADER + length + 2
@@ -234,8 +285,12 @@ class FrameDecoder:
             if crc != binascii.crc_hqx(body, 0xFFFF):
                 self._drop()
                 continue
-            cls, fmt = _SPEC[kind]
-            message = _build(cls, struct.unpack(fmt, body[3:]))
+            cls, fmt = spec
+            values = struct.unpack(fmt, body[3:])
+            message = _build_wide(cls, values) if kind in _WIDE else _build(cls, values)
+            if message is None:
+                self._drop()
+                continue
             del self._buffer[:end]
             self._count(seq)
             out.append((seq, message))

@@ -431,7 +431,7 @@ class Station:
         if self._wrench is None:
             self._wrench = WrenchMap(self.vehicle)
         powers = self._wrench.powers(axes)
-        await self.link.send(p.Powers(powers + (0,) * (p.MOTORS - len(powers)), sent))
+        await self.link.send(p.Powers(p.padded(powers), sent))
         self.record("/command", {"kind": "powers", "powers": list(powers), "sent_ms": sent})
 
     def save_profile(self, data: dict) -> dict:
@@ -461,7 +461,7 @@ class Station:
         if not self.armed:
             await self.link.send(p.Heartbeat(sent))
             return
-        await self.link.send(p.Powers(powers + (0,) * (p.MOTORS - len(powers)), sent))
+        await self.link.send(p.Powers(p.padded(powers), sent))
         self.record("/command", {"kind": "powers", "powers": list(powers), "sent_ms": sent})
 
     def send_powers_now(self, powers: tuple[int, ...],
@@ -471,7 +471,7 @@ class Station:
         False when the link cannot: then send it with ``send_powers`` on the loop."""
         sent = self.now_ms()
         armed = self.armed
-        msg = (p.Powers(powers + (0,) * (p.MOTORS - len(powers)), sent) if armed
+        msg = (p.Powers(p.padded(powers), sent) if armed
                else p.Heartbeat(sent))
         if not self._send_now(msg):
             return False

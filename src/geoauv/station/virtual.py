@@ -135,7 +135,7 @@ class VirtualVehicle(CommandExecutor):
         battery = int(s.battery_mv - s.battery_sag_mv * sum(abs(v) for v in self.powers))
         return p.Telemetry(gyro_deg_s=round(gyro, 1), accel=accel, battery_mv=battery,
                            vehicle_ms=int(self.clock * 1000) & 0xFFFFFFFF, echo_ms=self.echo_ms,
-                           powers=tuple(self.powers) + (0,) * (p.MOTORS - len(self.powers)),
+                           powers=p.padded(tuple(self.powers)),
                            maneuver=self.maneuver, watchdog=self.watchdog,
                            pressure_pa=s.pressure_pa(float(self.state[2])))
 
