@@ -128,14 +128,15 @@ def closed_loop(repeats: int) -> None:
     wall = median_wall(lambda: fly(planned, truth, noisy, tracker), repeats)
     print(f"closed loop mission 3, lqr, 20 Hz, truth feedback with 30 ms jitter and noise: "
           f"flight {wall * 1e3:.1f} ms")
-    onboard = FlightSettings(feedback="onboard")
-    tracker = Tracker(planned, onboard)
-    fly(planned, truth, onboard, tracker)  # the tracker remembers the plan's samples
-    start = time.process_time()
-    wall = median_wall(lambda: fly(planned, truth, onboard, tracker), min(repeats, 3))
-    cpu = (time.process_time() - start) / min(repeats, 3)
-    print(f"closed loop mission 3, lqr, 20 Hz, onboard feedback (Python loop on compiled "
-          f"pieces): flight {wall:.2f} s wall, {cpu:.2f} s CPU")
+    for control, imu in (("lqr", "gyro1"), ("lqr", "imu3"), ("pd", "gyro1")):
+        onboard = FlightSettings(control=control, feedback="onboard", imu=imu)
+        tracker = Tracker(planned, onboard)
+        fly(planned, truth, onboard, tracker)  # the tracker remembers the plan's samples
+        start = time.process_time()
+        wall = median_wall(lambda s=onboard, p=tracker: fly(planned, truth, s, p), repeats)
+        cpu = (time.process_time() - start) / repeats
+        print(f"closed loop mission 3, {control}, 20 Hz, onboard feedback ({imu}, compiled "
+              f"loop): flight {wall * 1e3:.1f} ms wall, {cpu * 1e3:.1f} ms CPU")
 
 
 if __name__ == "__main__":

@@ -215,7 +215,8 @@ def test_compiled_loop_runs_its_own_source(lauv):
     y = np.concatenate((start[:3, 3], se3.matrix_to_quat(start[:3, :3]), np.zeros(6)))
     low, high = truth.thrust_limits
     args = (y, loop.Schedule(tracker.t, tracker.dt, 5, np.zeros(tracker.steps)),
-            loop.Feedback(*tracker.feedback_plan, np.zeros((0, 6)), 0),
+            loop.Feedback(*tracker.feedback_plan, np.zeros((0, 6)), 0,
+                          flight._onboard(tracker, tracker.settings, y, np.zeros((0, 7)))),
             loop.Truth(of_vehicle(truth), truth.thruster_matrix, low, high, held(np.zeros(6)),
                        curves(truth.thrusters)),
             tracker.controller, tracker.disturbance_models(), laws.disturbance_state(),
@@ -246,3 +247,80 @@ def test_quantised_flight_matches_the_python_loop(lauv, monkeypatch):
     assert np.abs(fast.states[:80] - ref.states[:80]).max() <= 1e-9
     assert np.abs(fast.commands[:79] - ref.commands[:79]).max() <= 1e-12
     assert np.unique(fast.powers).size > 10  # the powers moved
+
+
+@pytest.mark.parametrize("control, imu, latency, jitter, quantize", [
+    ("lqr", "gyro1", 0.03, 0.02, True), ("pd", "imu3", 0.0, 0.0, False)])
+def test_onboard_flight_matches_the_python_loop(lauv, monkeypatch, control, imu, latency,
+                                                jitter, quantize):
+    """Onboard feedback (the sensors, the estimator and for LQR the Kalman filter) in the
+    compiled loop against the Python loop with scipy's integrator, on the same draws of the
+    sensors' noise (:func:`geoauv.control.flight._sensor_draws`). Their 0.1 deg/s, whole
+    count and 20 Pa rounding turns a 1e-13 difference into a whole resolution step once a
+    reading falls on a rounding boundary (after some 200 steps of mission 1 here), so the two
+    are compared over the first 150 steps."""
+    from geoauv.control.flight import FlightSettings, fly
+    from geoauv.runner import plan_mission_ref
+
+    planned = plan_mission_ref("mission1")
+    settings = FlightSettings(control=control, feedback="onboard", imu=imu, latency_s=latency,
+                              jitter_s=jitter, quantize=quantize, seed=2)
+
+    def run():
+        return fly(planned, lauv, settings)
+
+    fast, ref = run(), _reference(monkeypatch, run)
+    assert fast.states.shape == ref.states.shape
+    assert np.abs(fast.states[:150] - ref.states[:150]).max() <= 1e-9
+    assert np.abs(fast.commands[:149] - ref.commands[:149]).max() <= 1e-9
+    still = fly(planned, lauv, FlightSettings(control=control, feedback="truth"))
+    assert np.abs(fast.commands[:149] - still.commands[:149]).max() > 1e-3  # sensors seen
+
+
+def test_predrawn_sensor_noise_is_the_generators_stream():
+    """The onboard sensors read the same numbers from draws made before the flight (one row
+    of seven a sample) as from the generator sample by sample (3 gyro, 3 accelerometer,
+    1 pressure): the compiled loop and the station's virtual vehicle share one noise model."""
+    from geoauv.sensing.onboard import OnboardSensors, SensorErrors
+
+    errors = SensorErrors()
+    state = np.r_[0.0, 0.0, 2.0, 0.9, 0.1, 0.3, 0.2, 0.1, 0.0, 0.05, 0.02, -0.03, 0.2]
+    state[3:7] /= np.linalg.norm(state[3:7])
+    live = OnboardSensors("imu3", errors.model(np.random.default_rng(5)), 0.3, errors)
+    drawn = OnboardSensors("imu3", errors.model(None), 0.3, errors,
+                           np.random.default_rng(5).standard_normal((600, 7)))
+    for j in range(600):
+        for sensors in (live, drawn):
+            sensors.update(j / 100.0 - 5.0, state, np.r_[0.01, 0.0, -0.02])
+    assert live.calibrated and drawn.calibrated
+    for a, b in zip(live.measurement(), drawn.measurement(), strict=True):
+        assert np.array_equal(a, b)
+    assert np.array_equal(live.force, drawn.force)
+    quiet_errors = SensorErrors(gyro_noise_deg_s=0.0)
+    quiet = OnboardSensors("imu3", quiet_errors.model(None), 0.3, quiet_errors,
+                           np.random.default_rng(5).standard_normal((600, 7)))
+    for j in range(600):
+        quiet.update(j / 100.0 - 5.0, state, np.r_[0.01, 0.0, -0.02])
+    assert np.abs(quiet.measurement()[2] - live.measurement()[2]).max() > 1e-3  # drawn noise
+
+
+def test_latency_predictor_flies_as_the_python_loop(lauv, monkeypatch):
+    """LQR with the latency predictor (30 ms, 20 ms jitter), truth feedback: the compiled
+    loop against the Python loop with scipy's integrator over the first 150 steps, none at a
+    thrust limit (there scipy's linear program and the exact least violation may pick
+    different optima); and the predictor acts (the commands differ from those without it)."""
+    from geoauv.control.flight import FlightSettings, fly
+    from geoauv.runner import plan_mission_ref
+
+    planned = plan_mission_ref("mission1")
+    settings = FlightSettings(latency_s=0.03, jitter_s=0.02, predict=True, seed=1)
+
+    def run():
+        return fly(planned, lauv, settings)
+
+    fast, ref = run(), _reference(monkeypatch, run)
+    assert not fast.saturated[:149].any()
+    assert np.abs(fast.states[:150] - ref.states[:150]).max() <= 1e-9
+    assert np.abs(fast.commands[:149] - ref.commands[:149]).max() <= 1e-9
+    plain = fly(planned, lauv, FlightSettings(latency_s=0.03, jitter_s=0.02, seed=1))
+    assert np.abs(plain.commands[:149] - fast.commands[:149]).max() > 1e-4

@@ -243,3 +243,29 @@ def test_the_observer_finds_the_tenfold_pitch_response_of_the_as_built_vehicle(
     assert hand == pytest.approx(8.88, abs=0.01)
     assert tracker.disturbance.excess[4] == pytest.approx(hand, rel=0.15)
     assert np.all(np.abs(np.delete(tracker.disturbance.excess, 4)) < 0.15)
+
+
+def test_the_latency_predictor_carries_the_error_by_the_learnt_model():
+    """laws.predicted_error by hand: Ad = I, Bd du = b, no drift, G = 0.5 I (so G^-1 = 2 I):
+    one whole step gives e + b + (0, G (d + c x)) with x = G^-1 b_delta = 2 b_delta; half a
+    step half of that increment; an unknown du (NaN) leaves e as seen."""
+    from geoauv.core.laws import Disturbance, disturbance_state, predicted_error
+
+    n = 2
+    bd = np.zeros((1, 12, n))
+    bd[0, 9, 0], bd[0, 10, 1] = 0.3, -0.2  # du = (1, 1) pushes roll and pitch rates
+    obs = Disturbance(np.eye(12)[None].copy(), bd, 2.0 * np.eye(6)[None], np.zeros((1, 12)),
+                      np.ones(6), 1.0)
+    st = disturbance_state()
+    st.estimate[:] = [0, 0, 0.1, 0, 0.05, 0]
+    st.excess[:] = [0, 0, 0, 9.0, 0, 0]
+    e = np.arange(12) * 0.01
+    du = np.ones(n)
+    b = bd[0] @ du
+    x = 2.0 * b[6:]
+    expected = e + b
+    expected[6:] += 0.5 * (st.estimate + st.excess * x)
+    np.testing.assert_allclose(predicted_error(obs, st, e, 0, du, 1.0), expected, atol=1e-15)
+    np.testing.assert_allclose(predicted_error(obs, st, e, 0, du, 0.5), e + 0.5 * (expected - e),
+                               atol=1e-15)
+    assert np.array_equal(predicted_error(obs, st, e, 0, np.array([np.nan, 1.0]), 1.0), e)

@@ -41,16 +41,12 @@ def euler_to_matrix(euler: ArrayLike) -> Array:
     This is the zyx matrix of Fossen; the thesis's eq. (2.1) prints a transposed xyz product.
     """
     phi, theta, psi = np.asarray(euler, dtype=float)
-    return rot_z(psi) @ rot_y(theta) @ rot_x(phi)
+    return lie.euler_matrix(float(phi), float(theta), float(psi))
 
 
 def matrix_to_euler(rot: ArrayLike) -> Array:
     """Euler angles (phi, theta, psi) in rad of a rotation matrix; theta in [-pi/2, pi/2]."""
-    r = np.asarray(rot, dtype=float)
-    theta = -np.arcsin(np.clip(r[2, 0], -1.0, 1.0))
-    phi = np.arctan2(r[2, 1], r[2, 2])
-    psi = np.arctan2(r[1, 0], r[0, 0])
-    return np.array([phi, theta, psi])
+    return lie.matrix_euler(np.ascontiguousarray(rot, dtype=float))
 
 
 def quat_to_matrix(q: ArrayLike) -> Array:
@@ -60,24 +56,9 @@ def quat_to_matrix(q: ArrayLike) -> Array:
 
 
 def matrix_to_quat(rot: ArrayLike) -> Array:
-    """Unit quaternion (w, x, y, z) with w >= 0 of a rotation matrix (Shepperd's method)."""
-    r = np.asarray(rot, dtype=float)
-    trace = np.trace(r)
-    candidates = np.array([trace, r[0, 0], r[1, 1], r[2, 2]])
-    k = int(np.argmax(candidates))
-    if k == 0:
-        w = 0.5 * np.sqrt(1.0 + trace)
-        q = np.array([w, (r[2, 1] - r[1, 2]), (r[0, 2] - r[2, 0]), (r[1, 0] - r[0, 1])])
-        q[1:] /= 4.0 * w
-    else:
-        i, j, m = k - 1, k % 3, (k + 1) % 3
-        v = np.zeros(3)
-        v[i] = 0.5 * np.sqrt(1.0 + r[i, i] - r[j, j] - r[m, m])
-        v[j] = (r[j, i] + r[i, j]) / (4.0 * v[i])
-        v[m] = (r[m, i] + r[i, m]) / (4.0 * v[i])
-        w = (r[m, j] - r[j, m]) / (4.0 * v[i])
-        q = np.concatenate(([w], v))
-    return q if q[0] >= 0 else -q
+    """Unit quaternion (w, x, y, z) with w >= 0 of a rotation matrix (Shepperd's method,
+    :func:`geoauv.core.lie.matrix_quat`)."""
+    return lie.matrix_quat(np.ascontiguousarray(rot, dtype=float))
 
 
 def euler_to_quat(euler: ArrayLike) -> Array:
@@ -187,8 +168,7 @@ def ad(xi: ArrayLike) -> Array:
 def euler_rate_matrix(euler: ArrayLike) -> Array:
     """T(Theta) with (phi, theta, psi)_dot = T(Theta) Omega (zyx; singular at theta = +-pi/2)."""
     phi, theta, _ = np.asarray(euler, dtype=float)
-    sp, cp, ct, tt = np.sin(phi), np.cos(phi), np.cos(theta), np.tan(theta)
-    return np.array([[1.0, sp * tt, cp * tt], [0.0, cp, -sp], [0.0, sp / ct, cp / ct]])
+    return lie.euler_rate_matrix(float(phi), float(theta))
 
 
 def kinematics_matrix(euler: ArrayLike) -> Array:

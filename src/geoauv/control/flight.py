@@ -47,7 +47,7 @@ from geoauv.control.lqr import (
 )
 from geoauv.control.observer import ErrorObserver, own_acceleration
 from geoauv.control.pd import PDGains, pd_force
-from geoauv.core import laws, lie, loop, reference_only
+from geoauv.core import kalman, laws, lie, loop, onboard, reference_only
 from geoauv.core.allocation import allocation, curves, mat_vec, powers_thrust, quantise
 from geoauv.core.forcing import held
 from geoauv.core.integrator import Tolerance
@@ -55,7 +55,13 @@ from geoauv.core.rigid_body import of_vehicle
 from geoauv.errors import InputError
 from geoauv.options import CONTROLS, FEEDBACKS  # noqa: F401 (re-exported: the choices)
 from geoauv.sensing.models import TELEMETRY_HZ
-from geoauv.sensing.onboard import CALIBRATION_S, IMUS, OnboardSensors, SensorErrors
+from geoauv.sensing.onboard import (
+    CALIBRATION_S,
+    IMUS,
+    OnboardSensors,
+    SensorErrors,
+    sensors_tuple,
+)
 from geoauv.simulate import (
     SURFACE_TOLERANCE_M,
     allocate_rows,
@@ -99,6 +105,7 @@ class FlightSettings:
     disturbance_gain: float = DEFAULT_GAIN  # LQR: the disturbance observer's gain (0: off)
     jitter_s: float = 0.0
     sensors: SensorErrors = field(default_factory=SensorErrors)
+    predict: bool = False  # LQR: act on the error predicted over the latency
 
     def __post_init__(self) -> None:
         for value, allowed, option in ((self.control, CONTROLS, "--control"),
@@ -116,6 +123,9 @@ class FlightSettings:
         if not (math.isfinite(self.disturbance_gain) and 0 <= self.disturbance_gain <= 1):
             raise InputError(f"--disturbance-gain {self.disturbance_gain}: expected a number "
                              f"in [0, 1] (0: no disturbance observer)")
+        if self.predict and (self.control != "lqr" or not self.disturbance_gain):
+            raise InputError("--predict: the latency predictor is LQR's with its disturbance "
+                             "observer (--control lqr, --disturbance-gain > 0)")
         pos, att = self.tolerance
         if not (pos > 0 and att > 0 and math.isfinite(pos) and math.isfinite(att)):
             raise InputError(f"--tolerance {pos},{att}: expected two positive numbers "
@@ -143,6 +153,7 @@ class FlightResult:
     max_tracking_error: dict[str, float]
     surfaced: bool = False  # the flown vehicle reached the surface and the flight stopped
     delivered: Array | None = None  # (K, n) N, the truth's thrust: the command within its limits
+    learnt: dict | None = None  # LQR's disturbance observer at the end (:func:`_learnt`)
 
     @property
     def saturated_fraction(self) -> float:
@@ -178,18 +189,18 @@ def _pose(y: Array) -> Array:
 
 class _Feedback:
     """What the controller sees of the flown vehicle at each sample (truth or onboard);
-    ``wiggles``: the pose noise (v m, w rad) of each truth-feedback sample (:func:`_noise`)."""
+    ``wiggles``: the pose noise (v m, w rad) of each truth-feedback sample (:func:`_noise`);
+    ``draws``: the onboard sensors' noise of each sample (:func:`_sensor_draws`)."""
 
-    def __init__(self, settings: FlightSettings, truth: Vehicle, plan, y0: Array,
-                 wiggles: Array) -> None:
-        self.settings, self.truth, self.plan, self.wiggles = settings, truth, plan, wiggles
+    def __init__(self, settings: FlightSettings, plan, y0: Array, wiggles: Array,
+                 draws: Array) -> None:
+        self.settings, self.plan, self.wiggles = settings, plan, wiggles
         self.seen: list[tuple[Array, Array]] = []
         self.measured: list[tuple[Array, float, Array, Array]] = []
         self.onboard = None
         if settings.feedback == "onboard":
-            sensors = settings.sensors.model(np.random.default_rng(settings.seed + 1))
-            start_yaw = float(se3.matrix_to_euler(_pose(y0)[:3, :3])[2])
-            self.onboard = OnboardSensors(settings.imu, sensors, start_yaw, settings.sensors)
+            self.onboard = OnboardSensors(settings.imu, settings.sensors.model(None),
+                                          _start_yaw(y0), settings.sensors, draws)
             still = np.zeros(3)
             for j in range(int(CALIBRATION_S * TELEMETRY_HZ)):  # held still at the start
                 self.onboard.update(j / TELEMETRY_HZ - CALIBRATION_S, y0, still)
@@ -206,6 +217,21 @@ class _Feedback:
         if self.wiggles.shape[0]:
             pose = pose @ se3.exp(self.wiggles[len(self.seen)])
         self.seen.append((pose, twist))
+
+
+def _start_yaw(y0: Array) -> float:
+    """The heading (rad) of the state y0: what the onboard estimate starts from."""
+    return float(se3.matrix_to_euler(_pose(y0)[:3, :3])[2])
+
+
+def _sensor_draws(settings: FlightSettings, samples: int) -> Array:
+    """The onboard sensors' standard normal draws (calibration and ``samples`` flight samples,
+    seven each: :data:`geoauv.core.onboard.NOISE`), from the flight's seed + 1; none on the
+    truth feedback."""
+    if settings.feedback != "onboard":
+        return np.zeros((0, onboard.NOISE))
+    rows = int(CALIBRATION_S * TELEMETRY_HZ) + samples
+    return np.random.default_rng(settings.seed + 1).standard_normal((rows, onboard.NOISE))
 
 
 JITTER_STREAM = 1  # spawn key, under the flight's seed, of the commands' random delays
@@ -378,6 +404,10 @@ class Tracker:
             if observer is not None:
                 lag_steps = max(0.0, (self.t[min(k, self.steps)] - t_seen) / self.dt)
                 observer.update(k, e, interval_correction(self.corrections, k, lag_steps))
+                if self.settings.predict and k >= 1 and lag_steps > 1e-9:
+                    e = laws.predicted_error(observer.models, observer.state,
+                                             np.ascontiguousarray(e, dtype=float), k - 1,
+                                             self.corrections[k - 1], lag_steps)
             laws.lqr_force(self.controller, k, e,
                            observer.state if observer else laws.disturbance_state(),
                            observer is not None, sigma)
@@ -449,13 +479,14 @@ def fly(planned, truth: Vehicle, settings: FlightSettings | None = None,
                          f"failed thrusters)")
     shared = tracker is not None
     tracker = tracker or Tracker(planned, settings)
-    compiled = settings.feedback == "truth" and tracker.compiled and not reference_only()
-    if shared and (settings.feedback == "onboard" or settings.quantize and not compiled):
+    compiled = tracker.compiled and not reference_only()
+    if shared and not compiled and (settings.feedback == "onboard" or settings.quantize):
         tracker = tracker.fresh()  # the Python loop changes a filter's or powers' state
     dt, steps, t, allocator = tracker.dt, tracker.steps, tracker.t, tracker.allocator
     sub = max(1, round(TELEMETRY_HZ * dt))  # samples per step
     lag = round(settings.latency_s * sub / dt)  # samples between measurement and command
     delays, wiggles = _delays(settings, steps, dt), _noise(settings, steps * sub + 1)
+    draws = _sensor_draws(settings, steps * sub + 1)
     if tracker.step_plan is None:  # once per tracker (read-only: results hold views of it)
         tracker.step_plan = planned_samples(plan, tracker.forces, t)
         for part in tracker.step_plan:
@@ -467,13 +498,16 @@ def fly(planned, truth: Vehicle, settings: FlightSettings | None = None,
         if tracker.feedback_plan is None:  # once per tracker
             tracker.feedback_plan = feedback_plan(plan, tracker.forces, t, sub)
         flown = _fly_compiled(tracker, truth, y, loop.Schedule(t, dt, sub, delays),
-                              loop.Feedback(*tracker.feedback_plan, wiggles, lag))
+                              loop.Feedback(*tracker.feedback_plan, wiggles, lag,
+                                            _onboard(tracker, settings, y, draws),
+                                            settings.predict))
         if flown is not None:
-            states, commands, delivered, saturated, powers = flown
+            states, commands, delivered, saturated, powers, learnt = flown
             return _result(settings, truth, t, commands, tracker.feedforward,
                            powers if settings.quantize else None, states, plan_pose,
-                           plan_velocity, saturated, False, delivered)
-    feedback = _Feedback(settings, truth, tracker.plan, y, wiggles)
+                           plan_velocity, saturated, settings.feedback == "onboard", delivered,
+                           learnt)
+    feedback = _Feedback(settings, tracker.plan, y, wiggles, draws)
     truth_low, truth_high = truth.thrust_limits
     truth_curves = curves(truth.thrusters)
     truth_matrix = truth.thruster_matrix
@@ -507,9 +541,30 @@ def fly(planned, truth: Vehicle, settings: FlightSettings | None = None,
                       settings.rtol, feedback)
         held = delivered[k]
         states[k + 1] = y
+    observer = tracker.disturbance
     return _result(settings, truth, t, commands, tracker.feedforward, powers, states,
                    plan_pose, plan_velocity, saturated, settings.feedback == "onboard",
-                   delivered)
+                   delivered, _learnt(observer.models, observer.state) if observer else None)
+
+
+def _onboard(tracker: Tracker, settings: FlightSettings, y0: Array,
+             draws: Array) -> loop.Onboard:
+    """The compiled loop's onboard feedback of one flight (``on`` False on the truth feedback
+    or for the open loop, which reads nothing): the sensors (``settings.sensors``, the
+    truth's) with the flight's ``draws``, a new estimate, and for LQR a new Kalman filter on
+    the tracker's models."""
+    on = settings.feedback == "onboard" and settings.control != "open"
+    sensors = sensors_tuple(settings.imu, settings.sensors.model(None), _start_yaw(y0),
+                            settings.sensors, draws if on else np.zeros((0, onboard.NOISE)))
+    if tracker.observer is not None:
+        models = tracker.observer.models
+    else:
+        n = tracker.feedforward.shape[1]
+        models = kalman.Kalman(np.zeros((1, 12, 12)), np.zeros((1, 12, n)), np.zeros(3),
+                               tracker.dt, np.zeros((12, 12)), np.zeros(3))
+    return loop.Onboard(on, sensors, onboard.sensor_state(), models, kalman.kalman_state(),
+                        of_vehicle(tracker.model), held(np.zeros(6)),
+                        Tolerance(PREDICTION_RTOL, PREDICTION_RTOL * 1e-3))
 
 
 def _fly_compiled(tracker: Tracker, truth: Vehicle, y: Array, schedule: loop.Schedule,
@@ -523,16 +578,29 @@ def _fly_compiled(tracker: Tracker, truth: Vehicle, y: Array, schedule: loop.Sch
                        np.ascontiguousarray(high, dtype=float), held(np.zeros(6)),
                        curves(truth.thrusters))
     rtol = float(tracker.settings.rtol)
+    models, state = tracker.disturbance_models(), laws.disturbance_state()
     *out, stopped = loop.fly(np.ascontiguousarray(y, dtype=float), schedule, feedback, flown,
-                             tracker.controller, tracker.disturbance_models(),
-                             laws.disturbance_state(), Tolerance(rtol, rtol * 1e-3))
-    return None if stopped else tuple(out)
+                             tracker.controller, models, state, Tolerance(rtol, rtol * 1e-3))
+    return None if stopped else (*out, _learnt(models, state))
+
+
+def _learnt(models: laws.Disturbance, state: laws.DisturbanceState) -> dict | None:
+    """What LQR's disturbance observer learnt of the model error by the flight's end, per
+    body axis (surge, sway, heave, roll, pitch, yaw; the axes it estimates, 0 elsewhere):
+    ``excess`` c (the vehicle answers 1 + c times what the model predicts: the inertia the
+    model has over the vehicle's, less one) and ``disturbance`` d (m/s^2, rad/s^2); None
+    without the observer."""
+    if models.gain <= 0.0:
+        return None
+    return {"axes": [int(a) for a in np.flatnonzero(models.mask)],
+            "excess": [float(v) for v in state.excess],
+            "disturbance": [float(v) for v in state.estimate]}
 
 
 def _result(settings: FlightSettings, truth: Vehicle, t: Array, commands: Array,
             feedforward: Array, powers: Array | None, states: Array, plan_pose: Array,
             plan_velocity: Array, saturated: Array, horizontal_open_loop: bool,
-            delivered: Array) -> FlightResult:
+            delivered: Array, learnt: dict | None = None) -> FlightResult:
     """The FlightResult, cut at the first command step that ends above the surface (the
     model has no free surface: the flight stops there and says so); the final error is
     against the planned end either way."""
@@ -548,11 +616,14 @@ def _result(settings: FlightSettings, truth: Vehicle, t: Array, commands: Array,
                         plan_pose[:end + 1], plan_velocity[:end + 1], saturated[rows],
                         horizontal_open_loop, _error_dict(fpos[0], fatt[0], fdepth[0]),
                         _error_dict(pos.max(), att.max(), depth.max()), surfaced,
-                        delivered[rows])
+                        delivered[rows], learnt)
+
+
+PREDICTION_RTOL = 1e-7  # the filter's prediction (looser than the truth's integration)
 
 
 def _propagate(model: Vehicle, matrix: Array, e: Array, u: Array, plan, t0: float, t1: float,
-               rtol: float = 1e-7) -> Array | None:
+               rtol: float = PREDICTION_RTOL) -> Array | None:
     """The error at t1 of the state with error e at t0, flown by the model (thruster matrix
     ``matrix``) under u (N) (a prediction: a looser tolerance than the truth's integration is
     enough)."""

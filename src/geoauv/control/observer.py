@@ -47,11 +47,11 @@ import math
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.linalg import solve
 
-from geoauv import se3
-from geoauv.dynamics import acceleration_coordinate
-from geoauv.vehicle import GRAVITY, Vehicle
+from geoauv.core import kalman
+from geoauv.core.kalman import ACCEL_GATE, ERROR  # noqa: F401 (the gate is documented here)
+from geoauv.core.rigid_body import of_vehicle
+from geoauv.vehicle import Vehicle
 
 Array = NDArray[np.float64]
 GRAVITY_DIRECTION_SD = 0.0025  # per component of k (about 0.15 deg): half the
@@ -60,13 +60,11 @@ GRAVITY_DIRECTION_SD = 0.0025  # per component of k (about 0.15 deg): half the
 # because the model it weighs the reading against may have 1000x the vehicle's rotational
 # drag: on the benchmark, 0.005 left mission 3 with buoyancy + 1 % at 3.27 deg, 0.0025 at
 # 2.75 deg (docs/control.md, "What the controller sees")
-ACCEL_GATE = 0.03  # |f - a| within 3 % of g: the rest is taken as gravity's direction
 DEPTH_SD = 0.003  # m
 RATE_SD = math.radians(0.3)  # rad/s, the gyro's white noise
 LINEAR_ACCEL_SD = 0.02  # m/s^2 of model error, white
 ANGULAR_ACCEL_SD = 0.3  # rad/s^2 of model error, white
 MEASURED_ACCEL_SD = 10.0  # rad/s^2 on an axis the gyro measures: the gyro, not the model
-ERROR = 12  # (eta, delta)
 
 
 def own_acceleration(model: Vehicle, matrix: Array, thrust: Array, pose: Array,
@@ -74,32 +72,46 @@ def own_acceleration(model: Vehicle, matrix: Array, thrust: Array, pose: Array,
     """a = nu_dot + Omega x nu (body axes, m/s^2): the acceleration of the vehicle's centre of
     gravity that the model (thruster matrix ``matrix``) gives at ``pose`` (4x4) and body
     ``twist`` under the thrusters' forces ``thrust`` (N), eq. (2.2); an accelerometer there
-    reads f = a - g R^T e3."""
-    twist = np.asarray(twist, dtype=float)
-    nu_dot = acceleration_coordinate(model, pose[:3, :3], twist, matrix @ thrust)[:3]
-    return nu_dot + np.cross(twist[3:], twist[:3])
+    reads f = a - g R^T e3 (:func:`geoauv.core.kalman.own_acceleration`)."""
+    out = np.empty(3)
+    kalman.own_acceleration(of_vehicle(model), np.ascontiguousarray(matrix, dtype=float),
+                            np.ascontiguousarray(thrust, dtype=float),
+                            np.ascontiguousarray(pose, dtype=float),
+                            np.ascontiguousarray(twist, dtype=float), out)
+    return out
+
+
+def filter_models(a_all: Array, b_all: Array, imu: str, dt: float) -> kalman.Kalman:
+    """The filter's models for the kernels: the error models (Ad_k, Bd_k), the gyro's axes
+    ("gyro1": yaw, "imu3": all three), and the process noise W = G diag(sd^2) G^T of an
+    acceleration held over a step, G = (dt^2/2 I, dt I)."""
+    rates = (0, 1, 2) if imu == "imu3" else (2,)
+    g = np.vstack((0.5 * dt * dt * np.eye(6), dt * np.eye(6)))
+    accel = np.array([LINEAR_ACCEL_SD] * 3 + [ANGULAR_ACCEL_SD] * 3)
+    accel[[3 + i for i in rates]] = MEASURED_ACCEL_SD
+    mask = np.zeros(3)
+    mask[list(rates)] = 1.0
+    return kalman.Kalman(np.ascontiguousarray(a_all, dtype=float),
+                         np.ascontiguousarray(b_all, dtype=float), mask, float(dt),
+                         g @ np.diag(np.square(accel)) @ g.T,
+                         np.array([GRAVITY_DIRECTION_SD, DEPTH_SD, RATE_SD]))
 
 
 class ErrorObserver:
-    """Predict with (Ad_k, Bd_k) and the applied du; correct with the onboard measurement."""
+    """Predict with (Ad_k, Bd_k) and the applied du; correct with the onboard measurement
+    (:mod:`geoauv.core.kalman`)."""
 
     def __init__(self, a_all: Array, b_all: Array, imu: str, dt: float) -> None:
         """``imu``: "gyro1" (yaw rate only) or "imu3"."""
-        self.a_all, self.b_all = a_all, b_all
-        self.rates = (0, 1, 2) if imu == "imu3" else (2,)
+        self.models = filter_models(a_all, b_all, imu, dt)
+        self.rates = tuple(int(i) for i in np.flatnonzero(self.models.rates))
         self.dt = dt
-        self.x = np.zeros(ERROR)
-        self.p = np.diag([1e-6] * ERROR)
-        # an acceleration held over a step moves (eta, delta) by (dt^2/2, dt) to first order
-        g = np.vstack((0.5 * dt * dt * np.eye(6), dt * np.eye(6)))
-        accel = np.array([LINEAR_ACCEL_SD] * 3 + [ANGULAR_ACCEL_SD] * 3)
-        accel[[3 + i for i in self.rates]] = MEASURED_ACCEL_SD
-        self.w = g @ np.diag(np.square(accel)) @ g.T
+        self.state = kalman.kalman_state()
 
     @property
     def error(self) -> Array:
         """The estimated tracking error e (12)."""
-        return self.x
+        return self.state.x
 
     def predict(self, k: int, du: Array, prior: Array | None, plan_rate: Array) -> None:
         """From step k to k + 1 under the correction du (N) held over the step; ``prior`` is
@@ -108,21 +120,9 @@ class ErrorObserver:
         held and the attitude error integrates it (psi_dot = -Omega_p x psi + delta_Omega);
         how the rate changes over the step is left to the gyro's next reading
         (MEASURED_ACCEL_SD), not to the model."""
-        a = self.a_all[k].copy()
-        e0 = self.x.copy()
-        e = self.a_all[k] @ e0 + self.b_all[k] @ du if prior is None else prior.copy()
-        turn = -np.cross(plan_rate, e0[3:6]) * self.dt
-        for i in self.rates:
-            e[3 + i] = e0[3 + i] + turn[i] + self.dt * e0[9 + i]
-            e[9 + i] = e0[9 + i]
-            a[9 + i, :] = 0.0
-            a[9 + i, 9 + i] = 1.0
-            a[3 + i, :] = 0.0
-            a[3 + i, 3:6] = -self.dt * se3.hat3(plan_rate)[i]
-            a[3 + i, 3 + i] += 1.0
-            a[3 + i, 9 + i] = self.dt
-        self.x = e
-        self.p = a @ self.p @ a.T + self.w
+        kalman.predict(self.models, self.state, int(k), np.ascontiguousarray(du, dtype=float),
+                       np.zeros(ERROR) if prior is None else np.ascontiguousarray(prior, float),
+                       prior is not None, np.ascontiguousarray(plan_rate, dtype=float))
 
     def correct(self, plan_pose: Array, plan_twist: Array, depth: float, rates: Array,
                 force: Array, acceleration: Array | None = None) -> Array:
@@ -130,30 +130,10 @@ class ErrorObserver:
         the start) and accelerometer specific force f (m/s^2, body axes), less the
         ``acceleration`` a the model expects of the vehicle (:func:`own_acceleration`;
         None: 0); return the error estimate e (12)."""
-        rows, residual, sd = [], [], []
-        gravity = np.asarray(force, dtype=float) - (0.0 if acceleration is None
-                                                     else np.asarray(acceleration))
-        norm = float(np.linalg.norm(gravity))
-        if abs(norm - GRAVITY) <= ACCEL_GATE * GRAVITY:
-            k_est = (plan_pose[:3, :3] @ se3.exp(np.r_[0, 0, 0, self.x[3:6]])[:3, :3])[2, :]
-            c = np.zeros((3, ERROR))
-            c[:, 3:6] = se3.hat3(k_est)
-            rows.append(c)
-            residual.append(-gravity / norm - k_est)
-            sd += [GRAVITY_DIRECTION_SD] * 3
-        c = np.zeros((1 + len(self.rates), ERROR))
-        c[0, :3] = plan_pose[2, :3]
-        for row, axis in enumerate(self.rates, start=1):
-            c[row, 9 + axis] = 1.0
-        measured = np.r_[depth - plan_pose[2, 3],
-                         [rates[i] - plan_twist[3 + i] for i in self.rates]]
-        rows.append(c)
-        residual.append(measured - c @ self.x)
-        sd += [DEPTH_SD] + [RATE_SD] * len(self.rates)
-        c, y = np.vstack(rows), np.concatenate(residual)
-        s = c @ self.p @ c.T + np.diag(np.square(sd))
-        gain = solve(s, c @ self.p, assume_a="pos").T
-        self.x = self.x + gain @ y
-        self.p = (np.eye(ERROR) - gain @ c) @ self.p
-        self.p = 0.5 * (self.p + self.p.T)
+        kalman.correct(self.models, self.state, np.ascontiguousarray(plan_pose, dtype=float),
+                       np.ascontiguousarray(plan_twist, dtype=float), float(depth),
+                       np.ascontiguousarray(rates, dtype=float),
+                       np.ascontiguousarray(force, dtype=float),
+                       np.zeros(3) if acceleration is None
+                       else np.ascontiguousarray(acceleration, dtype=float))
         return self.error

@@ -133,6 +133,26 @@ def observe(obs, st, k, e, du, du_known):
 
 
 @njit(cache=True)
+def predicted_error(obs, st, e, j, du, fraction):
+    """The latency predictor: the error e seen ``fraction`` of a step ago carried to now by
+    what the disturbance observer has learnt -- step j's error model Ad_j e + Bd_j du + f_j
+    (du the correction acting over the delay) plus the acceleration the model lacks,
+    d + c x (x = G_j^-1 (Bd_j du)_delta, the model's response to du), as G_j (d + c x) on
+    the velocity error; then e + fraction (that - e), first order in the delay. e itself
+    when du is unknown (NaN: a step not sent)."""
+    for v in du:
+        if np.isnan(v):
+            return e
+    bd = np.ascontiguousarray(obs.bd[j])
+    push = bd @ du
+    step = np.ascontiguousarray(obs.ad[j]) @ e + push + obs.drift[j]
+    inverse = np.ascontiguousarray(obs.inverse[j])
+    x = inverse @ np.ascontiguousarray(push[6:])
+    step[6:] += np.linalg.solve(inverse, st.estimate + st.excess * x)
+    return e + fraction * (step - e)
+
+
+@njit(cache=True)
 def lqr_force(ctrl, k, e, st, observed, sigma):
     """sigma (6) = T u_ff - T K_k e of step k; with the disturbance observer (``observed``,
     its state ``st``) the rate part scaled by 1 / (1 + max(c, 0)) and -M d / (1 + c) added."""

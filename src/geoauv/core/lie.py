@@ -116,3 +116,50 @@ def tracking_error(plan_pose, plan_twist, rot, position, twist, e):
     e[:6] = log_parts(rp @ rot, rp @ (position - plan_pose[:3, 3]))
     for i in range(6):
         e[6 + i] = twist[i] - plan_twist[i]
+
+
+@njit(cache=True)
+def euler_matrix(phi, theta, psi):
+    """R = Rz(psi) Ry(theta) Rx(phi), body to inertial, of the zyx Euler angles (rad)."""
+    c, s = np.cos(phi), np.sin(phi)
+    rx = np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+    c, s = np.cos(theta), np.sin(theta)
+    ry = np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+    c, s = np.cos(psi), np.sin(psi)
+    rz = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    return rz @ ry @ rx
+
+
+@njit(cache=True)
+def matrix_euler(rot):
+    """The zyx Euler angles (phi, theta, psi) (rad) of R; theta in [-pi/2, pi/2]."""
+    theta = -np.arcsin(min(max(rot[2, 0], -1.0), 1.0))
+    return np.array([np.arctan2(rot[2, 1], rot[2, 2]), theta, np.arctan2(rot[1, 0], rot[0, 0])])
+
+
+@njit(cache=True)
+def euler_rate_matrix(phi, theta):
+    """T(Theta) with (phi, theta, psi)_dot = T(Theta) Omega (zyx; singular at theta = +-pi/2)."""
+    sp, cp, ct, tt = np.sin(phi), np.cos(phi), np.cos(theta), np.tan(theta)
+    return np.array([[1.0, sp * tt, cp * tt], [0.0, cp, -sp], [0.0, sp / ct, cp / ct]])
+
+
+@njit(cache=True)
+def matrix_quat(r):
+    """The unit quaternion (w, x, y, z) with w >= 0 of a rotation matrix (Shepperd's method)."""
+    trace = r[0, 0] + r[1, 1] + r[2, 2]
+    k = int(np.argmax(np.array([trace, r[0, 0], r[1, 1], r[2, 2]])))
+    q = np.empty(4)
+    if k == 0:
+        w = 0.5 * np.sqrt(1.0 + trace)
+        q[0], q[1], q[2], q[3] = w, r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]
+        q[1:] /= 4.0 * w
+    else:
+        i, j, m = k - 1, k % 3, (k + 1) % 3
+        v = np.zeros(3)
+        v[i] = 0.5 * np.sqrt(1.0 + r[i, i] - r[j, j] - r[m, m])
+        v[j] = (r[j, i] + r[i, j]) / (4.0 * v[i])
+        v[m] = (r[m, i] + r[i, m]) / (4.0 * v[i])
+        q[0] = (r[m, j] - r[j, m]) / (4.0 * v[i])
+        q[1:] = v
+    return q if q[0] >= 0 else -q

@@ -5,8 +5,13 @@ commands u (:mod:`geoauv.core.laws`), the truth's thrusters deliver it within th
 integrates eq. (2.2) under that thrust (:func:`geoauv.core.integrator.dop853`), sampled
 ``sub`` times a step.
 
-:func:`geoauv.control.flight.fly` builds the tuples; with onboard feedback it runs its own
-step loop around the same laws (the estimator is Python).
+With onboard feedback (``Feedback.onboard.on``) the controller sees instead what the onboard
+sensors and the estimator make of each sample (:mod:`geoauv.core.onboard`: the gyro, the
+accelerometer, the depth sensor with their errors and the draws made before the flight),
+and LQR the Kalman filter's error estimate (:mod:`geoauv.core.kalman`).
+
+:func:`geoauv.control.flight.fly` builds the tuples; its Python loop, the reference
+(GEOAUV_REFERENCE=1), flies the same laws and kernels around scipy's integrator.
 """
 
 from __future__ import annotations
@@ -17,9 +22,10 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
+from geoauv.core import kalman, onboard
 from geoauv.core.allocation import Curves, mat_vec, powers_thrust, quantise
 from geoauv.core.forcing import Forcing
-from geoauv.core.integrator import OK, dop853
+from geoauv.core.integrator import OK, Tolerance, dop853
 from geoauv.core.laws import (
     LQR,
     OPEN,
@@ -28,10 +34,11 @@ from geoauv.core.laws import (
     lqr_force,
     observe,
     pd_force,
+    predicted_error,
     send,
 )
-from geoauv.core.lie import exp_coefficients, hat3, quat_matrix, tracking_error
-from geoauv.core.rigid_body import Body
+from geoauv.core.lie import exp, exp_coefficients, hat3, quat_matrix, tracking_error
+from geoauv.core.rigid_body import Body, dynamics
 
 Array = NDArray[np.float64]
 
@@ -45,6 +52,20 @@ class Schedule(NamedTuple):
     delays: Array  # (K,) each command's arrival after its step begins, s
 
 
+class Onboard(NamedTuple):
+    """Onboard feedback: the sensors and the estimate's state, and for LQR the Kalman filter
+    with the planning model it predicts by (``on`` False: the truth is seen)."""
+
+    on: bool
+    sensors: onboard.Sensors
+    state: onboard.SensorState
+    kalman: kalman.Kalman
+    filter: kalman.KalmanState
+    model: Body  # the planning model
+    model_held: Forcing  # a HELD forcing for the filter's prediction
+    tol: Tolerance  # of the filter's prediction
+
+
 class Feedback(NamedTuple):
     """The plan at the feedback samples (every 1/sub of a step) and what is seen of the
     truth there."""
@@ -53,6 +74,9 @@ class Feedback(NamedTuple):
     plan_twist: Array  # (S, 6)
     wiggles: Array  # (S, 6) pose noise (v m, w rad) in body axes; (0, 6): none
     lag: int  # samples between the state seen and the command (latency)
+    onboard: Onboard
+    predict: bool = False  # LQR acts on the error predicted over the lag
+    # (:func:`geoauv.core.laws.predicted_error`)
 
 
 class Truth(NamedTuple):
@@ -89,22 +113,66 @@ def _seen_pose(y, feedback, i):
 
 
 @njit(cache=True)
-def _command(ctrl, obs, st, k, i, seen, feedback, corrections, sub):
-    """u (N) of step k from sample i of ``seen``."""
+def _seen(seen, views, feedback, i):
+    """(R, p, body twist) the controller sees at sample i: the truth's (with its pose
+    noise), or the onboard estimate (``views``)."""
+    if feedback.onboard.on:
+        pose = views[0][i]
+        return (np.ascontiguousarray(pose[:3, :3]), pose[:3, 3].copy(), views[1][i].copy())
+    rot, position = _seen_pose(seen[i], feedback, i)
+    return rot, position, seen[i, 7:13].copy()
+
+
+@njit(cache=True)
+def _filtered(ctrl, feedback, k, i, sub, views, commands):
+    """The Kalman filter's error e (12) at sample i for step k: predicted over the step
+    since the last command under the thrust applied (the planning model's flight,
+    :func:`geoauv.core.kalman.propagate`), then corrected by sample i's readings less the
+    acceleration the model expects under that thrust."""
+    onb = feedback.onboard
+    kal, fst = onb.kalman, onb.filter
+    poses, twists = feedback.plan_pose, feedback.plan_twist
+    accel = np.zeros(3)
+    if k >= 1:
+        last = commands[k - 1]
+        mat_vec(ctrl.matrix, last, onb.model_held.sigma)
+        s0, s1 = (k - 1) * sub, k * sub
+        prior = np.empty(12)
+        ok = kalman.propagate(onb.model, onb.model_held, onb.tol, fst.x,
+                              (poses[s0], twists[s0]), (poses[s1], twists[s1]), kal.dt, prior)
+        kalman.predict(kal, fst, k - 1, last - ctrl.feedforward[k - 1], prior, ok,
+                       np.ascontiguousarray(twists[s0, 3:]))
+        e = fst.x
+        kalman.own_acceleration(onb.model, ctrl.matrix, last, poses[i] @ exp(e[:6]),
+                                twists[i] + e[6:], accel)
+    kalman.correct(kal, fst, poses[i], twists[i], views[2][i], views[3][i], views[4][i], accel)
+    return fst.x.copy()
+
+
+@njit(cache=True)
+def _command(ctrl, obs, st, at, seen, views, feedback, history):
+    """u (N) of step k from sample i (``at`` = (k, i, sub)) of ``seen`` (or of the onboard
+    ``views``); ``history`` = (corrections, commands) of the steps before."""
+    k, i, sub = at
     u = ctrl.feedforward[k].copy()
     if ctrl.kind == OPEN:
         return u
-    rot, position = _seen_pose(seen[i], feedback, i)
-    twist = seen[i, 7:13]
+    rot, position, twist = _seen(seen, views, feedback, i)
     sigma = np.empty(6)
     if ctrl.kind == LQR:
-        e = np.empty(12)
-        tracking_error(feedback.plan_pose[i], feedback.plan_twist[i], rot, position, twist, e)
+        if feedback.onboard.on:
+            e = _filtered(ctrl, feedback, k, i, sub, views, history[1])
+        else:
+            e = np.empty(12)
+            tracking_error(feedback.plan_pose[i], feedback.plan_twist[i], rot, position, twist,
+                           e)
         observed = obs.gain > 0.0
         if observed:
             du = np.empty(u.size)
-            known = interval_correction(corrections, k, (k * sub - i) / sub, du)
+            known = interval_correction(history[0], k, (k * sub - i) / sub, du)
             observe(obs, st, k, e, du, known)
+        if feedback.predict and observed and k >= 1 and i < k * sub:
+            e = predicted_error(obs, st, e, k - 1, history[0][k - 1], (k * sub - i) / sub)
         lqr_force(ctrl, k, e, st, observed, sigma)
     else:
         pose = np.eye(4)
@@ -117,6 +185,48 @@ def _command(ctrl, obs, st, k, i, seen, feedback, corrections, sub):
         sigma += correction
     send(ctrl, sigma, u)
     return u
+
+
+@njit(cache=True)
+def _sense(feedback, seen, views, span, times, truth):
+    """The onboard sensors read the samples seen[span[0]:span[1]] (times ``times``, flown
+    under truth.held) and the estimate of each goes into ``views``."""
+    onb = feedback.onboard
+    if not onb.on:
+        return
+    rate = np.empty(13)
+    for j in range(span[1] - span[0]):
+        s = span[0] + j
+        dynamics(seen[s], truth.body, truth.held.sigma, rate)
+        onboard.update(onb.sensors, onb.state, times[j], seen[s], rate[7:10],
+                       onb.sensors.calibration + s)
+        _view(onb.state, feedback, views, s)
+
+
+@njit(cache=True)
+def _view(state, feedback, views, s):
+    """The estimate (pose, twist) and the raw readings (depth, gyro, force) at sample s."""
+    onboard.estimate(state, feedback.plan_pose[s], feedback.plan_twist[s], views[0][s],
+                     views[1][s])
+    views[2][s] = state.scalars[0]
+    views[3][s] = state.gyro
+    views[4][s] = state.force
+
+
+@njit(cache=True)
+def _calibrate(feedback, y0, views):
+    """Held still at y0 for the calibration (its samples at the telemetry rate before the
+    flight's t = 0), then sample 0 read at t = 0."""
+    onb = feedback.onboard
+    if not onb.on:
+        return
+    still = np.zeros(3)
+    n = onb.sensors.calibration
+    for j in range(n):
+        onboard.update(onb.sensors, onb.state, j / onboard.TELEMETRY_HZ - n / onboard.TELEMETRY_HZ,
+                       y0, still, j)
+    onboard.update(onb.sensors, onb.state, 0.0, y0, still, n)
+    _view(onb.state, feedback, views, 0)
 
 
 @njit(cache=True)
@@ -136,6 +246,14 @@ def _hold(y, span, t_eval, truth, tol, seen, first):
 
 
 @njit(cache=True)
+def _views(samples):
+    """The onboard estimate at each sample: (pose (S, 4, 4), twist (S, 6), depth (S,),
+    gyro (S, 3), force (S, 3))."""
+    return (np.zeros((samples, 4, 4)), np.zeros((samples, 6)), np.zeros(samples),
+            np.zeros((samples, 3)), np.zeros((samples, 3)))
+
+
+@njit(cache=True)
 def fly(y0, schedule, feedback, truth, ctrl, obs, st, tol):
     """Fly the steps [t_k, t_k+1) from the state y0 (r, q, xi).
 
@@ -147,17 +265,19 @@ def fly(y0, schedule, feedback, truth, ctrl, obs, st, tol):
     steps, n = ctrl.feedforward.shape
     states = np.zeros((steps + 1, 13))
     seen = np.zeros((steps * sub + 1, 13))
+    views = _views(steps * sub + 1 if feedback.onboard.on else 0)
     commands, delivered = np.zeros((steps, n)), np.zeros((steps, n))
     corrections = np.full((steps, n), np.nan)
     saturated = np.zeros(steps, dtype=np.bool_)
     powers, carried = np.zeros((steps, n), dtype=np.int64), np.zeros(n)
     states[0], seen[0] = y0, y0
+    _calibrate(feedback, y0, views)
     y = y0.copy()
     sigma, held = np.empty(6), np.zeros(6)  # nothing arrives before the first command
     t_eval = np.empty(sub)
     for k in range(steps):
         i = max(0, k * sub - feedback.lag)
-        u = _command(ctrl, obs, st, k, i, seen, feedback, corrections, sub)
+        u = _command(ctrl, obs, st, (k, i, sub), seen, views, feedback, (corrections, commands))
         applied = u
         if ctrl.quantize:
             quantise(ctrl.curves, u, carried, powers[k])
@@ -179,12 +299,15 @@ def fly(y0, schedule, feedback, truth, ctrl, obs, st, tol):
             ok, y = _hold(y, (t[k], arrive), t_eval[:early], truth, tol, seen, k * sub + 1)
             if not ok:
                 return states, commands, delivered, saturated, powers, k + 1
+            _sense(feedback, seen, views, (k * sub + 1, k * sub + 1 + early), t_eval, truth)
         if arrive < t[k + 1]:
             truth.held.sigma[:] = sigma
             ok, y = _hold(y, (arrive, t[k + 1]), t_eval[early:], truth, tol, seen,
                           k * sub + 1 + early)
             if not ok:
                 return states, commands, delivered, saturated, powers, k + 1
+            _sense(feedback, seen, views, (k * sub + 1 + early, (k + 1) * sub + 1),
+                   t_eval[early:], truth)
         held[:] = sigma
         states[k + 1] = y
     return states, commands, delivered, saturated, powers, 0

@@ -29,13 +29,12 @@ p = p_surface + ρ g z solved for z (``depth_from_pressure``).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from geoauv.core import onboard
 from geoauv.sensing.models import Reading
-from geoauv.vehicle import GRAVITY
 
 CALIBRATION_SAMPLES = 100  # 1 s at 100 Hz (the station and mission fly ask for more)
 BRIDGE_S = 1.0  # the longest step of the vehicle's clock integrated (a short gap bridged)
@@ -61,12 +60,12 @@ def depth_from_pressure(pressure_pa: float, surface_pa: float,
                         density: float = WATER_DENSITY) -> float:
     """Depth (m, positive down) under the surface from absolute pressure (Pa):
     z = (p − p_surface) / (ρ g), ρ in kg/m³, g standard gravity."""
-    return (pressure_pa - surface_pa) / (density * GRAVITY)
+    return onboard.depth_from_pressure(float(pressure_pa), float(surface_pa), float(density))
 
 
 def wrap180(angle: float) -> float:
     """An angle in degrees wrapped to [−180, 180)."""
-    return (angle + 180.0) % 360.0 - 180.0
+    return onboard.wrap180(float(angle))
 
 
 def break_at_wraps(angles) -> np.ndarray:
@@ -80,9 +79,7 @@ def break_at_wraps(angles) -> np.ndarray:
 
 def tilt_atan2(accel: tuple[int, int, int]) -> tuple[float, float]:
     """(roll, pitch) in degrees from the accelerometer counts, exact at rest."""
-    ax, ay, az = accel
-    return (math.degrees(math.atan2(-ay, -az)),
-            math.degrees(math.atan2(ax, math.hypot(ay, az))))
+    return onboard.tilt(*(float(a) for a in accel))
 
 
 def tilt_thesis(accel: tuple[int, int, int]) -> tuple[float, float]:

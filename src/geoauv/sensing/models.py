@@ -14,8 +14,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from geoauv import se3
-from geoauv.vehicle import GRAVITY
+from geoauv.core import onboard
 
 
 class Reading(NamedTuple):
@@ -28,8 +27,8 @@ class Reading(NamedTuple):
     pressure_pa: int  # absolute pressure, Pa
 
 
-TELEMETRY_HZ = 100.0
-COUNTS_PER_G = 200
+TELEMETRY_HZ = onboard.TELEMETRY_HZ
+COUNTS_PER_G = onboard.COUNTS_PER_G
 
 
 @dataclass
@@ -52,23 +51,26 @@ class SensorModel:
     def accel_counts(self, force: np.ndarray) -> tuple[int, int, int]:
         """The accelerometer's reading of the specific force ``force`` (m/s², body axes):
         counts (200 = 1 g) with noise, rounded and clipped to +-200."""
-        counts = COUNTS_PER_G * np.asarray(force) / GRAVITY
-        counts = counts + self.accel_noise * self.rng.standard_normal(3)
-        return tuple(int(v) for v in np.clip(np.round(counts), -COUNTS_PER_G, COUNTS_PER_G))
+        out = np.empty(3, dtype=np.int64)
+        onboard.accel_counts(np.ascontiguousarray(force, dtype=float),
+                             self.rng.standard_normal(3), float(self.accel_noise), out)
+        return tuple(int(v) for v in out)
 
     def pressure_pa(self, depth_m: float) -> int:
         """The depth sensor's reading at depth z (m, down): absolute pressure
         p_surface + ρ g z (Pa) with its noise, resolution and range."""
-        exact = self.surface_pa + self.water_density * GRAVITY * depth_m
-        noisy = exact + self.pressure_noise_pa * self.rng.standard_normal()
-        quantised = round(noisy / self.pressure_resolution_pa) * self.pressure_resolution_pa
-        return int(min(max(quantised, self.pressure_range_pa[0]), self.pressure_range_pa[1]))
+        return onboard.pressure_reading(float(depth_m), self.rng.standard_normal(),
+                                        np.array([self.surface_pa, self.water_density,
+                                                  self.pressure_resolution_pa,
+                                                  self.pressure_noise_pa,
+                                                  *self.pressure_range_pa], dtype=float))
 
 
 def specific_force(state: np.ndarray, nu_dot: np.ndarray) -> np.ndarray:
     """f = dv/dt − g in body axes (m/s²): ν' + Ω × ν − R^T (0, 0, g), what an accelerometer
-    at the centre of gravity reads, for the state (r, q, ξ) and the body acceleration ν'."""
-    rot = se3.quat_to_matrix(state[3:7])  # R^T e3 is the third row of R
-    v1, v2, v3, w1, w2, w3 = state[7:13].tolist()
-    return nu_dot + np.array([w2 * v3 - w3 * v2, w3 * v1 - w1 * v3, w1 * v2 - w2 * v1]) \
-        - GRAVITY * rot[2]
+    at the centre of gravity reads, for the state (r, q, ξ) and the body acceleration ν'
+    (:func:`geoauv.core.onboard.specific_force`)."""
+    out = np.empty(3)
+    onboard.specific_force(np.ascontiguousarray(state, dtype=float),
+                           np.ascontiguousarray(nu_dot, dtype=float), out)
+    return out

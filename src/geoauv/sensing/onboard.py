@@ -11,9 +11,10 @@ the errors of :class:`geoauv.sensing.models.SensorModel`:
   pressure p_surface + rho g z, 0-30 bar, 0.2 mbar (20 Pa = 2 mm of water) resolution,
   10 Pa noise.
 
-``gyro1`` goes through the station's :class:`~geoauv.sensing.estimator.Estimator` (tilt by
-atan2 of the accelerometer, yaw by the integrated gyro, depth from pressure), exactly what
-``mission fly`` sees; ``imu3`` through a complementary (Mahony) filter on SO(3) with the
+``gyro1`` goes through the estimator's step (tilt by atan2 of the accelerometer, yaw by the
+integrated gyro, depth from pressure: the kernels of :mod:`geoauv.core.onboard` that the
+station's :class:`~geoauv.sensing.estimator.Estimator` and ``mission fly`` use too);
+``imu3`` through a complementary (Mahony) filter on SO(3) with the
 accelerometer's gravity direction. Nothing onboard measures horizontal position or velocity:
 the estimate takes them from the plan (they stay open loop).
 
@@ -24,24 +25,21 @@ optional ``[sensors]`` table (:func:`sensor_errors`), sampled by ``geoauv robust
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
 
-from geoauv import se3
+from geoauv.core import onboard
+from geoauv.core.onboard import MAHONY_GAIN, RATE_FILTER_S  # noqa: F401 (documented here)
 from geoauv.options import IMUS  # noqa: F401 (re-exported: the choices)
-from geoauv.sensing.estimator import Estimator
-from geoauv.sensing.models import COUNTS_PER_G, TELEMETRY_HZ, Reading, SensorModel, specific_force
+from geoauv.sensing.models import COUNTS_PER_G, TELEMETRY_HZ, SensorModel
 from geoauv.vehicle import GRAVITY
 
 Array = NDArray[np.float64]
 CALIBRATION_S = 5.0  # held still at the start while the gyro bias is measured (1 s left the
 # bias 0.03 deg/s off, 1 sigma: 2 deg of heading over mission 3; docs/control.md)
-RATE_FILTER_S = 0.2  # time constant of the differentiated tilt and depth (s)
-MAHONY_GAIN = 2.0  # 1/s, pull of the accelerometer's gravity direction on the attitude
 
 
 def specific_force_reading(counts) -> Array:
@@ -67,8 +65,9 @@ class SensorErrors:
     FIELDS = ("gyro_bias_deg_s", "gyro_noise_deg_s", "accel_noise_counts",
               "pressure_noise_pa", "pressure_bias_pa")
 
-    def model(self, rng: np.random.Generator) -> SensorModel:
-        """The sensor model with these noise levels (biases: :class:`OnboardSensors`)."""
+    def model(self, rng: np.random.Generator | None) -> SensorModel:
+        """The sensor model with these noise levels (biases: :class:`OnboardSensors`); its
+        generator ``rng`` (None: the draws are made before the flight)."""
         return SensorModel(gyro_bias=self.gyro_bias_deg_s, gyro_noise=self.gyro_noise_deg_s,
                            accel_noise=self.accel_noise_counts,
                            pressure_noise_pa=self.pressure_noise_pa, rng=rng)
@@ -106,117 +105,103 @@ class TiltRates:
     """Body rates from the measured attitude, and the depth rate: first-order filtered
     derivatives (time constant RATE_FILTER_S) of the zyx Euler angles, mapped to body rates
     Omega = E(euler)^-1 euler_dot, and of the depth (m/s, down). Only roll and pitch rates
-    are meaningful from an accelerometer tilt (its yaw is the integrated gyro)."""
+    are meaningful from an accelerometer tilt (its yaw is the integrated gyro)
+    (:func:`geoauv.core.onboard.tilt_rates`)."""
 
     def __init__(self) -> None:
-        self.euler_rate = np.zeros(3)
-        self.omega = np.zeros(3)  # rad/s, body axes
-        self.depth_rate = 0.0
-        self._last: tuple[float, Array, float] | None = None
+        self._state = onboard.sensor_state()
+
+    @property
+    def euler_rate(self) -> Array:
+        return self._state.euler_rate
+
+    @property
+    def omega(self) -> Array:
+        """rad/s, body axes."""
+        return self._state.tilt_omega
+
+    @property
+    def depth_rate(self) -> float:
+        return float(self._state.scalars[6])
 
     def update(self, t: float, rot: Array, depth: float) -> None:
         """Take the attitude R (body to inertial) and depth (m) measured at time t (s)."""
-        euler = se3.matrix_to_euler(rot)
-        if self._last is not None and t > self._last[0]:
-            dt = t - self._last[0]
-            blend = dt / (RATE_FILTER_S + dt)
-            diff = (euler - self._last[1] + np.pi) % (2 * np.pi) - np.pi
-            self.euler_rate += blend * (diff / dt - self.euler_rate)
-            self.depth_rate += blend * ((depth - self._last[2]) / dt - self.depth_rate)
-            self.omega = np.linalg.solve(se3.euler_rate_matrix(euler), self.euler_rate)
-        self._last = (t, euler, depth)
+        onboard.tilt_rates(self._state, float(t), np.ascontiguousarray(rot, dtype=float),
+                           float(depth))
+
+
+def sensors_tuple(imu: str, model: SensorModel, start_yaw: float, errors: SensorErrors,
+                  noise: Array) -> onboard.Sensors:
+    """The kernels' :class:`geoauv.core.onboard.Sensors` of a flight: ``model``'s noise
+    levels, ``errors``' biases, and the draws ``noise`` (samples, 7), one row a sample."""
+    pressure = np.array([model.surface_pa, model.water_density, model.pressure_resolution_pa,
+                         model.pressure_noise_pa, *model.pressure_range_pa], dtype=float)
+    return onboard.Sensors(imu == "imu3", float(model.gyro_bias), float(model.gyro_noise),
+                           float(model.accel_noise),
+                           np.array(errors.accel_bias_counts, float) * GRAVITY / COUNTS_PER_G,
+                           errors.pressure_bias_pa / (model.water_density * GRAVITY), pressure,
+                           float(start_yaw), int(CALIBRATION_S * TELEMETRY_HZ),
+                           np.ascontiguousarray(noise, dtype=float))
 
 
 class OnboardSensors:
-    """Sensor readings of a true state and the estimate built from them, one sample at a time.
+    """Sensor readings of a true state and the estimate built from them, one sample at a time
+    (:func:`geoauv.core.onboard.update`, the kernel the compiled flight runs).
 
-    ``update(t, state, nu_dot)`` reads the sensors at time t (s); ``estimate(plan_pose,
-    plan_twist)`` is the pose and body twist the controller sees: attitude, angular rates and
-    depth (and its rate) from the sensors, horizontal position and velocity from the plan.
+    ``update(t, state, nu_dot)`` reads the sensors at time t (s), its seven noise draws
+    taken from ``model.rng`` (or row ``row`` of the ``noise`` drawn before the flight);
+    ``estimate(plan_pose, plan_twist)`` is the pose and body twist the controller sees:
+    attitude, angular rates and depth (and its rate) from the sensors, horizontal position
+    and velocity from the plan.
     """
 
     def __init__(self, imu: str, model: SensorModel, start_yaw: float,
-                 errors: SensorErrors | None = None) -> None:
+                 errors: SensorErrors | None = None, noise: Array | None = None) -> None:
         self.imu, self.model = imu, model
-        errors = errors or SensorErrors()
-        self.accel_bias = np.array(errors.accel_bias_counts) * GRAVITY / COUNTS_PER_G  # m/s^2
-        self.depth_bias = errors.pressure_bias_pa / (model.water_density * GRAVITY)  # m
-        self.estimator = Estimator(calibration_samples=int(CALIBRATION_S * TELEMETRY_HZ),
-                                   surface_pa=model.surface_pa, density=model.water_density)
-        self.start_yaw = start_yaw
-        self.rot = np.eye(3)
-        self.omega = np.zeros(3)
-        self.gyro = np.zeros(3)  # bias-corrected gyro rates (rad/s); gyro1: only [2] exists
-        self.bias3 = np.zeros(3)
-        self.force = np.zeros(3)  # the accelerometer's specific force (m/s^2, body axes)
-        self._still: list[Array] = []
-        self.depth = 0.0
-        self.rates = TiltRates()
-        self._t_last: float | None = None
+        self._drawn = noise is None
+        self.sensors = sensors_tuple(imu, model, start_yaw, errors or SensorErrors(),
+                                     np.zeros((1, onboard.NOISE)) if noise is None else noise)
+        self.state = onboard.sensor_state()
+        self._row = 0
 
     @property
     def calibrated(self) -> bool:
-        return self.estimator.calibrated
+        return bool(self.state.scalars[3] >= self.sensors.calibration)
 
-    def read(self, t: float, state: Array, nu_dot: Array) -> tuple[Reading, Array]:
-        """The readings (as the vehicle sends them) and the three gyro rates (deg/s) at state."""
-        s = self.model
-        rates = np.degrees(state[10:13]) + s.gyro_bias + s.gyro_noise * s.rng.standard_normal(3)
-        accel = s.accel_counts(specific_force(state, nu_dot) + self.accel_bias)
-        pressure = s.pressure_pa(float(state[2]) + self.depth_bias)
-        reading = Reading(gyro_deg_s=round(float(rates[2]), 1), accel=accel,
-                          vehicle_ms=int(round(t * 1000)) & 0xFFFFFFFF, pressure_pa=pressure)
-        return reading, np.round(rates, 1)
+    @property
+    def rot(self) -> Array:
+        return self.state.rot
+
+    @property
+    def depth(self) -> float:
+        return float(self.state.scalars[0])
+
+    @property
+    def force(self) -> Array:
+        """The accelerometer's specific force (m/s^2, body axes)."""
+        return self.state.force
 
     def update(self, t: float, state: Array, nu_dot: Array) -> None:
         """Read the sensors at the true state (r, q, xi) and its nu_dot; update the estimate."""
-        telemetry, rates = self.read(t, state, nu_dot)
-        was_calibrated = self.calibrated
-        o = self.estimator.update(telemetry)
-        if not was_calibrated:
-            self._still.append(rates)
-            if self.calibrated:  # the flight begins: heading from the plan, as mission fly
-                self.estimator.yaw = math.degrees(self.start_yaw) % 360.0
-                self.bias3 = np.mean(self._still, axis=0)
-                self.rot = se3.euler_to_matrix([math.radians(o.roll), math.radians(o.pitch),
-                                                self.start_yaw])
-        self.gyro = np.radians(rates - self.bias3)
-        self.force = specific_force_reading(telemetry.accel)
-        if self.imu == "gyro1":
-            self.gyro[2] = math.radians(telemetry.gyro_deg_s - o.gyro_bias)
-        if o.depth is not None:  # None: pressure outside the sensor's range, keep the last
-            self.depth = o.depth
-        if self.imu == "imu3":
-            self._mahony(t, np.radians(rates - self.bias3), np.array(telemetry.accel, float))
-        else:
-            euler = np.radians((o.roll, o.pitch, o.yaw))
-            self.rot = se3.euler_to_matrix(euler)
-            self.omega[2] = math.radians(telemetry.gyro_deg_s - o.gyro_bias)
-        self.rates.update(t, self.rot, self.depth)
-        if self.imu == "gyro1":  # roll and pitch rates from the tilt, yaw from the gyro
-            self.omega[:2] = self.rates.omega[:2]
-        self._t_last = t
-
-    def _mahony(self, t: float, omega: Array, accel: Array) -> None:
-        """R <- R exp(hat(omega + k (d_meas x d_est)) dt): the gyro, pulled towards the
-        accelerometer's down direction d_meas = -f/|f| (body axes)."""
-        dt = 0.0 if self._t_last is None else t - self._t_last
-        down = -accel / max(np.linalg.norm(accel), 1e-9)
-        correction = MAHONY_GAIN * np.cross(down, self.rot[2, :])
-        self.rot = self.rot @ se3.exp(np.r_[0.0, 0.0, 0.0, (omega + correction) * dt])[:3, :3]
-        self.omega = omega
+        row = self._row
+        if self._drawn:
+            self.sensors.noise[0] = self.model.rng.standard_normal(onboard.NOISE)
+            row = 0
+        onboard.update(self.sensors, self.state, float(t),
+                       np.ascontiguousarray(state, dtype=float),
+                       np.ascontiguousarray(nu_dot, dtype=float), row)
+        self._row += 1
 
     def measurement(self) -> tuple[Array, float, Array]:
         """(attitude R, depth m, gyro rates rad/s): the estimator's attitude and the raw
         readings; with ``force`` (the accelerometer's specific force, m/s^2) the Kalman
         filter takes depth, rates and force (:class:`geoauv.control.observer.ErrorObserver`)."""
-        return self.rot.copy(), self.depth, self.gyro.copy()
+        return self.state.rot.copy(), self.depth, self.state.gyro.copy()
 
     def estimate(self, plan_pose: Array, plan_twist: Array) -> tuple[Array, Array]:
         """(pose 4x4, body twist) the controller sees: attitude, rates, depth and depth rate
         measured; x, y and the horizontal velocity those of the plan."""
-        position = np.array([plan_pose[0, 3], plan_pose[1, 3], self.depth])
-        velocity = plan_pose[:3, :3] @ plan_twist[:3]
-        velocity[2] = self.rates.depth_rate
-        twist = np.concatenate((self.rot.T @ velocity, self.omega))
-        return se3.pose_matrix(position, self.rot), twist
+        pose, twist = np.empty((4, 4)), np.empty(6)
+        onboard.estimate(self.state, np.ascontiguousarray(plan_pose, dtype=float),
+                         np.ascontiguousarray(plan_twist, dtype=float), pose, twist)
+        return pose, twist

@@ -1,0 +1,68 @@
+"""Issue 28's table: plans made on `lauv` flown on `lauv-as-built` (the identification's
+vehicle: pitch inertia a tenth of the model's, rotational drags a thousandth) with LQR on
+onboard feedback, whole NXT powers, and a link's latency and jitter.
+
+Run: ``.venv/bin/python benchmarks/bench_as_built.py [--seeds 5] [--latencies 0.03,0.05]
+[--jitter 0.02] [--imus gyro1,imu3] [--plans mission1,...]``. Prints one Markdown row per
+plan, latency and sensor: over the sensor-noise seeds 0..N-1, the worst attitude error (deg)
+and depth error (m) along the flight, how many flights stayed within 3 deg and 5 cm
+throughout (the issue's target), the pitch responsiveness the disturbance observer learnt
+(c: the vehicle answers 1 + c times what the model predicts), and the CPU time per flight.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+from bench_control import plans
+
+from geoauv.control.flight import FlightSettings, Tracker, fly
+from geoauv.vehicle import Vehicle
+
+ATTITUDE_DEG, DEPTH_M = 3.0, 0.05  # issue 28's target, throughout the flight
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seeds", type=int, default=5)
+    parser.add_argument("--latencies", default="0.03,0.05")
+    parser.add_argument("--jitter", type=float, default=0.02,
+                        help="largest extra delay of a command within its step (s)")
+    parser.add_argument("--imus", default="gyro1,imu3")
+    parser.add_argument("--plans", default="")
+    args = parser.parse_args()
+    truth = Vehicle.load("lauv-as-built")
+    chosen = {name: p for name, p in plans().items()
+              if not args.plans or any(s in name for s in args.plans.split(","))}
+    print(f"LQR on onboard feedback, quantised, jitter {args.jitter:g} s, truth lauv-as-built, "
+          f"seeds 0..{args.seeds - 1}")
+    print("| plan | latency s | sensor | worst attitude deg | worst depth m | within 3 deg "
+          "and 5 cm | learnt pitch c | CPU s/flight |")
+    print("|---|---|---|---|---|---|---|---|")
+    for name, planned in chosen.items():
+        for latency in (float(v) for v in args.latencies.split(",")):
+            for imu in args.imus.split(","):
+                settings = FlightSettings(control="lqr", feedback="onboard", imu=imu,
+                                          quantize=True, latency_s=latency,
+                                          jitter_s=args.jitter)
+                tracker = Tracker(planned, settings)
+                att, depth, learnt, cpu = [], [], [], 0.0
+                for seed in range(args.seeds):
+                    start = time.process_time()
+                    flown = fly(planned, truth, FlightSettings(**{**settings.__dict__,
+                                                                  "seed": seed}), tracker)
+                    cpu += time.process_time() - start
+                    att.append(flown.max_tracking_error["attitude_deg"])
+                    depth.append(flown.max_tracking_error["depth_m"])
+                    learnt.append(flown.learnt["excess"][4] if flown.learnt else np.nan)
+                within = sum(a <= ATTITUDE_DEG and d <= DEPTH_M
+                             for a, d in zip(att, depth, strict=True))
+                print(f"| {name} | {latency:g} | {imu} | {max(att):.2f} | {max(depth):.3f} | "
+                      f"{within} of {args.seeds} | {np.nanmean(learnt):.2f} | "
+                      f"{cpu / args.seeds:.2f} |", flush=True)
+
+
+if __name__ == "__main__":
+    main()

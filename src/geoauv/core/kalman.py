@@ -1,0 +1,160 @@
+"""The Kalman filter on the tracking error e = (eta, delta) of LQR on onboard feedback (LQG),
+compiled: prediction over a step (the nonlinear model's error under the thrust applied, its
+covariance by (Ad_k, Bd_k), strapdown on the gyro's axes), and correction by the raw sensors
+(the accelerometer's direction of gravity less the model's own acceleration, the depth, the
+gyro rates). The reasons and the noise levels are in :mod:`geoauv.control.observer`, whose
+:class:`~geoauv.control.observer.ErrorObserver` calls these kernels.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+from numpy.typing import NDArray
+
+from geoauv.core.allocation import mat_vec
+from geoauv.core.integrator import OK, dop853
+from geoauv.core.lie import exp, hat3, matrix_quat, quat_matrix, tracking_error
+from geoauv.core.onboard import GRAVITY
+from geoauv.core.rigid_body import acceleration
+
+Array = NDArray[np.float64]
+ERROR = 12
+ACCEL_GATE = 0.03  # |f - a| within 3 % of g: the rest is taken as gravity's direction
+DIVERGED = 1e3  # an error estimate beyond this: the linear prediction carries on
+
+
+class Kalman(NamedTuple):
+    """The filter's models and noise levels over the command steps."""
+
+    ad: Array  # Ad_k (K, 12, 12)
+    bd: Array  # Bd_k (K, 12, n)
+    rates: Array  # (3,) 1.0 on the body axes a gyro measures
+    dt: float  # s, the command period
+    process: Array  # W (12, 12), the process noise of a step
+    sd: Array  # (gravity direction, depth m, rate rad/s) 1 sigma of the measurements
+
+
+class KalmanState(NamedTuple):
+    """The estimate and its covariance (arrays, changed in place)."""
+
+    x: Array  # e (12)
+    p: Array  # (12, 12)
+
+
+def kalman_state() -> KalmanState:
+    """No error, covariance 1e-6 on each component."""
+    return KalmanState(np.zeros(ERROR), np.diag(np.full(ERROR, 1e-6)))
+
+
+@njit(cache=True)
+def own_acceleration(body, matrix, thrust, pose, twist, out):
+    """a = nu_dot + Omega x nu (m/s^2, body axes) into out (3): what the model (``body``,
+    thruster matrix ``matrix``) gives its centre of gravity at ``pose`` and body ``twist``
+    under the thrusters' forces ``thrust`` (N), eq. (2.2); an accelerometer reads a - g R^T e3."""
+    sigma, xi_dot = np.empty(6), np.empty(6)
+    mat_vec(matrix, thrust, sigma)
+    acceleration(body, pose[2, 0], pose[2, 1], pose[2, 2], twist, sigma, xi_dot)
+    v, w = twist[:3], twist[3:]
+    out[0] = xi_dot[0] + (w[1] * v[2] - w[2] * v[1])
+    out[1] = xi_dot[1] + (w[2] * v[0] - w[0] * v[2])
+    out[2] = xi_dot[2] + (w[0] * v[1] - w[1] * v[0])
+
+
+@njit(cache=True)
+def propagate(body, forcing, tol, e, start, end, dt, out):
+    """The error at the step's end, into out (12), of the state with error e at its start,
+    flown for dt (s) by the model ``body`` under the HELD ``forcing`` (its sigma set by the
+    caller); ``start`` and ``end`` the plan's (pose 4x4, body twist) there. False when e has
+    diverged or the integration failed (the linear prediction then carries on)."""
+    for v in e:
+        if not (np.isfinite(v) and abs(v) < DIVERGED):
+            return False
+    g = start[0] @ exp(e[:6])
+    y = np.empty(13)
+    y[:3] = g[:3, 3]
+    y[3:7] = matrix_quat(np.ascontiguousarray(g[:3, :3]))
+    y[7:] = start[1] + e[6:]
+    ys, count, status, _, _, _ = dop853(y, 0.0, dt, np.full(1, dt), tol, False, body, forcing)
+    if status != OK or count != 1:
+        return False
+    tracking_error(end[0], end[1], quat_matrix(ys[0, 3:7]), ys[0, :3].copy(),
+                   ys[0, 7:13].copy(), out)
+    return True
+
+
+@njit(cache=True)
+def predict(kal, st, k, du, prior, has_prior, plan_rate):
+    """From step k to k + 1 under the correction du (N) held over the step: the error the
+    nonlinear model reaches (``prior``, when ``has_prior``) or the linear model's; the
+    covariance by Ad_k. On a measured axis i the rate error is held and the attitude error
+    integrates it (psi_dot = -Omega_p x psi + delta_Omega, ``plan_rate`` Omega_p rad/s)."""
+    a = kal.ad[k].copy()
+    e0 = st.x.copy()
+    if has_prior:
+        e = prior.copy()
+    else:
+        e = np.ascontiguousarray(kal.ad[k]) @ e0 + np.ascontiguousarray(kal.bd[k]) @ du
+    dt = kal.dt
+    psi = e0[3:6]
+    turn = np.array([plan_rate[1] * psi[2] - plan_rate[2] * psi[1],
+                     plan_rate[2] * psi[0] - plan_rate[0] * psi[2],
+                     plan_rate[0] * psi[1] - plan_rate[1] * psi[0]]) * -dt
+    skew = hat3(plan_rate)
+    for i in range(3):
+        if kal.rates[i] == 0.0:
+            continue
+        e[3 + i] = e0[3 + i] + turn[i] + dt * e0[9 + i]
+        e[9 + i] = e0[9 + i]
+        a[9 + i, :] = 0.0
+        a[9 + i, 9 + i] = 1.0
+        a[3 + i, :] = 0.0
+        a[3 + i, 3:6] = -dt * skew[i]
+        a[3 + i, 3 + i] += 1.0
+        a[3 + i, 9 + i] = dt
+    st.x[:] = e
+    st.p[:, :] = a @ st.p @ a.T + kal.process
+
+
+@njit(cache=True)
+def correct(kal, st, plan_pose, plan_twist, depth, rates, force, accel):
+    """Update with the measured depth (m), gyro rates (rad/s, body axes) and the
+    accelerometer's specific force f (m/s^2), less the model's own acceleration ``accel``
+    (:func:`own_acceleration`): the gravity direction -(f - a)/|f - a| while |f - a| is within
+    ACCEL_GATE of g, the depth z - z_p = (R_p eta_t)_3, the rate errors delta_Omega,i."""
+    gravity = force - accel
+    norm = np.sqrt(gravity[0] ** 2 + gravity[1] ** 2 + gravity[2] ** 2)
+    use_gravity = abs(norm - GRAVITY) <= ACCEL_GATE * GRAVITY
+    measured = int(kal.rates.sum())
+    rows = (3 if use_gravity else 0) + 1 + measured
+    c, y, sd = np.zeros((rows, ERROR)), np.empty(rows), np.empty(rows)
+    r = 0
+    if use_gravity:
+        twist = np.zeros(6)
+        twist[3:] = st.x[3:6]
+        k_est = (np.ascontiguousarray(plan_pose[:3, :3])
+                 @ np.ascontiguousarray(exp(twist)[:3, :3]))[2, :].copy()
+        c[:3, 3:6] = hat3(k_est)
+        for i in range(3):
+            y[i] = -gravity[i] / norm - k_est[i]
+            sd[i] = kal.sd[0]
+        r = 3
+    c[r, :3] = plan_pose[2, :3]
+    y[r] = depth - plan_pose[2, 3] - c[r] @ st.x
+    sd[r] = kal.sd[1]
+    for i in range(3):
+        if kal.rates[i] != 0.0:
+            r += 1
+            c[r, 9 + i] = 1.0
+            y[r] = rates[i] - plan_twist[3 + i] - st.x[9 + i]
+            sd[r] = kal.sd[2]
+    cp = c @ st.p
+    s = cp @ c.T
+    for i in range(rows):
+        s[i, i] += sd[i] * sd[i]
+    gain = np.linalg.solve(s, cp).T
+    st.x[:] = st.x + gain @ y
+    p = (np.eye(ERROR) - gain @ c) @ st.p
+    st.p[:, :] = 0.5 * (p + p.T)
