@@ -3,11 +3,13 @@ vehicle: pitch inertia a tenth of the model's, rotational drags a thousandth) wi
 onboard feedback, whole NXT powers, and a link's latency and jitter.
 
 Run: ``.venv/bin/python benchmarks/bench_as_built.py [--seeds 5] [--latencies 0.03,0.05]
-[--jitter 0.02] [--imus gyro1,imu3] [--plans mission1,...]``. Prints one Markdown row per
-plan, latency and sensor: over the sensor-noise seeds 0..N-1, the worst attitude error (deg)
-and depth error (m) along the flight, how many flights stayed within 3 deg and 5 cm
-throughout (the issue's target), the pitch responsiveness the disturbance observer learnt
-(c: the vehicle answers 1 + c times what the model predicts), and the CPU time per flight.
+[--jitter 0.02] [--imus gyro1,imu3] [--plans mission1,...] [--predict]``. Prints one
+Markdown row per plan, latency and sensor: the delay margin of the loop on the truth
+(:mod:`geoauv.control.margin`: ``mission run`` refuses a latency beyond it), and over the
+sensor-noise seeds 0..N-1 the worst attitude error (deg) and depth error (m) along the
+flight, how many flights stayed within 3 deg and 5 cm throughout (the issue's target), the
+pitch responsiveness the disturbance observer learnt (c: the vehicle answers 1 + c times
+what the model predicts; gyro1 estimates yaw only) and the CPU time per flight.
 """
 
 from __future__ import annotations
@@ -19,6 +21,8 @@ import numpy as np
 from bench_control import plans
 
 from geoauv.control.flight import FlightSettings, Tracker, fly
+from geoauv.control.margin import delay_margin
+from geoauv.sensing.models import TELEMETRY_HZ
 from geoauv.vehicle import Vehicle
 
 ATTITUDE_DEG, DEPTH_M = 3.0, 0.05  # issue 28's target, throughout the flight
@@ -32,22 +36,24 @@ def main() -> None:
                         help="largest extra delay of a command within its step (s)")
     parser.add_argument("--imus", default="gyro1,imu3")
     parser.add_argument("--plans", default="")
+    parser.add_argument("--predict", action="store_true", help="the latency predictor on")
     args = parser.parse_args()
     truth = Vehicle.load("lauv-as-built")
     chosen = {name: p for name, p in plans().items()
               if not args.plans or any(s in name for s in args.plans.split(","))}
     print(f"LQR on onboard feedback, quantised, jitter {args.jitter:g} s, truth lauv-as-built, "
-          f"seeds 0..{args.seeds - 1}")
-    print("| plan | latency s | sensor | worst attitude deg | worst depth m | within 3 deg "
-          "and 5 cm | learnt pitch c | CPU s/flight |")
-    print("|---|---|---|---|---|---|---|---|")
+          f"seeds 0..{args.seeds - 1}, predictor {'on' if args.predict else 'off'}")
+    print("| plan | latency s | delay margin s | sensor | worst attitude deg | worst depth m | "
+          "within 3 deg and 5 cm | learnt pitch c | CPU s/flight |")
+    print("|---|---|---|---|---|---|---|---|---|")
     for name, planned in chosen.items():
         for latency in (float(v) for v in args.latencies.split(",")):
             for imu in args.imus.split(","):
                 settings = FlightSettings(control="lqr", feedback="onboard", imu=imu,
                                           quantize=True, latency_s=latency,
-                                          jitter_s=args.jitter)
+                                          jitter_s=args.jitter, predict=args.predict)
                 tracker = Tracker(planned, settings)
+                margin = delay_margin(tracker, truth, round(TELEMETRY_HZ * tracker.dt))
                 att, depth, learnt, cpu = [], [], [], 0.0
                 for seed in range(args.seeds):
                     start = time.process_time()
@@ -59,7 +65,8 @@ def main() -> None:
                     learnt.append(flown.learnt["excess"][4] if flown.learnt else np.nan)
                 within = sum(a <= ATTITUDE_DEG and d <= DEPTH_M
                              for a, d in zip(att, depth, strict=True))
-                print(f"| {name} | {latency:g} | {imu} | {max(att):.2f} | {max(depth):.3f} | "
+                print(f"| {name} | {latency:g} | {margin:g} | {imu} | {max(att):.2f} | "
+                      f"{max(depth):.3f} | "
                       f"{within} of {args.seeds} | {np.nanmean(learnt):.2f} | "
                       f"{cpu / args.seeds:.2f} |", flush=True)
 

@@ -330,3 +330,30 @@ def test_controls_csv_records_what_a_weak_motor_made(tmp_path):
     scale = np.array([1, 1, 1, 1, 0.95, 1])
     assert made == pytest.approx(u * scale, abs=1e-12)
     assert np.abs(u[:, 4]).max() > 0.1  # the weak motor was used
+
+
+def test_delay_margin_radius_of_a_decoupled_loop_by_hand():
+    """margin._radius on 12 decoupled scalar loops x+ = a x + b u, u = -k x(s - lag), one
+    sample a step: without lag the pole is a - b k; with one sample of lag
+    z^2 - a z + b k = 0, roots (a +- sqrt(a^2 - 4 b k)) / 2 (by hand)."""
+    from geoauv.control.margin import _radius
+
+    a, b, k = 0.95, 0.5, 0.9
+    ad, bd, gain = a * np.eye(12), b * np.eye(12), k * np.eye(12)
+    assert _radius(ad, bd, gain, 1, 0) == pytest.approx(abs(a - b * k), rel=1e-12)
+    roots = np.roots([1.0, -a, b * k])
+    assert _radius(ad, bd, gain, 1, 1) == pytest.approx(np.abs(roots).max(), rel=1e-9)
+    assert np.abs(roots).max() > 0.6 > abs(a - b * k)  # the lag moved the pole outwards
+
+
+def test_a_latency_beyond_the_delay_margin_is_refused_before_the_flight(tmp_path, capsys):
+    """mission run with LQR on lauv-as-built and 30 ms of latency: one line naming the
+    latency and the margin, exit 2, nothing written (the flight is not flown)."""
+    from geoauv.cli import main
+
+    out = tmp_path / "run"
+    assert main(["mission", "run", "mission1", "--truth", "lauv-as-built", "--latency", "0.03",
+                 "--out", str(out), "--no-figures"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "latency 0.03 s" in err[0] and "delay margin" in err[0]
+    assert not out.exists()

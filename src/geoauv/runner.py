@@ -196,11 +196,12 @@ def fly(planned: Planned, rtol: float = DEFAULT_RTOL, sample_rate: float = 10.0,
 
 
 def fly_at_rate(planned: Planned, truth: Vehicle | None = None,
-                settings: FlightSettings | None = None) -> Flight:
-    """Fly the plan at the command rate (:func:`geoauv.control.flight.fly`) as a Flight:
-    samples at the command steps and the end; row k's thrust is held on [t_k, t_k+1)."""
+                settings: FlightSettings | None = None, tracker=None) -> Flight:
+    """Fly the plan at the command rate (:func:`geoauv.control.flight.fly`, with
+    ``tracker``, a Tracker of the same plan and settings, if given) as a Flight: samples at
+    the command steps and the end; row k's thrust is held on [t_k, t_k+1)."""
     settings = settings or FlightSettings()
-    result = fly_closed_loop(planned, truth or planned.vehicle, settings)
+    result = fly_closed_loop(planned, truth or planned.vehicle, settings, tracker)
     states = result.states
     sim = SimulationResult(result.t, states[:, :3], states[:, 3:7], states[:, 7:])
     thrust = np.vstack((result.commands, result.commands[-1:]))  # held through the end

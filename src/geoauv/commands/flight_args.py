@@ -75,6 +75,9 @@ def add_flight_arguments(parser: argparse.ArgumentParser) -> None:
                    "acceleration the model lacks moves this share toward what the last step "
                    "showed, and the force that cancels it is added (0: off; default "
                    f"{DEFAULT_DISTURBANCE_GAIN:g}; docs/control.md)")
+    g.add_argument("--predict", action="store_true",
+                   help="LQR: act on the error predicted over the latency by the disturbance "
+                   "observer's learnt model (docs/control.md, 'Latency')")
     g.add_argument("--compare-open", action="store_true",
                    help="also fly the feedforward alone and draw it beside the flight")
     g.add_argument("--seed", type=number(SEED), default=0, help="noise seed (default 0)")
@@ -98,6 +101,7 @@ def flight_settings(args: argparse.Namespace, weights: Weights | None = None) ->
                           tolerance=tuple(tolerance), weights=weights or Weights(),
                           seed=args.seed, noise=tuple(noise), imu=args.imu,
                           jitter_s=args.jitter, sensors=sensor_errors(args.truth),
+                          predict=args.predict,
                           disturbance_gain=DEFAULT_DISTURBANCE_GAIN
                           if args.disturbance_gain is None
                           else args.disturbance_gain)
@@ -115,12 +119,13 @@ def check_continuous(args: argparse.Namespace) -> None:
              f"--noise {args.noise}" if args.noise else "",
              f"--disturbance-gain {args.disturbance_gain:g}"
              if args.disturbance_gain is not None else "",
+             "--predict" if args.predict else "",
              "--compare-open" if args.compare_open else ""]
     given = [g for g in given if g]
     if given:
         raise InputError(f"--rate 0 with {' '.join(given)}: expected --control open and no "
                          "--feedback/--quantize/--latency/--jitter/--noise/--disturbance-gain/"
-                         "--compare-open "
+                         "--predict/--compare-open "
                          "(--rate 0 is the continuous proof: the feedforward alone)")
 
 
@@ -143,7 +148,16 @@ def fly_from_args(args: argparse.Namespace, planned, failed: tuple[int, ...],
     if args.rate == 0:
         return fly(planned, rtol=args.rtol, sample_rate=args.sample_rate, truth=truth), None
     settings = flight_settings(args, weights)
-    flight = fly_at_rate(planned, truth, settings)
+    tracker = None
+    if settings.control == "lqr" and settings.latency_s > 0:  # before the flight, not after
+        from geoauv.control.flight import Tracker
+        from geoauv.control.margin import check_latency
+        from geoauv.sensing.models import TELEMETRY_HZ
+
+        tracker = Tracker(planned, settings)
+        check_latency(tracker, truth or planned.vehicle, settings.latency_s,
+                      max(1, round(TELEMETRY_HZ / settings.rate_hz)))
+    flight = fly_at_rate(planned, truth, settings, tracker)
     compare = None
     if args.compare_open:
         from dataclasses import replace

@@ -7,8 +7,9 @@ from the error seen ``lag`` samples before the step and held for the step. The m
 command step on (e_s, e_{s-1}, ..., e_{s-lag}) is linear; the loop is stable while its
 spectral radius is below 1. The delay margin is the largest latency (a whole number of
 samples) stable at every checked step; a flight whose latency exceeds ``MARGIN_SHARE`` of it
-is refused (the design keeps half of the margin for what the linearisation leaves out:
-saturation, the estimator's own lag, the jitter).
+is refused. The latency predictor (``--predict``) is not counted on: the margin is the loop's
+without it (on ``lauv-as-built`` the predictor halves the error but does not bring it within
+the issue's 3 degrees, docs/control.md).
 """
 
 from __future__ import annotations
@@ -17,15 +18,20 @@ import numpy as np
 from numpy.typing import NDArray
 
 from geoauv.control.lqr import linear_models
+from geoauv.core.laws import EXCESS_RANGE
 from geoauv.errors import InputError
 from geoauv.vehicle import Vehicle
 
 Array = NDArray[np.float64]
-MARGIN_SHARE = 0.5  # a latency beyond half the delay margin is refused
+MARGIN_SHARE = 1.0  # a latency beyond the delay margin is refused (the LAUV at 50 ms, beyond
+# its 30 ms, stays within 0.2 deg on mission 1 but its loop is unstable: a 1e-16 change
+# grows to 1e-2 in 300 steps, tests/test_core.py)
 CHECKS = 12  # steps of the plan checked, evenly spread
 MAX_LAG_S = 0.5  # the search goes no further
-STABLE = 1.0 + 1e-6  # spectral radius: 1 is the modes no feedback acts on (onboard: the
-# horizontal position), left as they are
+STABLE = 1.005  # spectral radius of a command step: 1 is the modes no feedback acts on
+# (onboard: the horizontal position); the frozen loop of a turning plan shows slow modes up
+# to 1.001 at no latency (a doubling in 35 s), while a latency the loop cannot take gives
+# 1.14 (mission 3, 50 ms)
 
 
 def _radius(ad: Array, bd: Array, gain: Array, sub: int, lag: int) -> float:
@@ -41,11 +47,29 @@ def _radius(ad: Array, bd: Array, gain: Array, sub: int, lag: int) -> float:
     return float(np.max(np.abs(np.linalg.eigvals(history))))
 
 
+def learnt_gains(tracker, vehicle: Vehicle) -> Array:
+    """The LQR gains as the disturbance observer leaves them on ``vehicle``: the rate part
+    T K_delta e_delta scaled by 1 / (1 + max(c, 0)) per body axis, with c the responsiveness
+    it learns there, (G_vehicle^-1)_aa / (G_model^-1)_aa - 1 (within EXCESS_RANGE; the axes
+    it estimates); the designed gains without the observer."""
+    gain = np.array(tracker.gain, dtype=float)
+    observer = tracker.disturbance
+    if observer is None:
+        return gain
+    low, high = EXCESS_RANGE
+    c = np.diag(vehicle.metric_inverse) / np.diag(tracker.model.metric_inverse) - 1.0
+    scale = 1.0 / (1.0 + np.maximum(np.clip(c, low, high) * observer.mask, 0.0))
+    t = np.asarray(tracker.allocator.matrix, dtype=float)
+    gain[:, :, 6:] = np.linalg.pinv(t) @ (scale[:, None] * t) @ gain[:, :, 6:]
+    return gain
+
+
 def delay_margin(tracker, vehicle: Vehicle, sub: int) -> float:
-    """The largest latency (s, in samples of dt / sub) at which the tracker's LQR keeps the
-    frozen loop on ``vehicle`` stable at CHECKS steps of the plan; 0 when even no latency is
-    unstable there."""
+    """The largest latency (s, in samples of dt / sub) at which the tracker's LQR (with the
+    disturbance observer's learnt scaling, :func:`learnt_gains`) keeps the frozen loop on
+    ``vehicle`` stable at CHECKS steps of the plan; 0 when even no latency is stable."""
     h = tracker.dt / sub
+    gain = learnt_gains(tracker, vehicle)
     steps = np.unique(np.linspace(0, tracker.steps - 1, CHECKS).astype(int))
     mid = tracker.t[steps] + 0.5 * tracker.dt
     plan = tracker.plan
@@ -54,7 +78,7 @@ def delay_margin(tracker, vehicle: Vehicle, sub: int) -> float:
     ad, bd, _ = linear_models(vehicle, rotations, twists, h)
 
     def stable(lag: int) -> bool:
-        return all(_radius(ad[j], bd[j], tracker.gain[k], sub, lag) < STABLE
+        return all(_radius(ad[j], bd[j], gain[k], sub, lag) < STABLE
                    for j, k in enumerate(steps))
 
     if not stable(0):
