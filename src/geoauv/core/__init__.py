@@ -3,8 +3,9 @@
 The Python reference of each kernel is the same function run uncompiled (``kernel.py_func``,
 or the whole process under ``NUMBA_DISABLE_JIT=1``), never a second copy. Kernels take
 NamedTuples of arrays (:class:`~geoauv.core.rigid_body.Body`,
-:class:`~geoauv.core.allocation.Allocation`, :class:`~geoauv.core.forcing.Forcing`, the
-flight loop's tuples in :mod:`geoauv.core.loop`).
+:class:`~geoauv.core.allocation.Allocation`, the forcings
+:class:`~geoauv.core.forcing.Held`, ``Tabled`` and ``Planned``, the flight loop's tuples in
+:mod:`geoauv.core.loop`).
 
 Modules, lowest first: :mod:`~geoauv.core.lie` (SE(3) exp, log, tracking error),
 :mod:`~geoauv.core.rigid_body` (eq. 2.2 / 2.5, restoring force, drag),
