@@ -11,14 +11,13 @@ from datetime import datetime
 from pathlib import Path
 
 from geoauv.commands.args import add_vehicle_argument, add_vehicle_override, number, parse_pose
-from geoauv.errors import InputError
+from geoauv.errors import InputError, attributed
 from geoauv.ranges import Range
 from geoauv.station.maneuvers import load_map
 from geoauv.vehicle import Vehicle
 
 DOCS = "Guide: docs/station.md; the byte protocol: docs/protocol.md."
 TOKEN_ENV = "GEOAUV_STATION_TOKEN"
-SWITCH_INTERVAL_S = 0.001
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -179,7 +178,8 @@ def given_token(args: argparse.Namespace) -> tuple[str | None, str]:
 
 
 def run_sim(args: argparse.Namespace) -> int:
-    from geoauv.station.virtual import VirtualVehicle, serve
+    from geoauv.station.protocol import carried
+    from geoauv.station.virtual import VirtualVehicle, run_virtual
 
     host, port = parse_address(args.listen, "--listen")
     if not is_loopback(host) and not args.allow_remote:
@@ -193,38 +193,10 @@ def run_sim(args: argparse.Namespace) -> int:
         print(f"virtual {vehicle.name} listening on tcp://{host}:{bound} (telemetry 100 Hz, "
               f"watchdog 0.5 s); Ctrl-C to stop", flush=True)
 
-    async def main() -> None:
-        from geoauv.station.server import until_signalled
-
-        server = asyncio.ensure_future(serve(sim, host, port, ready))
-        stop = asyncio.ensure_future(until_signalled())
-        await asyncio.wait([server, stop], return_when=asyncio.FIRST_COMPLETED)
-        for task in (server, stop):
-            task.cancel()
-        await asyncio.gather(server, stop, return_exceptions=True)
-        if server.done() and not server.cancelled() and server.exception():
-            raise server.exception()
-        print("vehicle-sim: stopped", flush=True)
-
-    with contextlib.suppress(KeyboardInterrupt):
-        try:
-            asyncio.run(main())
-        except OSError as exc:
-            raise InputError(f"--listen {args.listen}: {exc.strerror or exc}") from None
+    with attributed(f"--listen {args.listen}"):
+        run_virtual(sim, host, port, ready)
+    print("vehicle-sim: stopped", flush=True)
     return 0
-
-
-def carried(vehicle: Vehicle) -> Vehicle:
-    """``vehicle`` if the link protocol carries its motors (one power per thruster: six in the
-    LAUV's frames, up to MAX_MOTORS in the wide ones), else one line before any link, page or
-    recording is opened."""
-    from geoauv.station.protocol import MAX_MOTORS
-
-    if len(vehicle.thrusters) > MAX_MOTORS:
-        raise InputError(f"vehicle {vehicle.path or vehicle.name}: {len(vehicle.thrusters)} "
-                         f"thrusters: expected at most {MAX_MOTORS} (the link protocol "
-                         f"carries up to {MAX_MOTORS} motor powers, docs/protocol.md)")
-    return vehicle
 
 
 def make_station(args: argparse.Namespace, vehicle: Vehicle, record: Path, force: bool = False,
@@ -236,6 +208,7 @@ def make_station(args: argparse.Namespace, vehicle: Vehicle, record: Path, force
     from geoauv.sensing.onboard import CALIBRATION_S
     from geoauv.station.links import open_link
     from geoauv.station.proportional import load_profile
+    from geoauv.station.protocol import carried
     from geoauv.station.recording import Recorder
     from geoauv.station.server import Station
 
@@ -247,20 +220,6 @@ def make_station(args: argparse.Namespace, vehicle: Vehicle, record: Path, force
     link.take_over = args.take_over
     return Station(link, vehicle, table, Recorder(record, force), args.tilt, token, host,
                    profile, calibration_s=CALIBRATION_S)
-
-
-def settle_memory() -> None:
-    """Collect once and freeze what is alive (the plan, the controller, the libraries): the
-    garbage collector's full passes then leave those ~200 000 objects alone. A full pass over
-    them took 0.3 s on the shared 2-core machine, and longer beside busy processes: it stopped
-    the event loop (telemetry, commands) for up to 2.3 s during a flight (issue 23). Threads
-    hand the interpreter over every SWITCH_INTERVAL_S (Python's default: 5 ms), so that
-    mission fly's command thread waits less for it."""
-    import gc
-
-    gc.collect()
-    gc.freeze()
-    sys.setswitchinterval(SWITCH_INTERVAL_S)
 
 
 def default_record(prefix: str) -> Path:
@@ -281,6 +240,8 @@ def run_station_cmd(args: argparse.Namespace) -> int:
               "stop", flush=True)
         if args.open:
             webbrowser.open(url)
+
+    from geoauv.station.mission_flight import settle_memory
 
     try:
         with contextlib.suppress(KeyboardInterrupt):
@@ -369,28 +330,33 @@ def run_fly(args: argparse.Namespace) -> int:
         return _fly(args, folder)
 
 
-FLY_STAGES = ("planning", "preparing the controller", "connecting", "calibrating the gyro",
-              "flying", "writing")  # mission fly's progress on a terminal (geoauv.progress)
-
-
 def _fly(args: argparse.Namespace, folder: Path) -> int:
     import json
 
-    from geoauv.progress import stages
+    from geoauv.progress import stages, write
     from geoauv.runner import plan_mission_ref
+    from geoauv.station.mission_flight import STAGES, Serving, fly_mission
 
     host, port, _ = http_access(args)
-    with stages("mission fly", FLY_STAGES) as stage:
+    with stages("mission fly", STAGES) as stage:
         stage("planning")
         planned = plan_mission_ref(args.mission, args.vehicle)
-        result, station = _fly_planned(args, folder, planned, host, port, stage)
+        station = make_station(args, planned.vehicle, folder / "session.mcap", force=True)
+        serving = Serving(host, port, args.link, stage, lambda line: write(line, sys.stdout))
+        result = fly_mission(planned, station, args.control, folder, serving)
         (folder / "summary.json").write_text(json.dumps(result, indent=2) + "\n")
+    _print_flight(args, result)
+    return 0
+
+
+def _print_flight(args: argparse.Namespace, result: dict) -> None:
+    """The summary's lines on the terminal."""
     errors = result.get("max_attitude_error_deg")
     if errors:
         extra = (f", position {result['max_position_error_m']:.3f} m"
                  if "max_position_error_m" in result else "")
-        print(f"  flown {result['duration_s']:.1f} s{' (STOPPED)' if station.stopped else ''}: "
-              f"max attitude error roll/pitch/yaw {errors[0]:.2f}/{errors[1]:.2f}/"
+        print(f"  flown {result['duration_s']:.1f} s{' (STOPPED)' if result['stopped'] else ''}"
+              f": max attitude error roll/pitch/yaw {errors[0]:.2f}/{errors[1]:.2f}/"
               f"{errors[2]:.2f} deg{extra}; wrote {args.out}/flight.csv, flight.png, "
               "summary.json, session.mcap")
     if result.get("stopped_why"):
@@ -407,103 +373,3 @@ def _fly(args: argparse.Namespace, folder: Path) -> int:
               f"{fe['attitude_deg']:.2f} deg, depth {fe['depth_m']:.3f} m; max attitude "
               f"{me['attitude_deg']:.2f} deg, depth {me['depth_m']:.3f} m (from the "
               f"{result['measured_from']})")
-    return 0
-
-
-def _fly_planned(args: argparse.Namespace, folder: Path, planned, host: str, port: int,
-                 stage) -> tuple[dict, object]:
-    """Fly ``planned`` over --link with the station serving its page: (the summary, the
-    station). ``stage(name, detail)`` is told each of FLY_STAGES after planning as it
-    begins, and the flight's seconds as they pass (the page's mission line, on the
-    terminal)."""
-    from geoauv.control.flight import FlightSettings, Tracker
-    from geoauv.progress import write
-    from geoauv.station.fly import (
-        closed_loop_schedule,
-        compare,
-        schedule,
-        start_mismatch,
-        stream,
-        track,
-        warm_up,
-    )
-    from geoauv.station.server import run_station
-
-    mission = planned.mission
-    plan = schedule(planned)
-    station = make_station(args, planned.vehicle, folder / "session.mcap", force=True)
-    step = max(1, len(plan.t) // 400)
-    flown = ("open loop (the planned NXT powers at 20 Hz)" if args.control == "open" else
-             f"closed loop ({args.control.upper()} on the onboard estimate, NXT powers at 20 Hz)")
-    station.show_mission(mission.name, [(s.name, s.duration) for s in mission.segments],
-                         plan.plan_position[::step].round(4).tolist(), flown)
-    recorder = station.recorder
-    result: dict = {}
-    tracker = None if args.control == "open" else Tracker(planned, FlightSettings(
-        control=args.control, feedback="onboard", rate_hz=20.0, quantize=True))  # before
-    # the link is up: the gains and the schedule take seconds on a loaded machine
-    closed = None
-    if tracker is not None:
-        stage("preparing the controller")
-        closed = closed_loop_schedule(tracker, planned)
-        warm_up(tracker)
-
-    async def follow() -> None:  # the terminal's progress follows the page's mission line
-        while True:
-            view = station.mission_view()
-            if view["flying"]:
-                stage("flying", f"{view['elapsed_s']:.0f} of {view['duration_s']:.0f} s")
-            elif view["state"].startswith("calibrating"):
-                stage("calibrating the gyro")
-            await asyncio.sleep(0.5)
-
-    async def main() -> None:
-        ready = asyncio.Event()
-
-        async def flight() -> None:
-            await ready.wait()
-            stage("connecting")
-            following = asyncio.ensure_future(follow())
-            try:
-                await fly_it()
-            finally:
-                following.cancel()
-
-        async def fly_it() -> None:
-            for _ in range(100):  # up to 5 s for the first telemetry, then armed
-                if station.arm("mission fly") is None:
-                    break
-                await asyncio.sleep(0.05)
-            await asyncio.sleep(0.1)  # a few frames: the virtual vehicle's truth too
-            off = start_mismatch(station, plan)
-            if off:
-                raise InputError(f"mission fly {args.mission}: {off}")
-            if args.control == "open":
-                flown_plan, (samples, timer) = plan, await stream(station, plan)
-            else:
-                flown_plan, samples, timer = await track(station, tracker, closed)
-            station.mission_finished()
-            stage("writing")
-            result.update(compare(flown_plan, samples, folder, flown) if samples
-                          else {"samples": 0})
-            result.update(command_timing=timer.timing(), stopped_why=timer.stopped_why)
-
-        def on_ready(url: str) -> None:
-            write(f"flying {mission.name} ({plan.t[-1]:.0f} s) over {args.link}; page {url} "
-                  "(STOP button); Ctrl-C stops too", sys.stdout)
-            ready.set()
-
-        await run_station(station, host, port, on_ready, until=asyncio.ensure_future(flight()),
-                          signals=True)
-
-    try:
-        settle_memory()
-        asyncio.run(main())
-    except KeyboardInterrupt:
-        write("stopped: the vehicle's watchdog stops its motors within 0.5 s", sys.stdout)
-    finally:
-        recorder.discard_if_empty()
-    result.update(mission=mission.name, link=args.link, stopped=station.stopped,
-                  control=args.control, feedback="onboard" if args.control != "open" else "none",
-                  rate_hz=20.0)
-    return result, station

@@ -114,6 +114,19 @@ EVENT_NAMES = {1: "watchdog: motors stopped", 2: "tone played", 3: "commands res
 MOTORS = 6  # motor powers of the LAUV's frames (0x03, 0x10), which the brick's program reads
 MAX_MOTORS = 16  # of the wide frames (0x07, 0x13): a vehicle file's most thrusters
 
+
+def carried(vehicle):
+    """``vehicle`` (a :class:`geoauv.vehicle.Vehicle`) if the link protocol carries its motors
+    (one power per thruster: six in the LAUV's frames, up to MAX_MOTORS in the wide ones),
+    else one line before any link, page or recording is opened."""
+    from geoauv.errors import InputError
+
+    if len(vehicle.thrusters) > MAX_MOTORS:
+        raise InputError(f"{len(vehicle.thrusters)} thrusters: expected at most {MAX_MOTORS} "
+                         f"(the link protocol carries up to {MAX_MOTORS} motor powers, "
+                         "docs/protocol.md)", source=f"vehicle {vehicle.path or vehicle.name}")
+    return vehicle
+
 # type code, class, struct format of the payload (after the fields' conversion)
 _SPEC: dict[int, tuple[type, str]] = {
     0x01: (Heartbeat, "<I"),

@@ -19,6 +19,7 @@ the real one in the water until the station takes over (the gyro calibrates mean
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import math
 import time
 from collections.abc import Callable
@@ -233,3 +234,27 @@ async def serve(sim: VirtualVehicle, host: str, port: int,
     finally:
         for writer in list(conns.writers):
             writer.close()
+
+
+def run_virtual(sim: VirtualVehicle, host: str, port: int,
+                ready: Callable[[int], None] | None = None) -> None:
+    """Serve ``sim`` (:func:`serve`) until SIGINT or SIGTERM; a port that cannot be bound is
+    one line (:class:`geoauv.errors.InputError`)."""
+    from geoauv.errors import InputError
+    from geoauv.station.server import until_signalled
+
+    async def main() -> None:
+        server = asyncio.ensure_future(serve(sim, host, port, ready))
+        stop = asyncio.ensure_future(until_signalled())
+        await asyncio.wait([server, stop], return_when=asyncio.FIRST_COMPLETED)
+        for task in (server, stop):
+            task.cancel()
+        await asyncio.gather(server, stop, return_exceptions=True)
+        if server.done() and not server.cancelled() and server.exception():
+            raise server.exception()
+
+    with contextlib.suppress(KeyboardInterrupt):
+        try:
+            asyncio.run(main())
+        except OSError as exc:
+            raise InputError(exc.strerror or str(exc)) from None
