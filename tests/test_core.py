@@ -324,3 +324,38 @@ def test_latency_predictor_flies_as_the_python_loop(lauv, monkeypatch):
     assert np.abs(fast.commands[:149] - ref.commands[:149]).max() <= 1e-9
     plain = fly(planned, lauv, FlightSettings(latency_s=0.03, jitter_s=0.02, seed=1))
     assert np.abs(plain.commands[:149] - fast.commands[:149]).max() > 1e-4
+
+
+def test_compiled_onboard_loop_runs_its_own_source(lauv):
+    """Onboard feedback: geoauv.core.loop.fly and the same function run by Python
+    (``py_func``, the kernels it calls compiled) on the same draws, LQR with the Kalman
+    filter and the disturbance observer on the three-axis IMU: the same flight to round-off
+    (numpy's operations in Python against numba's: 1e-12 over the first 100 steps, grown by
+    the loop to 1.6e-9 by the end of mission 1, so 1e-8 over the whole flight)."""
+    from geoauv.control import flight
+    from geoauv.core import laws, loop
+    from geoauv.core.forcing import held
+    from geoauv.core.integrator import Tolerance
+    from geoauv.runner import plan_mission_ref
+
+    planned = plan_mission_ref("mission1")
+    settings = flight.FlightSettings(feedback="onboard", imu="imu3", seed=4)
+    tracker = flight.Tracker(planned, settings)
+    result = flight.fly(planned, lauv, settings, tracker)
+    start = planned.plan.motions[0].start
+    y = np.concatenate((start[:3, 3], se3.matrix_to_quat(start[:3, :3]), np.zeros(6)))
+    draws = flight._sensor_draws(settings, tracker.steps * 5 + 1)
+    low, high = lauv.thrust_limits
+    args = (y, loop.Schedule(tracker.t, tracker.dt, 5, np.zeros(tracker.steps)),
+            loop.Feedback(*tracker.feedback_plan, np.zeros((0, 6)), 0,
+                          flight._onboard(tracker, settings, y, draws)),
+            loop.Truth(of_vehicle(lauv), lauv.thruster_matrix, low, high, held(np.zeros(6)),
+                       curves(lauv.thrusters)),
+            tracker.controller, tracker.disturbance_models(), laws.disturbance_state(),
+            Tolerance(1e-9, 1e-12))
+    states, commands, _, _, _, status = loop.fly.py_func(*args)
+    assert status == 0
+    assert np.abs(states[:100] - result.states[:100]).max() <= 1e-12
+    assert np.abs(states - result.states).max() <= 1e-8
+    assert np.abs(commands - result.commands).max() <= 1e-8
+    assert result.learnt["axes"] == [3, 4, 5]  # the observer on the gyros' axes
