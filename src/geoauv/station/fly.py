@@ -202,14 +202,16 @@ def closed_loop_schedule(tracker: Tracker, planned: Planned) -> Schedule:
 
 
 def warm_up(tracker: Tracker) -> None:
-    """One command of a copy of ``tracker`` at the plan's start (its first call compiles the
-    filter's kernels: 16 s on the loaded machine, which, in flight, left the vehicle without
-    commands), before the link is up."""
+    """Two commands of a copy of ``tracker`` at the plan's start, before the link is up: the
+    first calls compile or load the filter's kernels (16 s on the loaded machine, which, in
+    flight, left the vehicle without commands); the second step runs the filter's
+    prediction and the model's own acceleration, which the first has no thrust for."""
     twin = tracker.fresh()
     pose, twist = twin.plan.pose(0.0), twin.plan.body_velocity(0.0)
     force = specific_force_reading((0, 0, -200))
-    twin.powers(twin.command(0, 0.0, pose, twist, (pose[:3, :3], float(pose[2, 3]),
-                                                    np.zeros(3), force)))
+    for k in range(min(2, twin.steps)):
+        twin.powers(twin.command(k, 0.0, pose, twist, (pose[:3, :3], float(pose[2, 3]),
+                                                        np.zeros(3), force)))
 
 
 def _attitude_depth(station: Station, fallback_depth: float) -> tuple[np.ndarray, float]:
