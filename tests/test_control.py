@@ -106,9 +106,11 @@ def test_lqr_holds_a_vehicle_that_open_loop_loses(short_plan, lauv):
 
 
 def test_settings_are_checked():
-    with pytest.raises(InputError, match="--control bang"):
+    """The library names its fields (issue 25: library errors name fields and values); the
+    CLI shows the options they came from (test_error_lines)."""
+    with pytest.raises(InputError, match="control = 'bang': expected one of open, lqr, pd"):
         FlightSettings(control="bang")
-    with pytest.raises(InputError, match="--rate -1"):
+    with pytest.raises(InputError, match="rate_hz = -1: expected a positive number of Hz"):
         FlightSettings(rate_hz=-1)
 
 

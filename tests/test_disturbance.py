@@ -208,7 +208,7 @@ def test_compiled_and_python_observers_agree_with_latency(planned, monkeypatch):
 
 def test_disturbance_gain_outside_zero_to_one_is_refused():
     for bad in (-0.1, 1.5, math.nan):
-        with pytest.raises(InputError, match="--disturbance-gain"):
+        with pytest.raises(InputError, match="disturbance_gain = .*: expected a number in"):
             FlightSettings(disturbance_gain=bad)
 
 

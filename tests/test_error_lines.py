@@ -48,7 +48,7 @@ CASES = [
      {"v.toml": toml(replaced(LAUV, ("drag", "rotational_kg_m2", 1), math.inf))},
      ["v.toml", "drag.rotational_kg_m2", "inf", "expected 3"]),
     ("connection: unknown vehicle", ["connection", "--vehicle", "nope"], {},
-     ["--vehicle", "nope", "expected a file or one of lauv"]),
+     ["--vehicle", "nope", "expected a file or one of", "lauv, lauv-as-built"]),
     ("simulate: thruster direction", [*SIM[:-2], "--vehicle", "v.toml", "--out", "o"],
      {"v.toml": toml(replaced(LAUV, ("thruster", 1, "direction", 0), math.nan))},
      ["v.toml", "thruster[2].direction", "nan", "expected 3 numbers"]),
@@ -109,7 +109,7 @@ CASES = [
      {"m.toml": toml(replaced(MISSION1, ("segment", 0, "twist"), [0.1, 0, 0, 0, 0, 0]))},
      ["m.toml", "segment[1]", "'motion' and 'twist'", "expected exactly one of"]),
     ("mission check: unknown", ["mission", "check", "nope"], {},
-     ["mission 'nope'", "expected a file or one of mission1"]),
+     ["mission 'nope'", "expected a file or one of", "mission1, mission2, mission3"]),
     # flight options (mission run, plan)
     ("mission run: --rate 0", [*RUN, "--rate", "0", "--control", "pd"], {},
      ["--rate 0", "--control pd", "expected --control open"]),
@@ -313,10 +313,7 @@ def test_library_errors_name_their_field_and_the_cli_shows_the_option():
 
 # Library modules whose errors still begin with a command-line option (issue 25, point 5: to be
 # given fields as above). A module leaves this list when it is converted; none may join it.
-STILL_NAMING_OPTIONS = {
-    "control/flight.py", "identify/panel.py", "robust/__init__.py", "robust/cluster.py",
-    "robust/uncertainty.py", "station/server.py",
-}
+STILL_NAMING_OPTIONS = {"robust/cluster.py"}  # its options are --dask-*, its fields not
 
 
 def test_no_new_library_module_raises_errors_that_name_options():
@@ -331,3 +328,15 @@ def test_no_new_library_module_raises_errors_that_name_options():
         if re.search(r"Error\(\s*f?\"--[a-z]", path.read_text()):
             naming.add(rel)
     assert naming <= STILL_NAMING_OPTIONS, naming - STILL_NAMING_OPTIONS
+
+
+def test_every_field_option_is_an_option_the_parser_has():
+    """FIELD_OPTIONS names real options (a renamed option would show a field as a stale one)."""
+    from geoauv.cli import FIELD_OPTIONS, build_parser, options_by_dest
+
+    by_dest = options_by_dest(build_parser())
+    real = {option for dest, option in by_dest.items() if dest not in FIELD_OPTIONS}
+    assert set(FIELD_OPTIONS.values()) <= real
+    assert by_dest["link"] == "--link" and by_dest["disturbance_gain"] == "--disturbance-gain"
+    error = InputError("expected a positive number of Hz", field="rate_hz", value=-1.0)
+    assert error.as_option(by_dest[error.field]) == "--rate -1.0: expected a positive number of Hz"

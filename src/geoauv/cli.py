@@ -46,10 +46,15 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+# Library fields whose option has another name (the field carries its unit).
+FIELD_OPTIONS = {"rate_hz": "--rate", "latency_s": "--latency", "jitter_s": "--jitter"}
+
+
 def options_by_dest(parser: argparse.ArgumentParser) -> dict[str, str]:
     """Each option's ``dest`` -> its long form, over every sub-command (``link`` ->
-    ``--link``): how a library error's field is shown as the option it came from."""
-    found: dict[str, str] = {}
+    ``--link``), and FIELD_OPTIONS: how a library error's field is shown as the option it
+    came from."""
+    found: dict[str, str] = dict(FIELD_OPTIONS)
     stack = [parser]
     while stack:
         for action in stack.pop()._actions:

@@ -108,28 +108,30 @@ class FlightSettings:
     predict: bool = False  # LQR: act on the error predicted over the latency
 
     def __post_init__(self) -> None:
-        for value, allowed, option in ((self.control, CONTROLS, "--control"),
-                                       (self.feedback, FEEDBACKS, "--feedback"),
-                                       (self.imu, IMUS, "--imu")):
+        for value, allowed, name in ((self.control, CONTROLS, "control"),
+                                     (self.feedback, FEEDBACKS, "feedback"),
+                                     (self.imu, IMUS, "imu")):
             if value not in allowed:
-                raise InputError(f"{option} {value}: expected one of {', '.join(allowed)}")
+                raise InputError(f"expected one of {', '.join(allowed)}", field=name,
+                                 value=value)
         if not (math.isfinite(self.rate_hz) and self.rate_hz > 0):
-            raise InputError(f"--rate {self.rate_hz}: expected a positive number of Hz "
-                             f"(0, the continuous proof, is flown by geoauv.runner.fly)")
-        if not (math.isfinite(self.latency_s) and 0 <= self.latency_s <= 10):
-            raise InputError(f"--latency {self.latency_s}: expected a number of s in [0, 10]")
-        if not (math.isfinite(self.jitter_s) and 0 <= self.jitter_s <= 10):
-            raise InputError(f"--jitter {self.jitter_s}: expected a number of s in [0, 10]")
+            raise InputError("expected a positive number of Hz (0, the continuous proof, is "
+                             "flown by geoauv.runner.fly)", field="rate_hz", value=self.rate_hz)
+        for name in ("latency_s", "jitter_s"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and 0 <= value <= 10):
+                raise InputError("expected a number of s in [0, 10]", field=name, value=value)
         if not (math.isfinite(self.disturbance_gain) and 0 <= self.disturbance_gain <= 1):
-            raise InputError(f"--disturbance-gain {self.disturbance_gain}: expected a number "
-                             f"in [0, 1] (0: no disturbance observer)")
+            raise InputError("expected a number in [0, 1] (0: no disturbance observer)",
+                             field="disturbance_gain", value=self.disturbance_gain)
         if self.predict and (self.control != "lqr" or not self.disturbance_gain):
-            raise InputError("--predict: the latency predictor is LQR's with its disturbance "
-                             "observer (--control lqr, --disturbance-gain > 0)")
+            raise InputError("the latency predictor is LQR's with its disturbance observer "
+                             f"(control lqr, disturbance_gain > 0; given {self.control}, "
+                             f"{self.disturbance_gain:g})", field="predict", value=True)
         pos, att = self.tolerance
         if not (pos > 0 and att > 0 and math.isfinite(pos) and math.isfinite(att)):
-            raise InputError(f"--tolerance {pos},{att}: expected two positive numbers "
-                             f"(POS_M,ATT_DEG)")
+            raise InputError("expected two positive numbers (POS_M,ATT_DEG)",
+                             field="tolerance", value=f"{pos},{att}")
 
 
 @dataclass(frozen=True)

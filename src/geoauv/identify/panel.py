@@ -36,8 +36,8 @@ def _capytaine():
     try:
         import capytaine
     except ImportError:
-        raise InputError("--method panel needs Capytaine: pip install 'geoauv[panel]' "
-                         "(capytaine >= 3, GPL-3.0)") from None
+        raise InputError("needs Capytaine: pip install 'geoauv[panel]' (capytaine >= 3, "
+                         "GPL-3.0)", field="method", value="panel") from None
     return capytaine
 
 

@@ -33,9 +33,11 @@ def run_robust(job: Job, samples: int, out: OutputFolder, workers: int = 1,
     """Run the job on ``samples`` truths and write the report into ``out`` (staged, then
     renamed: a failure leaves nothing there); the summary."""
     if samples < 1:
-        raise InputError(f"--samples {samples}: expected a positive number of samples")
+        raise InputError("expected a positive number of samples", field="samples",
+                         value=samples)
     if workers < 1:
-        raise InputError(f"--workers {workers}: expected a positive number of processes")
+        raise InputError("expected a positive number of processes", field="workers",
+                         value=workers)
     ctx = context(job)  # plans here first: a plan error is one line before any worker starts
     truth_of(job, 0)  # so is a spread the nominal values refuse
     ctx.tracker(job.options)  # gains once, here: the local workers fork with them

@@ -112,7 +112,7 @@ def load_uncertainty(path: str | Path) -> Uncertainty:
     """Read and check an uncertainty file; one InputError line per mistake."""
     path = Path(path)
     if not path.is_file():
-        raise InputError(f"--uncertainty {path}: no such uncertainty file")
+        raise InputError("no such uncertainty file", field="uncertainty", value=path)
     top = Reader(read_toml(path, InputError), str(path), error=InputError)
     head = top.table("uncertainty") if top.has("uncertainty") else Reader({}, str(path))
     description = head.text("description", "")
@@ -259,8 +259,8 @@ def uncertainty_of_vehicle(path: str | Path) -> Uncertainty:
     file = resolve_vehicle_path(path)
     top = Reader(read_toml(file, InputError), str(file), error=InputError)
     if not top.has("uncertainty"):
-        raise InputError(f"--from-identified {path}: the vehicle file has no [uncertainty] "
-                         f"table (written by `geoauv identify vehicle`)")
+        raise InputError("the vehicle file has no [uncertainty] table (written by "
+                         "`geoauv identify vehicle`)", field="from_identified", value=path)
     return Uncertainty(parse_parameters(top.table("uncertainty")),
                        f"1-sigma of the identified vehicle {file.name}", str(file))
 

@@ -661,8 +661,8 @@ async def run_station(station: Station, host: str, port: int,
     except OSError as exc:
         await station.link.close()
         await runner.cleanup()
-        raise InputError(f"--http {host}:{port}: cannot serve the page: "
-                         f"{exc.strerror or exc}") from None
+        raise InputError(f"cannot serve the page: {exc.strerror or exc}", field="http",
+                         value=f"{host}:{port}") from None
     bound = runner.addresses[0][1]
     shown = "127.0.0.1" if host in access.LOCAL_NAMES else host
     url = f"http://{shown}:{bound}{station.path}?token={station.token}"
