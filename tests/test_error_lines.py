@@ -48,7 +48,7 @@ CASES = [
      {"v.toml": toml(replaced(LAUV, ("drag", "rotational_kg_m2", 1), math.inf))},
      ["v.toml", "drag.rotational_kg_m2", "inf", "expected 3"]),
     ("connection: unknown vehicle", ["connection", "--vehicle", "nope"], {},
-     ["--vehicle", "nope", "expected a file or one of lauv"]),
+     ["--vehicle", "nope", "expected a file or one of", "bluerov2-heavy", "lauv"]),
     ("simulate: thruster direction", [*SIM[:-2], "--vehicle", "v.toml", "--out", "o"],
      {"v.toml": toml(replaced(LAUV, ("thruster", 1, "direction", 0), math.nan))},
      ["v.toml", "thruster[2].direction", "nan", "expected 3 numbers"]),
@@ -109,7 +109,7 @@ CASES = [
      {"m.toml": toml(replaced(MISSION1, ("segment", 0, "twist"), [0.1, 0, 0, 0, 0, 0]))},
      ["m.toml", "segment[1]", "'motion' and 'twist'", "expected exactly one of"]),
     ("mission check: unknown", ["mission", "check", "nope"], {},
-     ["mission 'nope'", "expected a file or one of mission1"]),
+     ["mission 'nope'", "expected a file or one of", "bluerov2-transect", "mission1"]),
     # flight options (mission run, plan)
     ("mission run: --rate 0", [*RUN, "--rate", "0", "--control", "pd"], {},
      ["--rate 0", "--control pd", "expected --control open"]),
