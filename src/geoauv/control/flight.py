@@ -30,6 +30,7 @@ from numpy.typing import NDArray
 
 from geoauv import se3
 from geoauv.allocation import Allocator
+from geoauv.blas import single_threaded
 from geoauv.control.disturbance import (
     DEFAULT_GAIN,
     TRUTH_AXES,
@@ -314,6 +315,10 @@ class Tracker:
     """
 
     def __init__(self, planned, settings: FlightSettings) -> None:
+        with single_threaded():  # small matrices: threads only wait for each other
+            self._prepare(planned, settings)
+
+    def _prepare(self, planned, settings: FlightSettings) -> None:
         self.settings, self.model = settings, planned.vehicle
         self.plan = _RememberedPlan(planned.plan)  # the same sample times every flight
         self.dt = dt = 1.0 / settings.rate_hz
