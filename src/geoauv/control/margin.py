@@ -100,8 +100,9 @@ def check_latency(tracker, vehicle: Vehicle, latency_s: float, sub: int) -> floa
         return None
     margin = delay_margin(tracker, vehicle, sub)
     if latency_s > MARGIN_SHARE * margin + 1e-12:
+        share = "" if MARGIN_SHARE == 1.0 else f"{MARGIN_SHARE:g} x "
         raise InputError(
-            f"latency {latency_s:g} s: beyond {MARGIN_SHARE:g} of the delay margin "
+            f"latency {latency_s:g} s: beyond {share}the delay margin "
             f"{margin:g} s of this plan's LQR on {vehicle.name} (the frozen loop at "
             f"{len(np.unique(np.linspace(0, tracker.steps - 1, CHECKS).astype(int)))} steps "
             f"of the plan); not flown")
