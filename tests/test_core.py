@@ -359,3 +359,12 @@ def test_compiled_onboard_loop_runs_its_own_source(lauv):
     assert np.abs(states - result.states).max() <= 1e-8
     assert np.abs(commands - result.commands).max() <= 1e-8
     assert result.learnt["axes"] == [3, 4, 5]  # the observer on the gyros' axes
+
+
+def test_the_kernels_gravity_is_the_vehicles():
+    """core/ may not import geoauv.vehicle, so core.onboard repeats standard gravity: the two
+    must be the one value (9.80665 m/s^2, the CGPM's standard acceleration of gravity)."""
+    from geoauv.core.onboard import GRAVITY
+    from geoauv.vehicle import GRAVITY as VEHICLE_GRAVITY
+
+    assert GRAVITY == VEHICLE_GRAVITY == 9.80665
