@@ -18,8 +18,9 @@ import importlib
 import time
 
 # "module:kernel" of what planning and flying a mission call first (geoauv.core)
-PLAN_KERNELS = ("geoauv.core.lie:exp", "geoauv.core.forcing:profile_eval",
-                "geoauv.core.forcing:motion_force")
+PLAN_KERNELS = ("geoauv.core.lie:exp", "geoauv.core.lie:euler_matrix",
+                "geoauv.core.lie:matrix_euler", "geoauv.core.lie:matrix_quat",
+                "geoauv.core.forcing:profile_eval", "geoauv.core.forcing:motion_force")
 FLIGHT_KERNELS = ("geoauv.core.forcing:motion_samples", "geoauv.core.integrator:dop853",
                   "geoauv.core.lie:quat_matrices", "geoauv.core.allocation:thrust_power")
 CLOSED_LOOP_KERNELS = ("geoauv.core.loop:fly", "geoauv.core.lie:tracking_error",
