@@ -30,6 +30,7 @@ from geoauv.sensing.estimator import wrap180
 from geoauv.station.headless import (
     CHROMIUM,
     DRIVER,
+    System,
     chromium,
     free_port,
     serve_vehicle,
@@ -515,6 +516,54 @@ def test_after_a_link_loss_the_page_shows_the_running_vehicles_attitude_within_2
             station_task.result(timeout=5.0)
         cable.close()
         stop_serving(vehicle_loop)
+
+
+@pytest.mark.parametrize(("name", "motors"), [("bluerov2-heavy", 8), ("lauv", 6)])
+def test_one_power_bar_per_thruster_showing_the_vehicles_powers(browser, name, motors) -> None:
+    """Issue 27: the page draws one bar per thruster of the vehicle served, labelled with the
+    vehicle file's thruster names (eight for the BlueROV2 Heavy, six for the LAUV), and under
+    the pad's dive (its shipped maneuver map: ``default_map_path``) the bars of the motors the
+    map names show the powers the vehicle reports, every other bar 0."""
+    vehicle = Vehicle.load(name)
+    table = load_map(vehicle=vehicle)
+    sim = VirtualVehicle(vehicle, table)
+    port, vehicle_loop, vehicle_task = serve_vehicle(sim)
+    station, url, station_task = start_station(port, vehicle, table)
+    running = System(sim, station, table, url, port, vehicle_loop, vehicle_task, station_task)
+    try:
+        browser.get(url)
+        assert _wait(lambda: browser.execute_script("return !!(window.geoauv.config && "
+                                                    "window.geoauv.snapshot)"))
+        browser.execute_script(FAKE_PAD)
+        assert len(vehicle.thrusters) == motors
+        labels = [e.text for e in browser.find_elements("css selector", "#powers .label")]
+        assert labels == [f"u{k + 1} {t.name.replace('_', ' ')}"
+                          for k, t in enumerate(vehicle.thrusters)]
+        assert len(browser.find_elements("css selector", "#powers .bar")) == motors
+        dive = next(m for m in table.maneuvers if m.name == "dive")
+        _arm(browser, station)
+        _button(browser, table.buttons[dive.buttons[0]], 1)
+
+        def bars() -> list[tuple[str, str]]:
+            return browser.execute_script(
+                "return Array.from({length: arguments[0]}, (_, k) => ["
+                "document.getElementById('pv' + k).textContent, "
+                "document.getElementById('p' + k).style.width])", motors)
+
+        def shown(powers) -> list[tuple[str, str]]:
+            return [[f"+{p}" if p > 0 else str(p), f"{abs(p) / 2:g}%"] for p in powers]
+
+        assert _armed_until(browser, station, lambda: any(sim.powers)
+                            and bars() == shown(sim.powers))
+        named = {t.name for t, p in zip(vehicle.thrusters, sim.powers, strict=True) if p}
+        assert named == set(dive.powers)  # exactly the motors the map names run
+        assert all(p == dive.powers.get(t.name, 0)
+                   for t, p in zip(vehicle.thrusters, sim.powers, strict=True))
+        _button(browser, table.buttons[dive.buttons[0]], 0)
+        _tap(browser, BACK, lambda: not station.armed)
+        assert _wait(lambda: bars() == shown([0] * motors), 3)
+    finally:
+        running.stop()
 
 
 def test_replay_timeline(browser, tmp_path) -> None:
