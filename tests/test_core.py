@@ -202,26 +202,14 @@ def test_compiled_loop_runs_its_own_source(lauv):
     from dataclasses import replace
 
     from geoauv.control import flight
-    from geoauv.core import laws, loop
-    from geoauv.core.forcing import held
-    from geoauv.core.integrator import Tolerance
     from geoauv.runner import plan_mission_ref
 
     planned = plan_mission_ref("mission1")
     truth = replace(lauv, buoyancy=lauv.buoyancy * 1.01)
     tracker = flight.Tracker(planned, flight.FlightSettings())
     result = flight.fly(planned, truth, tracker.settings, tracker)
-    start = planned.plan.motions[0].start
-    y = np.concatenate((start[:3, 3], se3.matrix_to_quat(start[:3, :3]), np.zeros(6)))
-    low, high = truth.thrust_limits
-    args = (y, loop.Schedule(tracker.t, tracker.dt, 5, np.zeros(tracker.steps)),
-            loop.Feedback(*tracker.feedback_plan, np.zeros((0, 6)), 0,
-                          flight._onboard(tracker, tracker.settings, y, np.zeros((0, 7)))),
-            loop.Truth(of_vehicle(truth), truth.thruster_matrix, low, high, held(np.zeros(6)),
-                       curves(truth.thrusters)),
-            tracker.controller, tracker.disturbance_models(), laws.disturbance_state(),
-            Tolerance(1e-9, 1e-12))
-    states, commands, _, _, _, status = loop.fly.py_func(*args)
+    states, commands, status = _py_loop(planned, tracker, truth, tracker.settings,
+                                        np.zeros((0, 7)))
     assert status == 0
     assert np.abs(states - result.states).max() <= 1e-12
     assert np.abs(commands - result.commands).max() <= 1e-12
@@ -333,27 +321,14 @@ def test_compiled_onboard_loop_runs_its_own_source(lauv):
     (numpy's operations in Python against numba's: 1e-12 over the first 100 steps, grown by
     the loop to 1.6e-9 by the end of mission 1, so 1e-8 over the whole flight)."""
     from geoauv.control import flight
-    from geoauv.core import laws, loop
-    from geoauv.core.forcing import held
-    from geoauv.core.integrator import Tolerance
     from geoauv.runner import plan_mission_ref
 
     planned = plan_mission_ref("mission1")
     settings = flight.FlightSettings(feedback="onboard", imu="imu3", seed=4)
     tracker = flight.Tracker(planned, settings)
     result = flight.fly(planned, lauv, settings, tracker)
-    start = planned.plan.motions[0].start
-    y = np.concatenate((start[:3, 3], se3.matrix_to_quat(start[:3, :3]), np.zeros(6)))
     draws = flight._sensor_draws(settings, tracker.steps * 5 + 1)
-    low, high = lauv.thrust_limits
-    args = (y, loop.Schedule(tracker.t, tracker.dt, 5, np.zeros(tracker.steps)),
-            loop.Feedback(*tracker.feedback_plan, np.zeros((0, 6)), 0,
-                          flight._onboard(tracker, settings, y, draws)),
-            loop.Truth(of_vehicle(lauv), lauv.thruster_matrix, low, high, held(np.zeros(6)),
-                       curves(lauv.thrusters)),
-            tracker.controller, tracker.disturbance_models(), laws.disturbance_state(),
-            Tolerance(1e-9, 1e-12))
-    states, commands, _, _, _, status = loop.fly.py_func(*args)
+    states, commands, status = _py_loop(planned, tracker, lauv, settings, draws)
     assert status == 0
     assert np.abs(states[:100] - result.states[:100]).max() <= 1e-12
     assert np.abs(states - result.states).max() <= 1e-8
@@ -368,3 +343,25 @@ def test_the_kernels_gravity_is_the_vehicles():
     from geoauv.vehicle import GRAVITY as VEHICLE_GRAVITY
 
     assert GRAVITY == VEHICLE_GRAVITY == 9.80665
+
+
+def _py_loop(planned, tracker, truth, settings, draws):
+    """``core.loop.fly`` run by Python (``py_func``) from the plan's start at 5 samples a
+    step, as ``control.flight.fly`` sets it up: (states, commands, status)."""
+    from geoauv.control import flight
+    from geoauv.core import laws, loop
+    from geoauv.core.forcing import held
+    from geoauv.core.integrator import Tolerance
+
+    start = planned.plan.motions[0].start
+    y = np.concatenate((start[:3, 3], se3.matrix_to_quat(start[:3, :3]), np.zeros(6)))
+    low, high = truth.thrust_limits
+    args = (y, loop.Schedule(tracker.t, tracker.dt, 5, np.zeros(tracker.steps)),
+            loop.Feedback(*tracker.feedback_plan, np.zeros((0, 6)), 0,
+                          flight._onboard(tracker, settings, y, draws)),
+            loop.Truth(of_vehicle(truth), truth.thruster_matrix, low, high, held(np.zeros(6)),
+                       curves(truth.thrusters)),
+            tracker.controller, tracker.disturbance_models(), laws.disturbance_state(),
+            Tolerance(1e-9, 1e-12))
+    states, commands, _, _, _, status = loop.fly.py_func(*args)
+    return states, commands, status
