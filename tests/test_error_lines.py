@@ -340,3 +340,5 @@ def test_every_field_option_is_an_option_the_parser_has():
     assert by_dest["link"] == "--link" and by_dest["disturbance_gain"] == "--disturbance-gain"
     error = InputError("expected a positive number of Hz", field="rate_hz", value=-1.0)
     assert error.as_option(by_dest[error.field]) == "--rate -1.0: expected a positive number of Hz"
+    flag = InputError("needs --control lqr", field="predict", value=True)  # a flag: no value
+    assert flag.as_option(by_dest["predict"]) == "--predict: needs --control lqr"

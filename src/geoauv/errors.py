@@ -67,7 +67,8 @@ class GeoauvError(Exception):
     def as_option(self, option: str) -> str:
         """The line as the CLI shows it when ``field`` came from ``option``:
         ``"--link tcp://h:1: cannot connect"``."""
-        text = f"{option} {self.value}: {self.message}"
+        given = "" if self.value is True else f" {self.value}"  # a flag: its name alone
+        text = f"{option}{given}: {self.message}"
         return f"{self.source}: {text}" if self.source else text
 
     def __reduce__(self):  # keeps the source (and a subclass's own fields) across processes

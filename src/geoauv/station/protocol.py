@@ -15,6 +15,8 @@ import struct
 import threading
 from dataclasses import dataclass, field
 
+from geoauv.errors import InputError
+
 SYNC = b"\xa5\x5a"
 HEADER = 5  # sync (2), type, seq, length
 MAX_PAYLOAD = 64
@@ -119,8 +121,6 @@ def carried(vehicle):
     """``vehicle`` (a :class:`geoauv.vehicle.Vehicle`) if the link protocol carries its motors
     (one power per thruster: six in the LAUV's frames, up to MAX_MOTORS in the wide ones),
     else one line before any link, page or recording is opened."""
-    from geoauv.errors import InputError
-
     if len(vehicle.thrusters) > MAX_MOTORS:
         raise InputError(f"{len(vehicle.thrusters)} thrusters: expected at most {MAX_MOTORS} "
                          f"(the link protocol carries up to {MAX_MOTORS} motor powers, "

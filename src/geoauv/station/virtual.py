@@ -27,6 +27,7 @@ from collections.abc import Callable
 import numpy as np
 
 from geoauv import se3
+from geoauv.errors import InputError
 from geoauv.sensing.models import TELEMETRY_HZ, SensorModel, specific_force
 from geoauv.simulate import make_rhs
 from geoauv.station import protocol as p
@@ -240,7 +241,6 @@ def run_virtual(sim: VirtualVehicle, host: str, port: int,
                 ready: Callable[[int], None] | None = None) -> None:
     """Serve ``sim`` (:func:`serve`) until SIGINT or SIGTERM; a port that cannot be bound is
     one line (:class:`geoauv.errors.InputError`)."""
-    from geoauv.errors import InputError
     from geoauv.station.server import until_signalled
 
     async def main() -> None:
