@@ -10,6 +10,12 @@ killed when its block ends; the servers (``geoauv vehicle-sim``, ``station``, ``
 when they are still serving after a few seconds, and are killed then. Every other command must
 exit 0 within the time limit. ``make test`` is not run again (CI runs it just before).
 
+The files run side by side (``DOCS_CHECK_JOBS`` at a time, default 2: the machine's cores), each
+file's blocks in order in its own scratch folder. A block that talks over the network (a
+``tcp://`` link, ``--listen``, ``--http``, a server or ``mission fly``: fixed ports such as 5760
+and the page's 8760) holds one lock from its first such command to its end, so two of them
+never meet on a port.
+
 Blocks whose info string says ``sh hardware`` (a brick, a radio, a USB port) or ``sh
 benchmark`` (the measurements of docs/performance.md and docs/control.md: minutes each, run
 by ``make bench``) are listed, not run. Exit code 1 when any command failed.
@@ -26,8 +32,11 @@ import socket
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from collections.abc import Iterator
+from concurrent.futures import ThreadPoolExecutor
+from contextlib import nullcontext
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -36,6 +45,9 @@ LINKED = ("src", "examples", "vehicles", "benchmarks", "docs", "tests", ".venv",
           "README.md")
 COPIED = ("firmware", "Makefile")
 SERVERS = re.compile(r"^(\S*/)?geoauv (vehicle-sim|station|replay)\b")
+NETWORKED = re.compile(
+    r"tcp://|--listen|--http|\bgeoauv (vehicle-sim|station|replay|mission fly)\b")
+JOBS = max(1, int(os.environ.get("DOCS_CHECK_JOBS", "2")))
 NOT_AGAIN = {"make test"}  # .ci/run runs it just before this check
 SERVE_S = 8.0  # a server still up after this long is serving
 LIMIT_S = float(os.environ.get("DOCS_CHECK_LIMIT_S", "600"))
@@ -142,11 +154,16 @@ def _wait_listening(command: str, proc: subprocess.Popen, limit_s: float = 120.0
             time.sleep(0.5)
 
 
-def run_sh(block: Block, folder: Path, env: dict) -> Iterator[tuple[str, bool, str, float]]:
-    """Run a block's commands in order; results (command, passed, output tail, seconds)."""
-    background = []
+def run_sh(block: Block, folder: Path, env: dict,
+           network: threading.Lock) -> Iterator[tuple[str, bool, str, float]]:
+    """Run a block's commands in order; results (command, passed, output tail, seconds).
+    From its first networked command to its end the block holds ``network``."""
+    background, held = [], False
     try:
         for command in commands(block.body):
+            if not held and NETWORKED.search(command):
+                network.acquire()
+                held = True
             began = time.perf_counter()
             if command in NOT_AGAIN:
                 yield (command, True, "skipped: CI runs it just before", 0.0)
@@ -175,21 +192,64 @@ def run_sh(block: Block, folder: Path, env: dict) -> Iterator[tuple[str, bool, s
     finally:
         for _, proc in background:
             _stop(proc)
+        if held:
+            network.release()
 
 
-def run_python(block: Block, folder: Path, env: dict) -> list[tuple[str, bool, str, float]]:
+def run_python(block: Block, folder: Path, env: dict,
+               network: threading.Lock) -> list[tuple[str, bool, str, float]]:
+    """Run a python block as a script; ``network`` is held if it talks over the network."""
     script = folder / f"block-{Path(block.file).stem}-{block.line}.py"
     script.write_text(block.body, encoding="utf-8")
     began = time.perf_counter()
-    proc = _start(f"{ROOT / '.venv' / 'bin' / 'python'} {script.name}", folder, env)
-    try:
-        proc.wait(LIMIT_S)
-        passed = proc.returncode == 0
-    except subprocess.TimeoutExpired:
-        passed = False
-    output = _stop(proc)
+    with network if NETWORKED.search(block.body) else nullcontext():
+        proc = _start(f"{ROOT / '.venv' / 'bin' / 'python'} {script.name}", folder, env)
+        try:
+            proc.wait(LIMIT_S)
+            passed = proc.returncode == 0
+        except subprocess.TimeoutExpired:
+            passed = False
+        output = _stop(proc)
     return [(f"python block ({len(block.body.splitlines())} lines)", passed, output[-2000:],
              time.perf_counter() - began)]
+
+
+def check_file(file_blocks: list[Block], network: threading.Lock,
+               say: threading.Lock) -> tuple[int, list[str]]:
+    """Run one file's blocks in order in one scratch folder: (commands run, failed places)."""
+    folder, env, ran, failed = scratch(), environment(), 0, []
+    try:
+        for block in file_blocks:
+            where = f"{block.file}:{block.line}"
+            run = run_sh if block.info.startswith("sh") else run_python
+            for command, passed, output, seconds in run(block, folder, env, network):
+                ran += 1
+                with say:
+                    print(f"  {'ok  ' if passed else 'FAIL'} {seconds:6.1f} s  {where}: "
+                          f"{command}", flush=True)
+                    if not passed:
+                        failed.append(where)
+                        print("      " + output.strip().replace("\n", "\n      "), flush=True)
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
+    return ran, failed
+
+
+def runnable(files: list[Path], listing: bool) -> dict[str, list[Block]]:
+    """The blocks to run, by file (in the files' order); prints those only listed."""
+    by_file: dict[str, list[Block]] = {}
+    for block in blocks(files):
+        where = f"{block.file}:{block.line}"
+        tag = block.info.split(" ")[1] if " " in block.info else ""
+        if tag in ("hardware", "benchmark"):
+            for command in commands(block.body):
+                print(f"  listed ({tag}, not run) {where}: {command}")
+        elif listing:
+            for command in (commands(block.body) if block.info == "sh" else ["python block"]):
+                print(f"  {where}: {command}")
+        else:
+            by_file.setdefault(block.file, []).append(block)
+    return by_file
 
 
 def main() -> int:
@@ -200,35 +260,19 @@ def main() -> int:
     args = parser.parse_args()
     files = [p.resolve() for p in args.files] or [ROOT / "README.md",
                                                    *sorted((ROOT / "docs").glob("*.md"))]
-    env, failed, ran, began = environment(), [], 0, time.perf_counter()
-    folders: dict[str, Path] = {}
-    for block in blocks(files):
-        where = f"{block.file}:{block.line}"
-        tag = block.info.split(" ")[1] if " " in block.info else ""
-        if tag in ("hardware", "benchmark"):
-            for command in commands(block.body):
-                print(f"  listed ({tag}, not run) {where}: {command}")
-            continue
-        if args.list:
-            for command in (commands(block.body) if block.info == "sh" else ["python block"]):
-                print(f"  {where}: {command}")
-            continue
-        if block.file not in folders:  # one scratch folder per file
-            folders[block.file] = scratch()
-        folder = folders[block.file]
-        run = run_sh if block.info.startswith("sh") else run_python
-        for command, passed, output, seconds in run(block, folder, env):
-            ran += 1
-            print(f"  {'ok  ' if passed else 'FAIL'} {seconds:6.1f} s  {where}: {command}",
-                  flush=True)
-            if not passed:
-                failed.append(where)
-                print("      " + output.strip().replace("\n", "\n      "), flush=True)
-    for folder in folders.values():
-        shutil.rmtree(folder, ignore_errors=True)
-    if not args.list:
-        print(f"docs-check: {ran} commands, {len(failed)} failed, "
-              f"{time.perf_counter() - began:.0f} s")
+    began = time.perf_counter()
+    by_file = runnable(files, args.list)
+    if args.list:
+        return 0
+    network, say = threading.Lock(), threading.Lock()
+    with ThreadPoolExecutor(JOBS) as pool:
+        results = list(pool.map(lambda bs: check_file(bs, network, say), by_file.values()))
+    ran = sum(r for r, _ in results)
+    failed = [where for _, f in results for where in f]
+    print(f"docs-check: {ran} commands, {len(failed)} failed, "
+          f"{time.perf_counter() - began:.0f} s ({JOBS} files at a time)")
+    for where in failed:
+        print(f"  failed: {where}")
     return 1 if failed else 0
 
 
