@@ -23,8 +23,10 @@ demo: $(STAMP)
 	$(BIN)/geoauv mission run mission3 --truth lauv-as-built --rate 20 --control lqr --compare-open --out runs/mission3
 	@echo "figures: runs/mission3/{flown,tracking_error,thrust_split,thrust,velocity_position,pose,tracking,path3d}.png"
 
+# The tests on both cores, then those on the wall clock (links, pages, the browser) alone.
 test: $(STAMP)
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -n 2 -m "not realtime"
+	$(BIN)/python -m pytest -m realtime
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_simulate.py

@@ -186,6 +186,7 @@ def test_cli_flight_mistakes_are_one_line(tmp_path, capsys, args, message):
     assert err.count("\n") == 1 and message in err and not (tmp_path / "o").exists()
 
 
+@pytest.mark.realtime
 def test_mission_fly_closed_loop_over_tcp(tmp_path, table6):
     """``mission fly --control lqr`` to the virtual LAUV: the same fields as mission run,
     measured from the truth the virtual vehicle sends."""

@@ -42,6 +42,8 @@ from geoauv.station.maneuvers import load_map
 from geoauv.station.virtual import VirtualVehicle
 from geoauv.vehicle import Vehicle
 
+pytestmark = pytest.mark.realtime  # make test runs these alone (pyproject.toml)
+
 if not (shutil.which(CHROMIUM) and shutil.which(DRIVER)):
     if os.environ.get("CI"):
         pytest.fail("CI must have chromium and chromium-driver (.ci/run installs them)")

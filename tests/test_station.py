@@ -32,6 +32,8 @@ from geoauv.station.server import Station, run_station
 from geoauv.station.virtual import SensorModel, VirtualVehicle, serve
 from tests.fake_brick import FakeBrick
 
+pytestmark = pytest.mark.realtime  # make test runs these alone (pyproject.toml)
+
 
 def _index(table6, name: str) -> int:
     return [m.name for m in table6.maneuvers].index(name)

@@ -21,6 +21,8 @@ from geoauv.station.proportional import (
 from geoauv.station.server import LINK_LOST_S, Station
 from tests.fake_link import FakeLink
 
+pytestmark = pytest.mark.realtime  # make test runs these alone (pyproject.toml)
+
 
 def _telemetry(station: Station) -> None:
     station.handle_vehicle(p.Telemetry(0.0, (0, 0, -200), 12000, 0, 0, (0,) * 6, 255, False))

@@ -32,6 +32,8 @@ from geoauv.station.server import Station, run_station
 from geoauv.station.virtual import VirtualVehicle, serve
 from tests.fake_link import FakeLink
 
+pytestmark = pytest.mark.realtime  # make test runs these alone (pyproject.toml)
+
 
 def _level(ms: int = 0, gyro: float = 0.0, accel=(0, 0, -200)) -> p.Telemetry:
     return p.Telemetry(gyro, accel, 12000, ms, 0, (0,) * 6, 255, False)

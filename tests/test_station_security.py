@@ -5,6 +5,7 @@ failed run must not touch, damaged recordings, malformed page messages."""
 import asyncio
 import json
 
+import pytest
 from aiohttp import ClientSession, CookieJar, WSServerHandshakeError
 
 from geoauv.cli import main
@@ -14,6 +15,8 @@ from geoauv.station.links import open_link
 from geoauv.station.recording import Recorder
 from geoauv.station.server import Station, run_station
 from geoauv.station.virtual import Connections, SensorModel, VirtualVehicle, serve
+
+pytestmark = pytest.mark.realtime  # make test runs these alone (pyproject.toml)
 
 
 def _sim(vehicle, table6) -> VirtualVehicle:
