@@ -50,6 +50,7 @@ from geoauv.control.observer import ErrorObserver, own_acceleration
 from geoauv.control.pd import PDGains, pd_force
 from geoauv.core import kalman, laws, lie, loop, onboard, reference_only
 from geoauv.core.allocation import allocation, curves, mat_vec, powers_thrust, quantise
+from geoauv.core.arrays import kernel_array
 from geoauv.core.forcing import held
 from geoauv.core.integrator import Tolerance
 from geoauv.core.rigid_body import of_vehicle
@@ -357,11 +358,9 @@ class Tracker:
         if alloc is None:
             alloc = allocation(allocator.pinv, np.zeros((n, 0)), allocator.low, allocator.high)
         gain = np.zeros((1, n, 12)) if self.gain is None else self.gain
-        return laws.Controller(LAWS[self.settings.control],
-                               np.ascontiguousarray(self.feedforward, dtype=float),
-                               np.ascontiguousarray(gain, dtype=float),
-                               np.ascontiguousarray(self.allocator.matrix, dtype=float),
-                               np.ascontiguousarray(self.model.metric, dtype=float), alloc,
+        return laws.Controller(LAWS[self.settings.control], kernel_array(self.feedforward),
+                               kernel_array(gain), kernel_array(self.allocator.matrix),
+                               kernel_array(self.model.metric), alloc,
                                self.settings.pd.array(), bool(self.settings.quantize),
                                curves(self.model.thrusters))
 
@@ -580,9 +579,8 @@ def _fly_compiled(tracker: Tracker, truth: Vehicle, y: Array, schedule: loop.Sch
     delivered, saturated, powers), or None when an integration failed there (the Python loop, with
     scipy's error, then flies it)."""
     low, high = truth.thrust_limits
-    flown = loop.Truth(of_vehicle(truth), np.ascontiguousarray(truth.thruster_matrix),
-                       np.ascontiguousarray(low, dtype=float),
-                       np.ascontiguousarray(high, dtype=float), held(np.zeros(6)),
+    flown = loop.Truth(of_vehicle(truth), kernel_array(truth.thruster_matrix),
+                       kernel_array(low), kernel_array(high), held(np.zeros(6)),
                        curves(truth.thrusters))
     rtol = float(tracker.settings.rtol)
     models, state = tracker.disturbance_models(), laws.disturbance_state()

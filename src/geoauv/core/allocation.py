@@ -13,6 +13,8 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
+from geoauv.core.arrays import kernel_array
+
 Array = NDArray[np.float64]
 SLACK = 1e-12  # N: a thrust this far beyond a limit is inside
 
@@ -40,11 +42,10 @@ def allocation(pinv, null, low, high) -> Allocation | None:
     if null.shape[1] > MAX_NULL:
         return None
     n = np.asarray(pinv).shape[0]
-    vec = np.ascontiguousarray(null[:, 0]) if null.size else np.zeros(n)
-    second = np.ascontiguousarray(null[:, 1]) if null.shape[1] == 2 else np.zeros(0)
-    return Allocation(np.ascontiguousarray(pinv, dtype=float), vec, bool(null.size > 0),
-                      np.ascontiguousarray(low, dtype=float),
-                      np.ascontiguousarray(high, dtype=float), second)
+    vec = kernel_array(null[:, 0]) if null.size else np.zeros(n)
+    second = kernel_array(null[:, 1]) if null.shape[1] == 2 else np.zeros(0)
+    return Allocation(kernel_array(pinv), vec, bool(null.size > 0), kernel_array(low),
+                      kernel_array(high), second)
 
 
 @njit(cache=True)

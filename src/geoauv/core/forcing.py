@@ -18,6 +18,7 @@ from numba.extending import overload
 from numpy.typing import NDArray
 
 from geoauv.core.allocation import Allocation, allocate
+from geoauv.core.arrays import kernel_array
 from geoauv.core.lie import exp_coefficients, hat3
 
 Array = NDArray[np.float64]
@@ -239,21 +240,20 @@ def motion(duration: float, twist, start, constants, pieces: tuple[Array, Array]
     return Motion(float(duration), floats(twist), tuple(floats(row) for row in start[:3, :3]),
                   floats(start[:3, 3]), floats(g_xi), floats(g_quad), floats(drag),
                   floats(linear), float(weight_minus_buoyancy), floats(arm),
-                  np.ascontiguousarray(pieces[0], dtype=float),
-                  np.ascontiguousarray(pieces[1], dtype=float))
+                  kernel_array(pieces[0]), kernel_array(pieces[1]))
 
 
 def held(sigma) -> Held:
     """sigma (N, N m) held constant."""
-    return Held(np.array(sigma, dtype=float))
+    return Held(np.array(sigma, dtype=float))  # a copy: writable
 
 
 def tabled(table) -> Tabled:
     """sigma interpolated linearly in the rows (t, sigma_1..6) of ``table``, held at its ends."""
-    return Tabled(np.ascontiguousarray(table, dtype=float))
+    return Tabled(kernel_array(table))
 
 
 def planned(m: Motion, allocation: Allocation, truth_matrix, t0: float) -> Planned:
     """The truth's thrust (``truth_matrix`` 6 x n) under the allocated force of the motion m
     flown from mission time t0."""
-    return Planned(m, allocation, np.ascontiguousarray(truth_matrix, dtype=float), float(t0))
+    return Planned(m, allocation, kernel_array(truth_matrix), float(t0))

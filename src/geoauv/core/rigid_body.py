@@ -21,6 +21,8 @@ import numpy as np
 from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
+from geoauv.core.arrays import kernel_array
+
 Array = NDArray[np.float64]
 
 
@@ -39,11 +41,10 @@ def body(metric: ArrayLike, drag: ArrayLike, weight: float, buoyancy: float, cg:
          cb: ArrayLike, linear: ArrayLike = (0.0,) * 6) -> Body:
     """The :class:`Body` of a vehicle's metric, quadratic drags, weight and buoyancy (N),
     centres of gravity and buoyancy (m, body axes) and linear damping (none by default)."""
-    m = np.ascontiguousarray(metric, dtype=float)
+    m = kernel_array(metric)
     arm = weight * np.asarray(cg, float) - buoyancy * np.asarray(cb, float)
-    return Body(m, np.ascontiguousarray(np.linalg.inv(m)),
-                np.ascontiguousarray(drag, dtype=float), np.ascontiguousarray(linear, dtype=float),
-                float(weight - buoyancy), np.ascontiguousarray(arm))
+    return Body(m, kernel_array(np.linalg.inv(m)), kernel_array(drag), kernel_array(linear),
+                float(weight - buoyancy), kernel_array(arm))
 
 
 def of_vehicle(vehicle) -> Body:
