@@ -65,6 +65,20 @@ def options_by_dest(parser: argparse.ArgumentParser) -> dict[str, str]:
     return found
 
 
+def command_paths(parser: argparse.ArgumentParser) -> list[list[str]]:
+    """The words of every command and sub-command, the shorter first: ``[]`` (``geoauv``
+    itself), ``["mission"]``, ..., ``["mission", "run"]``, ... (the start-up benchmark and
+    test run ``--help`` of each)."""
+    paths, queue = [], [([], parser)]
+    while queue:
+        words, node = queue.pop(0)
+        paths.append(words)
+        for action in node._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                queue.extend(([*words, name], child) for name, child in action.choices.items())
+    return paths
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``geoauv`` and ``python -m geoauv``."""
     parser = build_parser()

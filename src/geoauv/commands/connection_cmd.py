@@ -5,14 +5,14 @@ from __future__ import annotations
 import argparse
 from typing import TYPE_CHECKING
 
-import numpy as np
-
 from geoauv.commands.args import add_vehicle_argument, emit_json
 from geoauv.errors import InputError
-from geoauv.vehicle import Vehicle
 
-if TYPE_CHECKING:  # sympy (1-2 s to import) is imported by the commands that use it
+if TYPE_CHECKING:  # numpy, sympy (1-2 s to import) and the vehicle: imported by the run
+    import numpy as np
     import sympy as sp
+
+    from geoauv.vehicle import Vehicle
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -39,9 +39,11 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def numeric_table(vehicle: Vehicle, basis: str, drag: bool) -> np.ndarray:
+    """[i, j, :] = coefficients in X1..X6 of nabla~ of the chosen basis fields."""
+    import numpy as np
+
     from geoauv.connection import christoffel, input_basis_table
 
-    """[i, j, :] = coefficients in X1..X6 of nabla~ of the chosen basis fields."""
     gamma = christoffel(vehicle.metric) if basis == "standard" else input_basis_table(
         vehicle.metric)
     if drag:
@@ -79,6 +81,8 @@ def _formula(vec: sp.Matrix) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    from geoauv.vehicle import Vehicle
+
     vehicle = Vehicle.load(args.vehicle)
     if args.symbolic and not vehicle.is_diagonal:
         raise InputError(f"--symbolic: vehicle {vehicle.name} has a full (non-diagonal) metric;"

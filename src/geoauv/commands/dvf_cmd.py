@@ -5,8 +5,6 @@ from __future__ import annotations
 import argparse
 from typing import TYPE_CHECKING
 
-import numpy as np
-
 from geoauv.commands.args import (
     add_vehicle_argument,
     emit_json,
@@ -17,10 +15,10 @@ from geoauv.commands.args import (
 from geoauv.errors import attributed
 from geoauv.options import MOTION_NAMES
 from geoauv.ranges import Range
-from geoauv.vehicle import Vehicle
 
-if TYPE_CHECKING:  # the decoupling modules (scipy, sympy) are imported by the runs
+if TYPE_CHECKING:  # numpy, the vehicle and the decoupling modules (scipy, sympy): by the runs
     from geoauv.decoupling import Inputs
+    from geoauv.vehicle import Vehicle
 
 
 def _common() -> argparse.ArgumentParser:
@@ -98,7 +96,10 @@ def _symbolic(inputs: Inputs, vehicle: Vehicle) -> list[dict] | None:
 def run_families(args: argparse.Namespace) -> int:
     if args.catalogue:
         return run_catalogue(args)
+    import numpy as np
+
     from geoauv.decoupling import describe, families
+    from geoauv.vehicle import Vehicle
 
     vehicle = Vehicle.load(args.vehicle)
     inputs = scenario(args, vehicle)
@@ -127,6 +128,7 @@ def run_families(args: argparse.Namespace) -> int:
 
 def run_check(args: argparse.Namespace) -> int:
     from geoauv.decoupling import check_field
+    from geoauv.vehicle import Vehicle
 
     vehicle = Vehicle.load(args.vehicle)
     inputs = scenario(args, vehicle)
@@ -168,6 +170,8 @@ def catalogue_rows(vehicle: Vehicle) -> list[dict]:
 
 
 def run_catalogue(args: argparse.Namespace) -> int:
+    from geoauv.vehicle import Vehicle
+
     vehicle = Vehicle.load(args.vehicle)
     rows = catalogue_rows(vehicle)
     if args.json:

@@ -8,16 +8,12 @@ from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-import numpy as np
-
 from geoauv.commands.args import emit_json, number, vehicle_ref
 from geoauv.errors import GeoauvError, InputError, attributed
-from geoauv.identify.checks import PASS, failures, verdict
 from geoauv.output import OutputFile, OutputFolder
 from geoauv.ranges import Range
-from geoauv.vehicle import Vehicle
 
-if TYPE_CHECKING:  # the identification modules (scipy) are imported by the runs
+if TYPE_CHECKING:  # numpy, the vehicle and the identification modules (scipy): by the runs
     from geoauv.identify.decay import DecayExperiment
 
 METRIC_NAMES = ("m1", "m2", "m3", "j1", "j2", "j3")
@@ -116,6 +112,8 @@ def _add_accept(parser: argparse.ArgumentParser) -> None:
 
 def checks_verdict(checks, accept: bool) -> int:
     """Failed checks on stderr, one line each with the numbers; exit code 1 unless accepted."""
+    from geoauv.identify.checks import failures
+
     failed = failures(checks)
     if not failed:
         return 0
@@ -131,6 +129,8 @@ def checks_verdict(checks, accept: bool) -> int:
 
 
 def _print_checks(checks) -> None:
+    from geoauv.identify.checks import PASS, verdict
+
     print(f"  self-checks: {verdict(checks)}")
     for check in checks:
         if check.status != PASS:
@@ -138,10 +138,14 @@ def _print_checks(checks) -> None:
 
 
 def run_tow(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from geoauv.identify.checks import failures
     from geoauv.identify.decay import ballasted
     from geoauv.identify.project import with_axis_inertia
     from geoauv.identify.tow import analyse, load_tow, parse_drops
     from geoauv.progress import stages
+    from geoauv.vehicle import Vehicle
 
     plot = OutputFile(args.plot, "--plot") if args.plot else None  # checked before the work
     with stages("identify drag-tow", ("reading", "fitting", "drawing")) as stage:
@@ -197,6 +201,7 @@ def run_tow(args: argparse.Namespace) -> int:
 def _decay_experiment(args: argparse.Namespace) -> DecayExperiment:
     """The decay file, or the records cut from --from-log with its or --vehicle's model."""
     from geoauv.identify.decay import DecayExperiment, load_decay
+    from geoauv.vehicle import Vehicle
 
     if not args.from_log:
         if args.window or args.vehicle:
@@ -220,6 +225,9 @@ def _decay_experiment(args: argparse.Namespace) -> DecayExperiment:
 
 
 def run_decay(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from geoauv.identify.checks import failures
     from geoauv.identify.decay import fit_decay
     from geoauv.progress import stages
 
@@ -262,10 +270,13 @@ def _decay_unit(name: str) -> str:
 
 
 def run_added_mass(args: argparse.Namespace) -> int:
+    import numpy as np
+
     from geoauv.identify.components import load_components
     from geoauv.identify.estimate import estimate
     from geoauv.identify.project import format_vector
     from geoauv.progress import stages
+    from geoauv.vehicle import Vehicle
 
     parts, fluid = load_components(args.file)
     other = Vehicle.load(args.compare) if args.compare else None  # checked before the work
@@ -338,8 +349,12 @@ def run_added_mass(args: argparse.Namespace) -> int:
 
 
 def run_vehicle(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from geoauv.identify.checks import failures, verdict
     from geoauv.identify.project import STAGES, format_vector, identify_project, vehicle_toml
     from geoauv.progress import stages
+    from geoauv.vehicle import Vehicle
 
     target = Path(args.out)
     if target.is_dir():

@@ -5,8 +5,6 @@ from __future__ import annotations
 import argparse
 import time
 
-import numpy as np
-
 from geoauv import kernels
 from geoauv.commands.args import (
     add_out_argument,
@@ -152,6 +150,8 @@ def _check_rows(planned, stage) -> list[dict]:
 
 
 def run_run(args: argparse.Namespace) -> int:
+    import numpy as np
+
     from geoauv.runner import plan_mission_ref, summary, write_outputs
 
     if args.out is None:  # '' is refused by the output folder, not replaced

@@ -8,8 +8,6 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-import numpy as np
-
 from geoauv import kernels
 from geoauv.commands.args import (
     add_out_argument,
@@ -106,6 +104,8 @@ def _vehicle_ref(spec: str) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    import numpy as np
+
     from geoauv.mission import load_mission
     from geoauv.obstacles import SURFACE_ONLY, load_obstacles
     from geoauv.planner import plan_route
@@ -191,6 +191,8 @@ def run(args: argparse.Namespace) -> int:
 def _collocation(routed: PlannedRoute, vehicle: Vehicle, args: argparse.Namespace,
                  output: OutputFolder) -> int:
     """--method collocation: solve, write optimum.csv and summary.json, print the comparison."""
+    import numpy as np
+
     from geoauv.collocation import optimum
     from geoauv.simulate import write_table
 

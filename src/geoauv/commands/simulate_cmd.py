@@ -8,8 +8,7 @@ import io
 import json
 import math
 import time
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from geoauv.commands.args import (
     add_out_argument,
@@ -22,7 +21,11 @@ from geoauv.commands.args import (
 from geoauv.errors import InputError, attributed
 from geoauv.output import OutputFolder
 from geoauv.ranges import DURATION_S, MAX_SAMPLES, RTOL, SAMPLE_RATE_HZ, SPEED, Range
-from geoauv.vehicle import Vehicle
+
+if TYPE_CHECKING:  # numpy and the vehicle are imported by the run, not for --help
+    import numpy as np
+
+    from geoauv.vehicle import Vehicle
 
 DEFAULT_OUT = "runs/simulate"
 
@@ -89,6 +92,8 @@ def read_thrust_table(path: str, count: int, limits: list[Range] | None = None
 
 def _read_rows(reader, path: str, expected: list[str], limits: list[Range] | None
                ) -> tuple[np.ndarray, np.ndarray]:
+    import numpy as np
+
     header = next((row for row in reader if row), None)  # blank lines before it are skipped
     if header is None or [c.strip() for c in header] != expected:
         got = ",".join(header) if header is not None else "an empty file"
@@ -142,8 +147,11 @@ def _check_thrusts(values: list[float], limits: list[Range] | None, what: str) -
 
 
 def run(args: argparse.Namespace) -> int:
+    import numpy as np
+
     from geoauv.progress import stages
     from geoauv.simulate import check_run, simulate
+    from geoauv.vehicle import Vehicle
 
     if args.out is None:  # '' is refused by the output folder, not replaced
         args.out = DEFAULT_OUT

@@ -3,18 +3,17 @@
 from __future__ import annotations
 
 import argparse
-import asyncio
 import contextlib
 import sys
-import webbrowser
-from datetime import datetime
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from geoauv.commands.args import add_vehicle_argument, add_vehicle_override, number, parse_pose
 from geoauv.errors import InputError, attributed
 from geoauv.ranges import Range
-from geoauv.station.maneuvers import load_map
-from geoauv.vehicle import Vehicle
+
+if TYPE_CHECKING:  # asyncio, the vehicle (numpy) and the station: imported by the runs
+    from geoauv.vehicle import Vehicle
 
 DOCS = "Guide: docs/station.md; the byte protocol: docs/protocol.md."
 TOKEN_ENV = "GEOAUV_STATION_TOKEN"
@@ -178,8 +177,10 @@ def given_token(args: argparse.Namespace) -> tuple[str | None, str]:
 
 
 def run_sim(args: argparse.Namespace) -> int:
+    from geoauv.station.maneuvers import load_map
     from geoauv.station.protocol import carried
     from geoauv.station.virtual import VirtualVehicle, run_virtual
+    from geoauv.vehicle import Vehicle
 
     host, port = parse_address(args.listen, "--listen")
     if not is_loopback(host) and not args.allow_remote:
@@ -207,6 +208,7 @@ def make_station(args: argparse.Namespace, vehicle: Vehicle, record: Path, force
     offline flights assume (sensing/onboard.CALIBRATION_S)."""
     from geoauv.sensing.onboard import CALIBRATION_S
     from geoauv.station.links import open_link
+    from geoauv.station.maneuvers import load_map
     from geoauv.station.proportional import load_profile
     from geoauv.station.protocol import carried
     from geoauv.station.recording import Recorder
@@ -223,11 +225,17 @@ def make_station(args: argparse.Namespace, vehicle: Vehicle, record: Path, force
 
 
 def default_record(prefix: str) -> Path:
+    from datetime import datetime
+
     return Path("runs/sessions") / f"{prefix}-{datetime.now():%Y%m%d-%H%M%S}.mcap"
 
 
 def run_station_cmd(args: argparse.Namespace) -> int:
+    import asyncio
+    import webbrowser
+
     from geoauv.station.server import run_station
+    from geoauv.vehicle import Vehicle
 
     host, port, _ = http_access(args)
     station = make_station(args, Vehicle.load(args.vehicle),
@@ -254,8 +262,12 @@ def run_station_cmd(args: argparse.Namespace) -> int:
 
 
 def run_replay(args: argparse.Namespace) -> int:
+    import asyncio
+
+    from geoauv.station.maneuvers import load_map
     from geoauv.station.replay import ReplayLink
     from geoauv.station.server import Station, run_station
+    from geoauv.vehicle import Vehicle
 
     if not args.speed > 0:
         raise InputError(f"--speed {args.speed}: expected a positive factor")
@@ -281,6 +293,8 @@ def run_replay(args: argparse.Namespace) -> int:
 async def _ended(link, station, grace: float = 2.0) -> None:
     """The replay has played to its end and no page is open (with a page open it waits at
     the end: the timeline can go back)."""
+    import asyncio
+
     while True:
         await link.finished.wait()
         await asyncio.sleep(grace)

@@ -3,17 +3,22 @@
 from __future__ import annotations
 
 import argparse
-
-import numpy as np
+import math
+from typing import TYPE_CHECKING
 
 from geoauv.commands.args import emit_json
-from geoauv.vehicle import Vehicle, available_vehicles
+from geoauv.tomlread import shipped_names
+
+if TYPE_CHECKING:  # numpy and the vehicle are imported by the runs, not for --help
+    import numpy as np
+
+    from geoauv.vehicle import Vehicle
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     vehicle = sub.add_parser("vehicle", help="inspect vehicle files",
                              description="Inspect vehicle files (shipped: "
-                             + ", ".join(available_vehicles()) + "; `geoauv vehicle list`).")
+                             + ", ".join(shipped_names("vehicles")) + "; `geoauv vehicle list`).")
     vsub = vehicle.add_subparsers(dest="vehicle_command", required=True, metavar="ACTION")
     lst = vsub.add_parser("list", help="list the shipped vehicles and where their files are",
                           description="List the shipped vehicle files: name, description, "
@@ -38,6 +43,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run_list(args: argparse.Namespace) -> int:
+    from geoauv.vehicle import Vehicle, available_vehicles
+
     rows = []
     for name in available_vehicles():
         v = Vehicle.load(name)
@@ -54,6 +61,8 @@ def run_list(args: argparse.Namespace) -> int:
 
 def vehicle_summary(vehicle: Vehicle) -> dict:
     """Everything `vehicle show --json` prints, as plain Python data."""
+    import numpy as np
+
     from geoauv.allocation import AXES, AXIS_UNITS, axis_envelope
 
     tm = vehicle.thruster_matrix
@@ -111,7 +120,7 @@ def _forces_at(vehicle: Vehicle, items: list[str]) -> list[dict]:
             force = float(value)
         except ValueError:
             force = float("nan")
-        if axis not in AXES or not np.isfinite(force):
+        if axis not in AXES or not math.isfinite(force):
             raise InputError(f"--at {item!r}: expected AXIS=FORCE with AXIS one of "
                              f"{', '.join(AXES)} and FORCE a finite number (N or N m)")
         k = AXES.index(axis)
@@ -129,6 +138,8 @@ def _matrix_lines(matrix: np.ndarray, rows: tuple[str, ...] | None = None) -> li
 
 
 def run_show(args: argparse.Namespace) -> int:
+    from geoauv.vehicle import Vehicle
+
     vehicle = Vehicle.load(args.vehicle)
     info = vehicle_summary(vehicle)
     info["terminal_speed_at"] = _forces_at(vehicle, args.at)
