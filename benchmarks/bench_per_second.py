@@ -1,55 +1,92 @@
 """CPU time per simulated second on the LAUV and on the BlueROV2 Heavy (issue 27, point 7).
 
-For mission 3 (LAUV, flown on lauv-as-built) and bluerov2-transect (BlueROV2, flown on
-bluerov2-heavy-wu2018): planning (plan_mission: decoupling, time scaling, checks), the
-continuous proof (runner.fly, DOP853 rtol 1e-12) and one 20 Hz LQR flight on the truth
-(control.flight.fly: the gains' design and the compiled loop), each the median CPU time of
-``--repeats`` after one warm-up, divided by the plan's duration. CPU time (process_time), so
-that other processes on a shared machine count less; they still do (caches, frequency).
+For mission 3 (LAUV, flown on lauv-as-built, sampled around lauv with
+vehicles/lauv-uncertainty.toml) and bluerov2-transect (BlueROV2, flown on
+bluerov2-heavy-wu2018, sampled around bluerov2-heavy with
+vehicles/bluerov2-heavy-uncertainty.toml):
 
-Run: ``.venv/bin/python benchmarks/bench_per_second.py [--repeats 3]``
+* plan: plan_mission (decoupling, time scaling, checks);
+* proof: the continuous proof (runner.fly, DOP853 rtol 1e-12);
+* LQR flight: one 20 Hz LQR flight on the truth (control.flight.fly: the gains' design and
+  the compiled loop);
+* robust: one sample of ``geoauv robust MISSION --uncertainty FILE`` (run_chunk of
+  ``--samples`` samples in one process: the truth drawn and flown under LQR with the run's
+  shared tracker, whose design is made once per run and is not counted), per sample.
+
+Each figure is the least CPU time (process_time) of ``--repeats`` after one warm-up, the
+stages and missions taken in turn within a repeat so that a change in the machine's load
+falls on all of them, divided by the plan's duration (ms of CPU per simulated second). CPU
+time, so that other processes on a shared machine count less; they still do (caches,
+frequency): say the load (``uptime``) with the figures.
+
+Run: ``.venv/bin/python benchmarks/bench_per_second.py [--repeats 5] [--samples 10]``
 """
 
 from __future__ import annotations
 
 import argparse
-import statistics
 import time
+from pathlib import Path
 
 from geoauv.control.flight import FlightSettings, fly
 from geoauv.mission import load_mission
+from geoauv.robust import FlightOptions, Job
+from geoauv.robust.montecarlo import context, run_chunk
+from geoauv.robust.uncertainty import load_uncertainty
 from geoauv.runner import fly as prove
 from geoauv.runner import plan_mission
 from geoauv.vehicle import Vehicle
 
-CASES = (("mission3", "lauv-as-built"), ("bluerov2-transect", "bluerov2-heavy-wu2018"))
+VEHICLES = Path(__file__).resolve().parent.parent / "vehicles"
+CASES = (("mission3", "lauv-as-built", "lauv-uncertainty.toml"),
+         ("bluerov2-transect", "bluerov2-heavy-wu2018", "bluerov2-heavy-uncertainty.toml"))
+STAGES = ("plan", "proof", "LQR flight", "robust")
 
 
-def cpu(work, repeats: int) -> float:
+def stages(name: str, truth_name: str, uncertainty: str, samples: int) -> tuple[float, dict]:
+    """The plan's duration (s) and the work of each stage (functions of no argument)."""
+    mission, truth = load_mission(name), Vehicle.load(truth_name)
+    planned = plan_mission(mission)
+    job = Job(name, None, None, load_uncertainty(VEHICLES / uncertainty),
+              FlightOptions("lqr"), 0)
+    context(job).tracker(job.options)  # the run's shared design, made once per run
+    indices = list(range(samples))
+    return planned.plan.duration, {
+        "plan": lambda: plan_mission(mission),
+        "proof": lambda: prove(planned),
+        "LQR flight": lambda: fly(planned, truth, FlightSettings()),
+        "robust": lambda: run_chunk(job, indices),
+    }
+
+
+def cpu(work) -> float:
+    start = time.process_time()
     work()
-    times = []
-    for _ in range(repeats):
-        start = time.process_time()
-        work()
-        times.append(time.process_time() - start)
-    return statistics.median(times)
+    return time.process_time() - start
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--samples", type=int, default=10, help="robust samples per repeat")
     args = parser.parse_args()
-    print("| mission (truth) | duration s | plan ms/s | proof ms/s | LQR flight ms/s |")
-    print("|---|---|---|---|---|")
-    for name, truth_name in CASES:
-        mission, truth = load_mission(name), Vehicle.load(truth_name)
-        planned = plan_mission(mission)
-        d = planned.plan.duration
-        plan = cpu(lambda m=mission: plan_mission(m), args.repeats)
-        proof = cpu(lambda p=planned: prove(p), args.repeats)
-        flight = cpu(lambda p=planned, t=truth: fly(p, t, FlightSettings()), args.repeats)
-        print(f"| {name} ({truth_name}) | {d:.0f} | {1e3 * plan / d:.2f} | "
-              f"{1e3 * proof / d:.2f} | {1e3 * flight / d:.2f} |", flush=True)
+    cases = [(name, truth, *stages(name, truth, unc, args.samples)) for name, truth, unc in CASES]
+    for *_, work in cases:  # warm-up: compiled kernels loaded, caches filled
+        for stage in STAGES:
+            work[stage]()
+    least = {(name, stage): float("inf") for name, *_ in cases for stage in STAGES}
+    for _ in range(args.repeats):
+        for name, _, _, work in cases:
+            for stage in STAGES:
+                least[name, stage] = min(least[name, stage], cpu(work[stage]))
+    print("| mission (truth) | duration s | plan ms/s | proof ms/s | LQR flight ms/s | "
+          "robust ms/s per sample |")
+    print("|---|---|---|---|---|---|")
+    for name, truth, duration, _ in cases:
+        per = {s: 1e3 * least[name, s] / duration for s in STAGES}
+        per["robust"] /= args.samples
+        print(f"| {name} ({truth}) | {duration:.0f} | "
+              + " | ".join(f"{per[s]:.2f}" for s in STAGES) + " |", flush=True)
 
 
 if __name__ == "__main__":

@@ -328,7 +328,9 @@ class Tracker:
         self.allocator = allocator = Allocator(self.model)
         self.forces = self.plan.motion_forces(self.model)
         self.feedback_plan = None  # plan at the feedback samples, for the compiled loop
-        self.step_plan = None  # plan (sigma, pose, twist) at the steps t, made on the first fly
+        self.step_plan = planned_samples(self.plan, self.forces, self.t)  # (sigma, pose,
+        for part in self.step_plan:  # twist) at the steps t; read-only: results hold views
+            part.setflags(write=False)
         sigma_mid, pose_mid, velocity_mid = planned_samples(self.plan, self.forces, mid)
         ff = allocate_rows(allocator, sigma_mid)
         self.feedforward = np.clip(ff, allocator.low, allocator.high)
@@ -339,8 +341,8 @@ class Tracker:
             q_all = (horizontal_open_loop_costs(settings.weights, pose_mid[:, :3, :3])
                      if settings.feedback == "onboard" else None)
             self.gain = gains(a_all, b_all, settings.weights, q_all)
-            drift = (plan_drift(self.model, allocator.matrix, self.feedforward, self.plan,
-                                self.t, settings.rtol)
+            drift = (plan_drift(self.model, allocator.matrix, self.feedforward,
+                                *plan_states(planned.plan, self.t), self.t, settings.rtol)
                      if settings.disturbance_gain else np.zeros((self.steps, 12)))
             self.models = (a_all, b_all, velocity_response_inverse(g_all), drift)
         self.controller = self._controller()
@@ -494,10 +496,6 @@ def fly(planned, truth: Vehicle, settings: FlightSettings | None = None,
     lag = round(settings.latency_s * sub / dt)  # samples between measurement and command
     delays, wiggles = _delays(settings, steps, dt), _noise(settings, steps * sub + 1)
     draws = _sensor_draws(settings, steps * sub + 1)
-    if tracker.step_plan is None:  # once per tracker (read-only: results hold views of it)
-        tracker.step_plan = planned_samples(plan, tracker.forces, t)
-        for part in tracker.step_plan:
-            part.setflags(write=False)
     _, plan_pose, plan_velocity = tracker.step_plan
     start = plan.motions[0].start
     y = np.concatenate((start[:3, 3], se3.matrix_to_quat(start[:3, :3]), np.zeros(6)))
@@ -634,21 +632,48 @@ def _propagate(model: Vehicle, matrix: Array, e: Array, u: Array, plan, t0: floa
     """The error at t1 of the state with error e at t0, flown by the model (thruster matrix
     ``matrix``) under u (N) (a prediction: a looser tolerance than the truth's integration is
     enough)."""
-    g = plan.pose(t0) @ se3.exp(e[:6])
-    y = np.concatenate((g[:3, 3], se3.matrix_to_quat(g[:3, :3]), plan.body_velocity(t0) + e[6:]))
-    if not (np.all(np.isfinite(y)) and np.abs(e).max() < 1e3):
+    if not (np.all(np.isfinite(e)) and np.abs(e).max() < 1e3):
         return None  # a filter that has diverged: the linear prediction carries on
+    return _flown_error(model, matrix, plan.pose(t0) @ se3.exp(e[:6]),
+                        plan.body_velocity(t0) + e[6:], u, plan.pose(t1),
+                        plan.body_velocity(t1), t0, t1, rtol)
+
+
+def _flown_error(model: Vehicle, matrix: Array, g0: Array, xi0: Array, u: Array, g1: Array,
+                 xi1: Array, t0: float, t1: float, rtol: float) -> Array | None:
+    """The error (12,) against the planned pose g1 (4x4) and body twist xi1 at t1 of the
+    state (g0, xi0) at t0 flown by the model (thruster matrix ``matrix``) under u (N); None
+    when that state is not finite."""
+    y = np.concatenate((g0[:3, 3], se3.matrix_to_quat(g0[:3, :3]), xi0))
+    if not np.all(np.isfinite(y)):
+        return None
     y = integrate(model, held_force(matrix, u), y, t0, t1, [t1], rtol, rtol * 1e-3).state()
-    return tracking_error(plan.pose(t1), plan.body_velocity(t1), _pose(y), y[7:])
+    return tracking_error(g1, xi1, _pose(y), y[7:])
 
 
-def plan_drift(model: Vehicle, matrix: Array, feedforward: Array, plan, t: Array,
-               rtol: float) -> Array:
+def plan_states(plan, t: Array) -> tuple[Array, Array]:
+    """The plan's 4x4 poses (N, 4, 4) and body twists (N, 6) at the mission times t (N,),
+    motion by motion: value for value what ``plan.pose`` and ``plan.body_velocity`` give."""
+    starts = plan.start_times
+    index = np.clip(np.searchsorted(starts, t, side="right") - 1, 0, len(starts) - 1)
+    poses, twists = np.empty((t.size, 4, 4)), np.empty((t.size, 6))
+    for k, motion in enumerate(plan.motions):
+        rows = np.flatnonzero(index == k)
+        s, ds, _ = motion.progress(np.minimum(t[rows] - starts[k], motion.duration))
+        twists[rows] = np.multiply.outer(ds, motion.twist)
+        for row, s_row in zip(rows, s, strict=True):
+            poses[row] = motion.start @ se3.exp(float(s_row) * motion.twist)
+    return poses, twists
+
+
+def plan_drift(model: Vehicle, matrix: Array, feedforward: Array, poses: Array,
+               twists: Array, t: Array, rtol: float) -> Array:
     """The error (N, 12) that the model (thruster matrix ``matrix``) reaches at t_{k+1} from
-    the plan's state at t_k under the step's held feedforward (:func:`_propagate` from no
-    error): what the plan itself does over a step that the error model does not know (the
+    the plan's state at t_k under the step's held feedforward: the plan's poses (N + 1, 4, 4)
+    and body twists (N + 1, 6) at the steps t, flown from no error (:func:`_flown_error`):
+    what the plan itself does over a step that the error model does not know (the
     step in which a segment switches holds the new segment's thrust from its start, a spike
     of a step; the disturbance observer takes it out of its residual)."""
-    zero = np.zeros(12)
-    return np.array([_propagate(model, matrix, zero, u, plan, t[k], t[k + 1], rtol)
+    return np.array([_flown_error(model, matrix, poses[k], twists[k], u, poses[k + 1],
+                                  twists[k + 1], t[k], t[k + 1], rtol)
                      for k, u in enumerate(feedforward)])

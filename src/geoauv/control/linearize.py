@@ -42,42 +42,61 @@ def tracking_error(plan_pose: ArrayLike, plan_twist: ArrayLike, pose: ArrayLike,
     return e
 
 
+def hat3_stack(v: ArrayLike) -> Array:
+    """The skew matrices S(v) (..., 3, 3) of vectors v (..., 3): S(v) a = v x a."""
+    v = np.asarray(v, dtype=float)
+    out = np.zeros(v.shape[:-1] + (3, 3))
+    x, y, z = v[..., 0], v[..., 1], v[..., 2]
+    out[..., 0, 1], out[..., 0, 2], out[..., 1, 2] = -z, y, -x
+    out[..., 1, 0], out[..., 2, 0], out[..., 2, 1] = z, -y, x
+    return out
+
+
 def gyroscopic_jacobian(metric: ArrayLike, xi: ArrayLike) -> Array:
-    """d/dxi of N(xi) = (p x w, p x v + h x w) with (p, h) = M xi (eq. 2.2's -C(xi) xi)."""
+    """d/dxi of N(xi) = (p x w, p x v + h x w) with (p, h) = M xi (eq. 2.2's -C(xi) xi):
+    (..., 6, 6) for twists xi (..., 6)."""
     m = np.asarray(metric, dtype=float)
     xi = np.asarray(xi, dtype=float)
-    p, h = (m @ xi)[:3], (m @ xi)[3:]
-    v, w = xi[:3], xi[3:]
-    d_mu = np.block([[-se3.hat3(w), np.zeros((3, 3))], [-se3.hat3(v), -se3.hat3(w)]])
-    direct = np.block([[np.zeros((3, 3)), se3.hat3(p)], [se3.hat3(p), se3.hat3(h)]])
+    mu = xi @ m.T
+    hp, hh, hv, hw = (hat3_stack(x) for x in (mu[..., :3], mu[..., 3:], xi[..., :3],
+                                              xi[..., 3:]))
+    d_mu = np.zeros(xi.shape[:-1] + (6, 6))
+    d_mu[..., :3, :3], d_mu[..., 3:, :3], d_mu[..., 3:, 3:] = -hw, -hv, -hw
+    direct = np.zeros_like(d_mu)
+    direct[..., :3, 3:], direct[..., 3:, :3], direct[..., 3:, 3:] = hp, hp, hh
     return d_mu @ m + direct
 
 
 def restoring_jacobian(vehicle: Vehicle, rot: ArrayLike) -> Array:
-    """dP/dpsi (6x3) at R for R exp(hat(psi)): k = R^T e3 moves by hat(k) psi (eq. 2.5)."""
-    k = np.asarray(rot, dtype=float)[2, :]
-    dk = se3.hat3(k)
+    """dP/dpsi (..., 6, 3) at attitudes R (..., 3, 3) for R exp(hat(psi)): k = R^T e3 moves
+    by hat(k) psi (eq. 2.5)."""
+    dk = hat3_stack(np.asarray(rot, dtype=float)[..., 2, :])
     arm = vehicle.weight * se3.hat3(vehicle.center_of_gravity) - vehicle.buoyancy * se3.hat3(
         vehicle.center_of_buoyancy)
-    return np.vstack(((vehicle.weight - vehicle.buoyancy) * dk, arm @ dk))
+    return np.concatenate(((vehicle.weight - vehicle.buoyancy) * dk, arm @ dk), axis=-2)
 
 
 def error_jacobians(vehicle: Vehicle, rot: ArrayLike, xi: ArrayLike,
                     m_inv: Array | None = None, b: Array | None = None) -> tuple[Array, Array]:
-    """Continuous-time (A, B) of the error dynamics at a plan point (R_p, xi_p).
+    """Continuous-time (A, B) of the error dynamics at plan points (R_p, xi_p).
 
-    A is 12x12 on e = (eta, delta); B is 12xn on the thruster forces (N), B = [0; M^-1 T].
-    ``m_inv`` (M^-1) and ``b`` (B) may be passed in when they are known already.
+    A is (..., 12, 12) on e = (eta, delta) for attitudes ``rot`` (..., 3, 3) and body twists
+    ``xi`` (..., 6) (one point or a stack of them); B is 12xn on the thruster forces (N),
+    B = [0; M^-1 T]. ``m_inv`` (M^-1) and ``b`` (B) may be passed in when they are known
+    already.
     """
     m_inv = vehicle.metric_inverse if m_inv is None else m_inv
     xi = np.asarray(xi, dtype=float)
-    a = np.zeros((STATE, STATE))
-    a[:6, :6] = -se3.ad(xi)
-    a[:6, 6:] = np.eye(6)
-    a[6:, 3:6] = m_inv @ restoring_jacobian(vehicle, rot)
-    a[6:, 6:] = m_inv @ (gyroscopic_jacobian(vehicle.metric, xi)
-                         - 2.0 * np.diag(vehicle.drag * np.abs(xi))
-                         - np.diag(vehicle.linear_drag))
+    a = np.zeros(xi.shape[:-1] + (STATE, STATE))
+    hv, hw = hat3_stack(xi[..., :3]), hat3_stack(xi[..., 3:])
+    a[..., :3, :3], a[..., :3, 3:6], a[..., 3:6, 3:6] = -hw, -hv, -hw  # -ad(xi)
+    a[..., :6, 6:] = np.eye(6)
+    a[..., 6:, 3:6] = m_inv @ restoring_jacobian(vehicle, rot)
+    damping = gyroscopic_jacobian(vehicle.metric, xi)
+    diagonal = np.arange(6)
+    damping[..., diagonal, diagonal] -= 2.0 * (vehicle.drag * np.abs(xi))
+    damping[..., diagonal, diagonal] -= vehicle.linear_drag
+    a[..., 6:, 6:] = m_inv @ damping
     return a, (input_matrix(vehicle) if b is None else b)
 
 

@@ -85,10 +85,8 @@ def linear_models(vehicle: Vehicle, rotations: Array, twists: Array,
     n = b.shape[1]
     inputs = np.zeros((STATE, n + 6))
     inputs[:, :n], inputs[6:, n:] = b, np.eye(6)
-    ad, bg = discretize(
-        np.array([error_jacobians(vehicle, rot, xi, m_inv, b)[0]
-                  for rot, xi in zip(rotations, twists, strict=True)]),
-        np.broadcast_to(inputs, (len(twists),) + inputs.shape), dt)
+    ad, bg = discretize(error_jacobians(vehicle, rotations, twists, m_inv, b)[0],
+                        np.broadcast_to(inputs, (len(twists),) + inputs.shape), dt)
     return ad, bg[..., :n], bg[..., n:]
 
 
