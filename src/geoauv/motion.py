@@ -172,6 +172,13 @@ class KinematicMotion:
         s, _, _ = self.progress(t)
         return self.start @ se3.exp(float(s) * self.twist)
 
+    def poses(self, t: ArrayLike) -> Array:
+        """4x4 poses (N, 4, 4) at the times t (N,) (s): value for value :meth:`pose`, with
+        the profile evaluated once for all of them."""
+        s, _, _ = self.progress(np.atleast_1d(np.asarray(t, dtype=float)))
+        return np.array([self.start @ se3.exp(float(s_k) * self.twist) for s_k in s]
+                        ).reshape(s.size, 4, 4)
+
     @property
     def end(self) -> Array:
         return self.start @ se3.exp(self.twist)

@@ -75,8 +75,9 @@ def _check_below_surface(plan: Plan, samples: int = 101) -> None:
     """The planned path stays below the surface (z >= 0, z down): the model has no free
     surface, so a plan through it cannot be flown as planned."""
     for k, motion in enumerate(plan.motions, start=1):
-        for t in np.linspace(0.0, motion.duration, samples):
-            z = float(motion.pose(t)[2, 3])
+        times = np.linspace(0.0, motion.duration, samples)
+        for t, pose in zip(times, motion.poses(times), strict=True):
+            z = float(pose[2, 3])
             if z < -SURFACE_TOLERANCE_M:
                 raise PlanError(f"segment {k} '{motion.name}': rises above the surface "
                                 f"(z = {z:.3g} m at t = {t:.2f} s of the segment; z points "

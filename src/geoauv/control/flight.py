@@ -659,10 +659,8 @@ def plan_states(plan, t: Array) -> tuple[Array, Array]:
     poses, twists = np.empty((t.size, 4, 4)), np.empty((t.size, 6))
     for k, motion in enumerate(plan.motions):
         rows = np.flatnonzero(index == k)
-        s, ds, _ = motion.progress(np.minimum(t[rows] - starts[k], motion.duration))
-        twists[rows] = np.multiply.outer(ds, motion.twist)
-        for row, s_row in zip(rows, s, strict=True):
-            poses[row] = motion.start @ se3.exp(float(s_row) * motion.twist)
+        local = np.minimum(t[rows] - starts[k], motion.duration)
+        poses[rows], twists[rows] = motion.poses(local), motion.body_velocity(local)
     return poses, twists
 
 

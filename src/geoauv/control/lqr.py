@@ -15,7 +15,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.linalg import solve
+from scipy.linalg.lapack import dposv
 
 from geoauv.control.linearize import STATE, discretize, error_jacobians, input_matrix
 from geoauv.errors import InputError
@@ -118,7 +118,9 @@ def gains(a_all: Array, b_all: Array, weights: Weights, q_all: Array | None = No
     for k in range(len(a_all) - 1, -1, -1):
         a, b, q = a_all[k], b_all[k], q_all[k]
         pb = p @ b
-        gain = solve(r + b.T @ pb, pb.T @ a, assume_a="pos")
+        _, gain, info = dposv(r + b.T @ pb, pb.T @ a)  # Cholesky: R + B^T P B is positive
+        if info:
+            raise np.linalg.LinAlgError(f"LQR step {k}: R + B^T P B not positive definite")
         p = q + a.T @ p @ (a - b @ gain)
         p = 0.5 * (p + p.T)
         out[k] = gain
