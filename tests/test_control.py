@@ -7,13 +7,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
+from scipy.linalg import solve_discrete_are
 
 from geoauv import dynamics, se3
-from geoauv.control.flight import FlightSettings, fly
+from geoauv.control.flight import FlightSettings, fly, plan_states
 from geoauv.control.linearize import discretize, error_jacobians, tracking_error
+from geoauv.control.lqr import Weights, gains, linear_models
 from geoauv.errors import InputError
 from geoauv.motion import Plan
 from geoauv.runner import Planned, plan_mission_ref
+from geoauv.vehicle import Vehicle
 
 
 def _error_rate(vehicle, rot_p, xi_p, u_p, e, u):
@@ -49,6 +52,47 @@ def test_error_jacobians_match_finite_differences(lauv, rng):
             for col in np.eye(6)])
         assert np.allclose(a, a_fd, atol=1e-5 * np.abs(a).max())
         assert np.allclose(b, b_fd, atol=1e-6)
+
+
+def test_stacked_error_jacobians_are_each_points_own(rng):
+    # The tracker linearises all steps in one pass: each slice of the stack must be the
+    # one-point linearisation (checked above against finite differences) of its own point,
+    # on the BlueROV2 (linear damping, 8 thrusters) and on the LAUV.
+    for name in ("bluerov2-heavy", "lauv"):
+        vehicle = Vehicle.load(name)
+        rots = np.array([se3.exp(np.r_[0, 0, 0, rng.normal(size=3)])[:3, :3] for _ in range(5)])
+        twists = rng.normal(size=(5, 6))
+        a, b = error_jacobians(vehicle, rots, twists)
+        assert a.shape == (5, 12, 12) and b.shape == (12, len(vehicle.thrusters))
+        for k in range(5):
+            assert np.array_equal(a[k], error_jacobians(vehicle, rots[k], twists[k])[0])
+
+
+def test_time_varying_gains_reach_the_steady_state_riccati_gain(lauv):
+    # Constant (A, B) over a long horizon: the first gain of the backward recursion is the
+    # infinite-horizon one, K = (R + B^T P B)^-1 B^T P A with P from scipy's discrete
+    # algebraic Riccati solver (a second method).
+    rot, xi = np.eye(3), np.array([0.2, 0.0, 0.0, 0.0, 0.0, 0.05])
+    a_all, b_all, _ = linear_models(lauv, rot[None], xi[None], 0.05)
+    weights = Weights()
+    q, r = weights.state_cost(), weights.input_cost(b_all.shape[2])
+    k = gains(np.repeat(a_all, 4000, axis=0), np.repeat(b_all, 4000, axis=0), weights)[0]
+    a, b = a_all[0], b_all[0]
+    p = solve_discrete_are(a, b, q, r)
+    expected = np.linalg.solve(r + b.T @ p @ b, b.T @ p @ a)
+    assert np.allclose(k, expected, rtol=1e-6, atol=1e-6 * np.abs(expected).max())
+
+
+def test_plan_states_are_plan_pose_value_for_value():
+    # The plan drift samples the plan once per step: the same numbers as plan.pose and
+    # plan.body_velocity at each time, so flights stay bit-identical.
+    for name in ("mission3", "bluerov2-transect"):
+        plan = plan_mission_ref(name).plan
+        t = np.arange(int(plan.duration * 20) + 1) / 20.0
+        poses, twists = plan_states(plan, t)
+        for k, time in enumerate(t):
+            assert np.array_equal(poses[k], plan.pose(time))
+            assert np.array_equal(twists[k], plan.body_velocity(time))
 
 
 def test_zero_order_hold_discretisation_of_a_double_integrator():
