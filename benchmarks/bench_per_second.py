@@ -13,6 +13,12 @@ vehicles/bluerov2-heavy-uncertainty.toml):
   ``--samples`` samples in one process: the truth drawn and flown under LQR with the run's
   shared tracker, whose design is made once per run and is not counted), per sample.
 
+Two more rows plan and fly one mission on both vehicles, docs/examples/dive-turn-surge.toml (three
+segments, 100 s; mission 3's ridge is too close for the larger BlueROV2): the same segments and
+durations, so that what differs is the vehicle alone. (Planning costs per segment, about the
+same on both vehicles: a mission of shorter segments, such as the transect's 15 s against
+mission 3's 18 s, costs more per simulated second whatever flies it.)
+
 Each figure is the least CPU time (process_time) of ``--repeats`` after one warm-up, the
 stages and missions taken in turn within a repeat so that a change in the machine's load
 falls on all of them, divided by the plan's duration (ms of CPU per simulated second). CPU
@@ -38,21 +44,27 @@ from geoauv.runner import plan_mission
 from geoauv.vehicle import Vehicle
 
 VEHICLES = Path(__file__).resolve().parent.parent / "vehicles"
-CASES = (("mission3", "lauv-as-built", "lauv-uncertainty.toml"),
-         ("bluerov2-transect", "bluerov2-heavy-wu2018", "bluerov2-heavy-uncertainty.toml"))
+SAME = Path(__file__).resolve().parent.parent / "docs" / "examples" / "dive-turn-surge.toml"
+# (mission, planning vehicle (None: the mission's), truth, uncertainty file)
+CASES = (("mission3", None, "lauv-as-built", "lauv-uncertainty.toml"),
+         ("bluerov2-transect", None, "bluerov2-heavy-wu2018", "bluerov2-heavy-uncertainty.toml"),
+         (str(SAME), "lauv", "lauv-as-built", "lauv-uncertainty.toml"),
+         (str(SAME), "bluerov2-heavy", "bluerov2-heavy-wu2018", "bluerov2-heavy-uncertainty.toml"))
 STAGES = ("plan", "proof", "LQR flight", "robust")
 
 
-def stages(name: str, truth_name: str, uncertainty: str, samples: int) -> tuple[float, dict]:
+def stages(name: str, vehicle_name: str | None, truth_name: str, uncertainty: str,
+           samples: int) -> tuple[float, dict]:
     """The plan's duration (s) and the work of each stage (functions of no argument)."""
     mission, truth = load_mission(name), Vehicle.load(truth_name)
-    planned = plan_mission(mission)
-    job = Job(name, None, None, load_uncertainty(VEHICLES / uncertainty),
+    vehicle = Vehicle.load(vehicle_name) if vehicle_name else None
+    planned = plan_mission(mission, vehicle)
+    job = Job(name, vehicle_name, None, load_uncertainty(VEHICLES / uncertainty),
               FlightOptions("lqr"), 0)
     context(job).tracker(job.options)  # the run's shared design, made once per run
     indices = list(range(samples))
     return planned.plan.duration, {
-        "plan": lambda: plan_mission(mission),
+        "plan": lambda: plan_mission(mission, vehicle),
         "proof": lambda: prove(planned),
         "LQR flight": lambda: fly(planned, truth, FlightSettings()),
         "robust": lambda: run_chunk(job, indices),
@@ -70,7 +82,9 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--samples", type=int, default=10, help="robust samples per repeat")
     args = parser.parse_args()
-    cases = [(name, truth, *stages(name, truth, unc, args.samples)) for name, truth, unc in CASES]
+    cases = [(f"{Path(name).stem} on {vehicle}" if vehicle else name, truth,
+              *stages(name, vehicle, truth, unc, args.samples))
+             for name, vehicle, truth, unc in CASES]
     for *_, work in cases:  # warm-up: compiled kernels loaded, caches filled
         for stage in STAGES:
             work[stage]()
