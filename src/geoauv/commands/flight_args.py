@@ -150,13 +150,9 @@ def fly_from_args(args: argparse.Namespace, planned, failed: tuple[int, ...],
     settings = flight_settings(args, weights)
     tracker = None
     if settings.control == "lqr" and settings.latency_s > 0:  # before the flight, not after
-        from geoauv.control.flight import Tracker
-        from geoauv.control.margin import check_latency
-        from geoauv.sensing.models import TELEMETRY_HZ
+        from geoauv.control.margin import checked_tracker
 
-        tracker = Tracker(planned, settings)
-        check_latency(tracker, truth or planned.vehicle, settings.latency_s,
-                      max(1, round(TELEMETRY_HZ / settings.rate_hz)))
+        tracker = checked_tracker(planned, settings, truth or planned.vehicle)
     flight = fly_at_rate(planned, truth, settings, tracker)
     compare = None
     if args.compare_open:

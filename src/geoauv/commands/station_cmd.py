@@ -11,6 +11,7 @@ from datetime import datetime
 from pathlib import Path
 
 from geoauv.commands.args import add_vehicle_argument, add_vehicle_override, number, parse_pose
+from geoauv.commands.flight_args import LATENCY_S, SEED
 from geoauv.errors import InputError, attributed
 from geoauv.ranges import Range
 from geoauv.station.maneuvers import load_map
@@ -36,6 +37,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     sim.add_argument("--maneuvers", metavar="FILE", help="maneuver map (default: Table 6)")
     sim.add_argument("--start", default="0,0,1,0,0,0", metavar="x,y,z,roll,pitch,yaw",
                      help="start pose at rest, m and deg (default 0,0,1,0,0,0: 1 m deep)")
+    sim.add_argument("--latency", type=number(LATENCY_S), default=0.0, metavar="S",
+                     help="the link's latency: every frame reaches the station this late "
+                     "(rounded to the 10 ms telemetry tick), as mission run --latency "
+                     "simulates it (default 0)")
+    sim.add_argument("--jitter", type=number(LATENCY_S), default=0.0, metavar="S",
+                     help="every motor command takes effect a random 0..S after it arrives "
+                     "(uniform, from --seed), as mission run --jitter (default 0)")
+    sim.add_argument("--seed", type=number(SEED), default=0, help="jitter seed (default 0)")
     sim.set_defaults(run=run_sim)
 
     st = sub.add_parser("station", help="the ground station: gamepad teleoperation in a web page",
@@ -179,7 +188,7 @@ def given_token(args: argparse.Namespace) -> tuple[str | None, str]:
 
 def run_sim(args: argparse.Namespace) -> int:
     from geoauv.station.protocol import carried
-    from geoauv.station.virtual import VirtualVehicle, run_virtual
+    from geoauv.station.virtual import LinkDelay, VirtualVehicle, run_virtual
 
     host, port = parse_address(args.listen, "--listen")
     if not is_loopback(host) and not args.allow_remote:
@@ -189,12 +198,16 @@ def run_sim(args: argparse.Namespace) -> int:
     sim = VirtualVehicle(vehicle, load_map(args.maneuvers, vehicle),
                          tuple(parse_pose(args.start, "--start")))
 
+    delay = LinkDelay(args.latency, args.jitter, int(args.seed))
+    link = (f", latency {delay.latency_s:g} s, jitter {delay.jitter_s:g} s"
+            if delay.latency_s or delay.jitter_s else "")
+
     def ready(bound: int) -> None:
         print(f"virtual {vehicle.name} listening on tcp://{host}:{bound} (telemetry 100 Hz, "
-              f"watchdog 0.5 s); Ctrl-C to stop", flush=True)
+              f"watchdog 0.5 s{link}); Ctrl-C to stop", flush=True)
 
     with attributed(f"--listen {args.listen}"):
-        run_virtual(sim, host, port, ready)
+        run_virtual(sim, host, port, ready, delay)
     print("vehicle-sim: stopped", flush=True)
     return 0
 
@@ -320,6 +333,15 @@ def add_fly_parser(msub: argparse._SubParsersAction) -> None:
                     help="open: stream the plan's powers; lqr / pd: fly it closed loop on the "
                     "live estimate (tilt, gyro, depth sensor) at 20 Hz, docs/control.md "
                     f"(default {DEFAULT_CONTROL})")
+    fl.add_argument("--latency", type=number(LATENCY_S), default=0.0, metavar="S",
+                    help="the link's latency, the age of a telemetry frame when it arrives "
+                    "(as mission run --latency; the station adds how long ago the newest "
+                    "frame came): LQR's delay margin is checked against it before the flight, "
+                    "and --predict predicts over it (default 0)")
+    fl.add_argument("--predict", action="store_true",
+                    help="LQR: act on the error predicted over the measured delay by the "
+                    "disturbance observer's learnt model, as mission run --predict "
+                    "(docs/control.md, 'Latency')")
     fl.set_defaults(run=run_fly)
 
 
@@ -335,7 +357,7 @@ def _fly(args: argparse.Namespace, folder: Path) -> int:
 
     from geoauv.progress import stages, write
     from geoauv.runner import plan_mission_ref
-    from geoauv.station.mission_flight import STAGES, Serving, fly_mission
+    from geoauv.station.mission_flight import STAGES, Serving, Timing, fly_mission
 
     host, port, _ = http_access(args)
     with stages("mission fly", STAGES) as stage:
@@ -343,7 +365,8 @@ def _fly(args: argparse.Namespace, folder: Path) -> int:
         planned = plan_mission_ref(args.mission, args.vehicle)
         station = make_station(args, planned.vehicle, folder / "session.mcap", force=True)
         serving = Serving(host, port, args.link, stage, lambda line: write(line, sys.stdout))
-        result = fly_mission(planned, station, args.control, folder, serving)
+        result = fly_mission(planned, station, args.control, folder, serving,
+                             Timing(args.latency, args.predict))
         (folder / "summary.json").write_text(json.dumps(result, indent=2) + "\n")
     _print_flight(args, result)
     return 0

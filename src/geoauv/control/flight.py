@@ -156,7 +156,7 @@ class FlightResult:
     max_tracking_error: dict[str, float]
     surfaced: bool = False  # the flown vehicle reached the surface and the flight stopped
     delivered: Array | None = None  # (K, n) N, the truth's thrust: the command within its limits
-    learnt: dict | None = None  # LQR's disturbance observer at the end (:func:`_learnt`)
+    learnt: dict | None = None  # LQR's disturbance observer at the end (:func:`learnt_summary`)
 
     @property
     def saturated_fraction(self) -> float:
@@ -477,7 +477,9 @@ def fly(planned, truth: Vehicle, settings: FlightSettings | None = None,
     GEOAUV_REFERENCE=1, the Python loop below flies the same laws (:mod:`geoauv.core.laws`,
     through :meth:`Tracker.command`) on the Kalman filter's estimate or scipy's integrator,
     with the tracker's :meth:`Tracker.fresh` copy where it keeps a filter or quantisation
-    state."""
+    state. Without a shared tracker, an LQR latency beyond the plan's delay margin on
+    ``truth`` is warned of (:func:`geoauv.control.margin.warn_beyond_margin`) before the
+    flight."""
     settings = settings or FlightSettings()
     model, plan = planned.vehicle, planned.plan
     if len(truth.thrusters) != len(model.thrusters):
@@ -485,7 +487,11 @@ def fly(planned, truth: Vehicle, settings: FlightSettings | None = None,
                          f"plan's {model.name} has {len(model.thrusters)} (apply the same "
                          f"failed thrusters)")
     shared = tracker is not None
-    tracker = tracker or Tracker(planned, settings)
+    if not shared:  # a shared tracker's latency was checked by whoever made it
+        from geoauv.control.margin import feedback_samples, warn_beyond_margin
+
+        tracker = Tracker(planned, settings)
+        warn_beyond_margin(tracker, truth, settings.latency_s, feedback_samples(settings.rate_hz))
     compiled = tracker.compiled and not reference_only()
     if shared and not compiled and (settings.feedback == "onboard" or settings.quantize):
         tracker = tracker.fresh()  # the Python loop changes a filter's or powers' state
@@ -551,7 +557,7 @@ def fly(planned, truth: Vehicle, settings: FlightSettings | None = None,
     observer = tracker.disturbance
     return _result(settings, truth, t, commands, tracker.feedforward, powers, states,
                    plan_pose, plan_velocity, saturated, settings.feedback == "onboard",
-                   delivered, _learnt(observer.models, observer.state) if observer else None)
+                   delivered, learnt_summary(observer.models, observer.state) if observer else None)
 
 
 def _onboard(tracker: Tracker, settings: FlightSettings, y0: Array,
@@ -588,10 +594,10 @@ def _fly_compiled(tracker: Tracker, truth: Vehicle, y: Array, schedule: loop.Sch
     models, state = tracker.disturbance_models(), laws.disturbance_state()
     *out, stopped = loop.fly(np.ascontiguousarray(y, dtype=float), schedule, feedback, flown,
                              tracker.controller, models, state, Tolerance(rtol, rtol * 1e-3))
-    return None if stopped else (*out, _learnt(models, state))
+    return None if stopped else (*out, learnt_summary(models, state))
 
 
-def _learnt(models: laws.Disturbance, state: laws.DisturbanceState) -> dict | None:
+def learnt_summary(models: laws.Disturbance, state: laws.DisturbanceState) -> dict | None:
     """What LQR's disturbance observer learnt of the model error by the flight's end, per
     body axis (surge, sway, heave, roll, pitch, yaw; the axes it estimates, 0 elsewhere):
     ``excess`` c (the vehicle answers 1 + c times what the model predicts: the inertia the

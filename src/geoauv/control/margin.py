@@ -2,22 +2,29 @@
 
 At each checked step k the loop is frozen: the vehicle's error dynamics linearised at the
 plan's (R_p, xi_p) and discretised at the feedback sample h = dt / sub (ZOH, eq. (2.2)
-through :func:`geoauv.control.lqr.linear_models`), the command u = -K_k e(t_k - L) computed
-from the error seen ``lag`` samples before the step and held for the step. The map of one
-command step on (e_s, e_{s-1}, ..., e_{s-lag}) is linear; the loop is stable while its
-spectral radius is below 1. The delay margin is the largest latency (a whole number of
-samples) stable at every checked step; a flight whose latency exceeds ``MARGIN_SHARE`` of it
-is refused. The latency predictor (``--predict``) is not counted on: the margin is the loop's
-without it (on ``lauv-as-built`` the predictor halves the error but does not bring it within
-the issue's 3 degrees, docs/control.md).
+through :func:`geoauv.control.lqr.linear_models`), the command du = -K_k e' computed from
+the error e = e(t_k - L) seen ``lag`` samples before the step and held for the step. Without
+the predictor e' = e; with it (``--predict``) e' is the kernel's prediction
+(:func:`geoauv.core.laws.predicted_error`): e + f (Ad e + Bd du_prev + G c x - e), f = lag /
+sub, made with the *model's* error models of the step and the responsiveness c the
+disturbance observer learns on the flown vehicle (:func:`learnt_excess`), while the error
+itself evolves by the *flown vehicle's* models (the mismatch the margin must survive). The
+map of one command step on (e_s, e_{s-1}, ..., e_{s-lag}, du_prev) is linear; the loop is
+stable while its spectral radius is below 1. The delay margin is the largest latency (a
+whole number of samples) stable at every checked step; a flight whose latency exceeds
+``MARGIN_SHARE`` of it is refused (``mission run``, ``plan``, ``mission fly``, ``robust``)
+and warned of (a direct :func:`geoauv.control.flight.fly`).
 """
 
 from __future__ import annotations
+
+import warnings
 
 import numpy as np
 from numpy.typing import NDArray
 
 from geoauv.control.lqr import linear_models
+from geoauv.core import laws
 from geoauv.core.laws import EXCESS_RANGE
 from geoauv.errors import InputError
 from geoauv.vehicle import Vehicle
@@ -34,52 +41,99 @@ STABLE = 1.005  # spectral radius of a command step: 1 is the modes no feedback 
 # 1.14 (mission 3, 50 ms)
 
 
-def _radius(ad: Array, bd: Array, gain: Array, sub: int, lag: int) -> float:
-    """Spectral radius of one command step of the frozen loop (error models ``ad``, ``bd``
-    at the sample period, gain K (n, 12)) with the command from ``lag`` samples back."""
+def _radius(ad: Array, bd: Array, gain: Array, sub: int, lag: int,
+            predictor: tuple[Array, Array] | None = None) -> float:
+    """Spectral radius of one command step of the frozen loop (error models ``ad`` (n, n),
+    ``bd`` (n, m) at the sample period, gain K (m, n)) with the command from ``lag`` samples
+    back; ``predictor`` (P_e (n, n), P_u (n, m)): the command acts on P_e e + P_u du_prev
+    (the previous command), not on e."""
+    n, m = bd.shape
     blocks = lag + 1
-    size = 12 * blocks
-    history = np.eye(size)  # rows: e_s, e_{s-1}, ..., e_{s-lag} as functions of the start
-    u = -gain @ history[12 * lag:12 * blocks]
+    size = n * blocks + m  # e_s, e_{s-1}, ..., e_{s-lag}, du_prev
+    start = np.eye(size)
+    seen = start[n * lag:n * blocks]
+    acted = seen if predictor is None else predictor[0] @ seen + predictor[1] @ start[-m:]
+    u = -gain @ acted
+    history = start[:n * blocks]
     for _ in range(sub):
-        new = ad @ history[:12] + bd @ u
-        history = np.vstack((new, history[:-12]))
-    return float(np.max(np.abs(np.linalg.eigvals(history))))
+        history = np.vstack((ad @ history[:n] + bd @ u, history[:-n]))
+    return float(np.max(np.abs(np.linalg.eigvals(np.vstack((history, u))))))
+
+
+def learnt_excess(tracker, vehicle: Vehicle) -> Array:
+    """The responsiveness c (6, body axes) the disturbance observer learns on ``vehicle``:
+    (G_vehicle^-1)_aa / (G_model^-1)_aa - 1 within EXCESS_RANGE on the axes it estimates,
+    0 elsewhere (zeros without the observer)."""
+    observer = tracker.disturbance
+    if observer is None:
+        return np.zeros(6)
+    low, high = EXCESS_RANGE
+    c = np.diag(vehicle.metric_inverse) / np.diag(tracker.model.metric_inverse) - 1.0
+    return np.clip(c, low, high) * observer.mask
 
 
 def learnt_gains(tracker, vehicle: Vehicle) -> Array:
     """The LQR gains as the disturbance observer leaves them on ``vehicle``: the rate part
-    T K_delta e_delta scaled by 1 / (1 + max(c, 0)) per body axis, with c the responsiveness
-    it learns there, (G_vehicle^-1)_aa / (G_model^-1)_aa - 1 (within EXCESS_RANGE; the axes
-    it estimates); the designed gains without the observer."""
+    T K_delta e_delta scaled by 1 / (1 + max(c, 0)) per body axis (c: :func:`learnt_excess`);
+    the designed gains without the observer."""
     gain = np.array(tracker.gain, dtype=float)
-    observer = tracker.disturbance
-    if observer is None:
+    if tracker.disturbance is None:
         return gain
-    low, high = EXCESS_RANGE
-    c = np.diag(vehicle.metric_inverse) / np.diag(tracker.model.metric_inverse) - 1.0
-    scale = 1.0 / (1.0 + np.maximum(np.clip(c, low, high) * observer.mask, 0.0))
+    scale = 1.0 / (1.0 + np.maximum(learnt_excess(tracker, vehicle), 0.0))
     t = np.asarray(tracker.allocator.matrix, dtype=float)
     gain[:, :, 6:] = np.linalg.pinv(t) @ (scale[:, None] * t) @ gain[:, :, 6:]
     return gain
 
 
+def predictor_map(models: laws.Disturbance, excess: Array, j: int,
+                  fraction: float) -> tuple[Array, Array]:
+    """The latency predictor of step j as a linear map, (P_e (12, 12), P_u (12, n)):
+    :func:`geoauv.core.laws.predicted_error` evaluated on unit errors and unit corrections
+    with the learnt ``excess`` c and no disturbance d, less its value at zero (the plan's
+    drift f_j, which does not act on stability)."""
+    state = laws.disturbance_state()
+    state.excess[:] = excess
+    n = models.bd.shape[2]
+
+    def predicted(e: Array, du: Array) -> Array:
+        return laws.predicted_error(models, state, e, j, du, fraction)
+
+    zero_e, zero_u = np.zeros(12), np.zeros(n)
+    base = predicted(zero_e, zero_u)
+    p_e = np.column_stack([predicted(np.eye(12)[i], zero_u) - base for i in range(12)])
+    p_u = np.column_stack([predicted(zero_e, np.eye(n)[i]) - base for i in range(n)])
+    return p_e, p_u
+
+
+def checked_steps(tracker) -> Array:
+    """The CHECKS steps of the plan the margin freezes the loop at, evenly spread."""
+    return np.unique(np.linspace(0, tracker.steps - 1, CHECKS).astype(int))
+
+
 def delay_margin(tracker, vehicle: Vehicle, sub: int) -> float:
     """The largest latency (s, in samples of dt / sub) at which the tracker's LQR (with the
-    disturbance observer's learnt scaling, :func:`learnt_gains`) keeps the frozen loop on
-    ``vehicle`` stable at CHECKS steps of the plan; 0 when even no latency is stable."""
+    disturbance observer's learnt scaling, :func:`learnt_gains`, and, with
+    ``settings.predict``, the latency predictor, :func:`predictor_map`) keeps the frozen
+    loop on ``vehicle`` stable at the :func:`checked_steps`; 0 when even no latency is
+    stable."""
     h = tracker.dt / sub
     gain = learnt_gains(tracker, vehicle)
-    steps = np.unique(np.linspace(0, tracker.steps - 1, CHECKS).astype(int))
+    steps = checked_steps(tracker)
     mid = tracker.t[steps] + 0.5 * tracker.dt
     plan = tracker.plan
     rotations = np.array([plan.pose(x)[:3, :3] for x in mid])
     twists = np.array([plan.body_velocity(x) for x in mid])
     ad, bd, _ = linear_models(vehicle, rotations, twists, h)
+    predicts = tracker.settings.predict and tracker.disturbance is not None
+    excess = learnt_excess(tracker, vehicle)
 
     def stable(lag: int) -> bool:
-        return all(_radius(ad[j], bd[j], gain[k], sub, lag) < STABLE
-                   for j, k in enumerate(steps))
+        for j, k in enumerate(steps):
+            predictor = (predictor_map(tracker.disturbance.models, excess, int(k), lag / sub)
+                         if predicts and lag else None)
+            if _radius(ad[j], bd[j], gain[k], sub, lag, predictor) >= STABLE:
+                return False
+        return True
 
     if not stable(0):
         return 0.0
@@ -92,18 +146,58 @@ def delay_margin(tracker, vehicle: Vehicle, sub: int) -> float:
     return low * h
 
 
+def refusal(tracker, vehicle: Vehicle, latency_s: float, sub: int) -> tuple[float | None, str]:
+    """(the delay margin (s), the line that refuses ``latency_s`` beyond MARGIN_SHARE of it,
+    or ""); (None, "") for a flight without LQR or latency."""
+    if tracker.gain is None or latency_s <= 0.0:
+        return None, ""
+    margin = delay_margin(tracker, vehicle, sub)
+    if latency_s <= MARGIN_SHARE * margin + 1e-12:
+        return margin, ""
+    share = "" if MARGIN_SHARE == 1.0 else f"{MARGIN_SHARE:g} x "
+    how = " with the latency predictor" if tracker.settings.predict else ""
+    return margin, (f"beyond {share}the delay margin {margin:g} s of this plan's LQR{how} "
+                    f"on {vehicle.name} (the frozen loop at {len(checked_steps(tracker))} "
+                    "steps of the plan)")
+
+
 def check_latency(tracker, vehicle: Vehicle, latency_s: float, sub: int) -> float | None:
     """The delay margin (s) of an LQR flight with ``latency_s`` on ``vehicle``; an InputError
-    naming the latency, the margin and the share kept when the latency is beyond
-    MARGIN_SHARE of it. None for a flight without LQR or latency."""
-    if tracker.gain is None or latency_s <= 0.0:
-        return None
-    margin = delay_margin(tracker, vehicle, sub)
-    if latency_s > MARGIN_SHARE * margin + 1e-12:
-        share = "" if MARGIN_SHARE == 1.0 else f"{MARGIN_SHARE:g} x "
-        raise InputError(
-            f"latency {latency_s:g} s: beyond {share}the delay margin "
-            f"{margin:g} s of this plan's LQR on {vehicle.name} (the frozen loop at "
-            f"{len(np.unique(np.linspace(0, tracker.steps - 1, CHECKS).astype(int)))} steps "
-            f"of the plan); not flown")
+    naming the latency and the margin when the latency is beyond MARGIN_SHARE of it. None
+    for a flight without LQR or latency."""
+    margin, line = refusal(tracker, vehicle, latency_s, sub)
+    if line:
+        raise InputError(f"latency {latency_s:g} s: {line}; not flown")
     return margin
+
+
+class MarginWarning(UserWarning):
+    """A flight flown with a latency beyond its delay margin (a direct Python call)."""
+
+
+def warn_beyond_margin(tracker, vehicle: Vehicle, latency_s: float, sub: int) -> None:
+    """One MarginWarning naming the field ``latency_s``, its value and the margin when the
+    latency is beyond MARGIN_SHARE of it; nothing otherwise (a library call flies anyway:
+    the commands refuse, :func:`check_latency`)."""
+    _, line = refusal(tracker, vehicle, latency_s, sub)
+    if line:
+        warnings.warn(f"latency_s = {latency_s!r}: {line}; flown anyway", MarginWarning,
+                      stacklevel=3)
+
+
+def checked_tracker(planned, settings, vehicle: Vehicle):
+    """The :class:`geoauv.control.flight.Tracker` of ``settings`` for ``planned``, its
+    latency checked (:func:`check_latency`) on the ``vehicle`` flown, at the telemetry's
+    samples (TELEMETRY_HZ)."""
+    from geoauv.control.flight import Tracker
+
+    tracker = Tracker(planned, settings)
+    check_latency(tracker, vehicle, settings.latency_s, feedback_samples(settings.rate_hz))
+    return tracker
+
+
+def feedback_samples(rate_hz: float) -> int:
+    """Feedback samples per command step (the telemetry's 100 Hz at ``rate_hz``)."""
+    from geoauv.sensing.models import TELEMETRY_HZ
+
+    return max(1, round(TELEMETRY_HZ / rate_hz))

@@ -40,7 +40,7 @@ def run_robust(job: Job, samples: int, out: OutputFolder, workers: int = 1,
                          value=workers)
     ctx = context(job)  # plans here first: a plan error is one line before any worker starts
     truth_of(job, 0)  # so is a spread the nominal values refuse
-    ctx.tracker(job.options)  # gains once, here: the local workers fork with them
+    margin = _checked_latency(job, ctx)  # gains once, here: the local workers fork with them
     rows = _with_progress(job, samples, workers, dask, show_progress, paths)
     n = len(ctx.planned.vehicle.thrusters)
     columns = job.uncertainty.columns(n)
@@ -48,6 +48,8 @@ def run_robust(job: Job, samples: int, out: OutputFolder, workers: int = 1,
         worst = worst_index(rows)
         truth = truth_of(job, worst)
         data = summary(job, rows, columns, WORST_FILE, ctx.planned.mission.name)
+        if margin is not None:
+            data["delay_margin_s"] = margin
         write_samples(staging / "samples.csv", job, rows, columns)
         refused = write_if_readable(staging / WORST_FILE, vehicle_toml(truth.vehicle, (
             f"Worst sample ({worst}) of `geoauv robust {job.mission} --seed {job.seed}` "
@@ -66,6 +68,16 @@ def run_robust(job: Job, samples: int, out: OutputFolder, workers: int = 1,
             figures(staging, rows, flown, ctx.plan_pose,
                     data["importance_spearman_final_position"], job.options.tolerance)
     return data
+
+
+def _checked_latency(job: Job, ctx) -> float | None:
+    """The delay margin (s) of the nominal flight's LQR on the nominal truth
+    (:func:`geoauv.control.margin.check_latency`: a nominal latency beyond it is refused in
+    one line before any sample is flown); None without LQR or nominal latency."""
+    from geoauv.control.margin import check_latency, feedback_samples
+
+    o = job.options
+    return check_latency(ctx.tracker(o), ctx.truth, o.latency_s, feedback_samples(o.rate_hz))
 
 
 def reproduce(job: Job, truth) -> str:

@@ -214,6 +214,15 @@ def warm_up(tracker: Tracker) -> None:
                                                         np.zeros(3), force)))
 
 
+def measurement_age(station: Station, latency_s: float) -> float:
+    """How old (s) the station's estimate is now: the link's ``latency_s`` (a telemetry
+    frame's age when it arrives) plus the time since the newest frame arrived (measured on
+    the monotonic clock). The command of a step is computed from the measurement this old:
+    ``mission run --latency``'s meaning (control/flight.py), whose lag the tracker's
+    observer and predictor take from ``t_seen``."""
+    return latency_s + max(0.0, time.monotonic() - (station.last_telemetry or time.monotonic()))
+
+
 def _attitude_depth(station: Station, fallback_depth: float) -> tuple[np.ndarray, float]:
     """The station's estimated attitude R and depth (m; ``fallback_depth`` without a depth
     sensor)."""
@@ -223,10 +232,10 @@ def _attitude_depth(station: Station, fallback_depth: float) -> tuple[np.ndarray
 
 
 def _seen(station: Station, tracker: Tracker, t: float, rates: TiltRates) -> tuple:
-    """What the controller sees now: pose and twist (x, y and the horizontal velocity from
-    the plan, open loop; roll and pitch rates from the tilt's filtered derivative, yaw rate
-    from the gyro) and the measurement (attitude, depth, gyro yaw rate, accelerometer's
-    specific force)."""
+    """What the controller sees of the vehicle at ``t`` (s, when it was measured): pose and
+    twist (x, y and the horizontal velocity from the plan at t, open loop; roll and pitch
+    rates from the tilt's filtered derivative, yaw rate from the gyro) and the measurement
+    (attitude, depth, gyro yaw rate, accelerometer's specific force)."""
     o = station.state["orientation"]
     plan_pose, plan_twist = tracker.plan.pose(t), tracker.plan.body_velocity(t)
     rot, depth = _attitude_depth(station, float(plan_pose[2, 3]))
@@ -248,15 +257,16 @@ async def track(station: Station, tracker: Tracker, plan: Schedule) -> tuple:
     samples: list[dict] = []
     timer = CommandLoop(station, len(plan.t), 1.0 / tracker.dt)
     rates = TiltRates()
+    latency = tracker.settings.latency_s  # the samples are timed when they were measured
 
     def sample() -> None:
         rates.update(station.state["telemetry"]["vehicle_ms"] / 1000.0,  # the vehicle's clock
                      *_attitude_depth(station, 0.0))
         if timer.started is not None:
             o = station.state["orientation"]
-            samples.append({"t": time.monotonic() - timer.started, "roll": o["roll"],
-                            "pitch": o["pitch"], "yaw": o["yaw"], "depth": o.get("depth"),
-                            "truth": station.state["truth"]})
+            samples.append({"t": time.monotonic() - timer.started - latency,
+                            "roll": o["roll"], "pitch": o["pitch"], "yaw": o["yaw"],
+                            "depth": o.get("depth"), "truth": station.state["truth"]})
 
     station.on_telemetry.append(sample)
     await _hold(station, plan)
@@ -268,7 +278,8 @@ async def track(station: Station, tracker: Tracker, plan: Schedule) -> tuple:
             return None
         index = max(last[0] + 1, min(int(now / tracker.dt), len(plan.t) - 1))
         last[0] = index
-        u = tracker.command(index, now, *_seen(station, tracker, now, rates))
+        seen = max(0.0, now - measurement_age(station, tracker.settings.latency_s))
+        u = tracker.command(index, seen, *_seen(station, tracker, seen, rates))
         powers, _ = tracker.powers(u)
         return tuple(int(v) for v in powers)
 

@@ -16,7 +16,7 @@ from geoauv.station import protocol as p
 from geoauv.station.links import open_link
 from geoauv.station.maneuvers import ManeuverMap, load_map
 from geoauv.station.server import Station, run_station
-from geoauv.station.virtual import VirtualVehicle, serve
+from geoauv.station.virtual import LinkDelay, VirtualVehicle, serve
 from geoauv.vehicle import Vehicle
 
 _RUNNING: set[concurrent.futures.Future] = set()  # the stations started here, until they end
@@ -85,14 +85,16 @@ def free_port() -> int:
 
 
 def serve_vehicle(sim: VirtualVehicle, port: int = 0,
-                  on_frame: Callable[[int, p.Message], None] | None = None
+                  on_frame: Callable[[int, p.Message], None] | None = None,
+                  delay: LinkDelay | None = None
                   ) -> tuple[int, asyncio.AbstractEventLoop, concurrent.futures.Future]:
     """Serve the virtual vehicle on 127.0.0.1:``port`` (0: a free one) in a thread of its own,
-    once it listens: (its port, its loop (end it with :func:`stop_serving`), its task)."""
+    through a link with ``delay``, once it listens: (its port, its loop (end it with
+    :func:`stop_serving`), its task)."""
     ports: list[int] = []
     loop = _loop_thread()
     task = asyncio.run_coroutine_threadsafe(serve(sim, "127.0.0.1", port, ports.append,
-                                                  on_frame), loop)
+                                                  on_frame, delay=delay), loop)
     _wait_for(ports)
     return ports[0], loop, task
 

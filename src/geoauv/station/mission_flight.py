@@ -39,6 +39,17 @@ def settle_memory() -> None:
 
 
 @dataclass(frozen=True)
+class Timing:
+    """The link's timing as the closed loop knows it, with the meaning of ``mission run``'s
+    options (control/flight.FlightSettings): ``latency_s``, the age of a telemetry frame
+    when it arrives (the station adds the newest frame's age since its arrival, measured);
+    ``predict``, LQR acts on the error predicted over that delay (core/laws.predicted_error)."""
+
+    latency_s: float = 0.0
+    predict: bool = False
+
+
+@dataclass(frozen=True)
 class Serving:
     """Where the station's page is served and how the flight talks to its user."""
 
@@ -58,14 +69,17 @@ def described(control: str) -> str:
 
 
 def fly_mission(planned: Planned, station: Station, control: str, folder: Path,
-                serving: Serving) -> dict:
+                serving: Serving, timing: Timing = Timing()) -> dict:
     """Fly ``planned`` through ``station``'s link under ``control`` (open, lqr or pd) and
     write flight.csv and flight.png into ``folder`` (the station records session.mcap);
-    returns the summary (errors against the plan, command timing, why it stopped).
+    returns the summary (errors against the plan, command timing, why it stopped, what the
+    disturbance observer learnt).
 
     Refuses in one line, before any command, a vehicle that is not at the mission's start
-    (depth, attitude). The controller is prepared before the link is up (the gains and the
-    schedule take seconds on a loaded machine) and warmed up (no compile during the flight).
+    (depth, attitude), and an LQR latency beyond the plan's delay margin
+    (control/margin.checked_tracker, as ``mission run``). The controller is prepared before
+    the link is up (the gains and the schedule take seconds on a loaded machine) and warmed
+    up (no compile during the flight).
     """
     from geoauv.station.fly import schedule
 
@@ -75,7 +89,11 @@ def fly_mission(planned: Planned, station: Station, control: str, folder: Path,
     step = max(1, len(plan.t) // 400)
     station.show_mission(mission.name, [(s.name, s.duration) for s in mission.segments],
                          plan.plan_position[::step].round(4).tolist(), flown)
-    closed = None if control == "open" else _controller(planned, control, serving)
+    if control == "open" and (timing.latency_s or timing.predict):
+        raise InputError("the latency and its predictor are the closed loop's: expected "
+                         "--control lqr (or pd, without --predict)", field="control",
+                         value=control)
+    closed = None if control == "open" else _controller(planned, control, serving, timing)
     result: dict = {}
     try:
         settle_memory()
@@ -86,18 +104,27 @@ def fly_mission(planned: Planned, station: Station, control: str, folder: Path,
         station.recorder.discard_if_empty()
     result.update(mission=mission.name, link=serving.link, stopped=station.stopped,
                   control=control, feedback="none" if control == "open" else "onboard",
-                  rate_hz=RATE_HZ)
+                  rate_hz=RATE_HZ, latency_s=timing.latency_s, predict=timing.predict)
+    if closed is not None and closed[0].disturbance is not None:
+        from geoauv.control.flight import learnt_summary
+
+        d = closed[0].disturbance
+        result["learnt"] = learnt_summary(d.models, d.state)
     return result
 
 
-def _controller(planned: Planned, control: str, serving: Serving) -> tuple:
-    """(tracker, its command schedule) of the closed loop, warmed up."""
-    from geoauv.control.flight import FlightSettings, Tracker
+def _controller(planned: Planned, control: str, serving: Serving, timing: Timing) -> tuple:
+    """(tracker, its command schedule) of the closed loop, the latency checked against its
+    delay margin on the vehicle flown, warmed up."""
+    from geoauv.control.flight import FlightSettings
+    from geoauv.control.margin import checked_tracker
     from geoauv.station.fly import closed_loop_schedule, warm_up
 
     serving.stage("preparing the controller")
-    tracker = Tracker(planned, FlightSettings(control=control, feedback="onboard",
-                                              rate_hz=RATE_HZ, quantize=True))
+    settings = FlightSettings(control=control, feedback="onboard", rate_hz=RATE_HZ,
+                              quantize=True, latency_s=timing.latency_s,
+                              predict=timing.predict)
+    tracker = checked_tracker(planned, settings, planned.vehicle)
     closed = closed_loop_schedule(tracker, planned)
     warm_up(tracker)
     return tracker, closed

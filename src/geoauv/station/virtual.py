@@ -19,10 +19,13 @@ the real one in the water until the station takes over (the gyro calibrates mean
 from __future__ import annotations
 
 import asyncio
+import bisect
 import contextlib
 import math
 import time
+from collections import deque
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -85,8 +88,9 @@ class VirtualVehicle(CommandExecutor):
     # -- physics ---------------------------------------------------------------------------
     def schedule(self, msg: p.Message, at: float) -> None:
         """A command that arrived at vehicle time ``at`` (s), applied by ``advance`` at its
-        1 ms sub-step rather than at the next 10 ms tick (no tick jitter on command timing)."""
-        self._pending.append((at, msg))
+        1 ms sub-step rather than at the next 10 ms tick (no tick jitter on command timing);
+        kept in the order of ``at`` (a link's jitter may reorder arrivals)."""
+        bisect.insort(self._pending, (at, msg), key=lambda entry: entry[0])
 
     def advance(self, dt: float) -> None:
         """Integrate the dynamics for dt seconds; fire the watchdog when commands stop."""
@@ -146,6 +150,19 @@ class VirtualVehicle(CommandExecutor):
         return p.Truth(pose, int(self.clock * 1000) & 0xFFFFFFFF)
 
 
+@dataclass(frozen=True)
+class LinkDelay:
+    """What the virtual link adds, as ``mission run`` simulates it (control/flight.py):
+    every frame reaches the station ``latency_s`` late (rounded to the 10 ms telemetry tick),
+    so a command is computed from a measurement at least that old; every Powers command
+    takes effect a random ``[0, jitter_s]`` after its arrival (uniform, from ``seed``), the
+    previous powers held meanwhile."""
+
+    latency_s: float = 0.0
+    jitter_s: float = 0.0
+    seed: int = 0
+
+
 class Connections:
     """The stations connected to the virtual vehicle's port: who commands, who watches.
 
@@ -186,16 +203,24 @@ def _peer(writer: asyncio.StreamWriter) -> str:
 async def serve(sim: VirtualVehicle, host: str, port: int,
                 ready: Callable[[int], None] | None = None,
                 on_frame: Callable[[int, p.Message], None] | None = None,
-                connections: Connections | None = None) -> None:
+                connections: Connections | None = None, delay: LinkDelay | None = None
+                ) -> None:
     """Serve the virtual vehicle on TCP, in real time, until cancelled.
 
     Every connection has its own frame decoder; ``Connections`` decides who commands.
     ``ready(port)`` is called once listening; ``on_frame(seq, msg)`` for every valid frame
-    received (benchmarks).
+    received (benchmarks); ``delay``: the link's latency and jitter (:class:`LinkDelay`).
     """
     conns = connections or Connections()
+    delay = delay or LinkDelay()
     out = p.Sequencer()
     tick_wall = time.monotonic()  # wall time at which the simulation clock was sim.clock
+    rng = np.random.default_rng(delay.seed)
+
+    def arrival(msg: p.Message) -> float:
+        late = rng.uniform(0.0, delay.jitter_s) if delay.jitter_s and isinstance(
+            msg, p.Powers) else 0.0
+        return sim.clock + time.monotonic() - tick_wall + late
 
     async def client(reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
         conns.writers.add(writer)
@@ -206,7 +231,7 @@ async def serve(sim: VirtualVehicle, host: str, port: int,
                     if on_frame:
                         on_frame(seq, msg)
                     if conns.admit(writer, msg):
-                        sim.schedule(msg, sim.clock + time.monotonic() - tick_wall)
+                        sim.schedule(msg, arrival(msg))
         except (ConnectionError, asyncio.CancelledError):  # gone, or the server shuts down
             pass
         finally:
@@ -219,6 +244,8 @@ async def serve(sim: VirtualVehicle, host: str, port: int,
     period = 1.0 / TELEMETRY_HZ
     start = time.monotonic()
     ticks = 0
+    late = round(delay.latency_s / period)  # ticks a frame waits before it is sent
+    waiting: deque[bytes] = deque()
     try:
         async with server:
             while True:
@@ -229,22 +256,27 @@ async def serve(sim: VirtualVehicle, host: str, port: int,
                 frames = [out.frame(sim.telemetry()), out.frame(sim.truth())]
                 frames += [out.frame(e) for e in sim.events]
                 sim.events.clear()
+                waiting.append(b"".join(frames))
+                if len(waiting) <= late:
+                    continue
+                sent = waiting.popleft()
                 for writer in list(conns.writers):
                     if not writer.is_closing():
-                        writer.write(b"".join(frames))
+                        writer.write(sent)
     finally:
         for writer in list(conns.writers):
             writer.close()
 
 
 def run_virtual(sim: VirtualVehicle, host: str, port: int,
-                ready: Callable[[int], None] | None = None) -> None:
+                ready: Callable[[int], None] | None = None,
+                delay: LinkDelay | None = None) -> None:
     """Serve ``sim`` (:func:`serve`) until SIGINT or SIGTERM; a port that cannot be bound is
     one line (:class:`geoauv.errors.InputError`)."""
     from geoauv.station.server import until_signalled
 
     async def main() -> None:
-        server = asyncio.ensure_future(serve(sim, host, port, ready))
+        server = asyncio.ensure_future(serve(sim, host, port, ready, delay=delay))
         stop = asyncio.ensure_future(until_signalled())
         await asyncio.wait([server, stop], return_when=asyncio.FIRST_COMPLETED)
         for task in (server, stop):

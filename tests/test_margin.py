@@ -1,0 +1,107 @@
+"""The delay margin with and without the latency predictor (control/margin.py): the frozen
+loop's spectral radius against hand-derived characteristic polynomials, the predictor's
+linear map against its formula, and where the margin is applied (mission run, robust,
+a direct fly())."""
+
+import numpy as np
+import pytest
+
+from geoauv.control.margin import MarginWarning, _radius, predictor_map
+from geoauv.core import laws
+
+
+def _largest_root(coefficients) -> float:
+    return float(np.max(np.abs(np.roots(coefficients))))
+
+
+def test_scalar_loop_with_a_predicted_sample_of_latency_by_hand():
+    """Truth e+ = a e + b u, u = -k e' with one sample of latency (sub = 1, lag = 1).
+    No predictor, e' = e_{s-1}: z^2 - a z + b k = 0. Predictor e' = p e_{s-1} + q u_{s-1}
+    (the model's a, b): state (e_s, e_{s-1}, u_{s-1}) gives
+    det = z [z^2 + (k q - a) z + k (b p - a q)] (expanded by hand along the first row);
+    an exact model (p = a, q = b) leaves the root a - b k of the loop without latency."""
+    a, b, k = 1.2, 0.5, 2.2
+    ad, bd, gain = np.array([[a]]), np.array([[b]]), np.array([[k]])
+    assert _radius(ad, bd, gain, 1, 0) == pytest.approx(abs(a - b * k), abs=1e-12)
+    assert _radius(ad, bd, gain, 1, 1) == pytest.approx(np.sqrt(b * k), abs=1e-12)  # 1.049
+    exact = (np.array([[a]]), np.array([[b]]))
+    assert _radius(ad, bd, gain, 1, 1, exact) == pytest.approx(abs(a - b * k), abs=1e-12)
+    for p, q in ((1.1, 0.6), (1.3, 0.35), (0.9, 0.9)):  # the model off the truth
+        hand = _largest_root([1.0, k * q - a, k * (b * p - a * q)])
+        got = _radius(ad, bd, gain, 1, 1, (np.array([[p]]), np.array([[q]])))
+        assert got == pytest.approx(hand, abs=1e-12)
+    # (1.1, 0.6): z^2 + 0.12 z - 0.374, roots 0.5545 and -0.6745: stable where the
+    # unpredicted loop (1.049) is not
+    assert _radius(ad, bd, gain, 1, 1, (np.array([[1.1]]), np.array([[0.6]]))) < 1.0
+
+
+def test_scalar_loop_with_latency_inside_a_command_step_by_hand():
+    """sub = 2 samples a step, lag = 1: the command of the step is u = -k e_{s-1}, held
+    over two samples: e_{s+1} = a e_s + b u, e_{s+2} = a^2 e_s + (a + 1) b u, and the next
+    command reads e_{s+1}. On (e_s, e_{s-1}) -> (e_{s+2}, e_{s+1}):
+    M = [[a^2, -(a + 1) b k], [a, -b k]], z^2 - (a^2 - b k) z + a b k = 0 (complex here:
+    |z| = sqrt(a b k))."""
+    a, b, k = 1.05, 0.2, 1.5
+    hand = _largest_root([1.0, -(a * a - b * k), a * b * k])
+    assert hand == pytest.approx(np.sqrt(a * b * k), abs=1e-12)
+    assert _radius(np.array([[a]]), np.array([[b]]), np.array([[k]]), 2, 1) == pytest.approx(
+        hand, abs=1e-12)
+
+
+def test_the_predictor_map_is_the_kernels_formula():
+    """predicted_error with Ad = I, G^-1 = 2 I, no disturbance d, learnt c: by hand
+    e + f (Bd du + [0; G (c * G^-1 (Bd du)_vel)]) = e + f [Bd_pose du; (1 + c) Bd_vel du],
+    so P_e = I, P_u = f [Bd_pose; diag(1 + c) Bd_vel]; the drift is left out."""
+    rng = np.random.default_rng(3)
+    n, f = 4, 0.6
+    bd = rng.normal(size=(1, 12, n))
+    models = laws.Disturbance(np.eye(12)[None], bd, 2.0 * np.eye(6)[None],
+                              rng.normal(size=(1, 12)), np.ones(6), 0.3)
+    c = np.array([0.0, 0.0, 0.5, 0.0, 8.0, 0.0])
+    p_e, p_u = predictor_map(models, c, 0, f)
+    np.testing.assert_allclose(p_e, np.eye(12), atol=1e-12)
+    hand = f * np.vstack((bd[0, :6], (1.0 + c)[:, None] * bd[0, 6:]))
+    np.testing.assert_allclose(p_u, hand, atol=1e-12)
+
+
+def test_mission_run_with_the_predictor_names_it_when_refused(tmp_path, capsys):
+    """The margin with --predict is the predicted loop's (lauv-as-built, onboard: still
+    beyond at 30 ms with the one-axis gyro): one line naming the latency and the predictor, exit 2, no output."""
+    from geoauv.cli import main
+
+    out = tmp_path / "run"
+    assert main(["mission", "run", "mission1", "--truth", "lauv-as-built", "--latency", "0.03",
+                 "--feedback", "onboard", "--quantize", "--predict",
+                 "--out", str(out), "--no-figures"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "latency 0.03 s" in err[0] and "latency predictor" in err[0], err
+    assert not out.exists()
+
+
+def test_a_direct_fly_beyond_the_margin_warns_before_flying():
+    """fly() with LQR, no shared tracker and 50 ms on lauv (whose loop is linearly unstable
+    at 50 ms without the predictor, tests/test_core.py): one MarginWarning naming the field
+    and value; the flight is flown."""
+    from geoauv.control.flight import FlightSettings, fly
+    from geoauv.runner import plan_mission_ref
+
+    planned = plan_mission_ref("mission1")
+    with pytest.warns(MarginWarning, match=r"latency_s = 0\.05: beyond the delay margin") as w:
+        result = fly(planned, planned.vehicle, FlightSettings(latency_s=0.05))
+    assert len(w) == 1 and len(result.t) > 1
+
+
+def test_robust_refuses_a_nominal_latency_beyond_the_margin(tmp_path, capsys):
+    """robust with LQR and a nominal latency of 0.3 s: refused in one line before any
+    sample (no output folder)."""
+    from geoauv.cli import main
+
+    spec = tmp_path / "u.toml"
+    spec.write_text('[parameter."drag.D1"]\ndistribution = "normal"\nsigma = 0.1\n'
+                    'scale = "relative"\n')
+    out = tmp_path / "r"
+    assert main(["robust", "mission1", "--samples", "2", "--uncertainty", str(spec),
+                 "--control", "lqr", "--latency", "0.3", "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "latency 0.3 s" in err[0] and "delay margin" in err[0], err
+    assert not out.exists()
