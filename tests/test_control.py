@@ -212,6 +212,74 @@ def test_mission_fly_closed_loop_over_tcp(tmp_path, table6):
     assert info["final_error"]["depth_m"] < 0.05 and info["final_error"]["attitude_deg"] < 3.0
 
 
+def test_mission_fly_predicts_over_the_links_latency(tmp_path, table6, monkeypatch):
+    """``mission fly --latency 0.03 --predict`` to the virtual LAUV behind a link 30 ms late
+    with 20 ms of command jitter (vehicle-sim --latency/--jitter, mission run's meaning):
+    the real-time loop calls the same predictor kernel as mission run (core/laws), over the
+    measured delay -- 30 ms plus the newest frame's age, 0.6 to ~0.9 of a 50 ms step, less
+    how late the step was computed (it predicts to the step's deadline) -- at nearly every
+    step; the summary reports the latency, the predictor and what the
+    observer learnt; the flight stays on the plan (3 deg, 5 cm)."""
+    import json
+    import sys
+
+    from geoauv.cli import main
+    from geoauv.core import laws
+    from geoauv.station.headless import serve_vehicle, stop_serving
+    from geoauv.station.virtual import LinkDelay, VirtualVehicle
+    from geoauv.vehicle import Vehicle
+
+    fractions: list[float] = []
+    kernel = laws.predicted_error
+
+    def counted(obs, st, e, j, du, fraction):
+        if sys._getframe(1).f_code.co_name == "command":  # Tracker.command (not the margin)
+            fractions.append(fraction)
+        return kernel(obs, st, e, j, du, fraction)
+
+    monkeypatch.setattr(laws, "predicted_error", counted)
+    mission = tmp_path / "short.toml"
+    mission.write_text(SHORT)
+    port, loop, _ = serve_vehicle(VirtualVehicle(Vehicle.load("lauv"), table6),
+                                  delay=LinkDelay(0.03, 0.02, 1))
+    out = tmp_path / "fly"
+    try:
+        assert main(["mission", "fly", str(mission), "--control", "lqr", "--latency", "0.03",
+                     "--predict", "--link", f"tcp://127.0.0.1:{port}", "--http", "127.0.0.1:0",
+                     "--out", str(out)]) == 0
+    finally:
+        stop_serving(loop)
+    info = json.loads((out / "summary.json").read_text())
+    assert info["latency_s"] == 0.03 and info["predict"] is True
+    assert info["learnt"]["axes"] and len(info["learnt"]["excess"]) == 6
+    flown = np.array(fractions[1:])  # [0]: the warm-up's second command (t_seen 0, 1 step)
+    steps = info["command_timing"]["steps"]
+    assert fractions[0] == 1.0 and len(flown) >= steps - 2 > 60, (len(flown), steps)
+    late = info["command_timing"]["computed"]["max_ms"] / 50.0  # a step computed late
+    assert flown.min() >= 0.6 - late - 1e-9 and np.median(flown) < 1.0, (flown, late)
+    assert info["final_error"]["depth_m"] < 0.05
+    assert info["max_tracking_error"]["attitude_deg"] < 3.0
+
+
+def test_mission_fly_refuses_before_the_flight(tmp_path, capsys):
+    """A latency beyond the plan's delay margin (0.5 s on lauv) and the predictor under PD:
+    one line each, exit 2, nothing written, before the link is used (no vehicle listens)."""
+    from geoauv.cli import main
+    from geoauv.station.headless import free_port
+
+    mission = tmp_path / "short.toml"
+    mission.write_text(SHORT)
+    link = f"tcp://127.0.0.1:{free_port()}"
+    for extra, message in ((["--control", "lqr", "--latency", "0.5"], "delay margin"),
+                           (["--control", "pd", "--predict"], "--predict")):
+        out = tmp_path / "fly"
+        assert main(["mission", "fly", str(mission), *extra, "--link", link, "--http",
+                     "127.0.0.1:0", "--out", str(out)]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and message in err[0], err
+        assert not out.exists()
+
+
 def test_whole_powers_average_to_the_wanted_thrust(lauv):
     # Error diffusion: the carried error stays bounded, so the mean thrust of N whole powers
     # is the target within (largest step of the curve) / N -- also below the dead band.

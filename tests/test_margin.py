@@ -66,7 +66,8 @@ def test_the_predictor_map_is_the_kernels_formula():
 
 def test_mission_run_with_the_predictor_names_it_when_refused(tmp_path, capsys):
     """The margin with --predict is the predicted loop's (lauv-as-built, onboard: still
-    beyond at 30 ms with the one-axis gyro): one line naming the latency and the predictor, exit 2, no output."""
+    beyond at 30 ms with the one-axis gyro): one line naming the latency and the predictor,
+    exit 2, no output."""
     from geoauv.cli import main
 
     out = tmp_path / "run"

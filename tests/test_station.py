@@ -628,3 +628,40 @@ def test_the_virtual_bluerov2_takes_eight_powers_and_reports_them() -> None:
     assert sim.state[7] > 0  # it surges forward
     sim.handle(p.Maneuver([m.name for m in table.maneuvers].index("dive"), 6))
     assert sim.powers == (0, 0, 0, 0, 50, 50, 50, 50)
+
+
+def test_the_virtual_link_delays_frames_and_jitters_commands(vehicle, table6) -> None:
+    """vehicle-sim --latency 0.05: a frame made at vehicle time v (its vehicle_ms) reaches
+    the station no earlier than v + 50 ms on the vehicle's clock (five 10 ms ticks late).
+    --jitter: commands scheduled out of order still take effect in the order of their times."""
+    from geoauv.station.headless import serve_vehicle, stop_serving
+    from geoauv.station.virtual import LinkDelay, VirtualVehicle
+
+    sim = VirtualVehicle(vehicle, table6)
+    began = time.monotonic()  # the vehicle's clock starts as it serves, at most this late
+    port, loop, _ = serve_vehicle(sim, delay=LinkDelay(0.05, 0.0, 0))
+    late_ms: list[float] = []
+
+    async def listen() -> None:
+        reader, writer = await asyncio.open_connection("127.0.0.1", port)
+        decoder = p.FrameDecoder()
+        while len(late_ms) < 20:
+            data = await reader.read(4096)
+            now_ms = 1000.0 * (time.monotonic() - began)
+            late_ms.extend(now_ms - m.vehicle_ms for _, m in decoder.feed(data)
+                           if isinstance(m, p.Telemetry))
+        writer.close()
+
+    try:
+        asyncio.run(asyncio.wait_for(listen(), 10.0))
+    finally:
+        stop_serving(loop)
+    assert min(late_ms) >= 50.0 - 1.0, late_ms  # 1 ms: the ms rounding of vehicle_ms
+
+    order = VirtualVehicle(vehicle, table6)
+    order.schedule(p.Powers((0, 0, 0, 0, 40, 0), 0), 0.004)
+    order.schedule(p.Powers((0, 0, 0, 0, 20, 0), 0), 0.002)  # arrived later, acts earlier
+    order.advance(0.003)
+    assert tuple(order.powers)[4] == 20
+    order.advance(0.003)
+    assert tuple(order.powers)[4] == 40
