@@ -245,12 +245,12 @@ def test_mission_fly_predicts_over_the_links_latency(tmp_path, table6, monkeypat
     out = tmp_path / "fly"
     try:
         assert main(["mission", "fly", str(mission), "--control", "lqr", "--latency", "0.03",
-                     "--predict", "--link", f"tcp://127.0.0.1:{port}", "--http", "127.0.0.1:0",
+                     "--jitter", "0.02", "--predict", "--link", f"tcp://127.0.0.1:{port}", "--http", "127.0.0.1:0",
                      "--out", str(out)]) == 0
     finally:
         stop_serving(loop)
     info = json.loads((out / "summary.json").read_text())
-    assert info["latency_s"] == 0.03 and info["predict"] is True
+    assert (info["latency_s"], info["jitter_s"], info["predict"]) == (0.03, 0.02, True)
     assert info["learnt"]["axes"] and len(info["learnt"]["excess"]) == 6
     flown = np.array(fractions[1:])  # [0]: the warm-up's second command (t_seen 0, 1 step)
     steps = info["command_timing"]["steps"]

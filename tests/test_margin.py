@@ -48,6 +48,19 @@ def test_scalar_loop_with_latency_inside_a_command_step_by_hand():
         hand, abs=1e-12)
 
 
+def test_scalar_loop_with_a_late_command_by_hand():
+    """sub = 2, no latency, the command arriving one sample into its step (jitter): u = -k e_s,
+    e_{s+1} = a e_s + b u_prev, e_{s+2} = a e_{s+1} + b u. On (e_s, u_prev):
+    M = [[a^2 - b k, a b], [-k, 0]], z^2 - (a^2 - b k) z + a b k = 0; arriving at the start
+    (late = 0) it is the loop without delay, e_{s+2} = (a^2 - (a + 1) b k) e_s."""
+    a, b, k = 1.05, 0.2, 1.5
+    ad, bd, gain = np.array([[a]]), np.array([[b]]), np.array([[k]])
+    hand = _largest_root([1.0, -(a * a - b * k), a * b * k])
+    assert _radius(ad, bd, gain, 2, 0, late=1) == pytest.approx(hand, abs=1e-12)
+    assert _radius(ad, bd, gain, 2, 0, late=0) == pytest.approx(abs(a * a - (a + 1) * b * k),
+                                                                abs=1e-12)
+
+
 def test_the_predictor_map_is_the_kernels_formula():
     """predicted_error with Ad = I, G^-1 = 2 I, no disturbance d, learnt c: by hand
     e + f (Bd du + [0; G (c * G^-1 (Bd du)_vel)]) = e + f [Bd_pose du; (1 + c) Bd_vel du],
@@ -106,3 +119,33 @@ def test_robust_refuses_a_nominal_latency_beyond_the_margin(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "latency 0.3 s" in err[0] and "delay margin" in err[0], err
     assert not out.exists()
+
+
+def test_a_loop_unstable_without_latency_is_named_so(tmp_path, capsys):
+    """lauv-as-built with the one-axis gyro: its disturbance observer cannot learn the pitch
+    responsiveness (c = 0 there), so the rate feedback designed for the model's pitch inertia
+    (0.2213, ten times the vehicle's 0.0224) is never scaled down and the frozen loop is
+    unstable with no latency at all; the refusal says that, not merely 'margin 0'. The same
+    plan with imu3, which learns c in pitch, is stable without latency."""
+    from geoauv.control.flight import FlightSettings, Tracker
+    from geoauv.control.margin import STABLE, loop_radius
+    from geoauv.runner import plan_mission_ref
+    from geoauv.vehicle import Vehicle
+
+    planned, truth = plan_mission_ref("mission1"), Vehicle.load("lauv-as-built")
+    radius = {imu: loop_radius(Tracker(planned, FlightSettings(feedback="onboard", imu=imu)),
+                               truth, 5) for imu in ("gyro1", "imu3")}
+    assert radius["gyro1"] > STABLE > radius["imu3"], radius
+    err = _refused(tmp_path, capsys, ["--feedback", "onboard"])
+    assert "unstable even without latency" in err and "spectral radius" in err, err
+
+
+def _refused(tmp_path, capsys, extra) -> str:
+    from geoauv.cli import main
+
+    out = tmp_path / "run"
+    assert main(["mission", "run", "mission1", "--truth", "lauv-as-built", "--latency", "0.03",
+                 *extra, "--out", str(out), "--no-figures"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and not out.exists(), err
+    return err[0]

@@ -338,6 +338,10 @@ def add_fly_parser(msub: argparse._SubParsersAction) -> None:
                     "(as mission run --latency; the station adds how long ago the newest "
                     "frame came): LQR's delay margin is checked against it before the flight, "
                     "and --predict predicts over it (default 0)")
+    fl.add_argument("--jitter", type=number(LATENCY_S), default=0.0, metavar="S",
+                    help="the link's command jitter: a command takes effect up to S after it "
+                    "is sent (as mission run --jitter), counted by the delay margin "
+                    "(default 0)")
     fl.add_argument("--predict", action="store_true",
                     help="LQR: act on the error predicted over the measured delay by the "
                     "disturbance observer's learnt model, as mission run --predict "
@@ -366,7 +370,7 @@ def _fly(args: argparse.Namespace, folder: Path) -> int:
         station = make_station(args, planned.vehicle, folder / "session.mcap", force=True)
         serving = Serving(host, port, args.link, stage, lambda line: write(line, sys.stdout))
         result = fly_mission(planned, station, args.control, folder, serving,
-                             Timing(args.latency, args.predict))
+                             Timing(args.latency, args.jitter, args.predict))
         (folder / "summary.json").write_text(json.dumps(result, indent=2) + "\n")
     _print_flight(args, result)
     return 0

@@ -9,15 +9,19 @@ the predictor e' = e; with it (``--predict``) e' is the kernel's prediction
 sub, made with the *model's* error models of the step and the responsiveness c the
 disturbance observer learns on the flown vehicle (:func:`learnt_excess`), while the error
 itself evolves by the *flown vehicle's* models (the mismatch the margin must survive). The
-map of one command step on (e_s, e_{s-1}, ..., e_{s-lag}, du_prev) is linear; the loop is
-stable while its spectral radius is below 1. The delay margin is the largest latency (a
-whole number of samples) stable at every checked step; a flight whose latency exceeds
-``MARGIN_SHARE`` of it is refused (``mission run``, ``plan``, ``mission fly``, ``robust``)
-and warned of (a direct :func:`geoauv.control.flight.fly`).
+command of a flight with jitter J arrives ceil(J / h) samples into its step, the previous one
+held until then (the latest arrival: a random one switches between such loops, which this
+frozen check does not prove stable). The map of one command step on (e_s, e_{s-1}, ...,
+e_{s-lag}, du_prev) is linear; the loop is stable while its spectral radius is below 1. The
+delay margin is the largest latency (a whole number of samples) stable at every checked
+step; a flight whose latency exceeds ``MARGIN_SHARE`` of it is refused (``mission run``,
+``plan``, ``mission fly``, ``robust``) and warned of (a direct
+:func:`geoauv.control.flight.fly`).
 """
 
 from __future__ import annotations
 
+import math
 import warnings
 
 import numpy as np
@@ -42,21 +46,23 @@ STABLE = 1.005  # spectral radius of a command step: 1 is the modes no feedback 
 
 
 def _radius(ad: Array, bd: Array, gain: Array, sub: int, lag: int,
-            predictor: tuple[Array, Array] | None = None) -> float:
+            predictor: tuple[Array, Array] | None = None, late: int = 0) -> float:
     """Spectral radius of one command step of the frozen loop (error models ``ad`` (n, n),
     ``bd`` (n, m) at the sample period, gain K (m, n)) with the command from ``lag`` samples
     back; ``predictor`` (P_e (n, n), P_u (n, m)): the command acts on P_e e + P_u du_prev
-    (the previous command), not on e."""
+    (the previous command), not on e; ``late``: the command arrives that many samples into
+    its step, the previous one held until then (the link's jitter)."""
     n, m = bd.shape
     blocks = lag + 1
     size = n * blocks + m  # e_s, e_{s-1}, ..., e_{s-lag}, du_prev
     start = np.eye(size)
-    seen = start[n * lag:n * blocks]
-    acted = seen if predictor is None else predictor[0] @ seen + predictor[1] @ start[-m:]
+    seen, previous = start[n * lag:n * blocks], start[-m:]
+    acted = seen if predictor is None else predictor[0] @ seen + predictor[1] @ previous
     u = -gain @ acted
     history = start[:n * blocks]
-    for _ in range(sub):
-        history = np.vstack((ad @ history[:n] + bd @ u, history[:-n]))
+    for i in range(sub):
+        held = previous if i < late else u
+        history = np.vstack((ad @ history[:n] + bd @ held, history[:-n]))
     return float(np.max(np.abs(np.linalg.eigvals(np.vstack((history, u))))))
 
 
@@ -115,25 +121,12 @@ def delay_margin(tracker, vehicle: Vehicle, sub: int) -> float:
     disturbance observer's learnt scaling, :func:`learnt_gains`, and, with
     ``settings.predict``, the latency predictor, :func:`predictor_map`) keeps the frozen
     loop on ``vehicle`` stable at the :func:`checked_steps`; 0 when even no latency is
-    stable."""
+    stable (:func:`loop_radius` tells the two apart)."""
     h = tracker.dt / sub
-    gain = learnt_gains(tracker, vehicle)
-    steps = checked_steps(tracker)
-    mid = tracker.t[steps] + 0.5 * tracker.dt
-    plan = tracker.plan
-    rotations = np.array([plan.pose(x)[:3, :3] for x in mid])
-    twists = np.array([plan.body_velocity(x) for x in mid])
-    ad, bd, _ = linear_models(vehicle, rotations, twists, h)
-    predicts = tracker.settings.predict and tracker.disturbance is not None
-    excess = learnt_excess(tracker, vehicle)
+    radius = _radius_of(tracker, vehicle, sub)
 
     def stable(lag: int) -> bool:
-        for j, k in enumerate(steps):
-            predictor = (predictor_map(tracker.disturbance.models, excess, int(k), lag / sub)
-                         if predicts and lag else None)
-            if _radius(ad[j], bd[j], gain[k], sub, lag, predictor) >= STABLE:
-                return False
-        return True
+        return radius(lag) < STABLE
 
     if not stable(0):
         return 0.0
@@ -146,6 +139,38 @@ def delay_margin(tracker, vehicle: Vehicle, sub: int) -> float:
     return low * h
 
 
+def loop_radius(tracker, vehicle: Vehicle, sub: int, lag: int = 0) -> float:
+    """The largest spectral radius over the :func:`checked_steps` of the frozen loop with
+    ``lag`` samples of latency (the loop is stable below STABLE)."""
+    return _radius_of(tracker, vehicle, sub)(lag)
+
+
+def _radius_of(tracker, vehicle: Vehicle, sub: int):
+    """lag -> the largest spectral radius of the frozen loop over the checked steps."""
+    gain = learnt_gains(tracker, vehicle)
+    steps = checked_steps(tracker)
+    mid = tracker.t[steps] + 0.5 * tracker.dt
+    plan = tracker.plan
+    rotations = np.array([plan.pose(x)[:3, :3] for x in mid])
+    twists = np.array([plan.body_velocity(x) for x in mid])
+    h = tracker.dt / sub
+    ad, bd, _ = linear_models(vehicle, rotations, twists, h)
+    late = min(sub, math.ceil(tracker.settings.jitter_s / h - 1e-9))  # the latest arrival
+    predicts = tracker.settings.predict and tracker.disturbance is not None
+    excess = learnt_excess(tracker, vehicle)
+
+    def radius(lag: int) -> float:
+        largest = 0.0
+        for j, k in enumerate(steps):
+            predictor = (predictor_map(tracker.disturbance.models, excess, int(k), lag / sub)
+                         if predicts and lag else None)
+            largest = max(largest, _radius(ad[j], bd[j], gain[k], sub, lag, predictor,
+                                           late))
+        return largest
+
+    return radius
+
+
 def refusal(tracker, vehicle: Vehicle, latency_s: float, sub: int) -> tuple[float | None, str]:
     """(the delay margin (s), the line that refuses ``latency_s`` beyond MARGIN_SHARE of it,
     or ""); (None, "") for a flight without LQR or latency."""
@@ -154,8 +179,12 @@ def refusal(tracker, vehicle: Vehicle, latency_s: float, sub: int) -> tuple[floa
     margin = delay_margin(tracker, vehicle, sub)
     if latency_s <= MARGIN_SHARE * margin + 1e-12:
         return margin, ""
-    share = "" if MARGIN_SHARE == 1.0 else f"{MARGIN_SHARE:g} x "
     how = " with the latency predictor" if tracker.settings.predict else ""
+    if margin == 0.0 and (radius := loop_radius(tracker, vehicle, sub)) >= STABLE:
+        return margin, (f"this plan's LQR{how} on {vehicle.name} is unstable even without "
+                        f"latency (delay margin 0 s: spectral radius {radius:.3g} of the "
+                        f"frozen loop, stable below {STABLE:g})")
+    share = "" if MARGIN_SHARE == 1.0 else f"{MARGIN_SHARE:g} x "
     return margin, (f"beyond {share}the delay margin {margin:g} s of this plan's LQR{how} "
                     f"on {vehicle.name} (the frozen loop at {len(checked_steps(tracker))} "
                     "steps of the plan)")

@@ -43,9 +43,12 @@ class Timing:
     """The link's timing as the closed loop knows it, with the meaning of ``mission run``'s
     options (control/flight.FlightSettings): ``latency_s``, the age of a telemetry frame
     when it arrives (the station adds the newest frame's age since its arrival, measured);
-    ``predict``, LQR acts on the error predicted over that delay (core/laws.predicted_error)."""
+    ``jitter_s``, how much later than sent a command may take effect (the delay margin
+    counts it); ``predict``, LQR acts on the error predicted over the delay
+    (core/laws.predicted_error)."""
 
     latency_s: float = 0.0
+    jitter_s: float = 0.0
     predict: bool = False
 
 
@@ -89,7 +92,7 @@ def fly_mission(planned: Planned, station: Station, control: str, folder: Path,
     step = max(1, len(plan.t) // 400)
     station.show_mission(mission.name, [(s.name, s.duration) for s in mission.segments],
                          plan.plan_position[::step].round(4).tolist(), flown)
-    if control == "open" and (timing.latency_s or timing.predict):
+    if control == "open" and (timing.latency_s or timing.jitter_s or timing.predict):
         raise InputError("the latency and its predictor are the closed loop's: expected "
                          "--control lqr (or pd, without --predict)", field="control",
                          value=control)
@@ -104,7 +107,8 @@ def fly_mission(planned: Planned, station: Station, control: str, folder: Path,
         station.recorder.discard_if_empty()
     result.update(mission=mission.name, link=serving.link, stopped=station.stopped,
                   control=control, feedback="none" if control == "open" else "onboard",
-                  rate_hz=RATE_HZ, latency_s=timing.latency_s, predict=timing.predict)
+                  rate_hz=RATE_HZ, latency_s=timing.latency_s, jitter_s=timing.jitter_s,
+                  predict=timing.predict)
     if closed is not None and closed[0].disturbance is not None:
         from geoauv.control.flight import learnt_summary
 
@@ -123,7 +127,7 @@ def _controller(planned: Planned, control: str, serving: Serving, timing: Timing
     serving.stage("preparing the controller")
     settings = FlightSettings(control=control, feedback="onboard", rate_hz=RATE_HZ,
                               quantize=True, latency_s=timing.latency_s,
-                              predict=timing.predict)
+                              jitter_s=timing.jitter_s, predict=timing.predict)
     tracker = checked_tracker(planned, settings, planned.vehicle)
     closed = closed_loop_schedule(tracker, planned)
     warm_up(tracker)
