@@ -245,8 +245,8 @@ def test_mission_fly_predicts_over_the_links_latency(tmp_path, table6, monkeypat
     out = tmp_path / "fly"
     try:
         assert main(["mission", "fly", str(mission), "--control", "lqr", "--latency", "0.03",
-                     "--jitter", "0.02", "--predict", "--link", f"tcp://127.0.0.1:{port}", "--http", "127.0.0.1:0",
-                     "--out", str(out)]) == 0
+                     "--jitter", "0.02", "--predict", "--link", f"tcp://127.0.0.1:{port}",
+                     "--http", "127.0.0.1:0", "--out", str(out)]) == 0
     finally:
         stop_serving(loop)
     info = json.loads((out / "summary.json").read_text())
