@@ -3,7 +3,8 @@ vehicle: pitch inertia a tenth of the model's, rotational drags a thousandth) wi
 onboard feedback, whole NXT powers, and a link's latency and jitter.
 
 Run: ``.venv/bin/python benchmarks/bench_as_built.py [--seeds 5] [--latencies 0.03,0.05]
-[--jitter 0.02] [--imus gyro1,imu3] [--plans mission1,...] [--predict]``. Prints one
+[--jitter 0.02] [--imus gyro1,imu3] [--plans mission1,...] [--predict]
+[--lqr-scales ...]``. Prints one
 Markdown row per plan, latency and sensor: the delay margin of the loop on the truth
 (:mod:`geoauv.control.margin`: ``mission run`` refuses a latency beyond it), and over the
 sensor-noise seeds 0..N-1 the worst attitude error (deg) and depth error (m) along the
@@ -21,6 +22,7 @@ import numpy as np
 from bench_control import plans
 
 from geoauv.control.flight import FlightSettings, Tracker, fly
+from geoauv.control.lqr import Weights
 from geoauv.control.margin import delay_margin
 from geoauv.sensing.models import TELEMETRY_HZ
 from geoauv.vehicle import Vehicle
@@ -37,12 +39,18 @@ def main() -> None:
     parser.add_argument("--imus", default="gyro1,imu3")
     parser.add_argument("--plans", default="")
     parser.add_argument("--predict", action="store_true", help="the latency predictor on")
+    parser.add_argument("--lqr-scales", default="",
+                        help="LQR Bryson scales POS_M,ATT_DEG,VEL_M_S,RATE_DEG_S,THRUST_N,TERMINAL "
+                        "(default: geoauv's)")
     args = parser.parse_args()
     truth = Vehicle.load("lauv-as-built")
+    weights = (Weights(*(float(v) for v in args.lqr_scales.split(","))) if args.lqr_scales
+               else Weights())
     chosen = {name: p for name, p in plans().items()
               if not args.plans or any(s in name for s in args.plans.split(","))}
     print(f"LQR on onboard feedback, quantised, jitter {args.jitter:g} s, truth lauv-as-built, "
-          f"seeds 0..{args.seeds - 1}, predictor {'on' if args.predict else 'off'}")
+          f"seeds 0..{args.seeds - 1}, predictor {'on' if args.predict else 'off'}, LQR scales "
+          f"{','.join(f'{getattr(weights, n):g}' for n in Weights.FIELDS)}")
     print("| plan | latency s | delay margin s | sensor | worst attitude deg | worst depth m | "
           "within 3 deg and 5 cm | learnt pitch c | CPU s/flight |")
     print("|---|---|---|---|---|---|---|---|---|")
@@ -51,7 +59,8 @@ def main() -> None:
             for imu in args.imus.split(","):
                 settings = FlightSettings(control="lqr", feedback="onboard", imu=imu,
                                           quantize=True, latency_s=latency,
-                                          jitter_s=args.jitter, predict=args.predict)
+                                          jitter_s=args.jitter, predict=args.predict,
+                                          weights=weights)
                 tracker = Tracker(planned, settings)
                 margin = delay_margin(tracker, truth, round(TELEMETRY_HZ * tracker.dt))
                 att, depth, learnt, cpu = [], [], [], 0.0

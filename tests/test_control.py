@@ -213,6 +213,7 @@ def test_mission_fly_closed_loop_over_tcp(tmp_path, table6):
     assert info["final_error"]["depth_m"] < 0.05 and info["final_error"]["attitude_deg"] < 3.0
 
 
+@pytest.mark.realtime
 def test_mission_fly_predicts_over_the_links_latency(tmp_path, table6, monkeypatch):
     """``mission fly --latency 0.03 --predict`` to the virtual LAUV behind a link 30 ms late
     with 20 ms of command jitter (vehicle-sim --latency/--jitter, mission run's meaning):
