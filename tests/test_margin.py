@@ -149,3 +149,17 @@ def _refused(tmp_path, capsys, extra) -> str:
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and not out.exists(), err
     return err[0]
+
+
+def test_beyond_margin_flies_with_one_warning_line(tmp_path, capsys):
+    """--beyond-margin (robust's reproduce lines): the latency the margin refuses is flown,
+    with one warning line naming the latency and the margin."""
+    from geoauv.cli import main
+
+    out = tmp_path / "run"
+    assert main(["mission", "run", "mission1", "--truth", "lauv-as-built", "--latency", "0.03",
+                 "--beyond-margin", "--out", str(out), "--no-figures"]) == 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("geoauv: warning: latency 0.03 s: beyond the "
+                                               "delay margin"), err
+    assert (out / "summary.json").exists()

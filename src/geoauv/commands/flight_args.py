@@ -4,6 +4,7 @@ the controller and its feedback (docs/control.md)."""
 from __future__ import annotations
 
 import argparse
+import sys
 from typing import TYPE_CHECKING
 
 from geoauv.commands.args import number, parse_floats, vehicle_ref
@@ -78,6 +79,10 @@ def add_flight_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--predict", action="store_true",
                    help="LQR: act on the error predicted over the latency by the disturbance "
                    "observer's learnt model (docs/control.md, 'Latency')")
+    g.add_argument("--beyond-margin", action="store_true",
+                   help="fly an LQR latency beyond the plan's delay margin (one warning line "
+                   "instead of the refusal; robust's reproduce lines use it: its samples are "
+                   "flown wherever they fall)")
     g.add_argument("--compare-open", action="store_true",
                    help="also fly the feedforward alone and draw it beside the flight")
     g.add_argument("--seed", type=number(SEED), default=0, help="noise seed (default 0)")
@@ -150,9 +155,7 @@ def fly_from_args(args: argparse.Namespace, planned, failed: tuple[int, ...],
     settings = flight_settings(args, weights)
     tracker = None
     if settings.control == "lqr" and settings.latency_s > 0:  # before the flight, not after
-        from geoauv.control.margin import checked_tracker
-
-        tracker = checked_tracker(planned, settings, truth or planned.vehicle)
+        tracker = _margin_checked(args, planned, settings, truth or planned.vehicle)
     flight = fly_at_rate(planned, truth, settings, tracker)
     compare = None
     if args.compare_open:
@@ -161,6 +164,23 @@ def fly_from_args(args: argparse.Namespace, planned, failed: tuple[int, ...],
         compare = fly_at_rate(planned, truth, replace(settings, control="open",
                                                       feedback="truth"))
     return flight, compare
+
+
+def _margin_checked(args: argparse.Namespace, planned, settings: FlightSettings,
+                    vehicle: Vehicle):
+    """The flight's Tracker, its LQR latency refused beyond the delay margin on ``vehicle``
+    (geoauv.control.margin), or with --beyond-margin one warning line on stderr."""
+    from geoauv.control.flight import Tracker
+    from geoauv.control.margin import checked_tracker, feedback_samples, refusal
+
+    if not args.beyond_margin:
+        return checked_tracker(planned, settings, vehicle)
+    tracker = Tracker(planned, settings)
+    _, line = refusal(tracker, vehicle, settings.latency_s, feedback_samples(settings.rate_hz))
+    if line:
+        sys.stderr.write(f"geoauv: warning: latency {settings.latency_s:g} s: {line}; flown "
+                         "(--beyond-margin)\n")
+    return tracker
 
 
 def print_flight(info: dict, compare: Flight | None = None) -> None:

@@ -89,7 +89,8 @@ def reproduce(job: Job, truth) -> str:
             f"{o.control} --feedback {o.feedback} --rate {o.rate_hz!r} --latency "
             f"{f['command.latency_s']!r} --jitter {f['command.jitter_s']!r} --noise "
             f"{f['feedback.position_noise_m']!r},{f['feedback.attitude_noise_deg']!r} --seed "
-            f"{int(f['seed'])} --tolerance {o.tolerance[0]!r},{o.tolerance[1]!r} --out DIR")
+            f"{int(f['seed'])} --tolerance {o.tolerance[0]!r},{o.tolerance[1]!r} "
+            "--beyond-margin --out DIR")
 
 
 def _with_progress(job: Job, samples: int, workers: int, dask: str | DaskOptions | None,
