@@ -40,7 +40,7 @@ def run_robust(job: Job, samples: int, out: OutputFolder, workers: int = 1,
                          value=workers)
     ctx = context(job)  # plans here first: a plan error is one line before any worker starts
     truth_of(job, 0)  # so is a spread the nominal values refuse
-    ctx.tracker(job.options)  # gains once, here: the local workers fork with them
+    margin = _checked_latency(job, ctx)  # gains once, here: the local workers fork with them
     rows = _with_progress(job, samples, workers, dask, show_progress, paths)
     n = len(ctx.planned.vehicle.thrusters)
     columns = job.uncertainty.columns(n)
@@ -48,6 +48,8 @@ def run_robust(job: Job, samples: int, out: OutputFolder, workers: int = 1,
         worst = worst_index(rows)
         truth = truth_of(job, worst)
         data = summary(job, rows, columns, WORST_FILE, ctx.planned.mission.name)
+        if margin is not None:
+            data["delay_margin_s"] = margin
         write_samples(staging / "samples.csv", job, rows, columns)
         refused = write_if_readable(staging / WORST_FILE, vehicle_toml(truth.vehicle, (
             f"Worst sample ({worst}) of `geoauv robust {job.mission} --seed {job.seed}` "
@@ -68,6 +70,16 @@ def run_robust(job: Job, samples: int, out: OutputFolder, workers: int = 1,
     return data
 
 
+def _checked_latency(job: Job, ctx) -> float | None:
+    """The delay margin (s) of the nominal flight's LQR on the nominal truth
+    (:func:`geoauv.control.margin.check_latency`: a nominal latency beyond it is refused in
+    one line before any sample is flown); None without LQR or nominal latency."""
+    from geoauv.control.margin import check_latency, feedback_samples
+
+    o = job.options
+    return check_latency(ctx.tracker(o), ctx.truth, o.latency_s, feedback_samples(o.rate_hz))
+
+
 def reproduce(job: Job, truth) -> str:
     """The `mission run` command that flies a sample's truth again (the sensors' errors are
     the [sensors] table of the vehicle file)."""
@@ -77,7 +89,8 @@ def reproduce(job: Job, truth) -> str:
             f"{o.control} --feedback {o.feedback} --rate {o.rate_hz!r} --latency "
             f"{f['command.latency_s']!r} --jitter {f['command.jitter_s']!r} --noise "
             f"{f['feedback.position_noise_m']!r},{f['feedback.attitude_noise_deg']!r} --seed "
-            f"{int(f['seed'])} --tolerance {o.tolerance[0]!r},{o.tolerance[1]!r} --out DIR")
+            f"{int(f['seed'])} --tolerance {o.tolerance[0]!r},{o.tolerance[1]!r} "
+            "--beyond-margin --out DIR")
 
 
 def _with_progress(job: Job, samples: int, workers: int, dask: str | DaskOptions | None,
