@@ -134,6 +134,49 @@ def test_hold_rk4_converges_to_the_adaptive_solution(lauv):
     assert 12 < errors[0] / errors[1] < 20  # 2^4 = 16
 
 
+def test_stiff_substeps_bound_the_drags_decay_rate_by_hand():
+    """RK4's substeps over dt keep h lambda <= 0.5, lambda = 2 D |xi| / m + L / m on a
+    diagonal body (d/dxi of -(D |xi| xi + L xi), divided by the mass): yaw drag 3 at
+    0.5 rad/s on an inertia 0.5 gives lambda = 6 /s, so 12 substeps over 1 s (h lambda 0.5);
+    a linear damping 1.5 adds 3 /s (18 substeps); at rest one."""
+    from geoauv.core.integrator import stiff_substeps
+    from geoauv.core.rigid_body import body
+
+    metric = np.diag([2.0, 2.0, 2.0, 0.5, 0.5, 0.5])
+    quadratic = body(metric, [1.0, 1.0, 1.0, 1.0, 1.0, 3.0], 1.0, 1.0, np.zeros(3),
+                     np.zeros(3))
+    damped = body(metric, [1.0, 1.0, 1.0, 1.0, 1.0, 3.0], 1.0, 1.0, np.zeros(3), np.zeros(3),
+                  [0.0] * 5 + [1.5])
+    turning = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.5])
+    assert stiff_substeps(quadratic, turning, 1.0) == 12
+    assert stiff_substeps(damped, turning, 1.0) == 18
+    assert stiff_substeps(quadratic, np.zeros(6), 1.0) == 1
+
+
+def test_filter_prediction_by_rk4_against_dop853(lauv):
+    """The Kalman filter's prediction (core.kalman.propagate, RK4 at the drag's substeps)
+    against DOP853 at rtol 1e-11 (control.flight._propagate) over 50 ms steps of mission 3
+    from a tracking error of 1-5 cm, 1-3 deg and 0.05 rad/s: within 1e-4 (m, rad, m/s,
+    rad/s), under a hundredth of the filter's process noise on a rate over a step
+    (observer.ANGULAR_ACCEL_SD * dt = 0.015 rad/s)."""
+    from geoauv.control import flight
+    from geoauv.runner import plan_mission_ref
+
+    planned = plan_mission_ref("mission3")
+    tracker = flight.Tracker(planned, flight.FlightSettings(feedback="onboard"))
+    plan, matrix = tracker.plan, tracker.allocator.matrix
+    e = np.array([0.02, -0.01, 0.05, 0.02, -0.03, 0.05, 0.01, 0.0, 0.005, 0.05, -0.03, 0.05])
+    worst = 0.0
+    for k in (0, 200, 500, 900, 1300):
+        u = tracker.feedforward[k] + 0.05
+        fast = flight._predicted(lauv, matrix, e, u, plan, tracker.t[k], tracker.t[k + 1])
+        exact = flight._propagate(lauv, matrix, e, u, plan, tracker.t[k], tracker.t[k + 1],
+                                  1e-11)
+        assert np.abs(exact - e).max() > 1e-3  # the step moves the error
+        worst = max(worst, np.abs(fast - exact).max())
+    assert worst <= 1e-4
+
+
 def test_least_violation_reaches_the_linear_programs_optimum(lauv):
     """Out of limits, the compiled allocation minimises the worst relative thrust as the
     linear program of Allocator._least_violation (HiGHS) does."""
@@ -318,8 +361,8 @@ def test_compiled_onboard_loop_runs_its_own_source(lauv):
     """Onboard feedback: geoauv.core.loop.fly and the same function run by Python
     (``py_func``, the kernels it calls compiled) on the same draws, LQR with the Kalman
     filter and the disturbance observer on the three-axis IMU: the same flight to round-off
-    (numpy's operations in Python against numba's: 1e-12 over the first 100 steps, grown by
-    the loop to 1.6e-9 by the end of mission 1, so 1e-8 over the whole flight)."""
+    (with the flight's tolerance, atol = rtol * 1e-3, the two were identical on mission 1;
+    with atol 1e-12 instead the truth's integration alone drifted 1e-9 apart)."""
     from geoauv.control import flight
     from geoauv.runner import plan_mission_ref
 
@@ -362,6 +405,6 @@ def _py_loop(planned, tracker, truth, settings, draws):
             loop.Truth(of_vehicle(truth), truth.thruster_matrix, low, high, held(np.zeros(6)),
                        curves(truth.thrusters)),
             tracker.controller, tracker.disturbance_models(), laws.disturbance_state(),
-            Tolerance(1e-9, 1e-12))
+            Tolerance(settings.rtol, settings.rtol * 1e-3))  # the flight's (atol not 1e-12)
     states, commands, _, _, _, status = loop.fly.py_func(*args)
     return states, commands, status

@@ -443,7 +443,7 @@ class Tracker:
         measurement less the acceleration the model expects under the last thrust."""
         observer, plan = self.observer, self.plan
         if self.last is not None and k > self.k_last:
-            prior = _propagate(self.model, self.allocator.matrix, observer.error, self.last,
+            prior = _predicted(self.model, self.allocator.matrix, observer.error, self.last,
                                plan, self.t[self.k_last], self.t[k])
             for j in range(self.k_last, k):
                 observer.predict(j, self.last - self.feedforward[j],
@@ -570,8 +570,7 @@ def _onboard(tracker: Tracker, settings: FlightSettings, y0: Array,
         models = kalman.Kalman(np.zeros((1, 12, 12)), np.zeros((1, 12, n)), np.zeros(3),
                                tracker.dt, np.zeros((12, 12)), np.zeros(3))
     return loop.Onboard(on, sensors, onboard.sensor_state(), models, kalman.kalman_state(),
-                        of_vehicle(tracker.model), held(np.zeros(6)),
-                        Tolerance(PREDICTION_RTOL, PREDICTION_RTOL * 1e-3))
+                        of_vehicle(tracker.model))
 
 
 def _fly_compiled(tracker: Tracker, truth: Vehicle, y: Array, schedule: loop.Schedule,
@@ -626,14 +625,28 @@ def _result(settings: FlightSettings, truth: Vehicle, t: Array, commands: Array,
                         delivered[rows], learnt)
 
 
-PREDICTION_RTOL = 1e-7  # the filter's prediction (looser than the truth's integration)
+def _predicted(model: Vehicle, matrix: Array, e: Array, u: Array, plan, t0: float,
+               t1: float) -> Array | None:
+    """The Kalman filter's prediction: the error at t1 of the state with error e at t0, flown
+    by the model (thruster matrix ``matrix``) under u (N), the kernel the compiled loop runs
+    (:func:`geoauv.core.kalman.propagate`, RK4); None when it declines (a diverged
+    estimate)."""
+    sigma, out = np.empty(6), np.empty(12)
+    mat_vec(np.ascontiguousarray(matrix, dtype=float), np.ascontiguousarray(u, dtype=float),
+            sigma)
+    start = (np.ascontiguousarray(plan.pose(t0), dtype=float),
+             np.ascontiguousarray(plan.body_velocity(t0), dtype=float))
+    end = (np.ascontiguousarray(plan.pose(t1), dtype=float),
+           np.ascontiguousarray(plan.body_velocity(t1), dtype=float))
+    ok = kalman.propagate(of_vehicle(model), sigma, np.ascontiguousarray(e, dtype=float), start,
+                          end, float(t1 - t0), out)
+    return out if ok else None
 
 
 def _propagate(model: Vehicle, matrix: Array, e: Array, u: Array, plan, t0: float, t1: float,
-               rtol: float = PREDICTION_RTOL) -> Array | None:
+               rtol: float) -> Array | None:
     """The error at t1 of the state with error e at t0, flown by the model (thruster matrix
-    ``matrix``) under u (N) (a prediction: a looser tolerance than the truth's integration is
-    enough)."""
+    ``matrix``) under u (N), integrated at rtol (:func:`plan_drift`)."""
     g = plan.pose(t0) @ se3.exp(e[:6])
     y = np.concatenate((g[:3, 3], se3.matrix_to_quat(g[:3, :3]), plan.body_velocity(t0) + e[6:]))
     if not (np.all(np.isfinite(y)) and np.abs(e).max() < 1e3):

@@ -4,7 +4,8 @@
   (same coefficients, error norm, step control, first step, dense output and terminal event),
   so that the two agree to round-off; the optional terminal event is the surface, z =
   :data:`SURFACE_Z` crossed going up.
-* :func:`hold`: classical RK4 with sub-steps under a force held constant.
+* :func:`hold`: classical RK4 with sub-steps under a force held constant, and
+  :func:`stiff_substeps`, how many the drag's stiffness asks for.
 """
 
 from __future__ import annotations
@@ -25,6 +26,10 @@ OK, EVENT, STEP_TOO_SMALL, NOT_ALLOCATABLE = 0, 1, -1, -2
 # (the LAUV takes about 100 a second at rtol 1e-8): beyond, the step size has collapsed.
 STEP_BUDGET, STEP_BUDGET_PER_S = 50_000, 20_000.0
 SURFACE_Z = -1e-6  # the surface is reached 1 um above z = 0 (a plan may end at z = 0)
+# h lambda of RK4's substeps (stable down to -2.785 on the real axis): at 0.5 a decay is taken
+# as 0.6068 a substep for exp(-0.5) = 0.6065; at 1.5 the filter's prediction of mission 3 was
+# 1.3e-3 rad/s off DOP853's
+RK4_STIFF = 0.5
 
 _N_STAGES = _dop.N_STAGES
 _N_EXT = _dop.N_STAGES_EXTENDED
@@ -251,3 +256,17 @@ def hold(y0, sigma, b, dt, substeps):
         for i in range(13):
             y[i] += (h / 6.0) * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
     return y
+
+
+@njit(cache=True)
+def stiff_substeps(b, xi, dt):
+    """RK4 substeps over dt (s) that keep h lambda <= RK4_STIFF at the body twist xi: lambda
+    bounded by the row sums of |G^-1| diag(2 D |xi| + L), the drag's Jacobian (eq. 2.4; on
+    mission 3 the LAUV's largest decay rate is about 150 /s)."""
+    lam = 0.0
+    for i in range(6):
+        row = 0.0
+        for j in range(6):
+            row += abs(b.metric_inv[i, j]) * (2.0 * abs(b.drag[j] * xi[j]) + abs(b.linear[j]))
+        lam = max(lam, row)
+    return max(1, int(np.ceil(dt * lam / RK4_STIFF)))

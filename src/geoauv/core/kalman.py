@@ -1,5 +1,5 @@
 """The Kalman filter on the tracking error e = (eta, delta) of LQR on onboard feedback (LQG),
-compiled: prediction over a step (the nonlinear model's error under the thrust applied, its
+compiled: prediction over a step (the nonlinear model's error under the thrust applied, by RK4; its
 covariance by (Ad_k, Bd_k), strapdown on the gyro's axes), and correction by the raw sensors
 (the accelerometer's direction of gravity less the model's own acceleration, the depth, the
 gyro rates). The reasons and the noise levels are in :mod:`geoauv.control.observer`, whose
@@ -15,7 +15,7 @@ from numba import njit
 from numpy.typing import NDArray
 
 from geoauv.core.allocation import mat_vec
-from geoauv.core.integrator import OK, dop853
+from geoauv.core.integrator import hold, stiff_substeps
 from geoauv.core.lie import exp, hat3, matrix_quat, quat_matrix, tracking_error
 from geoauv.core.onboard import GRAVITY
 from geoauv.core.rigid_body import acceleration
@@ -24,6 +24,7 @@ Array = NDArray[np.float64]
 ERROR = 12
 ACCEL_GATE = 0.03  # |f - a| within 3 % of g: the rest is taken as gravity's direction
 DIVERGED = 1e3  # an error estimate beyond this: the linear prediction carries on
+MAX_SUBSTEPS = 200  # a stiffer prediction than this (a tumbling estimate): the linear one
 
 
 class Kalman(NamedTuple):
@@ -64,11 +65,16 @@ def own_acceleration(body, matrix, thrust, pose, twist, out):
 
 
 @njit(cache=True)
-def propagate(body, forcing, tol, e, start, end, dt, out):
+def propagate(body, sigma, e, start, end, dt, out):
     """The error at the step's end, into out (12), of the state with error e at its start,
-    flown for dt (s) by the model ``body`` under the Held ``forcing`` (its sigma set by the
-    caller); ``start`` and ``end`` the plan's (pose 4x4, body twist) there. False when e has
-    diverged or the integration failed (the linear prediction then carries on)."""
+    flown for dt (s) by the model ``body`` under the body force ``sigma`` (N, N m) held;
+    ``start`` and ``end`` the plan's (pose 4x4, body twist) there. Classical RK4
+    (:func:`geoauv.core.integrator.hold`) with the substeps the drag's stiffness at the start
+    asks for (:func:`geoauv.core.integrator.stiff_substeps`): the model is an estimator's, already
+    approximate, and RK4's error over a step must only be small beside the filter's
+    process noise (0.015 rad/s on a rate). False
+    when e has diverged, the substeps exceed MAX_SUBSTEPS or the result is not finite (the
+    linear prediction then carries on)."""
     for v in e:
         if not (np.isfinite(v) and abs(v) < DIVERGED):
             return False
@@ -77,11 +83,14 @@ def propagate(body, forcing, tol, e, start, end, dt, out):
     y[:3] = g[:3, 3]
     y[3:7] = matrix_quat(np.ascontiguousarray(g[:3, :3]))
     y[7:] = start[1] + e[6:]
-    ys, count, status, _, _, _ = dop853(y, 0.0, dt, np.full(1, dt), tol, False, body, forcing)
-    if status != OK or count != 1:
+    substeps = stiff_substeps(body, y[7:], dt)
+    if substeps > MAX_SUBSTEPS:
         return False
-    tracking_error(end[0], end[1], quat_matrix(ys[0, 3:7]), ys[0, :3].copy(),
-                   ys[0, 7:13].copy(), out)
+    ys = hold(y, sigma, body, dt, substeps)
+    for v in ys:
+        if not np.isfinite(v):
+            return False
+    tracking_error(end[0], end[1], quat_matrix(ys[3:7]), ys[:3].copy(), ys[7:13].copy(), out)
     return True
 
 

@@ -25,7 +25,7 @@ from numpy.typing import NDArray
 from geoauv.core import kalman, onboard
 from geoauv.core.allocation import Curves, mat_vec, powers_thrust, quantise
 from geoauv.core.forcing import Held
-from geoauv.core.integrator import OK, Tolerance, dop853
+from geoauv.core.integrator import OK, dop853
 from geoauv.core.laws import (
     LQR,
     OPEN,
@@ -62,8 +62,6 @@ class Onboard(NamedTuple):
     kalman: kalman.Kalman
     filter: kalman.KalmanState
     model: Body  # the planning model
-    model_held: Held  # a Held forcing for the filter's prediction
-    tol: Tolerance  # of the filter's prediction
 
 
 class Feedback(NamedTuple):
@@ -135,11 +133,12 @@ def _filtered(ctrl, feedback, k, i, sub, views, commands):
     accel = np.zeros(3)
     if k >= 1:
         last = commands[k - 1]
-        mat_vec(ctrl.matrix, last, onb.model_held.sigma)
+        sigma = np.empty(6)
+        mat_vec(ctrl.matrix, last, sigma)
         s0, s1 = (k - 1) * sub, k * sub
         prior = np.empty(12)
-        ok = kalman.propagate(onb.model, onb.model_held, onb.tol, fst.x,
-                              (poses[s0], twists[s0]), (poses[s1], twists[s1]), kal.dt, prior)
+        ok = kalman.propagate(onb.model, sigma, fst.x, (poses[s0], twists[s0]),
+                              (poses[s1], twists[s1]), kal.dt, prior)
         kalman.predict(kal, fst, k - 1, last - ctrl.feedforward[k - 1], prior, ok,
                        np.ascontiguousarray(twists[s0, 3:]))
         e = fst.x
@@ -190,7 +189,8 @@ def _command(ctrl, obs, st, at, seen, views, feedback, history):
 @njit(cache=True)
 def _sense(feedback, seen, views, span, times, truth):
     """The onboard sensors read the samples seen[span[0]:span[1]] (times ``times``, flown
-    under truth.held) and the estimate of each goes into ``views``."""
+    under truth.held); the estimate goes into ``views`` at the samples a command reads
+    (s = k sub - lag, ``span[2]`` = sub)."""
     onb = feedback.onboard
     if not onb.on:
         return
@@ -200,7 +200,8 @@ def _sense(feedback, seen, views, span, times, truth):
         dynamics(seen[s], truth.body, truth.held.sigma, rate)
         onboard.update(onb.sensors, onb.state, times[j], seen[s], rate[7:10],
                        onb.sensors.calibration + s)
-        _view(onb.state, feedback, views, s)
+        if (s + feedback.lag) % span[2] == 0:
+            _view(onb.state, feedback, views, s)
 
 
 @njit(cache=True)
@@ -299,14 +300,15 @@ def fly(y0, schedule, feedback, truth, ctrl, obs, st, tol):
             ok, y = _hold(y, (t[k], arrive), t_eval[:early], truth, tol, seen, k * sub + 1)
             if not ok:
                 return states, commands, delivered, saturated, powers, k + 1
-            _sense(feedback, seen, views, (k * sub + 1, k * sub + 1 + early), t_eval, truth)
+            _sense(feedback, seen, views, (k * sub + 1, k * sub + 1 + early, sub), t_eval,
+                   truth)
         if arrive < t[k + 1]:
             truth.held.sigma[:] = sigma
             ok, y = _hold(y, (arrive, t[k + 1]), t_eval[early:], truth, tol, seen,
                           k * sub + 1 + early)
             if not ok:
                 return states, commands, delivered, saturated, powers, k + 1
-            _sense(feedback, seen, views, (k * sub + 1 + early, (k + 1) * sub + 1),
+            _sense(feedback, seen, views, (k * sub + 1 + early, (k + 1) * sub + 1, sub),
                    t_eval[early:], truth)
         held[:] = sigma
         states[k + 1] = y
