@@ -155,7 +155,7 @@ def test_stiff_substeps_bound_the_drags_decay_rate_by_hand():
 
 def test_filter_prediction_by_rk4_against_dop853(lauv):
     """The Kalman filter's prediction (core.kalman.propagate, RK4 at the drag's substeps)
-    against DOP853 at rtol 1e-11 (control.flight._propagate) over 50 ms steps of mission 3
+    against DOP853 at rtol 1e-11 (control.flight._flown_error) over 50 ms steps of mission 3
     from a tracking error of 1-5 cm, 1-3 deg and 0.05 rad/s: within 1e-4 (m, rad, m/s,
     rad/s), under a hundredth of the filter's process noise on a rate over a step
     (observer.ANGULAR_ACCEL_SD * dt = 0.015 rad/s)."""
@@ -170,8 +170,10 @@ def test_filter_prediction_by_rk4_against_dop853(lauv):
     for k in (0, 200, 500, 900, 1300):
         u = tracker.feedforward[k] + 0.05
         fast = flight._predicted(lauv, matrix, e, u, plan, tracker.t[k], tracker.t[k + 1])
-        exact = flight._propagate(lauv, matrix, e, u, plan, tracker.t[k], tracker.t[k + 1],
-                                  1e-11)
+        t0, t1 = tracker.t[k], tracker.t[k + 1]
+        exact = flight._flown_error(lauv, matrix, plan.pose(t0) @ se3.exp(e[:6]),
+                                    plan.body_velocity(t0) + e[6:], u, plan.pose(t1),
+                                    plan.body_velocity(t1), t0, t1, 1e-11)
         assert np.abs(exact - e).max() > 1e-3  # the step moves the error
         worst = max(worst, np.abs(fast - exact).max())
     assert worst <= 1e-4
