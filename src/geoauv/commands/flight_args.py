@@ -170,8 +170,8 @@ def _margin_checked(args: argparse.Namespace, planned, settings: FlightSettings,
                     vehicle: Vehicle):
     """The flight's Tracker, its LQR latency refused beyond the delay margin on ``vehicle``
     (geoauv.control.margin), or with --beyond-margin one warning line on stderr."""
-    from geoauv.control.flight import Tracker
-    from geoauv.control.margin import checked_tracker, feedback_samples, refusal
+    from geoauv.control.flight import Tracker, checked_tracker
+    from geoauv.control.margin import feedback_samples, refusal
 
     if not args.beyond_margin:
         return checked_tracker(planned, settings, vehicle)

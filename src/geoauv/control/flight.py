@@ -46,6 +46,7 @@ from geoauv.control.lqr import (
     horizontal_open_loop_costs,
     linear_models,
 )
+from geoauv.control.margin import check_latency, feedback_samples, warn_beyond_margin
 from geoauv.control.observer import ErrorObserver, own_acceleration
 from geoauv.control.pd import PDGains, pd_force
 from geoauv.core import kalman, laws, lie, loop, onboard, reference_only
@@ -467,6 +468,15 @@ class Tracker:
         return powers, delivered
 
 
+def checked_tracker(planned, settings: FlightSettings, vehicle: Vehicle) -> Tracker:
+    """The :class:`Tracker` of ``settings`` for ``planned``, its latency checked on the
+    ``vehicle`` flown (:func:`geoauv.control.margin.check_latency`: an InputError beyond the
+    plan's delay margin), at the telemetry's samples per command step."""
+    tracker = Tracker(planned, settings)
+    check_latency(tracker, vehicle, settings.latency_s, feedback_samples(settings.rate_hz))
+    return tracker
+
+
 def fly(planned, truth: Vehicle, settings: FlightSettings | None = None,
         tracker: Tracker | None = None) -> FlightResult:
     """Fly ``planned`` (a :class:`geoauv.runner.Planned`) on ``truth`` under ``settings``.
@@ -489,8 +499,6 @@ def fly(planned, truth: Vehicle, settings: FlightSettings | None = None,
                          f"failed thrusters)")
     shared = tracker is not None
     if not shared:  # a shared tracker's latency was checked by whoever made it
-        from geoauv.control.margin import feedback_samples, warn_beyond_margin
-
         tracker = Tracker(planned, settings)
         warn_beyond_margin(tracker, truth, settings.latency_s, feedback_samples(settings.rate_hz))
     compiled = tracker.compiled and not reference_only()

@@ -214,17 +214,6 @@ def warn_beyond_margin(tracker, vehicle: Vehicle, latency_s: float, sub: int) ->
                       stacklevel=3)
 
 
-def checked_tracker(planned, settings, vehicle: Vehicle):
-    """The :class:`geoauv.control.flight.Tracker` of ``settings`` for ``planned``, its
-    latency checked (:func:`check_latency`) on the ``vehicle`` flown, at the telemetry's
-    samples (TELEMETRY_HZ)."""
-    from geoauv.control.flight import Tracker
-
-    tracker = Tracker(planned, settings)
-    check_latency(tracker, vehicle, settings.latency_s, feedback_samples(settings.rate_hz))
-    return tracker
-
-
 def feedback_samples(rate_hz: float) -> int:
     """Feedback samples per command step (the telemetry's 100 Hz at ``rate_hz``)."""
     from geoauv.sensing.models import TELEMETRY_HZ

@@ -80,7 +80,7 @@ def fly_mission(planned: Planned, station: Station, control: str, folder: Path,
 
     Refuses in one line, before any command, a vehicle that is not at the mission's start
     (depth, attitude), and an LQR latency beyond the plan's delay margin
-    (control/margin.checked_tracker, as ``mission run``). The controller is prepared before
+    (control/flight.checked_tracker, as ``mission run``). The controller is prepared before
     the link is up (the gains and the schedule take seconds on a loaded machine) and warmed
     up (no compile during the flight).
     """
@@ -120,8 +120,7 @@ def fly_mission(planned: Planned, station: Station, control: str, folder: Path,
 def _controller(planned: Planned, control: str, serving: Serving, timing: Timing) -> tuple:
     """(tracker, its command schedule) of the closed loop, the latency checked against its
     delay margin on the vehicle flown, warmed up."""
-    from geoauv.control.flight import FlightSettings
-    from geoauv.control.margin import checked_tracker
+    from geoauv.control.flight import FlightSettings, checked_tracker
     from geoauv.station.fly import closed_loop_schedule, warm_up
 
     serving.stage("preparing the controller")
