@@ -471,5 +471,5 @@ def test_a_latency_beyond_the_delay_margin_is_refused_before_the_flight(tmp_path
     assert main(["mission", "run", "mission1", "--truth", "lauv-as-built", "--latency", "0.03",
                  "--out", str(out), "--no-figures"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "latency 0.03 s" in err[0] and "delay margin" in err[0]
+    assert len(err) == 1 and "--latency 0.03: beyond" in err[0] and "delay margin" in err[0]
     assert not out.exists()

@@ -88,7 +88,8 @@ def test_mission_run_with_the_predictor_names_it_when_refused(tmp_path, capsys):
                  "--feedback", "onboard", "--quantize", "--predict",
                  "--out", str(out), "--no-figures"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "latency 0.03 s" in err[0] and "latency predictor" in err[0], err
+    assert len(err) == 1 and "--latency 0.03: " in err[0], err
+    assert "latency predictor" in err[0], err
     assert not out.exists()
 
 
@@ -117,7 +118,7 @@ def test_robust_refuses_a_nominal_latency_beyond_the_margin(tmp_path, capsys):
     assert main(["robust", "mission1", "--samples", "2", "--uncertainty", str(spec),
                  "--control", "lqr", "--latency", "0.3", "--out", str(out)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "latency 0.3 s" in err[0] and "delay margin" in err[0], err
+    assert len(err) == 1 and "--latency 0.3: beyond" in err[0] and "delay margin" in err[0], err
     assert not out.exists()
 
 
@@ -160,6 +161,6 @@ def test_beyond_margin_flies_with_one_warning_line(tmp_path, capsys):
     assert main(["mission", "run", "mission1", "--truth", "lauv-as-built", "--latency", "0.03",
                  "--beyond-margin", "--out", str(out), "--no-figures"]) == 0
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and err[0].startswith("geoauv: warning: latency 0.03 s: beyond the "
+    assert len(err) == 1 and err[0].startswith("geoauv: warning: --latency 0.03: beyond the "
                                                "delay margin"), err
     assert (out / "summary.json").exists()

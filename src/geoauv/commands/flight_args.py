@@ -178,7 +178,7 @@ def _margin_checked(args: argparse.Namespace, planned, settings: FlightSettings,
     tracker = Tracker(planned, settings)
     _, line = refusal(tracker, vehicle, settings.latency_s, feedback_samples(settings.rate_hz))
     if line:
-        sys.stderr.write(f"geoauv: warning: latency {settings.latency_s:g} s: {line}; flown "
+        sys.stderr.write(f"geoauv: warning: --latency {settings.latency_s:g}: {line}; flown "
                          "(--beyond-margin)\n")
     return tracker
 

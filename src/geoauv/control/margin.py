@@ -195,8 +195,8 @@ def check_latency(tracker, vehicle: Vehicle, latency_s: float, sub: int) -> floa
     naming the latency and the margin when the latency is beyond MARGIN_SHARE of it. None
     for a flight without LQR or latency."""
     margin, line = refusal(tracker, vehicle, latency_s, sub)
-    if line:
-        raise InputError(f"latency {latency_s:g} s: {line}; not flown")
+    if line:  # "latency_s = 0.03: beyond ...", the CLI "--latency 0.03: beyond ..."
+        raise InputError(f"{line}; not flown", field="latency_s", value=latency_s)
     return margin
 
 
