@@ -10,7 +10,7 @@ from scipy.integrate import solve_ivp
 from scipy.linalg import solve_discrete_are
 
 from geoauv import dynamics, se3
-from geoauv.control.flight import FlightSettings, fly, plan_states
+from geoauv.control.flight import FlightSettings, fly
 from geoauv.control.linearize import discretize, error_jacobians, tracking_error
 from geoauv.control.lqr import Weights, gains, linear_models
 from geoauv.errors import InputError
@@ -89,7 +89,7 @@ def test_plan_states_are_plan_pose_value_for_value():
     for name in ("mission3", "bluerov2-transect"):
         plan = plan_mission_ref(name).plan
         t = np.arange(int(plan.duration * 20) + 1) / 20.0
-        poses, twists = plan_states(plan, t)
+        poses, twists = plan.states(t)
         for k, time in enumerate(t):
             assert np.array_equal(poses[k], plan.pose(time))
             assert np.array_equal(twists[k], plan.body_velocity(time))

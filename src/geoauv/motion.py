@@ -310,11 +310,25 @@ class Plan:
     def duration(self) -> float:
         return float(sum(m.duration for m in self.motions))
 
-    def locate(self, t: float) -> tuple[int, float]:
-        """Index of the motion flown at time t and the time since it began."""
+    def locate(self, t: ArrayLike) -> tuple:
+        """Index of the motion flown at time t (s) and the time since it began; for an array
+        of times (N,), the arrays of both."""
         starts = self.start_times
-        k = int(np.clip(np.searchsorted(starts, t, side="right") - 1, 0, len(starts) - 1))
-        return k, min(t - starts[k], self.motions[k].duration)
+        k = np.clip(np.searchsorted(starts, t, side="right") - 1, 0, len(starts) - 1)
+        if np.ndim(t) == 0:
+            return int(k), min(t - starts[k], self.motions[int(k)].duration)
+        durations = np.array([m.duration for m in self.motions])
+        return k, np.minimum(np.asarray(t, dtype=float) - starts[k], durations[k])
+
+    def states(self, t: Array) -> tuple[Array, Array]:
+        """The 4x4 poses (N, 4, 4) and body twists (N, 6) at the mission times t (N,), motion
+        by motion: value for value what :meth:`pose` and :meth:`body_velocity` give."""
+        index, local = self.locate(t)
+        poses, twists = np.empty((local.size, 4, 4)), np.empty((local.size, 6))
+        for k, motion in enumerate(self.motions):
+            rows = np.flatnonzero(index == k)
+            poses[rows], twists[rows] = motion.poses(local[rows]), motion.body_velocity(local[rows])
+        return poses, twists
 
     def pose(self, t: float) -> Array:
         k, local = self.locate(t)

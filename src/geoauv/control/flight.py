@@ -344,7 +344,7 @@ class Tracker:
                      if settings.feedback == "onboard" else None)
             self.gain = gains(a_all, b_all, settings.weights, q_all)
             drift = (plan_drift(self.model, allocator.matrix, self.feedforward,
-                                *plan_states(planned.plan, self.t), self.t, settings.rtol)
+                                *planned.plan.states(self.t), self.t, settings.rtol)
                      if settings.disturbance_gain else np.zeros((self.steps, 12)))
             self.models = (a_all, b_all, velocity_response_inverse(g_all), drift)
         self.controller = self._controller()
@@ -663,19 +663,6 @@ def _flown_error(model: Vehicle, matrix: Array, g0: Array, xi0: Array, u: Array,
         return None
     y = integrate(model, held_force(matrix, u), y, t0, t1, [t1], rtol, rtol * 1e-3).state()
     return tracking_error(g1, xi1, _pose(y), y[7:])
-
-
-def plan_states(plan, t: Array) -> tuple[Array, Array]:
-    """The plan's 4x4 poses (N, 4, 4) and body twists (N, 6) at the mission times t (N,),
-    motion by motion: value for value what ``plan.pose`` and ``plan.body_velocity`` give."""
-    starts = plan.start_times
-    index = np.clip(np.searchsorted(starts, t, side="right") - 1, 0, len(starts) - 1)
-    poses, twists = np.empty((t.size, 4, 4)), np.empty((t.size, 6))
-    for k, motion in enumerate(plan.motions):
-        rows = np.flatnonzero(index == k)
-        local = np.minimum(t[rows] - starts[k], motion.duration)
-        poses[rows], twists[rows] = motion.poses(local), motion.body_velocity(local)
-    return poses, twists
 
 
 def plan_drift(model: Vehicle, matrix: Array, feedforward: Array, poses: Array,
