@@ -81,10 +81,19 @@ def system(browser):
 
 
 def _wait(predicate, timeout=10.0):
+    """Poll ``predicate`` until it holds (True) or ``timeout`` s pass (False). A page whose
+    module script has not run yet (``window.geoauv`` undefined: the driver can hand back a
+    page on a loaded machine before its deferred modules ran) counts as "not yet"."""
+    from selenium.common.exceptions import JavascriptException
+
     end = time.monotonic() + timeout
     while time.monotonic() < end:
-        if predicate():
-            return True
+        try:
+            if predicate():
+                return True
+        except JavascriptException as error:
+            if "undefined" not in error.msg:
+                raise
         time.sleep(0.05)
     return False
 
