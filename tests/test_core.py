@@ -410,3 +410,31 @@ def _py_loop(planned, tracker, truth, settings, draws):
             Tolerance(settings.rtol, settings.rtol * 1e-3))  # the flight's (atol not 1e-12)
     states, commands, _, _, _, status = loop.fly.py_func(*args)
     return states, commands, status
+
+
+def test_the_scalar_small_matrix_kernels_match_numpy_and_scipy(rng):
+    """The BLAS-free kernels of the onboard loop: lie.product against numpy's @ (3x3, 4x4,
+    3x4), lie.rotation_exp against scipy's expm of [w]x, lie.euler_matrix against the
+    product Rz Ry Rx of the three rotations, and kalman.spd_solve (Cholesky) against
+    numpy.linalg.solve on random symmetric positive-definite systems of 1 to 7 rows."""
+    from scipy.linalg import expm
+
+    from geoauv.core import kalman, lie
+
+    for shape in ((3, 3, 3), (4, 4, 4), (3, 4, 2)):
+        a, b = rng.normal(size=shape[:2]), rng.normal(size=shape[1:])
+        np.testing.assert_allclose(lie.product(a, b), a @ b, rtol=0, atol=1e-14)
+    for _ in range(5):
+        w = rng.normal(size=3) * rng.uniform(1e-6, 3.0)
+        np.testing.assert_allclose(lie.rotation_exp(w), expm(lie.hat3(w)), rtol=0, atol=1e-13)
+        phi, theta, psi = rng.uniform(-3.0, 3.0, size=3)
+        np.testing.assert_allclose(lie.euler_matrix(phi, theta, psi),
+                                   se3.rot_z(psi) @ se3.rot_y(theta) @ se3.rot_x(phi),
+                                   rtol=0, atol=1e-15)
+    for n in range(1, 8):
+        m = rng.normal(size=(n, n))
+        s = m @ m.T + n * np.eye(n)
+        b = rng.normal(size=(n, 12))
+        x = b.copy()
+        kalman.spd_solve(s, x)
+        np.testing.assert_allclose(x, np.linalg.solve(s, b), rtol=1e-12, atol=1e-14)

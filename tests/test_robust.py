@@ -286,6 +286,44 @@ def test_a_worst_sample_below_its_mass_writes_no_unreadable_vehicle_file(tmp_pat
     assert "m1, m2, m3 >= mass_kg = 2.268 kg" in why
     m2 = json.loads(why.split(" = ", 1)[1].split(":")[0])[1]
     assert 0.3 * 4.336 <= m2 <= 0.4 * 4.336
-    assert f"no worst_vehicle.toml: the worst sample is not a vehicle file geoauv reads " \
-           f"({why})" in printed
+    assert f"the worst sample is not a vehicle file geoauv reads ({why})" in printed
+    index = worst["index"]  # and why: the draw itself, not the writer
+    assert f"no worst_vehicle.toml: sample {index} has its sampled m2 = {m2:.4g} kg below its " \
+           "mass 2.268 kg (a negative added mass" in printed
+    assert worst["vehicle_file_why"].startswith(f"its sampled m2 = {m2:.4g} kg below")
     assert (out / "samples.csv").exists()  # the rest of the report is written
+
+
+def test_shipped_uncertainty_samples_round_trip_through_the_vehicle_writer(tmp_path):
+    """Truths drawn from the shipped LAUV uncertainty file, written by robust's vehicle
+    writer (vehicle.vehicle_document, beside its reader) and read back: the same vehicle,
+    array for array; a truth drawn with m_i below its mass (m2 = 4.336 kg of the LAUV against
+    its 2.268 kg: log10 draws below log10(2.268 / 4.336) = -0.28, 1.4 sigma of 0.2, about 8 %
+    of samples) is the one kind the reader refuses, and below_mass names it."""
+    from geoauv.robust.report import below_mass, vehicle_toml, write_if_readable
+
+    lauv = Vehicle.load("lauv")
+    spec = load_uncertainty(SHIPPED)
+    flight = nominal_flight(FlightOptions(), SensorErrors())
+    written = refused = 0
+    for index in range(40):
+        truth = sample_truth(spec, lauv, 11, index, flight).vehicle
+        path = tmp_path / f"v{index}.toml"
+        why = write_if_readable(path, vehicle_toml(truth, f"sample {index}"))
+        low = np.diag(truth.metric)[:3] < truth.mass * 0.99
+        if low.any():
+            refused += 1
+            assert why is not None and "metric.translational_kg" in why
+            assert not path.exists()
+            assert f"m{int(np.argmax(low)) + 1} = " in below_mass(truth)
+            continue
+        written += 1
+        assert why is None and below_mass(truth) == ""
+        back = Vehicle.load(path)
+        for name in ("metric", "drag", "linear_drag", "center_of_gravity",
+                     "center_of_buoyancy", "thruster_matrix"):
+            np.testing.assert_array_equal(getattr(back, name), getattr(truth, name), name)
+        assert (back.weight, back.buoyancy, back.mass) == (truth.weight, truth.buoyancy,
+                                                           truth.mass)
+        np.testing.assert_array_equal(back.thrust_limits, truth.thrust_limits)
+    assert written >= 30 and refused >= 1  # both kinds among the 40 draws

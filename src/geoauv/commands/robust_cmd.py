@@ -167,7 +167,10 @@ def run(args: argparse.Namespace) -> int:
               f"{data['final_position_m']['p50']:.3g}/{data['final_position_m']['p95']:.3g}/"
               f"{data['final_position_m']['p99']:.3g} m; worst sample {data['worst']['index']}"
               f" -> {out.target}")
-        if data["worst"].get("vehicle_file_refused"):
-            print(f"  no worst_vehicle.toml: the worst sample is not a vehicle file geoauv "
-                  f"reads ({data['worst']['vehicle_file_refused']})")
+        worst = data["worst"]
+        if worst.get("vehicle_file_refused"):
+            why = f"sample {worst['index']} has {worst['vehicle_file_why']}, so " \
+                if worst.get("vehicle_file_why") else ""
+            print(f"  no worst_vehicle.toml: {why}the worst sample is not a vehicle file "
+                  f"geoauv reads ({worst['vehicle_file_refused']})")
     return 0

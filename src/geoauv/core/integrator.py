@@ -62,12 +62,17 @@ def _rhs(t, y, b, forcing, out, work):
 
 @njit(cache=True)
 def _combine(y, K, a, s, h, out):
-    """out = y + (sum_j<s a_j K_j) h, summed as scipy's rk_step does."""
-    for i in range(y.size):
-        acc = 0.0
-        for j in range(s):
-            acc += K[j, i] * a[j]
-        out[i] = y[i] + acc * h
+    """out = y + (sum_j<s a_j K_j) h, summed as scipy's rk_step does (in the order j = 0, 1,
+    ...; the loop over the components innermost, which the compiler vectorises)."""
+    n = y.size
+    for i in range(n):
+        out[i] = 0.0
+    for j in range(s):
+        aj = a[j]
+        for i in range(n):
+            out[i] += K[j, i] * aj
+    for i in range(n):
+        out[i] = y[i] + out[i] * h
 
 
 @njit(cache=True)
@@ -81,13 +86,15 @@ def _rms(x):
 @njit(cache=True)
 def _dense(x, f_poly, y_old, out):
     """Dop853DenseOutput at x = (t - t_old)/h."""
-    m = f_poly.shape[0]
-    for k in range(y_old.size):
-        acc = 0.0
-        for i in range(m):
-            acc += f_poly[m - 1 - i, k]
-            acc *= x if i % 2 == 0 else 1.0 - x
-        out[k] = acc + y_old[k]
+    m, n = f_poly.shape[0], y_old.size
+    for k in range(n):
+        out[k] = 0.0
+    for i in range(m):
+        row, factor = f_poly[m - 1 - i], x if i % 2 == 0 else 1.0 - x
+        for k in range(n):
+            out[k] = (out[k] + row[k]) * factor
+    for k in range(n):
+        out[k] += y_old[k]
 
 
 @njit(cache=True)
@@ -125,6 +132,7 @@ def dop853(y0, t0, t1, t_eval, tol, stop_at_surface, b, forcing):
     f_poly = np.empty((7, n))
     y_new = np.empty(n)
     tmp = np.empty(n)
+    a5, a3 = np.empty(n), np.empty(n)
     i_eval = np.searchsorted(t_eval, t0, side="left")
     count = 0
     status = OK
@@ -151,16 +159,13 @@ def dop853(y0, t0, t1, t_eval, tol, stop_at_surface, b, forcing):
             _combine(y, K, _B, _N_STAGES, h, y_new)
             allok &= _rhs(t + h, y_new, b, forcing, K[_N_STAGES], sig)
             nfev += _N_STAGES
+            _error_sums(K, y, y_new, rtol, atol, a5, a3)
             e5 = 0.0
             e3 = 0.0
             for i in range(n):
                 sc = atol + max(abs(y[i]), abs(y_new[i])) * rtol
-                a5, a3 = 0.0, 0.0
-                for j in range(_N_STAGES + 1):
-                    a5 += K[j, i] * _E5[j]
-                    a3 += K[j, i] * _E3[j]
-                e5 += (a5 / sc) ** 2
-                e3 += (a3 / sc) ** 2
+                e5 += (a5[i] / sc) ** 2
+                e3 += (a3[i] / sc) ** 2
             if e5 == 0.0 and e3 == 0.0:
                 err = 0.0
             else:
@@ -201,6 +206,20 @@ def dop853(y0, t0, t1, t_eval, tol, stop_at_surface, b, forcing):
 
 
 @njit(cache=True)
+def _error_sums(K, y, y_new, rtol, atol, a5, a3):
+    """The 5th- and 3rd-order error estimates sum_j E_j K_j of each component into a5, a3
+    (summed in the order j = 0, 1, ...)."""
+    n = y.size
+    for i in range(n):
+        a5[i], a3[i] = 0.0, 0.0
+    for j in range(_N_STAGES + 1):
+        e5, e3 = _E5[j], _E3[j]
+        for i in range(n):
+            a5[i] += K[j, i] * e5
+            a3[i] += K[j, i] * e3
+
+
+@njit(cache=True)
 def _dense_poly(K, h, t_old, y_old, y, f_new, f_poly, b, forcing):
     """The extra stages and the 7th-degree interpolant of the last step (scipy's F)."""
     n = y.size
@@ -213,11 +232,16 @@ def _dense_poly(K, h, t_old, y_old, y, f_new, f_poly, b, forcing):
         f_poly[0, i] = delta
         f_poly[1, i] = h * K[0, i] - delta
         f_poly[2, i] = 2.0 * delta - h * (f_new[i] + K[0, i])
-        for r in range(4):
-            acc = 0.0
-            for j in range(_N_EXT):
-                acc += K[j, i] * _D[r, j]
-            f_poly[3 + r, i] = h * acc
+    for r in range(4):
+        acc = f_poly[3 + r]
+        for i in range(n):
+            acc[i] = 0.0
+        for j in range(_N_EXT):
+            d = _D[r, j]
+            for i in range(n):
+                acc[i] += K[j, i] * d
+        for i in range(n):
+            acc[i] *= h
 
 
 @njit(cache=True)

@@ -16,7 +16,15 @@ from numpy.typing import NDArray
 
 from geoauv.core.allocation import mat_vec
 from geoauv.core.integrator import hold, stiff_substeps
-from geoauv.core.lie import exp, hat3, matrix_quat, quat_matrix, tracking_error
+from geoauv.core.lie import (
+    exp,
+    hat3,
+    matrix_quat,
+    product,
+    quat_matrix,
+    rotation_exp,
+    tracking_error,
+)
 from geoauv.core.onboard import GRAVITY
 from geoauv.core.rigid_body import acceleration
 
@@ -78,7 +86,7 @@ def propagate(body, sigma, e, start, end, dt, out):
     for v in e:
         if not (np.isfinite(v) and abs(v) < DIVERGED):
             return False
-    g = start[0] @ exp(e[:6])
+    g = product(start[0], exp(e[:6]))
     y = np.empty(13)
     y[:3] = g[:3, 3]
     y[3:7] = matrix_quat(np.ascontiguousarray(g[:3, :3]))
@@ -141,17 +149,18 @@ def correct(kal, st, plan_pose, plan_twist, depth, rates, force, accel):
     c, y, sd = np.zeros((rows, ERROR)), np.empty(rows), np.empty(rows)
     r = 0
     if use_gravity:
-        twist = np.zeros(6)
-        twist[3:] = st.x[3:6]
-        k_est = (np.ascontiguousarray(plan_pose[:3, :3])
-                 @ np.ascontiguousarray(exp(twist)[:3, :3]))[2, :].copy()
+        turn = rotation_exp(st.x[3:6])  # k_est: the last row of R_p exp(psi^)
+        k_est = np.empty(3)
+        for j in range(3):
+            k_est[j] = (plan_pose[2, 0] * turn[0, j] + plan_pose[2, 1] * turn[1, j]
+                        + plan_pose[2, 2] * turn[2, j])
         c[:3, 3:6] = hat3(k_est)
         for i in range(3):
             y[i] = -gravity[i] / norm - k_est[i]
             sd[i] = kal.sd[0]
         r = 3
     c[r, :3] = plan_pose[2, :3]
-    y[r] = depth - plan_pose[2, 3] - c[r] @ st.x
+    y[r] = depth - plan_pose[2, 3] - (c[r, 0] * st.x[0] + c[r, 1] * st.x[1] + c[r, 2] * st.x[2])
     sd[r] = kal.sd[1]
     for i in range(3):
         if kal.rates[i] != 0.0:
@@ -159,11 +168,60 @@ def correct(kal, st, plan_pose, plan_twist, depth, rates, force, accel):
             c[r, 9 + i] = 1.0
             y[r] = rates[i] - plan_twist[3 + i] - st.x[9 + i]
             sd[r] = kal.sd[2]
-    cp = c @ st.p
-    s = cp @ c.T
+    cp = np.zeros((rows, ERROR))  # C P (C is sparse: its non-zero entries only)
     for i in range(rows):
+        for m in range(ERROR):
+            if c[i, m] != 0.0:
+                for j in range(ERROR):
+                    cp[i, j] += c[i, m] * st.p[m, j]
+    s = np.zeros((rows, rows))  # C P C^T + diag(sd^2)
+    for i in range(rows):
+        for m in range(ERROR):
+            if c[i, m] != 0.0:
+                for j in range(rows):
+                    s[j, i] += cp[j, m] * c[i, m]
         s[i, i] += sd[i] * sd[i]
-    gain = np.linalg.solve(s, cp).T
-    st.x[:] = st.x + gain @ y
-    p = (np.eye(ERROR) - gain @ c) @ st.p
-    st.p[:, :] = 0.5 * (p + p.T)
+    gain_t = cp.copy()  # K^T = S^-1 C P
+    spd_solve(s, gain_t)
+    for j in range(ERROR):  # x + K y
+        acc = 0.0
+        for i in range(rows):
+            acc += gain_t[i, j] * y[i]
+        st.x[j] += acc
+    p = st.p.copy()  # (I - K C) P = P - K (C P)
+    for i in range(ERROR):
+        for j in range(ERROR):
+            for r in range(rows):
+                p[i, j] -= gain_t[r, i] * cp[r, j]
+    for i in range(ERROR):
+        for j in range(ERROR):
+            st.p[i, j] = 0.5 * (p[i, j] + p[j, i])
+
+
+@njit(cache=True)
+def spd_solve(s, b):
+    """Solve s x = b for a symmetric positive-definite s (n, n), into b (n, m): Cholesky
+    s = L L^T, then the two triangular solves (in scalars: n is at most 7 here)."""
+    n = s.shape[0]
+    low = np.zeros((n, n))
+    for j in range(n):
+        acc = s[j, j]
+        for k in range(j):
+            acc -= low[j, k] * low[j, k]
+        low[j, j] = np.sqrt(acc)
+        for i in range(j + 1, n):
+            acc = s[i, j]
+            for k in range(j):
+                acc -= low[i, k] * low[j, k]
+            low[i, j] = acc / low[j, j]
+    for col in range(b.shape[1]):
+        for i in range(n):
+            acc = b[i, col]
+            for k in range(i):
+                acc -= low[i, k] * b[k, col]
+            b[i, col] = acc / low[i, i]
+        for i in range(n - 1, -1, -1):
+            acc = b[i, col]
+            for k in range(i + 1, n):
+                acc -= low[k, i] * b[k, col]
+            b[i, col] = acc / low[i, i]

@@ -23,10 +23,20 @@ def exp_coefficients(angle):
             (angle - np.sin(angle)) / angle**3)
 
 
+@njit(cache=True, inline="always")
+def matrix3(r0, r1, r2):
+    """The 3x3 array of the rows r0, r1, r2 (3-tuples): numba builds np.array of nested lists
+    through lists, about 250 ns against 40."""
+    out = np.empty((3, 3))
+    for j in range(3):
+        out[0, j], out[1, j], out[2, j] = r0[j], r1[j], r2[j]
+    return out
+
+
 @njit(cache=True)
 def hat3(w):
     """The skew matrix [w]x of a 3-vector."""
-    return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+    return matrix3((0.0, -w[2], w[1]), (w[2], 0.0, -w[0]), (-w[1], w[0], 0.0))
 
 
 @njit(cache=True)
@@ -35,12 +45,9 @@ def quat_matrix(q):
     qw, qx, qy, qz = q[0], q[1], q[2], q[3]
     nq = np.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
     qw, qx, qy, qz = qw / nq, qx / nq, qy / nq, qz / nq
-    return np.array([[1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qw * qz),
-                      2 * (qx * qz + qw * qy)],
-                     [2 * (qx * qy + qw * qz), 1 - 2 * (qx * qx + qz * qz),
-                      2 * (qy * qz - qw * qx)],
-                     [2 * (qx * qz - qw * qy), 2 * (qy * qz + qw * qx),
-                      1 - 2 * (qx * qx + qy * qy)]])
+    return matrix3((1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qw * qz), 2 * (qx * qz + qw * qy)),
+                   (2 * (qx * qy + qw * qz), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qw * qx)),
+                   (2 * (qx * qz - qw * qy), 2 * (qy * qz + qw * qx), 1 - 2 * (qx * qx + qy * qy)))
 
 
 @njit(cache=True)
@@ -53,16 +60,54 @@ def quat_matrices(qs):
 
 
 @njit(cache=True)
+def rodrigues(w, a, b):
+    """I + a S + b S^2 (3x3) with S = [w]x, in scalars: S^2 = w w^T - |w|^2 I."""
+    w0, w1, w2 = w[0], w[1], w[2]
+    n2 = w0 * w0 + w1 * w1 + w2 * w2
+    out = np.empty((3, 3))
+    out[0, 0] = 1.0 + b * (w0 * w0 - n2)
+    out[1, 1] = 1.0 + b * (w1 * w1 - n2)
+    out[2, 2] = 1.0 + b * (w2 * w2 - n2)
+    out[0, 1] = b * w0 * w1 - a * w2
+    out[1, 0] = b * w0 * w1 + a * w2
+    out[0, 2] = b * w0 * w2 + a * w1
+    out[2, 0] = b * w0 * w2 - a * w1
+    out[1, 2] = b * w1 * w2 - a * w0
+    out[2, 1] = b * w1 * w2 + a * w0
+    return out
+
+
+@njit(cache=True)
+def product(a, b):
+    """The matrix product a b in scalar loops, for the kernels' 3x3 and 4x4 matrices (a BLAS
+    call costs more than their arithmetic)."""
+    out = np.empty((a.shape[0], b.shape[1]))
+    for i in range(a.shape[0]):
+        for j in range(b.shape[1]):
+            acc = a[i, 0] * b[0, j]
+            for k in range(1, a.shape[1]):
+                acc += a[i, k] * b[k, j]
+            out[i, j] = acc
+    return out
+
+
+@njit(cache=True)
+def rotation_exp(w):
+    """exp([w]x) in SO(3), 3x3: Rodrigues' R = I + A S + B S^2."""
+    a, b, _ = exp_coefficients(np.sqrt(w[0] ** 2 + w[1] ** 2 + w[2] ** 2))
+    return rodrigues(w, a, b)
+
+
+@njit(cache=True)
 def exp(xi):
     """exp(hat(xi)) in SE(3), 4x4, xi = (v, w): R = I + A S + B S^2, p = (I + B S + C S^2) v."""
     w = xi[3:6]
     a, b, c = exp_coefficients(np.sqrt(w[0] ** 2 + w[1] ** 2 + w[2] ** 2))
-    s = hat3(w)
-    s2 = s @ s
-    eye = np.eye(3)
+    rot, left = rodrigues(w, a, b), rodrigues(w, b, c)
     g = np.eye(4)
-    g[:3, :3] = eye + a * s + b * s2
-    g[:3, 3] = (eye + b * s + c * s2) @ np.ascontiguousarray(xi[:3])
+    g[:3, :3] = rot
+    for i in range(3):
+        g[i, 3] = left[i, 0] * xi[0] + left[i, 1] * xi[1] + left[i, 2] * xi[2]
     return g
 
 
@@ -120,14 +165,14 @@ def tracking_error(plan_pose, plan_twist, rot, position, twist, e):
 
 @njit(cache=True)
 def euler_matrix(phi, theta, psi):
-    """R = Rz(psi) Ry(theta) Rx(phi), body to inertial, of the zyx Euler angles (rad)."""
-    c, s = np.cos(phi), np.sin(phi)
-    rx = np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
-    c, s = np.cos(theta), np.sin(theta)
-    ry = np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
-    c, s = np.cos(psi), np.sin(psi)
-    rz = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-    return rz @ ry @ rx
+    """R = Rz(psi) Ry(theta) Rx(phi), body to inertial, of the zyx Euler angles (rad), the
+    product written out."""
+    cf, sf = np.cos(phi), np.sin(phi)
+    ct, st = np.cos(theta), np.sin(theta)
+    cp, sp = np.cos(psi), np.sin(psi)
+    return matrix3((cp * ct, cp * st * sf - sp * cf, cp * st * cf + sp * sf),
+                   (sp * ct, sp * st * sf + cp * cf, sp * st * cf - cp * sf),
+                   (-st, ct * sf, ct * cf))
 
 
 @njit(cache=True)
@@ -141,7 +186,7 @@ def matrix_euler(rot):
 def euler_rate_matrix(phi, theta):
     """T(Theta) with (phi, theta, psi)_dot = T(Theta) Omega (zyx; singular at theta = +-pi/2)."""
     sp, cp, ct, tt = np.sin(phi), np.cos(phi), np.cos(theta), np.tan(theta)
-    return np.array([[1.0, sp * tt, cp * tt], [0.0, cp, -sp], [0.0, sp / ct, cp / ct]])
+    return matrix3((1.0, sp * tt, cp * tt), (0.0, cp, -sp), (0.0, sp / ct, cp / ct))
 
 
 @njit(cache=True)

@@ -37,7 +37,7 @@ from geoauv.core.laws import (
     predicted_error,
     send,
 )
-from geoauv.core.lie import exp, exp_coefficients, hat3, quat_matrix, tracking_error
+from geoauv.core.lie import exp, exp_coefficients, hat3, product, quat_matrix, tracking_error
 from geoauv.core.rigid_body import Body, dynamics
 
 Array = NDArray[np.float64]
@@ -142,7 +142,7 @@ def _filtered(ctrl, feedback, k, i, sub, views, commands):
         kalman.predict(kal, fst, k - 1, last - ctrl.feedforward[k - 1], prior, ok,
                        np.ascontiguousarray(twists[s0, 3:]))
         e = fst.x
-        kalman.own_acceleration(onb.model, ctrl.matrix, last, poses[i] @ exp(e[:6]),
+        kalman.own_acceleration(onb.model, ctrl.matrix, last, product(poses[i], exp(e[:6])),
                                 twists[i] + e[6:], accel)
     kalman.correct(kal, fst, poses[i], twists[i], views[2][i], views[3][i], views[4][i], accel)
     return fst.x.copy()

@@ -20,7 +20,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
-from geoauv.core.lie import euler_matrix, euler_rate_matrix, exp, matrix_euler
+from geoauv.core.lie import euler_matrix, matrix_euler, product, rotation_exp
 
 Array = NDArray[np.float64]
 GRAVITY = 9.80665  # m/s^2 (geoauv.vehicle.GRAVITY)
@@ -136,10 +136,11 @@ def clock_step(vehicle_ms, last_ms):
     return ms / 1000.0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def tilt_rates(st, t, rot, depth):
     """Body rates and depth rate from the measured attitude R and depth: first-order filtered
-    (RATE_FILTER_S) derivatives of the zyx Euler angles, Omega = T(euler)^-1 euler_dot."""
+    (RATE_FILTER_S) derivatives of the zyx Euler angles, Omega = T(euler)^-1 euler_dot
+    in scalars."""
     euler = matrix_euler(rot)
     sc = st.scalars
     if not np.isnan(sc[7]) and t > sc[7]:
@@ -149,27 +150,34 @@ def tilt_rates(st, t, rot, depth):
             diff = (euler[i] - st.last_euler[i] + np.pi) % (2 * np.pi) - np.pi
             st.euler_rate[i] += blend * (diff / dt - st.euler_rate[i])
         sc[6] += blend * ((depth - sc[8]) / dt - sc[6])
-        st.tilt_omega[:] = np.linalg.solve(euler_rate_matrix(euler[0], euler[1]), st.euler_rate)
+        sf, cf, stt, ct = (np.sin(euler[0]), np.cos(euler[0]), np.sin(euler[1]),
+                           np.cos(euler[1]))
+        rate = st.euler_rate  # T^-1 = ((1, 0, -s_theta), (0, c_phi, s_phi c_theta),
+        # (0, -s_phi, c_phi c_theta)), the inverse of lie.euler_rate_matrix
+        st.tilt_omega[0] = rate[0] - stt * rate[2]
+        st.tilt_omega[1] = cf * rate[1] + sf * ct * rate[2]
+        st.tilt_omega[2] = -sf * rate[1] + cf * ct * rate[2]
     sc[7], sc[8] = t, depth
     st.last_euler[:] = euler
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _mahony(st, dt, omega, accel):
     """R <- R exp(hat(omega + k (d_meas x d_est)) dt): the gyro (rad/s), pulled towards the
     accelerometer's down direction d_meas = -f/|f| (counts, body axes)."""
-    norm = max(np.sqrt(accel[0] ** 2 + accel[1] ** 2 + accel[2] ** 2), 1e-9)
-    down = -accel / norm
-    est = st.rot[2, :].copy()
-    cross = np.array([down[1] * est[2] - down[2] * est[1], down[2] * est[0] - down[0] * est[2],
-                      down[0] * est[1] - down[1] * est[0]])
-    twist = np.zeros(6)
-    twist[3:] = (omega + MAHONY_GAIN * cross) * dt
-    st.rot[:, :] = st.rot @ np.ascontiguousarray(exp(twist)[:3, :3])
+    a0, a1, a2 = float(accel[0]), float(accel[1]), float(accel[2])
+    norm = max(np.sqrt(a0 ** 2 + a1 ** 2 + a2 ** 2), 1e-9)
+    d0, d1, d2 = -a0 / norm, -a1 / norm, -a2 / norm
+    e0, e1, e2 = st.rot[2, 0], st.rot[2, 1], st.rot[2, 2]
+    cross = (d1 * e2 - d2 * e1, d2 * e0 - d0 * e2, d0 * e1 - d1 * e0)
+    turn = np.empty(3)
+    for i in range(3):
+        turn[i] = (omega[i] + MAHONY_GAIN * cross[i]) * dt
+    st.rot[:, :] = product(st.rot, rotation_exp(turn))
     st.omega[:] = omega
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def read(sensors, y, nu_dot, z, rates, counts):
     """The readings of the true state y (r, q, xi) with body acceleration nu_dot and the
     draws z (NOISE): the three gyro rates (deg/s, rounded to 0.1) into ``rates``, the
@@ -179,11 +187,13 @@ def read(sensors, y, nu_dot, z, rates, counts):
                             + sensors.gyro_noise * z[i], 1)
     force = np.empty(3)
     specific_force(y, nu_dot, force)
-    accel_counts(force + sensors.accel_bias, z[3:6], sensors.accel_noise, counts)
+    for i in range(3):
+        force[i] += sensors.accel_bias[i]
+    accel_counts(force, z[3:6], sensors.accel_noise, counts)
     return pressure_reading(y[2] + sensors.depth_bias, z[6], sensors.pressure)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def update(sensors, st, t, y, nu_dot, row):
     """Read the sensors at time t (s) at the true state y and its nu_dot (draws
     ``sensors.noise[row]``) and update the estimate: while still, the gyro biases; then the
@@ -222,8 +232,7 @@ def update(sensors, st, t, y, nu_dot, row):
         sc[0] = depth_from_pressure(pressure, sensors.pressure[0], sensors.pressure[1])
     if sensors.imu3:
         dt = 0.0 if np.isnan(sc[9]) else t - sc[9]
-        _mahony(st, dt, np.radians(rates - bias3),
-                np.array([float(counts[0]), float(counts[1]), float(counts[2])]))
+        _mahony(st, dt, st.gyro, counts)
     else:
         st.rot[:, :] = euler_matrix(np.radians(roll), np.radians(pitch), np.radians(yaw_seen))
         st.omega[2] = np.radians(rates[2] - sc[2])
@@ -233,15 +242,20 @@ def update(sensors, st, t, y, nu_dot, row):
     sc[9] = t
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def estimate(st, plan_pose, plan_twist, pose, twist):
     """The pose (4x4) and body twist the controller sees, into ``pose``/``twist``: attitude,
     rates, depth and depth rate measured; x, y and the horizontal velocity the plan's."""
-    rot_p = np.ascontiguousarray(plan_pose[:3, :3])
-    velocity = rot_p @ np.ascontiguousarray(plan_twist[:3])
+    velocity = np.empty(3)
+    for i in range(2):
+        velocity[i] = (plan_pose[i, 0] * plan_twist[0] + plan_pose[i, 1] * plan_twist[1]
+                       + plan_pose[i, 2] * plan_twist[2])
     velocity[2] = st.scalars[6]
-    pose[:, :] = np.eye(4)
+    pose[:, :] = 0.0
     pose[:3, :3] = st.rot
     pose[0, 3], pose[1, 3], pose[2, 3] = plan_pose[0, 3], plan_pose[1, 3], st.scalars[0]
-    twist[:3] = st.rot.T @ velocity
+    pose[3, 3] = 1.0
+    rot = st.rot
+    for i in range(3):
+        twist[i] = rot[0, i] * velocity[0] + rot[1, i] * velocity[1] + rot[2, i] * velocity[2]
     twist[3:] = st.omega

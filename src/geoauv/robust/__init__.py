@@ -16,6 +16,7 @@ from geoauv.robust.cluster import DaskOptions
 from geoauv.robust.flights import FlightOptions, fly_sample, sensors_of
 from geoauv.robust.montecarlo import Job, context, run, truth_of
 from geoauv.robust.report import (
+    below_mass,
     figures,
     summary,
     vehicle_toml,
@@ -58,7 +59,8 @@ def run_robust(job: Job, samples: int, out: OutputFolder, workers: int = 1,
             f"Sampled from {job.uncertainty.source}; [sensors]: its onboard sensors' "
             f"errors."), sensors_of(truth.flight)))
         if refused:
-            data["worst"].update(vehicle_file=None, vehicle_file_refused=refused)
+            data["worst"].update(vehicle_file=None, vehicle_file_refused=refused,
+                                 vehicle_file_why=below_mass(truth.vehicle))
         (staging / "summary.json").write_text(json.dumps(data, indent=2) + "\n")
         if paths > 0:
             flown = [rows[i].path for i in range(min(paths, samples))]

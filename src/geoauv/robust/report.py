@@ -106,6 +106,19 @@ def write_if_readable(path: Path, text: str) -> str | None:
     return None
 
 
+def below_mass(vehicle: Vehicle) -> str:
+    """The translational metric entries m_i of a sampled vehicle drawn below its mass (by
+    the vehicle reader's WEIGHT_TOLERANCE): a negative added mass, which no vehicle file
+    may hold, though the flight takes G as drawn; '' when there is none."""
+    from geoauv.vehicle import WEIGHT_TOLERANCE
+
+    low = [f"m{i + 1} = {m:.4g} kg" for i, m in enumerate(np.diag(vehicle.metric)[:3])
+           if m < vehicle.mass * (1 - WEIGHT_TOLERANCE)]
+    return "" if not low else (f"its sampled {', '.join(low)} below its mass "
+                               f"{vehicle.mass:.4g} kg (a negative added mass, which the "
+                               "uncertainty's spread allows and the flight took as drawn)")
+
+
 def figures(folder: Path, rows: list[Row], paths: list, plan_pose: np.ndarray,
             ranking: dict[str, float], tolerance: tuple[float, float] = (0.05, 2.0),
             shown: int = 15) -> list[Path]:
