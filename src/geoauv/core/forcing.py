@@ -174,8 +174,9 @@ def _interp_table(t, tab, out):
 @njit(cache=True, inline="always")
 def held_force(t, f, out, work):
     """sigma of a :class:`Held` forcing into out; True."""
+    sigma = f.sigma  # read once: each read of a tuple's array counts a reference
     for i in range(6):
-        out[i] = f.sigma[i]
+        out[i] = sigma[i]
     return True
 
 

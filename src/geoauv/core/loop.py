@@ -195,13 +195,16 @@ def _sense(feedback, seen, views, span, times, truth):
     if not onb.on:
         return
     rate = np.empty(13)
+    # the tuples' fields read once (each read of an array in a tuple counts a reference)
+    sensors, state, body, sigma = onb.sensors, onb.state, truth.body, truth.held.sigma
+    first, lag = sensors.calibration + span[0], feedback.lag
     for j in range(span[1] - span[0]):
         s = span[0] + j
-        dynamics(seen[s], truth.body, truth.held.sigma, rate)
-        onboard.update(onb.sensors, onb.state, times[j], seen[s], rate[7:10],
-                       onb.sensors.calibration + s)
-        if (s + feedback.lag) % span[2] == 0:
-            _view(onb.state, feedback, views, s)
+        y = seen[s]
+        dynamics(y, body, sigma, rate)
+        onboard.update(sensors, state, times[j], y, rate[7:10], first + j)
+        if (s + lag) % span[2] == 0:
+            _view(state, feedback, views, s)
 
 
 @njit(cache=True)

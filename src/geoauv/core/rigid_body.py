@@ -98,8 +98,9 @@ def force_balance(b, k0, k1, k2, xi, sigma):
 def acceleration(b, k0, k1, k2, xi, sigma, out):
     """xi_dot (m/s^2, rad/s^2) of eq. (2.2) into out (6): G^-1 of :func:`force_balance`."""
     f1, f2, f3, f4, f5, f6 = force_balance(b, k0, k1, k2, xi, sigma)
+    inv = b.metric_inv  # read once: each read of a tuple's array counts a reference
     for i in range(6):
-        out[i] = _row(b.metric_inv, i, f1, f2, f3, f4, f5, f6)
+        out[i] = _row(inv, i, f1, f2, f3, f4, f5, f6)
 
 
 @njit(cache=True, inline="always")
