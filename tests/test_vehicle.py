@@ -165,3 +165,34 @@ def test_the_metric_derived_from_mass_and_added_mass(tmp_path):
     (tmp_path / "c.toml").write_text(both)
     with pytest.raises(VehicleFileError, match="no given metric beside added_mass_kg"):
         Vehicle.load(tmp_path / "c.toml")
+
+
+def test_show_json_is_standard_json_and_no_thrust_means_no_speed(lauv):
+    """No thruster pushes the LAUV sideways (THESIS_T's sway row is zero), so its sway
+    envelope is 0 .. 0 N and the steady speed under it is 0 m/s (D v^2 = 0), not 0/0 = NaN;
+    ``--json`` must parse with a strict reader (no NaN or Infinity tokens)."""
+    import json
+
+    assert lauv.terminal_speed(1, 0.0) == 0.0
+    proc = subprocess.run([sys.executable, "-W", "error", "-m", "geoauv", "vehicle", "show",
+                           "lauv", "--json"], capture_output=True, text=True)
+    assert proc.returncode == 0 and proc.stderr == ""
+
+    def refuse(token):
+        raise ValueError(f"non-standard JSON token {token}")
+
+    info = json.loads(proc.stdout, parse_constant=refuse)
+    assert info["terminal_speed"]["sway"] == {"at_max": 0.0, "at_min": 0.0, "unit": "m/s"}
+
+
+def test_standard_json_writes_null_for_non_finite_numbers(tmp_path):
+    """An undamped axis has an infinite terminal speed: standard JSON has no such number."""
+    import json
+
+    from geoauv.jsontext import dumps, write_json
+
+    data = {"v": float("inf"), "rows": [1.5, float("nan"), (2, -float("inf"))], "n": 3}
+    assert json.loads(dumps(data)) == {"v": None, "rows": [1.5, None, [2, None]], "n": 3}
+    write_json(tmp_path / "s.json", data)
+    assert (tmp_path / "s.json").read_text().endswith("}\n")
+    assert json.loads((tmp_path / "s.json").read_text())["v"] is None

@@ -9,7 +9,6 @@ that may differ from the planning model (:mod:`geoauv.control.flight`).
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,6 +22,7 @@ from geoauv.control.flight import SATURATION_FRACTION, FlightResult, FlightSetti
 from geoauv.control.flight import fly as fly_closed_loop
 from geoauv.errors import PlanError, attributed
 from geoauv.feasibility import MotionReport, check_plan, shortest_duration
+from geoauv.jsontext import write_json
 from geoauv.mission import Mission, check_decoupling, load_mission
 from geoauv.motion import Plan
 from geoauv.obstacles import first_collision
@@ -310,7 +310,7 @@ def write_files(flight: Flight, folder: Path, figures: bool = True,
     info = summary(flight)
     if compare is not None:
         info["open_loop"] = flight_summary(compare)
-    (folder / "summary.json").write_text(json.dumps(info | extra, indent=2) + "\n")
+    write_json(folder / "summary.json", info | extra)
     u_names = [f"u_{k}" for k in range(1, n + 1)]
     rows = slice(None) if flight.result is None else slice(None, -1)  # one row per step
     columns = [flight.t[rows], flight.sigma[rows], flight.thrust[rows]]

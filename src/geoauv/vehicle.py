@@ -163,8 +163,11 @@ class Vehicle:
     def terminal_speed(self, axis: int, force: float) -> float:
         """Steady speed (m/s or rad/s) along body axis ``axis`` (0..5) under a constant
         ``force`` (N or N m) on that axis alone: the root of D v^2 + L v = F (eq. 2.4 with the
-        linear term), v = 2 F / (L + sqrt(L^2 + 4 D F)); inf when the axis has no damping."""
+        linear term), v = 2 F / (L + sqrt(L^2 + 4 D F)); 0 under no force (an axis no
+        thruster acts on, e.g. the LAUV's sway); inf when the axis has no damping."""
         d, lin, f = float(self.drag[axis]), float(self.linear_drag[axis]), abs(float(force))
+        if f == 0:
+            return 0.0
         if d == 0 and lin == 0:
             return float("inf")
         return float(np.sign(force) * 2.0 * f / (lin + np.sqrt(lin * lin + 4.0 * d * f)))

@@ -9,12 +9,12 @@ the option, the value and what was expected. Values that start with a minus sign
 from __future__ import annotations
 
 import argparse
-import json
 import re
 import sys
 from collections.abc import Callable
 
 from geoauv.errors import InputError
+from geoauv.jsontext import dumps
 from geoauv.ranges import ANGLE_DEG, POSITION_M, Range
 from geoauv.tomlread import resolve
 
@@ -119,8 +119,8 @@ def parse_pose(text: str, what: str) -> list[float]:
 
 
 def emit_json(data: object) -> None:
-    """Print an object as indented JSON on stdout."""
-    print(json.dumps(data, indent=2))
+    """Print an object as indented standard JSON on stdout (non-finite numbers as null)."""
+    print(dumps(data, indent=2))
 
 
 def add_vehicle_override(parser: argparse.ArgumentParser) -> None:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -25,6 +24,7 @@ from geoauv.commands.flight_args import (
 )
 from geoauv.commands.target_args import add_target_arguments, route_to_target, wants_target
 from geoauv.errors import attributed
+from geoauv.jsontext import write_json
 from geoauv.options import DEFAULT_RTOL, PROFILE_CHOICES
 from geoauv.output import OutputFolder
 from geoauv.progress import stages
@@ -210,7 +210,7 @@ def _collocation(routed: PlannedRoute, vehicle: Vehicle, args: argparse.Namespac
         write_table(stage / "optimum.csv", ["t"] + names + [
             f"u_{k}" for k in range(1, best.u.shape[1] + 1)],
             np.column_stack((best.t, best.y, best.u)))
-        (stage / "summary.json").write_text(json.dumps(info, indent=2) + "\n")
+        write_json(stage / "summary.json", info)
     folder = output.target
     print(f"collocation optimum for {vehicle.name}: {best.duration:.2f} s (IPOPT: "
           f"{best.solver_status}; the decoupling route: {routed.total:.2f} s) in "

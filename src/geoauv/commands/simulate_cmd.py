@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 import csv
 import io
-import json
 import math
 import time
 from typing import TYPE_CHECKING
@@ -19,6 +18,7 @@ from geoauv.commands.args import (
     parse_pose,
 )
 from geoauv.errors import InputError, attributed
+from geoauv.jsontext import write_json
 from geoauv.output import OutputFolder
 from geoauv.ranges import DURATION_S, MAX_SAMPLES, RTOL, SAMPLE_RATE_HZ, SPEED, Range
 
@@ -206,7 +206,7 @@ def _write(args: argparse.Namespace, vehicle: Vehicle, start: list[float],
         "samples": int(result.t.size),
         "wall_time_s": wall,
     }
-    (folder / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    write_json(folder / "summary.json", summary)
     if args.plot:
         from geoauv.plots import plot_pose, plot_velocity
 

@@ -371,8 +371,7 @@ def run_fly(args: argparse.Namespace) -> int:
 
 
 def _fly(args: argparse.Namespace, folder: Path) -> int:
-    import json
-
+    from geoauv.jsontext import write_json
     from geoauv.progress import stages, write
     from geoauv.runner import plan_mission_ref
     from geoauv.station.mission_flight import STAGES, Serving, Timing, fly_mission
@@ -385,7 +384,7 @@ def _fly(args: argparse.Namespace, folder: Path) -> int:
         serving = Serving(host, port, args.link, stage, lambda line: write(line, sys.stdout))
         result = fly_mission(planned, station, args.control, folder, serving,
                              Timing(args.latency, args.jitter, args.predict))
-        (folder / "summary.json").write_text(json.dumps(result, indent=2) + "\n")
+        write_json(folder / "summary.json", result)
     _print_flight(args, result)
     return 0
 

@@ -8,9 +8,8 @@ local processes or a Dask cluster (:mod:`geoauv.robust.montecarlo`), and writes 
 
 from __future__ import annotations
 
-import json
-
 from geoauv.errors import InputError
+from geoauv.jsontext import write_json
 from geoauv.output import OutputFolder
 from geoauv.robust.cluster import DaskOptions
 from geoauv.robust.flights import FlightOptions, fly_sample, sensors_of
@@ -59,7 +58,7 @@ def run_robust(job: Job, samples: int, out: OutputFolder, workers: int = 1,
             f"errors."), sensors_of(truth.flight)))
         if refused:
             data["worst"].update(vehicle_file=None, vehicle_file_refused=refused)
-        (staging / "summary.json").write_text(json.dumps(data, indent=2) + "\n")
+        write_json(staging / "summary.json", data)
         if paths > 0:
             flown = [rows[i].path for i in range(min(paths, samples))]
             if worst >= paths:  # the only path not kept by the workers: flown again here

@@ -25,7 +25,6 @@ surface breach.
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -36,6 +35,7 @@ import numpy as np
 from geoauv.allocation import Allocator
 from geoauv.errors import PlanError
 from geoauv.feasibility import margin_left, shortest_duration
+from geoauv.jsontext import write_json
 from geoauv.mission import Mission, load_mission
 from geoauv.motion import Plan
 from geoauv.output import OutputFolder
@@ -391,7 +391,7 @@ def run_target(search: Search, candidates: list[Candidate], nominal: dict,
                     f"{chosen.rate:.1%} of {chosen.samples} flights (Wilson low {low:.3f})")
             (staging / file_name).write_text(
                 dataclasses.replace(mission, description=note).to_toml())
-        (staging / "summary.json").write_text(json.dumps(data, indent=2) + "\n")
+        write_json(staging / "summary.json", data)
         tradeoff_figure(staging / "tradeoff.png", search, chosen, nominal)
     if chosen is None:
         best = search.highest()

@@ -8,7 +8,8 @@ so a page that never reads holds at most the queues, that buffer and the kernel'
 WebSocket heartbeat (``HEARTBEAT_S``) closes a page that stops answering pings.
 
 ``page_json`` is what goes to the pages and to the recording: standard JSON, never ``NaN``
-or ``Infinity`` (a browser's ``JSON.parse`` refuses them): a non-finite number becomes null.
+or ``Infinity`` (a browser's ``JSON.parse`` refuses them; ``geoauv.jsontext``): a non-finite
+number becomes null.
 
 ``limit_connections`` caps the connections a client (IP address) holds open before it has
 shown the token: the oldest is closed when one more arrives, so a flood of unauthenticated
@@ -21,11 +22,11 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-import json
-import math
 from collections import deque
 
 from aiohttp import web
+
+from geoauv.jsontext import dumps
 
 TELEMETRY_BACKLOG = 4  # telemetry messages queued per page (the newest kept)
 OTHER_BACKLOG = 64  # status, event and notice messages queued per page
@@ -35,23 +36,9 @@ KEEPALIVE_S = 10.0  # HTTP: request headers within this of connecting, idle no l
 PENDING_PER_CLIENT = 32  # connections per client address that have not shown the token
 
 
-def finite(value):
-    """``value`` (JSON-like) with every non-finite float replaced by None."""
-    if isinstance(value, float):
-        return value if math.isfinite(value) else None
-    if isinstance(value, dict):
-        return {k: finite(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [finite(v) for v in value]
-    return value
-
-
 def page_json(message: dict) -> str:
     """Standard JSON for a page or the recording: non-finite numbers as null."""
-    try:
-        return json.dumps(message, allow_nan=False)
-    except ValueError:  # a NaN or an infinity somewhere: rare, so checked only then
-        return json.dumps(finite(message), allow_nan=False)
+    return dumps(message)
 
 
 class Page:
