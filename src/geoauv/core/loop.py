@@ -237,8 +237,10 @@ def _hold(y, span, t_eval, truth, tol, seen, first):
     t_all = np.empty(t_eval.size + 1)
     t_all[:t_eval.size] = t_eval
     t_all[t_eval.size] = span[1]
-    ys, count, status, _, _, _ = dop853(y, span[0], span[1], t_all, tol, False, truth.body,
-                                        truth.held)
+    # bool(False): a plain flag, as simulate's callers pass it (a literal False would make
+    # numba compile DOP853 a second time for the same forcing, about a minute at set-up)
+    ys, count, status, _, _, _ = dop853(y, span[0], span[1], t_all, tol, bool(False),
+                                        truth.body, truth.held)
     if status != OK or count != t_all.size:
         return False, y
     for j in range(t_eval.size):
