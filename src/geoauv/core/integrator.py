@@ -133,6 +133,7 @@ def dop853(y0, t0, t1, t_eval, tol, stop_at_surface, b, forcing):
     y_new = np.empty(n)
     tmp = np.empty(n)
     a5, a3 = np.empty(n), np.empty(n)
+    y_old = np.empty(n)
     i_eval = np.searchsorted(t_eval, t0, side="left")
     count = 0
     status = OK
@@ -182,13 +183,14 @@ def dop853(y0, t0, t1, t_eval, tol, stop_at_surface, b, forcing):
                 rejected = True
         if not allok:
             return ys, count, NOT_ALLOCATABLE, t_event, y_event, nfev
-        t_old, y_old = t, y.copy()
-        f_new = K[_N_STAGES].copy()
-        t, y = t_new, y_new.copy()
+        t_old, t = t, t_new
+        y_old[:] = y
+        y[:] = y_new
+        f_new = K[_N_STAGES]  # the last stage: the dense output's stages come after it
         hit = stop_at_surface and y_old[2] >= SURFACE_Z and y[2] <= SURFACE_Z
         i_new = np.searchsorted(t_eval, t, side="right")
         if i_new > i_eval or hit:
-            _dense_poly(K, h, t_old, y_old, y, f_new, f_poly, b, forcing)
+            _dense_poly(K, h, t_old, y_old, y, f_new, f_poly, b, forcing, tmp, sig)
             nfev += _N_EXT - _N_STAGES - 1
         if hit:
             t_event = _surface_root(t_old, t, h, f_poly, y_old, tmp)
@@ -201,7 +203,7 @@ def dop853(y0, t0, t1, t_eval, tol, stop_at_surface, b, forcing):
         i_eval = i_new
         if hit:
             break
-        f = f_new
+        f[:] = f_new
     return ys, count, status, t_event, y_event, nfev
 
 
@@ -220,10 +222,10 @@ def _error_sums(K, y, y_new, rtol, atol, a5, a3):
 
 
 @njit(cache=True)
-def _dense_poly(K, h, t_old, y_old, y, f_new, f_poly, b, forcing):
-    """The extra stages and the 7th-degree interpolant of the last step (scipy's F)."""
+def _dense_poly(K, h, t_old, y_old, y, f_new, f_poly, b, forcing, tmp, sig):
+    """The extra stages and the 7th-degree interpolant of the last step (scipy's F); tmp
+    (n) and sig (WORK_SIZE): scratch."""
     n = y.size
-    tmp, sig = np.empty(n), np.empty(WORK_SIZE)
     for s in range(_N_STAGES + 1, _N_EXT):
         _combine(y_old, K, _A[s], s, h, tmp)
         _rhs(t_old + _C[s] * h, tmp, b, forcing, K[s], sig)
