@@ -42,6 +42,9 @@ def main() -> None:
     parser.add_argument("--lqr-scales", default="",
                         help="LQR Bryson scales POS_M,ATT_DEG,VEL_M_S,RATE_DEG_S,THRUST_N,TERMINAL "
                         "(default: geoauv's)")
+    parser.add_argument("--identified", default="",
+                        help="vehicle of an identification: the observer keeps its "
+                        "responsiveness on the axes the sensors do not learn")
     args = parser.parse_args()
     truth = Vehicle.load("lauv-as-built")
     weights = (Weights(*(float(v) for v in args.lqr_scales.split(","))) if args.lqr_scales
@@ -60,7 +63,7 @@ def main() -> None:
                 settings = FlightSettings(control="lqr", feedback="onboard", imu=imu,
                                           quantize=True, latency_s=latency,
                                           jitter_s=args.jitter, predict=args.predict,
-                                          weights=weights)
+                                          weights=weights, **given(args.identified))
                 tracker = Tracker(planned, settings)
                 margin = delay_margin(tracker, truth, round(TELEMETRY_HZ * tracker.dt))
                 att, depth, learnt, cpu = [], [], [], 0.0
@@ -78,6 +81,13 @@ def main() -> None:
                       f"{max(depth):.3f} | "
                       f"{within} of {args.seeds} | {np.nanmean(learnt):.2f} | "
                       f"{cpu / args.seeds:.2f} |", flush=True)
+
+
+def given(identified: str) -> dict:
+    """FlightSettings' ``identified`` vehicle ("": none)."""
+    if not identified:
+        return {}
+    return {"identified": Vehicle.load(identified)}
 
 
 if __name__ == "__main__":

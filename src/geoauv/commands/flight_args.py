@@ -79,6 +79,12 @@ def add_flight_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--predict", action="store_true",
                    help="LQR: act on the error predicted over the latency by the disturbance "
                    "observer's learnt model (docs/control.md, 'Latency')")
+    g.add_argument("--identified", type=vehicle_ref, metavar="NAME|FILE",
+                   help="LQR on onboard feedback: the vehicle an identification found "
+                   "(`geoauv identify vehicle`'s file): the Kalman filter predicts with it and "
+                   "the disturbance observer keeps its responsiveness on the axes the gyro "
+                   "does not measure (the plan and gains stay the model's; docs/control.md, "
+                   "'Latency')")
     g.add_argument("--beyond-margin", action="store_true",
                    help="fly an LQR latency beyond the plan's delay margin (one warning line "
                    "instead of the refusal; robust's reproduce lines use it: its samples are "
@@ -94,6 +100,7 @@ def flight_settings(args: argparse.Namespace, weights: Weights | None = None) ->
     from geoauv.control.flight import FlightSettings
     from geoauv.control.lqr import Weights
     from geoauv.sensing.onboard import sensor_errors
+    from geoauv.vehicle import Vehicle
 
     tolerance = parse_floats(args.tolerance, 2, "--tolerance", TOLERANCE)
     if args.lqr_scales:
@@ -107,6 +114,7 @@ def flight_settings(args: argparse.Namespace, weights: Weights | None = None) ->
                           seed=args.seed, noise=tuple(noise), imu=args.imu,
                           jitter_s=args.jitter, sensors=sensor_errors(args.truth),
                           predict=args.predict,
+                          identified=Vehicle.load(args.identified) if args.identified else None,
                           disturbance_gain=DEFAULT_DISTURBANCE_GAIN
                           if args.disturbance_gain is None
                           else args.disturbance_gain)
@@ -125,12 +133,13 @@ def check_continuous(args: argparse.Namespace) -> None:
              f"--disturbance-gain {args.disturbance_gain:g}"
              if args.disturbance_gain is not None else "",
              "--predict" if args.predict else "",
+             f"--identified {args.identified}" if args.identified else "",
              "--compare-open" if args.compare_open else ""]
     given = [g for g in given if g]
     if given:
         raise InputError(f"--rate 0 with {' '.join(given)}: expected --control open and no "
                          "--feedback/--quantize/--latency/--jitter/--noise/--disturbance-gain/"
-                         "--predict/--compare-open "
+                         "--predict/--identified/--compare-open "
                          "(--rate 0 is the continuous proof: the feedforward alone)")
 
 

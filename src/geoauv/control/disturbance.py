@@ -70,18 +70,21 @@ class DisturbanceObserver:
 
     def __init__(self, ad_all: Array, bd_all: Array, response_inverse: Array,
                  axes: tuple[int, ...], gain: float = DEFAULT_GAIN,
-                 drift: Array | None = None) -> None:
+                 drift: Array | None = None, given: Array | None = None) -> None:
         """``ad_all``/``bd_all``: the discrete error models (:func:`geoauv.control.lqr.
         linear_models`); ``response_inverse``: :func:`velocity_response_inverse` of the
         same steps; ``axes``: the body axes estimated; ``gain`` in [0, 1] (0: off);
-        ``drift``: :func:`geoauv.control.flight.plan_drift` of the steps (None: none)."""
+        ``drift``: :func:`geoauv.control.flight.plan_drift` of the steps (None: none);
+        ``given``: the responsiveness c (6) kept on the axes not estimated (None: 0)."""
         mask = np.zeros(6)
         mask[list(axes)] = 1.0
+        self.given = (None if given is None
+                      else np.where(mask > 0.0, 0.0, np.asarray(given, dtype=float)))
         drift = np.zeros((len(ad_all), 12)) if drift is None else drift
         self.models = Disturbance(*(np.ascontiguousarray(m, dtype=float) for m in
                                     (ad_all, bd_all, response_inverse, drift, mask)),
                                   float(gain))
-        self.state = disturbance_state()
+        self.state = disturbance_state(self.given)
 
     @property
     def mask(self) -> Array:

@@ -81,6 +81,10 @@ from geoauv.vehicle import Vehicle
 Array = NDArray[np.float64]
 SATURATION_FRACTION = laws.SATURATION  # a thrust at >= 99.9 % of its limit counts as saturated
 LAWS = {"open": laws.OPEN, "lqr": laws.LQR, "pd": laws.PD}
+PREDICT_BEYOND_LATENCY = 1.0  # steps: the predictor carries an estimate at most the
+# latency and one command step (an estimate older than that -- telemetry lost on a real
+# link, station/fly.py, which stops the flight after TELEMETRY_GAP_S -- is not extrapolated
+# further: its first-order prediction grows with the reach)
 
 
 @dataclass(frozen=True)
@@ -91,6 +95,11 @@ class FlightSettings:
     ``imu``: the onboard rate sensor, "gyro1" (HiTechnic, yaw only) or "imu3".
     ``jitter_s``: largest extra delay of a command within its step (s); ``sensors``: the
     onboard sensors' noise and biases (the truth vehicle's ``[sensors]``).
+    ``identified``: the vehicle an identification found (``geoauv identify vehicle``), for
+    LQR on onboard feedback: the Kalman filter predicts with it instead of the plan's model,
+    and the disturbance observer keeps its responsiveness (:func:`identified_excess`) on the
+    axes its sensors do not let it learn (the thesis's gyro measures yaw alone); the plan,
+    its feedforward and the LQR gains stay the model's.
     """
 
     control: str = "lqr"
@@ -109,6 +118,7 @@ class FlightSettings:
     jitter_s: float = 0.0
     sensors: SensorErrors = field(default_factory=SensorErrors)
     predict: bool = False  # LQR: act on the error predicted over the latency
+    identified: Vehicle | None = None
 
     def __post_init__(self) -> None:
         for value, allowed, name in ((self.control, CONTROLS, "control"),
@@ -131,10 +141,32 @@ class FlightSettings:
             raise InputError("the latency predictor is LQR's with its disturbance observer "
                              f"(control lqr, disturbance_gain > 0; given {self.control}, "
                              f"{self.disturbance_gain:g})", field="predict", value=True)
+        self._check_identified()
         pos, att = self.tolerance
         if not (pos > 0 and att > 0 and math.isfinite(pos) and math.isfinite(att)):
             raise InputError("expected two positive numbers (POS_M,ATT_DEG)",
                              field="tolerance", value=f"{pos},{att}")
+
+
+    def _check_identified(self) -> None:
+        if self.identified is None:
+            return
+        if self.control != "lqr" or self.feedback != "onboard" or not self.disturbance_gain:
+            raise InputError("an identified vehicle is for LQR's estimator on onboard "
+                             "feedback with its disturbance observer (control lqr, feedback "
+                             f"onboard, disturbance_gain > 0; given {self.control}, "
+                             f"{self.feedback}, {self.disturbance_gain:g})",
+                             field="identified", value=self.identified.name)
+
+
+def identified_excess(model: Vehicle, identified: Vehicle) -> tuple[float, ...]:
+    """The responsiveness c per body axis of the ``identified`` vehicle to commands designed
+    on ``model``: (G_identified^-1)_aa / (G_model^-1)_aa - 1 (the model's inertia over the
+    identified one, less one; e.g. the thesis's pitch inertia 0.2213 against the parts'
+    0.0224: c = 8.88), within the observer's EXCESS_RANGE."""
+    low, high = laws.EXCESS_RANGE
+    c = np.diag(identified.metric_inverse) / np.diag(model.metric_inverse) - 1.0
+    return tuple(float(v) for v in np.clip(c, low, high))
 
 
 @dataclass(frozen=True)
@@ -322,10 +354,12 @@ class Tracker:
 
     def _prepare(self, planned, settings: FlightSettings) -> None:
         self.settings, self.model = settings, planned.vehicle
+        self.estimator = settings.identified or self.model  # the Kalman filter's vehicle
         self.plan = _RememberedPlan(planned.plan)  # the same sample times every flight
         self.dt = dt = 1.0 / settings.rate_hz
         self.steps = max(1, math.ceil(self.plan.duration * settings.rate_hz - 1e-9))
         self.t = np.arange(self.steps + 1) * dt
+        self.predict_reach = settings.latency_s / dt + PREDICT_BEYOND_LATENCY  # steps
         mid = self.t[:-1] + 0.5 * dt
         self.allocator = allocator = Allocator(self.model)
         self.forces = self.plan.motion_forces(self.model)
@@ -347,6 +381,10 @@ class Tracker:
                                 *planned.plan.states(self.t), self.t, settings.rtol)
                      if settings.disturbance_gain else np.zeros((self.steps, 12)))
             self.models = (a_all, b_all, velocity_response_inverse(g_all), drift)
+            self.filter_models = (a_all, b_all)
+            if settings.identified is not None:  # the Kalman filter predicts with it
+                self.filter_models = linear_models(design_model(settings.identified),
+                                                   pose_mid[:, :3, :3], velocity_mid, dt)[:2]
         self.controller = self._controller()
         self._new_flight()
 
@@ -380,11 +418,14 @@ class Tracker:
         a_all, b_all, response_inverse, drift = self.models
         onboard = self.settings.feedback == "onboard"
         if onboard:
-            self.observer = ErrorObserver(a_all, b_all, self.settings.imu, self.dt)
+            self.observer = ErrorObserver(*self.filter_models, self.settings.imu, self.dt)
         if self.settings.disturbance_gain:
             axes = tuple(3 + i for i in self.observer.rates) if onboard else TRUTH_AXES
+            identified = self.settings.identified
+            given = (None if identified is None
+                     else np.array(identified_excess(self.model, identified)))
             self.disturbance = DisturbanceObserver(a_all, b_all, response_inverse, axes,
-                                                   self.settings.disturbance_gain, drift)
+                                                   self.settings.disturbance_gain, drift, given)
 
     def fresh(self) -> Tracker:
         """A copy sharing the plan's feedforward, models and gains, with its own flight state
@@ -396,7 +437,9 @@ class Tracker:
 
     def command(self, k: int, t_seen: float, pose: Array, twist: Array,
                 measured: tuple[Array, float, Array, Array] | None = None) -> Array:
-        """The thruster forces (N) of step k (:mod:`geoauv.core.laws`)."""
+        """The thruster forces (N) of step k (:mod:`geoauv.core.laws`); with ``predict``
+        the error seen at ``t_seen`` is carried to the step's time t_k, over at most
+        ``predict_reach`` steps (the latency and PREDICT_BEYOND_LATENCY)."""
         if self.settings.control == "open":
             u = self.feedforward[k].copy()
             self._applied(k, u)
@@ -416,7 +459,8 @@ class Tracker:
                 if self.settings.predict and k >= 1 and lag_steps > 1e-9:
                     e = laws.predicted_error(observer.models, observer.state,
                                              np.ascontiguousarray(e, dtype=float), k - 1,
-                                             self.corrections[k - 1], lag_steps)
+                                             self.corrections[k - 1],
+                                             min(lag_steps, self.predict_reach))
             laws.lqr_force(self.controller, k, e,
                            observer.state if observer else laws.disturbance_state(),
                            observer is not None, sigma)
@@ -445,7 +489,7 @@ class Tracker:
         measurement less the acceleration the model expects under the last thrust."""
         observer, plan = self.observer, self.plan
         if self.last is not None and k > self.k_last:
-            prior = _predicted(self.model, self.allocator.matrix, observer.error, self.last,
+            prior = _predicted(self.estimator, self.allocator.matrix, observer.error, self.last,
                                plan, self.t[self.k_last], self.t[k])
             for j in range(self.k_last, k):
                 observer.predict(j, self.last - self.feedforward[j],
@@ -454,7 +498,7 @@ class Tracker:
         acceleration = None
         if self.last is not None:
             e = observer.error
-            acceleration = own_acceleration(self.model, self.allocator.matrix, self.last,
+            acceleration = own_acceleration(self.estimator, self.allocator.matrix, self.last,
                                             plan_pose @ se3.exp(e[:6]), plan_twist + e[6:])
         return observer.correct(plan_pose, plan_twist, *measured[1:], acceleration).copy()
 
@@ -562,7 +606,8 @@ def fly(planned, truth: Vehicle, settings: FlightSettings | None = None,
     observer = tracker.disturbance
     return _result(settings, truth, t, commands, tracker.feedforward, powers, states,
                    plan_pose, plan_velocity, saturated, settings.feedback == "onboard",
-                   delivered, learnt_summary(observer.models, observer.state) if observer else None)
+                   delivered, learnt_summary(observer.models, observer.state, _given_from(settings))
+                   if observer else None)
 
 
 def _onboard(tracker: Tracker, settings: FlightSettings, y0: Array,
@@ -581,7 +626,7 @@ def _onboard(tracker: Tracker, settings: FlightSettings, y0: Array,
         models = kalman.Kalman(np.zeros((1, 12, 12)), np.zeros((1, 12, n)), np.zeros(3),
                                tracker.dt, np.zeros((12, 12)), np.zeros(3))
     return loop.Onboard(on, sensors, onboard.sensor_state(), models, kalman.kalman_state(),
-                        of_vehicle(tracker.model))
+                        of_vehicle(tracker.estimator))
 
 
 def _fly_compiled(tracker: Tracker, truth: Vehicle, y: Array, schedule: loop.Schedule,
@@ -594,23 +639,37 @@ def _fly_compiled(tracker: Tracker, truth: Vehicle, y: Array, schedule: loop.Sch
                        kernel_array(low), kernel_array(high), held(np.zeros(6)),
                        curves(truth.thrusters))
     rtol = float(tracker.settings.rtol)
-    models, state = tracker.disturbance_models(), laws.disturbance_state()
+    models = tracker.disturbance_models()
+    state = laws.disturbance_state(None if tracker.disturbance is None
+                                   else tracker.disturbance.given)
     *out, stopped = loop.fly(np.ascontiguousarray(y, dtype=float), schedule, feedback, flown,
                              tracker.controller, models, state, Tolerance(rtol, rtol * 1e-3))
-    return None if stopped else (*out, learnt_summary(models, state))
+    return None if stopped else (*out, learnt_summary(models, state,
+                                                      _given_from(tracker.settings)))
 
 
-def learnt_summary(models: laws.Disturbance, state: laws.DisturbanceState) -> dict | None:
+def learnt_summary(models: laws.Disturbance, state: laws.DisturbanceState,
+                   given_from: str = "") -> dict | None:
     """What LQR's disturbance observer learnt of the model error by the flight's end, per
-    body axis (surge, sway, heave, roll, pitch, yaw; the axes it estimates, 0 elsewhere):
+    body axis (surge, sway, heave, roll, pitch, yaw; ``axes``: those it estimates):
     ``excess`` c (the vehicle answers 1 + c times what the model predicts: the inertia the
-    model has over the vehicle's, less one) and ``disturbance`` d (m/s^2, rad/s^2); None
-    without the observer."""
+    model has over the vehicle's, less one; on the other axes the c it was given, 0 unless
+    ``given_from`` names where from: then ``given`` = {"from", "axes"}) and ``disturbance``
+    d (m/s^2, rad/s^2; 0 off the axes estimated); None without the observer."""
     if models.gain <= 0.0:
         return None
-    return {"axes": [int(a) for a in np.flatnonzero(models.mask)],
-            "excess": [float(v) for v in state.excess],
-            "disturbance": [float(v) for v in state.estimate]}
+    summary = {"axes": [int(a) for a in np.flatnonzero(models.mask)],
+               "excess": [float(v) for v in state.excess],
+               "disturbance": [float(v) for v in state.estimate]}
+    if given_from:
+        summary["given"] = {"from": given_from,
+                            "axes": [int(a) for a in np.flatnonzero(models.mask == 0.0)]}
+    return summary
+
+
+def _given_from(settings: FlightSettings) -> str:
+    """Where the responsiveness off the observed axes came from ("": nowhere, 0)."""
+    return "" if settings.identified is None else f"identified {settings.identified.name}"
 
 
 def _result(settings: FlightSettings, truth: Vehicle, t: Array, commands: Array,

@@ -69,13 +69,15 @@ def _radius(ad: Array, bd: Array, gain: Array, sub: int, lag: int,
 def learnt_excess(tracker, vehicle: Vehicle) -> Array:
     """The responsiveness c (6, body axes) the disturbance observer learns on ``vehicle``:
     (G_vehicle^-1)_aa / (G_model^-1)_aa - 1 within EXCESS_RANGE on the axes it estimates,
-    0 elsewhere (zeros without the observer)."""
+    the c given it elsewhere (``settings.given_excess``; 0 without: the vehicle's own is not
+    what the flight knows); zeros without the observer."""
     observer = tracker.disturbance
     if observer is None:
         return np.zeros(6)
     low, high = EXCESS_RANGE
     c = np.diag(vehicle.metric_inverse) / np.diag(tracker.model.metric_inverse) - 1.0
-    return np.clip(c, low, high) * observer.mask
+    given = np.zeros(6) if observer.given is None else observer.given
+    return np.clip(c, low, high) * observer.mask + given
 
 
 def learnt_gains(tracker, vehicle: Vehicle) -> Array:

@@ -62,16 +62,20 @@ class DisturbanceState(NamedTuple):
     """What the disturbance observer has learnt (arrays, changed in place)."""
 
     estimate: Array  # d (6), m/s^2 and rad/s^2
-    excess: Array  # c (6): the vehicle gives (1 + c) x the model's response
+    excess: Array  # c (6): the vehicle gives (1 + c) x the model's response (learnt on the
+    # axes observed, as given at the start elsewhere: :func:`disturbance_state`)
     spread: Array  # the least-squares variance of c (6)
     before: Array  # (2, 6): raw d and x of the step before
     e_seen: Array  # the error seen at the last step (12)
     steps: Array  # (2,): the last step seen (-2: none), whether ``before`` is known
 
 
-def disturbance_state() -> DisturbanceState:
-    """A disturbance observer that has seen nothing."""
-    return DisturbanceState(np.zeros(6), np.zeros(6), np.full(6, EXCESS_PRIOR),
+def disturbance_state(given: Array | None = None) -> DisturbanceState:
+    """A disturbance observer that has seen nothing; ``given`` (6): the responsiveness c it
+    starts from (0 without), kept on the axes it does not observe (e.g. from an
+    identification) and learnt from on the others."""
+    excess = np.zeros(6) if given is None else np.array(given, dtype=float)
+    return DisturbanceState(np.zeros(6), excess, np.full(6, EXCESS_PRIOR),
                             np.zeros((2, 6)), np.zeros(12), np.array([-2.0, 0.0]))
 
 
@@ -101,8 +105,9 @@ def observe(obs, st, k, e, du, du_known):
 
     r = G^-1 (delta_k - (Ad e_{k-1} + Bd du + f)_delta) = d + c x, x = G^-1 (Bd du)_delta;
     c by least squares on r_k - r_{k-1} = c (x_k - x_{k-1}) (forgetting EXCESS_FORGETTING,
-    within EXCESS_RANGE), then d moves toward r - c x by ``gain``. A step missed or an
-    unknown du leaves both as they were."""
+    within EXCESS_RANGE, on the axes observed: the others keep the c they started from),
+    then d moves toward r - c x by ``gain``. A step missed or an unknown du leaves both as
+    they were."""
     seen_before = st.steps[0] == k - 1
     st.steps[0] = k
     e_before = st.e_seen.copy()
@@ -118,14 +123,14 @@ def observe(obs, st, k, e, du, du_known):
     x = inv @ (bd @ du)[6:]
     low, high = EXCESS_RANGE
     for a in range(6):
-        if st.steps[1] != 0.0:
+        if st.steps[1] != 0.0 and obs.mask[a] != 0.0:
             y, phi = raw[a] - st.before[0, a], x[a] - st.before[1, a]
             p, c = st.spread[a], st.excess[a]
             den = EXCESS_FORGETTING + phi * phi * p
             c = c + p * phi * (y - c * phi) / den
             st.spread[a] = min((p - p * p * phi * phi / den) / EXCESS_FORGETTING,
                                EXCESS_SPREAD_MAX)
-            st.excess[a] = min(max(c, low), high) * obs.mask[a]
+            st.excess[a] = min(max(c, low), high)
         st.before[0, a], st.before[1, a] = raw[a], x[a]
         st.estimate[a] = st.estimate[a] + obs.gain * (
             (raw[a] - st.excess[a] * x[a]) * obs.mask[a] - st.estimate[a])

@@ -61,7 +61,7 @@ class Onboard(NamedTuple):
     state: onboard.SensorState
     kalman: kalman.Kalman
     filter: kalman.KalmanState
-    model: Body  # the planning model
+    model: Body  # the vehicle the Kalman filter predicts with (the model or an identified one)
 
 
 class Feedback(NamedTuple):

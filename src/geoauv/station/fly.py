@@ -19,7 +19,9 @@ is skipped, not caught up; the frame is written to the link from that thread (TC
 ``send_now``), or through the event loop where the link needs it (NXT). Telemetry older than
 ``TELEMETRY_GAP_S`` (or a restarted vehicle) stops the flight with a message; a shorter gap
 is bridged by the estimate last received (and, LQR, its Kalman filter's prediction over the
-steps since its last command).
+steps since its last command; with ``--predict`` the latency predictor carries that estimate
+over at most the latency and one command step,
+:data:`geoauv.control.flight.PREDICT_BEYOND_LATENCY`, not over the whole gap).
 """
 
 from __future__ import annotations
