@@ -269,3 +269,89 @@ def test_the_latency_predictor_carries_the_error_by_the_learnt_model():
     np.testing.assert_allclose(predicted_error(obs, st, e, 0, du, 0.5), e + 0.5 * (expected - e),
                                atol=1e-15)
     assert np.array_equal(predicted_error(obs, st, e, 0, np.array([np.nan, 1.0]), 1.0), e)
+
+
+def test_an_axis_not_observed_keeps_the_responsiveness_given():
+    """Axis 0 observed (the vehicle answers 10 x there: c learnt toward 9, as above), pitch
+    not (the thesis's yaw-only gyro): its c stays exactly what was given (8, as from an
+    identification), its d 0; a c given on the observed axis is not used (learnt there).
+    The pitch rate feedback is scaled by 1 / sqrt(1 + 8) = 1/3."""
+    ad, bd, inverse = _double_integrator(60)
+    given = np.array([5.0, 0.0, 0.0, 0.0, 8.0, 0.0])
+    obs = DisturbanceObserver(ad, bd, inverse, axes=(0,), gain=1.0, given=given)
+    assert obs.excess[0] == 0.0 and obs.excess[4] == 8.0
+    e = np.zeros(12)
+    obs.update(0, e, None)
+    for k in range(1, 51):
+        du = np.array([0.5 if k % 2 else -0.3, 0.7])
+        e = ad[0] @ e + 10.0 * (bd[0] @ du)
+        cancel = obs.update(k, e, du)
+    assert obs.excess[0] == pytest.approx(9.0, rel=0.05)
+    assert obs.excess[4] == 8.0 and obs.estimate[4] == 0.0 and cancel[4] == 0.0
+    assert obs.scale[4] == pytest.approx(1.0 / 3.0, rel=1e-12)
+
+
+def test_the_rate_scale_keeps_the_designs_damping_ratio():
+    """A rotation J th'' = -k_p th - k_d th' designed with J = 1, k_p = 4, k_d = 2 has
+    damping ratio k_d / (2 sqrt(k_p J)) = 0.5. On a vehicle that answers 1 + c = 9 times as
+    hard (J / 9) with k_p whole and k_d times the observer's scale, the roots of
+    (J / 9) s^2 + scale k_d s + k_p (numpy) give the damping ratio -Re s / |s| = 0.5 again;
+    the 1 / (1 + c) scaling would leave 0.5 / 3."""
+    ad, bd, inverse = _double_integrator(2)
+    obs = DisturbanceObserver(ad, bd, inverse, axes=(), gain=1.0,
+                              given=np.array([0, 0, 0, 0, 8.0, 0]))
+
+    def damping(scale: float) -> float:
+        root = np.roots([1.0 / 9.0, scale * 2.0, 4.0])[0]
+        return -root.real / abs(root)
+
+    assert damping(obs.scale[4]) == pytest.approx(0.5, rel=1e-12)
+    assert damping(1.0 / 9.0) == pytest.approx(0.5 / 3.0, rel=1e-12)
+
+
+def test_the_identified_vehicle_gives_the_responsiveness_and_the_filters_model(
+        planned):  # noqa: F811
+    """lauv.toml's rotational metric (0.0153, 0.2213, 0.0178) against lauv-as-built's
+    (0.0122, 0.0224, 0.0190): c = 0.0153 / 0.0122 - 1, 0.2213 / 0.0224 - 1 = 8.88,
+    0.0178 / 0.0190 - 1 (typed from the two files). Onboard with the yaw gyro, the observer
+    keeps them on every axis but yaw (learnt there, from 0) and the Kalman filter predicts
+    with the identified vehicle; refused in one line for truth feedback, where every axis
+    is learnt and no filter runs."""
+    from geoauv import Vehicle
+    from geoauv.control.flight import identified_excess
+
+    model, identified = Vehicle.load("lauv"), Vehicle.load("lauv-as-built")
+    c = identified_excess(model, identified)
+    assert c[3:] == pytest.approx((0.0153 / 0.0122 - 1, 0.2213 / 0.0224 - 1,
+                                   0.0178 / 0.0190 - 1), rel=1e-9)
+    tracker = Tracker(planned, FlightSettings(feedback="onboard", identified=identified))
+    assert list(tracker.disturbance.excess) == pytest.approx([*c[:5], 0.0], rel=1e-12)
+    assert tracker.estimator is identified
+    with pytest.raises(InputError, match="identified") as refused:
+        FlightSettings(identified=identified)
+    assert "onboard" in str(refused.value)
+
+
+def test_the_predictor_reaches_no_further_than_the_latency_and_one_step(
+        planned, monkeypatch):  # noqa: F811
+    """mission fly bridges a telemetry gap (up to 0.5 s, then it stops the flight) with the
+    last estimate; the predictor carries an estimate seen L = 0.4 s ago over at most the
+    stated latency 0.03 s and one 0.05 s step: 0.6 + 1 = 1.6 steps, not 8. An estimate as old
+    as the latency is carried over its 0.6 steps."""
+    from geoauv.core import laws
+
+    reaches = []
+    kernel = laws.predicted_error
+
+    def recorded(obs, st, e, j, du, fraction):
+        reaches.append(fraction)
+        return kernel(obs, st, e, j, du, fraction)
+
+    monkeypatch.setattr(laws, "predicted_error", recorded)
+    tracker = Tracker(planned, FlightSettings(latency_s=0.03, predict=True))
+    plan = tracker.plan
+    for k in range(11):  # steps 0..9 seen 0.03 s late (from t = 0), step 10 0.4 s late
+        seen = max(0.0, tracker.t[k] - (0.4 if k == 10 else 0.03))
+        tracker.command(k, seen, plan.pose(seen), plan.body_velocity(seen))
+    assert tracker.t[10] - 0.4 == pytest.approx(0.1)  # 8 steps before step 10
+    assert reaches == pytest.approx([0.6] * 9 + [1.6], rel=1e-9)  # step 0 predicts nothing

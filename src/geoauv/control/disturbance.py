@@ -27,7 +27,7 @@ observer that took it for d would cancel its own command, and with gain beta it 
 once beta (1 + c) > 2 (make demo capsized). So c is estimated too, per axis, by least
 squares on the step-to-step changes of the residual, in which a slowly varying d drops out
 (:meth:`DisturbanceObserver.update`); d is the residual less c x, and the force that
-cancels it is -M d / (1 + c). The LQR's rate feedback is scaled by 1 / (1 + c) too
+cancels it is -M d / (1 + c). The LQR's rate feedback is scaled by 1 / sqrt(1 + c) too
 (:attr:`DisturbanceObserver.scale`): its gains are designed on the model, and on a vehicle
 that answers ten times as hard they make a bang-bang limit cycle. The prediction uses the
 design model (:func:`geoauv.control.lqr.design_model`, no rotational drag).
@@ -103,14 +103,19 @@ class DisturbanceObserver:
 
     @property
     def scale(self) -> Array:
-        """1 / (1 + max(c, 0)) per body axis: the share of the LQR's rate feedback
+        """1 / sqrt(1 + max(c, 0)) per body axis: the share of the LQR's rate feedback
         (T K_delta delta) to apply on a vehicle that answers (1 + c) times what the model
         predicts -- the part that acts within a step, where inertia rules; the pose feedback
         stays whole (at rest the restoring stiffness, not the inertia, sets what it holds:
-        scaling it too left the as-built vehicle 2.3 deg off its goals). Never more than 1:
-        a vehicle that answers less (c < 0: one with the rotational drag the design leaves
-        out, which the LQR holds as designed) gets the designed force."""
-        return 1.0 / (1.0 + np.maximum(self.excess, 0.0))
+        scaling it too left the as-built vehicle 2.3 deg off its goals). With the pose gain
+        k_p whole and the inertia J / (1 + c), the damping ratio k_d / (2 sqrt(k_p J)) of an
+        axis is the design's when k_d is scaled by 1 / sqrt(1 + c) (1 / (1 + c), the
+        scaling of issue 28's first sessions, left it sqrt(1 + c) = 3.3 times smaller in
+        pitch on the as-built LAUV: the route's heave, whose Munk moment destabilises
+        pitch, had a frozen loop unstable without latency). Never more than 1: a vehicle
+        that answers less (c < 0: one with the rotational drag the design leaves out, which
+        the LQR holds as designed) gets the designed force."""
+        return 1.0 / np.sqrt(1.0 + np.maximum(self.excess, 0.0))
 
     @property
     def cancel(self) -> Array:

@@ -82,12 +82,12 @@ def learnt_excess(tracker, vehicle: Vehicle) -> Array:
 
 def learnt_gains(tracker, vehicle: Vehicle) -> Array:
     """The LQR gains as the disturbance observer leaves them on ``vehicle``: the rate part
-    T K_delta e_delta scaled by 1 / (1 + max(c, 0)) per body axis (c: :func:`learnt_excess`);
+    T K_delta e_delta scaled by 1 / sqrt(1 + max(c, 0)) per body axis (c: :func:`learnt_excess`);
     the designed gains without the observer."""
     gain = np.array(tracker.gain, dtype=float)
     if tracker.disturbance is None:
         return gain
-    scale = 1.0 / (1.0 + np.maximum(learnt_excess(tracker, vehicle), 0.0))
+    scale = 1.0 / np.sqrt(1.0 + np.maximum(learnt_excess(tracker, vehicle), 0.0))
     t = np.asarray(tracker.allocator.matrix, dtype=float)
     gain[:, :, 6:] = np.linalg.pinv(t) @ (scale[:, None] * t) @ gain[:, :, 6:]
     return gain

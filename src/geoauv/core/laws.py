@@ -6,7 +6,7 @@ Each step's command is u = clip(bounded(T u_ff + sigma_fb)), T the model's thrus
 u_ff the plan's feedforward (docs/control.md):
 
 * LQR: sigma_fb = -T K_k e, e = (log(g_p^-1 g), xi - xi_p); with the disturbance observer
-  (:func:`observe`) -T K_eta eta - (T K_delta delta) / (1 + max(c, 0)) - M d / (1 + c);
+  (:func:`observe`) -T K_eta eta - (T K_delta delta) / sqrt(1 + max(c, 0)) - M d / (1 + c);
 * PD (:func:`pd_force`): attitude on the SO(3) log error, depth and surge, each a critically
   damped loop on the vehicle's own inertia.
 """
@@ -160,7 +160,8 @@ def predicted_error(obs, st, e, j, du, fraction):
 @njit(cache=True)
 def lqr_force(ctrl, k, e, st, observed, sigma):
     """sigma (6) = T u_ff - T K_k e of step k; with the disturbance observer (``observed``,
-    its state ``st``) the rate part scaled by 1 / (1 + max(c, 0)) and -M d / (1 + c) added."""
+    its state ``st``) the rate part scaled by 1 / sqrt(1 + max(c, 0)) and -M d / (1 + c)
+    added (:attr:`geoauv.control.disturbance.DisturbanceObserver.scale` says why)."""
     u_ff = ctrl.feedforward[k]
     gain = np.ascontiguousarray(ctrl.gain[k])
     if not observed:
@@ -173,7 +174,7 @@ def lqr_force(ctrl, k, e, st, observed, sigma):
     mat_vec(ctrl.matrix, u_ff, plan_part)
     cancel = ctrl.metric @ (st.estimate / (1.0 + st.excess))
     for a in range(6):
-        scale = 1.0 / (1.0 + max(st.excess[a], 0.0))
+        scale = 1.0 / np.sqrt(1.0 + max(st.excess[a], 0.0))
         sigma[a] = plan_part[a] - (pose_part[a] + rate_part[a] * scale) - cancel[a]
 
 
