@@ -399,14 +399,11 @@ class Tracker:
         if alloc is None:
             alloc = allocation(allocator.pinv, np.zeros((n, 0)), allocator.low, allocator.high)
         gain = np.zeros((1, n, 12)) if self.gain is None else self.gain
-        inertial = np.zeros((1, 6))
-        if self.gain is not None:  # M (xi_p(t_k+1) - xi_p(t_k)) / dt, per step
-            inertial = np.diff(self.step_plan[2], axis=0) / self.dt @ self.model.metric.T
         return laws.Controller(LAWS[self.settings.control], kernel_array(self.feedforward),
                                kernel_array(gain), kernel_array(self.allocator.matrix),
                                kernel_array(self.model.metric), alloc,
                                self.settings.pd.array(), bool(self.settings.quantize),
-                               curves(self.model.thrusters), kernel_array(inertial))
+                               curves(self.model.thrusters))
 
     def _new_flight(self) -> None:
         """The flight's own state: no command yet, a new filter and disturbance observer,

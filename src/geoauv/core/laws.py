@@ -45,8 +45,6 @@ class Controller(NamedTuple):
     pd: Array  # PD natural frequencies (attitude, depth, surge) rad/s and damping ratio
     quantize: bool  # send whole NXT powers (error diffusion through the model's curves)
     curves: Curves  # the model's motor curves
-    inertial: Array  # LQR: M a_k (K, 6), the model's force for the plan's mean acceleration
-    # over step k (body axes); (1, 6) zeros for the others
 
 
 class Disturbance(NamedTuple):
@@ -176,11 +174,8 @@ def lqr_force(ctrl, k, e, st, observed, sigma):
     mat_vec(ctrl.matrix, u_ff, plan_part)
     cancel = ctrl.metric @ (st.estimate / (1.0 + st.excess))
     for a in range(6):
-        c = max(st.excess[a], 0.0)
-        scale = 1.0 / np.sqrt(1.0 + c)
-        inertial = ctrl.inertial[k, a] * c / (1.0 + c)  # of the plan's part, what 1 + c overdoes
-        sigma[a] = (plan_part[a] - inertial - (pose_part[a] + rate_part[a] * scale)
-                    - cancel[a])
+        scale = 1.0 / np.sqrt(1.0 + max(st.excess[a], 0.0))
+        sigma[a] = plan_part[a] - (pose_part[a] + rate_part[a] * scale) - cancel[a]
 
 
 @njit(cache=True)
