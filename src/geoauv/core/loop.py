@@ -239,7 +239,7 @@ def _hold(y, span, t_eval, truth, tol, seen, first):
     t_all[t_eval.size] = span[1]
     # bool(False): a plain flag, as simulate's callers pass it (a literal False would make
     # numba compile DOP853 a second time for the same forcing, about a minute at set-up)
-    ys, count, status, _, _, _ = dop853(y, span[0], span[1], t_all, tol, bool(False),
+    ys, count, status, _, _, _ = dop853(y, span[0], span[1], t_all, tol, bool(False),  # noqa: UP018
                                         truth.body, truth.held)
     if status != OK or count != t_all.size:
         return False, y
