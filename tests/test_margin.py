@@ -164,3 +164,61 @@ def test_beyond_margin_flies_with_one_warning_line(tmp_path, capsys):
     assert len(err) == 1 and err[0].startswith("geoauv: warning: --latency 0.03: beyond the "
                                                "delay margin"), err
     assert (out / "summary.json").exists()
+
+
+def test_a_rate_derived_from_the_attitude_by_a_second_method():
+    """The frozen loop with the pitch rate seen as the attitude's change over the command
+    step, (theta(s - L) - theta(s - L - sub)) / (sub h) (margin.derived_rates: an axis no gyro
+    measures), against a direct simulation of the same sampled loop: a pitch double
+    integrator (h = 0.01 s, 5 samples a step, b = 10 rad/s^2 per unit, u = -(20 theta + 3
+    rate), 2 samples of latency) whose envelope grows by the spectral radius per step (1.28:
+    unstable), while the measured rate leaves the pitch decaying (0.92 a step; the radius is
+    1, the other axes' modes the frozen loop leaves alone)."""
+    h, sub, lag, b, kp, kd = 0.01, 5, 2, 10.0, 20.0, 3.0
+    ad = np.eye(12)
+    ad[4, 10] = h
+    bd = np.zeros((12, 1))
+    bd[4, 0], bd[10, 0] = 0.5 * b * h * h, b * h
+    gain = np.zeros((1, 12))
+    gain[0, 4], gain[0, 10] = kp, kd
+
+    def growth(derived: bool) -> float:  # per command step, of the envelope of |theta|
+        theta, omega = [0.0] * (lag + sub) + [1e-3], [0.0] * (lag + sub + 1)
+        peaks = []
+        for _ in range(400):
+            s = len(theta) - 1
+            rate = ((theta[s - lag] - theta[s - lag - sub]) / (sub * h) if derived
+                    else omega[s - lag])
+            u = -(kp * theta[s - lag] + kd * rate)
+            for _ in range(sub):
+                theta.append(theta[-1] + h * omega[-1] + 0.5 * b * h * h * u)
+                omega.append(omega[-1] + b * h * u)
+            peaks.append(max(abs(x) for x in theta[-sub:]))
+        return (max(peaks[-40:]) / max(peaks[-140:-100])) ** (1 / 100)
+
+    derived = _radius(ad, bd, gain, sub, lag, derived=(4,), h=h)
+    assert derived == pytest.approx(growth(True), rel=2e-3) and derived > 1.2
+    assert growth(False) < 0.95 and _radius(ad, bd, gain, sub, lag) == pytest.approx(1.0)
+
+
+def test_the_one_axis_gyro_with_an_identification_is_refused_where_it_fails():
+    """lauv-as-built, gyro1, --identified lauv-as-built, issue 28's table's weights, 20 ms of
+    jitter, the predictor: mission 1 flew within 3 deg at 30 ms on five seeds and reached
+    23 deg at 50 ms (benchmarks/bench_as_built.py; mission 3 and the route capsized there);
+    with the roll and pitch rates derived from the attitude the margin lets 30 ms fly and
+    refuses 50 ms (the measured-rate model said 50 ms)."""
+    from geoauv.control.flight import FlightSettings, Tracker
+    from geoauv.control.lqr import Weights
+    from geoauv.control.margin import check_latency
+    from geoauv.errors import InputError
+    from geoauv.runner import plan_mission_ref
+    from geoauv.vehicle import Vehicle
+
+    planned, truth = plan_mission_ref("mission1"), Vehicle.load("lauv-as-built")
+    settings = FlightSettings(feedback="onboard", quantize=True, latency_s=0.03, jitter_s=0.02,
+                              predict=True, weights=Weights(0.005, 2, 0.05, 20, 0.3, 10),
+                              identified=truth)
+    tracker = Tracker(planned, settings)
+    assert check_latency(tracker, truth, 0.03, 5) >= 0.03
+    with pytest.raises(InputError, match="latency_s = 0.05: beyond the delay margin"):
+        check_latency(tracker, truth, 0.05, 5)
