@@ -308,8 +308,9 @@ def test_mission_fly_predicts_over_the_links_latency(tmp_path, table6, monkeypat
 
 
 def test_mission_fly_refuses_before_the_flight(tmp_path, capsys):
-    """A latency beyond the plan's delay margin (0.5 s on lauv) and the predictor under PD:
-    one line each, exit 2, nothing written, before the link is used (no vehicle listens)."""
+    """A latency beyond the plan's delay margin (0.5 s on lauv), the predictor under PD and
+    an identified vehicle without LQR: one line each, exit 2, nothing written, before the link
+    is used (no vehicle listens)."""
     from geoauv.cli import main
     from geoauv.station.headless import free_port
 
@@ -317,7 +318,11 @@ def test_mission_fly_refuses_before_the_flight(tmp_path, capsys):
     mission.write_text(SHORT)
     link = f"tcp://127.0.0.1:{free_port()}"
     for extra, message in ((["--control", "lqr", "--latency", "0.5"], "delay margin"),
-                           (["--control", "pd", "--predict"], "--predict")):
+                           (["--control", "pd", "--predict"], "--predict"),
+                           (["--control", "open", "--identified", "lauv-as-built"],
+                            "--identified"),
+                           (["--control", "pd", "--identified", "lauv-as-built"],
+                            "identified vehicle is for LQR")):
         out = tmp_path / "fly"
         assert main(["mission", "fly", str(mission), *extra, "--link", link, "--http",
                      "127.0.0.1:0", "--out", str(out)]) == 2
@@ -473,3 +478,22 @@ def test_a_latency_beyond_the_delay_margin_is_refused_before_the_flight(tmp_path
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--latency 0.03: beyond" in err[0] and "delay margin" in err[0]
     assert not out.exists()
+
+
+def test_mission_fly_builds_its_lqr_on_the_identified_vehicle(tmp_path):
+    """mission fly --identified: the closed loop's tracker (the one the link flies) predicts
+    with the identified vehicle and keeps its pitch responsiveness 0.2213 / 0.0224 - 1 (the
+    two files' inertias) off the yaw gyro's axis."""
+    from geoauv.runner import plan_mission_ref
+    from geoauv.station.mission_flight import Serving, Timing, _controller
+    from geoauv.vehicle import Vehicle
+
+    mission = tmp_path / "short.toml"
+    mission.write_text(SHORT)
+    identified = Vehicle.load("lauv-as-built")
+    tracker, _ = _controller(plan_mission_ref(str(mission)), "lqr",
+                             Serving("127.0.0.1", 0, "tcp://127.0.0.1:1"), Timing(),
+                             identified)
+    assert tracker.estimator is identified
+    assert tracker.settings.identified is identified
+    assert tracker.disturbance.given[4] == pytest.approx(0.2213 / 0.0224 - 1, rel=1e-12)

@@ -8,7 +8,13 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from geoauv.commands.args import add_vehicle_argument, add_vehicle_override, number, parse_pose
+from geoauv.commands.args import (
+    add_vehicle_argument,
+    add_vehicle_override,
+    number,
+    parse_pose,
+    vehicle_ref,
+)
 from geoauv.commands.flight_args import LATENCY_S, SEED
 from geoauv.errors import InputError, attributed
 from geoauv.ranges import Range
@@ -360,6 +366,10 @@ def add_fly_parser(msub: argparse._SubParsersAction) -> None:
                     help="LQR: act on the error predicted over the measured delay by the "
                     "disturbance observer's learnt model, as mission run --predict "
                     "(docs/control.md, 'Latency')")
+    fl.add_argument("--identified", type=vehicle_ref, metavar="NAME|FILE",
+                    help="LQR: the vehicle an identification found, as mission run "
+                    "--identified (the Kalman filter predicts with it; the observer keeps its "
+                    "responsiveness on the axes the gyro does not measure)")
     fl.set_defaults(run=run_fly)
 
 
@@ -382,8 +392,13 @@ def _fly(args: argparse.Namespace, folder: Path) -> int:
         planned = plan_mission_ref(args.mission, args.vehicle)
         station = make_station(args, planned.vehicle, folder / "session.mcap", force=True)
         serving = Serving(host, port, args.link, stage, lambda line: write(line, sys.stdout))
+        identified = None
+        if args.identified:
+            from geoauv.vehicle import Vehicle
+
+            identified = Vehicle.load(args.identified)
         result = fly_mission(planned, station, args.control, folder, serving,
-                             Timing(args.latency, args.jitter, args.predict))
+                             Timing(args.latency, args.jitter, args.predict), identified)
         write_json(folder / "summary.json", result)
     _print_flight(args, result)
     return 0

@@ -14,10 +14,14 @@ import sys
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from geoauv.errors import InputError
 from geoauv.runner import Planned
 from geoauv.station.server import Station
+
+if TYPE_CHECKING:
+    from geoauv.vehicle import Vehicle
 
 SWITCH_INTERVAL_S = 0.001
 # What a flight reports to ``stage`` (geoauv.progress.stages), in order, after planning.
@@ -72,7 +76,8 @@ def described(control: str) -> str:
 
 
 def fly_mission(planned: Planned, station: Station, control: str, folder: Path,
-                serving: Serving, timing: Timing = Timing()) -> dict:
+                serving: Serving, timing: Timing = Timing(),
+                identified: Vehicle | None = None) -> dict:
     """Fly ``planned`` through ``station``'s link under ``control`` (open, lqr or pd) and
     write flight.csv and flight.png into ``folder`` (the station records session.mcap);
     returns the summary (errors against the plan, command timing, why it stopped, what the
@@ -80,7 +85,9 @@ def fly_mission(planned: Planned, station: Station, control: str, folder: Path,
 
     Refuses in one line, before any command, a vehicle that is not at the mission's start
     (depth, attitude), and an LQR latency beyond the plan's delay margin
-    (control/flight.checked_tracker, as ``mission run``). The controller is prepared before
+    (control/flight.checked_tracker, as ``mission run``). ``identified``: LQR's Kalman filter
+    predicts with it and its disturbance observer keeps its responsiveness off the gyro's
+    axis (``mission run --identified``). The controller is prepared before
     the link is up (the gains and the schedule take seconds on a loaded machine) and warmed
     up (no compile during the flight).
     """
@@ -92,11 +99,13 @@ def fly_mission(planned: Planned, station: Station, control: str, folder: Path,
     step = max(1, len(plan.t) // 400)
     station.show_mission(mission.name, [(s.name, s.duration) for s in mission.segments],
                          plan.plan_position[::step].round(4).tolist(), flown)
-    if control == "open" and (timing.latency_s or timing.jitter_s or timing.predict):
-        raise InputError("the latency and its predictor are the closed loop's: expected "
-                         "--control lqr (or pd, without --predict)", field="control",
-                         value=control)
-    closed = None if control == "open" else _controller(planned, control, serving, timing)
+    if control == "open" and (timing.latency_s or timing.jitter_s or timing.predict
+                              or identified is not None):
+        raise InputError("the latency, its predictor and an identified vehicle are the closed "
+                         "loop's: expected --control lqr (or pd, without --predict or "
+                         "--identified)", field="control", value=control)
+    closed = (None if control == "open"
+              else _controller(planned, control, serving, timing, identified))
     result: dict = {}
     try:
         settle_memory()
@@ -113,11 +122,13 @@ def fly_mission(planned: Planned, station: Station, control: str, folder: Path,
         from geoauv.control.flight import learnt_summary
 
         d = closed[0].disturbance
-        result["learnt"] = learnt_summary(d.models, d.state)
+        result["learnt"] = learnt_summary(d.models, d.state, "" if identified is None
+                                          else f"identified {identified.name}")
     return result
 
 
-def _controller(planned: Planned, control: str, serving: Serving, timing: Timing) -> tuple:
+def _controller(planned: Planned, control: str, serving: Serving, timing: Timing,
+                identified: Vehicle | None = None) -> tuple:
     """(tracker, its command schedule) of the closed loop, the latency checked against its
     delay margin on the vehicle flown, warmed up."""
     from geoauv.control.flight import FlightSettings, checked_tracker
@@ -126,7 +137,8 @@ def _controller(planned: Planned, control: str, serving: Serving, timing: Timing
     serving.stage("preparing the controller")
     settings = FlightSettings(control=control, feedback="onboard", rate_hz=RATE_HZ,
                               quantize=True, latency_s=timing.latency_s,
-                              jitter_s=timing.jitter_s, predict=timing.predict)
+                              jitter_s=timing.jitter_s, predict=timing.predict,
+                              identified=identified)
     tracker = checked_tracker(planned, settings, planned.vehicle)
     closed = closed_loop_schedule(tracker, planned)
     warm_up(tracker)
