@@ -42,6 +42,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_station.py
 	$(BIN)/python benchmarks/bench_control.py
 	$(BIN)/python benchmarks/bench_startup.py
+	$(BIN)/python benchmarks/bench_per_second.py --repeats 5 --samples 10
 
 docs-check: $(STAMP)
 	$(BIN)/python tools/docs_check.py

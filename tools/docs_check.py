@@ -16,9 +16,15 @@ file's blocks in order in its own scratch folder. A block that talks over the ne
 and the page's 8760) holds one lock from its first such command to its end, so two of them
 never meet on a port.
 
+A command shown as written in more than one file runs once, in the first file (README.md,
+then docs/*.md in order), when it stands alone in each: not in the background, not
+networked, and every path it names that the project lacks (what it writes) named by no other
+command of its file, so that no command of the file reads what it made or made what it reads
+(``standalone``). The other files print it as ``same``, with the place where it ran.
+
 Blocks whose info string says ``sh hardware`` (a brick, a radio, a USB port) or ``sh
-benchmark`` (the measurements of docs/performance.md and docs/control.md: minutes each, run
-by ``make bench``) are listed, not run. Exit code 1 when any command failed.
+benchmark`` (the measurements of README.md, docs/performance.md and docs/control.md:
+minutes each, run by ``make bench``) are listed, not run. Exit code 1 when any command failed.
 """
 
 from __future__ import annotations
@@ -51,6 +57,7 @@ JOBS = max(1, int(os.environ.get("DOCS_CHECK_JOBS", "2")))
 NOT_AGAIN = {"make test"}  # .ci/run runs it just before this check
 SERVE_S = 8.0  # a server still up after this long is serving
 LIMIT_S = float(os.environ.get("DOCS_CHECK_LIMIT_S", "600"))
+SAME = "run at"  # the output of a command run once for several files
 BLOCK = re.compile(r"^```(?P<info>[^\n`]*)\n(?P<body>.*?)^```", re.S | re.M)
 
 
@@ -154,13 +161,17 @@ def _wait_listening(command: str, proc: subprocess.Popen, limit_s: float = 120.0
             time.sleep(0.5)
 
 
-def run_sh(block: Block, folder: Path, env: dict,
-           network: threading.Lock) -> Iterator[tuple[str, bool, str, float]]:
+def run_sh(block: Block, folder: Path, env: dict, network: threading.Lock,
+           same: dict[tuple[str, str], str]) -> Iterator[tuple[str, bool, str, float]]:
     """Run a block's commands in order; results (command, passed, output tail, seconds).
-    From its first networked command to its end the block holds ``network``."""
+    From its first networked command to its end the block holds ``network``; a command in
+    ``same`` is not run (its output says where it runs)."""
     background, held = [], False
     try:
         for command in commands(block.body):
+            if (block.file, command) in same:
+                yield (command, True, f"{SAME} {same[(block.file, command)]}", 0.0)
+                continue
             if not held and NETWORKED.search(command):
                 network.acquire()
                 held = True
@@ -196,8 +207,8 @@ def run_sh(block: Block, folder: Path, env: dict,
             network.release()
 
 
-def run_python(block: Block, folder: Path, env: dict,
-               network: threading.Lock) -> list[tuple[str, bool, str, float]]:
+def run_python(block: Block, folder: Path, env: dict, network: threading.Lock,
+               same: dict[tuple[str, str], str]) -> list[tuple[str, bool, str, float]]:
     """Run a python block as a script; ``network`` is held if it talks over the network."""
     script = folder / f"block-{Path(block.file).stem}-{block.line}.py"
     script.write_text(block.body, encoding="utf-8")
@@ -214,15 +225,64 @@ def run_python(block: Block, folder: Path, env: dict,
              time.perf_counter() - began)]
 
 
-def check_file(file_blocks: list[Block], network: threading.Lock,
-               say: threading.Lock) -> tuple[int, list[str]]:
-    """Run one file's blocks in order in one scratch folder: (commands run, failed places)."""
+PATH_LIKE = re.compile(r"/|\.[A-Za-z0-9]+$")
+
+
+def _paths(command: str) -> set[str]:
+    """The words of a command that name files (a slash or an extension), options aside."""
+    return {w for w in command.replace("=", " ").split()
+            if PATH_LIKE.search(w) and not w.startswith("-")}
+
+
+def standalone(command: str, others: list[str]) -> bool:
+    """True when ``command`` neither reads nor writes what another command of its file
+    (``others``) names: every path it names that the project lacks is named by none of them."""
+    if command.endswith("&") or NETWORKED.search(command) or command in NOT_AGAIN \
+            or re.search(r"&&|;|\bcd\b", command):
+        return False
+    made = [w.rstrip("/") for w in _paths(command) if not (ROOT / w).exists()]
+    return not any(_within(a, b.rstrip("/")) or _within(b.rstrip("/"), a)
+                   for other in others for b in _paths(other) for a in made)
+
+
+def _within(path: str, folder: str) -> bool:
+    """``path`` is ``folder`` or lies in it (as text: runs/a/x.mcap lies in runs/a)."""
+    return path == folder or path.startswith(folder + "/")
+
+
+def repeated(by_file: dict[str, list[Block]]) -> dict[tuple[str, str], str]:
+    """(file, command) -> the place where the same command runs, for each command shown in
+    several files that stands alone in each (every copy but the first)."""
+    first: dict[str, str] = {}
+    same: dict[tuple[str, str], str] = {}
+    for file, file_blocks in by_file.items():
+        shown = [(b.line, c) for b in file_blocks if b.info == "sh" for c in commands(b.body)]
+        for k, (line, command) in enumerate(shown):
+            if not standalone(command, [c for j, (_, c) in enumerate(shown) if j != k]):
+                continue
+            words = " ".join(command.split())  # as written, up to the spaces between words
+            if words in first and not first[words].startswith(file + ":"):
+                same[(file, command)] = first[words]
+            else:
+                first.setdefault(words, f"{file}:{line}")
+    return same
+
+
+def check_file(file_blocks: list[Block], network: threading.Lock, say: threading.Lock,
+               same: dict[tuple[str, str], str]) -> tuple[int, list[str]]:
+    """Run one file's blocks in order in one scratch folder: (commands run, failed places);
+    a command in ``same`` is not run again (it runs at the place given)."""
     folder, env, ran, failed = scratch(), environment(), 0, []
     try:
         for block in file_blocks:
             where = f"{block.file}:{block.line}"
             run = run_sh if block.info.startswith("sh") else run_python
-            for command, passed, output, seconds in run(block, folder, env, network):
+            for command, passed, output, seconds in run(block, folder, env, network,
+                                                        same):
+                if output.startswith(SAME):
+                    with say:
+                        print(f"  same   0.0 s  {where}: {command} ({output})", flush=True)
+                    continue
                 ran += 1
                 with say:
                     print(f"  {'ok  ' if passed else 'FAIL'} {seconds:6.1f} s  {where}: "
@@ -264,13 +324,14 @@ def main() -> int:
     by_file = runnable(files, args.list)
     if args.list:
         return 0
-    network, say = threading.Lock(), threading.Lock()
+    network, say, same = threading.Lock(), threading.Lock(), repeated(by_file)
     with ThreadPoolExecutor(JOBS) as pool:
-        results = list(pool.map(lambda bs: check_file(bs, network, say), by_file.values()))
+        results = list(pool.map(lambda bs: check_file(bs, network, say, same),
+                                by_file.values()))
     ran = sum(r for r, _ in results)
     failed = [where for _, f in results for where in f]
-    print(f"docs-check: {ran} commands, {len(failed)} failed, "
-          f"{time.perf_counter() - began:.0f} s ({JOBS} files at a time)")
+    print(f"docs-check: {ran} commands, {len(failed)} failed, {len(same)} shown again "
+          f"elsewhere run once, {time.perf_counter() - began:.0f} s ({JOBS} files at a time)")
     for where in failed:
         print(f"  failed: {where}")
     return 1 if failed else 0
