@@ -322,7 +322,9 @@ def test_mission_fly_refuses_before_the_flight(tmp_path, capsys):
                            (["--control", "open", "--identified", "lauv-as-built"],
                             "--identified"),
                            (["--control", "pd", "--identified", "lauv-as-built"],
-                            "identified vehicle is for LQR")):
+                            "identified vehicle is for LQR"),
+                           (["--control", "lqr", "--identified", "bluerov2-heavy"],
+                            "expected an identification of lauv")):
         out = tmp_path / "fly"
         assert main(["mission", "fly", str(mission), *extra, "--link", link, "--http",
                      "127.0.0.1:0", "--out", str(out)]) == 2

@@ -332,6 +332,25 @@ def test_the_identified_vehicle_gives_the_responsiveness_and_the_filters_model(
     assert "onboard" in str(refused.value)
 
 
+def test_an_identification_keeps_the_planned_vehicles_thrusters(planned):  # noqa: F811
+    """An identification finds masses and drags, not thrusters: the BlueROV2 (8 thrusters)
+    as the LAUV's identification is refused in one line naming the field, while a vehicle
+    whose T differs by 0.01 in one entry is refused with that difference."""
+    from geoauv import Vehicle
+
+    onboard = FlightSettings(feedback="onboard", identified=Vehicle.load("bluerov2-heavy"))
+    with pytest.raises(InputError, match="identified") as refused:
+        Tracker(planned, onboard)
+    assert "expected an identification of lauv" in str(refused.value)
+    assert "\n" not in str(refused.value)
+    built = Vehicle.load("lauv-as-built")
+    moved = replace(built.thrusters[0], position=tuple(np.add(built.thrusters[0].position,
+                                                              (0.0, 0.01, 0.0))))
+    shifted = replace(built, thrusters=(moved, *built.thrusters[1:]))
+    with pytest.raises(InputError, match="differing by 0.01"):
+        Tracker(planned, replace(onboard, identified=shifted))
+
+
 def test_the_predictor_reaches_no_further_than_the_latency_and_one_step(
         planned, monkeypatch):  # noqa: F811
     """mission fly bridges a telemetry gap (up to 0.5 s, then it stops the flight) with the

@@ -159,6 +159,22 @@ class FlightSettings:
                              field="identified", value=self.identified.name)
 
 
+def same_thrusters(model: Vehicle, identified: Vehicle) -> None:
+    """An identification of ``model`` finds its mass, added mass and drag, not its thrusters:
+    InputError (field ``identified``) unless the thruster matrices T (6 x n, section 4.2)
+    agree, to 1e-9."""
+    want, got = model.thruster_matrix, identified.thruster_matrix
+    if got.shape != want.shape or not np.allclose(got, want, rtol=0.0, atol=1e-9):
+        raise InputError(f"{identified.name}'s thrusters ({got.shape[1]}, T differing by "
+                         f"{_difference(got, want)}) are not {model.name}'s ({want.shape[1]}): "
+                         f"expected an identification of {model.name}, with its thrusters",
+                         field="identified", value=identified.name)
+
+
+def _difference(got, want) -> str:
+    return "shape" if got.shape != want.shape else f"{np.abs(got - want).max():.3g}"
+
+
 def identified_excess(model: Vehicle, identified: Vehicle) -> tuple[float, ...]:
     """The responsiveness c per body axis of the ``identified`` vehicle to commands designed
     on ``model``: (G_identified^-1)_aa / (G_model^-1)_aa - 1 (the model's inertia over the
@@ -354,6 +370,8 @@ class Tracker:
 
     def _prepare(self, planned, settings: FlightSettings) -> None:
         self.settings, self.model = settings, planned.vehicle
+        if settings.identified is not None:
+            same_thrusters(self.model, settings.identified)
         self.estimator = settings.identified or self.model  # the Kalman filter's vehicle
         self.plan = _RememberedPlan(planned.plan)  # the same sample times every flight
         self.dt = dt = 1.0 / settings.rate_hz
