@@ -38,6 +38,7 @@ from pathlib import Path
 from aiohttp import WSMsgType, web
 
 from geoauv.errors import GeoauvError, InputError
+from geoauv.jsontext import finite
 from geoauv.sensing.estimator import Estimator
 from geoauv.station import access
 from geoauv.station import protocol as p
@@ -127,8 +128,7 @@ class Station:
     def record(self, topic: str, data: dict) -> None:
         """Record ``data`` on ``topic``; a non-finite number is recorded as null (valid JSON)."""
         if self.recorder:
-            self.recorder.write(topic, json.loads(page_json(data)) if _has_nonfinite(data)
-                                else data)
+            self.recorder.write(topic, finite(data))
 
     # -- from the vehicle ------------------------------------------------------------------
     async def pump(self) -> None:
@@ -689,16 +689,6 @@ async def run_station(station: Station, host: str, port: int,
             await asyncio.wait_for(runner.cleanup(), SHUTDOWN_S)
         if station.recorder:
             station.recorder.close()
-
-
-def _has_nonfinite(value) -> bool:
-    if isinstance(value, float):
-        return not math.isfinite(value)
-    if isinstance(value, dict):
-        return any(_has_nonfinite(v) for v in value.values())
-    if isinstance(value, list | tuple):
-        return any(_has_nonfinite(v) for v in value)
-    return False
 
 
 def _no_constant(name: str):
