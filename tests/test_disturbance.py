@@ -332,6 +332,35 @@ def test_the_identified_vehicle_gives_the_responsiveness_and_the_filters_model(
     assert "onboard" in str(refused.value)
 
 
+def test_the_feedforward_is_the_identified_vehicles_inverse_dynamics():
+    """Mission 3's turn is a pure yaw rotation (twist (0, 0, 0, 0, 0, r)): Coriolis and
+    restoring forces have no yaw part, so eq. (2.2) leaves the yaw torque j r' + D r |r|.
+    With lauv-as-built identified the feedforward's yaw torque (T u_ff at the step's middle)
+    is its j = 0.0190, D = 0.0024 (typed from lauv-as-built.toml); without, lauv's 0.0178
+    and 8. r and r' from the plan by central differences."""
+    from geoauv import Vehicle
+    from geoauv.mission import load_mission
+    from geoauv.runner import plan_mission
+
+    mission3 = plan_mission(load_mission("mission3"))
+    onboard = FlightSettings(feedback="onboard")
+    identified = Tracker(mission3, replace(onboard, identified=Vehicle.load("lauv-as-built")))
+    nominal = Tracker(mission3, onboard)
+    matrix, h = identified.allocator.matrix, 1e-4
+    turning = [k for k in range(identified.steps)
+               if abs(mission3.plan.body_velocity(identified.t[k] + 0.025)[5]) > 0.05]
+    assert len(turning) > 100  # the turn, 20-45 s
+    for k in turning:
+        mid = identified.t[k] + 0.5 * identified.dt
+        r = mission3.plan.body_velocity(mid)[5]
+        r_dot = (mission3.plan.body_velocity(mid + h)[5]
+                 - mission3.plan.body_velocity(mid - h)[5]) / (2 * h)
+        assert (matrix @ identified.feedforward[k])[5] == pytest.approx(
+            0.0190 * r_dot + 0.0024 * r * abs(r), abs=1e-6)
+        assert (matrix @ nominal.feedforward[k])[5] == pytest.approx(
+            0.0178 * r_dot + 8.0 * r * abs(r), abs=1e-6)
+
+
 def test_an_identification_keeps_the_planned_vehicles_thrusters(planned):  # noqa: F811
     """An identification finds masses and drags, not thrusters: the BlueROV2 (8 thrusters)
     as the LAUV's identification is refused in one line naming the field, while a vehicle

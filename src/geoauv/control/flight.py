@@ -96,10 +96,11 @@ class FlightSettings:
     ``jitter_s``: largest extra delay of a command within its step (s); ``sensors``: the
     onboard sensors' noise and biases (the truth vehicle's ``[sensors]``).
     ``identified``: the vehicle an identification found (``geoauv identify vehicle``), for
-    LQR on onboard feedback: the Kalman filter predicts with it instead of the plan's model,
-    and the disturbance observer keeps its responsiveness (:func:`identified_excess`) on the
-    axes its sensors do not let it learn (the thesis's gyro measures yaw alone); the plan,
-    its feedforward and the LQR gains stay the model's.
+    LQR on onboard feedback: the feedforward is the plan's motion on it (eq. (2.2) inverse
+    dynamics with its metric, drag and restoring forces, allocated on the same thrusters), the
+    Kalman filter predicts with it instead of the plan's model, and the disturbance observer
+    keeps its responsiveness (:func:`identified_excess`) on the axes its sensors do not let it
+    learn (the thesis's gyro measures yaw alone); the plan and the LQR gains stay the model's.
     """
 
     control: str = "lqr"
@@ -372,7 +373,9 @@ class Tracker:
         self.settings, self.model = settings, planned.vehicle
         if settings.identified is not None:
             same_thrusters(self.model, settings.identified)
-        self.estimator = settings.identified or self.model  # the Kalman filter's vehicle
+        self.estimator = settings.identified or self.model  # the vehicle the feedforward
+        # drives along the plan, the Kalman filter predicts with and whose drift over a step
+        # under the feedforward the disturbance observer expects
         self.plan = _RememberedPlan(planned.plan)  # the same sample times every flight
         self.dt = dt = 1.0 / settings.rate_hz
         self.steps = max(1, math.ceil(self.plan.duration * settings.rate_hz - 1e-9))
@@ -380,7 +383,7 @@ class Tracker:
         self.predict_reach = settings.latency_s / dt + PREDICT_BEYOND_LATENCY  # steps
         mid = self.t[:-1] + 0.5 * dt
         self.allocator = allocator = Allocator(self.model)
-        self.forces = self.plan.motion_forces(self.model)
+        self.forces = self.plan.motion_forces(self.estimator)
         self.feedback_plan = None  # plan at the feedback samples, for the compiled loop
         self.step_plan = planned_samples(self.plan, self.forces, self.t)  # (sigma, pose,
         for part in self.step_plan:  # twist) at the steps t; read-only: results hold views
@@ -395,7 +398,7 @@ class Tracker:
             q_all = (horizontal_open_loop_costs(settings.weights, pose_mid[:, :3, :3])
                      if settings.feedback == "onboard" else None)
             self.gain = gains(a_all, b_all, settings.weights, q_all)
-            drift = (plan_drift(self.model, allocator.matrix, self.feedforward,
+            drift = (plan_drift(self.estimator, allocator.matrix, self.feedforward,
                                 *planned.plan.states(self.t), self.t, settings.rtol)
                      if settings.disturbance_gain else np.zeros((self.steps, 12)))
             self.models = (a_all, b_all, velocity_response_inverse(g_all), drift)
