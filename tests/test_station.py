@@ -526,6 +526,12 @@ def test_replay_plays_a_recording_back(tmp_path, vehicle, table6) -> None:
     rec.close()
 
     async def body():
+        # a first frame handled by another station loads the compiled kernels (about 0.35 s
+        # when no earlier test did), which the pace below must not include
+        warm = ReplayLink(tmp_path / "r.mcap", speed=1e6)
+        await warm.open()
+        Station(warm, vehicle, table6).handle_vehicle(await asyncio.wait_for(warm.receive(), 2))
+        await warm.close()
         link = ReplayLink(tmp_path / "r.mcap", speed=4.0)
         station = Station(link, vehicle, table6)
         station.estimator.calibration_samples = 5
