@@ -59,6 +59,70 @@ def test_interval_correction_weighs_the_steps_the_interval_spans():
     assert interval_correction(rows, 2, 0.0) is None
 
 
+def test_the_expected_correction_averages_the_commands_arrival():
+    """Commands arriving a uniform [0, J) late: the interval's weights are the lag's hat
+    weights (by hand: lag s puts 1 - s on step k - 1 and s on k - 2 for s in [0, 1], 2 - s
+    on k - 2 and s - 1 on k - 3 for s in [1, 2]) averaged over s in [L, L + J]:
+    L = 0.6, J = 0.4: the mean lag 0.8 (0.2 / 0.8); L = 0.8, J = 0.4 straddles a step,
+    (1 / 0.4) of the integrals: 0.05 on k - 1, 0.9 on k - 2, 0.05 on k - 3; J = 2 (capped
+    at a step: half the arrivals a whole step late): 0.25 / 0.75. A second method: the
+    mean of the shares over independently drawn arrivals, each command held from its
+    arrival to the next's."""
+    rows = np.array([[1.0, 0.0], [0.0, 2.0], [4.0, 4.0], [8.0, 0.0]])
+    assert interval_correction(rows, 3, 0.6, 0.4) == pytest.approx(
+        0.2 * rows[2] + 0.8 * rows[1], abs=1e-12)
+    assert interval_correction(rows, 4, 0.8, 0.4) == pytest.approx(
+        0.05 * rows[3] + 0.9 * rows[2] + 0.05 * rows[1], abs=1e-12)
+    assert interval_correction(rows, 3, 0.0, 2.0) == pytest.approx(
+        0.25 * rows[2] + 0.75 * rows[1], abs=1e-12)
+    assert interval_correction(rows, 2, 0.8, 0.4) is None  # reaches before the first step
+    rng = np.random.default_rng(1)
+    draws = 200_000
+    arrive = np.arange(5)[None, :] + np.minimum(0.4 * rng.random((draws, 5)), 1.0)
+    start, end = 4 - 1 - 0.8, 4 - 0.8  # the interval seen at k = 4, lag 0.8 steps
+    shares = (np.clip(arrive[:, 1:], start, end) - np.clip(arrive[:, :-1], start, end))
+    assert shares.mean(axis=0) @ rows == pytest.approx(
+        interval_correction(rows, 4, 0.8, 0.4), abs=5e-3)
+
+
+def _jittered_responsiveness(jitter_known: bool, latency: float, steps: int = 3000,
+                             excess: float = 9.0) -> float:
+    """The mean c learnt over steps 300.. on a double integrator (model: 1 m/s^2 per N; the
+    vehicle 1 + ``excess`` times that, plus 0.4 m/s^2) whose white-noise corrections
+    arrive a uniform [0, 0.02 s) late, each held until the next arrives, its velocity
+    seen ``latency`` s old; exact velocities: (1 + c) (the integral of the thrust) + d t."""
+    jitter = 0.02
+    rng = np.random.default_rng(0)
+    ad, bd, inverse = _double_integrator(steps)
+    obs = DisturbanceObserver(ad, bd, inverse, axes=(0,), gain=1.0,
+                              jitter_steps=jitter / DT if jitter_known else 0.0)
+    u = np.zeros((steps, 2))
+    u[:, 0] = rng.normal(0.0, 1.0, steps)
+    arrive = DT * np.arange(steps) + jitter * rng.random(steps)
+    until = np.append(arrive[1:], np.inf)
+    learnt = []
+    for k in range(1, steps):
+        seen = k * DT - latency
+        e = np.zeros(12)
+        held = np.clip(np.minimum(until, seen) - np.maximum(arrive, 0.0), 0.0, None)
+        e[6] = (1.0 + excess) * float(u[:, 0] @ held) + 0.4 * seen
+        obs.update(k, e, interval_correction(u, k, latency / DT,
+                                             jitter / DT if jitter_known else 0.0))
+        learnt.append(obs.excess[0])
+    return float(np.mean(learnt[300:]))
+
+
+@pytest.mark.parametrize("latency", [0.0, 0.03, 0.05])
+def test_the_learnt_responsiveness_is_unbiased_by_latency_and_jitter(latency):
+    """A vehicle ten times as responsive as the model (c = 9) behind 0, 30 and 50 ms of
+    latency and 20 ms of jitter: compared with the expected correction of its interval the
+    observer learns c = 9 (to 0.25: the jitter's residual, about 0.45 step to step, over
+    ~50 independent windows); compared with the correction at the latency alone it would
+    learn about 6 at 0 and 50 ms and 11 at 30 ms (the bias issue 28's table showed)."""
+    assert _jittered_responsiveness(True, latency) == pytest.approx(9.0, abs=0.25)
+    assert abs(_jittered_responsiveness(False, latency) - 9.0) > 1.5
+
+
 def test_observer_finds_a_constant_acceleration_of_a_double_integrator():
     """A yaw acceleration of 0.7 rad/s^2 the model lacks: with gain 1 the estimate is exact
     after one step; with gain 0.5 it is 0.7 (1 - 0.5^n) after n steps; the axes not

@@ -31,6 +31,12 @@ cancels it is -M d / (1 + c). The LQR's rate feedback is scaled by 1 / sqrt(1 + 
 (:attr:`DisturbanceObserver.scale`): its gains are designed on the model, and on a vehicle
 that answers ten times as hard they make a bang-bang limit cycle. The prediction uses the
 design model (:func:`geoauv.control.lqr.design_model`, no rotational drag).
+
+Behind a link's latency L the errors of steps k - 1 and k were seen at t_{k-1} - L and
+t_k - L, and du is the correction over that interval (:func:`interval_correction`); with
+jitter, its expectation over the commands' random arrival -- taking the commands as on time
+biased c (on the as-built LAUV, c = 8.88 in pitch, it learnt 6.2 / 11.3 / 6.3 at 0 / 30 /
+50 ms with 20 ms of jitter; docs/control.md, "Latency").
 """
 
 from __future__ import annotations
@@ -52,15 +58,18 @@ def velocity_response_inverse(gd_all: Array) -> Array:
     return np.linalg.inv(gd_all[..., 6:, :])
 
 
-def interval_correction(corrections: Array, k: int, lag_steps: float) -> Array | None:
+def interval_correction(corrections: Array, k: int, lag_steps: float,
+                        jitter_steps: float = 0.0) -> Array | None:
     """The thrust correction du (N) applied over the interval [t_{k-1} - L, t_k - L] between
     the feedback of steps k - 1 and k (L = ``lag_steps`` steps of latency): the step
     corrections ``corrections[j]`` (rows; NaN where no command was sent) weighted by their
-    share of it; None when it reaches before the first step or over a step not sent
-    (:func:`geoauv.core.laws.interval_correction`)."""
+    share of it -- its expectation when each command arrives a uniform [0, J) late (J =
+    ``jitter_steps`` steps, at most one; :func:`geoauv.core.laws.expected_correction`);
+    None when it reaches before the first step or over a step not sent."""
     rows = np.ascontiguousarray(corrections, dtype=float)
     du = np.empty(rows.shape[1])
-    return du if laws.interval_correction(rows, int(k), float(lag_steps), du) else None
+    known = laws.expected_correction(rows, int(k), float(lag_steps), float(jitter_steps), du)
+    return du if known else None
 
 
 class DisturbanceObserver:
@@ -70,12 +79,15 @@ class DisturbanceObserver:
 
     def __init__(self, ad_all: Array, bd_all: Array, response_inverse: Array,
                  axes: tuple[int, ...], gain: float = DEFAULT_GAIN,
-                 drift: Array | None = None, given: Array | None = None) -> None:
+                 drift: Array | None = None, given: Array | None = None,
+                 jitter_steps: float = 0.0) -> None:
         """``ad_all``/``bd_all``: the discrete error models (:func:`geoauv.control.lqr.
         linear_models`); ``response_inverse``: :func:`velocity_response_inverse` of the
         same steps; ``axes``: the body axes estimated; ``gain`` in [0, 1] (0: off);
         ``drift``: :func:`geoauv.control.flight.plan_drift` of the steps (None: none);
-        ``given``: the responsiveness c (6) kept on the axes not estimated (None: 0)."""
+        ``given``: the responsiveness c (6) kept on the axes not estimated (None: 0);
+        ``jitter_steps``: the largest lateness of a command's arrival, in steps (the
+        correction each step is compared with is its expectation over it)."""
         mask = np.zeros(6)
         mask[list(axes)] = 1.0
         self.given = (None if given is None
@@ -83,7 +95,7 @@ class DisturbanceObserver:
         drift = np.zeros((len(ad_all), 12)) if drift is None else drift
         self.models = Disturbance(*(np.ascontiguousarray(m, dtype=float) for m in
                                     (ad_all, bd_all, response_inverse, drift, mask)),
-                                  float(gain))
+                                  float(gain), float(jitter_steps))
         self.state = disturbance_state(self.given)
 
     @property

@@ -446,7 +446,8 @@ class Tracker:
             given = (None if identified is None
                      else np.array(identified_excess(self.model, identified)))
             self.disturbance = DisturbanceObserver(a_all, b_all, response_inverse, axes,
-                                                   self.settings.disturbance_gain, drift, given)
+                                                   self.settings.disturbance_gain, drift, given,
+                                                   self.settings.jitter_s / self.dt)
 
     def fresh(self) -> Tracker:
         """A copy sharing the plan's feedforward, models and gains, with its own flight state
@@ -476,7 +477,8 @@ class Tracker:
             observer = self.disturbance
             if observer is not None:
                 lag_steps = max(0.0, (self.t[min(k, self.steps)] - t_seen) / self.dt)
-                observer.update(k, e, interval_correction(self.corrections, k, lag_steps))
+                observer.update(k, e, interval_correction(self.corrections, k, lag_steps,
+                                                          observer.models.jitter))
                 if self.settings.predict and k >= 1 and lag_steps > 1e-9:
                     e = laws.predicted_error(observer.models, observer.state,
                                              np.ascontiguousarray(e, dtype=float), k - 1,
@@ -496,7 +498,8 @@ class Tracker:
         if self.disturbance is None:
             n = self.feedforward.shape[1]
             return laws.Disturbance(np.zeros((1, 12, 12)), np.zeros((1, 12, n)),
-                                    np.zeros((1, 6, 6)), np.zeros((1, 12)), np.ones(6), 0.0)
+                                    np.zeros((1, 6, 6)), np.zeros((1, 12)), np.ones(6), 0.0,
+                                    0.0)
         return self.disturbance.models
 
     def _applied(self, k: int, u: Array) -> None:

@@ -56,6 +56,7 @@ class Disturbance(NamedTuple):
     drift: Array  # f_j (K, 12), the plan's own drift over step j
     mask: Array  # 1 on the body axes observed, 0 elsewhere (6,)
     gain: float  # in [0, 1], 0: off
+    jitter: float = 0.0  # J / dt: a command arrives a uniform [0, J) late, at most a step
 
 
 class DisturbanceState(NamedTuple):
@@ -95,6 +96,35 @@ def interval_correction(corrections, k, lag_steps, du):
             du[i] += late * corrections[j - 1, i]
         if np.isnan(du[i]):
             return False
+    return True
+
+
+@njit(cache=True)
+def expected_correction(corrections, k, lag_steps, jitter_steps, du):
+    """du (N) expected over [t_{k-1} - L, t_k - L] when each command arrives s late and is
+    held until the next arrives, s = min(J u, 1) steps, u uniform in [0, 1), J =
+    ``jitter_steps``: :func:`interval_correction` at the lag L + s averaged over s. A step's
+    share of the interval is clip(its arrival) - clip(the next one's) on the interval, one
+    arrival per term, so the average over independent arrivals is the average over one
+    common s; the shares are linear in the lag between whole steps, so the average is
+    exact as each whole-step piece of [L, L + min(J, 1)] evaluated at its midpoint times
+    its length / J, plus (J - 1) / J at L + 1 when J > 1. False when one reaches before
+    the first step or over a step not sent."""
+    if jitter_steps <= 1e-9:
+        return interval_correction(corrections, k, lag_steps, du)
+    part = np.empty(du.size)
+    du[:] = 0.0
+    top, lo = min(jitter_steps, 1.0), 0.0
+    while lo < top - 1e-12:
+        hi = min(top, np.floor(lag_steps + lo + 1e-9) + 1.0 - lag_steps)  # next whole step
+        if not interval_correction(corrections, k, lag_steps + 0.5 * (lo + hi), part):
+            return False
+        du += (hi - lo) / jitter_steps * part
+        lo = hi
+    if jitter_steps > 1.0:
+        if not interval_correction(corrections, k, lag_steps + 1.0, part):
+            return False
+        du += (1.0 - 1.0 / jitter_steps) * part
     return True
 
 

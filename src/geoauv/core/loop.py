@@ -30,7 +30,7 @@ from geoauv.core.laws import (
     LQR,
     OPEN,
     deliver,
-    interval_correction,
+    expected_correction,
     lqr_force,
     observe,
     pd_force,
@@ -168,7 +168,7 @@ def _command(ctrl, obs, st, at, seen, views, feedback, history):
         observed = obs.gain > 0.0
         if observed:
             du = np.empty(u.size)
-            known = interval_correction(history[0], k, (k * sub - i) / sub, du)
+            known = expected_correction(history[0], k, (k * sub - i) / sub, obs.jitter, du)
             observe(obs, st, k, e, du, known)
         if feedback.predict and observed and k >= 1 and i < k * sub:
             e = predicted_error(obs, st, e, k - 1, history[0][k - 1], (k * sub - i) / sub)
