@@ -153,6 +153,54 @@ def test_stiff_substeps_bound_the_drags_decay_rate_by_hand():
     assert stiff_substeps(quadratic, np.zeros(6), 1.0) == 1
 
 
+def test_dop853_steps_to_the_drags_kink_of_a_reversed_yaw_by_hand():
+    """A yaw at w0 = 0.5 rad/s reversed by a torque -a = -0.3 N m on an inertia I = 0.5 with
+    quadratic drag d = 3 (a diagonal body, nothing else moving): I w' = -a - d |w| w, by hand
+    w = sqrt(a/d) tan(theta0 - sqrt(a d) t / I) (theta0 = atan(w0 sqrt(d/a))) until it
+    crosses zero at t* = I theta0 / sqrt(a d) = 0.5307 s, then -sqrt(a/d) tanh(sqrt(a d)
+    (t - t*) / I). At rtol 1e-9 (atol 1e-12) DOP853 with ``kinks`` and scipy's own steps
+    (which reject their way through the kink) both meet it within 2e-9, a few of the local
+    tolerances rtol |w| (the solution contracts onto -sqrt(a/d)), the first with fewer
+    right-hand sides; scipy's DOP853 stepped the same way
+    (:func:`geoauv.simulate._solve_with_kinks`) agrees with it to round-off."""
+    from geoauv.core.forcing import held
+    from geoauv.core.integrator import Tolerance, dop853
+    from geoauv.core.rigid_body import body, branch_dynamics
+    from geoauv.simulate import _solve_with_kinks
+
+    inertia, drag, a, w0 = 0.5, 3.0, 0.3, 0.5
+    yaw = body(np.diag([2.0, 2.0, 2.0, 0.5, 0.5, inertia]), [1.0] * 5 + [drag], 1.0, 1.0,
+               np.zeros(3), np.zeros(3))
+    sigma = np.array([0.0, 0.0, 0.0, 0.0, 0.0, -a])
+    y0 = np.r_[0.0, 0.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, w0]
+    t = np.linspace(0.05, 2.0, 40)
+    theta0, rate = math.atan(w0 * math.sqrt(drag / a)), math.sqrt(a * drag) / inertia
+    t_kink = theta0 / rate
+    assert t_kink == pytest.approx(0.5307, abs=1e-4)
+    exact = np.where(t <= t_kink, math.sqrt(a / drag) * np.tan(theta0 - rate * t),
+                     -math.sqrt(a / drag) * np.tanh(rate * (t - t_kink)))
+    runs = {kinks: dop853(y0, 0.0, 2.0, t, Tolerance(1e-9, 1e-12, kinks), False, yaw,
+                          held(sigma)) for kinks in (False, True)}
+    for ys, count, status, *_ in runs.values():
+        assert status == 0 and count == t.size
+        assert np.abs(ys[:, 7:12]).max() == 0.0  # only the yaw rate moves
+        assert np.abs(ys[:, 12] - exact).max() <= 2e-9
+    kinked = runs[True][0]
+    assert runs[True][5] < runs[False][5]  # right-hand sides
+
+    def rhs_of(b, force, branch):
+        def rhs(_t, y):
+            out = np.empty(13)
+            branch_dynamics(np.ascontiguousarray(y), b, force, branch, out)
+            return out
+        return rhs
+
+    times, scipy_steps = _solve_with_kinks(rhs_of, (yaw, sigma), y0, (0.0, 2.0), t,
+                                           Tolerance(1e-9, 1e-12, True))
+    assert np.array_equal(times, t)
+    assert np.abs(scipy_steps - kinked).max() <= 1e-13
+
+
 def test_filter_prediction_by_rk4_against_dop853(lauv):
     """The Kalman filter's prediction (core.kalman.propagate, RK4 at the drag's substeps)
     against DOP853 at rtol 1e-11 (control.flight._flown_error) over 50 ms steps of mission 3
@@ -396,7 +444,6 @@ def _py_loop(planned, tracker, truth, settings, draws):
     from geoauv.control import flight
     from geoauv.core import laws, loop
     from geoauv.core.forcing import held
-    from geoauv.core.integrator import Tolerance
 
     start = planned.plan.motions[0].start
     y = np.concatenate((start[:3, 3], se3.matrix_to_quat(start[:3, :3]), np.zeros(6)))
@@ -407,7 +454,7 @@ def _py_loop(planned, tracker, truth, settings, draws):
             loop.Truth(of_vehicle(truth), truth.thruster_matrix, low, high, held(np.zeros(6)),
                        curves(truth.thrusters)),
             tracker.controller, tracker.disturbance_models(), laws.disturbance_state(),
-            Tolerance(settings.rtol, settings.rtol * 1e-3))  # the flight's (atol not 1e-12)
+            flight.flight_tolerance(settings.rtol, settings.feedback == "onboard"))
     states, commands, _, _, _, status = loop.fly.py_func(*args)
     return states, commands, status
 

@@ -54,7 +54,7 @@ def drag_force(vehicle: Vehicle, xi: ArrayLike) -> Array:
     """F_drag = -(D |xi| xi + L xi), componentwise (eq. 2.4 with |xi| xi in place of xi^2,
     and the linear damping L; :func:`geoauv.core.rigid_body.drag`)."""
     xi = np.asarray(xi, dtype=float)
-    return np.array([rigid_body.drag(float(d), float(lin), float(x)) for d, lin, x
+    return np.array([rigid_body.drag(float(d), float(lin), float(x), 0.0) for d, lin, x
                      in zip(vehicle.drag, vehicle.linear_drag, xi, strict=True)])
 
 

@@ -19,7 +19,8 @@ from pathlib import Path
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.integrate import solve_ivp
+from scipy.integrate import DOP853, solve_ivp
+from scipy.optimize import brentq
 
 from geoauv import se3
 from geoauv.allocation import Allocator
@@ -36,7 +37,7 @@ from geoauv.core.integrator import (
     Tolerance,
     dop853,
 )
-from geoauv.core.rigid_body import dynamics, of_vehicle
+from geoauv.core.rigid_body import ABS, branch_dynamics, of_vehicle
 from geoauv.errors import InputError
 from geoauv.motion import MotionForce, Plan
 from geoauv.ranges import DURATION_S, MAX_SAMPLES, POSITION_M, RTOL, SAMPLE_RATE_HZ, SPEED, Range
@@ -158,15 +159,17 @@ def held_force(matrix: Array, u: Array) -> Forcing:
     return Forcing(lambda t: sigma, kernel_forcing.held(sigma))
 
 
-def make_rhs(vehicle: Vehicle, sigma_of_t: Callable[[float], ArrayLike]) -> Callable:
+def make_rhs(vehicle: Vehicle, sigma_of_t: Callable[[float], ArrayLike],
+             branch: Array = ABS) -> Callable:
     """dy/dt for y = (r, q, xi) under sigma(t): eq. (2.2) and the kinematics on SE(3), by
-    :func:`geoauv.core.rigid_body.dynamics`."""
+    :func:`geoauv.core.rigid_body.dynamics` (the drag on ``branch``, read at each call:
+    :func:`geoauv.core.rigid_body.drag`; by default |x| itself)."""
     b = of_vehicle(vehicle)
 
     def rhs(t: float, y: Array) -> Array:
         out = np.empty(13)
-        dynamics(np.ascontiguousarray(y, dtype=float), b,
-                 np.ascontiguousarray(sigma_of_t(t), dtype=float), out)
+        branch_dynamics(np.ascontiguousarray(y, dtype=float), b,
+                        np.ascontiguousarray(sigma_of_t(t), dtype=float), branch, out)
         return out
 
     return rhs
@@ -223,8 +226,8 @@ def integrate(vehicle: Vehicle, sigma_of_t: Callable[[float], ArrayLike], y0: Ar
     """
     y0, t_eval = np.asarray(y0, dtype=float), np.asarray(t_eval, dtype=float)
     if isinstance(sigma_of_t, Forcing) and sigma_of_t.compiled:
-        result = _integrate_compiled(vehicle, sigma_of_t, y0, t0, t1, t_eval, rtol, atol,
-                                     stop_at_surface)
+        result = _integrate_compiled(vehicle, sigma_of_t, y0, (t0, t1), t_eval,
+                                     Tolerance(float(rtol), float(atol)), stop_at_surface)
         if result is not None:
             return result
     rhs = make_rhs(vehicle, sigma_of_t)
@@ -314,14 +317,78 @@ def allocate_rows(allocator: Allocator, sigma: Array) -> Array:
     return thrust
 
 
-def _integrate_compiled(vehicle: Vehicle, forcing: Forcing, y0: Array, t0: float, t1: float,
-                        t_eval: Array, rtol: float, atol: float,
+def integrate_with_kinks(vehicle: Vehicle, sigma_of_t: Callable[[float], ArrayLike],
+                         y0: ArrayLike, span: tuple[float, float], t_eval: ArrayLike,
+                         tol: Tolerance) -> SimulationResult:
+    """:func:`integrate` from y0 over span = (t0, t1), sampled at t_eval, stepping to each
+    zero of a twist component (the kinks of the drag's |x| x): the compiled DOP853 with
+    ``kinks`` (``tol.kinks`` is taken as True), or under GEOAUV_REFERENCE=1 scipy's DOP853
+    stepped the same way (:func:`_solve_with_kinks`); no surface event."""
+    y0, t_eval = np.asarray(y0, dtype=float), np.asarray(t_eval, dtype=float)
+    tol = Tolerance(float(tol.rtol), float(tol.atol), True)
+    if isinstance(sigma_of_t, Forcing) and sigma_of_t.compiled:
+        result = _integrate_compiled(vehicle, sigma_of_t, y0, span, t_eval, tol, False)
+        if result is not None:
+            return result
+    return _result(*_solve_with_kinks(make_rhs, (vehicle, sigma_of_t), y0, span, t_eval,
+                                      tol))
+
+
+def _solve_with_kinks(rhs_of, problem, y0: Array, span: tuple[float, float], t_eval: Array,
+                      tol: Tolerance) -> tuple[Array, Array]:
+    """(t, y) at t_eval of scipy's DOP853 from y0 over span with each twist component's drag
+    on one branch (``rhs_of(*problem, branch)``, :func:`make_rhs`), as
+    :func:`geoauv.core.integrator.dop853` with ``kinks``: the branches are the signs at the
+    start (a zero takes its rate's sign); a step that ends with a component of the other sign
+    is cut at its first such zero (brentq on the step's interpolant), that branch flips and a
+    new solver goes on from there with the step size the last one proposed."""
+    t0, t1 = span
+    branch = np.zeros(6)
+    rhs = rhs_of(*problem, branch)
+    rate = rhs(t0, y0)
+    branch[:] = np.where((y0[7:] > 0) | ((y0[7:] == 0) & (rate[7:] >= 0)), 1.0, -1.0)
+    t, y, first_step, samples = t0, y0, None, []
+    while t < t1:
+        solver = DOP853(rhs, t, y, t1, rtol=tol.rtol, atol=tol.atol, first_step=first_step)
+        while solver.status == "running":
+            if solver.step() is not None:
+                raise InputError(f"simulation failed after t = {solver.t:.6g} s")
+            dense, t_old, t = solver.dense_output(), solver.t_old, solver.t
+            t, j = _first_kink(dense, solver.y, branch)
+            keep = (t_eval > t_old) & (t_eval <= t)
+            samples += list(zip(t_eval[keep], dense(t_eval[keep]).T, strict=True))
+            if j >= 0:
+                y, first_step = dense(t), min(solver.h_abs, t1 - t)
+                branch[j] = -branch[j]
+                break
+    times = np.array([s for s, _ in samples])
+    return times, np.array([v for _, v in samples]).reshape(times.size, y0.size)
+
+
+def _first_kink(dense, y: Array, branch: Array) -> tuple[float, int]:
+    """(time, twist component) of the first zero on the step's interpolant ``dense`` of a
+    component that ends the step (at y) of the other sign than its branch; (t, -1): none."""
+    t_kink, first = dense.t_max, -1
+    for j in np.flatnonzero(y[7:] * branch < 0.0):
+        if dense(dense.t_max)[7 + j] * branch[j] >= 0.0:  # the interpolant ends on the branch
+            root = dense.t_max
+        else:
+            root = brentq(lambda s, c=7 + j: dense(s)[c], dense.t_min, dense.t_max,
+                           xtol=4 * np.finfo(float).eps, rtol=4 * np.finfo(float).eps)
+        if root < t_kink:
+            t_kink, first = root, int(j)
+    return t_kink, first
+
+
+def _integrate_compiled(vehicle: Vehicle, forcing: Forcing, y0: Array,
+                        span: tuple[float, float], t_eval: Array, tol: Tolerance,
                         stop_at_surface: bool) -> SimulationResult | None:
     """The compiled DOP853; None when the planned force left the allocation's limits (the
     reference path, which handles that case, then runs)."""
+    t0, t1 = span
     ys, count, status, t_event, y_event, _ = dop853(
-        y0, float(t0), float(t1), t_eval, Tolerance(float(rtol), float(atol)),
-        bool(stop_at_surface), of_vehicle(vehicle), forcing.kernel)
+        y0, float(t0), float(t1), t_eval, tol, bool(stop_at_surface), of_vehicle(vehicle),
+        forcing.kernel)
     if status == NOT_ALLOCATABLE:
         return None
     if status == STEP_TOO_SMALL:

@@ -72,6 +72,7 @@ from geoauv.simulate import (
     feedback_plan,
     held_force,
     integrate,
+    integrate_with_kinks,
     kernel_allocation,
     make_rhs,
     planned_samples,
@@ -313,11 +314,16 @@ def _delays(settings: FlightSettings, steps: int, dt: float) -> Array:
 def _hold(truth: Vehicle, matrix: Array, thrust: Array, y: Array, t0: float, t1: float,
           samples: Array, rtol: float, feedback: _Feedback) -> Array:
     """The truth (thruster matrix ``matrix``) from (t0, y) to t1 under the thrusters' forces
-    ``thrust`` (N) held (the compiled DOP853 unless GEOAUV_REFERENCE=1); the states at
-    ``samples`` are observed."""
+    ``thrust`` (N) held (the compiled DOP853 unless GEOAUV_REFERENCE=1; on onboard feedback
+    stepping to the drag's kinks, :func:`flight_tolerance`); the states at ``samples`` are
+    observed."""
     forcing = held_force(matrix, thrust)
     times = samples if samples.size and samples[-1] == t1 else np.append(samples, t1)
-    piece = integrate(truth, forcing, y, t0, t1, times, rtol, rtol * 1e-3)
+    tol = flight_tolerance(rtol, feedback.onboard is not None)
+    if tol.kinks:
+        piece = integrate_with_kinks(truth, forcing, y, (t0, t1), times, tol)
+    else:
+        piece = integrate(truth, forcing, y, t0, t1, times, tol.rtol, tol.atol)
     rhs = make_rhs(truth, forcing) if feedback.onboard is not None else None
     for j, tj in enumerate(samples):
         yj = piece.state(j)
@@ -660,10 +666,21 @@ def _fly_compiled(tracker: Tracker, truth: Vehicle, y: Array, schedule: loop.Sch
     models = tracker.disturbance_models()
     state = laws.disturbance_state(None if tracker.disturbance is None
                                    else tracker.disturbance.given)
+    tol = flight_tolerance(rtol, feedback.onboard.on)
     *out, stopped = loop.fly(np.ascontiguousarray(y, dtype=float), schedule, feedback, flown,
-                             tracker.controller, models, state, Tolerance(rtol, rtol * 1e-3))
+                             tracker.controller, models, state, tol)
     return None if stopped else (*out, learnt_summary(models, state,
                                                       _given_from(tracker.settings)))
+
+
+def flight_tolerance(rtol: float, onboard: bool) -> Tolerance:
+    """The truth's integration in a flight: DOP853 at rtol, atol = rtol * 1e-3; on onboard
+    feedback it steps to each zero of a twist component (``kinks``): the estimate's noise makes
+    the commands, and so the rates, cross zero about once a step, where the drag's |x| x is not
+    smooth and the error control otherwise rejects some 40 % of the steps (issue 25: 224,000
+    right-hand sides against 122,000 on mission 3, and closer to a DOP853 at rtol 1e-13).
+    The truth feedback keeps scipy's own steps (its flights reproduce bit for bit)."""
+    return Tolerance(float(rtol), float(rtol) * 1e-3, bool(onboard))
 
 
 def learnt_summary(models: laws.Disturbance, state: laws.DisturbanceState,

@@ -3,7 +3,10 @@
 * :func:`dop853`: the adaptive 8(5,3) Dormand-Prince method of :func:`scipy.integrate.solve_ivp`
   (same coefficients, error norm, step control, first step, dense output and terminal event),
   so that the two agree to round-off; the optional terminal event is the surface, z =
-  :data:`SURFACE_Z` crossed going up.
+  :data:`SURFACE_Z` crossed going up. With ``Tolerance.kinks`` it also steps to each zero of
+  a twist component (the kink of the drag's |x| x, eq. 2.4) and takes the drag on one smooth
+  branch between them (:func:`geoauv.core.rigid_body.drag`), as
+  :func:`geoauv.simulate.integrate` does around scipy's DOP853 with ``kinks``.
 * :func:`hold`: classical RK4 with sub-steps under a force held constant, and
   :func:`stiff_substeps`, how many the drag's stiffness asks for.
 """
@@ -17,7 +20,7 @@ from numba import njit
 from scipy.integrate._ivp import dop853_coefficients as _dop
 
 from geoauv.core.forcing import force_at
-from geoauv.core.rigid_body import dynamics
+from geoauv.core.rigid_body import branch_dynamics, dynamics
 
 WORK_SIZE = 128  # scratch of the forcing: sigma, plan force, up to 122 thrusters
 # Status codes of dop853.
@@ -44,20 +47,56 @@ _ERR_EXP = -1.0 / 8.0  # error estimator of order 7
 
 
 class Tolerance(NamedTuple):
-    """Relative and absolute tolerance of :func:`dop853` (scipy's rtol, atol)."""
+    """Relative and absolute tolerance of :func:`dop853` (scipy's rtol, atol), and whether it
+    locates the drag's kinks (``kinks``: the step is cut where a twist component crosses zero,
+    where |x| x is not smooth; without, the error control shrinks the steps there instead,
+    rejecting many: about 40 % of an onboard flight's steps)."""
 
     rtol: float
     atol: float
+    kinks: bool = False
 
 
 @njit(cache=True, inline="always")
-def _rhs(t, y, b, forcing, out, work):
-    """dy/dt at t under the forcing (work: scratch of WORK_SIZE); False when a planned force
-    could not be allocated."""
+def _rhs(t, y, b, forcing, branch, out, work):
+    """dy/dt at t under the forcing, the drag on ``branch`` (work: scratch of WORK_SIZE);
+    False when a planned force could not be allocated."""
     sigma = work[:6]
     ok = force_at(t, forcing, sigma, work[6:])
-    dynamics(y, b, sigma, out)
+    branch_dynamics(y, b, sigma, branch, out)
     return ok
+
+
+@njit(cache=True)
+def _branches(y, f, branch):
+    """The branch of each twist component (the sign it has, or takes when it is zero: that of
+    its rate f; +1 when both are zero)."""
+    for j in range(6):
+        x, rate = y[7 + j], f[7 + j]
+        branch[j] = 1.0 if x > 0.0 or (x == 0.0 and rate >= 0.0) else -1.0
+
+
+@njit(cache=True)
+def _kink(t_old, t, h, f_poly, y_old, y, branch):
+    """(time, component) of the first zero of a twist component that ends the step (at y)
+    against its branch, on the step's interpolant (bisection to round-off); (t, -1): none."""
+    first, t_kink = -1, t
+    for j in range(6):
+        c = 7 + j
+        if y[c] * branch[j] >= 0.0:
+            continue
+        lo, hi = t_old, t
+        for _ in range(200):
+            mid = 0.5 * (lo + hi)
+            if mid <= lo or mid >= hi:
+                break
+            if _dense_component((mid - t_old) / h, f_poly, y_old, c) * branch[j] > 0.0:
+                lo = mid
+            else:
+                hi = mid
+        if hi < t_kink:
+            first, t_kink = j, hi
+    return t_kink, first
 
 
 @njit(cache=True)
@@ -98,29 +137,44 @@ def _dense(x, f_poly, y_old, out):
 
 
 @njit(cache=True)
+def _dense_component(x, f_poly, y_old, k):
+    """Component k of :func:`_dense` (the same sums)."""
+    m, acc = f_poly.shape[0], 0.0
+    for i in range(m):
+        acc = (acc + f_poly[m - 1 - i, k]) * (x if i % 2 == 0 else 1.0 - x)
+    return acc + y_old[k]
+
+
+@njit(cache=True)
 def dop853(y0, t0, t1, t_eval, tol, stop_at_surface, b, forcing):
     """Integrate from (t0, y0) to t1 as solve_ivp(method='DOP853') does; sample at t_eval.
 
     Returns (samples (len(t_eval), 13), number of samples filled, status, t_event, y_event,
     rhs evaluations). With ``stop_at_surface`` the terminal event is y[2] = SURFACE_Z crossed
-    going up.
+    going up. With ``tol.kinks`` a step whose end has a twist component of the other sign
+    than its branch (taken at t0 by :func:`_branches`) is cut at that zero (on its
+    interpolant), the component's branch flips, and the integration goes on from there with
+    the step size the error control proposed.
     """
     n = y0.size
-    rtol, atol = tol
+    rtol, atol, kinks = tol.rtol, tol.atol, tol.kinks
     sig = np.empty(WORK_SIZE)
     ys = np.empty((t_eval.size, n))
     y = y0.copy()
     t = t0
     f = np.empty(n)
-    allok = _rhs(t, y, b, forcing, f, sig)
+    branch = np.zeros(6)  # 0: |x| itself (no kinks located)
+    allok = _rhs(t, y, b, forcing, branch, f, sig)
     nfev = 1
+    if kinks:
+        _branches(y, f, branch)  # the same rates: |x| = branch x, and drag 0 at x = 0
     # select_initial_step (Hairer, Norsett, Wanner II.4), as scipy
     scale = atol + np.abs(y) * rtol
     d0, d1 = _rms(y / scale), _rms(f / scale)
     h0 = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
     h0 = min(h0, abs(t1 - t0))
     f1 = np.empty(n)
-    _rhs(t + h0, y + h0 * f, b, forcing, f1, sig)
+    _rhs(t + h0, y + h0 * f, b, forcing, branch, f1, sig)
     nfev += 1
     d2 = _rms((f1 - f) / scale) / h0
     if d1 <= 1e-15 and d2 <= 1e-15:
@@ -156,9 +210,9 @@ def dop853(y0, t0, t1, t_eval, tol, stop_at_surface, b, forcing):
             K[0] = f
             for s in range(1, _N_STAGES):
                 _combine(y, K, _A[s], s, h, tmp)
-                allok &= _rhs(t + _C[s] * h, tmp, b, forcing, K[s], sig)
+                allok &= _rhs(t + _C[s] * h, tmp, b, forcing, branch, K[s], sig)
             _combine(y, K, _B, _N_STAGES, h, y_new)
-            allok &= _rhs(t + h, y_new, b, forcing, K[_N_STAGES], sig)
+            allok &= _rhs(t + h, y_new, b, forcing, branch, K[_N_STAGES], sig)
             nfev += _N_STAGES
             _error_sums(K, y, y_new, rtol, atol, a5, a3)
             e5 = 0.0
@@ -187,11 +241,20 @@ def dop853(y0, t0, t1, t_eval, tol, stop_at_surface, b, forcing):
         y_old[:] = y
         y[:] = y_new
         f_new = K[_N_STAGES]  # the last stage: the dense output's stages come after it
+        crossed = kinks and _crossed(y, branch)
         hit = stop_at_surface and y_old[2] >= SURFACE_Z and y[2] <= SURFACE_Z
         i_new = np.searchsorted(t_eval, t, side="right")
-        if i_new > i_eval or hit:
-            _dense_poly(K, h, t_old, y_old, y, f_new, f_poly, b, forcing, tmp, sig)
+        if i_new > i_eval or hit or crossed:
+            _dense_poly(K, (h, t_old), y_old, y, f_new, f_poly, (b, forcing, branch), (tmp, sig))
             nfev += _N_EXT - _N_STAGES - 1
+        if crossed:  # the step ends at the first zero, on the other branch from there
+            t, j = _kink(t_old, t, h, f_poly, y_old, y, branch)
+            _dense((t - t_old) / h, f_poly, y_old, y)
+            branch[j] = -branch[j]
+            _rhs(t, y, b, forcing, branch, f_new, sig)
+            nfev += 1
+            hit = stop_at_surface and y_old[2] >= SURFACE_Z and y[2] <= SURFACE_Z
+            i_new = np.searchsorted(t_eval, t, side="right")
         if hit:
             t_event = _surface_root(t_old, t, h, f_poly, y_old, tmp)
             _dense((t_event - t_old) / h, f_poly, y_old, y_event)
@@ -222,13 +285,25 @@ def _error_sums(K, y, y_new, rtol, atol, a5, a3):
 
 
 @njit(cache=True)
-def _dense_poly(K, h, t_old, y_old, y, f_new, f_poly, b, forcing, tmp, sig):
-    """The extra stages and the 7th-degree interpolant of the last step (scipy's F); tmp
-    (n) and sig (WORK_SIZE): scratch."""
+def _crossed(y, branch):
+    """Whether a twist component of y has the other sign than its branch."""
+    for j in range(6):
+        if y[7 + j] * branch[j] < 0.0:
+            return True
+    return False
+
+
+@njit(cache=True)
+def _dense_poly(K, step, y_old, y, f_new, f_poly, rhs, scratch):
+    """The extra stages and the 7th-degree interpolant of the last step (scipy's F); step =
+    (h, t_old), rhs = (body, forcing, branch) of :func:`_rhs`; scratch = (n, WORK_SIZE)."""
     n = y.size
+    h, t_old = step
+    b, forcing, branch = rhs
+    tmp, sig = scratch
     for s in range(_N_STAGES + 1, _N_EXT):
         _combine(y_old, K, _A[s], s, h, tmp)
-        _rhs(t_old + _C[s] * h, tmp, b, forcing, K[s], sig)
+        _rhs(t_old + _C[s] * h, tmp, b, forcing, branch, K[s], sig)
     for i in range(n):
         delta = y[i] - y_old[i]
         f_poly[0, i] = delta

@@ -68,17 +68,25 @@ def restoring(k0, k1, k2, weight_minus_buoyancy, arm):
     return (wb * k0, wb * k1, wb * k2, my * k2 - mz * k1, mz * k0 - mx * k2, mx * k1 - my * k0)
 
 
+# The branch of |x| each twist component's drag is taken on (see :func:`drag`): ABS, |x| itself
+ABS = np.zeros(6)
+
+
 @njit(cache=True, inline="always")
-def drag(d, lin, x):
+def drag(d, lin, x, branch):
     """F_drag = -(D |x| x + L x) of one axis (eq. 2.4 with |x| x for x^2, and the linear
-    damping L; L = 0 adds an exact zero)."""
-    return -(d * abs(x) * x + lin * x)
+    damping L; L = 0 adds an exact zero). ``branch`` 0: |x| itself; +-1: |x| taken as
+    branch x, the smooth branch on which x keeps that sign (the same number there; an
+    integrator that steps to each zero of x follows it between them: |x| x has a kink at 0)."""
+    speed = abs(x) if branch == 0.0 else branch * x
+    return -(d * speed * x + lin * x)
 
 
 @njit(cache=True, inline="always")
-def force_balance(b, k0, k1, k2, xi, sigma):
+def force_balance(b, k0, k1, k2, xi, sigma, branch):
     """G xi_dot (N, N m, a 6-tuple) of eq. (2.2): sigma, the gyroscopic force of the
-    momentum (p, h) = G xi, drag and the restoring force at the down axis k (body axes)."""
+    momentum (p, h) = G xi, drag (on the ``branch`` of each axis, :func:`drag`) and the
+    restoring force at the down axis k (body axes)."""
     v1, v2, v3, w1, w2, w3 = xi[0], xi[1], xi[2], xi[3], xi[4], xi[5]
     m, d, lin = b.metric, b.drag, b.linear
     p1, p2, p3 = (_row(m, 0, v1, v2, v3, w1, w2, w3), _row(m, 1, v1, v2, v3, w1, w2, w3),
@@ -86,18 +94,25 @@ def force_balance(b, k0, k1, k2, xi, sigma):
     h1, h2, h3 = (_row(m, 3, v1, v2, v3, w1, w2, w3), _row(m, 4, v1, v2, v3, w1, w2, w3),
                   _row(m, 5, v1, v2, v3, w1, w2, w3))
     r1, r2, r3, r4, r5, r6 = restoring(k0, k1, k2, b.weight_minus_buoyancy, b.arm)
-    return (sigma[0] + p2 * w3 - p3 * w2 + drag(d[0], lin[0], v1) + r1,
-            sigma[1] + p3 * w1 - p1 * w3 + drag(d[1], lin[1], v2) + r2,
-            sigma[2] + p1 * w2 - p2 * w1 + drag(d[2], lin[2], v3) + r3,
-            sigma[3] + p2 * v3 - p3 * v2 + h2 * w3 - h3 * w2 + drag(d[3], lin[3], w1) + r4,
-            sigma[4] + p3 * v1 - p1 * v3 + h3 * w1 - h1 * w3 + drag(d[4], lin[4], w2) + r5,
-            sigma[5] + p1 * v2 - p2 * v1 + h1 * w2 - h2 * w1 + drag(d[5], lin[5], w3) + r6)
+    c = branch  # each axis's branch of |x|
+    return (sigma[0] + p2 * w3 - p3 * w2 + drag(d[0], lin[0], v1, c[0]) + r1,
+            sigma[1] + p3 * w1 - p1 * w3 + drag(d[1], lin[1], v2, c[1]) + r2,
+            sigma[2] + p1 * w2 - p2 * w1 + drag(d[2], lin[2], v3, c[2]) + r3,
+            sigma[3] + p2 * v3 - p3 * v2 + h2 * w3 - h3 * w2 + drag(d[3], lin[3], w1, c[3]) + r4,
+            sigma[4] + p3 * v1 - p1 * v3 + h3 * w1 - h1 * w3 + drag(d[4], lin[4], w2, c[4]) + r5,
+            sigma[5] + p1 * v2 - p2 * v1 + h1 * w2 - h2 * w1 + drag(d[5], lin[5], w3, c[5]) + r6)
 
 
 @njit(cache=True, inline="always")
 def acceleration(b, k0, k1, k2, xi, sigma, out):
     """xi_dot (m/s^2, rad/s^2) of eq. (2.2) into out (6): G^-1 of :func:`force_balance`."""
-    f1, f2, f3, f4, f5, f6 = force_balance(b, k0, k1, k2, xi, sigma)
+    branch_acceleration(b, k0, k1, k2, xi, sigma, ABS, out)
+
+
+@njit(cache=True, inline="always")
+def branch_acceleration(b, k0, k1, k2, xi, sigma, branch, out):
+    """:func:`acceleration` with each axis's drag on its ``branch`` (:func:`drag`)."""
+    f1, f2, f3, f4, f5, f6 = force_balance(b, k0, k1, k2, xi, sigma, branch)
     inv = b.metric_inv  # read once: each read of a tuple's array counts a reference
     for i in range(6):
         out[i] = _row(inv, i, f1, f2, f3, f4, f5, f6)
@@ -107,6 +122,12 @@ def acceleration(b, k0, k1, k2, xi, sigma, out):
 def dynamics(y, b, sigma, out):
     """dy/dt (13) of y = (r, q, xi) under the body force sigma into out: r_dot = R nu,
     q_dot = q (0, Omega) / 2 and eq. (2.2)."""
+    branch_dynamics(y, b, sigma, ABS, out)
+
+
+@njit(cache=True, inline="always")
+def branch_dynamics(y, b, sigma, branch, out):
+    """:func:`dynamics` with each twist component's drag on its ``branch`` (:func:`drag`)."""
     qw, qx, qy, qz = y[3], y[4], y[5], y[6]
     v1, v2, v3, w1, w2, w3 = y[7], y[8], y[9], y[10], y[11], y[12]
     s = 2.0 / (qw * qw + qx * qx + qy * qy + qz * qz)
@@ -122,4 +143,4 @@ def dynamics(y, b, sigma, out):
     out[4] = 0.5 * (qw * w1 + qy * w3 - qz * w2)
     out[5] = 0.5 * (qw * w2 + qz * w1 - qx * w3)
     out[6] = 0.5 * (qw * w3 + qx * w2 - qy * w1)
-    acceleration(b, k0, k1, k2, y[7:13], sigma, out[7:13])
+    branch_acceleration(b, k0, k1, k2, y[7:13], sigma, branch, out[7:13])
