@@ -102,12 +102,15 @@ def _kink(t_old, t, h, f_poly, y_old, y, branch):
 @njit(cache=True)
 def _combine(y, K, a, s, h, out):
     """out = y + (sum_j<s a_j K_j) h, summed as scipy's rk_step does (in the order j = 0, 1,
-    ...; the loop over the components innermost, which the compiler vectorises)."""
+    ...; the loop over the components innermost, which the compiler vectorises). A zero a_j
+    is skipped: a sum from +0 is the same number with or without its +-0 terms."""
     n = y.size
     for i in range(n):
         out[i] = 0.0
     for j in range(s):
         aj = a[j]
+        if aj == 0.0:
+            continue
         for i in range(n):
             out[i] += K[j, i] * aj
     for i in range(n):
@@ -115,9 +118,11 @@ def _combine(y, K, a, s, h, out):
 
 
 @njit(cache=True)
-def _rms(x):
+def _scaled_rms(x, y, rtol, atol):
+    """The root mean square of x_i / (atol + |y_i| rtol) (scipy's norm of x / scale)."""
     acc = 0.0
-    for v in x:
+    for i in range(x.size):
+        v = x[i] / (atol + abs(y[i]) * rtol)
         acc += v * v
     return np.sqrt(acc / x.size)
 
@@ -168,26 +173,29 @@ def dop853(y0, t0, t1, t_eval, tol, stop_at_surface, b, forcing):
     nfev = 1
     if kinks:
         _branches(y, f, branch)  # the same rates: |x| = branch x, and drag 0 at x = 0
-    # select_initial_step (Hairer, Norsett, Wanner II.4), as scipy
-    scale = atol + np.abs(y) * rtol
-    d0, d1 = _rms(y / scale), _rms(f / scale)
-    h0 = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
-    h0 = min(h0, abs(t1 - t0))
-    f1 = np.empty(n)
-    _rhs(t + h0, y + h0 * f, b, forcing, branch, f1, sig)
-    nfev += 1
-    d2 = _rms((f1 - f) / scale) / h0
-    if d1 <= 1e-15 and d2 <= 1e-15:
-        h1 = max(1e-6, h0 * 1e-3)
-    else:
-        h1 = (0.01 / max(d1, d2)) ** (1.0 / 8.0)
-    h_abs = min(100 * h0, h1, abs(t1 - t0))
     K = np.empty((_N_EXT, n))
     f_poly = np.empty((7, n))
     y_new = np.empty(n)
     tmp = np.empty(n)
     a5, a3 = np.empty(n), np.empty(n)
     y_old = np.empty(n)
+    # select_initial_step (Hairer, Norsett, Wanner II.4), as scipy
+    d0, d1 = _scaled_rms(y, y, rtol, atol), _scaled_rms(f, y, rtol, atol)
+    h0 = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
+    h0 = min(h0, abs(t1 - t0))
+    f1 = K[1]  # scratch until the first step
+    for i in range(n):
+        tmp[i] = y[i] + h0 * f[i]
+    _rhs(t + h0, tmp, b, forcing, branch, f1, sig)
+    nfev += 1
+    for i in range(n):
+        a5[i] = f1[i] - f[i]
+    d2 = _scaled_rms(a5, y, rtol, atol) / h0
+    if d1 <= 1e-15 and d2 <= 1e-15:
+        h1 = max(1e-6, h0 * 1e-3)
+    else:
+        h1 = (0.01 / max(d1, d2)) ** (1.0 / 8.0)
+    h_abs = min(100 * h0, h1, abs(t1 - t0))
     i_eval = np.searchsorted(t_eval, t0, side="left")
     count = 0
     status = OK
@@ -273,12 +281,14 @@ def dop853(y0, t0, t1, t_eval, tol, stop_at_surface, b, forcing):
 @njit(cache=True)
 def _error_sums(K, y, y_new, rtol, atol, a5, a3):
     """The 5th- and 3rd-order error estimates sum_j E_j K_j of each component into a5, a3
-    (summed in the order j = 0, 1, ...)."""
+    (summed in the order j = 0, 1, ...; zero terms skipped, as in :func:`_combine`)."""
     n = y.size
     for i in range(n):
         a5[i], a3[i] = 0.0, 0.0
     for j in range(_N_STAGES + 1):
         e5, e3 = _E5[j], _E3[j]
+        if e5 == 0.0 and e3 == 0.0:
+            continue
         for i in range(n):
             a5[i] += K[j, i] * e5
             a3[i] += K[j, i] * e3
@@ -315,6 +325,8 @@ def _dense_poly(K, step, y_old, y, f_new, f_poly, rhs, scratch):
             acc[i] = 0.0
         for j in range(_N_EXT):
             d = _D[r, j]
+            if d == 0.0:  # skipped, as in _combine
+                continue
             for i in range(n):
                 acc[i] += K[j, i] * d
         for i in range(n):
