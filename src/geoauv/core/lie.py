@@ -28,9 +28,15 @@ def matrix3(r0, r1, r2):
     """The 3x3 array of the rows r0, r1, r2 (3-tuples): numba builds np.array of nested lists
     through lists, about 250 ns against 40."""
     out = np.empty((3, 3))
+    fill3(out, r0, r1, r2)
+    return out
+
+
+@njit(cache=True, inline="always")
+def fill3(out, r0, r1, r2):
+    """out (3x3) = the rows r0, r1, r2 (3-tuples), in place."""
     for j in range(3):
         out[0, j], out[1, j], out[2, j] = r0[j], r1[j], r2[j]
-    return out
 
 
 @njit(cache=True)
@@ -165,21 +171,34 @@ def tracking_error(plan_pose, plan_twist, rot, position, twist, e):
 
 @njit(cache=True)
 def euler_matrix(phi, theta, psi):
-    """R = Rz(psi) Ry(theta) Rx(phi), body to inertial, of the zyx Euler angles (rad), the
-    product written out."""
+    """R = Rz(psi) Ry(theta) Rx(phi), body to inertial, of the zyx Euler angles (rad)."""
+    r0, r1, r2 = euler_rows(phi, theta, psi)
+    return matrix3(r0, r1, r2)
+
+
+@njit(cache=True, inline="always")
+def euler_rows(phi, theta, psi):
+    """The rows (3-tuples) of :func:`euler_matrix`, the product Rz Ry Rx written out."""
     cf, sf = np.cos(phi), np.sin(phi)
     ct, st = np.cos(theta), np.sin(theta)
     cp, sp = np.cos(psi), np.sin(psi)
-    return matrix3((cp * ct, cp * st * sf - sp * cf, cp * st * cf + sp * sf),
-                   (sp * ct, sp * st * sf + cp * cf, sp * st * cf - cp * sf),
-                   (-st, ct * sf, ct * cf))
+    return ((cp * ct, cp * st * sf - sp * cf, cp * st * cf + sp * sf),
+            (sp * ct, sp * st * sf + cp * cf, sp * st * cf - cp * sf),
+            (-st, ct * sf, ct * cf))
 
 
 @njit(cache=True)
 def matrix_euler(rot):
     """The zyx Euler angles (phi, theta, psi) (rad) of R; theta in [-pi/2, pi/2]."""
+    phi, theta, psi = euler_angles(rot)
+    return np.array([phi, theta, psi])
+
+
+@njit(cache=True, inline="always")
+def euler_angles(rot):
+    """:func:`matrix_euler` as a tuple."""
     theta = -np.arcsin(min(max(rot[2, 0], -1.0), 1.0))
-    return np.array([np.arctan2(rot[2, 1], rot[2, 2]), theta, np.arctan2(rot[1, 0], rot[0, 0])])
+    return np.arctan2(rot[2, 1], rot[2, 2]), theta, np.arctan2(rot[1, 0], rot[0, 0])
 
 
 @njit(cache=True)

@@ -20,7 +20,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
-from geoauv.core.lie import euler_matrix, matrix_euler, product, rotation_exp
+from geoauv.core.lie import euler_angles, euler_rows, fill3, product, rotation_exp
 
 Array = NDArray[np.float64]
 GRAVITY = 9.80665  # m/s^2 (geoauv.vehicle.GRAVITY)
@@ -62,6 +62,8 @@ class SensorState(NamedTuple):
     # yaw gyro while still, [5] last vehicle ms (-1: none), [6] depth rate m/s,
     # [7] last time of the rates (NaN: none), [8] their last depth m, [9] last time (NaN)
     scalars: Array
+    readings: Array  # (3, 3) scratch of a sample's readings: gyro deg/s, accelerometer counts
+    # (whole numbers), specific force m/s^2 (made once: a flight reads 7,200 samples)
 
 
 def sensor_state() -> SensorState:
@@ -69,7 +71,7 @@ def sensor_state() -> SensorState:
     scalars = np.zeros(10)
     scalars[5], scalars[7], scalars[9] = -1.0, np.nan, np.nan
     return SensorState(np.eye(3), np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3),
-                       np.zeros(3), np.zeros(3), np.zeros(3), scalars)
+                       np.zeros(3), np.zeros(3), np.zeros(3), scalars, np.zeros((3, 3)))
 
 
 @njit(cache=True)
@@ -88,7 +90,8 @@ def specific_force(y, nu_dot, out):
 @njit(cache=True)
 def accel_counts(force, z, noise_sd, out):
     """The accelerometer's reading (counts, 200 = 1 g) of the specific force (m/s^2): with
-    noise ``noise_sd`` z (counts), rounded and clipped to +-200, into out (3, int)."""
+    noise ``noise_sd`` z (counts), rounded and clipped to +-200, into out (3, whole numbers:
+    int, or float holding them)."""
     for i in range(3):
         counts = COUNTS_PER_G * force[i] / GRAVITY + noise_sd * z[i]
         out[i] = int(min(max(np.round(counts), -COUNTS_PER_G), COUNTS_PER_G))
@@ -141,7 +144,7 @@ def tilt_rates(st, t, rot, depth):
     """Body rates and depth rate from the measured attitude R and depth: first-order filtered
     (RATE_FILTER_S) derivatives of the zyx Euler angles, Omega = T(euler)^-1 euler_dot
     in scalars."""
-    euler = matrix_euler(rot)
+    euler = euler_angles(rot)
     sc = st.scalars
     if not np.isnan(sc[7]) and t > sc[7]:
         dt = t - sc[7]
@@ -158,7 +161,8 @@ def tilt_rates(st, t, rot, depth):
         st.tilt_omega[1] = cf * rate[1] + sf * ct * rate[2]
         st.tilt_omega[2] = -sf * rate[1] + cf * ct * rate[2]
     sc[7], sc[8] = t, depth
-    st.last_euler[:] = euler
+    for i in range(3):
+        st.last_euler[i] = euler[i]
 
 
 @njit(cache=True, inline="always")
@@ -178,14 +182,15 @@ def _mahony(st, dt, omega, accel):
 
 
 @njit(cache=True, inline="always")
-def read(sensors, y, nu_dot, z, rates, counts):
+def read(sensors, y, nu_dot, z, readings):
     """The readings of the true state y (r, q, xi) with body acceleration nu_dot and the
-    draws z (NOISE): the three gyro rates (deg/s, rounded to 0.1) into ``rates``, the
-    accelerometer's counts into ``counts``; returns the pressure (Pa)."""
+    draws z (NOISE) into ``readings`` (3, 3): the three gyro rates (deg/s, rounded to 0.1),
+    the accelerometer's counts (row 2: the specific force it reads, scratch); returns the
+    pressure (Pa)."""
+    rates, counts, force = readings[0], readings[1], readings[2]
     for i in range(3):
         rates[i] = np.round(np.degrees(y[10 + i]) + sensors.gyro_bias
                             + sensors.gyro_noise * z[i], 1)
-    force = np.empty(3)
     specific_force(y, nu_dot, force)
     for i in range(3):
         force[i] += sensors.accel_bias[i]
@@ -200,8 +205,8 @@ def update(sensors, st, t, y, nu_dot, row):
     heading from the plan's start (``start_yaw``), the yaw gyro integrated over the vehicle's
     clock, roll and pitch by atan2 of the accelerometer (gyro1) or the Mahony filter (imu3),
     depth from pressure, and the differentiated tilt for the rates no gyro measures."""
-    rates, counts = np.empty(3), np.empty(3, dtype=np.int64)
-    pressure = read(sensors, y, nu_dot, sensors.noise[row], rates, counts)
+    pressure = read(sensors, y, nu_dot, sensors.noise[row], st.readings)
+    rates, counts = st.readings[0], st.readings[1]
     sc = st.scalars
     ms = int(np.round(t * 1000.0)) & 0xFFFFFFFF
     step = clock_step(ms, int(sc[5]))
@@ -221,7 +226,8 @@ def update(sensors, st, t, y, nu_dot, row):
     if calibrating and sc[3] >= sensors.calibration:  # the flight begins: heading from the plan
         sc[1] = np.degrees(sensors.start_yaw) % 360.0
         st.bias3[:] = st.bias3 / sc[3]
-        st.rot[:, :] = euler_matrix(np.radians(roll), np.radians(pitch), sensors.start_yaw)
+        r0, r1, r2 = euler_rows(np.radians(roll), np.radians(pitch), sensors.start_yaw)
+        fill3(st.rot, r0, r1, r2)
     bias3 = st.bias3 if sc[3] >= sensors.calibration else np.zeros(3)
     for i in range(3):
         st.gyro[i] = np.radians(rates[i] - bias3[i])
@@ -234,7 +240,8 @@ def update(sensors, st, t, y, nu_dot, row):
         dt = 0.0 if np.isnan(sc[9]) else t - sc[9]
         _mahony(st, dt, st.gyro, counts)
     else:
-        st.rot[:, :] = euler_matrix(np.radians(roll), np.radians(pitch), np.radians(yaw_seen))
+        r0, r1, r2 = euler_rows(np.radians(roll), np.radians(pitch), np.radians(yaw_seen))
+        fill3(st.rot, r0, r1, r2)
         st.omega[2] = np.radians(rates[2] - sc[2])
     tilt_rates(st, t, st.rot, sc[0])
     if not sensors.imu3:  # roll and pitch rates from the tilt, yaw from the gyro
