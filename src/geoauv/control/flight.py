@@ -498,15 +498,17 @@ class Tracker:
         self._applied(k, u)
         return u
 
-    def disturbance_models(self) -> laws.Disturbance:
+    def disturbance_models(self, jitter_s: float | None = None) -> laws.Disturbance:
         """The disturbance observer's models for the compiled loop (all six axes: truth
-        feedback; gain 0: none)."""
+        feedback; gain 0: none), averaging its corrections over a flight's ``jitter_s`` (s,
+        the largest lateness of a command; None: the tracker's own settings')."""
         if self.disturbance is None:
             n = self.feedforward.shape[1]
             return laws.Disturbance(np.zeros((1, 12, 12)), np.zeros((1, 12, n)),
                                     np.zeros((1, 6, 6)), np.zeros((1, 12)), np.ones(6), 0.0,
                                     0.0)
-        return self.disturbance.models
+        models = self.disturbance.models
+        return models if jitter_s is None else models._replace(jitter=float(jitter_s) / self.dt)
 
     def _applied(self, k: int, u: Array) -> None:
         """Remember u (N) as the thrust of step k."""
@@ -578,6 +580,10 @@ def fly(planned, truth: Vehicle, settings: FlightSettings | None = None,
     compiled = tracker.compiled and not reference_only()
     if shared and not compiled and (settings.feedback == "onboard" or settings.quantize):
         tracker = tracker.fresh()  # the Python loop changes a filter's or powers' state
+    if not compiled and tracker.disturbance is not None and (
+            settings.jitter_s != tracker.settings.jitter_s):  # a shared tracker's (robust)
+        tracker = tracker.fresh() if shared else tracker
+        tracker.disturbance.models = tracker.disturbance_models(settings.jitter_s)
     dt, steps, t, allocator = tracker.dt, tracker.steps, tracker.t, tracker.allocator
     sub = max(1, round(TELEMETRY_HZ * dt))  # samples per step
     lag = round(settings.latency_s * sub / dt)  # samples between measurement and command
@@ -592,7 +598,7 @@ def fly(planned, truth: Vehicle, settings: FlightSettings | None = None,
         flown = _fly_compiled(tracker, truth, y, loop.Schedule(t, dt, sub, delays),
                               loop.Feedback(*tracker.feedback_plan, wiggles, lag,
                                             _onboard(tracker, settings, y, draws),
-                                            settings.predict))
+                                            settings.predict), settings.jitter_s)
         if flown is not None:
             states, commands, delivered, saturated, powers, learnt = flown
             return _result(settings, truth, t, commands, tracker.feedforward,
@@ -660,16 +666,17 @@ def _onboard(tracker: Tracker, settings: FlightSettings, y0: Array,
 
 
 def _fly_compiled(tracker: Tracker, truth: Vehicle, y: Array, schedule: loop.Schedule,
-                  feedback: loop.Feedback) -> tuple[Array, ...] | None:
+                  feedback: loop.Feedback, jitter_s: float) -> tuple[Array, ...] | None:
     """The flight in the compiled loop (:func:`geoauv.core.loop.fly`): (states, commands,
     delivered, saturated, powers), or None when an integration failed there (the Python loop, with
-    scipy's error, then flies it)."""
+    scipy's error, then flies it). The disturbance observer averages over the flight's own
+    ``jitter_s`` (a shared tracker's may differ: robust samples the jitter)."""
     low, high = truth.thrust_limits
     flown = loop.Truth(of_vehicle(truth), kernel_array(truth.thruster_matrix),
                        kernel_array(low), kernel_array(high), held(np.zeros(6)),
                        curves(truth.thrusters))
     rtol = float(tracker.settings.rtol)
-    models = tracker.disturbance_models()
+    models = tracker.disturbance_models(jitter_s)
     state = laws.disturbance_state(None if tracker.disturbance is None
                                    else tracker.disturbance.given)
     tol = flight_tolerance(rtol, feedback.onboard.on)
