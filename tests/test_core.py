@@ -485,3 +485,36 @@ def test_the_scalar_small_matrix_kernels_match_numpy_and_scipy(rng):
         x = b.copy()
         kalman.spd_solve(s, x)
         np.testing.assert_allclose(x, np.linalg.solve(s, b), rtol=1e-12, atol=1e-14)
+
+
+def test_a_kink_at_the_steps_very_end_is_located() -> None:
+    """A twist component that ends the step just past zero (its interpolant 1 - x reaches 0
+    only at the step's end, x = 1): the kink is that component at the step's end (its branch
+    must flip), not 'none', which left it on the wrong branch (drag pushing it away from 0)."""
+    from geoauv.core.integrator import _kink
+
+    n, c = 13, 7 + 4  # pitch rate
+    f_poly, y_old, y = np.zeros((7, n)), np.zeros(n), np.zeros(n)
+    y_old[c], y[c] = 1.0, -1e-300  # interpolant y_old + (y - y_old) x = 1 - x by hand
+    f_poly[0, c] = y[c] - y_old[c]
+    branch = np.ones(6)
+    t_kink, j = _kink(2.0, 2.5, 0.5, f_poly, y_old, y, branch)
+    assert (t_kink, j) == (2.5, 4)
+
+
+def test_the_references_kink_at_the_steps_very_end_is_located() -> None:
+    """The same case in scipy's stepping (simulate._first_kink): an interpolant that ends the
+    step on the branch while the step's end state is past zero is a kink at the end."""
+    from geoauv.simulate import _first_kink
+
+    class Dense:  # the pitch rate 1 - (t - 2) / 0.5 on [2, 2.5], by hand; the rest 0
+        t_min, t_max = 2.0, 2.5
+
+        def __call__(self, t):
+            out = np.zeros(13)
+            out[11] = 1.0 - (t - 2.0) / 0.5
+            return out
+
+    y = np.zeros(13)
+    y[11] = -1e-300
+    assert _first_kink(Dense(), y, np.ones(6)) == (2.5, 4)

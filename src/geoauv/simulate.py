@@ -375,7 +375,7 @@ def _first_kink(dense, y: Array, branch: Array) -> tuple[float, int]:
         else:
             root = brentq(lambda s, c=7 + j: dense(s)[c], dense.t_min, dense.t_max,
                            xtol=4 * np.finfo(float).eps, rtol=4 * np.finfo(float).eps)
-        if root < t_kink:
+        if first < 0 or root < t_kink:  # a zero at the step's very end is one too
             t_kink, first = root, int(j)
     return t_kink, first
 

@@ -94,7 +94,7 @@ def _kink(t_old, t, h, f_poly, y_old, y, branch):
                 lo = mid
             else:
                 hi = mid
-        if hi < t_kink:
+        if first < 0 or hi < t_kink:  # a zero at the step's very end is one too
             first, t_kink = j, hi
     return t_kink, first
 
