@@ -24,6 +24,8 @@ from geoauv.control.flight import FlightSettings, Tracker, fly
 from geoauv.control.linearize import error_jacobians
 from geoauv.control.lqr import linear_models
 from geoauv.control.observer import ErrorObserver, own_acceleration
+from geoauv.core import laws
+from geoauv.core.laws import disturbance_state
 from geoauv.errors import InputError
 from geoauv.vehicle import GRAVITY
 from tests.test_core import _reference
@@ -319,7 +321,7 @@ def test_the_latency_predictor_carries_the_error_by_the_learnt_model():
     bd = np.zeros((1, 12, n))
     bd[0, 9, 0], bd[0, 10, 1] = 0.3, -0.2  # du = (1, 1) pushes roll and pitch rates
     obs = Disturbance(np.eye(12)[None].copy(), bd, 2.0 * np.eye(6)[None], np.zeros((1, 12)),
-                      np.ones(6), 1.0)
+                      np.ones(6), 1.0, np.zeros((1, 6)))
     st = disturbance_state()
     st.estimate[:] = [0, 0, 0.1, 0, 0.05, 0]
     st.excess[:] = [0, 0, 0, 9.0, 0, 0]
@@ -467,3 +469,102 @@ def test_the_predictor_reaches_no_further_than_the_latency_and_one_step(
         tracker.command(k, seen, plan.pose(seen), plan.body_velocity(seen))
     assert tracker.t[10] - 0.4 == pytest.approx(0.1)  # 8 steps before step 10
     assert reaches == pytest.approx([0.6] * 9 + [1.6], rel=1e-9)  # step 0 predicts nothing
+
+
+def test_observer_learns_the_scale_of_the_feedforwards_drag_with_the_responsiveness():
+    """The vehicle answers 10 x the model to the correction (c = 9), has a constant
+    0.4 m/s^2 the model lacks and shows 0.9 of the feedforward's rotational-drag
+    acceleration a beyond the model (s = 0.9; a a known sequence), so
+    r = 0.4 + 9 x + 0.9 a. The first least-squares step from the prior (0, 0), both
+    variances EXCESS_PRIOR = 10, no covariance, on dr = c dx + s da by hand:
+    den = lambda + 10 dx^2 + 10 da^2, c = 10 dx dr / den, s = 10 da dr / den; after 120
+    steps (c, s) is (9, 0.9) to 2 %, d = r - c x - s a, and the acceleration cancelled at
+    step k is (d + s a_k) / (1 + c)."""
+    from geoauv.core.laws import EXCESS_FORGETTING as lam
+
+    steps = 600
+    ad, bd, inverse = _double_integrator(steps + 1)
+    a = np.zeros((steps + 1, 6))
+    a[:, 0] = 0.8 * np.sin(0.37 * np.arange(steps + 1)) + 0.2
+    obs = DisturbanceObserver(ad, bd, inverse, axes=(0,), gain=1.0, dragging=a)
+    g = np.vstack((0.5 * DT * DT * np.eye(6), DT * np.eye(6)))
+    e = np.zeros(12)
+    obs.update(0, e, None)
+    xs = []
+    for k in range(1, steps + 1):
+        du = np.array([0.5 if k % 2 else -0.3, 0.0])
+        xs.append(du[0])  # x = du (1 m/s^2 per N)
+        push = np.zeros(6)
+        push[0] = 0.4 + 0.9 * a[k - 1, 0]
+        e = ad[0] @ e + 10.0 * (bd[0] @ du) + g @ push
+        cancel = obs.update(k, e, du)
+        if k == 2:  # the first step with a change to learn from
+            dx, da = xs[1] - xs[0], a[1, 0] - a[0, 0]
+            dr = 9.0 * dx + 0.9 * da
+            den = lam + 10.0 * dx * dx + 10.0 * da * da
+            assert obs.excess[0] == pytest.approx(10.0 * dx * dr / den, rel=1e-9)
+            assert obs.drag_scale[0] == pytest.approx(10.0 * da * dr / den, rel=1e-9)
+    c, s = obs.excess[0], obs.drag_scale[0]
+    assert c == pytest.approx(9.0, rel=1e-3)
+    assert s == pytest.approx(0.9, abs=0.03)  # s unforgotten: c's early error fades as 1 / n
+    d = 0.4 + 9.0 * xs[-1] + 0.9 * a[steps - 1, 0] - c * xs[-1] - s * a[steps - 1, 0]
+    assert obs.estimate[0] == pytest.approx(d, rel=1e-9)
+    assert cancel[0] == pytest.approx((d + s * a[steps, 0]) / (1.0 + c), rel=1e-9)
+    assert np.all(obs.drag_scale[1:] == 0.0)
+
+
+def test_the_drag_scale_is_not_forgotten_between_turns():
+    """s is a constant of the vehicle: over 300 steps in which a does not change (a straight
+    stretch, da = 0) c's variance grows by 1 / lambda a step up to EXCESS_SPREAD_MAX while
+    s's stays as the last turn left it; forgetting it too (the tenth session's first try)
+    had let one step of the next turn throw s from 2 to 4.5."""
+    from geoauv.core.laws import EXCESS_FORGETTING as lam
+    from geoauv.core.laws import EXCESS_SPREAD_MAX
+
+    st = disturbance_state()
+    laws._least_squares(st, 0, 1.0, 0.5, 2.0)  # one turning step
+    after_turn = st.drag_spread[0], st.spread[0], st.cross[0]
+    for _ in range(300):
+        laws._least_squares(st, 0, 0.0, 0.0, 0.0)  # nothing excites either
+    assert st.drag_spread[0] == after_turn[0]
+    assert st.spread[0] == pytest.approx(min(after_turn[1] / lam**300, EXCESS_SPREAD_MAX))
+    assert st.cross[0] == pytest.approx(after_turn[2] / np.sqrt(lam) ** 300)
+
+def _dragged_scale(lag_known: bool, latency: float, steps: int = 2000) -> tuple[float, float]:
+    """(c, s) learnt by the end on a double integrator whose white-noise corrections and a
+    turn-like feedforward drag acceleration a (+-4 m/s^2, reversing every 20 steps, the
+    model's drag the vehicle lacks) arrive a uniform [0, 0.02 s) late, each held until the
+    next arrives, its velocity seen ``latency`` s old: the vehicle shows (1 + 9) times the
+    correction's integral, 0.9 times a's and 0.4 m/s^2 (exact velocities). ``lag_known``:
+    the observer weights a over the interval like the corrections (else as if on time)."""
+    jitter = 0.02
+    rng = np.random.default_rng(1)
+    ad, bd, inverse = _double_integrator(steps)
+    a = np.zeros((steps, 6))
+    a[:, 0] = 4.0 * np.sign(np.sin(2.0 * np.pi * (np.arange(steps) + 0.5) / 40.0))
+    obs = DisturbanceObserver(ad, bd, inverse, axes=(0,), gain=1.0, dragging=a,
+                              jitter_steps=jitter / DT)
+    u = np.zeros((steps, 2))
+    u[:, 0] = rng.normal(0.0, 1.0, steps)
+    arrive = DT * np.arange(steps) + jitter * rng.random(steps)
+    until = np.append(arrive[1:], np.inf)
+    for k in range(1, steps):
+        seen = k * DT - latency
+        e = np.zeros(12)
+        held = np.clip(np.minimum(until, seen) - np.maximum(arrive, 0.0), 0.0, None)
+        e[6] = 10.0 * float(u[:, 0] @ held) + 0.9 * float(a[:, 0] @ held) + 0.4 * seen
+        obs.update(k, e, interval_correction(u, k, latency / DT, jitter / DT),
+                   latency / DT if lag_known else 0.0)
+    return float(obs.excess[0]), float(obs.drag_scale[0])
+
+
+@pytest.mark.parametrize("latency", [0.0, 0.03, 0.05])
+def test_the_drag_scale_is_learnt_over_the_commands_interval(latency):
+    """The feedforward's drag is part of the command: behind 0, 30 and 50 ms of latency and
+    20 ms of jitter the observer, weighting a over the interval its errors were seen at as it
+    weights the corrections, learns the vehicle's c = 9 and s = 0.9; taking a as seen on
+    time (its latency unknown) it learns s far off."""
+    c, s = _dragged_scale(True, latency)
+    assert (c, s) == pytest.approx((9.0, 0.9), abs=0.3)
+    if latency > 0.0:
+        assert abs(_dragged_scale(False, latency)[1] - 0.9) > 0.3

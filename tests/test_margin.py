@@ -69,7 +69,7 @@ def test_the_predictor_map_is_the_kernels_formula():
     n, f = 4, 0.6
     bd = rng.normal(size=(1, 12, n))
     models = laws.Disturbance(np.eye(12)[None], bd, 2.0 * np.eye(6)[None],
-                              rng.normal(size=(1, 12)), np.ones(6), 0.3)
+                              rng.normal(size=(1, 12)), np.ones(6), 0.3, np.zeros((1, 6)))
     c = np.array([0.0, 0.0, 0.5, 0.0, 8.0, 0.0])
     p_e, p_u = predictor_map(models, c, 0, f)
     np.testing.assert_allclose(p_e, np.eye(12), atol=1e-12)

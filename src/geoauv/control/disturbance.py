@@ -32,6 +32,15 @@ cancels it is -M d / (1 + c). The LQR's rate feedback is scaled by 1 / sqrt(1 + 
 that answers ten times as hard they make a bang-bang limit cycle. The prediction uses the
 design model (:func:`geoauv.control.lqr.design_model`, no rotational drag).
 
+A plan's feedforward carries the model's rotational drag; on a vehicle with a thousandth of
+it (the as-built LAUV) that torque accelerates instead of balancing, and at a turn's start,
+stop or reversal it changes faster than d can follow. So the residual is r = d + c x + s a,
+a the feedforward's rotational-drag acceleration (M^-1 of sigma less sigma without
+rotational drag, per step), s its scale on the vehicle ((1 + c)(1 - D_vehicle / D_model)),
+learnt with c by the same least squares (not forgotten: a constant of the vehicle), and the
+command cancels s a_k of its own step with d (docs/control.md, "Learning the feedforward's
+rotational drag").
+
 Behind a link's latency L the errors of steps k - 1 and k were seen at t_{k-1} - L and
 t_k - L, and du is the correction over that interval (:func:`interval_correction`); with
 jitter, its expectation over the commands' random arrival -- taking the commands as on time
@@ -80,12 +89,14 @@ class DisturbanceObserver:
     def __init__(self, ad_all: Array, bd_all: Array, response_inverse: Array,
                  axes: tuple[int, ...], gain: float = DEFAULT_GAIN,
                  drift: Array | None = None, given: Array | None = None,
-                 jitter_steps: float = 0.0) -> None:
+                 dragging: Array | None = None, jitter_steps: float = 0.0) -> None:
         """``ad_all``/``bd_all``: the discrete error models (:func:`geoauv.control.lqr.
         linear_models`); ``response_inverse``: :func:`velocity_response_inverse` of the
         same steps; ``axes``: the body axes estimated; ``gain`` in [0, 1] (0: off);
         ``drift``: :func:`geoauv.control.flight.plan_drift` of the steps (None: none);
         ``given``: the responsiveness c (6) kept on the axes not estimated (None: 0);
+        ``dragging``: (N, 6), the model's acceleration of the rotational drag in each step's
+        feedforward, whose scale s the observer learns (None: zeros, s stays 0);
         ``jitter_steps``: the largest lateness of a command's arrival, in steps (the
         correction each step is compared with is its expectation over it)."""
         mask = np.zeros(6)
@@ -93,9 +104,11 @@ class DisturbanceObserver:
         self.given = (None if given is None
                       else np.where(mask > 0.0, 0.0, np.asarray(given, dtype=float)))
         drift = np.zeros((len(ad_all), 12)) if drift is None else drift
+        dragging = np.zeros((len(ad_all), 6)) if dragging is None else dragging
         self.models = Disturbance(*(np.ascontiguousarray(m, dtype=float) for m in
                                     (ad_all, bd_all, response_inverse, drift, mask)),
-                                  float(gain), float(jitter_steps))
+                                  float(gain), np.ascontiguousarray(dragging, dtype=float),
+                                  float(jitter_steps))
         self.state = disturbance_state(self.given)
 
     @property
@@ -130,15 +143,23 @@ class DisturbanceObserver:
         return 1.0 / np.sqrt(1.0 + np.maximum(self.excess, 0.0))
 
     @property
-    def cancel(self) -> Array:
-        """d / (1 + c) (6, m/s^2 and rad/s^2): the acceleration whose force -M d / (1 + c)
-        gives the vehicle -d."""
-        return self.estimate / (1.0 + self.excess)
+    def drag_scale(self) -> Array:
+        """s (6): the vehicle shows s a beyond the model, a the feedforward's rotational-drag
+        acceleration (``dragging``)."""
+        return self.state.drag_scale
 
-    def update(self, k: int, e: Array, du: Array | None) -> Array:
-        """Take the error e (12) seen at step k and the correction du (N) applied since the
-        error seen at step k - 1 (None: unknown); return the acceleration to cancel,
-        :attr:`cancel`.
+    @property
+    def cancel(self) -> Array:
+        """(d + s a_k) / (1 + c) (6, m/s^2 and rad/s^2), a_k the rotational-drag acceleration
+        of the last step observed: the acceleration whose force -M (d + s a_k) / (1 + c) gives
+        the vehicle -(d + s a_k)."""
+        return (self.estimate + self.state.ahead) / (1.0 + self.excess)
+
+    def update(self, k: int, e: Array, du: Array | None, lag_steps: float = 0.0) -> Array:
+        """Take the error e (12) seen at step k, ``lag_steps`` late, and the correction du
+        (N) applied since the error seen at step k - 1 (None: unknown); return the
+        acceleration to cancel, :attr:`cancel`. The feedforward's drag acceleration is
+        weighted over the same interval as du (:func:`geoauv.core.laws.observe`).
 
         Per axis, the raw acceleration r = G^-1 (delta_k - prediction) holds the unknown d
         and what the vehicle made of du beyond the model, c x with x = G^-1 (Bd du)_delta:
@@ -152,5 +173,5 @@ class DisturbanceObserver:
         known = du is not None
         du = np.zeros(self.models.bd.shape[2]) if du is None else du
         laws.observe(self.models, self.state, int(k), np.ascontiguousarray(e, dtype=float),
-                     np.ascontiguousarray(du, dtype=float), known)
+                     np.ascontiguousarray(du, dtype=float), known, float(lag_steps))
         return self.cancel

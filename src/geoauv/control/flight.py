@@ -407,13 +407,25 @@ class Tracker:
             drift = (plan_drift(self.estimator, allocator.matrix, self.feedforward,
                                 *planned.plan.states(self.t), self.t, settings.rtol)
                      if settings.disturbance_gain else np.zeros((self.steps, 12)))
-            self.models = (a_all, b_all, velocity_response_inverse(g_all), drift)
+            dragging = self._dragging(sigma_mid, mid)
+            self.models = (a_all, b_all, velocity_response_inverse(g_all), drift, dragging)
             self.filter_models = (a_all, b_all)
             if settings.identified is not None:  # the Kalman filter predicts with it
                 self.filter_models = linear_models(design_model(settings.identified),
                                                    pose_mid[:, :3, :3], velocity_mid, dt)[:2]
         self.controller = self._controller()
         self._new_flight()
+
+    def _dragging(self, sigma_mid: Array, mid: Array) -> Array:
+        """a (K, 6): the model's acceleration M^-1 of the rotational drag in the feedforward
+        at each step's middle ``mid`` (s; ``sigma_mid`` the plan's force there, N and N m):
+        sigma less the same on the vehicle without rotational drag
+        (:func:`geoauv.control.lqr.design_model`). The observer weights it over the interval
+        its errors were seen at as it does the corrections (:func:`geoauv.core.laws.observe`):
+        it is part of the command, late by the latency and the jitter as they are."""
+        undragged = planned_samples(self.plan, self.plan.motion_forces(
+            design_model(self.estimator)), mid)[0]
+        return (sigma_mid - undragged) @ np.linalg.inv(self.model.metric).T
 
     def _controller(self) -> laws.Controller:
         """The control law as the kernels read it. An allocator with a null space of more
@@ -426,11 +438,16 @@ class Tracker:
         if alloc is None:
             alloc = allocation(allocator.pinv, np.zeros((n, 0)), allocator.low, allocator.high)
         gain = np.zeros((1, n, 12)) if self.gain is None else self.gain
+        inertial = np.zeros((1, 6))
+        if self.gain is not None:  # M (xi_p(t_k+1) - xi_p(t_k)) / dt, per step; none when
+            # the feedforward is the identified vehicle's (its inertia already in it)
+            inertial = np.diff(self.step_plan[2], axis=0) / self.dt @ self.model.metric.T
+            inertial *= float(self.settings.identified is None)
         return laws.Controller(LAWS[self.settings.control], kernel_array(self.feedforward),
                                kernel_array(gain), kernel_array(self.allocator.matrix),
                                kernel_array(self.model.metric), alloc,
                                self.settings.pd.array(), bool(self.settings.quantize),
-                               curves(self.model.thrusters))
+                               curves(self.model.thrusters), kernel_array(inertial))
 
     def _new_flight(self) -> None:
         """The flight's own state: no command yet, a new filter and disturbance observer,
@@ -442,7 +459,7 @@ class Tracker:
         self.disturbance = None
         if self.gain is None:
             return
-        a_all, b_all, response_inverse, drift = self.models
+        a_all, b_all, response_inverse, drift, dragging = self.models
         onboard = self.settings.feedback == "onboard"
         if onboard:
             self.observer = ErrorObserver(*self.filter_models, self.settings.imu, self.dt)
@@ -453,7 +470,7 @@ class Tracker:
                      else np.array(identified_excess(self.model, identified)))
             self.disturbance = DisturbanceObserver(a_all, b_all, response_inverse, axes,
                                                    self.settings.disturbance_gain, drift, given,
-                                                   self.settings.jitter_s / self.dt)
+                                                   dragging, self.settings.jitter_s / self.dt)
 
     def fresh(self) -> Tracker:
         """A copy sharing the plan's feedforward, models and gains, with its own flight state
@@ -484,7 +501,7 @@ class Tracker:
             if observer is not None:
                 lag_steps = max(0.0, (self.t[min(k, self.steps)] - t_seen) / self.dt)
                 observer.update(k, e, interval_correction(self.corrections, k, lag_steps,
-                                                          observer.models.jitter))
+                                                          observer.models.jitter), lag_steps)
                 if self.settings.predict and k >= 1 and lag_steps > 1e-9:
                     e = laws.predicted_error(observer.models, observer.state,
                                              np.ascontiguousarray(e, dtype=float), k - 1,
@@ -506,7 +523,7 @@ class Tracker:
             n = self.feedforward.shape[1]
             return laws.Disturbance(np.zeros((1, 12, 12)), np.zeros((1, 12, n)),
                                     np.zeros((1, 6, 6)), np.zeros((1, 12)), np.ones(6), 0.0,
-                                    0.0)
+                                    np.zeros((1, 6)), 0.0)
         models = self.disturbance.models
         return models if jitter_s is None else models._replace(jitter=float(jitter_s) / self.dt)
 
@@ -708,7 +725,8 @@ def learnt_summary(models: laws.Disturbance, state: laws.DisturbanceState,
         return None
     summary = {"axes": [int(a) for a in np.flatnonzero(models.mask)],
                "excess": [float(v) for v in state.excess],
-               "disturbance": [float(v) for v in state.estimate]}
+               "disturbance": [float(v) for v in state.estimate],
+               "drag_scale": [float(v) for v in state.drag_scale]}
     if given_from:
         summary["given"] = {"from": given_from,
                             "axes": [int(a) for a in np.flatnonzero(models.mask == 0.0)]}

@@ -6,7 +6,9 @@ Each step's command is u = clip(bounded(T u_ff + sigma_fb)), T the model's thrus
 u_ff the plan's feedforward (docs/control.md):
 
 * LQR: sigma_fb = -T K_k e, e = (log(g_p^-1 g), xi - xi_p); with the disturbance observer
-  (:func:`observe`) -T K_eta eta - (T K_delta delta) / sqrt(1 + max(c, 0)) - M d / (1 + c);
+  (:func:`observe`) -T K_eta eta - (T K_delta delta) / sqrt(1 + max(c, 0))
+  - M (d + s a_k) / (1 + c) - M alpha_k c / (1 + c) (a_k the feedforward's rotational-drag
+  acceleration, alpha_k the plan's mean acceleration over step k; c >= 0 in the last);
 * PD (:func:`pd_force`): attitude on the SO(3) log error, depth and surge, each a critically
   damped loop on the vehicle's own inertia.
 """
@@ -31,6 +33,9 @@ EXCESS_FORGETTING = 0.98  # per step: the responsiveness of the last ~50 steps (
 EXCESS_PRIOR = 10.0  # the least-squares variance of c at the start
 EXCESS_SPREAD_MAX = 1e3  # its bound while nothing excites an axis
 EXCESS_RANGE = (-0.9, 20.0)  # c: the vehicle responds 0.1 to 21 times as the model says
+DRAG_SCALE_RANGE = (-20.0, 21.0)  # s: (1 + c) (1 - D_vehicle / D_model) within it
+DRAG_SPREAD_MAX = 3.0  # the least-squares variance of s after its first step (from
+# EXCESS_PRIOR; not forgotten: s is a constant of the vehicle)
 
 
 class Controller(NamedTuple):
@@ -45,6 +50,8 @@ class Controller(NamedTuple):
     pd: Array  # PD natural frequencies (attitude, depth, surge) rad/s and damping ratio
     quantize: bool  # send whole NXT powers (error diffusion through the model's curves)
     curves: Curves  # the model's motor curves
+    inertial: Array  # LQR: M a_k (K, 6), the model's force for the plan's mean acceleration
+    # over step k (body axes); (1, 6) zeros for the others
 
 
 class Disturbance(NamedTuple):
@@ -56,6 +63,8 @@ class Disturbance(NamedTuple):
     drift: Array  # f_j (K, 12), the plan's own drift over step j
     mask: Array  # 1 on the body axes observed, 0 elsewhere (6,)
     gain: float  # in [0, 1], 0: off
+    dragging: Array  # a_j (K, 6), the model's acceleration M^-1 of the rotational drag in
+    # the feedforward of step j (what the design does not count on; zeros: none)
     jitter: float = 0.0  # J / dt: a command arrives a uniform [0, J) late, at most a step
 
 
@@ -66,9 +75,13 @@ class DisturbanceState(NamedTuple):
     excess: Array  # c (6): the vehicle gives (1 + c) x the model's response (learnt on the
     # axes observed, as given at the start elsewhere: :func:`disturbance_state`)
     spread: Array  # the least-squares variance of c (6)
-    before: Array  # (2, 6): raw d and x of the step before
+    before: Array  # (3, 6): raw d, x and a of the step before
     e_seen: Array  # the error seen at the last step (12)
     steps: Array  # (2,): the last step seen (-2: none), whether ``before`` is known
+    drag_scale: Array  # s (6): the vehicle shows s a_j beyond the model's prediction
+    drag_spread: Array  # the least-squares variance of s (6)
+    ahead: Array  # s a_k (6) of the step k last observed: cancelled with d
+    cross: Array  # the least-squares covariance of c and s (6)
 
 
 def disturbance_state(given: Array | None = None) -> DisturbanceState:
@@ -77,7 +90,8 @@ def disturbance_state(given: Array | None = None) -> DisturbanceState:
     identification) and learnt from on the others."""
     excess = np.zeros(6) if given is None else np.array(given, dtype=float)
     return DisturbanceState(np.zeros(6), excess, np.full(6, EXCESS_PRIOR),
-                            np.zeros((2, 6)), np.zeros(12), np.array([-2.0, 0.0]))
+                            np.zeros((3, 6)), np.zeros(12), np.array([-2.0, 0.0]),
+                            np.zeros(6), np.full(6, EXCESS_PRIOR), np.zeros(6), np.zeros(6))
 
 
 @njit(cache=True)
@@ -129,21 +143,30 @@ def expected_correction(corrections, k, lag_steps, jitter_steps, du):
 
 
 @njit(cache=True)
-def observe(obs, st, k, e, du, du_known):
+def observe(obs, st, k, e, du, du_known, lag_steps):
     """Take the error e (12) seen at step k and the correction du (N) applied since step
-    k - 1 (``du_known``); update d and c (docs in :mod:`geoauv.control.disturbance`).
+    k - 1 (``du_known``), both ``lag_steps`` late; update d, c and s (docs in
+    :mod:`geoauv.control.disturbance`).
 
-    r = G^-1 (delta_k - (Ad e_{k-1} + Bd du + f)_delta) = d + c x, x = G^-1 (Bd du)_delta;
-    c by least squares on r_k - r_{k-1} = c (x_k - x_{k-1}) (forgetting EXCESS_FORGETTING,
-    within EXCESS_RANGE, on the axes observed: the others keep the c they started from),
-    then d moves toward r - c x by ``gain``. A step missed or an unknown du leaves both as
-    they were."""
+    r = G^-1 (delta_k - (Ad e_{k-1} + Bd du + f)_delta) = d + c x + s a,
+    x = G^-1 (Bd du)_delta, a the feedforward's rotational-drag acceleration
+    (``obs.dragging``) over the same interval as du (:func:`expected_correction`: the
+    feedforward is part of the command, late by the latency and the jitter as du is); c and
+    s by least squares on r_k - r_{k-1} = c (x_k - x_{k-1}) + s (a_k - a_{k-1})
+    (:func:`_least_squares`, on the axes observed: the others keep the c they started
+    from), then d moves toward r - c x - s a by ``gain``; ``st.ahead`` = s a_k of step k,
+    cancelled with d in its command. A step missed or an unknown du leaves them as they
+    were."""
     seen_before = st.steps[0] == k - 1
     st.steps[0] = k
     e_before = st.e_seen.copy()
     st.e_seen[:] = e
-    if not (obs.gain > 0.0 and seen_before and du_known):
+    now = obs.dragging[min(k, obs.dragging.shape[0] - 1)]
+    drag = np.empty(6)
+    if not (obs.gain > 0.0 and seen_before and du_known
+            and expected_correction(obs.dragging, k, lag_steps, obs.jitter, drag)):
         st.steps[1] = 0.0
+        st.ahead[:] = st.drag_scale * now
         return
     j = k - 1
     bd = np.ascontiguousarray(obs.bd[j])
@@ -151,20 +174,43 @@ def observe(obs, st, k, e, du, du_known):
     predicted = np.ascontiguousarray(obs.ad[j]) @ e_before + bd @ du + obs.drift[j]
     raw = inv @ (e[6:] - predicted[6:])
     x = inv @ (bd @ du)[6:]
-    low, high = EXCESS_RANGE
     for a in range(6):
         if st.steps[1] != 0.0 and obs.mask[a] != 0.0:
             y, phi = raw[a] - st.before[0, a], x[a] - st.before[1, a]
-            p, c = st.spread[a], st.excess[a]
-            den = EXCESS_FORGETTING + phi * phi * p
-            c = c + p * phi * (y - c * phi) / den
-            st.spread[a] = min((p - p * p * phi * phi / den) / EXCESS_FORGETTING,
-                               EXCESS_SPREAD_MAX)
-            st.excess[a] = min(max(c, low), high)
-        st.before[0, a], st.before[1, a] = raw[a], x[a]
+            psi = drag[a] - st.before[2, a]
+            _least_squares(st, a, y, phi, psi)
+        st.before[0, a], st.before[1, a], st.before[2, a] = raw[a], x[a], drag[a]
         st.estimate[a] = st.estimate[a] + obs.gain * (
-            (raw[a] - st.excess[a] * x[a]) * obs.mask[a] - st.estimate[a])
+            (raw[a] - st.excess[a] * x[a] - st.drag_scale[a] * drag[a]) * obs.mask[a]
+            - st.estimate[a])
     st.steps[1] = 1.0
+    st.ahead[:] = st.drag_scale * now
+
+
+@njit(cache=True)
+def _least_squares(st, a, y, phi, psi):
+    """One recursive least-squares step of y = c phi + s psi on axis a, c within
+    EXCESS_RANGE and s within DRAG_SCALE_RANGE; the covariance P = (spread, cross; cross,
+    drag_spread) updated in place. Gain k = P (phi, psi) / (lambda + (phi, psi) P (phi, psi)),
+    P <- Lambda^-1/2 (P - k (phi, psi) P) Lambda^-1/2 with Lambda = diag(lambda, 1):
+    forgetting (lambda = EXCESS_FORGETTING) in c's direction only, c's variance at most
+    EXCESS_SPREAD_MAX. s, the vehicle's rotational drag against the model's, is a constant
+    of the vehicle: its variance starts as c's (EXCESS_PRIOR), is at most DRAG_SPREAD_MAX
+    after the first step and only shrinks as turns excite it, so
+    the long straight stretch between two turns does not wind it up, and the next turn's
+    first step (a reversal changes a by twice the turn's) cannot throw s off. Without a
+    (psi = 0, cross 0) it is c's one-parameter least squares as before."""
+    pcc, pcs, pss = st.spread[a], st.cross[a], st.drag_spread[a]
+    kc, ks = pcc * phi + pcs * psi, pcs * phi + pss * psi
+    den = EXCESS_FORGETTING + phi * kc + psi * ks
+    err = y - st.excess[a] * phi - st.drag_scale[a] * psi
+    low, high = EXCESS_RANGE
+    st.excess[a] = min(max(st.excess[a] + kc * err / den, low), high)
+    low, high = DRAG_SCALE_RANGE
+    st.drag_scale[a] = min(max(st.drag_scale[a] + ks * err / den, low), high)
+    st.spread[a] = min((pcc - kc * kc / den) / EXCESS_FORGETTING, EXCESS_SPREAD_MAX)
+    st.drag_spread[a] = min(pss - ks * ks / den, DRAG_SPREAD_MAX)
+    st.cross[a] = (pcs - kc * ks / den) / np.sqrt(EXCESS_FORGETTING)
 
 
 @njit(cache=True)
@@ -183,15 +229,18 @@ def predicted_error(obs, st, e, j, du, fraction):
     step = np.ascontiguousarray(obs.ad[j]) @ e + push + obs.drift[j]
     inverse = np.ascontiguousarray(obs.inverse[j])
     x = inverse @ np.ascontiguousarray(push[6:])
-    step[6:] += np.linalg.solve(inverse, st.estimate + st.excess * x)
+    step[6:] += np.linalg.solve(inverse, st.estimate + st.excess * x
+                                + st.drag_scale * obs.dragging[j])
     return e + fraction * (step - e)
 
 
 @njit(cache=True)
 def lqr_force(ctrl, k, e, st, observed, sigma):
     """sigma (6) = T u_ff - T K_k e of step k; with the disturbance observer (``observed``,
-    its state ``st``) the rate part scaled by 1 / sqrt(1 + max(c, 0)) and -M d / (1 + c)
-    added (:attr:`geoauv.control.disturbance.DisturbanceObserver.scale` says why)."""
+    its state ``st``) the rate part scaled by 1 / sqrt(1 + max(c, 0)), -M (d + s a_k) / (1 + c)
+    added and c / (1 + c) (c >= 0) of the plan's inertial force M alpha_k taken off (what a
+    vehicle answering 1 + c times overdoes; :attr:`geoauv.control.disturbance.
+    DisturbanceObserver.scale` says why the square root)."""
     u_ff = ctrl.feedforward[k]
     gain = np.ascontiguousarray(ctrl.gain[k])
     if not observed:
@@ -202,10 +251,13 @@ def lqr_force(ctrl, k, e, st, observed, sigma):
     mat_vec(ctrl.matrix, np.ascontiguousarray(gain[:, :6]) @ e[:6], pose_part)
     mat_vec(ctrl.matrix, np.ascontiguousarray(gain[:, 6:]) @ e[6:], rate_part)
     mat_vec(ctrl.matrix, u_ff, plan_part)
-    cancel = ctrl.metric @ (st.estimate / (1.0 + st.excess))
+    cancel = ctrl.metric @ ((st.estimate + st.ahead) / (1.0 + st.excess))
     for a in range(6):
-        scale = 1.0 / np.sqrt(1.0 + max(st.excess[a], 0.0))
-        sigma[a] = plan_part[a] - (pose_part[a] + rate_part[a] * scale) - cancel[a]
+        c = max(st.excess[a], 0.0)
+        scale = 1.0 / np.sqrt(1.0 + c)
+        inertial = ctrl.inertial[k, a] * c / (1.0 + c)  # of the plan's part, what 1 + c overdoes
+        sigma[a] = (plan_part[a] - inertial - (pose_part[a] + rate_part[a] * scale)
+                    - cancel[a])
 
 
 @njit(cache=True)

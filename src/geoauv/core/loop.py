@@ -169,7 +169,7 @@ def _command(ctrl, obs, st, at, seen, views, feedback, history):
         if observed:
             du = np.empty(u.size)
             known = expected_correction(history[0], k, (k * sub - i) / sub, obs.jitter, du)
-            observe(obs, st, k, e, du, known)
+            observe(obs, st, k, e, du, known, (k * sub - i) / sub)
         if feedback.predict and observed and k >= 1 and i < k * sub:
             e = predicted_error(obs, st, e, k - 1, history[0][k - 1], (k * sub - i) / sub)
         lqr_force(ctrl, k, e, st, observed, sigma)
