@@ -265,6 +265,39 @@ def test_links_carry_commands_and_telemetry(vehicle, table6, scheme) -> None:
     assert sim.powers[4:] == (-100, -100)
 
 
+class _StallsOnce(VirtualVehicle):
+    """A virtual vehicle whose first step holds the process up for 1 s, as a first compile
+    of the dynamics does on a fresh machine."""
+
+    def advance(self, dt: float) -> None:
+        if self.clock == 0.0:
+            time.sleep(1.0)
+        super().advance(dt)
+
+
+def test_a_stalled_vehicle_does_not_race_its_watchdog(vehicle, table6) -> None:
+    """After a 1 s stall the simulation skips the missed ticks instead of running them back to
+    back: the command sent as the link opens keeps the motors on over the next 25 ticks
+    (0.25 s of vehicle time, half the 0.5 s watchdog). Racing through the 100 missed ticks,
+    the watchdog fired (motors 0, 0) before the link had read them."""
+    sim = _StallsOnce(vehicle, table6, sensors=SensorModel(gyro_noise=0.0, accel_noise=0.0))
+
+    async def body(port):
+        link = open_link(f"tcp://127.0.0.1:{port}")
+        await link.open()
+        await link.send(p.Maneuver(_index(table6, "surge forward"), 5))
+        for _ in range(50):
+            await asyncio.wait_for(link.receive(), 2)
+        powers = sim.powers
+        await link.close()
+        return powers
+
+    start = time.monotonic()
+    powers = asyncio.run(_with_sim(sim, body))
+    assert powers[4:] == (-100, -100)
+    assert sim.clock < time.monotonic() - start - 0.5  # the 1 s stall was not run
+
+
 def test_nxt_backend_against_a_fake_brick(vehicle, table6) -> None:
     import nxt.brick
 

@@ -40,6 +40,7 @@ from geoauv.station.maneuvers import ManeuverMap
 from geoauv.vehicle import Vehicle
 
 SUBSTEP_S = 0.001
+MAX_LAG_S = 0.05  # a serving loop further behind its ticks skips them (_stall)
 
 
 class VirtualVehicle(CommandExecutor):
@@ -205,7 +206,8 @@ async def serve(sim: VirtualVehicle, host: str, port: int,
                 on_frame: Callable[[int, p.Message], None] | None = None,
                 connections: Connections | None = None, delay: LinkDelay | None = None
                 ) -> None:
-    """Serve the virtual vehicle on TCP, in real time, until cancelled.
+    """Serve the virtual vehicle on TCP, in real time, until cancelled (after a stall the
+    vehicle's time resumes where it stopped, see :func:`_stall`).
 
     Every connection has its own frame decoder; ``Connections`` decides who commands.
     ``ready(port)`` is called once listening; ``on_frame(seq, msg)`` for every valid frame
@@ -250,6 +252,7 @@ async def serve(sim: VirtualVehicle, host: str, port: int,
         async with server:
             while True:
                 ticks += 1
+                start += _stall(start + ticks * period)
                 await asyncio.sleep(max(0.0, start + ticks * period - time.monotonic()))
                 sim.advance(period)
                 tick_wall = time.monotonic()
@@ -266,6 +269,18 @@ async def serve(sim: VirtualVehicle, host: str, port: int,
     finally:
         for writer in list(conns.writers):
             writer.close()
+
+
+def _stall(due: float) -> float:
+    """Seconds the serving loop is behind its tick due at ``due`` (monotonic s) beyond
+    ``MAX_LAG_S``, else 0: the time vehicle time skips rather than races to catch up.
+
+    A stalled process (the first compile of the dynamics, a loaded machine) would otherwise run
+    the missed ticks back to back, vehicle time faster than the wall clock, and the watchdog
+    would stop the motors on commands the stall kept it from reading in time.
+    """
+    lag = time.monotonic() - due
+    return lag if lag > MAX_LAG_S else 0.0
 
 
 def run_virtual(sim: VirtualVehicle, host: str, port: int,
