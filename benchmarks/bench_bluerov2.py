@@ -25,7 +25,7 @@ import numpy as np
 
 from geoauv.control.flight import FlightSettings, fly
 from geoauv.mission import load_mission
-from geoauv.planner import plan_route
+from geoauv.planner import RouteSettings, plan_route
 from geoauv.runner import Planned, plan_mission
 from geoauv.vehicle import Vehicle
 
@@ -50,8 +50,9 @@ def plans() -> dict[str, Planned]:
     vehicle = Vehicle.load(MODEL)
     for name, ((p0, e0), (p1, e1), total) in ROUTES.items():
         routed = plan_route(vehicle, (np.array(p0, float), np.radians(e0)),
-                            (np.array(p1, float), np.radians(e1)), objective="energy",
-                            total_time=total, margin=0.2, vehicle_ref=MODEL)
+                            (np.array(p1, float), np.radians(e1)),
+                            RouteSettings(objective="energy", total_time=total, margin=0.2,
+                                          vehicle_ref=MODEL))
         out[name] = plan_mission(routed.mission)
     return out
 

@@ -20,7 +20,7 @@ import numpy as np
 
 from geoauv.control.flight import FlightSettings, errors, fly
 from geoauv.mission import load_mission
-from geoauv.planner import plan_route
+from geoauv.planner import RouteSettings, plan_route
 from geoauv.runner import Planned, plan_mission
 from geoauv.vehicle import Vehicle
 
@@ -51,7 +51,7 @@ def plans() -> dict[str, Planned]:
     vehicle = Vehicle.load("lauv")
     (p0, e0), (p1, e1) = ROUTE
     routed = plan_route(vehicle, (p0, np.radians(e0)), (p1, np.radians(e1)),
-                        margin=ROUTE_MARGIN)
+                        RouteSettings(margin=ROUTE_MARGIN))
     out["plan 0,0,1,0,0,0 -> 3,-2,2.5,0,10,120"] = plan_mission(routed.mission)
     return out
 

@@ -18,7 +18,7 @@ import time
 import numpy as np
 
 from geoauv import Vehicle
-from geoauv.planner import plan_route
+from geoauv.planner import RouteSettings, plan_route
 
 
 def goals(count: int) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -35,7 +35,8 @@ def main(count: int = 100) -> None:
         times, cpu, segments, totals = [], [], [], []
         for goal in goals(count):
             start, start_cpu = time.perf_counter(), time.process_time()
-            routed = plan_route(vehicle, ((0, 0, 1.0), (0, 0, 0)), goal, profile=profile)
+            routed = plan_route(vehicle, ((0, 0, 1.0), (0, 0, 0)), goal,
+                                RouteSettings(profile=profile))
             times.append(time.perf_counter() - start)
             cpu.append(time.process_time() - start_cpu)
             segments.append(len(routed.mission.segments))

@@ -28,7 +28,7 @@ import numpy as np
 
 from geoauv import Vehicle
 from geoauv.control.flight import FlightSettings, Tracker, fly
-from geoauv.planner import Unreachable, plan_route
+from geoauv.planner import RouteSettings, Unreachable, plan_route
 from geoauv.runner import plan_mission
 
 START = ((0.0, 0.0, 1.0), (0.0, 0.0, 0.0))
@@ -60,8 +60,8 @@ def main(count: int = 50, profile: str = "time-optimal") -> None:
         cells, total, peak = [], None, None
         for model, truth in PAIRS:
             try:
-                routed = plan_route(vehicles[model], START, goal, margin=MARGIN,
-                                    profile=profile)
+                routed = plan_route(vehicles[model], START, goal,
+                                    RouteSettings(margin=MARGIN, profile=profile))
             except Unreachable as exc:
                 cells.append(f"refused ({str(exc)[17:70]})")
                 continue

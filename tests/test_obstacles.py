@@ -12,7 +12,7 @@ from geoauv import se3
 from geoauv.errors import MissionFileError, PlanError
 from geoauv.mission import load_mission, parse_mission
 from geoauv.obstacles import SURFACE, Obstacle, Obstacles, body_corners, load_obstacles
-from geoauv.planner import Unreachable, plan_route
+from geoauv.planner import RouteSettings, Unreachable, plan_route
 from geoauv.runner import plan_mission
 
 LEVEL = (np.array([0.0, 0.0, 1.0]), np.zeros(3))
@@ -40,9 +40,9 @@ def test_half_space_and_box_tests_with_clearance():
 def test_the_planner_routes_over_a_box_in_the_way(lauv):
     obstacles = Obstacles((SURFACE, ROCK), 0.05)
     goal = (np.array([2.0, 0.0, 1.2]), np.zeros(3))
-    straight = plan_route(lauv, LEVEL, goal, obstacles=Obstacles((SURFACE,), 0.05))
+    straight = plan_route(lauv, LEVEL, goal, RouteSettings(obstacles=Obstacles((SURFACE,), 0.05)))
     assert [s.name for s in straight.mission.segments] == ["surge 2 m + heave 0.2 m"]
-    routed = plan_route(lauv, LEVEL, goal, obstacles=obstacles)
+    routed = plan_route(lauv, LEVEL, goal, RouteSettings(obstacles=obstacles))
     depth = 1.0 + np.cumsum([seg.twist[2] for seg in routed.mission.segments])
     # level over the rock the box bottom z + 0.04 plus 0.05 clearance must stay above 0.9
     assert depth.min() < 0.9 - 0.05 - 0.04
@@ -56,7 +56,8 @@ def test_a_tall_box_is_passed_sideways(lauv):
                       high=np.array([1.2, 0.5, 4.0]))
     floor = Obstacle("floor", "half-space", normal=np.array([0, 0, -1.0]), offset=-3.0)
     goal = (np.array([2.0, 0.0, 1.0]), np.zeros(3))
-    routed = plan_route(lauv, LEVEL, goal, obstacles=Obstacles((SURFACE, pillar, floor), 0.05))
+    routed = plan_route(lauv, LEVEL, goal,
+                        RouteSettings(obstacles=Obstacles((SURFACE, pillar, floor), 0.05)))
     plan = routed.mission.plan()
     pos = np.array([plan.pose(t)[:3, 3] for t in np.linspace(0, plan.duration, 4001)])
     beside = (pos[:, 0] > 0.8 - 0.095 - 0.05) & (pos[:, 0] < 1.2 + 0.095 + 0.05)
@@ -81,7 +82,7 @@ def test_an_obstacle_that_cannot_be_passed_is_named(lauv):
     right = Obstacle("right", "half-space", normal=np.array([0, -1.0, 0]), offset=-1.0)
     with pytest.raises(Unreachable, match=r"segment 1 .* obstacle 'wall'"):
         plan_route(lauv, LEVEL, (np.array([2.0, 0, 1.0]), np.zeros(3)),
-                   obstacles=Obstacles((SURFACE, wall, floor, left, right), 0.05))
+                   RouteSettings(obstacles=Obstacles((SURFACE, wall, floor, left, right), 0.05)))
     with pytest.raises(Unreachable, match=r"goal is within 0 m of obstacle 'surface'"):
         plan_route(lauv, LEVEL, (np.array([1.0, 0, 0.01]), np.zeros(3)))
 
@@ -125,7 +126,7 @@ def test_obstacle_file_round_trips_through_the_written_plan(lauv, tmp_path):
                     "min_m = [0.8, -0.5, 0.9]\nmax_m = [1.2, 0.5, 3.0]\n")
     obstacles = load_obstacles(str(path))
     routed = plan_route(lauv, LEVEL, (np.array([2.0, 0, 1.2]), np.zeros(3)),
-                        obstacles=obstacles)
+                        RouteSettings(obstacles=obstacles))
     import tomllib
 
     again = parse_mission(tomllib.loads(routed.mission.to_toml()), "plan.toml").obstacles

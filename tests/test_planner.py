@@ -16,7 +16,14 @@ from geoauv.control.flight import FlightSettings, Tracker
 from geoauv.control.flight import fly as fly_closed
 from geoauv.mission import load_mission
 from geoauv.motion import MotionForce
-from geoauv.planner import TRANSLATIONS, Unreachable, available_motions, plan_route, thrust_energy
+from geoauv.planner import (
+    TRANSLATIONS,
+    RouteSettings,
+    Unreachable,
+    available_motions,
+    plan_route,
+    thrust_energy,
+)
 from geoauv.runner import fly, plan_mission
 
 LEVEL_START = (np.array([0.0, 0.0, 1.0]), np.zeros(3))
@@ -91,7 +98,7 @@ def test_random_goals_with_roll_and_margin_on_a_neutral_vehicle(lauv, rng):
     trimmed = neutral(lauv)
     start = (np.array([0.0, 0.0, 1.0]), np.radians([10.0, -5.0, 0.0]))
     for goal in random_goals(rng, 20, 40.0):
-        routed = plan_route(trimmed, start, goal, margin=0.2)
+        routed = plan_route(trimmed, start, goal, RouteSettings(margin=0.2))
         assert any(s.twist[3] for s in routed.mission.segments)
         check_plan_independently(trimmed, routed, goal)
 
@@ -107,7 +114,7 @@ def test_a_time_optimal_plan_flies_in_simulation(lauv):
 @pytest.mark.parametrize("goal", [(-1.2, 0.8, 1.6, 0, 12, -50), (1.5, -1.0, 0.7, 0, -15, 120)])
 def test_plans_keep_their_margin_and_fly_closed_loop_on_the_nominal_truth(lauv, goal):
     # the sample the tests keep of benchmarks/bench_planner_flights.py (53 goals there)
-    routed = plan_route(lauv, LEVEL_START, as_pair(goal), margin=0.2)
+    routed = plan_route(lauv, LEVEL_START, as_pair(goal), RouteSettings(margin=0.2))
     planned = plan_mission(routed.mission, lauv)
     tracker = Tracker(planned, FlightSettings())
     ff, alloc = tracker.feedforward, tracker.allocator
@@ -123,7 +130,7 @@ def test_the_fastest_candidate_route_is_taken(lauv):
     routed = plan_route(lauv, LEVEL_START, goal)
     totals = []
     for way in TRANSLATIONS:
-        one = plan_route(lauv, LEVEL_START, goal, translations=(way,))
+        one = plan_route(lauv, LEVEL_START, goal, RouteSettings(translations=(way,)))
         totals.append(one.total)
     assert routed.candidates == len(TRANSLATIONS)
     assert routed.total == pytest.approx(min(totals)) and max(totals) > 1.05 * min(totals)
@@ -134,7 +141,7 @@ def test_a_goal_behind_is_reached_stern_first(lauv):
     goal = as_pair((-1.5, 0.0, 1.0, 0, 0, 0))
     routed = plan_route(lauv, LEVEL_START, goal)
     assert [s.twist.tolist() for s in routed.mission.segments] == [[-1.5, 0, 0, 0, 0, 0]]
-    turning = plan_route(lauv, LEVEL_START, goal, translations=("turn-surge-heave",))
+    turning = plan_route(lauv, LEVEL_START, goal, RouteSettings(translations=("turn-surge-heave",)))
     assert len(turning.mission.segments) == 3 and turning.total > routed.total
     planned, flight = fly_route(routed)
     check_reaches(planned, flight, goal)
@@ -147,7 +154,7 @@ def test_a_lost_vertical_cannot_hold_depth_with_the_estimated_limits(lauv, faile
     # RCX limit 1.2 N. Nothing can be flown (not even holding the start), so no nearest goal.
     with pytest.raises(Unreachable, match=r"start attitude .* -1\.373 N .* beyond its limit "
                        r"-1\.2 N") as exc:
-        plan_route(lauv, LEVEL_START, as_pair((0, 0, 2, 0, 0, 0)), failed=(failed,))
+        plan_route(lauv, LEVEL_START, as_pair((0, 0, 2, 0, 0, 0)), RouteSettings(failed=(failed,)))
     assert exc.value.nearest is None
 
 
@@ -155,7 +162,7 @@ def test_a_lost_vertical_cannot_hold_depth_with_the_estimated_limits(lauv, faile
 def test_a_lost_vertical_with_twice_the_thrust_plans_and_flies(lauv, failed):
     strong = stronger(lauv, 2.0)
     goal = as_pair((0.5, -0.3, 1.3, 0, 0, 60))
-    routed = plan_route(strong, LEVEL_START, goal, failed=(failed,))
+    routed = plan_route(strong, LEVEL_START, goal, RouteSettings(failed=(failed,)))
     check_plan_independently(strong.without_thrusters((failed,)), routed, goal)
     if failed == 3:  # one of them flown (the flights take a while)
         planned, flight = fly_route(routed, strong.without_thrusters((failed,)))
@@ -168,16 +175,18 @@ def test_a_lost_xl_motor_flies_the_nearest_goal_it_names(lauv, failed):
     # pitched attitude pushes in yaw, which nothing can hold; the nearest goal keeps x, y,
     # heading and pitch 0 and takes the depth.
     with pytest.raises(Unreachable, match=r"needs a yaw motion .*--to 0,0,1\.4,0,0,0") as exc:
-        plan_route(lauv, LEVEL_START, as_pair((0.8, -0.4, 1.4, 0, 0, 60)), failed=(failed,))
+        plan_route(lauv, LEVEL_START, as_pair((0.8, -0.4, 1.4, 0, 0, 60)),
+                   RouteSettings(failed=(failed,)))
     near = exc.value.nearest
-    routed = plan_route(lauv, LEVEL_START, near, failed=(failed,))
+    routed = plan_route(lauv, LEVEL_START, near, RouteSettings(failed=(failed,)))
     assert [s.name for s in routed.mission.segments] == ["heave 0.4 m"]
     check_plan_independently(lauv.without_thrusters((failed,)), routed, near)
     if failed == 5:  # one of the two flown (mirror images)
         planned, flight = fly_route(routed)
         check_reaches(planned, flight, near)
     with pytest.raises(Unreachable, match=r"goal attitude cannot be held.* along .*yaw"):
-        plan_route(lauv, LEVEL_START, as_pair((0, 0, 1.6, 0, 15, 0)), failed=(failed,))
+        plan_route(lauv, LEVEL_START, as_pair((0, 0, 1.6, 0, 15, 0)),
+                   RouteSettings(failed=(failed,)))
 
 
 def test_lost_xl_keeps_heave_roll_pitch(lauv):
@@ -194,9 +203,9 @@ def test_energy_objective_finds_the_optimal_split(lauv):
     # Two motions (heave 0.6 m, pitch 15 deg) in a given total time: the energy as a function
     # of the first duration, scanned on a grid, has its minimum where SLSQP puts it.
     goal = as_pair((0, 0, 1.6, 0, 15, 0))
-    fast = plan_route(lauv, LEVEL_START, goal, profile="quintic")
+    fast = plan_route(lauv, LEVEL_START, goal, RouteSettings(profile="quintic"))
     total = 2.0 * fast.total
-    eco = plan_route(lauv, LEVEL_START, goal, objective="energy", total_time=total)
+    eco = plan_route(lauv, LEVEL_START, goal, RouteSettings(objective="energy", total_time=total))
     assert eco.total == pytest.approx(total)
     alloc = Allocator(lauv)
     heave, pitch = fast.mission.plan().motions
@@ -245,7 +254,8 @@ def test_the_nearest_goal_offered_for_an_unholdable_goal_can_be_planned(lauv):
     offers instead must be one the planner then accepts (it once offered a yawed goal)."""
     start = (np.array([0.0, 0.0, 1.0]), np.zeros(3))
     with pytest.raises(Unreachable) as info:
-        plan_route(lauv, start, (np.array([2.0, 1.0, 1.5]), np.radians([0, 10, 90])), (5,))
+        plan_route(lauv, start, (np.array([2.0, 1.0, 1.5]), np.radians([0, 10, 90])),
+                   RouteSettings(failed=(5,)))
     assert info.value.nearest is not None
-    routed = plan_route(lauv, start, info.value.nearest, (5,))
+    routed = plan_route(lauv, start, info.value.nearest, RouteSettings(failed=(5,)))
     assert routed.mission.segments

@@ -10,7 +10,7 @@ import pytest
 
 from geoauv import Vehicle
 from geoauv.mission import load_mission, parse_mission
-from geoauv.planner import plan_route
+from geoauv.planner import RouteSettings, plan_route
 from geoauv.robust.report import vehicle_toml as robust_vehicle_toml
 from geoauv.tomlwrite import Commented, Table, dumps, value_text
 from geoauv.vehicle import available_vehicles, vehicle_document
@@ -79,7 +79,7 @@ def test_robust_worst_vehicle_with_sensors_reads_back(tmp_path):
 def test_plans_of_every_profile_read_back(tmp_path, profile):
     vehicle = Vehicle.load("lauv")
     routed = plan_route(vehicle, ((0, 0, 1), np.zeros(3)),
-                        ((1.0, 0.5, 1.2), np.radians([0, 0, 30])), profile=profile)
+                        ((1.0, 0.5, 1.2), np.radians([0, 0, 30])), RouteSettings(profile=profile))
     text = routed.mission.to_toml()
     assert "np." not in text
     again = parse_mission(tomllib.loads(text), "plan.toml")

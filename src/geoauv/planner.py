@@ -205,8 +205,8 @@ def _vertical(b: _Builder, depth: float) -> None:
     b.move("pitch", -aim, "to level out")
 
 
-def route(available: set[str], start_pos: Array, start_euler: Array, goal_pos: Array,
-          goal_euler: Array, way: str = TRANSLATIONS[0],
+def route(available: set[str], start: tuple[Array, Array], goal: tuple[Array, Array],
+          way: str = TRANSLATIONS[0],
           decoupling: Callable[[Array], bool] = lambda _: False,
           transit: float | None = None, via: tuple[Array, ...] = ()) -> list[Array]:
     """The displacement twists of one candidate route; raises _Missing.
@@ -219,6 +219,7 @@ def route(available: set[str], start_pos: Array, start_euler: Array, goal_pos: A
     ends at the goal; whether each attitude on the way can be held is not decided here but by
     the time scaling (:class:`_Timer`).
     """
+    (start_pos, start_euler), (goal_pos, goal_euler) = start, goal
     b = _Builder(available, decoupling, np.array(start_pos, float),
                  np.array(start_euler, float), [])
     b.move("roll", -b.euler[0], "to level the roll before the route")
@@ -353,25 +354,42 @@ class PlannedRoute:
         return "\n".join(lines)
 
 
-def plan_route(vehicle: Vehicle, start: tuple[ArrayLike, ArrayLike],
-               goal: tuple[ArrayLike, ArrayLike], failed: tuple[int, ...] = (),
-               objective: str = "time", total_time: float | None = None,
-               fixed_duration: float = 30.0, name: str = "plan",
-               vehicle_ref: str = "lauv", profile: str | None = None,
-               margin: float = 0.0, translations: tuple[str, ...] = TRANSLATIONS,
-               obstacles: Obstacles = SURFACE_ONLY) -> PlannedRoute:
-    """Plan from rest at ``start`` to rest at ``goal`` ((position m, Euler rad) each).
+@dataclass(frozen=True)
+class RouteSettings:
+    """How :func:`plan_route` plans, and how the mission it writes is named.
 
-    ``profile``: "time-optimal" (default for the time objective), "quintic" (default for the
-    energy objective) or "cubic". ``margin``: the share of every thrust limit kept free for
-    feedback. ``translations``: the candidate routes searched (default: all). ``obstacles``:
-    kept clear of (default: the surface); routes over, under and around boxes are tried
-    too.
-    ``vehicle_ref`` is how the written mission names the vehicle (a shipped name or an
-    absolute path).
+    ``failed``: indices of the thrusters lost. ``objective``: "time" or "energy" (with
+    ``total_time``, s, the whole plan's duration; default the fastest's). ``profile``:
+    "time-optimal" (default for the time objective), "quintic" (default for the energy
+    objective) or "cubic". ``fixed_duration``: s a segment of the fixed-duration plan the
+    report compares with. ``margin``: the share of every thrust limit kept free for feedback.
+    ``translations``: the candidate routes searched (default: all). ``obstacles``: kept clear
+    of (default: the surface); routes over, under and around boxes are tried too. ``name``
+    and ``vehicle_ref``: the written mission's name and how it names the vehicle (a shipped
+    name or an absolute path).
     """
+
+    failed: tuple[int, ...] = ()
+    objective: str = "time"
+    total_time: float | None = None
+    fixed_duration: float = 30.0
+    profile: str | None = None
+    margin: float = 0.0
+    translations: tuple[str, ...] = TRANSLATIONS
+    obstacles: Obstacles = SURFACE_ONLY
+    name: str = "plan"
+    vehicle_ref: str = "lauv"
+
+
+def plan_route(vehicle: Vehicle, start: tuple[ArrayLike, ArrayLike],
+               goal: tuple[ArrayLike, ArrayLike],
+               settings: RouteSettings = RouteSettings()) -> PlannedRoute:
+    """Plan from rest at ``start`` to rest at ``goal`` ((position m, Euler rad) each), as
+    ``settings`` say (:class:`RouteSettings`)."""
+    failed, objective, margin = settings.failed, settings.objective, settings.margin
+    obstacles = settings.obstacles
     began = time.perf_counter()
-    profile = profile or ("time-optimal" if objective == "time" else "quintic")
+    profile = settings.profile or ("time-optimal" if objective == "time" else "quintic")
     if profile not in PROFILE_CHOICES:
         raise InputError(f"{profile!r}: expected one of {', '.join(PROFILE_CHOICES)}",
                          source="--profile")
@@ -393,26 +411,29 @@ def plan_route(vehicle: Vehicle, start: tuple[ArrayLike, ArrayLike],
             raise Unreachable(f"the {what} is within {obstacles.clearance:g} m of obstacle "
                               f"{hit.describe()}", None)
     routes = _candidates(vehicle, failed, available, (start_pos, start_eul),
-                         (goal_pos, goal_eul), translations, _transits(vehicle, obstacles),
+                         (goal_pos, goal_eul), settings.translations,
+                         _transits(vehicle, obstacles),
                          _detours(vehicle, obstacles))
     motions, timed = _fastest_clear([_motions(t, start_pose) for t in routes], timer,
                                     vehicle, obstacles)
     if objective == "energy":
         durations = energy_durations(reduced, [m.with_profile(t.profile).with_duration(1.0)
                                                for m, t in zip(motions, timed, strict=True)],
-                                     [t.duration for t in timed], total_time, timer.allocator)
+                                     [t.duration for t in timed], settings.total_time,
+                                     timer.allocator)
     else:
         durations = [t.duration for t in timed]
     mission = Mission(
-        name=name, description=f"planned by geoauv plan ({objective}, {profile} profiles, "
-        f"thrust margin {margin:g})", vehicle=vehicle_ref,
+        name=settings.name, description=f"planned by geoauv plan ({objective}, {profile} "
+        f"profiles, thrust margin {margin:g})", vehicle=settings.vehicle_ref,
         start_position=start_pos, start_euler=start_eul,
         segments=tuple(Segment(m.name, m.twist, d, t.profile)
                        for m, t, d in zip(motions, timed, durations, strict=True)),
         failed_thrusters=tuple(failed), obstacles=obstacles)
     smooth = [shortest_duration(reduced, m.with_profile(QUINTIC), margin,
                                 allocator=timer.allocator) or 0.0 for m in motions]
-    return PlannedRoute(mission, available, tuple(failed), fixed_duration * len(motions),
+    return PlannedRoute(mission, available, tuple(failed),
+                        settings.fixed_duration * len(motions),
                         [t.duration for t in timed], smooth, profile, margin, len(routes),
                         time.perf_counter() - began)
 
@@ -454,8 +475,7 @@ def _candidates(vehicle: Vehicle, failed: tuple[int, ...], available: set[str],
              + [(translations[0], None, points) for points in detours])
     for way, transit, via in tries:
         try:
-            twists = route(available, start_pos, start_eul, goal_pos, goal_eul, way, decoupling,
-                           transit, via)
+            twists = route(available, start, goal, way, decoupling, transit, via)
         except _Missing as exc:
             missing = missing or exc
             continue

@@ -108,7 +108,7 @@ def run(args: argparse.Namespace) -> int:
 
     from geoauv.mission import load_mission
     from geoauv.obstacles import SURFACE_ONLY, load_obstacles
-    from geoauv.planner import plan_route
+    from geoauv.planner import RouteSettings, plan_route
     from geoauv.runner import plan_mission, summary, write_files
     from geoauv.vehicle import Vehicle
 
@@ -131,10 +131,13 @@ def run(args: argparse.Namespace) -> int:
     def route_at(margin: float) -> PlannedRoute:
         with attributed(f"--from {args.start} --to {args.goal}"):  # an unreachable goal
             return plan_route(vehicle, (start[:3], np.radians(start[3:])),
-                              (goal[:3], np.radians(goal[3:])), failed, args.objective,
-                              args.total_time, args.segment_duration,
-                              vehicle_ref=_vehicle_ref(args.vehicle), profile=args.profile,
-                              margin=margin, obstacles=obstacles)
+                              (goal[:3], np.radians(goal[3:])),
+                              RouteSettings(failed=failed, objective=args.objective,
+                                            total_time=args.total_time,
+                                            fixed_duration=args.segment_duration,
+                                            vehicle_ref=_vehicle_ref(args.vehicle),
+                                            profile=args.profile, margin=margin,
+                                            obstacles=obstacles))
 
     with stages("plan", ("start-up", "planning", "flying", "writing")) as step:
         step("start-up")
