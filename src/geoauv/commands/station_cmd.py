@@ -225,6 +225,7 @@ def make_station(args: argparse.Namespace, vehicle: Vehicle, record: Path, force
     recording to ``record`` (created only once the arguments are known to be good; an existing
     file is replaced, on success only, when ``force``); the gyro calibrated as long as the
     offline flights assume (sensing/onboard.CALIBRATION_S)."""
+    from geoauv.sensing.estimator import Estimator
     from geoauv.sensing.onboard import CALIBRATION_S
     from geoauv.station.links import open_link
     from geoauv.station.maneuvers import load_map
@@ -239,8 +240,9 @@ def make_station(args: argparse.Namespace, vehicle: Vehicle, record: Path, force
     host, _, token = http_access(args)
     link = open_link(args.link, vehicle, table)
     link.take_over = args.take_over
-    return Station(link, vehicle, table, Recorder(record, force), args.tilt, token, host,
-                   profile, calibration_s=CALIBRATION_S)
+    return Station(link, vehicle, table, Recorder(record, force),
+                   Estimator(method=args.tilt, calibration_s=CALIBRATION_S), token, host,
+                   profile)
 
 
 def default_record(prefix: str) -> Path:
@@ -293,7 +295,7 @@ def run_replay(args: argparse.Namespace) -> int:
     host, port, token = http_access(args)
     link = ReplayLink(args.log, args.speed, args.salvage)
     vehicle = Vehicle.load("lauv")
-    station = Station(link, vehicle, load_map(None, vehicle), None, "atan2", token, host)
+    station = Station(link, vehicle, load_map(None, vehicle), None, None, token, host)
 
     async def main() -> None:
         def ready(url: str) -> None:

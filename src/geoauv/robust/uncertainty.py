@@ -217,8 +217,11 @@ def sample_truth(uncertainty: Uncertainty, nominal: Vehicle, seed: int, index: i
                          f"{np.round(np.diag(metric), 6).tolist()}) is not positive definite: "
                          "expected spreads of the 'parameter.metric.*' entries that keep them "
                          "positive (scale = \"log10\" always does)")
-    vehicle = replace(_truth_vehicle(nominal, metric, drag, mass, cg, cb, new_limits / limits,
-                                     efficiency, index), linear_drag=linear)
+    thrusters = _sampled_thrusters(nominal, new_limits / limits, efficiency)
+    vehicle = _truth_vehicle(nominal, index, mass, dict(
+        metric=metric, drag=drag, linear_drag=linear, thrusters=thrusters,
+        center_of_gravity=tuple(float(v) for v in cg),
+        center_of_buoyancy=tuple(float(v) for v in cb)))
     return Truth(vehicle, flight, values)
 
 
@@ -233,22 +236,25 @@ def _check_nominal(uncertainty: Uncertainty, p: Parameter,
                      f"is always 0)")
 
 
-def _truth_vehicle(nominal: Vehicle, metric: np.ndarray, drag: np.ndarray,
-                   mass: dict[str, float], cg: np.ndarray, cb: np.ndarray,
-                   limit_scale: np.ndarray, efficiency: np.ndarray, index: int) -> Vehicle:
-    """The nominal vehicle with the sampled values (mass follows the weight: W = m g)."""
-    thrusters = tuple(
+def _sampled_thrusters(nominal: Vehicle, limit_scale: np.ndarray,
+                       efficiency: np.ndarray) -> tuple:
+    """The nominal thrusters with their limits scaled by ``limit_scale`` and the sampled
+    ``efficiency`` (one each)."""
+    return tuple(
         replace(t, efficiency=float(e), motor=_scaled_motor(t.motor, s, k))
         for k, (t, s, e) in enumerate(zip(nominal.thrusters, limit_scale, efficiency,
                                           strict=True)))
+
+
+def _truth_vehicle(nominal: Vehicle, index: int, mass: dict[str, float],
+                   sampled: dict[str, object]) -> Vehicle:
+    """The nominal vehicle with the sampled weight and buoyancy (N; mass follows the weight:
+    W = m g) and the other ``sampled`` fields (Vehicle field -> value)."""
     weight = mass["mass.weight_N"]
     return replace(nominal, name=f"{nominal.name}-sample-{index}",
                    description=f"{nominal.name} sample {index} of a robustness run",
                    mass=weight / GRAVITY if weight != nominal.weight else nominal.mass,
-                   weight=weight, buoyancy=mass["mass.buoyancy_N"],
-                   center_of_gravity=tuple(float(v) for v in cg),
-                   center_of_buoyancy=tuple(float(v) for v in cb),
-                   metric=metric, drag=drag, thrusters=thrusters, path="")
+                   weight=weight, buoyancy=mass["mass.buoyancy_N"], path="", **sampled)
 
 
 def uncertainty_of_vehicle(path: str | Path) -> Uncertainty:

@@ -79,22 +79,22 @@ class Station:
     """State shared by the link loop, the web page and the recorder."""
 
     def __init__(self, link, vehicle: Vehicle, maneuvers: ManeuverMap,
-                 recorder: Recorder | None = None, method: str = "atan2",
+                 recorder: Recorder | None = None, estimator: Estimator | None = None,
                  token: str | None = None, served_host: str = "127.0.0.1",
-                 profile_path: Path | None = None, calibration_s: float | None = None) -> None:
-        """``token``: the page's access token (a fresh one when None); ``served_host``: the
+                 profile_path: Path | None = None) -> None:
+        """``estimator``: the live orientation from the gyro and the tilt (default: atan2
+        tilt, the gyro's bias from its first 100 samples; the commands give the vehicle's 5 s
+        whatever the telemetry rate, sensing/onboard.CALIBRATION_S, as the offline flights);
+        ``token``: the page's access token (a fresh one when None); ``served_host``: the
         --http host, accepted in ``Host`` headers besides localhost and IP literals;
-        ``profile_path``: where the page's mapping screen saves the pad profile;
-        ``calibration_s``: the vehicle's seconds of the gyro's bias at start, whatever the
-        telemetry rate (the commands give 5 s, sensing/onboard.CALIBRATION_S, as the offline
-        flights; None: the estimator's 100 samples)."""
+        ``profile_path``: where the page's mapping screen saves the pad profile."""
         self.link, self.vehicle, self.maneuvers = link, vehicle, maneuvers
         self.recorder, self.token = recorder, token or access.new_token()
         self.served_host = served_host
         self.path = access.session_path(self.token)  # the page's own path (cookie bound)
         self.refused = 0  # requests refused by the access checks
         self.on_telemetry: list[Callable[[], None]] = []  # called after each estimate
-        self.estimator = Estimator(method=method, calibration_s=calibration_s)
+        self.estimator = estimator or Estimator()
         self.sockets: set[web.WebSocketResponse] = set()
         self.pages: dict[web.WebSocketResponse, Page] = {}
         self.holder: Page | None = None  # the page that holds command (ARM from it only)
