@@ -9,11 +9,14 @@ line on stderr, no traceback, nothing written, and that the line contains each e
 here from the input, not copied from the program's output.
 """
 
+import ast
 import contextlib
 import io
 import math
 import os
+import re
 import tomllib
+from collections.abc import Iterator
 from importlib import resources
 from pathlib import Path
 
@@ -313,21 +316,66 @@ def test_library_errors_name_their_field_and_the_cli_shows_the_option():
 
 # Library modules whose errors still begin with a command-line option (issue 25, point 5: to be
 # given fields as above). A module leaves this list when it is converted; none may join it.
-STILL_NAMING_OPTIONS = {"robust/cluster.py"}  # its options are --dask-*, its fields not
+def _option_texts(node: ast.AST) -> list[str]:
+    """The string constants under ``node`` that name a command-line option (``--force``)."""
+    return [c.value for c in ast.walk(node) if isinstance(c, ast.Constant)
+            and isinstance(c.value, str) and re.search(r"(^|[\s(/'\"])--[a-z]", c.value)]
 
 
-def test_no_new_library_module_raises_errors_that_name_options():
-    import re
+def _error_parts(tree: ast.AST) -> Iterator[ast.AST]:
+    """What becomes an error line: raised expressions, ``...Error(...)`` calls and values
+    assigned to an error's ``source``."""
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Raise) and node.exc is not None:
+            yield node.exc
+        elif isinstance(node, ast.Call) and getattr(node.func, "id", "").endswith("Error"):
+            yield node
+        elif isinstance(node, ast.Assign) and any(
+                getattr(t, "attr", None) == "source" for t in node.targets):
+            yield node.value
 
+
+def test_no_library_module_raises_errors_that_name_options():
+    """Library errors name their fields and values (and the other fields they mention); the
+    CLI shows them as options (errors.py). An option spelled in a library error's text, its
+    source included, is found here: a check of the AST, so a keyword (source="--x") or a
+    message split over lines is found too."""
     root = Path(__file__).resolve().parents[1] / "src" / "geoauv"
-    naming = set()
+    naming = {}
     for path in root.rglob("*.py"):
         rel = path.relative_to(root).as_posix()
         if rel.startswith("commands/") or rel in ("cli.py", "errors.py"):
             continue
-        if re.search(r"Error\(\s*f?\"--[a-z]", path.read_text()):
-            naming.add(rel)
-    assert naming <= STILL_NAMING_OPTIONS, naming - STILL_NAMING_OPTIONS
+        found = [text for part in _error_parts(ast.parse(path.read_text()))
+                 for text in _option_texts(part)]
+        if found:
+            naming[rel] = found
+    assert not naming, naming
+
+
+def test_the_check_finds_an_option_however_it_is_written():
+    """The check above, on code written the ways that slipped past its regex before."""
+    for code in ('raise InputError("x", source="--profile")',
+                 'raise PlanError(f"{v}: try " "--method decoupling")',
+                 'exc.source = f"--pad-profile {exc.source}"',
+                 'e = DataFileError("add --force to replace it")'):
+        assert [t for p in _error_parts(ast.parse(code)) for t in _option_texts(p)], code
+    assert not [t for p in _error_parts(ast.parse('raise InputError("a tls:// address")'))
+                for t in _option_texts(p)]
+
+
+def test_an_error_shows_the_fields_it_mentions_as_options():
+    """From Python an error names fields; the CLI line shows the field and every field it
+    mentions as its option, whole words only ("predictor" stays)."""
+    from geoauv.cli import build_parser, options_by_dest
+
+    error = InputError("the predictor is the closed loop's: expected control lqr, without "
+                       "predict", field="control", value="open", mentions=("control", "predict"))
+    assert str(error) == ("control = 'open': the predictor is the closed loop's: expected "
+                          "control lqr, without predict")
+    assert error.shown(options_by_dest(build_parser())) == (
+        "--control open: the predictor is the closed loop's: expected --control lqr, without "
+        "--predict")
 
 
 def test_every_field_option_is_an_option_the_parser_has():

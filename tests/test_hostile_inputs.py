@@ -17,7 +17,7 @@ from pathlib import Path
 
 import pytest
 
-from geoauv.cli import main
+from geoauv.cli import build_parser, main, options_by_dest
 from geoauv.errors import InputError, escaped
 from geoauv.robust.cluster import DaskOptions, connected
 
@@ -154,14 +154,21 @@ def test_escape_codes_are_shown_not_obeyed(tmp_path, capsys) -> None:
     (DaskOptions("tls://10.1.2.3:8786"), ["needs --dask-ca", "--dask-cert"]),
     (DaskOptions("tls://10.1.2.3:8786", ca="nope.pem", cert="nope.pem"),
      ["--dask-ca nope.pem: no such file"]),
-    (DaskOptions("tcp://127.0.0.1:8786", ca="x.pem"), ["expected a tls:// address"]),
+    (DaskOptions("tcp://127.0.0.1:8786", ca="x.pem"),
+     ["--dask tcp://127.0.0.1:8786: TLS files (--dask-ca/--dask-cert/--dask-key) are for a "
+      "tls:// address only"]),
+    (DaskOptions("local", key="k.pem"), ["--dask local: TLS files (--dask-ca/"]),
     (DaskOptions("tcp://127.0.0.1:8786", connect_s=float("inf")), ["--dask-timeout inf"]),
 ])
 def test_dask_addresses_are_checked_before_any_work(options, pieces) -> None:
+    """One line each: from Python it names DaskOptions' fields (``dask.ca = ...``), never an
+    option; the CLI shows each field as its option (``--dask-ca ...``)."""
     with pytest.raises(InputError) as caught:
         options.check()
+    shown = caught.value.shown(options_by_dest(build_parser()))
     for piece in pieces:
-        assert piece in str(caught.value), str(caught.value)
+        assert piece in shown, shown
+    assert "--" not in str(caught.value) and "dask." in str(caught.value)
 
 
 def test_plain_tcp_is_fine_on_this_machine_or_when_asked() -> None:
@@ -212,7 +219,8 @@ def test_a_silent_server_is_given_up_after_the_timeout(silent_server) -> None:
         pass
     assert time.monotonic() - start < 10.0  # 1 s asked (+1 s of grace), not > 150 s
     assert accepted and "cannot connect to the scheduler within 1 s" in str(caught.value)
-    assert "--dask-timeout" in str(caught.value)
+    assert "(dask.connect_s)" in str(caught.value)  # the field; the CLI shows the option:
+    assert "(--dask-timeout)" in caught.value.shown(options_by_dest(build_parser()))
 
 
 def test_a_scheduler_without_workers_is_given_up(tmp_path) -> None:
@@ -225,8 +233,10 @@ def test_a_scheduler_without_workers_is_given_up(tmp_path) -> None:
         with pytest.raises(InputError) as caught, connected(options, 1):
             pass
         assert time.monotonic() - start < 20.0
-    assert "no worker joined the scheduler within 1 s (--dask-wait-workers)" in str(
-        caught.value)
+    assert "no worker joined the scheduler within 1 s (dask.workers_s)" in str(caught.value)
+    shown = caught.value.shown(options_by_dest(build_parser()))
+    assert shown.startswith(f"--dask {options.address}: no worker joined the scheduler within "
+                            "1 s (--dask-wait-workers)")
 
 
 # -- accepted input that would run away --------------------------------------------------

@@ -174,7 +174,8 @@ def test_a_lost_xl_motor_flies_the_nearest_goal_it_names(lauv, failed):
     # Without an XL motor no surge and no yaw: only depth, pitch and roll could change, and a
     # pitched attitude pushes in yaw, which nothing can hold; the nearest goal keeps x, y,
     # heading and pitch 0 and takes the depth.
-    with pytest.raises(Unreachable, match=r"needs a yaw motion .*--to 0,0,1\.4,0,0,0") as exc:
+    with pytest.raises(Unreachable,
+                       match=r"needs a yaw motion .*reached is 0,0,1\.4,0,0,0 \(position m") as exc:
         plan_route(lauv, LEVEL_START, as_pair((0.8, -0.4, 1.4, 0, 0, 60)),
                    RouteSettings(failed=(failed,)))
     near = exc.value.nearest
@@ -195,7 +196,8 @@ def test_lost_xl_keeps_heave_roll_pitch(lauv):
 
 
 def test_roll_goal_is_explained_with_the_nearest_goal(lauv):
-    with pytest.raises(Unreachable, match=r"cannot be held.*along sway.*--to 1,0,1,0,0,0"):
+    with pytest.raises(Unreachable,
+                       match=r"cannot be held.*along sway.*reached is 1,0,1,0,0,0 \(position m"):
         plan_route(lauv, as_pair((0, 0, 1, 0, 0, 0)), as_pair((1, 0, 1, 20, 0, 0)))
 
 

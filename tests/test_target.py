@@ -177,7 +177,7 @@ def test_a_target_beyond_what_the_limits_allow_is_one_line_and_exit_2(heave, tmp
                  "--control", "open", "--samples", "100", "--out", str(tmp_path / "t")])
     err = capsys.readouterr().err.strip()
     assert code == 2 and len(err.splitlines()) == 1
-    assert "--success 0.8 not reached: the highest success is" in err
+    assert "--success 0.8: not reached: the highest success is" in err
     assert "cannot hold the plan's attitudes at rest" in err
     data = json.loads((tmp_path / "t" / "summary.json").read_text())
     assert data["reached"] is False and not (tmp_path / "t" / "mission.toml").exists()

@@ -46,8 +46,12 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-# Library fields whose option has another name (the field carries its unit).
-FIELD_OPTIONS = {"rate_hz": "--rate", "latency_s": "--latency", "jitter_s": "--jitter"}
+# Library fields whose option has another name (the field carries its unit, or its object).
+FIELD_OPTIONS = {"rate_hz": "--rate", "latency_s": "--latency", "jitter_s": "--jitter",
+                 "margin": "--thrust-margin", "dask.address": "--dask", "dask.ca": "--dask-ca",
+                 "dask.cert": "--dask-cert", "dask.key": "--dask-key",
+                 "dask.insecure": "--dask-insecure", "dask.connect_s": "--dask-timeout",
+                 "dask.workers_s": "--dask-wait-workers"}
 
 
 def options_by_dest(parser: argparse.ArgumentParser) -> dict[str, str]:
@@ -91,8 +95,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(args.run(args) or 0)
     except GeoauvError as exc:
-        option = options_by_dest(parser).get(exc.field or "")
-        line = exc.as_option(option) if option else str(exc)
+        line = exc.shown(options_by_dest(parser))
         sys.stderr.write(f"geoauv: error: {escaped(line)}\n")
         return 2
     except KeyboardInterrupt:  # Ctrl-C: output folders are staged, so nothing is half-written

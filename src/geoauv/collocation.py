@@ -226,8 +226,8 @@ def optimum(vehicle: Vehicle, plan: Plan, margin: float = 0.0, intervals: int = 
     guess, status, more = _solve(vehicle, start, goal, plan.duration, margin, guess)
     if status != "Solve_Succeeded":
         raise PlanError(f"IPOPT did not converge ({status} after {iterations + more} "
-                        "iterations): expected a problem it solves; try --method decoupling",
-                        source="--method collocation")
+                        "iterations): expected a problem it solves; try the decoupling method",
+                        field="method", value="collocation")
     duration = guess.tau * plan.duration
     t = np.linspace(0.0, duration, intervals + 1)
     ends = guess.y[::DEGREE + 1]

@@ -16,14 +16,16 @@ A library function that checks one of its own parameters names it and its value,
 command-line option: ``InputError("cannot connect: refused", field="link", value=url)`` reads
 ``link = 'tcp://...': cannot connect: refused`` from Python, and the CLI, which knows that the
 parameter came from ``--link``, prints ``--link tcp://...: cannot connect: refused``
-(:func:`geoauv.cli.main` maps a field to the option whose ``dest`` it is).
+(:func:`geoauv.cli.main` maps a field to the option whose ``dest`` it is). Other parameters a
+message names are its ``mentions``, written as their field names (``dask.ca``); the CLI shows
+each as its option too (:meth:`GeoauvError.shown`).
 """
 
 from __future__ import annotations
 
 import os
 import re
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
 
 # Characters that would act on a terminal or a log instead of being shown: C0 and C1 controls
@@ -49,13 +51,15 @@ class GeoauvError(Exception):
     ``source``: the file or option the mistake is in (None until someone knows it); the
     message is printed after it, ``"{source}: {message}"``. ``field`` and ``value``: the
     parameter a library function was given and its value (``"{field} = {value!r}: ..."``;
-    the CLI shows the option instead, :meth:`as_option`).
+    the CLI shows the option instead, :meth:`as_option`). ``mentions``: other parameters
+    the message names, as written in it (the CLI shows them as options too, :meth:`shown`).
     """
 
     def __init__(self, message: str, source: str | None = None, field: str | None = None,
-                 value: object = None) -> None:
+                 value: object = None, mentions: tuple[str, ...] = ()) -> None:
         super().__init__(message)
         self.message, self.source, self.field, self.value = message, source, field, value
+        self.mentions = mentions
 
     def __str__(self) -> str:
         text = self.message
@@ -70,6 +74,17 @@ class GeoauvError(Exception):
         given = "" if self.value is True else f" {self.value}"  # a flag: its name alone
         text = f"{option}{given}: {self.message}"
         return f"{self.source}: {text}" if self.source else text
+
+    def shown(self, options: Mapping[str, str]) -> str:
+        """The line as the CLI shows it: the ``field`` and each of the ``mentions`` that came
+        from an option (``options``: field -> option, such as ``"dask.ca"`` -> ``"--dask-ca"``)
+        written as that option."""
+        option = options.get(self.field or "")
+        line = self.as_option(option) if option else str(self)
+        for name in self.mentions:
+            if name in options:
+                line = re.sub(rf"(?<![\w.-]){re.escape(name)}(?![\w-])", options[name], line)
+        return line
 
     def __reduce__(self):  # keeps the source (and a subclass's own fields) across processes
         return _rebuilt, (type(self), self.args, self.__dict__)

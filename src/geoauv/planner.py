@@ -82,8 +82,9 @@ class Unreachable(PlanError):
         if nearest is not None:
             pos, eul = nearest
             text += (f"; the nearest goal that can be reached is "
-                     f"--to {','.join(f'{v:.6g}' for v in pos)},"
-                     f"{','.join(f'{v:.6g}' for v in np.degrees(eul))}")
+                     f"{','.join(f'{v:.6g}' for v in pos)},"
+                     f"{','.join(f'{v:.6g}' for v in np.degrees(eul))} (position m, Euler "
+                     "angles deg)")
         super().__init__(text)
 
 
@@ -391,11 +392,11 @@ def plan_route(vehicle: Vehicle, start: tuple[ArrayLike, ArrayLike],
     began = time.perf_counter()
     profile = settings.profile or ("time-optimal" if objective == "time" else "quintic")
     if profile not in PROFILE_CHOICES:
-        raise InputError(f"{profile!r}: expected one of {', '.join(PROFILE_CHOICES)}",
-                         source="--profile")
+        raise InputError(f"expected one of {', '.join(PROFILE_CHOICES)}", field="profile",
+                         value=profile)
     if not 0.0 <= margin < 1.0:
-        raise InputError(f"{margin}: expected a share of each limit in [0, 1)",
-                         source="--thrust-margin")
+        raise InputError("expected a share of each limit in [0, 1)", field="margin",
+                         value=margin)
     start_pos, start_eul = (np.asarray(v, dtype=float) for v in start)
     goal_pos, goal_eul = (np.asarray(v, dtype=float) for v in goal)
     reduced = vehicle.without_thrusters(failed)
@@ -598,8 +599,8 @@ def energy_durations(vehicle: Vehicle, motions: list[KinematicMotion], shortest:
     low = list(shortest)
     total = total_time if total_time is not None else 2.0 * sum(low)
     if total < sum(low):
-        raise PlanError(f"{total:g} s: expected at least {sum(low):.2f} s (what the thrust "
-                        "limits need for this route)", source="--total-time")
+        raise PlanError(f"expected at least {sum(low):.2f} s (what the thrust limits need for "
+                        "this route)", field="total_time", value=total)
 
     def energy(d: Array) -> float:
         return sum(thrust_energy(vehicle, m.with_duration(float(x)), 51, allocator)

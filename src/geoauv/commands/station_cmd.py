@@ -236,7 +236,11 @@ def make_station(args: argparse.Namespace, vehicle: Vehicle, record: Path, force
 
     carried(vehicle)
     table = load_map(args.maneuvers, vehicle)
-    load_profile(profile)  # a bad pad profile is refused before the recording exists
+    try:  # a bad pad profile is refused before the recording exists
+        load_profile(profile)
+    except InputError as exc:  # the file's line, with the option that named it
+        exc.source = f"--pad-profile {exc.source}"
+        raise
     host, _, token = http_access(args)
     link = open_link(args.link, vehicle, table)
     link.take_over = args.take_over

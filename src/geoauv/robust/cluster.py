@@ -27,9 +27,13 @@ from geoauv.ranges import DURATION_S as TIMEOUT_S
 SCHEMES = ("tcp", "tls")
 
 
+TLS_FILES = ("dask.ca", "dask.cert", "dask.key")  # the fields errors name (cli.FIELD_OPTIONS)
+
+
 @dataclass(frozen=True)
 class DaskOptions:
-    """Where the cluster is and how to reach it (the ``--dask*`` options)."""
+    """Where the cluster is and how to reach it (the ``--dask*`` options). Errors name the
+    fields as ``dask.address``, ``dask.ca``, ... (the CLI shows the options)."""
 
     address: str  # "local", tcp://HOST:PORT or tls://HOST:PORT
     connect_s: float = 10.0  # connection, handshake included
@@ -41,37 +45,38 @@ class DaskOptions:
 
     def check(self) -> None:
         """Refuse in one line, before any work, what cannot or should not be connected to."""
-        if self.address == "local":
-            if self.ca or self.cert or self.key:
-                raise InputError("--dask local with --dask-ca/--dask-cert/--dask-key: "
-                                 "expected TLS files only with a tls:// address")
-            return
         scheme, _, rest = self.address.partition("://")
-        host = _host(rest)
-        if scheme not in SCHEMES or not rest or not host:
-            raise InputError(f"--dask {self.address}: expected local, tcp://HOST:PORT or "
-                             "tls://HOST:PORT (other schemes, ucx:// ..., are not supported)")
+        if self.address != "local":
+            host = _host(rest)
+            if scheme not in SCHEMES or not rest or not host:
+                raise self._error("expected local, tcp://HOST:PORT or tls://HOST:PORT (other "
+                                  "schemes, ucx:// ..., are not supported)")
+        if scheme != "tls" and (self.ca or self.cert or self.key):
+            raise self._error("TLS files (dask.ca/dask.cert/dask.key) are for a tls:// "
+                              "address only", TLS_FILES)
         if scheme == "tls":
             if not (self.ca and self.cert):
-                raise InputError(f"--dask {self.address}: a tls:// address needs --dask-ca "
-                                 "(the cluster's CA) and --dask-cert (this client's "
-                                 "certificate; --dask-key if the key is a file of its own)")
-            for option, path in (("--dask-ca", self.ca), ("--dask-cert", self.cert),
-                                 ("--dask-key", self.key)):
+                raise self._error("a tls:// address needs dask.ca (the cluster's CA) and "
+                                  "dask.cert (this client's certificate; dask.key if the key "
+                                  "is a file of its own)", TLS_FILES)
+            for name, path in zip(TLS_FILES, (self.ca, self.cert, self.key), strict=True):
                 if path is not None and not Path(path).is_file():
-                    raise InputError(f"{option} {path}: no such file: expected a PEM file")
-        elif self.ca or self.cert or self.key:
-            raise InputError(f"--dask {self.address} with --dask-ca/--dask-cert/--dask-key: "
-                             "expected a tls:// address")
-        elif not _loopback(host) and not self.insecure:
-            raise InputError(f"--dask {self.address}: plain tcp:// to another machine: "
-                             "expected tls:// with --dask-ca and --dask-cert, or "
-                             "--dask-insecure (anyone on the network could then run code on "
-                             "this machine and the workers: Dask sends pickles)")
-        for option, value in (("--dask-timeout", self.connect_s),
-                              ("--dask-wait-workers", self.workers_s)):
+                    raise InputError("no such file: expected a PEM file", field=name,
+                                     value=path)
+        elif scheme == "tcp" and not _loopback(host) and not self.insecure:
+            raise self._error("plain tcp:// to another machine: expected tls:// with dask.ca "
+                              "and dask.cert, or dask.insecure (anyone on the network could "
+                              "then run code on this machine and the workers: Dask sends "
+                              "pickles)", (*TLS_FILES, "dask.insecure"))
+        for name, value in (("dask.connect_s", self.connect_s),
+                            ("dask.workers_s", self.workers_s)):
             if not TIMEOUT_S.ok(value):
-                raise InputError(f"{option} {value!r}: expected {TIMEOUT_S.expected()}")
+                raise InputError(f"expected {TIMEOUT_S.expected()}", field=name, value=value)
+
+    def _error(self, message: str, mentions: tuple[str, ...] = ()) -> InputError:
+        """An error about ``address`` (``dask.address = '...': message``)."""
+        return InputError(message, field="dask.address", value=self.address,
+                          mentions=mentions)
 
     def security(self):
         """distributed's ``Security`` for a tls:// address (None otherwise)."""
@@ -122,9 +127,9 @@ def connected(options: DaskOptions, workers: int) -> Iterator[object]:
             try:
                 client.wait_for_workers(1, timeout=options.workers_s)
             except TimeoutError:
-                raise InputError(f"--dask {options.address}: no worker joined the scheduler "
-                                 f"within {options.workers_s:g} s (--dask-wait-workers): "
-                                 "expected a cluster with workers") from None
+                raise options._error(f"no worker joined the scheduler within "
+                                     f"{options.workers_s:g} s (dask.workers_s): expected a "
+                                     "cluster with workers", ("dask.workers_s",)) from None
         yield client
     finally:
         client.close()
@@ -153,6 +158,6 @@ def _connect(options: DaskOptions, client_type: type) -> object:
         return result["client"]
     error = result.get("error")
     why = f"{type(error).__name__}: {str(error).splitlines()[0][:120]}" if error else "no answer"
-    raise InputError(f"--dask {options.address}: cannot connect to the scheduler within "
-                     f"{options.connect_s:g} s (--dask-timeout) ({why}): expected a Dask "
-                     "scheduler at that address") from None
+    raise options._error(f"cannot connect to the scheduler within {options.connect_s:g} s "
+                         f"(dask.connect_s) ({why}): expected a Dask scheduler at that address",
+                         ("dask.connect_s",)) from None

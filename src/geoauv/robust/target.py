@@ -368,8 +368,8 @@ def run_target(search: Search, candidates: list[Candidate], nominal: dict,
     from geoauv.robust.target_report import summary, tradeoff_figure
 
     if not candidates:
-        raise TargetMissed(f"--success {search.target:g} not reached: no time scaling of the "
-                           "route keeps its attitudes within the thrust limits")
+        raise TargetMissed("not reached: no time scaling of the route keeps its attitudes "
+                           "within the thrust limits", field="success", value=search.target)
     with tempfile.TemporaryDirectory(prefix="geoauv-target-") as folder, \
             bar(None, "target", unit="flight", show=show_progress) as progress:
         search.folder = Path(folder)
@@ -397,8 +397,9 @@ def run_target(search: Search, candidates: list[Candidate], nominal: dict,
         best = search.highest()
         low, high = best.interval
         raise TargetMissed(
-            f"--success {search.target:g} not reached: the highest success is {best.rate:.1%} "
+            f"not reached: the highest success is {best.rate:.1%} "
             f"(95 % Wilson interval {low:.3f}..{high:.3f}, {best.samples} flights) at "
             f"{best.candidate.label} ({best.candidate.duration:.1f} s); {why}; "
-            f"{search.flights} flights in all, written to {out.target}/summary.json")
+            f"{search.flights} flights in all, written to {out.target}/summary.json",
+            field="success", value=search.target)
     return data

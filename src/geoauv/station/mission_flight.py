@@ -102,8 +102,9 @@ def fly_mission(planned: Planned, station: Station, control: str, folder: Path,
     if control == "open" and (timing.latency_s or timing.jitter_s or timing.predict
                               or identified is not None):
         raise InputError("the latency, its predictor and an identified vehicle are the closed "
-                         "loop's: expected --control lqr (or pd, without --predict or "
-                         "--identified)", field="control", value=control)
+                         "loop's: expected control lqr (or pd, without predict or identified)",
+                         field="control", value=control,
+                         mentions=("control", "predict", "identified"))
     closed = (None if control == "open"
               else _controller(planned, control, serving, timing, identified))
     result: dict = {}

@@ -98,12 +98,8 @@ def load_profile(path: str | Path | None) -> dict[str, AxisMap]:
     default when ``path`` is None or does not exist yet."""
     if path is None or not Path(path).exists():
         return dict(DEFAULT_PROFILE)
-    try:
-        data = read_toml(path, InputError, "pad profile")
-    except InputError as exc:
-        exc.source = f"--pad-profile {exc.source}"
-        raise
-    return profile_from_dict(data, f"--pad-profile {path}")
+    data = read_toml(path, InputError, "pad profile")
+    return profile_from_dict(data, str(path))
 
 
 def profile_toml(profile: dict[str, AxisMap]) -> str:

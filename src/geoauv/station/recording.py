@@ -86,8 +86,8 @@ class Recorder:
     def __init__(self, path: str | Path, force: bool = False) -> None:
         self.path = Path(path)
         if self.path.exists() and not force:
-            raise InputError("exists; choose another file or add --force to "
-                             "replace it", field="record", value=path)
+            raise InputError("exists; choose another file or set force to replace it",
+                             field="record", value=path, mentions=("force",))
         replacing = self.path.exists()
         self._target = (self.path.with_name(f".{self.path.name}.partial") if replacing
                         else self.path)
@@ -194,7 +194,8 @@ def read_log(path: str | Path, salvage: bool = False) -> Iterator[tuple[str, int
     if problem and salvage:
         say("log", f"warning: {problem} (--salvage: using them)")
     elif problem:
-        raise RecordingDamaged(f"{problem}; add --salvage to use what was recovered")
+        raise RecordingDamaged(f"{problem}; set salvage to use what was recovered",
+                               mentions=("salvage",))
 
 
 def _scan(path: Path, scan: _Scan) -> Iterator[tuple[str, int, dict]]:
