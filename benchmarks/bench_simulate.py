@@ -20,7 +20,7 @@ import numpy as np
 
 from geoauv import Vehicle
 from geoauv.runner import fly, plan_mission_ref
-from geoauv.simulate import simulate
+from geoauv.simulate import Start, relative, simulate
 
 SCENARIOS = {
     "rise from rest, level": dict(thrust=np.zeros(6), euler=(0, 0, 0)),
@@ -82,8 +82,8 @@ def main() -> None:
     print(f"LAUV, 60 s simulated, DOP853 rtol 1e-9, 10 Hz output, median of {repeats} runs")
     for name, case in SCENARIOS.items():
         def run(case=case):
-            return simulate(vehicle, case["thrust"], 60.0, (0, 0, 100.0), case["euler"],
-                            rtol=1e-9)
+            return simulate(vehicle, case["thrust"], 60.0, Start((0, 0, 100.0), case["euler"]),
+                            relative(1e-9))
 
         start = time.perf_counter()
         run()

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from geoauv.simulate import simulate
+from geoauv.simulate import Start, Tolerance, simulate
 from geoauv.vehicle import Vehicle
 
 # ---- von Benzon et al. 2022, Table A1 (typed from the paper's table, g = 9.82) --------------
@@ -103,8 +103,8 @@ def test_geoauv_agrees_with_a_plain_fossen_model_over_20_s():
     fossen = np.vstack(samples)
     t_eval = np.concatenate([np.linspace(a, b, 6)[1:] for a, b in zip(times[:-1], times[1:],
                                                                         strict=True)])
-    ours = simulate(Vehicle.load("bluerov2-heavy"), (times, rows), 20.0, start_position=start,
-                    rtol=1e-12, atol=1e-12, t_eval=t_eval, stop_at_surface=False)
+    ours = simulate(Vehicle.load("bluerov2-heavy"), (times, rows), 20.0, Start(start),
+                    Tolerance(1e-12, 1e-12), t_eval=t_eval, stop_at_surface=False)
     assert np.abs(ours.position - fossen[:, :3]).max() < 1e-6
     turn = ours.euler - fossen[:, 3:6]
     assert np.abs(np.angle(np.exp(1j * turn))).max() < 1e-6  # the yaw wraps: it turns 3 times

@@ -19,7 +19,7 @@ from geoauv.connection import (
     symbolic_christoffel,
 )
 from geoauv.dynamics import acceleration_coordinate
-from geoauv.simulate import simulate
+from geoauv.simulate import Start, relative, simulate
 from geoauv.thesis import compare_table2
 
 from .conftest import random_spd
@@ -113,7 +113,7 @@ def test_geodesics_are_force_free_motions(lauv, rng):
     times = np.linspace(0, 20, 21)
     geo = solve_ivp(geodesic, (0, 20), np.concatenate((g0.ravel(), xi0)), method="DOP853",
                     rtol=1e-11, atol=1e-13, t_eval=times)
-    sim = simulate(free, np.zeros(6), 20.0, [0, 0, 1], [0.1, 0.2, 0.3], xi0, rtol=1e-11,
+    sim = simulate(free, np.zeros(6), 20.0, Start([0, 0, 1], [0.1, 0.2, 0.3], xi0), relative(1e-11),
                    t_eval=times)
     poses = geo.y[:16].T.reshape(-1, 4, 4)
     assert np.allclose(poses[:, :3, 3], sim.position, atol=1e-7)

@@ -24,7 +24,15 @@ from geoauv.core.pieces import profile_pieces
 from geoauv.core.rigid_body import of_vehicle
 from geoauv.mission import load_mission
 from geoauv.motion import QUINTIC, MotionForce, profile
-from geoauv.simulate import SURFACE_TOLERANCE_M, integrate, planned_forcing, simulate
+from geoauv.simulate import (
+    SURFACE_TOLERANCE_M,
+    Start,
+    Tolerance,
+    integrate,
+    planned_forcing,
+    relative,
+    simulate,
+)
 
 
 def _reference(monkeypatch, fn):
@@ -41,7 +49,7 @@ def _states(res):
 
 def test_rise_from_rest_60s_matches_reference(lauv, monkeypatch):
     def run():
-        return simulate(lauv, np.zeros(6), 60.0, (0, 0, 100.0), (0, 0, 0), rtol=1e-9)
+        return simulate(lauv, np.zeros(6), 60.0, Start((0, 0, 100.0), (0, 0, 0)), relative(1e-9))
 
     fast, ref = run(), _reference(monkeypatch, run)
     assert fast.t.shape == ref.t.shape == (601,)
@@ -53,8 +61,8 @@ def test_thrust_table_with_surface_stop_matches_reference(lauv, monkeypatch):
     thrust = (np.array([0.0, 5.0, 60.0]), np.outer([0.0, 1.0, 1.0], [0.3, 0.3, 0, 0, -0.4, -0.4]))
 
     def run():
-        return simulate(lauv, thrust, 60.0, (0, 0, 1.0), np.radians([0, 10, 0]), rtol=1e-9,
-                        stop_at_surface=True)
+        return simulate(lauv, thrust, 60.0, Start((0, 0, 1.0), np.radians([0, 10, 0])),
+                        relative(1e-9), stop_at_surface=True)
 
     fast, ref = run(), _reference(monkeypatch, run)
     # the stop happened, at the surface (1 um above z = 0)
@@ -85,8 +93,8 @@ def test_planned_flight_matches_reference(lauv, monkeypatch):
 
     def run():
         forcing = planned_forcing(MotionForce(lauv, motion), allocator, 0.0)
-        return forcing.compiled, integrate(lauv, forcing, y0, 0.0, motion.duration, times,
-                                           1e-9, 1e-12)
+        return forcing.compiled, integrate(lauv, forcing, y0, (0.0, motion.duration), times,
+                                           Tolerance(1e-9, 1e-12))
 
     (compiled, fast), (compiled_ref, ref) = run(), _reference(monkeypatch, run)
     assert compiled and not compiled_ref
@@ -126,7 +134,8 @@ def test_hold_rk4_converges_to_the_adaptive_solution(lauv):
     """Fixed-step RK4 under a held force: 4th order, towards DOP853 at rtol 1e-12."""
     sigma = lauv.thruster_matrix @ np.array([-0.8, -0.6, -0.7, -0.5, 0.6, 0.4])
     y0 = np.concatenate(([0, 0, 10.0], se3.euler_to_quat(np.radians([10, 20, 0])), np.zeros(6)))
-    exact = integrate(lauv, lambda t: sigma, y0, 0.0, 1.0, [1.0], 1e-12, 1e-15).state()
+    exact = integrate(lauv, lambda t: sigma, y0, (0.0, 1.0), [1.0],
+                      Tolerance(1e-12, 1e-15)).state()
     errors = [np.abs(hold(y0, np.ascontiguousarray(sigma), of_vehicle(lauv), 1.0, n)
                      - exact).max()
               for n in (40, 80)]

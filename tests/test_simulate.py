@@ -11,7 +11,7 @@ import pytest
 
 from geoauv import dynamics, se3
 from geoauv.errors import InputError
-from geoauv.simulate import make_rhs, simulate, thrust_function
+from geoauv.simulate import Start, Tolerance, make_rhs, relative, simulate, thrust_function
 
 from .conftest import random_spd
 
@@ -38,8 +38,8 @@ def test_free_tumbling_conserves_energy_and_momentum(lauv, rng):
     vehicle = dataclasses.replace(lauv, metric=random_spd(rng) * 0.1, drag=np.zeros(6),
                                   buoyancy=lauv.weight, center_of_buoyancy=(0.0, 0.0, 0.0))
     xi0 = np.array([0.3, -0.2, 0.1, 2.0, -1.5, 1.0])
-    res = simulate(vehicle, np.zeros(6), 300.0, (0.5, -1, 2), (0.3, -0.4, 1.0), xi0,
-                   rtol=1e-12, atol=1e-14, sample_rate=1.0)
+    res = simulate(vehicle, np.zeros(6), 300.0, Start((0.5, -1, 2), (0.3, -0.4, 1.0), xi0),
+                   Tolerance(1e-12, 1e-14), sample_rate=1.0)
     energy = np.array([dynamics.kinetic_energy(vehicle.metric, x) for x in res.body_velocity])
     mom = np.array([dynamics.inertial_momentum(vehicle.metric, p, r, x)
                     for p, r, x in zip(res.position, res.rotation, res.body_velocity, strict=True)])
@@ -53,7 +53,7 @@ def test_lauv_rises_at_hand_computed_terminal_speed(lauv):
     # v(t) = v_t tanh(t sqrt(F D3) / m3) with v_t = sqrt(F / D3) (Table 4 numbers).
     force, d3, m3 = 24.987 - 22.241, 11.764, 7.4976
     v_t = np.sqrt(force / d3)
-    res = simulate(lauv, np.zeros(6), 20.0, (0, 0, 50.0), (0, 0, 0), rtol=1e-10)
+    res = simulate(lauv, np.zeros(6), 20.0, Start((0, 0, 50.0), (0, 0, 0)), relative(1e-10))
     rise = -res.body_velocity[:, 2]
     assert np.allclose(rise, v_t * np.tanh(res.t * np.sqrt(force * d3) / m3), atol=1e-8)
     assert rise[-1] == pytest.approx(0.48314, abs=1e-5)
@@ -62,7 +62,8 @@ def test_lauv_rises_at_hand_computed_terminal_speed(lauv):
 
 def test_pitched_lauv_rights_itself(lauv):
     # C_B is 1 mm above C_G: the buoyancy couple turns the bow back to level.
-    res = simulate(lauv, np.zeros(6), 40.0, (0, 0, 500.0), np.radians([0, 30, 0]), rtol=1e-10)
+    res = simulate(lauv, np.zeros(6), 40.0, Start((0, 0, 500.0), np.radians([0, 30, 0])),
+                   relative(1e-10))
     pitch = np.degrees(res.euler[:, 1])
     assert abs(pitch[-1]) < 2.0
     assert np.all(np.abs(pitch[1:]) < 30.0)
@@ -72,16 +73,17 @@ def test_pitched_lauv_rights_itself(lauv):
 def test_buoyancy_couple_sign_decides_stability(lauv, z_b, rights):
     # Neutrally buoyant (no rise, so no Munk moment): only the couple B z_B sin(theta) acts.
     vehicle = dataclasses.replace(lauv, buoyancy=lauv.weight, center_of_buoyancy=(0, 0, z_b))
-    res = simulate(vehicle, np.zeros(6), 20.0, (0, 0, 5.0), np.radians([0, 30, 0]), rtol=1e-10)
+    res = simulate(vehicle, np.zeros(6), 20.0, Start((0, 0, 5.0), np.radians([0, 30, 0])),
+                   relative(1e-10))
     pitch = np.degrees(res.euler[:, 1])
     assert (pitch[-1] < 25.0) if rights else (pitch[-1] > 35.0)
 
 
 def test_constant_table_equals_constant_thrust(lauv):
     u = np.array([-0.7, -0.7, -0.7, -0.7, 0.2, 0.1])
-    a = simulate(lauv, u, 10.0, (0, 0, 2), (0, 0, 0))
-    b = simulate(lauv, ([0.0, 10.0], np.vstack((u, u))), 10.0, (0, 0, 2), (0, 0, 0))
-    c = simulate(lauv, lambda t: u, 10.0, (0, 0, 2), (0, 0, 0))
+    a = simulate(lauv, u, 10.0, Start((0, 0, 2), (0, 0, 0)))
+    b = simulate(lauv, ([0.0, 10.0], np.vstack((u, u))), 10.0, Start((0, 0, 2), (0, 0, 0)))
+    c = simulate(lauv, lambda t: u, 10.0, Start((0, 0, 2), (0, 0, 0)))
     assert np.allclose(a.table(), b.table(), atol=1e-12)
     assert np.allclose(a.table(), c.table(), atol=1e-12)
 
@@ -89,16 +91,17 @@ def test_constant_table_equals_constant_thrust(lauv):
 def test_surface_stop(lauv):
     # The default: the run ends where the centre of gravity reaches the surface (1 um above
     # z = 0, so that a plan ending exactly at z = 0 is flown to its end), and says so.
-    res = simulate(lauv, np.zeros(6), 30.0, (0, 0, 1.0), (0, 0, 0))
+    res = simulate(lauv, np.zeros(6), 30.0, Start((0, 0, 1.0), (0, 0, 0)))
     assert res.position[-1, 2] == pytest.approx(-1e-6, abs=1e-9)
     assert res.t[-1] < 30.0 and res.surfaced
-    through = simulate(lauv, np.zeros(6), 30.0, (0, 0, 1.0), (0, 0, 0), stop_at_surface=False)
+    through = simulate(lauv, np.zeros(6), 30.0, Start((0, 0, 1.0), (0, 0, 0)),
+                       stop_at_surface=False)
     assert through.t[-1] == 30.0 and not through.surfaced and through.position[-1, 2] < -1.0
 
 
 def test_start_above_the_surface_is_refused(lauv):
     with pytest.raises(InputError, match="above the surface"):
-        simulate(lauv, np.zeros(6), 10.0, (0, 0, -5.0), (0, 0, 0))
+        simulate(lauv, np.zeros(6), 10.0, Start((0, 0, -5.0), (0, 0, 0)))
 
 
 def test_cli_simulate_writes_trajectory_and_summary(tmp_path):
@@ -146,5 +149,5 @@ def test_a_reference_integration_failing_before_its_first_sample_is_one_error() 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # the overflowing force itself
         with pytest.raises(InputError, match="simulation failed after t = 0 s"):
-            integrate(lauv, lambda t: np.full(6, 1e300 if t > 1e-3 else 0.0), y0, 0.0, 1.0,
-                      [1.0], 1e-9, 1e-12)
+            integrate(lauv, lambda t: np.full(6, 1e300 if t > 1e-3 else 0.0), y0, (0.0, 1.0),
+                      [1.0], Tolerance(1e-9, 1e-12))

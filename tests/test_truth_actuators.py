@@ -19,7 +19,7 @@ from geoauv.control.flight import FlightSettings, fly
 from geoauv.errors import InputError
 from geoauv.runner import plan_mission_ref
 from geoauv.sensing.onboard import OnboardSensors, SensorErrors, sensor_errors
-from geoauv.simulate import integrate
+from geoauv.simulate import Tolerance, integrate
 from geoauv.station.virtual import SensorModel
 from geoauv.vehicle import GRAVITY
 from tests.test_core import _reference
@@ -67,8 +67,8 @@ def _step(monkeypatch, truth: Vehicle, y, pieces) -> np.ndarray:
         state = np.asarray(y, float)
         for t0, t1, u in pieces:
             sigma = truth.thruster_matrix @ np.asarray(u, float)
-            state = integrate(truth, lambda _t, s=sigma: s, state, t0, t1, [t1], 1e-11,
-                              1e-14).state()
+            state = integrate(truth, lambda _t, s=sigma: s, state, (t0, t1), [t1],
+                              Tolerance(1e-11, 1e-14)).state()
         return state
     return _reference(monkeypatch, run)
 

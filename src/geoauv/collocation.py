@@ -41,7 +41,7 @@ from geoauv import se3
 from geoauv.allocation import Allocator
 from geoauv.errors import PlanError
 from geoauv.motion import Plan
-from geoauv.simulate import integrate, thrust_function
+from geoauv.simulate import Tolerance, integrate, thrust_function
 from geoauv.vehicle import Vehicle
 
 Array = NDArray[np.float64]
@@ -242,6 +242,6 @@ def _end_error(vehicle: Vehicle, plan: Plan, t: Array, u: Array) -> float:
     start = plan.motions[0].start
     y = np.concatenate((start[:3, 3], se3.matrix_to_quat(start[:3, :3]), np.zeros(6)))
     for k, row in enumerate(u):
-        y = integrate(vehicle, thrust_function(vehicle, row), y, t[k], t[k + 1], [t[k + 1]],
-                      1e-10, 1e-13).state()
+        y = integrate(vehicle, thrust_function(vehicle, row), y, (t[k], t[k + 1]), [t[k + 1]],
+                      Tolerance(1e-10, 1e-13)).state()
     return float(np.linalg.norm(y[:3] - plan.motions[-1].end[:3, 3]))

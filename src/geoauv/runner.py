@@ -38,6 +38,7 @@ from geoauv.simulate import (
     integrate,
     planned_forcing,
     planned_samples,
+    relative,
     write_table,
 )
 from geoauv.vehicle import Vehicle
@@ -181,8 +182,8 @@ def fly(planned: Planned, rtol: float = DEFAULT_RTOL, sample_rate: float = 10.0,
     for force, t0, times in zip(forces, plan.start_times, _sample_times(plan, sample_rate),
                                 strict=True):
         sigma = planned_forcing(force, allocator, t0, truth)
-        piece = integrate(truth or vehicle, sigma, y, times[0], times[-1], times, rtol,
-                          rtol * 1e-3, stop_at_surface=True)
+        piece = integrate(truth or vehicle, sigma, y, (times[0], times[-1]), times,
+                          relative(rtol), stop_at_surface=True)
         pieces.append(piece)
         y = piece.state()
         if piece.surfaced:

@@ -16,6 +16,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -175,63 +176,78 @@ def make_rhs(vehicle: Vehicle, sigma_of_t: Callable[[float], ArrayLike],
     return rhs
 
 
-def simulate(
-    vehicle: Vehicle,
-    thrust: ThrustInput,
-    duration: float,
-    start_position: ArrayLike = (0.0, 0.0, 0.0),
-    start_euler: ArrayLike = (0.0, 0.0, 0.0),
-    start_velocity: ArrayLike = (0.0,) * 6,
-    rtol: float = 1e-9,
-    atol: float | None = None,
-    sample_rate: float = 10.0,
-    t_eval: ArrayLike | None = None,
-    stop_at_surface: bool = True,
-) -> SimulationResult:
-    """Integrate the full dynamics from a pose (m, rad zyx) and body twist for ``duration`` s.
+class Start(NamedTuple):
+    """Where a simulation starts: position (m, z down), Euler angles (rad, zyx) and body twist
+    (m/s, rad/s)."""
 
-    Uses the adaptive 8th-order Dormand-Prince method (DOP853) with relative tolerance
-    ``rtol`` and absolute tolerance ``atol`` (default rtol * 1e-3). Samples at
-    ``sample_rate`` Hz, or at the times ``t_eval``, from the integrator's dense output.
+    position: ArrayLike = (0.0, 0.0, 0.0)
+    euler: ArrayLike = (0.0, 0.0, 0.0)
+    velocity: ArrayLike = (0.0,) * 6
+
+
+def simulate(vehicle: Vehicle, thrust: ThrustInput, duration: float, start: Start | None = None,
+             tol: Tolerance | None = None, sample_rate: float = 10.0,
+             t_eval: ArrayLike | None = None, stop_at_surface: bool = True
+             ) -> SimulationResult:
+    """Integrate the full dynamics from ``start`` (:class:`Start`; default at rest at the
+    origin, level) for ``duration`` s.
+
+    Uses the adaptive 8th-order Dormand-Prince method (DOP853) with the tolerance ``tol``
+    (default rtol 1e-9, atol 1e-12: :func:`relative`). Samples at ``sample_rate`` Hz, or at
+    the times ``t_eval``, from the integrator's dense output.
     By default (``stop_at_surface``) the run ends when the centre of gravity reaches the
     surface, depth z = 0 (within :data:`SURFACE_TOLERANCE_M`), and the result says so
     (``surfaced``): the model has no free surface, so above it buoyancy would still act.
     A start above the surface is refused; ``stop_at_surface=False`` goes on regardless.
     """
-    check_run(duration, rtol, sample_rate)
-    start_position = _checked("start_position", start_position, 3, POSITION_M)
-    start_euler = _checked("start_euler", start_euler, 3, Range("rad", -2 * math.pi,
+    start, tol = start or Start(), tol or relative(1e-9)
+    check_run(duration, tol.rtol, sample_rate)
+    start_position = _checked("start.position", start.position, 3, POSITION_M)
+    start_euler = _checked("start.euler", start.euler, 3, Range("rad", -2 * math.pi,
                                                                 2 * math.pi))
-    start_velocity = _checked("start_velocity", start_velocity, 6, SPEED)
+    start_velocity = _checked("start.velocity", start.velocity, 6, SPEED)
     if stop_at_surface and start_position[2] < -SURFACE_TOLERANCE_M:
-        raise InputError(f"start_position z = {start_position[2]:g} m is above the surface: "
+        raise InputError(f"start.position z = {start_position[2]:g} m is above the surface: "
                          "expected z >= 0 (z points down; the model has no free surface)")
     q0 = se3.euler_to_quat(start_euler)
     y0 = np.concatenate((np.asarray(start_position, float), q0, np.asarray(start_velocity, float)))
     if t_eval is None:
         count = max(2, int(math.floor(duration * sample_rate + 1e-9)) + 1)
         t_eval = np.linspace(0.0, duration, count)
-    return integrate(vehicle, thrust_function(vehicle, thrust), y0, 0.0, duration, t_eval,
-                     rtol, rtol * 1e-3 if atol is None else atol, stop_at_surface)
+    return integrate(vehicle, thrust_function(vehicle, thrust), y0, (0.0, duration), t_eval,
+                     tol, stop_at_surface)
+
+
+def relative(rtol: float) -> Tolerance:
+    """The tolerance of relative ``rtol`` and absolute rtol * 1e-3 (the default of
+    :func:`simulate` and of the flights)."""
+    return Tolerance(float(rtol), float(rtol) * 1e-3)
 
 
 def integrate(vehicle: Vehicle, sigma_of_t: Callable[[float], ArrayLike], y0: ArrayLike,
-              t0: float, t1: float, t_eval: ArrayLike, rtol: float, atol: float,
+              span: tuple[float, float], t_eval: ArrayLike, tol: Tolerance,
               stop_at_surface: bool = False) -> SimulationResult:
-    """Integrate y = (r, q, xi) from y0 at t0 to t1 under sigma(t) (DOP853), sampled at t_eval.
+    """Integrate y = (r, q, xi) from y0 over span = (t0, t1) under sigma(t) (DOP853, the
+    tolerance ``tol``), sampled at t_eval.
 
     A :class:`Forcing` the compiled core understands runs there (:func:`geoauv.core.
     integrator.dop853`, the same method as scipy's to round-off); any other callable, or
     GEOAUV_REFERENCE=1, runs :func:`scipy.integrate.solve_ivp` on the same right-hand side.
+    With ``tol.kinks`` it steps to the drag's kinks (:func:`integrate_with_kinks`; no
+    surface event).
     """
+    if tol.kinks:
+        return integrate_with_kinks(vehicle, sigma_of_t, y0, span, t_eval, tol)
     y0, t_eval = np.asarray(y0, dtype=float), np.asarray(t_eval, dtype=float)
+    rtol, atol = float(tol.rtol), float(tol.atol)
     if isinstance(sigma_of_t, Forcing) and sigma_of_t.compiled:
-        result = _integrate_compiled(vehicle, sigma_of_t, y0, (t0, t1), t_eval,
-                                     Tolerance(float(rtol), float(atol)), stop_at_surface)
+        result = _integrate_compiled(vehicle, sigma_of_t, y0, span, t_eval,
+                                     Tolerance(rtol, atol), stop_at_surface)
         if result is not None:
             return result
     rhs = make_rhs(vehicle, sigma_of_t)
-    sol = solve_ivp(rhs, (t0, t1), y0, method="DOP853", rtol=rtol,
+    t0 = span[0]
+    sol = solve_ivp(rhs, span, y0, method="DOP853", rtol=rtol,
                     atol=atol, t_eval=t_eval, events=_surface_event if stop_at_surface else None)
     if not sol.success:  # sol.t is empty when it failed before the first sample
         where = f"at t = {sol.t[-1]:.6g} s" if len(sol.t) else f"after t = {t0:.6g} s"

@@ -150,7 +150,7 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
 
     from geoauv.progress import stages
-    from geoauv.simulate import check_run, simulate
+    from geoauv.simulate import Start, check_run, relative, simulate
     from geoauv.vehicle import Vehicle
 
     if args.out is None:  # '' is refused by the output folder, not replaced
@@ -170,8 +170,9 @@ def run(args: argparse.Namespace) -> int:
     with stages("simulate", ("simulating", "writing")) as stage:
         stage("simulating")
         clock = time.perf_counter()
-        result = simulate(vehicle, thrust, args.duration, start[:3], np.radians(start[3:]),
-                          velocity, rtol=args.rtol, sample_rate=args.sample_rate,
+        result = simulate(vehicle, thrust, args.duration,
+                          Start(start[:3], np.radians(start[3:]), velocity),
+                          relative(args.rtol), args.sample_rate,
                           stop_at_surface=args.stop_at_surface)
         wall = time.perf_counter() - clock
         stage("writing")

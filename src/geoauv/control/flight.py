@@ -72,10 +72,10 @@ from geoauv.simulate import (
     feedback_plan,
     held_force,
     integrate,
-    integrate_with_kinks,
     kernel_allocation,
     make_rhs,
     planned_samples,
+    relative,
 )
 from geoauv.vehicle import Vehicle
 
@@ -321,10 +321,7 @@ def _hold(truth: Vehicle, matrix: Array, thrust: Array, y: Array, t0: float, t1:
     forcing = held_force(matrix, thrust)
     times = samples if samples.size and samples[-1] == t1 else np.append(samples, t1)
     tol = flight_tolerance(rtol, feedback.onboard is not None)
-    if tol.kinks:
-        piece = integrate_with_kinks(truth, forcing, y, (t0, t1), times, tol)
-    else:
-        piece = integrate(truth, forcing, y, t0, t1, times, tol.rtol, tol.atol)
+    piece = integrate(truth, forcing, y, (t0, t1), times, tol)
     rhs = make_rhs(truth, forcing) if feedback.onboard is not None else None
     for j, tj in enumerate(samples):
         yj = piece.state(j)
@@ -768,7 +765,7 @@ def _flown_error(model: Vehicle, matrix: Array, g0: Array, xi0: Array, u: Array,
     y = np.concatenate((g0[:3, 3], se3.matrix_to_quat(g0[:3, :3]), xi0))
     if not np.all(np.isfinite(y)):
         return None
-    y = integrate(model, held_force(matrix, u), y, t0, t1, [t1], rtol, rtol * 1e-3).state()
+    y = integrate(model, held_force(matrix, u), y, (t0, t1), [t1], relative(rtol)).state()
     return tracking_error(g1, xi1, _pose(y), y[7:])
 
 

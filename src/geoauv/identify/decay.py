@@ -32,7 +32,7 @@ from geoauv.errors import DataFileError, GeoauvError
 from geoauv.identify.checks import FAIL, PASS, SKIP, Check, noise_floor, runs_z, time_step_check
 from geoauv.ranges import Range
 from geoauv.readers import MAX_CSV_BYTES, read_text
-from geoauv.simulate import integrate
+from geoauv.simulate import integrate, relative
 from geoauv.tomlread import Reader, open_data_file
 from geoauv.vehicle import GRAVITY, Vehicle, load_referenced
 
@@ -236,8 +236,8 @@ def simulate_record(vehicle: Vehicle, record: Record, release_rate: float = 0.0,
     y0[2] = 2.0  # depth (m): no free surface in the model, any depth is the same
     y0[3:7] = se3.euler_to_quat(euler)
     y0[10 + record.axis] = release_rate
-    result = integrate(vehicle, lambda t: (0.0,) * 6, y0, 0.0, float(record.time[-1]),
-                       record.time, rtol, rtol * 1e-3)
+    result = integrate(vehicle, lambda t: (0.0,) * 6, y0, (0.0, float(record.time[-1])),
+                       record.time, relative(rtol))
     return result.body_velocity[:, 3 + record.axis]
 
 

@@ -25,7 +25,7 @@ from geoauv.identify.decay import ballasted
 from geoauv.identify.estimate import estimate
 from geoauv.identify.project import Identified, vehicle_from_estimate, vehicle_toml
 from geoauv.identify.tow import FORCE_UNITS
-from geoauv.simulate import integrate
+from geoauv.simulate import Tolerance, integrate
 from geoauv.tomlwrite import dumps
 from geoauv.vehicle import GRAVITY, Vehicle
 
@@ -102,7 +102,8 @@ def decay_records(vehicle: Vehicle, rng: np.random.Generator) -> dict[str, str]:
             y0[12] = np.radians(start)
         y0[2], y0[3:7] = 2.0, se3.euler_to_quat(euler)
         t = np.arange(0.0, duration + 1e-9, 1.0 / GYRO_RATE)
-        result = integrate(trimmed, lambda _t: (0.0,) * 6, y0, 0.0, duration, t, 1e-11, 1e-14)
+        result = integrate(trimmed, lambda _t: (0.0,) * 6, y0, (0.0, duration), t,
+                           Tolerance(1e-11, 1e-14))
         before = np.arange(-1.0, 0.0 - 1e-9, 1.0 / GYRO_RATE)
         true_rate = np.concatenate((np.zeros(before.size), np.degrees(
             result.body_velocity[:, 3 + k])))
