@@ -53,3 +53,30 @@ def test_after_the_start_up_the_work_loads_no_kernel(tmp_path, rate, control):
                            str(tmp_path / "m3")], capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.splitlines()[-1] == "DISPATCHED []", proc.stdout[-2000:]
+
+
+def test_caches_older_than_any_core_source_are_dropped(tmp_path, monkeypatch) -> None:
+    """A kernel compiles in what it calls from other modules, which numba's own check of the
+    kernel's file does not see: any core source newer than a cache drops every core cache."""
+    import os
+
+    from geoauv.core import drop_stale_caches
+
+    monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
+    (tmp_path / "laws.py").write_text("x = 1\n")
+    (tmp_path / "loop.py").write_text("y = 2\n")
+    cache = tmp_path / "__pycache__"
+    cache.mkdir()
+    files = [cache / "loop.fly-262.py311.nbi", cache / "loop.fly-262.py311.1.nbc"]
+    for path in files:
+        path.write_bytes(b"")
+    for path in (*files, tmp_path / "loop.py"):
+        os.utime(path, (1000.0, 1000.0))
+    os.utime(tmp_path / "laws.py", (999.0, 999.0))
+    assert drop_stale_caches(tmp_path) == 0 and all(p.exists() for p in files)  # all fresh
+    os.utime(tmp_path / "laws.py", (1001.0, 1001.0))  # laws.py edited after the loop's cache
+    assert drop_stale_caches(tmp_path) == 2 and not any(p.exists() for p in files)
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))  # the user's own cache: untouched
+    files[0].write_bytes(b"")
+    os.utime(files[0], (1000.0, 1000.0))
+    assert drop_stale_caches(tmp_path) == 0 and files[0].exists()

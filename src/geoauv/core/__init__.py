@@ -16,8 +16,38 @@ Modules, lowest first: :mod:`~geoauv.core.lie` (SE(3) exp, log, tracking error),
 """
 
 import os
+from pathlib import Path
 
 
 def reference_only() -> bool:
     """True when GEOAUV_REFERENCE=1 asks for the pure-Python reference path everywhere."""
     return os.environ.get("GEOAUV_REFERENCE", "") == "1"
+
+
+def drop_stale_caches(folder: Path | None = None) -> int:
+    """Delete the kernels' numba caches (``__pycache__/*.nbi`` and ``*.nbc`` beside the
+    sources) older than the newest source of the compiled core; the number deleted.
+
+    numba checks a cached kernel against its own file only, but a kernel compiles in the
+    functions it calls from other modules (``loop.fly`` runs ``laws.observe``): after an edit
+    of laws.py alone the cached loop would go on running the old law, with no error. Run at
+    import, before any kernel loads. A cache folder that cannot be written is left alone (an
+    installed package's files all change together); ``NUMBA_CACHE_DIR`` is the user's own.
+    """
+    folder = folder or Path(__file__).parent
+    cache = folder / "__pycache__"
+    if os.environ.get("NUMBA_CACHE_DIR") or not cache.is_dir():
+        return 0
+    newest = max(source.stat().st_mtime for source in folder.glob("*.py"))
+    dropped = 0
+    for path in [*cache.glob("*.nbi"), *cache.glob("*.nbc")]:
+        try:
+            if path.stat().st_mtime < newest:
+                path.unlink()
+                dropped += 1
+        except OSError:  # gone already (another process), or read-only
+            continue
+    return dropped
+
+
+drop_stale_caches()
