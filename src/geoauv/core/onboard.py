@@ -143,42 +143,51 @@ def clock_step(vehicle_ms, last_ms):
 def tilt_rates(st, t, rot, depth):
     """Body rates and depth rate from the measured attitude R and depth: first-order filtered
     (RATE_FILTER_S) derivatives of the zyx Euler angles, Omega = T(euler)^-1 euler_dot
-    in scalars."""
+    in scalars (:func:`_tilt_rates` on the state's arrays)."""
+    _tilt_rates((st.scalars, st.euler_rate, st.tilt_omega, st.last_euler), t, rot, depth)
+
+
+@njit(cache=True, inline="always")
+def _tilt_rates(arrays, t, rot, depth):
+    """:func:`tilt_rates` on the state's arrays (scalars, euler_rate, tilt_omega,
+    last_euler): handed over alone, not in the whole state, since each array handed to a
+    kernel counts a reference (issue 25: at 7,200 samples a flight)."""
+    sc, euler_rate, tilt_omega, last_euler = arrays
     euler = euler_angles(rot)
-    sc = st.scalars
     if not np.isnan(sc[7]) and t > sc[7]:
         dt = t - sc[7]
         blend = dt / (RATE_FILTER_S + dt)
         for i in range(3):
-            diff = (euler[i] - st.last_euler[i] + np.pi) % (2 * np.pi) - np.pi
-            st.euler_rate[i] += blend * (diff / dt - st.euler_rate[i])
+            diff = (euler[i] - last_euler[i] + np.pi) % (2 * np.pi) - np.pi
+            euler_rate[i] += blend * (diff / dt - euler_rate[i])
         sc[6] += blend * ((depth - sc[8]) / dt - sc[6])
         sf, cf, stt, ct = (np.sin(euler[0]), np.cos(euler[0]), np.sin(euler[1]),
                            np.cos(euler[1]))
-        rate = st.euler_rate  # T^-1 = ((1, 0, -s_theta), (0, c_phi, s_phi c_theta),
+        rate = euler_rate  # T^-1 = ((1, 0, -s_theta), (0, c_phi, s_phi c_theta),
         # (0, -s_phi, c_phi c_theta)), the inverse of lie.euler_rate_matrix
-        st.tilt_omega[0] = rate[0] - stt * rate[2]
-        st.tilt_omega[1] = cf * rate[1] + sf * ct * rate[2]
-        st.tilt_omega[2] = -sf * rate[1] + cf * ct * rate[2]
+        tilt_omega[0] = rate[0] - stt * rate[2]
+        tilt_omega[1] = cf * rate[1] + sf * ct * rate[2]
+        tilt_omega[2] = -sf * rate[1] + cf * ct * rate[2]
     sc[7], sc[8] = t, depth
     for i in range(3):
-        st.last_euler[i] = euler[i]
+        last_euler[i] = euler[i]
 
 
 @njit(cache=True, inline="always")
-def _mahony(st, dt, omega, accel):
+def _mahony(rot, rates, dt, omega, accel):
     """R <- R exp(hat(omega + k (d_meas x d_est)) dt): the gyro (rad/s), pulled towards the
-    accelerometer's down direction d_meas = -f/|f| (counts, body axes)."""
+    accelerometer's down direction d_meas = -f/|f| (counts, body axes); the rates omega
+    into ``rates``."""
     a0, a1, a2 = float(accel[0]), float(accel[1]), float(accel[2])
     norm = max(np.sqrt(a0 ** 2 + a1 ** 2 + a2 ** 2), 1e-9)
     d0, d1, d2 = -a0 / norm, -a1 / norm, -a2 / norm
-    e0, e1, e2 = st.rot[2, 0], st.rot[2, 1], st.rot[2, 2]
+    e0, e1, e2 = rot[2, 0], rot[2, 1], rot[2, 2]
     cross = (d1 * e2 - d2 * e1, d2 * e0 - d0 * e2, d0 * e1 - d1 * e0)
     turn = np.empty(3)
     for i in range(3):
         turn[i] = (omega[i] + MAHONY_GAIN * cross[i]) * dt
-    st.rot[:, :] = product(st.rot, rotation_exp(turn))
-    st.omega[:] = omega
+    rot[:, :] = product(rot, rotation_exp(turn))
+    rates[:] = omega
 
 
 @njit(cache=True, inline="always")
@@ -205,47 +214,55 @@ def update(sensors, st, t, y, nu_dot, row):
     heading from the plan's start (``start_yaw``), the yaw gyro integrated over the vehicle's
     clock, roll and pitch by atan2 of the accelerometer (gyro1) or the Mahony filter (imu3),
     depth from pressure, and the differentiated tilt for the rates no gyro measures."""
-    pressure = read(sensors, y, nu_dot, sensors.noise[row], st.readings)
-    rates, counts = st.readings[0], st.readings[1]
-    sc = st.scalars
+    # the tuples' fields read once, and only arrays handed on: each copy of a tuple (a read
+    # of st after a branch, a tuple handed to a function) counts a reference to each of its
+    # arrays (issue 25: 7,200 samples a flight)
+    rot, omega, gyro, bias3, force = st.rot, st.omega, st.gyro, st.bias3, st.force
+    sc, readings = st.scalars, st.readings
+    calibration, imu3, start_yaw = sensors.calibration, sensors.imu3, sensors.start_yaw
+    pressure = read(sensors, y, nu_dot, sensors.noise[row], readings)
+    rates, counts = readings[0], readings[1]
     ms = int(np.round(t * 1000.0)) & 0xFFFFFFFF
     step = clock_step(ms, int(sc[5]))
     sc[5] = ms
-    calibrating = sc[3] < sensors.calibration
+    calibrating = sc[3] < calibration
     yaw_seen = sc[1]  # the estimator's yaw before this sample's calibration, if any
     if calibrating:
         sc[3] += 1.0
         sc[4] += rates[2]
-        st.bias3[:] += rates
-        if sc[3] >= sensors.calibration:
+        for i in range(3):
+            bias3[i] += rates[i]
+        if sc[3] >= calibration:
             sc[2] = sc[4] / sc[3]
     elif step >= 0.0:
         sc[1] = wrap180(sc[1] + (rates[2] - sc[2]) * step)
         yaw_seen = sc[1]
     roll, pitch = tilt(float(counts[0]), float(counts[1]), float(counts[2]))
-    if calibrating and sc[3] >= sensors.calibration:  # the flight begins: heading from the plan
-        sc[1] = np.degrees(sensors.start_yaw) % 360.0
-        st.bias3[:] = st.bias3 / sc[3]
-        r0, r1, r2 = euler_rows(np.radians(roll), np.radians(pitch), sensors.start_yaw)
-        fill3(st.rot, r0, r1, r2)
-    bias3 = st.bias3 if sc[3] >= sensors.calibration else np.zeros(3)
+    if calibrating and sc[3] >= calibration:  # the flight begins: heading from the plan
+        sc[1] = np.degrees(start_yaw) % 360.0
+        for i in range(3):
+            bias3[i] = bias3[i] / sc[3]
+        r0, r1, r2 = euler_rows(np.radians(roll), np.radians(pitch), start_yaw)
+        fill3(rot, r0, r1, r2)
+    held = sc[3] >= calibration  # the biases measured (before: none subtracted)
     for i in range(3):
-        st.gyro[i] = np.radians(rates[i] - bias3[i])
-        st.force[i] = counts[i] * GRAVITY / COUNTS_PER_G
-    if not sensors.imu3:
-        st.gyro[2] = np.radians(rates[2] - sc[2])
+        gyro[i] = np.radians(rates[i] - (bias3[i] if held else 0.0))
+        force[i] = counts[i] * GRAVITY / COUNTS_PER_G
+    if not imu3:
+        gyro[2] = np.radians(rates[2] - sc[2])
     if pressure != 0:  # 0: outside the sensor's range, keep the last
         sc[0] = depth_from_pressure(pressure, sensors.pressure[0], sensors.pressure[1])
-    if sensors.imu3:
+    if imu3:
         dt = 0.0 if np.isnan(sc[9]) else t - sc[9]
-        _mahony(st, dt, st.gyro, counts)
+        _mahony(rot, omega, dt, gyro, counts)
     else:
         r0, r1, r2 = euler_rows(np.radians(roll), np.radians(pitch), np.radians(yaw_seen))
-        fill3(st.rot, r0, r1, r2)
-        st.omega[2] = np.radians(rates[2] - sc[2])
-    tilt_rates(st, t, st.rot, sc[0])
-    if not sensors.imu3:  # roll and pitch rates from the tilt, yaw from the gyro
-        st.omega[0], st.omega[1] = st.tilt_omega[0], st.tilt_omega[1]
+        fill3(rot, r0, r1, r2)
+        omega[2] = np.radians(rates[2] - sc[2])
+    tilt_omega = st.tilt_omega
+    _tilt_rates((sc, st.euler_rate, tilt_omega, st.last_euler), t, rot, sc[0])
+    if not imu3:  # roll and pitch rates from the tilt, yaw from the gyro
+        omega[0], omega[1] = tilt_omega[0], tilt_omega[1]
     sc[9] = t
 
 
