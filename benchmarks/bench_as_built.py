@@ -4,13 +4,16 @@ onboard feedback, whole NXT powers, and a link's latency and jitter.
 
 Run: ``.venv/bin/python benchmarks/bench_as_built.py [--seeds 5] [--latencies 0.03,0.05]
 [--jitter 0.02] [--imus gyro1,imu3] [--plans mission1,...] [--predict]
-[--lqr-scales ...]``. Prints one
+[--lqr-scales ...] [--margin-gains]``. Prints one
 Markdown row per plan, latency and sensor: the delay margin of the loop on the truth
 (:mod:`geoauv.control.margin`: ``mission run`` refuses a latency beyond it), and over the
 sensor-noise seeds 0..N-1 the worst attitude error (deg) and depth error (m) along the
 flight, how many flights stayed within 3 deg and 5 cm throughout (the issue's target), the
 pitch responsiveness the disturbance observer learnt (c: the vehicle answers 1 + c times
-what the model predicts; gyro1 estimates yaw only) and the CPU time per flight.
+what the model predicts; gyro1 estimates yaw only) and the CPU time per flight. With
+``--margin-gains`` the LQR's attitude and rate scales are the stiffest multiple of the given
+ones whose delay margin covers the latency and the jitter
+(:func:`geoauv.control.flight.margin_tracker`), shown in a last column.
 """
 
 from __future__ import annotations
@@ -21,7 +24,7 @@ import time
 import numpy as np
 from bench_control import plans
 
-from geoauv.control.flight import FlightSettings, Tracker, fly
+from geoauv.control.flight import FlightSettings, Tracker, fly, margin_tracker
 from geoauv.control.lqr import Weights
 from geoauv.control.margin import delay_margin
 from geoauv.sensing.models import TELEMETRY_HZ
@@ -45,6 +48,9 @@ def main() -> None:
     parser.add_argument("--identified", default="",
                         help="vehicle of an identification: the observer keeps its "
                         "responsiveness on the axes the sensors do not learn")
+    parser.add_argument("--margin-gains", action="store_true",
+                        help="soften the LQR's attitude and rate scales until the delay "
+                        "margin covers the latency and the jitter (margin_tracker)")
     args = parser.parse_args()
     truth = Vehicle.load("lauv-as-built")
     weights = (Weights(*(float(v) for v in args.lqr_scales.split(","))) if args.lqr_scales
@@ -55,8 +61,9 @@ def main() -> None:
           f"seeds 0..{args.seeds - 1}, predictor {'on' if args.predict else 'off'}, LQR scales "
           f"{','.join(f'{getattr(weights, n):g}' for n in Weights.FIELDS)}")
     print("| plan | latency s | delay margin s | sensor | worst attitude deg | worst depth m | "
-          "within 3 deg and 5 cm | learnt pitch c | CPU s/flight |")
-    print("|---|---|---|---|---|---|---|---|---|")
+          "within 3 deg and 5 cm | learnt pitch c | CPU s/flight |"
+          + (" LQR attitude, rate scales |" if args.margin_gains else ""))
+    print("|---|---|---|---|---|---|---|---|---|" + ("---|" if args.margin_gains else ""))
     for name, planned in chosen.items():
         for latency in (float(v) for v in args.latencies.split(",")):
             for imu in args.imus.split(","):
@@ -64,7 +71,9 @@ def main() -> None:
                                           quantize=True, latency_s=latency,
                                           jitter_s=args.jitter, predict=args.predict,
                                           weights=weights, **given(args.identified))
-                tracker = Tracker(planned, settings)
+                tracker = (margin_tracker(planned, settings, truth) if args.margin_gains
+                           else Tracker(planned, settings))
+                settings = tracker.settings
                 margin = delay_margin(tracker, truth, round(TELEMETRY_HZ * tracker.dt))
                 att, depth, learnt, cpu = [], [], [], 0.0
                 for seed in range(args.seeds):
@@ -80,7 +89,10 @@ def main() -> None:
                 print(f"| {name} | {latency:g} | {margin:g} | {imu} | {max(att):.2f} | "
                       f"{max(depth):.3f} | "
                       f"{within} of {args.seeds} | {np.nanmean(learnt):.2f} | "
-                      f"{cpu / args.seeds:.2f} |", flush=True)
+                      f"{cpu / args.seeds:.2f} |"
+                      + (f" {settings.weights.attitude_deg:g} deg, "
+                         f"{settings.weights.rate_deg_s:g} deg/s |" if args.margin_gains
+                         else ""), flush=True)
 
 
 def given(identified: str) -> dict:

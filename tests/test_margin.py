@@ -222,3 +222,46 @@ def test_the_one_axis_gyro_with_an_identification_is_refused_where_it_fails():
     assert check_latency(tracker, truth, 0.03, 5) >= 0.03
     with pytest.raises(InputError, match="latency_s = 0.05: beyond the delay margin"):
         check_latency(tracker, truth, 0.05, 5)
+
+
+def test_margin_gains_choose_the_stiffest_scales_the_margin_proves_stable(tmp_path, capsys):
+    """mission run --margin-gains (lauv-as-built, gyro1, --identified lauv-as-built, 50 ms
+    and 20 ms of jitter, the predictor, issue 28's table's scales 2 deg and 20 deg/s, which
+    the margin refuses at 50 ms): the scales flown are the given ones times a SOFTENING
+    factor, printed and in summary.json; the frozen loop with them is stable at every
+    latency up to 70 ms and with the factor before it is not (the rule); the flight stays
+    within 3 deg (with the given scales it reached 15-24 deg, benchmarks/bench_as_built.py)."""
+    import json
+    from dataclasses import replace
+
+    from geoauv.cli import main
+    from geoauv.control.flight import SOFTENING, FlightSettings, Tracker
+    from geoauv.control.lqr import Weights
+    from geoauv.control.margin import covers
+    from geoauv.runner import plan_mission_ref
+    from geoauv.vehicle import Vehicle
+
+    out = tmp_path / "run"
+    assert main(["mission", "run", "mission1", "--truth", "lauv-as-built", "--feedback",
+                 "onboard", "--quantize", "--latency", "0.05", "--jitter", "0.02", "--predict",
+                 "--identified", "lauv-as-built", "--lqr-scales", "0.005,2,0.05,20,0.3,10",
+                 "--margin-gains", "--out", str(out), "--no-figures"]) == 0
+    scales = json.loads((out / "summary.json").read_text())
+    flown = scales["max_tracking_error"]["attitude_deg"]
+    scales = scales["lqr_scales"]
+    factor = scales["attitude_deg"] / 2.0
+    assert factor in SOFTENING and factor > 1.0
+    assert scales == {"position_m": 0.005, "attitude_deg": 2.0 * factor, "velocity_m_s": 0.05,
+                      "rate_deg_s": 20.0 * factor, "thrust_n": 0.3, "terminal": 10.0}
+    line = (f"LQR scales from the delay margin: attitude {2.0 * factor:g} deg, rate "
+            f"{20.0 * factor:g} deg/s")
+    assert line in capsys.readouterr().out
+    assert flown <= 3.0
+    planned, truth = plan_mission_ref("mission1"), Vehicle.load("lauv-as-built")
+    base = Weights(0.005, 2, 0.05, 20, 0.3, 10)
+    settings = FlightSettings(feedback="onboard", quantize=True, latency_s=0.05,
+                              jitter_s=0.02, predict=True, identified=truth)
+    for f, stable in ((factor, True), (SOFTENING[SOFTENING.index(factor) - 1], False)):
+        weights = replace(base, attitude_deg=2.0 * f, rate_deg_s=20.0 * f)
+        assert covers(Tracker(planned, replace(settings, weights=weights)), truth, 5,
+                      0.07) is stable

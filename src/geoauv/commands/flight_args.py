@@ -85,6 +85,10 @@ def add_flight_arguments(parser: argparse.ArgumentParser) -> None:
                    "the disturbance observer keeps its responsiveness on the axes the gyro "
                    "does not measure (the plan and gains stay the model's; docs/control.md, "
                    "'Latency')")
+    g.add_argument("--margin-gains", action="store_true",
+                   help="LQR: soften the attitude and rate scales of its weights (x1 to x4) "
+                   "to the stiffest whose delay margin covers --latency and --jitter, chosen "
+                   "before the flight and printed (docs/control.md, 'Latency')")
     g.add_argument("--beyond-margin", action="store_true",
                    help="fly an LQR latency beyond the plan's delay margin (one warning line "
                    "instead of the refusal; robust's reproduce lines use it: its samples are "
@@ -113,7 +117,7 @@ def flight_settings(args: argparse.Namespace, weights: Weights | None = None) ->
                           tolerance=tuple(tolerance), weights=weights or Weights(),
                           seed=args.seed, noise=tuple(noise), imu=args.imu,
                           jitter_s=args.jitter, sensors=sensor_errors(args.truth),
-                          predict=args.predict,
+                          predict=args.predict, margin_gains=args.margin_gains,
                           identified=Vehicle.load(args.identified) if args.identified else None,
                           disturbance_gain=DEFAULT_DISTURBANCE_GAIN
                           if args.disturbance_gain is None
@@ -134,12 +138,13 @@ def check_continuous(args: argparse.Namespace) -> None:
              if args.disturbance_gain is not None else "",
              "--predict" if args.predict else "",
              f"--identified {args.identified}" if args.identified else "",
+             "--margin-gains" if args.margin_gains else "",
              "--compare-open" if args.compare_open else ""]
     given = [g for g in given if g]
     if given:
         raise InputError(f"--rate 0 with {' '.join(given)}: expected --control open and no "
                          "--feedback/--quantize/--latency/--jitter/--noise/--disturbance-gain/"
-                         "--predict/--identified/--compare-open "
+                         "--predict/--identified/--margin-gains/--compare-open "
                          "(--rate 0 is the continuous proof: the feedforward alone)")
 
 
@@ -165,6 +170,8 @@ def fly_from_args(args: argparse.Namespace, planned, failed: tuple[int, ...],
     tracker = None
     if settings.control == "lqr" and settings.latency_s > 0:  # before the flight, not after
         tracker = _margin_checked(args, planned, settings, truth or planned.vehicle)
+    if tracker is not None:
+        settings = tracker.settings  # the scales margin_gains chose
     flight = fly_at_rate(planned, truth, settings, tracker)
     compare = None
     if args.compare_open:
@@ -179,12 +186,14 @@ def _margin_checked(args: argparse.Namespace, planned, settings: FlightSettings,
                     vehicle: Vehicle):
     """The flight's Tracker, its LQR latency refused beyond the delay margin on ``vehicle``
     (geoauv.control.margin), or with --beyond-margin one warning line on stderr."""
-    from geoauv.control.flight import Tracker, checked_tracker
-    from geoauv.control.margin import feedback_samples, refusal
+    from geoauv.control.flight import Tracker, margin_tracker
+    from geoauv.control.margin import check_latency, feedback_samples, refusal
 
+    tracker = (margin_tracker(planned, settings, vehicle) if settings.margin_gains
+               else Tracker(planned, settings))
     if not args.beyond_margin:
-        return checked_tracker(planned, settings, vehicle)
-    tracker = Tracker(planned, settings)
+        check_latency(tracker, vehicle, settings.latency_s, feedback_samples(settings.rate_hz))
+        return tracker
     _, line = refusal(tracker, vehicle, settings.latency_s, feedback_samples(settings.rate_hz))
     if line:
         sys.stderr.write(f"geoauv: warning: --latency {settings.latency_s:g}: {line}; flown "
@@ -202,6 +211,11 @@ def print_flight(info: dict, compare: Flight | None = None) -> None:
     print(f"  final error {fe['position_m']:.4f} m, {fe['attitude_deg']:.3f} deg, depth "
           f"{fe['depth_m']:.4f} m; max tracking error {me['position_m']:.4f} m, "
           f"{me['attitude_deg']:.3f} deg")
+    if "lqr_scales" in info:
+        scales = info["lqr_scales"]
+        print(f"  LQR scales from the delay margin: attitude {scales['attitude_deg']:g} deg, "
+              f"rate {scales['rate_deg_s']:g} deg/s (the stiffest whose margin covers the "
+              "latency and the jitter)")
     if info.get("horizontal_position", "").startswith("open loop"):
         print("  horizontal position: open loop (nothing onboard measures it); the errors "
               "above include its drift")

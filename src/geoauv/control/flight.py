@@ -46,7 +46,12 @@ from geoauv.control.lqr import (
     horizontal_open_loop_costs,
     linear_models,
 )
-from geoauv.control.margin import check_latency, feedback_samples, warn_beyond_margin
+from geoauv.control.margin import (
+    check_latency,
+    covers,
+    feedback_samples,
+    warn_beyond_margin,
+)
 from geoauv.control.observer import ErrorObserver, own_acceleration
 from geoauv.control.pd import PDGains, pd_force
 from geoauv.core import kalman, laws, lie, loop, onboard, reference_only
@@ -121,6 +126,8 @@ class FlightSettings:
     sensors: SensorErrors = field(default_factory=SensorErrors)
     predict: bool = False  # LQR: act on the error predicted over the latency
     identified: Vehicle | None = None
+    margin_gains: bool = False  # LQR: its attitude and rate scales chosen before the flight
+    # from the delay margin (margin_tracker; ``weights`` then holds the scales chosen)
 
     def __post_init__(self) -> None:
         for value, allowed, name in ((self.control, CONTROLS, "control"),
@@ -143,6 +150,9 @@ class FlightSettings:
             raise InputError("the latency predictor is LQR's with its disturbance observer "
                              f"(control lqr, disturbance_gain > 0; given {self.control}, "
                              f"{self.disturbance_gain:g})", field="predict", value=True)
+        if self.margin_gains and self.control != "lqr":
+            raise InputError(f"gains chosen from the delay margin are LQR's (given "
+                             f"{self.control})", field="margin_gains", value=True)
         self._check_identified()
         pos, att = self.tolerance
         if not (pos > 0 and att > 0 and math.isfinite(pos) and math.isfinite(att)):
@@ -551,6 +561,36 @@ def checked_tracker(planned, settings: FlightSettings, vehicle: Vehicle) -> Trac
     tracker = Tracker(planned, settings)
     check_latency(tracker, vehicle, settings.latency_s, feedback_samples(settings.rate_hz))
     return tracker
+
+
+SOFTENING = (1.0, 1.25, 1.5, 2.0, 2.5, 3.0, 4.0)  # what margin_tracker multiplies the LQR's
+# attitude and rate scales by, stiffest first (4: 8 deg and 80 deg/s from the 2 and 20 of
+# issue 28's table)
+
+
+def margin_tracker(planned, settings: FlightSettings, vehicle: Vehicle) -> Tracker:
+    """The :class:`Tracker` of ``settings`` with the stiffest LQR whose delay margin on
+    ``vehicle`` (:func:`geoauv.control.margin.covers`: the frozen loop of the delay margin,
+    with the predictor and the jitter as the flight has them) covers the latency and the
+    jitter: ``settings.weights``
+    with its attitude and rate Bryson scales times the first of SOFTENING that does. The
+    frozen loop takes the latest arrival as a fixed lateness, not the random switching
+    between arrivals a link makes, hence the jitter counted once more. When none covers
+    them, the given weights (the flight is then refused as without the choice,
+    :func:`checked_tracker`). A design choice made before the flight from the margin; the
+    latency itself stays the predictor's (``settings.predict``)."""
+    from dataclasses import replace
+
+    need = settings.latency_s + settings.jitter_s
+    sub = feedback_samples(settings.rate_hz)
+    w = settings.weights
+    for factor in SOFTENING:
+        weights = replace(w, attitude_deg=w.attitude_deg * factor,
+                          rate_deg_s=w.rate_deg_s * factor)
+        tracker = Tracker(planned, replace(settings, weights=weights))
+        if covers(tracker, vehicle, sub, need):
+            return tracker
+    return Tracker(planned, settings)
 
 
 def fly(planned, truth: Vehicle, settings: FlightSettings | None = None,

@@ -149,6 +149,15 @@ def delay_margin(tracker, vehicle: Vehicle, sub: int) -> float:
     return low * h
 
 
+def covers(tracker, vehicle: Vehicle, sub: int, latency_s: float) -> bool:
+    """Whether the frozen loop of :func:`delay_margin` is stable at every whole number of
+    samples (dt / sub) of latency up to ``latency_s``: the margin covers it, checked at
+    those few latencies alone (the margin's search reaches MAX_LAG_S)."""
+    radius = _radius_of(tracker, vehicle, sub)
+    top = int(math.floor(latency_s / (tracker.dt / sub) + 1e-9))
+    return all(radius(lag) < STABLE for lag in range(top + 1))
+
+
 def loop_radius(tracker, vehicle: Vehicle, sub: int, lag: int = 0) -> float:
     """The largest spectral radius over the :func:`checked_steps` of the frozen loop with
     ``lag`` samples of latency (the loop is stable below STABLE)."""
