@@ -467,3 +467,25 @@ def test_the_predictor_reaches_no_further_than_the_latency_and_one_step(
         tracker.command(k, seen, plan.pose(seen), plan.body_velocity(seen))
     assert tracker.t[10] - 0.4 == pytest.approx(0.1)  # 8 steps before step 10
     assert reaches == pytest.approx([0.6] * 9 + [1.6], rel=1e-9)  # step 0 predicts nothing
+
+
+def test_the_lagged_thrust_is_the_commands_share_of_the_readings_interval():
+    """core.laws.lagged_thrust by hand: behind a latency of 0.6 step the readings of steps
+    k - 1 and k span [t_{k-1} - 0.6 dt, t_k - 0.6 dt], 0.6 of it under step k - 2's command
+    and 0.4 under step k - 1's: with feedforward rows 1, 2, 3 N and corrections 0.1, 0.2,
+    0.3 N, at k = 3 the thrust is 0.6 (2 + 0.2) + 0.4 (3 + 0.3) = 2.64 N and its correction
+    0.6 0.2 + 0.4 0.3 = 0.24 N; with 0.4 step of jitter the lag is a uniform 0.6-1.0 step,
+    a mean share of 0.2 for step k - 1, 0.8 for k - 2 (a point's share of the interval:
+    1 - s at the lag 0.6 + s, averaged): 0.8 2.2 + 0.2 3.3 = 2.42 N; before the first step,
+    False."""
+    from geoauv.core import laws
+
+    ff = np.array([[1.0], [2.0], [3.0]])
+    corrections = np.array([[0.1], [0.2], [0.3]])
+    thrust, du = np.empty(1), np.empty(1)
+    assert laws.lagged_thrust(ff, corrections, 3, 0.6, 0.0, thrust, du)
+    assert thrust[0] == pytest.approx(2.64, abs=1e-12) and du[0] == pytest.approx(0.24,
+                                                                                abs=1e-12)
+    assert laws.lagged_thrust(ff, corrections, 3, 0.6, 0.4, thrust, du)
+    assert thrust[0] == pytest.approx(2.42, abs=1e-12)
+    assert not laws.lagged_thrust(ff, corrections, 1, 0.6, 0.0, thrust, du)

@@ -525,19 +525,32 @@ class Tracker:
     def _estimate(self, k: int, t_seen: float, measured: tuple) -> Array:
         """The Kalman filter's error at t_seen: predicted over the steps since the last
         command (missed steps on a slow link: one prediction over them), corrected by the
-        measurement less the acceleration the model expects under the last thrust."""
+        measurement less the acceleration the model expects under the last thrust. Behind
+        a latency L the step predicted is the one the readings span, [t_{k-1} - L,
+        t_k - L], under the thrust that acted over it (:func:`geoauv.core.laws.
+        lagged_thrust`), as in the compiled loop."""
         observer, plan = self.observer, self.plan
+        thrust = self.last
         if self.last is not None and k > self.k_last:
-            prior = _predicted(self.estimator, self.allocator.matrix, observer.error, self.last,
-                               plan, self.t[self.k_last], self.t[k])
+            t0, t1, du = self.t[self.k_last], self.t[k], None
+            lag_s = self.t[k] - t_seen
+            if k == self.k_last + 1 and lag_s > 1e-9 and t0 >= lag_s - 1e-9:
+                acting, shifted = np.empty(self.last.size), np.empty(self.last.size)
+                jitter = self.disturbance.models.jitter if self.disturbance else 0.0
+                if laws.lagged_thrust(kernel_array(self.feedforward), self.corrections, k,
+                                      lag_s / self.dt, jitter, acting, shifted):
+                    thrust, du, t0, t1 = acting, shifted, t0 - lag_s, t1 - lag_s
+            prior = _predicted(self.estimator, self.allocator.matrix, observer.error, thrust,
+                               plan, t0, t1)
             for j in range(self.k_last, k):
-                observer.predict(j, self.last - self.feedforward[j],
-                                 prior if j == k - 1 else None, plan.body_velocity(self.t[j])[3:])
+                observer.predict(j, self.last - self.feedforward[j] if du is None else du,
+                                 prior if j == k - 1 else None,
+                                 plan.body_velocity(self.t[j] if du is None else t0)[3:])
         plan_pose, plan_twist = plan.pose(t_seen), plan.body_velocity(t_seen)
         acceleration = None
-        if self.last is not None:
+        if thrust is not None:
             e = observer.error
-            acceleration = own_acceleration(self.estimator, self.allocator.matrix, self.last,
+            acceleration = own_acceleration(self.estimator, self.allocator.matrix, thrust,
                                             plan_pose @ se3.exp(e[:6]), plan_twist + e[6:])
         return observer.correct(plan_pose, plan_twist, *measured[1:], acceleration).copy()
 

@@ -129,6 +129,25 @@ def expected_correction(corrections, k, lag_steps, jitter_steps, du):
 
 
 @njit(cache=True)
+def lagged_thrust(feedforward, corrections, k, lag_steps, jitter_steps, thrust, du):
+    """The thrust (N) that acted over [t_{k-1} - L, t_k - L], the interval a latency of L =
+    ``lag_steps`` steps puts between the readings of steps k - 1 and k, into ``thrust``, and
+    its correction into ``du``: the feedforward and the correction rows each weighted by
+    their expected share of it (:func:`expected_correction`, ``jitter_steps`` J / dt). The
+    Kalman filter predicts over that interval with it: the readings it is corrected by were
+    taken there. False (both left as they were) when it reaches before the first step or
+    over a step not sent."""
+    ff, dc = np.empty(thrust.size), np.empty(thrust.size)
+    if not (expected_correction(feedforward, k, lag_steps, jitter_steps, ff)
+            and expected_correction(corrections, k, lag_steps, jitter_steps, dc)):
+        return False
+    for j in range(thrust.size):
+        thrust[j] = ff[j] + dc[j]
+        du[j] = dc[j]
+    return True
+
+
+@njit(cache=True)
 def observe(obs, st, k, e, du, du_known):
     """Take the error e (12) seen at step k and the correction du (N) applied since step
     k - 1 (``du_known``); update d and c (docs in :mod:`geoauv.control.disturbance`).

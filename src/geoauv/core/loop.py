@@ -31,6 +31,7 @@ from geoauv.core.laws import (
     OPEN,
     deliver,
     expected_correction,
+    lagged_thrust,
     lqr_force,
     observe,
     pd_force,
@@ -122,24 +123,32 @@ def _seen(seen, views, feedback, i):
 
 
 @njit(cache=True)
-def _filtered(ctrl, feedback, k, i, sub, views, commands):
+def _filtered(ctrl, feedback, k, i, sub, views, history, jitter):
     """The Kalman filter's error e (12) at sample i for step k: predicted over the step
     since the last command under the thrust applied (the planning model's flight,
     :func:`geoauv.core.kalman.propagate`), then corrected by sample i's readings less the
-    acceleration the model expects under that thrust."""
+    acceleration the model expects under that thrust. Behind a latency (i before the step)
+    the step predicted is the one the readings span, [t_{k-1} - L, t_k - L], under the
+    thrust that acted over it (:func:`lagged_thrust`)."""
     onb = feedback.onboard
     kal, fst = onb.kalman, onb.filter
     poses, twists = feedback.plan_pose, feedback.plan_twist
     accel = np.zeros(3)
     if k >= 1:
-        last = commands[k - 1]
+        last = history[1][k - 1]
+        du = last - ctrl.feedforward[k - 1]
+        s0, s1 = (k - 1) * sub, k * sub
+        lag = k * sub - i
+        if lag > 0 and s0 >= lag:
+            acting = np.empty(last.size)
+            if lagged_thrust(ctrl.feedforward, history[0], k, lag / sub, jitter, acting, du):
+                last, s0, s1 = acting, s0 - lag, s1 - lag
         sigma = np.empty(6)
         mat_vec(ctrl.matrix, last, sigma)
-        s0, s1 = (k - 1) * sub, k * sub
         prior = np.empty(12)
         ok = kalman.propagate(onb.model, sigma, fst.x, (poses[s0], twists[s0]),
                               (poses[s1], twists[s1]), kal.dt, prior)
-        kalman.predict(kal, fst, k - 1, last - ctrl.feedforward[k - 1], prior, ok,
+        kalman.predict(kal, fst, k - 1, du, prior, ok,
                        np.ascontiguousarray(twists[s0, 3:]))
         e = fst.x
         kalman.own_acceleration(onb.model, ctrl.matrix, last, product(poses[i], exp(e[:6])),
@@ -160,7 +169,7 @@ def _command(ctrl, obs, st, at, seen, views, feedback, history):
     sigma = np.empty(6)
     if ctrl.kind == LQR:
         if feedback.onboard.on:
-            e = _filtered(ctrl, feedback, k, i, sub, views, history[1])
+            e = _filtered(ctrl, feedback, k, i, sub, views, history, obs.jitter)
         else:
             e = np.empty(12)
             tracking_error(feedback.plan_pose[i], feedback.plan_twist[i], rot, position, twist,
