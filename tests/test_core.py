@@ -228,9 +228,9 @@ def test_filter_prediction_by_rk4_against_dop853(lauv):
         u = tracker.feedforward[k] + 0.05
         fast = flight._predicted(lauv, matrix, e, u, plan, tracker.t[k], tracker.t[k + 1])
         t0, t1 = tracker.t[k], tracker.t[k + 1]
-        exact = flight._flown_error(lauv, matrix, plan.pose(t0) @ se3.exp(e[:6]),
-                                    plan.body_velocity(t0) + e[6:], u, plan.pose(t1),
-                                    plan.body_velocity(t1), t0, t1, 1e-11)
+        exact = flight._flown_error(lauv, matrix, u, (plan.pose(t0) @ se3.exp(e[:6]),
+                                                      plan.body_velocity(t0) + e[6:]),
+                                    (plan.pose(t1), plan.body_velocity(t1)), (t0, t1), 1e-11)
         assert np.abs(exact - e).max() > 1e-3  # the step moves the error
         worst = max(worst, np.abs(fast - exact).max())
     assert worst <= 1e-4

@@ -96,7 +96,7 @@ def _jittered_responsiveness(jitter_known: bool, latency: float, steps: int = 30
     jitter = 0.02
     rng = np.random.default_rng(0)
     ad, bd, inverse = _double_integrator(steps)
-    obs = DisturbanceObserver(ad, bd, inverse, axes=(0,), gain=1.0,
+    obs = DisturbanceObserver((ad, bd), inverse, axes=(0,), gain=1.0,
                               jitter_steps=jitter / DT if jitter_known else 0.0)
     u = np.zeros((steps, 2))
     u[:, 0] = rng.normal(0.0, 1.0, steps)
@@ -135,7 +135,7 @@ def test_observer_finds_a_constant_acceleration_of_a_double_integrator():
     true_d[5], true_d[0] = 0.7, 0.3  # surge 0.3 m/s^2 too, on an axis not estimated
     g = np.vstack((0.5 * DT * DT * np.eye(6), DT * np.eye(6)))
     for gain in (1.0, 0.5):
-        obs = DisturbanceObserver(ad, bd, inverse, axes=(5,), gain=gain)
+        obs = DisturbanceObserver((ad, bd), inverse, axes=(5,), gain=gain)
         e = np.zeros(12)
         du = np.array([0.2, -0.1])
         obs.update(0, e, None)
@@ -159,7 +159,7 @@ def test_observer_learns_a_vehicle_ten_times_as_responsive_as_the_model():
     from geoauv.core.laws import EXCESS_PRIOR as p0
 
     ad, bd, inverse = _double_integrator(300)
-    obs = DisturbanceObserver(ad, bd, inverse, axes=(0,), gain=1.0)
+    obs = DisturbanceObserver((ad, bd), inverse, axes=(0,), gain=1.0)
     true_d = np.zeros(6)
     true_d[0] = 0.4
     g = np.vstack((0.5 * DT * DT * np.eye(6), DT * np.eye(6)))
@@ -187,7 +187,7 @@ def test_observer_learns_a_vehicle_ten_times_as_responsive_as_the_model():
 def test_observer_holds_its_estimate_over_missed_steps():
     """A step missed (k jumps by 2) or an unknown correction leaves d unchanged."""
     ad, bd, inverse = _double_integrator(10)
-    obs = DisturbanceObserver(ad, bd, inverse, axes=tuple(range(6)), gain=1.0)
+    obs = DisturbanceObserver((ad, bd), inverse, axes=tuple(range(6)), gain=1.0)
     obs.update(0, np.zeros(12), None)
     e1 = np.zeros(12)
     e1[6] = 0.01  # surge rate 0.01 m/s after one step: 0.2 m/s^2
@@ -344,7 +344,7 @@ def test_an_axis_not_observed_keeps_the_responsiveness_given():
     The pitch rate feedback is scaled by 1 / sqrt(1 + 8) = 1/3."""
     ad, bd, inverse = _double_integrator(60)
     given = np.array([5.0, 0.0, 0.0, 0.0, 8.0, 0.0])
-    obs = DisturbanceObserver(ad, bd, inverse, axes=(0,), gain=1.0, given=given)
+    obs = DisturbanceObserver((ad, bd), inverse, axes=(0,), gain=1.0, given=given)
     assert obs.excess[0] == 0.0 and obs.excess[4] == 8.0
     e = np.zeros(12)
     obs.update(0, e, None)
@@ -364,7 +364,7 @@ def test_the_rate_scale_keeps_the_designs_damping_ratio():
     (J / 9) s^2 + scale k_d s + k_p (numpy) give the damping ratio -Re s / |s| = 0.5 again;
     the 1 / (1 + c) scaling would leave 0.5 / 3."""
     ad, bd, inverse = _double_integrator(2)
-    obs = DisturbanceObserver(ad, bd, inverse, axes=(), gain=1.0,
+    obs = DisturbanceObserver((ad, bd), inverse, axes=(), gain=1.0,
                               given=np.array([0, 0, 0, 0, 8.0, 0]))
 
     def damping(scale: float) -> float:
@@ -508,7 +508,7 @@ def test_observer_learns_the_scale_of_the_feedforwards_drag_with_the_responsiven
     ad, bd, inverse = _double_integrator(steps + 1)
     a = np.zeros((steps + 1, 6))
     a[:, 0] = 0.8 * np.sin(0.37 * np.arange(steps + 1)) + 0.2
-    obs = DisturbanceObserver(ad, bd, inverse, axes=(0,), gain=1.0, dragging=a)
+    obs = DisturbanceObserver((ad, bd), inverse, axes=(0,), gain=1.0, dragging=a)
     g = np.vstack((0.5 * DT * DT * np.eye(6), DT * np.eye(6)))
     e = np.zeros(12)
     obs.update(0, e, None)
@@ -564,7 +564,7 @@ def _dragged_scale(lag_known: bool, latency: float, steps: int = 2000) -> tuple[
     ad, bd, inverse = _double_integrator(steps)
     a = np.zeros((steps, 6))
     a[:, 0] = 4.0 * np.sign(np.sin(2.0 * np.pi * (np.arange(steps) + 0.5) / 40.0))
-    obs = DisturbanceObserver(ad, bd, inverse, axes=(0,), gain=1.0, dragging=a,
+    obs = DisturbanceObserver((ad, bd), inverse, axes=(0,), gain=1.0, dragging=a,
                               jitter_steps=jitter / DT)
     u = np.zeros((steps, 2))
     u[:, 0] = rng.normal(0.0, 1.0, steps)

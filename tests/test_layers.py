@@ -111,3 +111,21 @@ def test_the_contract_sees_the_imports():
     assert "geoauv.core.lie" in GRAPH["geoauv.se3"]
     assert "geoauv.robust.target" not in GRAPH["geoauv.robust.target_report"]  # type-only
     assert "geoauv.robust.target_report" in GRAPH["geoauv.robust.target"]  # inside a function
+
+
+def test_no_function_takes_more_than_eight_parameters():
+    """Issue 25, point 3: no function of the package takes more than 8 parameters (``self``
+    and ``cls`` not counted; keyword-only and ``*args``/``**kwargs`` counted). Read from the
+    AST of every module, so a new one is found the day it is written."""
+    root = Path(__file__).resolve().parents[1] / "src" / "geoauv"
+    crowded = []
+    for path in root.rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
+                args = node.args
+                names = [a.arg for a in (*args.posonlyargs, *args.args, *args.kwonlyargs)]
+                count = len(names) + bool(args.vararg) + bool(args.kwarg)
+                count -= bool(names) and names[0] in ("self", "cls")
+                if count > 8:
+                    crowded.append(f"{path.relative_to(root)}:{node.lineno} {node.name} {count}")
+    assert not crowded, crowded

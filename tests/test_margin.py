@@ -6,7 +6,7 @@ a direct fly())."""
 import numpy as np
 import pytest
 
-from geoauv.control.margin import MarginWarning, _radius, predictor_map
+from geoauv.control.margin import Derived, MarginWarning, _radius, predictor_map
 from geoauv.core import laws
 
 
@@ -196,7 +196,7 @@ def test_a_rate_derived_from_the_attitude_by_a_second_method():
             peaks.append(max(abs(x) for x in theta[-sub:]))
         return (max(peaks[-40:]) / max(peaks[-140:-100])) ** (1 / 100)
 
-    derived = _radius(ad, bd, gain, sub, lag, derived=(4,), h=h)
+    derived = _radius(ad, bd, gain, sub, lag, derived=Derived((4,), h))
     assert derived == pytest.approx(growth(True), rel=2e-3) and derived > 1.2
     assert growth(False) < 0.95 and _radius(ad, bd, gain, sub, lag) == pytest.approx(1.0)
 

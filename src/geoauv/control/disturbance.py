@@ -86,19 +86,21 @@ class DisturbanceObserver:
     the vehicle's responsiveness to those corrections (:meth:`update`, by
     :func:`geoauv.core.laws.observe`)."""
 
-    def __init__(self, ad_all: Array, bd_all: Array, response_inverse: Array,
+    def __init__(self, error_models: tuple[Array, Array], response_inverse: Array,
                  axes: tuple[int, ...], gain: float = DEFAULT_GAIN,
                  drift: Array | None = None, given: Array | None = None,
                  dragging: Array | None = None, jitter_steps: float = 0.0) -> None:
-        """``ad_all``/``bd_all``: the discrete error models (:func:`geoauv.control.lqr.
-        linear_models`); ``response_inverse``: :func:`velocity_response_inverse` of the
-        same steps; ``axes``: the body axes estimated; ``gain`` in [0, 1] (0: off);
+        """``error_models``: the discrete error models (Ad, Bd) of every step
+        (:func:`geoauv.control.lqr.linear_models`); ``response_inverse``:
+        :func:`velocity_response_inverse` of the same steps; ``axes``: the body axes
+        estimated; ``gain`` in [0, 1] (0: off);
         ``drift``: :func:`geoauv.control.flight.plan_drift` of the steps (None: none);
         ``given``: the responsiveness c (6) kept on the axes not estimated (None: 0);
         ``dragging``: (N, 6), the model's acceleration of the rotational drag in each step's
         feedforward, whose scale s the observer learns (None: zeros, s stays 0);
         ``jitter_steps``: the largest lateness of a command's arrival, in steps (the
         correction each step is compared with is its expectation over it)."""
+        ad_all, bd_all = error_models
         mask = np.zeros(6)
         mask[list(axes)] = 1.0
         self.given = (None if given is None

@@ -24,6 +24,7 @@ from __future__ import annotations
 import copy
 import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -322,16 +323,17 @@ def _delays(settings: FlightSettings, steps: int, dt: float) -> Array:
     return np.minimum(settings.jitter_s * rng.random(steps), dt)
 
 
-def _hold(truth: Vehicle, matrix: Array, thrust: Array, y: Array, t0: float, t1: float,
+def _hold(truth: Vehicle, matrix: Array, thrust: Array, y: Array, span: tuple[float, float],
           samples: Array, rtol: float, feedback: _Feedback) -> Array:
-    """The truth (thruster matrix ``matrix``) from (t0, y) to t1 under the thrusters' forces
+    """The truth (thruster matrix ``matrix``) from y at t0 to t1 (``span``) under the
+    thrusters' forces
     ``thrust`` (N) held (the compiled DOP853 unless GEOAUV_REFERENCE=1; on onboard feedback
     stepping to the drag's kinks, :func:`flight_tolerance`); the states at ``samples`` are
     observed."""
-    forcing = held_force(matrix, thrust)
+    forcing, t1 = held_force(matrix, thrust), span[1]
     times = samples if samples.size and samples[-1] == t1 else np.append(samples, t1)
     tol = flight_tolerance(rtol, feedback.onboard is not None)
-    piece = integrate(truth, forcing, y, (t0, t1), times, tol)
+    piece = integrate(truth, forcing, y, span, times, tol)
     rhs = make_rhs(truth, forcing) if feedback.onboard is not None else None
     for j, tj in enumerate(samples):
         yj = piece.state(j)
@@ -475,7 +477,7 @@ class Tracker:
             identified = self.settings.identified
             given = (None if identified is None
                      else np.array(identified_excess(self.model, identified)))
-            self.disturbance = DisturbanceObserver(a_all, b_all, response_inverse, axes,
+            self.disturbance = DisturbanceObserver((a_all, b_all), response_inverse, axes,
                                                    self.settings.disturbance_gain, drift, given,
                                                    dragging, self.settings.jitter_s / self.dt)
 
@@ -656,7 +658,6 @@ def fly(planned, truth: Vehicle, settings: FlightSettings | None = None,
     lag = round(settings.latency_s * sub / dt)  # samples between measurement and command
     delays, wiggles = _delays(settings, steps, dt), _noise(settings, steps * sub + 1)
     draws = _sensor_draws(settings, steps * sub + 1)
-    _, plan_pose, plan_velocity = tracker.step_plan
     start = plan.motions[0].start
     y = np.concatenate((start[:3, 3], se3.matrix_to_quat(start[:3, :3]), np.zeros(6)))
     if compiled:
@@ -668,10 +669,9 @@ def fly(planned, truth: Vehicle, settings: FlightSettings | None = None,
                                             settings.predict), settings.jitter_s)
         if flown is not None:
             states, commands, delivered, saturated, powers, learnt = flown
-            return _result(settings, truth, t, commands, tracker.feedforward,
-                           powers if settings.quantize else None, states, plan_pose,
-                           plan_velocity, saturated, settings.feedback == "onboard", delivered,
-                           learnt)
+            return _result(settings, truth, tracker,
+                           _Flown(states, commands, delivered, saturated,
+                                  powers if settings.quantize else None), learnt)
     feedback = _Feedback(settings, tracker.plan, y, wiggles, draws)
     truth_low, truth_high = truth.thrust_limits
     truth_curves = curves(truth.thrusters)
@@ -699,17 +699,17 @@ def fly(planned, truth: Vehicle, settings: FlightSettings | None = None,
         arrive = min(t[k] + delays[k], t[k + 1])  # jitter: held thrust until then
         early = int(np.searchsorted(times, arrive, side="right"))
         if arrive > t[k]:
-            y = _hold(truth, truth_matrix, held, y, t[k], arrive, times[:early], settings.rtol,
-                      feedback)
+            y = _hold(truth, truth_matrix, held, y, (t[k], arrive), times[:early],
+                      settings.rtol, feedback)
         if arrive < t[k + 1]:
-            y = _hold(truth, truth_matrix, delivered[k], y, arrive, t[k + 1], times[early:],
+            y = _hold(truth, truth_matrix, delivered[k], y, (arrive, t[k + 1]), times[early:],
                       settings.rtol, feedback)
         held = delivered[k]
         states[k + 1] = y
     observer = tracker.disturbance
-    return _result(settings, truth, t, commands, tracker.feedforward, powers, states,
-                   plan_pose, plan_velocity, saturated, settings.feedback == "onboard",
-                   delivered, learnt_summary(observer.models, observer.state, _given_from(settings))
+    return _result(settings, truth, tracker,
+                   _Flown(states, commands, delivered, saturated, powers),
+                   learnt_summary(observer.models, observer.state, _given_from(settings))
                    if observer else None)
 
 
@@ -788,13 +788,27 @@ def _given_from(settings: FlightSettings) -> str:
     return "" if settings.identified is None else f"identified {settings.identified.name}"
 
 
-def _result(settings: FlightSettings, truth: Vehicle, t: Array, commands: Array,
-            feedforward: Array, powers: Array | None, states: Array, plan_pose: Array,
-            plan_velocity: Array, saturated: Array, horizontal_open_loop: bool,
-            delivered: Array, learnt: dict | None = None) -> FlightResult:
-    """The FlightResult, cut at the first command step that ends above the surface (the
-    model has no free surface: the flight stops there and says so); the final error is
-    against the planned end either way."""
+class _Flown(NamedTuple):
+    """What a flight flew: the truth's states (N + 1, 13), the commands, the thrust delivered
+    (N, m; N), whether each step saturated (N,) and the whole powers (N, m; None unless
+    quantised)."""
+
+    states: Array
+    commands: Array
+    delivered: Array
+    saturated: Array
+    powers: Array | None
+
+
+def _result(settings: FlightSettings, truth: Vehicle, tracker: Tracker, flown: _Flown,
+            learnt: dict | None = None) -> FlightResult:
+    """The FlightResult of the ``tracker``'s plan, cut at the first command step that ends
+    above the surface (the model has no free surface: the flight stops there and says so);
+    the final error is against the planned end either way."""
+    t, feedforward, (_, plan_pose, plan_velocity) = (tracker.t, tracker.feedforward,
+                                                     tracker.step_plan)
+    states, commands, delivered, saturated, powers = flown
+    horizontal_open_loop = settings.feedback == "onboard"
     above = np.flatnonzero(states[:, 2] < -SURFACE_TOLERANCE_M)
     surfaced = above.size > 0
     end = int(above[0]) if surfaced else len(t) - 1
@@ -828,15 +842,17 @@ def _predicted(model: Vehicle, matrix: Array, e: Array, u: Array, plan, t0: floa
     return out if ok else None
 
 
-def _flown_error(model: Vehicle, matrix: Array, g0: Array, xi0: Array, u: Array, g1: Array,
-                 xi1: Array, t0: float, t1: float, rtol: float) -> Array | None:
-    """The error (12,) against the planned pose g1 (4x4) and body twist xi1 at t1 of the
-    state (g0, xi0) at t0 flown by the model (thruster matrix ``matrix``) under u (N); None
-    when that state is not finite."""
+def _flown_error(model: Vehicle, matrix: Array, u: Array, start: tuple[Array, Array],
+                 end: tuple[Array, Array], span: tuple[float, float],
+                 rtol: float) -> Array | None:
+    """The error (12,) against the planned ``end`` (pose g1 4x4, body twist xi1) at t1 of the
+    ``start`` state (g0, xi0) at t0 (``span`` = (t0, t1)) flown by the model (thruster matrix
+    ``matrix``) under u (N); None when that state is not finite."""
+    (g0, xi0), (g1, xi1) = start, end
     y = np.concatenate((g0[:3, 3], se3.matrix_to_quat(g0[:3, :3]), xi0))
     if not np.all(np.isfinite(y)):
         return None
-    y = integrate(model, held_force(matrix, u), y, (t0, t1), [t1], relative(rtol)).state()
+    y = integrate(model, held_force(matrix, u), y, span, [span[1]], relative(rtol)).state()
     return tracking_error(g1, xi1, _pose(y), y[7:])
 
 
@@ -848,6 +864,6 @@ def plan_drift(model: Vehicle, matrix: Array, feedforward: Array, poses: Array,
     what the plan itself does over a step that the error model does not know (the
     step in which a segment switches holds the new segment's thrust from its start, a spike
     of a step; the disturbance observer takes it out of its residual)."""
-    return np.array([_flown_error(model, matrix, poses[k], twists[k], u, poses[k + 1],
-                                  twists[k + 1], t[k], t[k + 1], rtol)
+    return np.array([_flown_error(model, matrix, u, (poses[k], twists[k]),
+                                  (poses[k + 1], twists[k + 1]), (t[k], t[k + 1]), rtol)
                      for k, u in enumerate(feedforward)])

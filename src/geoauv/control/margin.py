@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import math
 import warnings
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -47,17 +48,27 @@ STABLE = 1.005  # spectral radius of a command step: 1 is the modes no feedback 
 # 1.14 (mission 3, 50 ms)
 
 
+class Derived(NamedTuple):
+    """The rotation axes (3, 4, 5) whose rate error the frozen loop sees as the change of
+    their attitude error over the command step, not measured, and the sample period h (s)."""
+
+    axes: tuple[int, ...] = ()
+    h: float = 1.0
+
+
+NOT_DERIVED = Derived()  # every rate measured
+
+
 def _radius(ad: Array, bd: Array, gain: Array, sub: int, lag: int,
             predictor: tuple[Array, Array] | None = None, late: int = 0,
-            derived: tuple[int, ...] = (), h: float = 1.0) -> float:
+            derived: Derived = NOT_DERIVED) -> float:
     """Spectral radius of one command step of the frozen loop (error models ``ad`` (n, n),
     ``bd`` (n, m) at the sample period h, gain K (m, n)) with the command from ``lag``
     samples back; ``predictor`` (P_e (n, n), P_u (n, m)): the command acts on P_e e + P_u
     du_prev (the previous command), not on e; ``late``: the command arrives that many samples
     into its step, the previous one held until then (the link's jitter); ``derived``: the
-    rotation axes (3, 4, 5) whose rate error is seen as the change of their attitude error
-    over the command step, (eta_a(s - lag) - eta_a(s - lag - sub)) / (sub h), not measured."""
-    n, m = bd.shape
+    axes whose rate error is (eta_a(s - lag) - eta_a(s - lag - sub)) / (sub h)."""
+    (derived, h), (n, m) = derived, bd.shape
     blocks = lag + 1 + (sub if derived else 0)
     size = n * blocks + m  # e_s, e_{s-1}, ..., e_{s-lag} (, ... e_{s-lag-sub}), du_prev
     start = np.eye(size)
@@ -185,7 +196,7 @@ def _radius_of(tracker, vehicle: Vehicle, sub: int):
             predictor = (predictor_map(tracker.disturbance.models, excess, int(k), lag / sub)
                          if predicts and lag else None)
             largest = max(largest, _radius(ad[j], bd[j], gain[k], sub, lag, predictor,
-                                           late, derived, h))
+                                           late, Derived(derived, h)))
         return largest
 
     return radius
