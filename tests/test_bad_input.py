@@ -275,6 +275,16 @@ def test_bad_numbers_on_the_command_line_are_one_line(option, value):
     assert name in text and f"'{value}'" in text
 
 
+@pytest.mark.parametrize("option", NUMBER_OPTIONS, ids=lambda o: f"{o[0][0]} {o[1]}")
+def test_a_double_dash_value_is_one_line(option):
+    """``--rtol=--``: Python 3.11's argparse dropped the "--" and handed the option [] unchecked
+    (a traceback in dvf check and plan, a silently accepted tolerance elsewhere); found by the
+    test above, whose draws reach "--" only sometimes."""
+    base, name, _ = option
+    text = run_bad(lambda d: [*base, f"{name}=--"], {})
+    assert name in text and "'--'" in text
+
+
 def _valid_seed(text: str) -> bool:
     try:
         value = float(text)

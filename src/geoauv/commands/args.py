@@ -34,6 +34,16 @@ class Parser(argparse.ArgumentParser):
         sys.stderr.write(f"{self.prog}: error: {message} (see {self.prog} --help)\n")
         raise SystemExit(2)
 
+    def _get_values(self, action: argparse.Action, arg_strings: list[str]):
+        """``--rtol=--`` gives the option the value "--", checked by its type like any other.
+        Python 3.11's argparse drops a "--" from every option's values, so the option got []
+        unchecked (a traceback, or a list taken as a tolerance)."""
+        if action.option_strings and action.nargs is None and arg_strings == ["--"]:
+            value = self._get_value(action, "--")
+            self._check_value(action, value)
+            return value
+        return super()._get_values(action, arg_strings)
+
 
 def add_vehicle_argument(parser: argparse.ArgumentParser) -> None:
     """The --vehicle option every command that needs a vehicle shares."""
