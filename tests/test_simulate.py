@@ -151,3 +151,10 @@ def test_a_reference_integration_failing_before_its_first_sample_is_one_error() 
         with pytest.raises(InputError, match="simulation failed after t = 0 s"):
             integrate(lauv, lambda t: np.full(6, 1e300 if t > 1e-3 else 0.0), y0, (0.0, 1.0),
                       [1.0], Tolerance(1e-9, 1e-12))
+
+
+def test_a_start_that_is_not_a_start_is_one_line(lauv):
+    """simulate(vehicle, thrust, duration, (0, 0, 1), ...) in the earlier signature's order:
+    a line naming the field, not an AttributeError from deep inside."""
+    with pytest.raises(InputError, match=r"start = 'tuple': expected a Start\(position"):
+        simulate(lauv, np.zeros(6), 1.0, (0, 0, 1))

@@ -201,6 +201,9 @@ def simulate(vehicle: Vehicle, thrust: ThrustInput, duration: float, start: Star
     A start above the surface is refused; ``stop_at_surface=False`` goes on regardless.
     """
     start, tol = start or Start(), tol or relative(1e-9)
+    if not isinstance(start, Start):  # the positions and angles of the earlier signature
+        raise InputError(f"expected a Start(position, euler, velocity), not {start!r}",
+                         field="start", value=type(start).__name__)
     check_run(duration, tol.rtol, sample_rate)
     start_position = _checked("start.position", start.position, 3, POSITION_M)
     start_euler = _checked("start.euler", start.euler, 3, Range("rad", -2 * math.pi,
