@@ -4,7 +4,7 @@ onboard feedback, whole NXT powers, and a link's latency and jitter.
 
 Run: ``.venv/bin/python benchmarks/bench_as_built.py [--seeds 5] [--latencies 0.03,0.05]
 [--jitter 0.02] [--imus gyro1,imu3] [--plans mission1,...] [--predict]
-[--lqr-scales ...] [--margin-gains]``. Prints one
+[--lqr-scales ...] [--margin-gains] [--learn-inertia]``. Prints one
 Markdown row per plan, latency and sensor: the delay margin of the loop on the truth
 (:mod:`geoauv.control.margin`: ``mission run`` refuses a latency beyond it), and over the
 sensor-noise seeds 0..N-1 the worst attitude error (deg) and depth error (m) along the
@@ -48,6 +48,9 @@ def main() -> None:
     parser.add_argument("--identified", default="",
                         help="vehicle of an identification: the observer keeps its "
                         "responsiveness on the axes the sensors do not learn")
+    parser.add_argument("--learn-inertia", action="store_true",
+                        help="the Kalman filter learns the pitch responsiveness and drag share "
+                        "no gyro measures (gyro1 without --identified)")
     parser.add_argument("--margin-gains", action="store_true",
                         help="soften the LQR's attitude and rate scales until the delay "
                         "margin covers the latency and the jitter (margin_tracker)")
@@ -70,7 +73,9 @@ def main() -> None:
                 settings = FlightSettings(control="lqr", feedback="onboard", imu=imu,
                                           quantize=True, latency_s=latency,
                                           jitter_s=args.jitter, predict=args.predict,
-                                          weights=weights, **given(args.identified))
+                                          weights=weights, **given(args.identified),
+                                          learn_inertia=(args.learn_inertia and imu == "gyro1"
+                                                         and not args.identified))
                 tracker = (margin_tracker(planned, settings, truth) if args.margin_gains
                            else Tracker(planned, settings))
                 settings = tracker.settings

@@ -499,3 +499,99 @@ def test_mission_fly_builds_its_lqr_on_the_identified_vehicle(tmp_path):
     assert tracker.estimator is identified
     assert tracker.settings.identified is identified
     assert tracker.disturbance.given[4] == pytest.approx(0.2213 / 0.0224 - 1, rel=1e-12)
+
+
+def _learning_filter(lauv, seed=3):
+    """A gyro1 filter that learns the pitch responsiveness, with a random joint covariance
+    of (e, c, s) (symmetric positive definite) and a random estimate."""
+    from geoauv.control.observer import ErrorObserver
+
+    rng = np.random.default_rng(seed)
+    steps, dt = 3, 0.05
+    a_all, b_all, _ = linear_models(lauv, np.repeat(np.eye(3)[None], steps, 0),
+                                    np.zeros((steps, 6)), dt)
+    obs = ErrorObserver(a_all, b_all, "gyro1", dt, learn=True)
+    root = rng.standard_normal((18, 18)) * 0.05
+    full = root @ root.T + 1e-3 * np.eye(18)
+    full[12:, :12][[0, 2, 3, 5]] = 0.0  # roll and yaw are not learnt: no covariance
+    full[:12, 12:][:, [0, 2, 3, 5]] = 0.0
+    full[12:, 12:][[0, 2, 3, 5]] = 0.0
+    full[12:, 12:][:, [0, 2, 3, 5]] = 0.0
+    st = obs.state
+    st.p[:] = full[:12, :12]
+    st.p_xc[:] = full[:12, 12:]
+    st.p_cc[:] = full[12:, 12:]
+    st.x[:] = rng.standard_normal(12) * 0.01
+    st.x[3:6] = 0.0  # level: the gravity reading's row is hat(e3)
+    st.excess[:] = [0.0, 4.0, 0.0, 0.0, 0.5, 0.0]
+    return obs, full, a_all, b_all, dt
+
+
+def test_the_filters_learnt_pitch_response_by_the_dense_augmented_filter(lauv):
+    """A prediction and a correction of the filter that learns pitch's c and s (the blocks
+    P_xx, P_xc, P_cc of :func:`geoauv.core.kalman._responsive` and ``_correct_excess``)
+    against the textbook extended Kalman filter on the dense 18-state (e, c, s), written
+    here from its definition: x' = F x with the pitch rate and attitude pushed by
+    c w + s v (and half of it times dt), P' = F P F^T + Q; then K = P C^T (C P C^T + R)^-1
+    with C reading e alone, x += K y, P -= K C P."""
+    from geoauv.core import lie
+    from geoauv.vehicle import GRAVITY
+
+    obs, full, a_all, b_all, dt = _learning_filter(lauv)
+    st, kal = obs.state, obs.models
+    x0 = np.concatenate((st.x, st.excess))
+    du = np.r_[0.1, -0.2, 0.05, 0.0, 0.3, -0.1]
+    w, drag = np.r_[0.0, 0.02, 0.0], np.r_[0.0, -0.4, 0.0]
+    # F: the linear model, with yaw strapdown (level plan, no plan rate) and pitch pushed
+    a = a_all[1].copy()
+    a[11], a[5] = np.eye(12)[11], np.eye(12)[5] + dt * np.eye(12)[11]
+    e = a_all[1] @ x0[:12] + b_all[1] @ du
+    e[5], e[11] = x0[5] + dt * x0[11], x0[11]
+    c, s, v = x0[13], x0[16], dt * drag[1]
+    e[10] += c * w[1] + s * v
+    e[4] += 0.5 * dt * (c * w[1] + s * v)
+    f = np.eye(18)
+    f[:12, :12] = a
+    f[10, 13], f[10, 16], f[4, 13], f[4, 16] = w[1], v, 0.5 * dt * w[1], 0.5 * dt * v
+    q = np.zeros((18, 18))
+    q[:12, :12] = kal.process
+    q[13, 13] = kal.excess_walk
+    predicted = f @ full @ f.T + q
+    obs.predict(1, du, None, np.zeros(3), w, drag)
+    assert np.allclose(st.x, e, atol=1e-15)
+    assert np.allclose(st.p, predicted[:12, :12], atol=1e-14)
+    assert np.allclose(st.p_xc, predicted[:12, 12:], atol=1e-14)
+    assert np.allclose(st.p_cc, predicted[12:, 12:], atol=1e-14)
+    # the correction: gravity slightly pitched, depth and a yaw rate off
+    plan_pose = se3.pose_matrix([0, 0, 1.0], np.eye(3))
+    x = np.concatenate((st.x, st.excess))
+    force = np.r_[GRAVITY * 0.01, 0.0, -GRAVITY]
+    depth, rate = 1.004, np.r_[0.0, 0.0, 0.02]
+    k_est = lie.rotation_exp(x[3:6]).T @ np.r_[0.0, 0.0, 1.0]
+    cm = np.zeros((5, 18))
+    cm[:3, 3:6] = se3.hat3(k_est)
+    cm[3, :3] = plan_pose[2, :3]
+    cm[4, 11] = 1.0
+    g = force / np.linalg.norm(force)
+    y = np.r_[-g - k_est, depth - 1.0 - x[2], rate[2] - x[11]]
+    r = np.diag(np.square(np.r_[[kal.sd[0]] * 3, kal.sd[1], kal.sd[2]]))
+    gain = predicted @ cm.T @ np.linalg.inv(cm @ predicted @ cm.T + r)
+    corrected = predicted - gain @ cm @ predicted
+    obs.correct(plan_pose, np.zeros(6), depth, rate, force)
+    assert np.allclose(np.r_[st.x, st.excess], x + gain @ y, atol=1e-13)
+    assert st.excess[4] != pytest.approx(x[16])  # the reading moved the drag share
+    assert np.allclose(st.p, corrected[:12, :12], atol=1e-13)
+    assert np.allclose(st.p_xc, corrected[:12, 12:], atol=1e-13)
+    assert np.allclose(st.p_cc, corrected[12:, 12:], atol=1e-13)
+
+
+def test_learning_the_inertia_is_for_the_onboard_filter_without_an_identification():
+    """``learn_inertia`` on the truth feedback (no filter) or beside an identified vehicle
+    (whose inertia the filter already predicts with) is refused, naming the field."""
+    with pytest.raises(InputError) as err:
+        FlightSettings(feedback="truth", learn_inertia=True)
+    assert err.value.field == "learn_inertia"
+    with pytest.raises(InputError) as err:
+        FlightSettings(feedback="onboard", learn_inertia=True,
+                       identified=Vehicle.load("lauv-as-built"))
+    assert err.value.field == "learn_inertia"

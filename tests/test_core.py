@@ -367,6 +367,43 @@ def test_onboard_flight_matches_the_python_loop(lauv, monkeypatch, control, imu,
     assert np.abs(fast.commands[:149] - still.commands[:149]).max() > 1e-3  # sensors seen
 
 
+def test_the_filters_learnt_inertia_flies_alike_in_both_loops(monkeypatch, tmp_path):
+    """``learn_inertia`` (the Kalman filter learns pitch's responsiveness c and drag share
+    s) in the compiled loop against the Python loop: gyro1 at 30 ms with 20 ms of jitter,
+    quantised, issue 28's LQR scales, a 0.5 m surge in 12 s planned on lauv and flown on
+    lauv-as-built. The same states and commands throughout (to 1e-9), and by the end the
+    filter's c has left the model's 0 for the vehicle's side (its pitch inertia a tenth of
+    the model's: c = 8.88 by the identification; above 2 here). The summary's ``filter``
+    entry holds it, the observer's pitch c is the same number, and without the option
+    there is no such entry."""
+    from geoauv.control.flight import FlightSettings, fly
+    from geoauv.control.lqr import Weights
+    from geoauv.runner import plan_mission_ref
+    from geoauv.vehicle import Vehicle
+
+    mission = tmp_path / "short.toml"
+    mission.write_text('[mission]\nname = "short"\nvehicle = "lauv"\n'
+                       'reparameterization = "cubic"\n[start]\nposition_m = [0.0, 0.0, 1.0]\n'
+                       'euler_deg = [0.0, 0.0, 0.0]\n[[segment]]\nname = "surge"\n'
+                       'motion = "surge"\namount = 0.5\nduration_s = 12.0\n')
+    planned = plan_mission_ref(str(mission))
+    truth = Vehicle.load("lauv-as-built")
+    settings = FlightSettings(feedback="onboard", imu="gyro1", latency_s=0.03, jitter_s=0.02,
+                              quantize=True, seed=2, predict=True, learn_inertia=True,
+                              weights=Weights(0.005, 2, 0.05, 20, 0.3, 10))
+    fast = fly(planned, truth, settings)
+    ref = _reference(monkeypatch, lambda: fly(planned, truth, settings))
+    assert np.abs(fast.states - ref.states).max() <= 1e-9
+    assert np.abs(fast.commands - ref.commands).max() <= 1e-9
+    for flown in (fast, ref):
+        learnt = flown.learnt["filter"]
+        assert learnt["axes"] == [4]
+        assert learnt["excess"][0] == flown.learnt["excess"][4]
+        assert learnt["excess"][0] > 2.0
+    plain = fly(planned, truth, FlightSettings(**{**settings.__dict__, "learn_inertia": False}))
+    assert "filter" not in plain.learnt
+
+
 def test_predrawn_sensor_noise_is_the_generators_stream():
     """The onboard sensors read the same numbers from draws made before the flight (one row
     of seven a sample) as from the generator sample by sample (3 gyro, 3 accelerometer,

@@ -85,6 +85,11 @@ def add_flight_arguments(parser: argparse.ArgumentParser) -> None:
                    "the disturbance observer keeps its responsiveness on the axes the gyro "
                    "does not measure (the plan and gains stay the model's; docs/control.md, "
                    "'Latency')")
+    g.add_argument("--learn-inertia", action="store_true",
+                   help="LQR on onboard feedback with the one-axis gyro, no --identified: the "
+                   "Kalman filter learns the pitch responsiveness (the model's inertia over "
+                   "the vehicle's) and drag share from the tilt, written to summary.json "
+                   "(learnt.filter; docs/control.md, 'Latency')")
     g.add_argument("--margin-gains", action="store_true",
                    help="LQR: soften the attitude and rate scales of its weights (x1 to x4) "
                    "to the stiffest whose delay margin covers --latency and --jitter, chosen "
@@ -118,6 +123,7 @@ def flight_settings(args: argparse.Namespace, weights: Weights | None = None) ->
                           seed=args.seed, noise=tuple(noise), imu=args.imu,
                           jitter_s=args.jitter, sensors=sensor_errors(args.truth),
                           predict=args.predict, margin_gains=args.margin_gains,
+                          learn_inertia=args.learn_inertia,
                           identified=Vehicle.load(args.identified) if args.identified else None,
                           disturbance_gain=DEFAULT_DISTURBANCE_GAIN
                           if args.disturbance_gain is None
@@ -139,12 +145,13 @@ def check_continuous(args: argparse.Namespace) -> None:
              "--predict" if args.predict else "",
              f"--identified {args.identified}" if args.identified else "",
              "--margin-gains" if args.margin_gains else "",
+             "--learn-inertia" if args.learn_inertia else "",
              "--compare-open" if args.compare_open else ""]
     given = [g for g in given if g]
     if given:
         raise InputError(f"--rate 0 with {' '.join(given)}: expected --control open and no "
                          "--feedback/--quantize/--latency/--jitter/--noise/--disturbance-gain/"
-                         "--predict/--identified/--margin-gains/--compare-open "
+                         "--predict/--identified/--margin-gains/--learn-inertia/--compare-open "
                          "(--rate 0 is the continuous proof: the feedforward alone)")
 
 

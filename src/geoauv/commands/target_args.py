@@ -48,6 +48,7 @@ def wants_target(args: argparse.Namespace, refused: dict[str, bool]) -> bool:
                f"--imu {args.imu}": args.imu != "gyro1", "--lqr-scales": bool(args.lqr_scales),
                "--disturbance-gain": args.disturbance_gain is not None,
                "--margin-gains": args.margin_gains,
+               "--learn-inertia": args.learn_inertia,
                "--compare-open": args.compare_open}
     given = [name for name, on in refused.items() if on]
     if given:

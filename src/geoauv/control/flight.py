@@ -53,7 +53,7 @@ from geoauv.control.margin import (
     feedback_samples,
     warn_beyond_margin,
 )
-from geoauv.control.observer import ErrorObserver, own_acceleration
+from geoauv.control.observer import EXCESS_PRIOR, ErrorObserver, own_acceleration
 from geoauv.control.pd import PDGains, pd_force
 from geoauv.core import kalman, laws, lie, loop, onboard, reference_only
 from geoauv.core.allocation import allocation, curves, mat_vec, powers_thrust, quantise
@@ -127,6 +127,8 @@ class FlightSettings:
     sensors: SensorErrors = field(default_factory=SensorErrors)
     predict: bool = False  # LQR: act on the error predicted over the latency
     identified: Vehicle | None = None
+    learn_inertia: bool = False  # LQR on onboard feedback without an identification: the
+    # Kalman filter learns the pitch responsiveness and drag share no gyro measures
     margin_gains: bool = False  # LQR: its attitude and rate scales chosen before the flight
     # from the delay margin (margin_tracker; ``weights`` then holds the scales chosen)
 
@@ -155,6 +157,13 @@ class FlightSettings:
             raise InputError(f"gains chosen from the delay margin are LQR's (given "
                              f"{self.control})", field="margin_gains", value=True)
         self._check_identified()
+        if self.learn_inertia and (self.control != "lqr" or self.feedback != "onboard"
+                                   or self.identified is not None):
+            raise InputError("the filter learns the inertia for LQR on onboard feedback "
+                             "without an identified vehicle (given "
+                             f"{self.control}, {self.feedback}, identified "
+                             f"{self.identified.name if self.identified else 'none'})",
+                             field="learn_inertia", value=True)
         pos, att = self.tolerance
         if not (pos > 0 and att > 0 and math.isfinite(pos) and math.isfinite(att)):
             raise InputError("expected two positive numbers (POS_M,ATT_DEG)",
@@ -471,7 +480,8 @@ class Tracker:
         a_all, b_all, response_inverse, drift, dragging = self.models
         onboard = self.settings.feedback == "onboard"
         if onboard:
-            self.observer = ErrorObserver(*self.filter_models, self.settings.imu, self.dt)
+            self.observer = ErrorObserver(*self.filter_models, self.settings.imu, self.dt,
+                                          learn=self.settings.learn_inertia)
         if self.settings.disturbance_gain:
             axes = tuple(3 + i for i in self.observer.rates) if onboard else TRUTH_AXES
             identified = self.settings.identified
@@ -508,6 +518,9 @@ class Tracker:
                  else tracking_error(plan_pose, plan_twist, pose, twist))
             observer = self.disturbance
             if observer is not None:
+                if self.observer is not None:
+                    laws.take_excess(observer.state, self.observer.state.excess,
+                                     self.observer.models.learn)
                 lag_steps = max(0.0, (self.t[min(k, self.steps)] - t_seen) / self.dt)
                 observer.update(k, e, interval_correction(self.corrections, k, lag_steps,
                                                           observer.models.jitter), lag_steps)
@@ -561,10 +574,14 @@ class Tracker:
                     thrust, du, t0, t1 = acting, shifted, t0 - lag_s, t1 - lag_s
             prior = _predicted(self.estimator, self.allocator.matrix, observer.error, thrust,
                                plan, t0, t1)
+            drive = _drive(self.estimator, self.allocator.matrix, observer, thrust,
+                           plan.pose(t0))
+            dragging = self._filter_dragging(k, lag_s)
             for j in range(self.k_last, k):
                 observer.predict(j, self.last - self.feedforward[j] if du is None else du,
                                  prior if j == k - 1 else None,
-                                 plan.body_velocity(self.t[j] if du is None else t0)[3:])
+                                 plan.body_velocity(self.t[j] if du is None else t0)[3:],
+                                 drive if j == k - 1 else None, dragging)
         plan_pose, plan_twist = plan.pose(t_seen), plan.body_velocity(t_seen)
         acceleration = None
         if thrust is not None:
@@ -572,6 +589,18 @@ class Tracker:
             acceleration = own_acceleration(self.estimator, self.allocator.matrix, thrust,
                                             plan_pose @ se3.exp(e[:6]), plan_twist + e[6:])
         return observer.correct(plan_pose, plan_twist, *measured[1:], acceleration).copy()
+
+    def _filter_dragging(self, k: int, lag_s: float) -> Array | None:
+        """The feedforward's rotational-drag acceleration (3, rad/s^2) over the interval the
+        readings of step k span (:func:`geoauv.core.laws.expected_correction`, as the
+        compiled loop weighs it), for the filter's learnt drag share; None without it."""
+        if self.observer.models.learn.sum() == 0.0 or self.disturbance is None:
+            return None
+        models, drag = self.disturbance.models, np.zeros(6)
+        if not laws.expected_correction(models.dragging, k, max(lag_s, 0.0) / self.dt,
+                                        models.jitter, drag):
+            drag[:] = 0.0
+        return drag[3:]
 
     def powers(self, u: Array) -> tuple[Array, Array]:
         """Whole NXT powers for the forces u (error carried to the next step) and the thrust
@@ -709,7 +738,8 @@ def fly(planned, truth: Vehicle, settings: FlightSettings | None = None,
     observer = tracker.disturbance
     return _result(settings, truth, tracker,
                    _Flown(states, commands, delivered, saturated, powers),
-                   learnt_summary(observer.models, observer.state, _given_from(settings))
+                   learnt_summary(observer.models, observer.state, _given_from(settings),
+                                  tracker.observer)
                    if observer else None)
 
 
@@ -728,7 +758,8 @@ def _onboard(tracker: Tracker, settings: FlightSettings, y0: Array,
         n = tracker.feedforward.shape[1]
         models = kalman.Kalman(np.zeros((1, 12, 12)), np.zeros((1, 12, n)), np.zeros(3),
                                tracker.dt, np.zeros((12, 12)), np.zeros(3))
-    return loop.Onboard(on, sensors, onboard.sensor_state(), models, kalman.kalman_state(),
+    return loop.Onboard(on, sensors, onboard.sensor_state(), models,
+                        kalman.kalman_state(models.learn, EXCESS_PRIOR),
                         of_vehicle(tracker.estimator))
 
 
@@ -750,7 +781,8 @@ def _fly_compiled(tracker: Tracker, truth: Vehicle, y: Array, schedule: loop.Sch
     *out, stopped = loop.fly(np.ascontiguousarray(y, dtype=float), schedule, feedback, flown,
                              tracker.controller, models, state, tol)
     return None if stopped else (*out, learnt_summary(models, state,
-                                                      _given_from(tracker.settings)))
+                                                      _given_from(tracker.settings),
+                                                      feedback.onboard))
 
 
 def flight_tolerance(rtol: float, onboard: bool) -> Tolerance:
@@ -764,13 +796,17 @@ def flight_tolerance(rtol: float, onboard: bool) -> Tolerance:
 
 
 def learnt_summary(models: laws.Disturbance, state: laws.DisturbanceState,
-                   given_from: str = "") -> dict | None:
+                   given_from: str = "", filtered=None) -> dict | None:
     """What LQR's disturbance observer learnt of the model error by the flight's end, per
     body axis (surge, sway, heave, roll, pitch, yaw; ``axes``: those it estimates):
     ``excess`` c (the vehicle answers 1 + c times what the model predicts: the inertia the
     model has over the vehicle's, less one; on the other axes the c it was given, 0 unless
     ``given_from`` names where from: then ``given`` = {"from", "axes"}) and ``disturbance``
-    d (m/s^2, rad/s^2; 0 off the axes estimated); None without the observer."""
+    d (m/s^2, rad/s^2; 0 off the axes estimated); None without the observer. ``filtered``
+    (a Kalman filter's models and state, as ``kalman`` and ``filter`` or ``models`` and
+    ``state``): where it learns the responsiveness (``learn_inertia``), ``filter`` =
+    {"axes", "excess" c, "drag_share" s, "excess_sd"} of those axes (their ``excess`` above is
+    that c)."""
     if models.gain <= 0.0:
         return None
     summary = {"axes": [int(a) for a in np.flatnonzero(models.mask)],
@@ -780,6 +816,15 @@ def learnt_summary(models: laws.Disturbance, state: laws.DisturbanceState,
     if given_from:
         summary["given"] = {"from": given_from,
                             "axes": [int(a) for a in np.flatnonzero(models.mask == 0.0)]}
+    if filtered is not None:
+        kal, fst = ((filtered.kalman, filtered.filter) if hasattr(filtered, "kalman")
+                    else (filtered.models, filtered.state))
+        axes = [int(i) for i in np.flatnonzero(kal.learn)]
+        if axes:
+            summary["filter"] = {"axes": [3 + i for i in axes],
+                                 "excess": [float(fst.excess[i]) for i in axes],
+                                 "drag_share": [float(fst.excess[3 + i]) for i in axes],
+                                 "excess_sd": [float(np.sqrt(fst.p_cc[i, i])) for i in axes]}
     return summary
 
 
@@ -840,6 +885,21 @@ def _predicted(model: Vehicle, matrix: Array, e: Array, u: Array, plan, t0: floa
     ok = kalman.propagate(of_vehicle(model), sigma, np.ascontiguousarray(e, dtype=float), start,
                           end, float(t1 - t0), out)
     return out if ok else None
+
+
+def _drive(model: Vehicle, matrix: Array, observer: ErrorObserver, u: Array,
+           plan_pose: Array) -> Array | None:
+    """The rate change the model's inertia gives the thrust u (N) over a step from the
+    filter's estimate against ``plan_pose`` (:func:`geoauv.core.kalman.drive`), the kernel
+    the compiled loop runs; None when the filter learns no responsiveness."""
+    if observer.models.learn.sum() == 0.0:
+        return None
+    sigma, out = np.empty(6), np.zeros(3)
+    mat_vec(np.ascontiguousarray(matrix, dtype=float), np.ascontiguousarray(u, dtype=float),
+            sigma)
+    pose = np.ascontiguousarray(plan_pose @ se3.exp(observer.error[:6]), dtype=float)
+    kalman.drive(of_vehicle(model), sigma, pose, observer.dt, out)
+    return out
 
 
 def _flown_error(model: Vehicle, matrix: Array, u: Array, start: tuple[Array, Array],

@@ -65,6 +65,13 @@ RATE_SD = math.radians(0.3)  # rad/s, the gyro's white noise
 LINEAR_ACCEL_SD = 0.02  # m/s^2 of model error, white
 ANGULAR_ACCEL_SD = 0.3  # rad/s^2 of model error, white
 MEASURED_ACCEL_SD = 10.0  # rad/s^2 on an axis the gyro measures: the gyro, not the model
+EXCESS_PRIOR = (10.0, 1.0)  # the variances of a learnt responsiveness c (as the
+# disturbance observer's, geoauv.core.laws.EXCESS_PRIOR) and drag share s at the start
+# (both 0 there: the model)
+LEARNT_AXES = np.array([0.0, 1.0, 0.0])  # the rotation axes whose c and s the filter learns
+# when no gyro measures them: pitch (roll too: its c went to 1.2-2, truth 0.25, 7-8 deg of
+# roll on lauv-as-built's missions 1 and 3 at 30 ms; docs/control.md)
+EXCESS_WALK = 1e-4  # the variance a step adds to c (its random walk: sd 0.1 over 100 steps)
 
 
 def own_acceleration(model: Vehicle, matrix: Array, thrust: Array, pose: Array,
@@ -81,10 +88,13 @@ def own_acceleration(model: Vehicle, matrix: Array, thrust: Array, pose: Array,
     return out
 
 
-def filter_models(a_all: Array, b_all: Array, imu: str, dt: float) -> kalman.Kalman:
+def filter_models(a_all: Array, b_all: Array, imu: str, dt: float,
+                  learn: bool = False) -> kalman.Kalman:
     """The filter's models for the kernels: the error models (Ad_k, Bd_k), the gyro's axes
     ("gyro1": yaw, "imu3": all three), and the process noise W = G diag(sd^2) G^T of an
-    acceleration held over a step, G = (dt^2/2 I, dt I)."""
+    acceleration held over a step, G = (dt^2/2 I, dt I); with ``learn`` the LEARNT_AXES no
+    gyro measures learn their responsiveness c and drag share s
+    (:func:`geoauv.core.kalman.predict`)."""
     rates = (0, 1, 2) if imu == "imu3" else (2,)
     g = np.vstack((0.5 * dt * dt * np.eye(6), dt * np.eye(6)))
     accel = np.array([LINEAR_ACCEL_SD] * 3 + [ANGULAR_ACCEL_SD] * 3)
@@ -94,35 +104,46 @@ def filter_models(a_all: Array, b_all: Array, imu: str, dt: float) -> kalman.Kal
     return kalman.Kalman(np.ascontiguousarray(a_all, dtype=float),
                          np.ascontiguousarray(b_all, dtype=float), mask, float(dt),
                          g @ np.diag(np.square(accel)) @ g.T,
-                         np.array([GRAVITY_DIRECTION_SD, DEPTH_SD, RATE_SD]))
+                         np.array([GRAVITY_DIRECTION_SD, DEPTH_SD, RATE_SD]),
+                         (1.0 - mask) * LEARNT_AXES * float(learn), EXCESS_WALK)
 
 
 class ErrorObserver:
     """Predict with (Ad_k, Bd_k) and the applied du; correct with the onboard measurement
     (:mod:`geoauv.core.kalman`)."""
 
-    def __init__(self, a_all: Array, b_all: Array, imu: str, dt: float) -> None:
-        """``imu``: "gyro1" (yaw rate only) or "imu3"."""
-        self.models = filter_models(a_all, b_all, imu, dt)
+    def __init__(self, a_all: Array, b_all: Array, imu: str, dt: float,
+                 learn: bool = False) -> None:
+        """``imu``: "gyro1" (yaw rate only) or "imu3"; ``learn``: the responsiveness of the
+        axes no gyro measures is learnt (:func:`filter_models`)."""
+        self.models = filter_models(a_all, b_all, imu, dt, learn)
         self.rates = tuple(int(i) for i in np.flatnonzero(self.models.rates))
         self.dt = dt
-        self.state = kalman.kalman_state()
+        self.state = kalman.kalman_state(self.models.learn, EXCESS_PRIOR)
 
     @property
     def error(self) -> Array:
         """The estimated tracking error e (12)."""
         return self.state.x
 
-    def predict(self, k: int, du: Array, prior: Array | None, plan_rate: Array) -> None:
+    def predict(self, k: int, du: Array, prior: Array | None, plan_rate: Array,
+                drive: Array | None = None, dragging: Array | None = None) -> None:
         """From step k to k + 1 under the correction du (N) held over the step; ``prior`` is
         the error the nonlinear model reaches (None: the linear model's); ``plan_rate`` the
-        plan's body rate Omega_p (rad/s) of the step. On a measured axis i the rate error is
-        held and the attitude error integrates it (psi_dot = -Omega_p x psi + delta_Omega);
-        how the rate changes over the step is left to the gyro's next reading
+        plan's body rate Omega_p (rad/s) of the step; ``drive`` the rate change the model's
+        inertia gives the thrust (:func:`geoauv.core.kalman.drive`; None: 0) and
+        ``dragging`` the feedforward's rotational-drag acceleration over the step (3,
+        rad/s^2; None: 0), for the axes whose responsiveness is learnt. On a measured axis
+        i the rate error is held and the attitude error integrates it (psi_dot = -Omega_p x
+        psi + delta_Omega); how the rate changes over the step is left to the gyro's next
+        reading
         (MEASURED_ACCEL_SD), not to the model."""
         kalman.predict(self.models, self.state, int(k), np.ascontiguousarray(du, dtype=float),
                        np.zeros(ERROR) if prior is None else np.ascontiguousarray(prior, float),
-                       prior is not None, np.ascontiguousarray(plan_rate, dtype=float))
+                       prior is not None, np.ascontiguousarray(plan_rate, dtype=float),
+                       np.zeros(3) if drive is None else np.ascontiguousarray(drive, float),
+                       np.zeros(3) if dragging is None
+                       else np.ascontiguousarray(dragging, float))
 
     def correct(self, plan_pose: Array, plan_twist: Array, depth: float, rates: Array,
                 force: Array, acceleration: Array | None = None) -> Array:

@@ -16,6 +16,7 @@ from numpy.typing import NDArray
 
 from geoauv.core.allocation import mat_vec
 from geoauv.core.integrator import hold, stiff_substeps
+from geoauv.core.laws import EXCESS_RANGE
 from geoauv.core.lie import (
     exp,
     hat3,
@@ -26,13 +27,14 @@ from geoauv.core.lie import (
     tracking_error,
 )
 from geoauv.core.onboard import GRAVITY
-from geoauv.core.rigid_body import acceleration
+from geoauv.core.rigid_body import acceleration, restoring
 
 Array = NDArray[np.float64]
 ERROR = 12
 ACCEL_GATE = 0.03  # |f - a| within 3 % of g: the rest is taken as gravity's direction
 DIVERGED = 1e3  # an error estimate beyond this: the linear prediction carries on
 MAX_SUBSTEPS = 200  # a stiffer prediction than this (a tumbling estimate): the linear one
+FILTER_DRAG_RANGE = (-2.0, 2.0)  # s of the filter: 1 - (1 + c) D_vehicle / D_model
 
 
 class Kalman(NamedTuple):
@@ -44,18 +46,32 @@ class Kalman(NamedTuple):
     dt: float  # s, the command period
     process: Array  # W (12, 12), the process noise of a step
     sd: Array  # (gravity direction, depth m, rate rad/s) 1 sigma of the measurements
+    learn: Array = np.zeros(3)  # (3,) 1.0 on the rotation axes whose responsiveness c the
+    # filter learns (:func:`predict`; zeros: none, the filter of the model alone)
+    excess_walk: float = 0.0  # the variance a step adds to each learnt c (a random walk)
 
 
 class KalmanState(NamedTuple):
-    """The estimate and its covariance (arrays, changed in place)."""
+    """The estimate and its covariance (arrays, changed in place); with learnt
+    responsiveness (``Kalman.learn``) the joint covariance of (e, c) in three blocks."""
 
     x: Array  # e (12)
     p: Array  # (12, 12)
+    excess: Array = np.zeros(6)  # (c, s) (3 + 3) per rotation axis: the vehicle's rate
+    # changes by c times the model's drive and s times the feedforward's drag beyond the
+    # model's change (:func:`_responsive`; 0 and not learnt off ``Kalman.learn``)
+    p_xc: Array = np.zeros((ERROR, 6))  # the covariance of e and (c, s)
+    p_cc: Array = np.zeros((6, 6))  # the covariance of (c, s)
 
 
-def kalman_state() -> KalmanState:
-    """No error, covariance 1e-6 on each component."""
-    return KalmanState(np.zeros(ERROR), np.diag(np.full(ERROR, 1e-6)))
+def kalman_state(learn: Array | None = None, prior: tuple[float, float] = (0.0, 0.0)
+                 ) -> KalmanState:
+    """No error, covariance 1e-6 on each component; c = s = 0 with variances ``prior`` on
+    the rotation axes ``learn`` (3, 1.0 where learnt; None: none)."""
+    mask = np.zeros(3) if learn is None else np.asarray(learn, dtype=float)
+    spread = np.concatenate((prior[0] * mask, prior[1] * mask))
+    return KalmanState(np.zeros(ERROR), np.diag(np.full(ERROR, 1e-6)), np.zeros(6),
+                       np.zeros((ERROR, 6)), np.diag(spread))
 
 
 @njit(cache=True)
@@ -103,11 +119,14 @@ def propagate(body, sigma, e, start, end, dt, out):
 
 
 @njit(cache=True)
-def predict(kal, st, k, du, prior, has_prior, plan_rate):
+def predict(kal, st, k, du, prior, has_prior, plan_rate, drive, dragging):
     """From step k to k + 1 under the correction du (N) held over the step: the error the
     nonlinear model reaches (``prior``, when ``has_prior``) or the linear model's; the
     covariance by Ad_k. On a measured axis i the rate error is held and the attitude error
-    integrates it (psi_dot = -Omega_p x psi + delta_Omega, ``plan_rate`` Omega_p rad/s)."""
+    integrates it (psi_dot = -Omega_p x psi + delta_Omega, ``plan_rate`` Omega_p rad/s).
+    On an axis whose responsiveness c is learnt (``kal.learn``) the body rate changes by c
+    times the model's ``drive`` (:func:`drive`) and s times the feedforward's rotational-drag
+    acceleration ``dragging`` (3, rad/s^2) beyond the model's change (:func:`_responsive`)."""
     a = kal.ad[k].copy()
     e0 = st.x.copy()
     if has_prior:
@@ -131,8 +150,56 @@ def predict(kal, st, k, du, prior, has_prior, plan_rate):
         a[3 + i, 3:6] = -dt * skew[i]
         a[3 + i, 3 + i] += 1.0
         a[3 + i, 9 + i] = dt
+    if kal.learn.sum() > 0.0:
+        _responsive(kal, st, e, a, drive, dragging)
+    else:
+        st.p[:, :] = a @ st.p @ a.T + kal.process
     st.x[:] = e
-    st.p[:, :] = a @ st.p @ a.T + kal.process
+
+
+@njit(cache=True)
+def drive(body, sigma, pose, dt, out):
+    """The rate change (rad/s, body axes, into out (3)) that the model ``body``'s inertia gives
+    over dt (s) to the body force ``sigma`` (N, N m) and the restoring force P(k) at ``pose``
+    (4x4): dt (G^-1 (sigma + P(k)))_rotation, eq. (2.2) without the drag (whose model may be
+    a thousand times the vehicle's) or the Coriolis terms. A vehicle of inertia J / (1 + c)
+    changes its rate by c times it more than the model (:func:`predict`)."""
+    rest = restoring(pose[2, 0], pose[2, 1], pose[2, 2], body.weight_minus_buoyancy, body.arm)
+    force = np.empty(6)
+    for i in range(6):
+        force[i] = sigma[i] + rest[i]
+    out[:] = dt * (body.metric_inv @ force)[3:]
+
+
+@njit(cache=True)
+def _responsive(kal, st, e, a, drive, dragging):
+    """The prediction e (12, the model's, changed in place) and the joint covariance of
+    (e, c, s) over a step, ``a`` (12, 12) the model's Jacobian. On each axis i learnt the
+    body rate changes by c_i w_i + s_i v_i beyond the model's change, w_i = ``drive[i]``
+    (rad/s, :func:`drive`: what an inertia J / (1 + c) adds) and v_i = dt ``dragging[i]``
+    (the feedforward's rotational drag, which a vehicle with s = 1 - (1 + c) D_vehicle /
+    D_model does not have to balance), so e_9+i += c_i w_i + s_i v_i and the attitude
+    error, the rate's integral, half that times dt. F_c (12, 6) holds the regressors; then
+    P_xx <- a P_xx a^T + a P_xc F_c^T + F_c P_cx a^T + F_c P_cc F_c^T + W,
+    P_xc <- a P_xc + F_c P_cc, P_cc <- P_cc + ``kal.excess_walk`` on c."""
+    dt = kal.dt
+    f_c = np.zeros((ERROR, 6))
+    for i in range(3):
+        if kal.learn[i] == 0.0:
+            continue
+        w, v = drive[i], dt * dragging[i]
+        push = st.excess[i] * w + st.excess[3 + i] * v
+        e[9 + i] += push
+        e[3 + i] += 0.5 * dt * push
+        f_c[9 + i, i], f_c[9 + i, 3 + i] = w, v
+        f_c[3 + i, i], f_c[3 + i, 3 + i] = 0.5 * dt * w, 0.5 * dt * v
+    cross = a @ st.p_xc
+    p_xc = cross + f_c @ st.p_cc
+    st.p[:, :] = (a @ st.p @ a.T + cross @ f_c.T + f_c @ cross.T + f_c @ st.p_cc @ f_c.T
+                  + kal.process)
+    st.p_xc[:, :] = p_xc
+    for i in range(3):
+        st.p_cc[i, i] += kal.excess_walk * kal.learn[i]
 
 
 @njit(cache=True)
@@ -183,6 +250,8 @@ def correct(kal, st, plan_pose, plan_twist, depth, rates, force, accel):
         s[i, i] += sd[i] * sd[i]
     gain_t = cp.copy()  # K^T = S^-1 C P
     spd_solve(s, gain_t)
+    if kal.learn.sum() > 0.0:
+        _correct_excess(kal, st, c, s, gain_t, y)
     for j in range(ERROR):  # x + K y
         acc = 0.0
         for i in range(rows):
@@ -196,6 +265,30 @@ def correct(kal, st, plan_pose, plan_twist, depth, rates, force, accel):
     for i in range(ERROR):
         for j in range(ERROR):
             st.p[i, j] = 0.5 * (p[i, j] + p[j, i])
+
+
+@njit(cache=True)
+def _correct_excess(kal, st, c, s, gain_t, y):
+    """The learnt responsiveness c's share of a correction (before the error's own, whose
+    covariance it reads): the measurements do not read c, so its gain is
+    K_c = P_cx C^T S^-1 (``s`` = S, ``c`` = C, ``y`` the innovation); c += K_c y within
+    EXCESS_RANGE on the axes learnt, P_cc -= K_c C P_xc, P_xc -= K_x C P_xc (``gain_t`` =
+    K_x^T)."""
+    rows = y.size
+    cpc = c @ st.p_xc  # C P_xc (rows, 6)
+    gain_c = cpc.copy()  # K_c^T = S^-1 C P_xc
+    spd_solve(s, gain_c)
+    for i in range(6):
+        if kal.learn[i % 3] == 0.0:
+            continue
+        acc = 0.0
+        for r in range(rows):
+            acc += gain_c[r, i] * y[r]
+        low, high = EXCESS_RANGE if i < 3 else FILTER_DRAG_RANGE
+        st.excess[i] = min(max(st.excess[i] + acc, low), high)
+    p_cc = st.p_cc - gain_c.T @ cpc
+    st.p_cc[:, :] = 0.5 * (p_cc + p_cc.T)
+    st.p_xc[:, :] = st.p_xc - gain_t.T @ cpc
 
 
 @njit(cache=True)

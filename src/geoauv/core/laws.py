@@ -207,6 +207,19 @@ def observe(obs, st, k, e, du, du_known, lag_steps):
 
 
 @njit(cache=True)
+def take_excess(st, learnt, learn):
+    """The responsiveness c and drag share s (``learnt`` = (c, s), 3 + 3) the Kalman filter
+    learns on the rotation axes ``learn`` (3, 1.0 where it does:
+    :func:`geoauv.core.kalman.predict`) into the observer's ``st.excess`` and
+    ``st.drag_scale`` there (axes 3 + i; the observer's scale is (1 + c) s), for the
+    command's rate scaling, inertial share and drag cancel."""
+    for i in range(3):
+        if learn[i] != 0.0:
+            st.excess[3 + i] = learnt[i]
+            st.drag_scale[3 + i] = (1.0 + learnt[i]) * learnt[3 + i]
+
+
+@njit(cache=True)
 def _least_squares(st, a, y, phi, psi):
     """One recursive least-squares step of y = c phi + s psi on axis a, c within
     EXCESS_RANGE and s within DRAG_SCALE_RANGE; the covariance P = (spread, cross; cross,

@@ -37,6 +37,7 @@ from geoauv.core.laws import (
     pd_force,
     predicted_error,
     send,
+    take_excess,
 )
 from geoauv.core.lie import exp, exp_coefficients, hat3, product, quat_matrix, tracking_error
 from geoauv.core.rigid_body import Body, dynamics
@@ -123,7 +124,7 @@ def _seen(seen, views, feedback, i):
 
 
 @njit(cache=True)
-def _filtered(ctrl, feedback, k, i, sub, views, history, jitter):
+def _filtered(ctrl, feedback, k, i, sub, views, history, jitter, dragging):
     """The Kalman filter's error e (12) at sample i for step k: predicted over the step
     since the last command under the thrust applied (the planning model's flight,
     :func:`geoauv.core.kalman.propagate`), then corrected by sample i's readings less the
@@ -145,11 +146,16 @@ def _filtered(ctrl, feedback, k, i, sub, views, history, jitter):
                 last, s0, s1 = acting, s0 - lag, s1 - lag
         sigma = np.empty(6)
         mat_vec(ctrl.matrix, last, sigma)
-        prior = np.empty(12)
+        prior, drive, drag = np.empty(12), np.zeros(3), np.zeros(6)
         ok = kalman.propagate(onb.model, sigma, fst.x, (poses[s0], twists[s0]),
                               (poses[s1], twists[s1]), kal.dt, prior)
-        kalman.predict(kal, fst, k - 1, du, prior, ok,
-                       np.ascontiguousarray(twists[s0, 3:]))
+        if kal.learn.sum() > 0.0:
+            kalman.drive(onb.model, sigma, product(poses[s0], exp(fst.x[:6])), kal.dt, drive)
+            if dragging.shape[0] < k or not expected_correction(dragging, k, lag / sub, jitter,
+                                                                drag):
+                drag[:] = 0.0
+        kalman.predict(kal, fst, k - 1, du, prior, ok, np.ascontiguousarray(twists[s0, 3:]),
+                       drive, np.ascontiguousarray(drag[3:]))
         e = fst.x
         kalman.own_acceleration(onb.model, ctrl.matrix, last, product(poses[i], exp(e[:6])),
                                 twists[i] + e[6:], accel)
@@ -169,7 +175,8 @@ def _command(ctrl, obs, st, at, seen, views, feedback, history):
     sigma = np.empty(6)
     if ctrl.kind == LQR:
         if feedback.onboard.on:
-            e = _filtered(ctrl, feedback, k, i, sub, views, history, obs.jitter)
+            e = _filtered(ctrl, feedback, k, i, sub, views, history, obs.jitter, obs.dragging)
+            take_excess(st, feedback.onboard.filter.excess, feedback.onboard.kalman.learn)
         else:
             e = np.empty(12)
             tracking_error(feedback.plan_pose[i], feedback.plan_twist[i], rot, position, twist,
