@@ -324,7 +324,8 @@ def test_mission_fly_refuses_before_the_flight(tmp_path, capsys):
                            (["--control", "pd", "--identified", "lauv-as-built"],
                             "identified vehicle is for LQR"),
                            (["--control", "lqr", "--identified", "bluerov2-heavy"],
-                            "expected an identification of lauv")):
+                            "expected an identification of lauv"),
+                           (["--control", "open", "--margin-gains"], "--margin-gains")):
         out = tmp_path / "fly"
         assert main(["mission", "fly", str(mission), *extra, "--link", link, "--http",
                      "127.0.0.1:0", "--out", str(out)]) == 2
@@ -499,3 +500,36 @@ def test_mission_fly_builds_its_lqr_on_the_identified_vehicle(tmp_path):
     assert tracker.estimator is identified
     assert tracker.settings.identified is identified
     assert tracker.disturbance.given[4] == pytest.approx(0.2213 / 0.0224 - 1, rel=1e-12)
+
+
+def test_mission_fly_chooses_its_gains_from_the_margin_as_mission_run(tmp_path):
+    """mission fly --margin-gains: the closed loop's tracker is the one mission run's
+    --margin-gains flies (control/flight.margin_tracker through checked_tracker, the same
+    settings: 20 Hz, quantised, onboard, the link's latency and jitter), its scales said in
+    one line before the link is used; without the option the given scales."""
+    from dataclasses import replace
+
+    from geoauv.control.flight import SOFTENING, FlightSettings, margin_tracker
+    from geoauv.runner import plan_mission_ref
+    from geoauv.station.mission_flight import Serving, Timing, _controller
+
+    mission = tmp_path / "short.toml"
+    mission.write_text(SHORT)
+    planned = plan_mission_ref(str(mission))
+    said: list[str] = []
+    serving = Serving("127.0.0.1", 0, "tcp://127.0.0.1:1", say=said.append)
+    timing = Timing(0.03, 0.02, True)  # 50 ms to cover: the given scales' margin does not
+    tracker, _ = _controller(planned, "lqr", serving, timing, None, True)
+    settings = FlightSettings(control="lqr", feedback="onboard", rate_hz=20.0, quantize=True,
+                              latency_s=0.03, jitter_s=0.02, predict=True, margin_gains=True)
+    chosen = margin_tracker(planned, settings, planned.vehicle).settings.weights
+    given = FlightSettings().weights
+    factor = chosen.attitude_deg / given.attitude_deg
+    assert tracker.settings.weights == chosen and factor in SOFTENING and factor > 1.0
+    assert chosen == replace(given, attitude_deg=given.attitude_deg * factor,
+                             rate_deg_s=given.rate_deg_s * factor)
+    assert said == [f"LQR scales from the delay margin: attitude {chosen.attitude_deg:g} deg, "
+                    f"rate {chosen.rate_deg_s:g} deg/s (the stiffest whose margin covers the "
+                    "latency and the jitter)"]
+    plain, _ = _controller(planned, "lqr", serving, timing)
+    assert plain.settings.weights == given

@@ -493,6 +493,36 @@ def test_the_lagged_thrust_is_the_commands_share_of_the_readings_interval():
     assert not laws.lagged_thrust(ff, corrections, 1, 0.6, 0.0, thrust, du)
 
 
+def test_the_thrust_felt_at_a_reading_is_the_command_acting_at_that_moment():
+    """core.laws.acting_thrust by hand: the accelerometer read at t_k - L feels the command
+    acting at that moment, not the interval's mix (lagged_thrust). Feedforward rows 1-4 N,
+    corrections 0.1-0.4 N (command j: 1.1 (j + 1)), k = 3. Behind 0.6 step the reading is at
+    t_2 + 0.4 dt: command 2 (3.3 N), also with 0.4 step of jitter (it arrives before
+    0.4 dt); with 0.8 step it has arrived with probability 0.4 / 0.8, so 0.5 3.3 + 0.5 2.2
+    = 2.75 N, which arrivals drawn as the loop draws them agree with; behind one whole
+    step the reading is at t_2, before command 2 arrives: command 1 (2.2 N); without
+    latency command 2; before the first command, False."""
+    from geoauv.core import laws
+
+    ff = np.array([[1.0], [2.0], [3.0], [4.0]])
+    corrections = np.array([[0.1], [0.2], [0.3], [0.4]])
+    thrust = np.empty(1)
+    for lag, jitter, hand in ((0.6, 0.0, 3.3), (0.6, 0.4, 3.3), (0.6, 0.8, 2.75),
+                              (1.0, 0.4, 2.2), (1.0, 0.0, 2.2), (0.0, 0.4, 3.3)):
+        assert laws.acting_thrust(ff, corrections, 3, lag, jitter, thrust)
+        assert thrust[0] == pytest.approx(hand, abs=1e-12), (lag, jitter)
+    assert not laws.acting_thrust(ff, corrections, 1, 1.0, 0.4, thrust)
+    # second method: arrivals s_j uniform in [0, 0.8) step; command j acts on
+    # [j + s_j, j + 1 + s_{j+1}); the reading at 3 - 0.6 = 2.4 steps
+    rng = np.random.default_rng(5)
+    s = rng.uniform(0.0, 0.8, size=(200_000, 4))
+    arrived = np.arange(4) + s < 2.4
+    acting = np.where(arrived[:, 2], 2, 1)  # command 1 arrived before 1.8 < 2.4 always
+    assert arrived[:, 1].all()
+    drawn = (ff[acting, 0] + corrections[acting, 0]).mean()
+    assert drawn == pytest.approx(2.75, abs=0.01)
+
+
 def test_observer_learns_the_scale_of_the_feedforwards_drag_with_the_responsiveness():
     """The vehicle answers 10 x the model to the correction (c = 9), has a constant
     0.4 m/s^2 the model lacks and shows 0.9 of the feedforward's rotational-drag

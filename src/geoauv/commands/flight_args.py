@@ -169,8 +169,10 @@ def fly_from_args(args: argparse.Namespace, planned, failed: tuple[int, ...],
     settings = flight_settings(args, weights)
     tracker = None
     if settings.control == "lqr" and settings.latency_s > 0:  # before the flight, not after
-        tracker = _margin_checked(args, planned, settings, truth or planned.vehicle)
-    if tracker is not None:
+        from geoauv.control.flight import checked_tracker
+
+        tracker = checked_tracker(planned, settings, truth or planned.vehicle,
+                                  _beyond_margin(args))
         settings = tracker.settings  # the scales margin_gains chose
     flight = fly_at_rate(planned, truth, settings, tracker)
     compare = None
@@ -182,23 +184,17 @@ def fly_from_args(args: argparse.Namespace, planned, failed: tuple[int, ...],
     return flight, compare
 
 
-def _margin_checked(args: argparse.Namespace, planned, settings: FlightSettings,
-                    vehicle: Vehicle):
-    """The flight's Tracker, its LQR latency refused beyond the delay margin on ``vehicle``
-    (geoauv.control.margin), or with --beyond-margin one warning line on stderr."""
-    from geoauv.control.flight import Tracker, margin_tracker
-    from geoauv.control.margin import check_latency, feedback_samples, refusal
-
-    tracker = (margin_tracker(planned, settings, vehicle) if settings.margin_gains
-               else Tracker(planned, settings))
+def _beyond_margin(args: argparse.Namespace):
+    """With --beyond-margin, the writer of the one warning line a latency beyond the delay
+    margin gets (the flight is flown); None without (refused: control/flight.checked_tracker)."""
     if not args.beyond_margin:
-        check_latency(tracker, vehicle, settings.latency_s, feedback_samples(settings.rate_hz))
-        return tracker
-    _, line = refusal(tracker, vehicle, settings.latency_s, feedback_samples(settings.rate_hz))
-    if line:
-        sys.stderr.write(f"geoauv: warning: --latency {settings.latency_s:g}: {line}; flown "
+        return None
+
+    def warn(line: str) -> None:
+        sys.stderr.write(f"geoauv: warning: --latency {args.latency:g}: {line}; flown "
                          "(--beyond-margin)\n")
-    return tracker
+
+    return warn
 
 
 def print_flight(info: dict, compare: Flight | None = None) -> None:

@@ -376,6 +376,11 @@ def add_fly_parser(msub: argparse._SubParsersAction) -> None:
                     help="LQR: the vehicle an identification found, as mission run "
                     "--identified (the Kalman filter predicts with it; the observer keeps its "
                     "responsiveness on the axes the gyro does not measure)")
+    fl.add_argument("--margin-gains", action="store_true",
+                    help="LQR: soften the attitude and rate scales of its weights (x1 to x4) "
+                    "to the stiffest whose delay margin covers --latency and --jitter, chosen "
+                    "before the link is used and printed, as mission run --margin-gains "
+                    "(docs/control.md, 'Latency')")
     fl.set_defaults(run=run_fly)
 
 
@@ -404,7 +409,8 @@ def _fly(args: argparse.Namespace, folder: Path) -> int:
 
             identified = Vehicle.load(args.identified)
         result = fly_mission(planned, station, args.control, folder, serving,
-                             Timing(args.latency, args.jitter, args.predict), identified)
+                             Timing(args.latency, args.jitter, args.predict), identified,
+                             args.margin_gains)
         write_json(folder / "summary.json", result)
     _print_flight(args, result)
     return 0

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import copy
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
@@ -51,6 +52,7 @@ from geoauv.control.margin import (
     check_latency,
     covers,
     feedback_samples,
+    refusal,
     warn_beyond_margin,
 )
 from geoauv.control.observer import ErrorObserver, own_acceleration
@@ -549,7 +551,7 @@ class Tracker:
         t_k - L], under the thrust that acted over it (:func:`geoauv.core.laws.
         lagged_thrust`), as in the compiled loop."""
         observer, plan = self.observer, self.plan
-        thrust = self.last
+        thrust = felt = self.last  # felt: acting when the readings were taken
         if self.last is not None and k > self.k_last:
             t0, t1, du = self.t[self.k_last], self.t[k], None
             lag_s = self.t[k] - t_seen
@@ -559,6 +561,11 @@ class Tracker:
                 if laws.lagged_thrust(kernel_array(self.feedforward), self.corrections, k,
                                       lag_s / self.dt, jitter, acting, shifted):
                     thrust, du, t0, t1 = acting, shifted, t0 - lag_s, t1 - lag_s
+                    felt = np.empty(acting.size)
+                    if not laws.acting_thrust(kernel_array(self.feedforward),
+                                              self.corrections, k, lag_s / self.dt, jitter,
+                                              felt):
+                        felt = acting
             prior = _predicted(self.estimator, self.allocator.matrix, observer.error, thrust,
                                plan, t0, t1)
             for j in range(self.k_last, k):
@@ -569,7 +576,7 @@ class Tracker:
         acceleration = None
         if thrust is not None:
             e = observer.error
-            acceleration = own_acceleration(self.estimator, self.allocator.matrix, thrust,
+            acceleration = own_acceleration(self.estimator, self.allocator.matrix, felt,
                                             plan_pose @ se3.exp(e[:6]), plan_twist + e[6:])
         return observer.correct(plan_pose, plan_twist, *measured[1:], acceleration).copy()
 
@@ -583,12 +590,21 @@ class Tracker:
         return powers, delivered
 
 
-def checked_tracker(planned, settings: FlightSettings, vehicle: Vehicle) -> Tracker:
-    """The :class:`Tracker` of ``settings`` for ``planned``, its latency checked on the
-    ``vehicle`` flown (:func:`geoauv.control.margin.check_latency`: an InputError beyond the
-    plan's delay margin), at the telemetry's samples per command step."""
-    tracker = Tracker(planned, settings)
-    check_latency(tracker, vehicle, settings.latency_s, feedback_samples(settings.rate_hz))
+def checked_tracker(planned, settings: FlightSettings, vehicle: Vehicle,
+                    beyond: Callable[[str], None] | None = None) -> Tracker:
+    """The :class:`Tracker` of ``settings`` for ``planned`` (with ``settings.margin_gains``
+    the scales :func:`margin_tracker` chooses), its latency checked on the ``vehicle`` flown
+    at the telemetry's samples per command step: an InputError beyond the plan's delay
+    margin (:func:`geoauv.control.margin.check_latency`), or, given ``beyond``, the
+    refusal's line passed to it and the tracker returned (``--beyond-margin``: flown
+    anyway). ``mission run``, ``plan`` and ``mission fly`` all make their tracker here."""
+    tracker = (margin_tracker(planned, settings, vehicle) if settings.margin_gains
+               else Tracker(planned, settings))
+    sub = feedback_samples(settings.rate_hz)
+    if beyond is None:
+        check_latency(tracker, vehicle, settings.latency_s, sub)
+    elif line := refusal(tracker, vehicle, settings.latency_s, sub)[1]:
+        beyond(line)
     return tracker
 
 

@@ -162,6 +162,36 @@ def lagged_thrust(feedforward, corrections, k, lag_steps, jitter_steps, thrust, 
 
 
 @njit(cache=True)
+def acting_thrust(feedforward, corrections, k, lag_steps, jitter_steps, thrust):
+    """The thrust (N) acting at t_k - L, the moment the readings of step k were taken
+    (L = ``lag_steps`` steps), into ``thrust``: what the accelerometer felt there. Each
+    command arrives s = min(J u, 1) steps late (J = ``jitter_steps``, u uniform in [0, 1))
+    and the previous one acts until then, so the command acting is the one at the lag L + s
+    without jitter, k - 1 - floor(L + s) (the older one at a whole step: a reading at a
+    step's boundary is the end of the step before); over s it is k - 2 - m with
+    probability w = max(0, 1 - (1 - (L - m)) / J), m = floor(L), else k - 1 - m. Without
+    jitter, behind a whole number m of steps, it is command k - 1 - m; behind 0.6 step it
+    is command k - 1, not the share 0.6 of k - 2 the interval has
+    (:func:`lagged_thrust`). False (``thrust`` left as it was) before the first command or
+    over a step not sent."""
+    m = int(np.floor(lag_steps + 1e-9))
+    late = lag_steps - m if lag_steps - m > 1e-9 else 0.0
+    w = max(0.0, 1.0 - (1.0 - late) / jitter_steps) if jitter_steps > 1e-9 else 0.0
+    j = k - 1 - m
+    if j < 0 or (w > 0.0 and j < 1):
+        return False
+    out = np.empty(thrust.size)
+    for i in range(thrust.size):
+        out[i] = (1.0 - w) * (feedforward[j, i] + corrections[j, i])
+        if w > 0.0:
+            out[i] += w * (feedforward[j - 1, i] + corrections[j - 1, i])
+        if np.isnan(out[i]):
+            return False
+    thrust[:] = out
+    return True
+
+
+@njit(cache=True)
 def observe(obs, st, k, e, du, du_known, lag_steps):
     """Take the error e (12) seen at step k and the correction du (N) applied since step
     k - 1 (``du_known``), both ``lag_steps`` late; update d, c and s (docs in

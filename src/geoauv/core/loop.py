@@ -29,6 +29,7 @@ from geoauv.core.integrator import OK, dop853
 from geoauv.core.laws import (
     LQR,
     OPEN,
+    acting_thrust,
     deliver,
     expected_correction,
     lagged_thrust,
@@ -136,6 +137,7 @@ def _filtered(ctrl, feedback, k, i, sub, views, history, jitter):
     accel = np.zeros(3)
     if k >= 1:
         last = history[1][k - 1]
+        felt = last  # the thrust acting when sample i was read (the accelerometer's)
         du = last - ctrl.feedforward[k - 1]
         s0, s1 = (k - 1) * sub, k * sub
         lag = k * sub - i
@@ -143,6 +145,10 @@ def _filtered(ctrl, feedback, k, i, sub, views, history, jitter):
             acting = np.empty(last.size)
             if lagged_thrust(ctrl.feedforward, history[0], k, lag / sub, jitter, acting, du):
                 last, s0, s1 = acting, s0 - lag, s1 - lag
+                felt = np.empty(last.size)
+                if not acting_thrust(ctrl.feedforward, history[0], k, lag / sub, jitter,
+                                     felt):
+                    felt = acting
         sigma = np.empty(6)
         mat_vec(ctrl.matrix, last, sigma)
         prior = np.empty(12)
@@ -151,7 +157,7 @@ def _filtered(ctrl, feedback, k, i, sub, views, history, jitter):
         kalman.predict(kal, fst, k - 1, du, prior, ok,
                        np.ascontiguousarray(twists[s0, 3:]))
         e = fst.x
-        kalman.own_acceleration(onb.model, ctrl.matrix, last, product(poses[i], exp(e[:6])),
+        kalman.own_acceleration(onb.model, ctrl.matrix, felt, product(poses[i], exp(e[:6])),
                                 twists[i] + e[6:], accel)
     kalman.correct(kal, fst, poses[i], twists[i], views[2][i], views[3][i], views[4][i], accel)
     return fst.x.copy()

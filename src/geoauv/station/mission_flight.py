@@ -77,7 +77,7 @@ def described(control: str) -> str:
 
 def fly_mission(planned: Planned, station: Station, control: str, folder: Path,
                 serving: Serving, timing: Timing = Timing(),
-                identified: Vehicle | None = None) -> dict:
+                identified: Vehicle | None = None, margin_gains: bool = False) -> dict:
     """Fly ``planned`` through ``station``'s link under ``control`` (open, lqr or pd) and
     write flight.csv and flight.png into ``folder`` (the station records session.mcap);
     returns the summary (errors against the plan, command timing, why it stopped, what the
@@ -87,7 +87,10 @@ def fly_mission(planned: Planned, station: Station, control: str, folder: Path,
     (depth, attitude), and an LQR latency beyond the plan's delay margin
     (control/flight.checked_tracker, as ``mission run``). ``identified``: LQR's Kalman filter
     predicts with it and its disturbance observer keeps its responsiveness off the gyro's
-    axis (``mission run --identified``). The controller is prepared before
+    axis (``mission run --identified``). ``margin_gains``: LQR's attitude and rate scales
+    the stiffest whose delay margin covers the latency and the jitter (``mission run
+    --margin-gains``, control/flight.margin_tracker), written to the summary
+    (``lqr_scales``). The controller is prepared before
     the link is up (the gains and the schedule take seconds on a loaded machine) and warmed
     up (no compile during the flight).
     """
@@ -100,13 +103,14 @@ def fly_mission(planned: Planned, station: Station, control: str, folder: Path,
     station.show_mission(mission.name, [(s.name, s.duration) for s in mission.segments],
                          plan.plan_position[::step].round(4).tolist(), flown)
     if control == "open" and (timing.latency_s or timing.jitter_s or timing.predict
-                              or identified is not None):
-        raise InputError("the latency, its predictor and an identified vehicle are the closed "
-                         "loop's: expected control lqr (or pd, without predict or identified)",
+                              or identified is not None or margin_gains):
+        raise InputError("the latency, its predictor, an identified vehicle and the gains from "
+                         "the margin are the closed loop's: expected control lqr (or pd, "
+                         "without predict, identified or margin_gains)",
                          field="control", value=control,
-                         mentions=("control", "predict", "identified"))
+                         mentions=("control", "predict", "identified", "margin_gains"))
     closed = (None if control == "open"
-              else _controller(planned, control, serving, timing, identified))
+              else _controller(planned, control, serving, timing, identified, margin_gains))
     result: dict = {}
     try:
         settle_memory()
@@ -125,13 +129,17 @@ def fly_mission(planned: Planned, station: Station, control: str, folder: Path,
         d = closed[0].disturbance
         result["learnt"] = learnt_summary(d.models, d.state, "" if identified is None
                                           else f"identified {identified.name}")
+    if margin_gains and closed is not None:
+        w = closed[0].settings.weights
+        result["lqr_scales"] = {n: getattr(w, n) for n in w.FIELDS}
     return result
 
 
 def _controller(planned: Planned, control: str, serving: Serving, timing: Timing,
-                identified: Vehicle | None = None) -> tuple:
-    """(tracker, its command schedule) of the closed loop, the latency checked against its
-    delay margin on the vehicle flown, warmed up."""
+                identified: Vehicle | None = None, margin_gains: bool = False) -> tuple:
+    """(tracker, its command schedule) of the closed loop, its gains chosen from the delay
+    margin with ``margin_gains``, the latency checked against that margin on the vehicle
+    flown (control/flight.checked_tracker, as ``mission run``), warmed up."""
     from geoauv.control.flight import FlightSettings, checked_tracker
     from geoauv.station.fly import closed_loop_schedule, warm_up
 
@@ -139,8 +147,13 @@ def _controller(planned: Planned, control: str, serving: Serving, timing: Timing
     settings = FlightSettings(control=control, feedback="onboard", rate_hz=RATE_HZ,
                               quantize=True, latency_s=timing.latency_s,
                               jitter_s=timing.jitter_s, predict=timing.predict,
-                              identified=identified)
+                              identified=identified, margin_gains=margin_gains)
     tracker = checked_tracker(planned, settings, planned.vehicle)
+    if margin_gains:
+        w = tracker.settings.weights
+        serving.say(f"LQR scales from the delay margin: attitude {w.attitude_deg:g} deg, "
+                    f"rate {w.rate_deg_s:g} deg/s (the stiffest whose margin covers the "
+                    "latency and the jitter)")
     closed = closed_loop_schedule(tracker, planned)
     warm_up(tracker)
     return tracker, closed
