@@ -6,8 +6,12 @@ a direct fly())."""
 import numpy as np
 import pytest
 
-from geoauv.control.margin import Derived, MarginWarning, _radius, predictor_map
+from geoauv.control.margin import MarginWarning, _radius, predictor_map
 from geoauv.core import laws
+
+SHORT = ('[mission]\nname = "short heave"\nvehicle = "lauv"\nreparameterization = "quintic"\n'
+         '[start]\nposition_m = [0.0, 0.0, 1.0]\neuler_deg = [0.0, 0.0, 0.0]\n[[segment]]\n'
+         'name = "down"\nmotion = "heave"\namount = 0.1\nduration_s = 4.0\n')  # 80 steps
 
 
 def _largest_root(coefficients) -> float:
@@ -166,71 +170,144 @@ def test_beyond_margin_flies_with_one_warning_line(tmp_path, capsys):
     assert (out / "summary.json").exists()
 
 
-def test_a_rate_derived_from_the_attitude_by_a_second_method():
-    """The frozen loop with the pitch rate seen as the attitude's change over the command
-    step, (theta(s - L) - theta(s - L - sub)) / (sub h) (margin.derived_rates: an axis no gyro
-    measures), against a direct simulation of the same sampled loop: a pitch double
-    integrator (h = 0.01 s, 5 samples a step, b = 10 rad/s^2 per unit, u = -(20 theta + 3
-    rate), 2 samples of latency) whose envelope grows by the spectral radius per step (1.28:
-    unstable), while the measured rate leaves the pitch decaying (0.92 a step; the radius is
-    1, the other axes' modes the frozen loop leaves alone)."""
-    h, sub, lag, b, kp, kd = 0.01, 5, 2, 10.0, 20.0, 3.0
-    ad = np.eye(12)
-    ad[4, 10] = h
-    bd = np.zeros((12, 1))
-    bd[4, 0], bd[10, 0] = 0.5 * b * h * h, b * h
-    gain = np.zeros((1, 12))
-    gain[0, 4], gain[0, 10] = kp, kd
+def _filtered_growth(tracker, truth, k: int, lag: int, steps: int = 300) -> float:
+    """The frozen loop of step k simulated sample by sample WITH the Kalman filter: the
+    filter's prediction over a step (core.kalman.predict on unit vectors: the identified
+    model's Ad, Bd, the yaw rate held), its gain K = P C^T (C P C^T + R)^-1 from its own
+    covariance recursion frozen at that step until it settles, corrected by the tilt, depth
+    and yaw gyro rows of the error read at t_k - L, predicting under the interval's expected
+    shares of the corrections (laws.expected_correction over 0.4 step of jitter); then the
+    latency predictor and the learnt gains as the margin has them; the command 2 samples
+    late (20 ms of jitter), the previous held until then. Returns the growth a command step
+    of the envelope of the roll and pitch errors and their rates (what capsizes; the modes
+    nothing measures, horizontal position and heading, drift linearly in the filter's dead
+    reckoning, at 1)."""
+    from geoauv.control import margin
+    from geoauv.control.lqr import linear_models
+    from geoauv.core import kalman, laws
 
-    def growth(derived: bool) -> float:  # per command step, of the envelope of |theta|
-        theta, omega = [0.0] * (lag + sub) + [1e-3], [0.0] * (lag + sub + 1)
-        peaks = []
-        for _ in range(400):
-            s = len(theta) - 1
-            rate = ((theta[s - lag] - theta[s - lag - sub]) / (sub * h) if derived
-                    else omega[s - lag])
-            u = -(kp * theta[s - lag] + kd * rate)
-            for _ in range(sub):
-                theta.append(theta[-1] + h * omega[-1] + 0.5 * b * h * h * u)
-                omega.append(omega[-1] + b * h * u)
-            peaks.append(max(abs(x) for x in theta[-sub:]))
-        return (max(peaks[-40:]) / max(peaks[-140:-100])) ** (1 / 100)
+    sub, late, h = 5, 2, tracker.dt / 5
+    kal, n = tracker.observer.models, tracker.feedforward.shape[1]
+    mid = tracker.t[k] + 0.5 * tracker.dt
+    ad, bd, _ = linear_models(truth, tracker.plan.pose(mid)[None, :3, :3],
+                              tracker.plan.body_velocity(mid)[None], h)
+    ad, bd = ad[0], bd[0]
+    gain = margin.learnt_gains(tracker, truth)[k]
+    predictor = margin.predictor_map(tracker.disturbance.models,
+                                     margin.learnt_excess(tracker, truth), k, lag / sub)
+    rate = np.ascontiguousarray(tracker.step_plan[2][k - 1, 3:])
 
-    derived = _radius(ad, bd, gain, sub, lag, derived=Derived((4,), h))
-    assert derived == pytest.approx(growth(True), rel=2e-3) and derived > 1.2
-    assert growth(False) < 0.95 and _radius(ad, bd, gain, sub, lag) == pytest.approx(1.0)
+    def predicted(e, du):
+        one = kalman.kalman_state()
+        one.x[:] = e
+        kalman.predict(kal, one, k - 1, du, np.zeros(12), False, rate)
+        return one.x.copy()
+
+    a_f = np.column_stack([predicted(np.eye(12)[i], np.zeros(n)) for i in range(12)])
+    b_f = np.column_stack([predicted(np.zeros(12), np.eye(n)[i]) for i in range(n)])
+    tilt = tracker.step_plan[1][k][2, :3]  # R_p^T e3
+    c = np.zeros((5, 12))
+    c[:3, 3:6] = [[0, -tilt[2], tilt[1]], [tilt[2], 0, -tilt[0]], [-tilt[1], tilt[0], 0]]
+    c[3, :3], c[4, 11] = tilt, 1.0
+    noise = np.diag(np.square(np.r_[np.full(3, kal.sd[0]), kal.sd[1], kal.sd[2]]))
+    state, k_gain = kalman.kalman_state(), None
+    for _ in range(3000):
+        last = k_gain
+        k_gain = state.p @ c.T @ np.linalg.inv(c @ state.p @ c.T + noise)
+        state.p[:, :] = state.p - k_gain @ c @ state.p
+        kalman.predict(kal, state, k - 1, np.zeros(n), np.zeros(12), False, rate)
+        if last is not None and np.abs(k_gain - last).max() < 1e-10:
+            break
+    rows = np.zeros((6, 5))
+    for j in range(5):
+        rows[5 - j, j] = 1.0  # at step 6, row 5 - j holds du_{k-1-j}
+    shares = np.zeros(5)
+    assert laws.expected_correction(rows, 6, lag / sub, 0.4, shares)
+    e = np.zeros(12)
+    e[4], e[10] = 1e-3, 1e-3  # a pitch and pitch rate error
+    history = [e.copy() for _ in range(lag + 1)]
+    x, dus, peaks = np.zeros(12), [np.zeros(n) for _ in range(5)], []
+    for _ in range(steps):
+        read = history[-1 - lag]
+        acted = sum(w * du for w, du in zip(shares, dus[::-1][:5], strict=True))
+        prior = a_f @ x + b_f @ acted
+        x = prior + k_gain @ (c @ read - c @ prior)
+        u = -gain @ (predictor[0] @ x + predictor[1] @ dus[-1])
+        for i in range(sub):
+            history.append(ad @ history[-1] + bd @ (dus[-1] if i < late else u))
+        dus.append(u)
+        peaks.append(max(np.abs(v[[3, 4, 9, 10]]).max() for v in history[-sub:]))
+    return (max(peaks[-20:]) / max(peaks[-120:-100])) ** (1 / 100)
 
 
-def test_the_one_axis_gyro_with_an_identification_is_refused_where_it_fails():
-    """lauv-as-built, gyro1, --identified lauv-as-built, issue 28's table's weights, 20 ms of
-    jitter, the predictor: mission 1 flew within 3 deg at 30 ms on five seeds and reached
-    23 deg at 50 ms (benchmarks/bench_as_built.py; mission 3 and the route capsized there);
-    with the roll and pitch rates derived from the attitude the margin lets 30 ms fly and
-    refuses 50 ms (the measured-rate model said 50 ms)."""
+def test_the_kalman_filter_in_the_frozen_loop_by_a_second_method():
+    """The one-axis gyro with an identification (mission 1 on lauv-as-built, issue 28's
+    table's scales, the predictor, 20 ms of jitter): the margin's frozen loop sees the error
+    itself (margin's docstring: the filter's estimation error does not depend on the
+    commands). Simulated with the Kalman filter in it (:func:`_filtered_growth`) at a
+    straight step of the plan, the loop is stable at every latency the margin's loop is
+    (0 to 50 ms: its spectral radius below STABLE) and unstable at 80 ms, which the margin
+    refuses (mission 1 reaches 27 deg there, the route and mission 3 capsize). The filter
+    smooths what the loop acts on: with it the loop takes 60 ms at this step (growth 0.974
+    a step; the route flies 4.6-7.0 deg at 60 ms), without it 50 ms (radius 1.043 at
+    60 ms), so the margin errs by a sample on the safe side."""
+    from geoauv.control import margin
     from geoauv.control.flight import FlightSettings, Tracker
+    from geoauv.control.lqr import Weights, linear_models
+    from geoauv.runner import plan_mission_ref
+    from geoauv.vehicle import Vehicle
+
+    planned, truth = plan_mission_ref("mission1"), Vehicle.load("lauv-as-built")
+    tracker = Tracker(planned, FlightSettings(
+        feedback="onboard", quantize=True, latency_s=0.05, jitter_s=0.02, predict=True,
+        weights=Weights(0.005, 2, 0.05, 20, 0.3, 10), identified=truth))
+    k = int(margin.checked_steps(tracker)[3])  # the plan's straight run
+    mid = tracker.t[k] + 0.5 * tracker.dt
+    ad, bd, _ = linear_models(truth, tracker.plan.pose(mid)[None, :3, :3],
+                              tracker.plan.body_velocity(mid)[None], 0.01)
+    gain, excess = margin.learnt_gains(tracker, truth)[k], margin.learnt_excess(tracker, truth)
+
+    def radius(lag):
+        return margin._radius(ad[0], bd[0], gain, 5, lag, margin.predictor_map(
+            tracker.disturbance.models, excess, k, lag / 5) if lag else None, 2)
+
+    assert all(radius(lag) < margin.STABLE for lag in range(6)) and radius(8) > margin.STABLE
+    assert all(_filtered_growth(tracker, truth, k, lag) < 0.99 for lag in (1, 3, 5))
+    assert _filtered_growth(tracker, truth, k, 8) > 1.2
+
+
+def test_the_one_axis_gyro_with_an_identification_is_refused_where_it_capsizes():
+    """lauv-as-built, gyro1, --identified lauv-as-built, issue 28's table's weights, 20 ms of
+    jitter, the predictor: with the filter behind the latency (core.laws.lagged_thrust,
+    acting_thrust) every plan of the table flies within 3 deg at 30 and 50 ms
+    (benchmarks/bench_as_built.py) and the margin lets them fly; at 80 ms mission 3
+    capsizes (180 and 132 deg on seeds 0 and 1) and the margin refuses it before the
+    flight."""
+    from geoauv.control.flight import FlightSettings, Tracker, fly
     from geoauv.control.lqr import Weights
     from geoauv.control.margin import check_latency
     from geoauv.errors import InputError
     from geoauv.runner import plan_mission_ref
     from geoauv.vehicle import Vehicle
 
-    planned, truth = plan_mission_ref("mission1"), Vehicle.load("lauv-as-built")
-    settings = FlightSettings(feedback="onboard", quantize=True, latency_s=0.03, jitter_s=0.02,
+    planned, truth = plan_mission_ref("mission3"), Vehicle.load("lauv-as-built")
+    settings = FlightSettings(feedback="onboard", quantize=True, latency_s=0.08, jitter_s=0.02,
                               predict=True, weights=Weights(0.005, 2, 0.05, 20, 0.3, 10),
                               identified=truth)
     tracker = Tracker(planned, settings)
-    assert check_latency(tracker, truth, 0.03, 5) >= 0.03
-    with pytest.raises(InputError, match="latency_s = 0.05: beyond the delay margin"):
-        check_latency(tracker, truth, 0.05, 5)
+    assert check_latency(tracker, truth, 0.05, 5) >= 0.05
+    with pytest.raises(InputError, match="latency_s = 0.08: beyond the delay margin"):
+        check_latency(tracker, truth, 0.08, 5)
+    assert fly(planned, truth, settings, tracker).max_tracking_error["attitude_deg"] > 90.0
 
 
 def test_margin_gains_choose_the_stiffest_scales_the_margin_proves_stable(tmp_path, capsys):
     """mission run --margin-gains (lauv-as-built, gyro1, --identified lauv-as-built, 50 ms
-    and 20 ms of jitter, the predictor, issue 28's table's scales 2 deg and 20 deg/s, which
-    the margin refuses at 50 ms): the scales flown are the given ones times a SOFTENING
-    factor, printed and in summary.json; the frozen loop with them is stable at every
-    latency up to 70 ms and with the factor before it is not (the rule); the flight stays
-    within 3 deg (with the given scales it reached 15-24 deg, benchmarks/bench_as_built.py)."""
+    and 20 ms of jitter, the predictor, issue 28's table's scales 2 deg and 20 deg/s, whose
+    margin, 0.05 s, does not cover 70 ms; a 4 s heave, a small case of the table's plans):
+    the scales flown are the given ones times a SOFTENING factor, printed and in
+    summary.json; the frozen loop with them is stable at every latency up to 70 ms and with
+    the factor before it is not (the rule); the flight stays within 3 deg."""
     import json
     from dataclasses import replace
 
@@ -241,8 +318,10 @@ def test_margin_gains_choose_the_stiffest_scales_the_margin_proves_stable(tmp_pa
     from geoauv.runner import plan_mission_ref
     from geoauv.vehicle import Vehicle
 
+    mission = tmp_path / "short.toml"
+    mission.write_text(SHORT)
     out = tmp_path / "run"
-    assert main(["mission", "run", "mission1", "--truth", "lauv-as-built", "--feedback",
+    assert main(["mission", "run", str(mission), "--truth", "lauv-as-built", "--feedback",
                  "onboard", "--quantize", "--latency", "0.05", "--jitter", "0.02", "--predict",
                  "--identified", "lauv-as-built", "--lqr-scales", "0.005,2,0.05,20,0.3,10",
                  "--margin-gains", "--out", str(out), "--no-figures"]) == 0
@@ -257,7 +336,7 @@ def test_margin_gains_choose_the_stiffest_scales_the_margin_proves_stable(tmp_pa
             f"{20.0 * factor:g} deg/s")
     assert line in capsys.readouterr().out
     assert flown <= 3.0
-    planned, truth = plan_mission_ref("mission1"), Vehicle.load("lauv-as-built")
+    planned, truth = plan_mission_ref(str(mission)), Vehicle.load("lauv-as-built")
     base = Weights(0.005, 2, 0.05, 20, 0.3, 10)
     settings = FlightSettings(feedback="onboard", quantize=True, latency_s=0.05,
                               jitter_s=0.02, predict=True, identified=truth)

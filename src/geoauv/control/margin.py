@@ -11,21 +11,27 @@ disturbance observer learns on the flown vehicle (:func:`learnt_excess`), while 
 itself evolves by the *flown vehicle's* models (the mismatch the margin must survive). The
 command of a flight with jitter J arrives ceil(J / h) samples into its step, the previous one
 held until then (the latest arrival: a random one switches between such loops, which this
-frozen check does not prove stable). An axis whose responsiveness the observer was given
-because no gyro measures it (``--identified``) has its rate seen as the attitude's change
-over the step (:func:`derived_rates`). The map of one command step on (e_s, e_{s-1}, ...,
-e_{s-lag}, du_prev) is linear; the loop is stable while its spectral radius is below 1. The
-delay margin is the largest latency (a whole number of samples) stable at every checked
-step; a flight whose latency exceeds ``MARGIN_SHARE`` of it is refused (``mission run``,
-``plan``, ``mission fly``, ``robust``) and warned of (a direct
-:func:`geoauv.control.flight.fly`).
+frozen check does not prove stable). The error is seen as it was at t_k - L, also on
+onboard feedback where the Kalman filter has a rate no gyro measures (the one-axis gyro's
+roll and pitch, from the tilt): its model is the flown vehicle's there (``--identified``,
+else the plan's model, whose inertia the learnt c corrects only on the gyro's axes), it
+predicts over the interval its readings span under the thrust that acted
+(:func:`geoauv.core.laws.lagged_thrust`) and subtracts from the accelerometer the thrust
+acting when it read (:func:`geoauv.core.laws.acting_thrust`), so its estimation error does
+not depend on the commands or the latency (the separation principle): the latency acts on
+the loop of the error itself (docs/control.md, "Latency"; tests/test_margin.py carries the
+filter in the frozen loop as a second method: it takes at least the latencies this loop
+does). The map of one command step on (e_s, e_{s-1}, ..., e_{s-lag}, du_prev) is linear;
+the loop is stable while its spectral radius is below 1. The delay margin is the largest
+latency (a whole number of samples) stable at every checked step; a flight whose latency
+exceeds ``MARGIN_SHARE`` of it is refused (``mission run``, ``plan``, ``mission fly``,
+``robust``) and warned of (a direct :func:`geoauv.control.flight.fly`).
 """
 
 from __future__ import annotations
 
 import math
 import warnings
-from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -48,34 +54,18 @@ STABLE = 1.005  # spectral radius of a command step: 1 is the modes no feedback 
 # 1.14 (mission 3, 50 ms)
 
 
-class Derived(NamedTuple):
-    """The rotation axes (3, 4, 5) whose rate error the frozen loop sees as the change of
-    their attitude error over the command step, not measured, and the sample period h (s)."""
-
-    axes: tuple[int, ...] = ()
-    h: float = 1.0
-
-
-NOT_DERIVED = Derived()  # every rate measured
-
-
 def _radius(ad: Array, bd: Array, gain: Array, sub: int, lag: int,
-            predictor: tuple[Array, Array] | None = None, late: int = 0,
-            derived: Derived = NOT_DERIVED) -> float:
+            predictor: tuple[Array, Array] | None = None, late: int = 0) -> float:
     """Spectral radius of one command step of the frozen loop (error models ``ad`` (n, n),
     ``bd`` (n, m) at the sample period h, gain K (m, n)) with the command from ``lag``
     samples back; ``predictor`` (P_e (n, n), P_u (n, m)): the command acts on P_e e + P_u
     du_prev (the previous command), not on e; ``late``: the command arrives that many samples
-    into its step, the previous one held until then (the link's jitter); ``derived``: the
-    axes whose rate error is (eta_a(s - lag) - eta_a(s - lag - sub)) / (sub h)."""
-    (derived, h), (n, m) = derived, bd.shape
-    blocks = lag + 1 + (sub if derived else 0)
-    size = n * blocks + m  # e_s, e_{s-1}, ..., e_{s-lag} (, ... e_{s-lag-sub}), du_prev
+    into its step, the previous one held until then (the link's jitter)."""
+    n, m = bd.shape
+    blocks = lag + 1
+    size = n * blocks + m  # e_s, e_{s-1}, ..., e_{s-lag}, du_prev
     start = np.eye(size)
-    seen, previous = start[n * lag:n * (lag + 1)].copy(), start[-m:]
-    back = start[n * (lag + sub):n * (lag + sub + 1)] if derived else None
-    for a in derived:
-        seen[6 + a] = (seen[a] - back[a]) / (sub * h)
+    seen, previous = start[n * lag:n * (lag + 1)], start[-m:]
     acted = seen if predictor is None else predictor[0] @ seen + predictor[1] @ previous
     u = -gain @ acted
     history = start[:n * blocks]
@@ -188,7 +178,6 @@ def _radius_of(tracker, vehicle: Vehicle, sub: int):
     late = min(sub, math.ceil(tracker.settings.jitter_s / h - 1e-9))  # the latest arrival
     predicts = tracker.settings.predict and tracker.disturbance is not None
     excess = learnt_excess(tracker, vehicle)
-    derived = derived_rates(tracker)
 
     def radius(lag: int) -> float:
         largest = 0.0
@@ -196,25 +185,10 @@ def _radius_of(tracker, vehicle: Vehicle, sub: int):
             predictor = (predictor_map(tracker.disturbance.models, excess, int(k), lag / sub)
                          if predicts and lag else None)
             largest = max(largest, _radius(ad[j], bd[j], gain[k], sub, lag, predictor,
-                                           late, Derived(derived, h)))
+                                           late))
         return largest
 
     return radius
-
-
-def derived_rates(tracker) -> tuple[int, ...]:
-    """The rotation axes (3 roll, 4 pitch, 5 yaw) whose responsiveness the disturbance
-    observer was given (``--identified``) because no gyro measures their rate: the frozen
-    loop sees their rate as the attitude's change over a command step (the tilt is all the
-    filter has of it). A conservative model, not the Kalman filter's: on `lauv-as-built` with
-    the one-axis gyro it gives mission 1 a margin of 40 ms (30 ms flies within 3 deg, 50 ms
-    reached 23 deg there and capsized missions 3 and the route, docs/control.md's table; the
-    measured rate alone said 50 ms). Without a
-    given responsiveness nothing is derived (the designed loop on the measured rates)."""
-    observer = tracker.disturbance
-    if observer is None or observer.given is None:
-        return ()
-    return tuple(int(a) for a in (3, 4, 5) if observer.mask[a] == 0.0)
 
 
 def refusal(tracker, vehicle: Vehicle, latency_s: float, sub: int) -> tuple[float | None, str]:
