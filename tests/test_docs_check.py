@@ -43,3 +43,14 @@ def test_background_network_and_compound_commands_are_never_shared():
         assert not standalone(command, [])
     assert docs_check.ROOT.joinpath("examples").is_dir()  # project paths count as inputs
     assert standalone("geoauv identify decay examples/identify/lauv-decay.toml", [])
+
+
+def test_files_that_talk_over_the_network_start_first_each_group_in_order():
+    files = _files(**{"README.md": "geoauv mission fly m.toml --link tcp://127.0.0.1:5760\n",
+                      "docs/a.md": "geoauv mission list\n",
+                      "docs/b.md": "geoauv vehicle-sim --listen 127.0.0.1:5760 &\n",
+                      "docs/c.md": "geoauv vehicle list\n"})
+    files["docs/d.md"] = [Block("docs/d.md", 1, "python",
+                                "import geoauv  # talks to tcp://127.0.0.1:5760\n")]
+    order = [blocks[0].file for blocks in docs_check.by_network(files)]
+    assert order == ["README.md", "docs/b.md", "docs/d.md", "docs/a.md", "docs/c.md"]

@@ -14,7 +14,9 @@ The files run side by side (``DOCS_CHECK_JOBS`` at a time, default 2: the machin
 file's blocks in order in its own scratch folder. A block that talks over the network (a
 ``tcp://`` link, ``--listen``, ``--http``, a server or ``mission fly``: fixed ports such as 5760
 and the page's 8760) holds one lock from its first such command to its end, so two of them
-never meet on a port.
+never meet on a port. The files with such blocks start first (README.md, then the others in
+order): their turns at the lock are then spent beside the other files' work, not after it
+(``by_network``).
 
 A command shown as written in more than one file runs once, in the first file (README.md,
 then docs/*.md in order), when it stands alone in each: not in the background, not
@@ -312,6 +314,17 @@ def runnable(files: list[Path], listing: bool) -> dict[str, list[Block]]:
     return by_file
 
 
+def _talks(block: Block) -> bool:
+    """The block talks over the network (it will hold the lock)."""
+    shown = commands(block.body) if block.info.startswith("sh") else [block.body]
+    return any(NETWORKED.search(c) for c in shown)
+
+
+def by_network(by_file: dict[str, list[Block]]) -> list[list[Block]]:
+    """The files' blocks, the files that talk over the network first (each group in order)."""
+    return sorted(by_file.values(), key=lambda bs: not any(_talks(b) for b in bs))
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("files", nargs="*", type=Path,
@@ -327,7 +340,7 @@ def main() -> int:
     network, say, same = threading.Lock(), threading.Lock(), repeated(by_file)
     with ThreadPoolExecutor(JOBS) as pool:
         results = list(pool.map(lambda bs: check_file(bs, network, say, same),
-                                by_file.values()))
+                                by_network(by_file)))
     ran = sum(r for r, _ in results)
     failed = [where for _, f in results for where in f]
     print(f"docs-check: {ran} commands, {len(failed)} failed, {len(same)} shown again "
