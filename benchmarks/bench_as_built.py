@@ -34,7 +34,7 @@ ATTITUDE_DEG, DEPTH_M = 3.0, 0.05  # issue 28's target, throughout the flight
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--seeds", type=int, default=5)
     parser.add_argument("--latencies", default="0.03,0.05")
     parser.add_argument("--jitter", type=float, default=0.02,

@@ -58,7 +58,7 @@ def plans() -> dict[str, Planned]:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--plans", default="")
     parser.add_argument("--controls", default="lqr")
     args = parser.parse_args()

@@ -14,6 +14,7 @@ ends within the 5 cm / 2 deg tolerance. Prints a markdown table (docs/planner.md
 
 from __future__ import annotations
 
+import argparse
 import json
 import subprocess
 import sys
@@ -102,7 +103,9 @@ def main(count: int, old_src: str | None) -> None:
 
 
 if __name__ == "__main__":
-    args = sys.argv[1:]
-    source = args[args.index("--old-src") + 1] if "--old-src" in args else None
-    counts = [a for a in args if a.isdigit()]
-    main(int(counts[0]) if counts else 20, source)
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("count", nargs="?", type=int, default=20, help="goals (default 20)")
+    parser.add_argument("--old-src", metavar="DIR",
+                        help="another tree's src/ whose planner is flown beside this one")
+    options = parser.parse_args()
+    main(options.count, options.old_src)

@@ -68,7 +68,7 @@ def verdict(mode: str, fe: dict, me: dict) -> str:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--modes", default="lqr+truth,lqr+onboard,open+truth")
     parser.add_argument("--plans", default="")
     parser.add_argument("--truths", default="")

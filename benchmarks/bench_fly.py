@@ -115,7 +115,7 @@ def condition(name: str, missions: list[str], runs: int, workers: int) -> dict:
 
 
 def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--runs", type=int, default=5, help="loaded flights per mission")
     ap.add_argument("--idle-runs", type=int, default=2, help="idle flights per mission")
     ap.add_argument("--busy", type=int, default=2, help="CPU-bound processes beside it")

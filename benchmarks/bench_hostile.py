@@ -15,6 +15,7 @@ noisy; the memory figures are not.
 
 from __future__ import annotations
 
+import argparse
 import os
 import socket
 import subprocess
@@ -153,4 +154,5 @@ def stiff_vehicle(path: Path) -> Path:
 
 
 if __name__ == "__main__":
+    argparse.ArgumentParser(description=__doc__.split("\n\n")[0]).parse_args()
     main()

@@ -6,6 +6,7 @@ root). One run each; the first includes building the 2-D section tables (once pe
 
 from __future__ import annotations
 
+import argparse
 import time
 
 from geoauv.identify import section
@@ -38,4 +39,5 @@ def main() -> None:
 
 
 if __name__ == "__main__":
+    argparse.ArgumentParser(description=__doc__.split("\n\n")[0]).parse_args()
     main()

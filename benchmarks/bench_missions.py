@@ -5,6 +5,7 @@ Run: ``make bench`` or ``.venv/bin/python benchmarks/bench_missions.py``. Median
 
 from __future__ import annotations
 
+import argparse
 import statistics
 import time
 
@@ -30,4 +31,5 @@ def main() -> None:
 
 
 if __name__ == "__main__":
+    argparse.ArgumentParser(description=__doc__.split("\n\n")[0]).parse_args()
     main()

@@ -66,7 +66,7 @@ def fresh(args):
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--imu", default="gyro1", choices=("gyro1", "imu3"))
     parser.add_argument("--repeats", type=int, default=5)
     options = parser.parse_args()

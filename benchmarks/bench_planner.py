@@ -10,9 +10,9 @@ printed: on a shared machine the wall clock also counts the other processes.
 
 from __future__ import annotations
 
+import argparse
 import os
 import statistics
-import sys
 import time
 
 import numpy as np
@@ -50,4 +50,6 @@ def main(count: int = 100) -> None:
 
 
 if __name__ == "__main__":
-    main(int(sys.argv[1]) if len(sys.argv) > 1 else 100)
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("count", nargs="?", type=int, default=100, help="goals (default 100)")
+    main(parser.parse_args().count)

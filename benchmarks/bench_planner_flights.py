@@ -21,8 +21,8 @@ share of the command steps with a thruster at its limit, and within tolerance or
 
 from __future__ import annotations
 
+import argparse
 import statistics
-import sys
 
 import numpy as np
 
@@ -98,5 +98,10 @@ def main(count: int = 50, profile: str = "time-optimal") -> None:
 
 
 if __name__ == "__main__":
-    main(int(sys.argv[1]) if len(sys.argv) > 1 else 50,
-         sys.argv[2] if len(sys.argv) > 2 else "time-optimal")
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("count", nargs="?", type=int, default=50, help="goals (default 50)")
+    parser.add_argument("profile", nargs="?", default="time-optimal",
+                        choices=("time-optimal", "quintic", "cubic"),
+                        help="the planner's time scaling (default time-optimal)")
+    options = parser.parse_args()
+    main(options.count, options.profile)

@@ -84,7 +84,7 @@ def mission_run_times(repeats: int) -> dict[str, float]:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--skip-help", action="store_true", help="only the mission run times")
     args = parser.parse_args()

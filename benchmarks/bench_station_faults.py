@@ -212,7 +212,7 @@ async def main(args) -> None:
 
 
 if __name__ == "__main__":
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--pages", type=int, default=20)
     ap.add_argument("--seconds", type=float, default=120.0)
     ap.add_argument("--flooders", type=int, default=2)

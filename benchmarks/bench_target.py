@@ -19,10 +19,10 @@ Run: ``PYTHONPATH=src python benchmarks/bench_target.py [UNCERTAINTY [P [WORKERS
 
 from __future__ import annotations
 
+import argparse
 import csv
 import json
 import resource
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -87,7 +87,11 @@ def main_bench(uncertainty: str, target: float, workers: int) -> None:
 
 
 if __name__ == "__main__":
-    args = sys.argv[1:]
-    main_bench(args[0] if args else "vehicles/lauv-uncertainty.toml",
-               float(args[1]) if len(args) > 1 else 0.95,
-               int(args[2]) if len(args) > 2 else 2)
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("uncertainty", nargs="?", default="vehicles/lauv-uncertainty.toml",
+                        help="the uncertainty file (default vehicles/lauv-uncertainty.toml)")
+    parser.add_argument("success", nargs="?", type=float, default=0.95,
+                        help="the success target P (default 0.95)")
+    parser.add_argument("workers", nargs="?", type=int, default=2, help="processes (default 2)")
+    options = parser.parse_args()
+    main_bench(options.uncertainty, options.success, options.workers)

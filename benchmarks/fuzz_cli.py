@@ -21,6 +21,7 @@ about 10-20 minutes there.
 
 from __future__ import annotations
 
+import argparse
 import contextlib
 import json
 import math
@@ -660,5 +661,10 @@ def main_fuzz(count: int, only: list[str]) -> None:
 
 if __name__ == "__main__":
     build_parser()
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("count", nargs="?", type=int, default=12,
+                        help="bad inputs per command (default 12)")
+    parser.add_argument("only", nargs="*", help="only these sub-commands (default all)")
+    options = parser.parse_args()
     with virtual_vehicle():
-        main_fuzz(int(sys.argv[1]) if len(sys.argv) > 1 else 12, sys.argv[2:])
+        main_fuzz(options.count, options.only)

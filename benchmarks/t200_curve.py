@@ -44,7 +44,7 @@ def curve(path: str, volts: int, step: int) -> tuple[list[float], list[float]]:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("xlsx")
     parser.add_argument("--volts", type=int, default=16)
     parser.add_argument("--step", type=int, default=16, help="PWM step (us)")
