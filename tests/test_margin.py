@@ -77,6 +77,31 @@ def test_the_predictor_map_is_the_kernels_formula():
     np.testing.assert_allclose(p_u, hand, atol=1e-12)
 
 
+@pytest.mark.parametrize("first_unstable", [1, 2, 3, 7, 8, 13, 32, 49, 50, None])
+def test_the_margin_search_finds_the_first_unstable_latency(monkeypatch, first_unstable):
+    """delay_margin against a loop whose radius is known: stable below ``first_unstable``
+    samples (None: stable up to MAX_LAG_S = 50 samples of h = 0.01 s). The margin is the
+    last stable lag (by hand: first_unstable - 1 samples), and no lag beyond twice it (or
+    beyond 50) is tried."""
+    from types import SimpleNamespace
+
+    from geoauv.control import margin
+
+    tried = []
+
+    def radius_of(tracker, vehicle, sub):
+        def radius(lag):
+            tried.append(lag)
+            return 2.0 if first_unstable is not None and lag >= first_unstable else 0.5
+        return radius
+
+    monkeypatch.setattr(margin, "_radius_of", radius_of)
+    got = margin.delay_margin(SimpleNamespace(dt=0.05), None, 5)  # h = 0.01 s, top 50
+    last_stable = 50 if first_unstable is None else first_unstable - 1
+    assert got == pytest.approx(0.01 * last_stable, abs=1e-12)
+    assert max(tried) <= min(50, 2 * max(1, last_stable))
+
+
 def test_mission_run_with_the_predictor_names_it_when_refused(tmp_path, capsys):
     """The margin with --predict is the predicted loop's (lauv-as-built, onboard: still
     beyond at 30 ms with the one-axis gyro): one line naming the latency and the predictor,

@@ -142,7 +142,9 @@ def delay_margin(tracker, vehicle: Vehicle, sub: int) -> float:
     disturbance observer's learnt scaling, :func:`learnt_gains`, and, with
     ``settings.predict``, the latency predictor, :func:`predictor_map`) keeps the frozen
     loop on ``vehicle`` stable at the :func:`checked_steps`; 0 when even no latency is
-    stable (:func:`loop_radius` tells the two apart)."""
+    stable (:func:`loop_radius` tells the two apart). The search doubles the latency from one
+    sample until the loop is unstable (at most MAX_LAG_S), then halves the interval: the
+    largest matrix it builds is about twice the margin's, not MAX_LAG_S's."""
     h = tracker.dt / sub
     radius = _radius_of(tracker, vehicle, sub)
 
@@ -151,9 +153,11 @@ def delay_margin(tracker, vehicle: Vehicle, sub: int) -> float:
 
     if not stable(0):
         return 0.0
-    low, high = 0, max(1, int(round(MAX_LAG_S / h)))
-    if stable(high):
-        return high * h
+    top, low, high = max(1, int(round(MAX_LAG_S / h))), 0, 1
+    while stable(high):  # doubling: the frozen loop's matrix grows with the lag
+        if high == top:
+            return top * h
+        low, high = high, min(2 * high, top)
     while high - low > 1:  # stable at low, not at high
         mid_lag = (low + high) // 2
         low, high = (mid_lag, high) if stable(mid_lag) else (low, mid_lag)
