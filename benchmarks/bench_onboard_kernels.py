@@ -66,7 +66,7 @@ def fresh(args):
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--imu", default="gyro1", choices=("gyro1", "imu3"))
     parser.add_argument("--repeats", type=int, default=5)
     options = parser.parse_args()
@@ -151,7 +151,8 @@ def _covariance(kal, state, model, ctrl, feedback, views, commands, sub):
     prior = np.zeros(12)
     for k in range(1, commands.shape[0]):
         kalman.predict(kal, state, k - 1, commands[k - 1] - ctrl.feedforward[k - 1], prior,
-                       True, np.ascontiguousarray(twists[(k - 1) * sub, 3:]))
+                       True, np.ascontiguousarray(twists[(k - 1) * sub, 3:]), np.zeros(3),
+                       np.zeros(3))
 
 
 @njit
