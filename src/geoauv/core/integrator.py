@@ -380,6 +380,6 @@ def stiff_substeps(b, xi, dt):
     for i in range(6):
         row = 0.0
         for j in range(6):
-            row += abs(b.metric_inv[i, j]) * (2.0 * abs(b.drag[j] * xi[j]) + abs(b.linear[j]))
+            row += abs(b.metric_inv[i][j]) * (2.0 * abs(b.drag[j] * xi[j]) + abs(b.linear[j]))
         lam = max(lam, row)
     return max(1, int(np.ceil(dt * lam / RK4_STIFF)))

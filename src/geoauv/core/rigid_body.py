@@ -21,30 +21,45 @@ import numpy as np
 from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
-from geoauv.core.arrays import kernel_array
-
 Array = NDArray[np.float64]
 
 
-class Body(NamedTuple):
-    """A vehicle as the kernels read it."""
+Vec3 = tuple[float, float, float]
+Vec6 = tuple[float, float, float, float, float, float]
+Mat6 = tuple[Vec6, Vec6, Vec6, Vec6, Vec6, Vec6]  # a 6x6 matrix by rows
 
-    metric: Array  # G (6, 6), rigid body and added mass
-    metric_inv: Array  # G^-1 (6, 6)
-    drag: Array  # D (6,), quadratic drag coefficients
-    linear: Array  # L (6,), linear damping coefficients (N s/m, N m s/rad)
+
+class Body(NamedTuple):
+    """A vehicle as the kernels read it.
+
+    Tuples of floats, not arrays (as :class:`geoauv.core.forcing.Motion`): numba passes them
+    by value, with no reference counting. Each array of a tuple handed to a function costs
+    two atomic counts, and a flight evaluates eq. (2.2) some 150,000 times (issue 25)."""
+
+    metric: Mat6  # G, rigid body and added mass
+    metric_inv: Mat6  # G^-1
+    drag: Vec6  # D, quadratic drag coefficients
+    linear: Vec6  # L, linear damping coefficients (N s/m, N m s/rad)
     weight_minus_buoyancy: float  # W - B (N)
-    arm: Array  # W r_G - B r_B (N m, 3)
+    arm: Vec3  # W r_G - B r_B (N m)
+
+
+def _floats(values: ArrayLike) -> tuple:
+    """An array as (nested) tuples of Python floats: one numba type, whatever its flags."""
+    array = np.asarray(values, dtype=float)
+    if array.ndim == 1:
+        return tuple(float(v) for v in array)
+    return tuple(_floats(row) for row in array)
 
 
 def body(metric: ArrayLike, drag: ArrayLike, weight: float, buoyancy: float, cg: ArrayLike,
          cb: ArrayLike, linear: ArrayLike = (0.0,) * 6) -> Body:
     """The :class:`Body` of a vehicle's metric, quadratic drags, weight and buoyancy (N),
     centres of gravity and buoyancy (m, body axes) and linear damping (none by default)."""
-    m = kernel_array(metric)
+    m = np.asarray(metric, dtype=float)
     arm = weight * np.asarray(cg, float) - buoyancy * np.asarray(cb, float)
-    return Body(m, kernel_array(np.linalg.inv(m)), kernel_array(drag), kernel_array(linear),
-                float(weight - buoyancy), kernel_array(arm))
+    return Body(_floats(m), _floats(np.linalg.inv(m)), _floats(drag), _floats(linear),
+                float(weight - buoyancy), _floats(arm))
 
 
 def of_vehicle(vehicle) -> Body:
@@ -55,9 +70,9 @@ def of_vehicle(vehicle) -> Body:
 
 @njit(cache=True, inline="always")
 def _row(mat, r, a, b, c, d, e, f):
-    """Row r of a 6x6 matrix times (a..f)."""
-    return (mat[r, 0] * a + mat[r, 1] * b + mat[r, 2] * c + mat[r, 3] * d
-            + mat[r, 4] * e + mat[r, 5] * f)
+    """Row r of a 6x6 matrix (:data:`Mat6`) times (a..f)."""
+    row = mat[r]
+    return (row[0] * a + row[1] * b + row[2] * c + row[3] * d + row[4] * e + row[5] * f)
 
 
 @njit(cache=True, inline="always")
@@ -113,7 +128,7 @@ def acceleration(b, k0, k1, k2, xi, sigma, out):
 def branch_acceleration(b, k0, k1, k2, xi, sigma, branch, out):
     """:func:`acceleration` with each axis's drag on its ``branch`` (:func:`drag`)."""
     f1, f2, f3, f4, f5, f6 = force_balance(b, k0, k1, k2, xi, sigma, branch)
-    inv = b.metric_inv  # read once: each read of a tuple's array counts a reference
+    inv = b.metric_inv
     for i in range(6):
         out[i] = _row(inv, i, f1, f2, f3, f4, f5, f6)
 
