@@ -118,7 +118,8 @@ def _truth(states, sigmas, schedule, flown, tol, seen):
         flown.held.sigma[:] = sigmas[k]
         for j in range(sub):
             t_eval[j] = min(t[k] + schedule.dt * (j + 1) / sub, t[k + 1])
-        loop._hold(states[k], (t[k], t[k + 1]), t_eval, flown, tol, seen, k * sub + 1)
+        loop._hold(states[k], (t[k], t[k + 1]), t_eval, (flown.body, flown.held), tol, seen,
+                   k * sub + 1)
 
 
 @njit
@@ -127,11 +128,13 @@ def _sensing(fb, y0, views, seen, sigmas, schedule, flown):
     t, sub = schedule.t, schedule.sub
     t_eval = np.empty(sub)
     loop._calibrate(fb, y0, views)
+    onb, plan = (fb.onboard.sensors, fb.onboard.state), (fb.plan_pose, fb.plan_twist)
     for k in range(sigmas.shape[0]):
         flown.held.sigma[:] = sigmas[k]
         for j in range(sub):
             t_eval[j] = min(t[k] + schedule.dt * (j + 1) / sub, t[k + 1])
-        loop._sense(fb, seen, views, (k * sub + 1, (k + 1) * sub + 1, sub), t_eval, flown)
+        loop._sense(onb, plan, seen, views, (k * sub + 1, (k + 1) * sub + 1, sub, fb.lag),
+                    t_eval, (flown.body, flown.held.sigma))
 
 
 @njit

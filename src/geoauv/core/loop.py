@@ -196,31 +196,31 @@ def _command(ctrl, obs, st, at, seen, views, feedback, history):
 
 
 @njit(cache=True)
-def _sense(feedback, seen, views, span, times, truth):
-    """The onboard sensors read the samples seen[span[0]:span[1]] (times ``times``, flown
-    under truth.held); the estimate goes into ``views`` at the samples a command reads
-    (s = k sub - lag, ``span[2]`` = sub)."""
-    onb = feedback.onboard
-    if not onb.on:
-        return
+def _sense(onb, plan, seen, views, span, times, flown):
+    """The onboard sensors and estimate ``onb`` = (Sensors, SensorState) read the samples
+    seen[span[0]:span[1]] (times ``times``, flown by ``flown`` = (body, sigma held)); the
+    estimate goes into ``views`` at the samples a command reads (s = k sub - lag, ``span`` =
+    (first, end, sub, lag)), ``plan`` = (the plan's poses, twists) at the samples. Only the
+    arrays read are handed over: each one handed to a kernel counts a reference (issue 25)."""
+    sensors, state = onb
+    body, sigma = flown
+    first, end, sub, lag = span
     rate = np.empty(13)
-    # the tuples' fields read once (each read of an array in a tuple counts a reference)
-    sensors, state, body, sigma = onb.sensors, onb.state, truth.body, truth.held.sigma
-    first, lag = sensors.calibration + span[0], feedback.lag
-    for j in range(span[1] - span[0]):
-        s = span[0] + j
+    row = sensors.calibration + first
+    for j in range(end - first):
+        s = first + j
         y = seen[s]
         dynamics(y, body, sigma, rate)
-        onboard.update(sensors, state, times[j], y, rate[7:10], first + j)
-        if (s + lag) % span[2] == 0:
-            _view(state, feedback, views, s)
+        onboard.update(sensors, state, times[j], y, rate[7:10], row + j)
+        if (s + lag) % sub == 0:
+            _view(state, plan, views, s)
 
 
 @njit(cache=True)
-def _view(state, feedback, views, s):
-    """The estimate (pose, twist) and the raw readings (depth, gyro, force) at sample s."""
-    onboard.estimate(state, feedback.plan_pose[s], feedback.plan_twist[s], views[0][s],
-                     views[1][s])
+def _view(state, plan, views, s):
+    """The estimate (pose, twist) and the raw readings (depth, gyro, force) at sample s;
+    ``plan`` = (the plan's poses, twists) at the samples."""
+    onboard.estimate(state, plan[0][s], plan[1][s], views[0][s], views[1][s])
     views[2][s] = state.scalars[0]
     views[3][s] = state.gyro
     views[4][s] = state.force
@@ -239,20 +239,21 @@ def _calibrate(feedback, y0, views):
         onboard.update(onb.sensors, onb.state, j / onboard.TELEMETRY_HZ - n / onboard.TELEMETRY_HZ,
                        y0, still, j)
     onboard.update(onb.sensors, onb.state, 0.0, y0, still, n)
-    _view(onb.state, feedback, views, 0)
+    _view(onb.state, (feedback.plan_pose, feedback.plan_twist), views, 0)
 
 
 @njit(cache=True)
-def _hold(y, span, t_eval, truth, tol, seen, first):
-    """Integrate from (span[0], y) to span[1] under truth.held, the samples at t_eval
-    written to seen[first:]; (True, state at span[1]), or (False, y) when it failed."""
+def _hold(y, span, t_eval, flown, tol, seen, first):
+    """Integrate from (span[0], y) to span[1] the truth ``flown`` = (body, Held forcing), the
+    samples at t_eval written to seen[first:]; (True, state at span[1]), or (False, y) when
+    it failed."""
     t_all = np.empty(t_eval.size + 1)
     t_all[:t_eval.size] = t_eval
     t_all[t_eval.size] = span[1]
     # bool(False): a plain flag, as simulate's callers pass it (a literal False would make
     # numba compile DOP853 a second time for the same forcing, about a minute at set-up)
     ys, count, status, _, _, _ = dop853(y, span[0], span[1], t_all, tol, bool(False),  # noqa: UP018
-                                        truth.body, truth.held)
+                                        flown[0], flown[1])
     if status != OK or count != t_all.size:
         return False, y
     for j in range(t_eval.size):
@@ -287,6 +288,11 @@ def fly(y0, schedule, feedback, truth, ctrl, obs, st, tol):
     powers, carried = np.zeros((steps, n), dtype=np.int64), np.zeros(n)
     states[0], seen[0] = y0, y0
     _calibrate(feedback, y0, views)
+    # what the onboard sensors read, taken out of the tuples once (:func:`_sense`)
+    sensing, lag = feedback.onboard.on, feedback.lag
+    onb = (feedback.onboard.sensors, feedback.onboard.state)
+    plan = (feedback.plan_pose, feedback.plan_twist)
+    flown, sensed = (truth.body, truth.held), (truth.body, truth.held.sigma)
     y = y0.copy()
     sigma, held = np.empty(6), np.zeros(6)  # nothing arrives before the first command
     t_eval = np.empty(sub)
@@ -311,19 +317,21 @@ def fly(y0, schedule, feedback, truth, ctrl, obs, st, tol):
             while early < sub and t_eval[early] <= arrive:
                 early += 1
             truth.held.sigma[:] = held
-            ok, y = _hold(y, (t[k], arrive), t_eval[:early], truth, tol, seen, k * sub + 1)
+            ok, y = _hold(y, (t[k], arrive), t_eval[:early], flown, tol, seen, k * sub + 1)
             if not ok:
                 return states, commands, delivered, saturated, powers, k + 1
-            _sense(feedback, seen, views, (k * sub + 1, k * sub + 1 + early, sub), t_eval,
-                   truth)
+            if sensing:
+                _sense(onb, plan, seen, views, (k * sub + 1, k * sub + 1 + early, sub, lag),
+                       t_eval, sensed)
         if arrive < t[k + 1]:
             truth.held.sigma[:] = sigma
-            ok, y = _hold(y, (arrive, t[k + 1]), t_eval[early:], truth, tol, seen,
+            ok, y = _hold(y, (arrive, t[k + 1]), t_eval[early:], flown, tol, seen,
                           k * sub + 1 + early)
             if not ok:
                 return states, commands, delivered, saturated, powers, k + 1
-            _sense(feedback, seen, views, (k * sub + 1 + early, (k + 1) * sub + 1, sub),
-                   t_eval[early:], truth)
+            if sensing:
+                _sense(onb, plan, seen, views, (k * sub + 1 + early, (k + 1) * sub + 1, sub,
+                                                lag), t_eval[early:], sensed)
         held[:] = sigma
         states[k + 1] = y
     return states, commands, delivered, saturated, powers, 0

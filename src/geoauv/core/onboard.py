@@ -33,15 +33,19 @@ NOISE = 7  # draws a sample: gyro (3), accelerometer (3), pressure (1)
 
 
 class Sensors(NamedTuple):
-    """One flight's onboard sensors: their errors, the estimator's settings and the draws."""
+    """One flight's onboard sensors: their errors, the estimator's settings and the draws.
+
+    The fixed-size parts are tuples of floats (as :class:`geoauv.core.rigid_body.Body`):
+    numba passes them by value, with no reference count (7,200 samples a flight)."""
 
     imu3: bool  # three-axis gyro and the Mahony filter; False: the HiTechnic yaw gyro
     gyro_bias: float  # deg/s
     gyro_noise: float  # deg/s, 1 sigma
     accel_noise: float  # counts, 1 sigma
-    accel_bias: Array  # (3,) m/s^2, body axes
+    accel_bias: tuple[float, float, float]  # m/s^2, body axes
     depth_bias: float  # m (the pressure bias / (rho g))
-    pressure: Array  # (surface Pa, density kg/m^3, resolution Pa, noise Pa, low Pa, high Pa)
+    pressure: tuple[float, ...]  # (surface Pa, density kg/m^3, resolution Pa, noise Pa,
+    # low Pa, high Pa)
     start_yaw: float  # rad: the heading taken at the end of the calibration
     calibration: int  # samples held still while the gyro bias is measured
     noise: Array  # (samples, NOISE) standard normal draws, one row a sample

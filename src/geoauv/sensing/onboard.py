@@ -134,11 +134,12 @@ def sensors_tuple(imu: str, model: SensorModel, start_yaw: float, errors: Sensor
                   noise: Array) -> onboard.Sensors:
     """The kernels' :class:`geoauv.core.onboard.Sensors` of a flight: ``model``'s noise
     levels, ``errors``' biases, and the draws ``noise`` (samples, 7), one row a sample."""
-    pressure = np.array([model.surface_pa, model.water_density, model.pressure_resolution_pa,
-                         model.pressure_noise_pa, *model.pressure_range_pa], dtype=float)
+    pressure = tuple(float(v) for v in (model.surface_pa, model.water_density,
+                                        model.pressure_resolution_pa, model.pressure_noise_pa,
+                                        *model.pressure_range_pa))
+    bias = np.array(errors.accel_bias_counts, float) * GRAVITY / COUNTS_PER_G
     return onboard.Sensors(imu == "imu3", float(model.gyro_bias), float(model.gyro_noise),
-                           float(model.accel_noise),
-                           np.array(errors.accel_bias_counts, float) * GRAVITY / COUNTS_PER_G,
+                           float(model.accel_noise), tuple(float(v) for v in bias),
                            errors.pressure_bias_pa / (model.water_density * GRAVITY), pressure,
                            float(start_yaw), int(CALIBRATION_S * TELEMETRY_HZ),
                            np.ascontiguousarray(noise, dtype=float))
