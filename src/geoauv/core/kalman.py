@@ -27,7 +27,7 @@ from geoauv.core.lie import (
     tracking_error,
 )
 from geoauv.core.onboard import GRAVITY
-from geoauv.core.rigid_body import acceleration, restoring
+from geoauv.core.rigid_body import _row, acceleration, restoring
 
 Array = NDArray[np.float64]
 ERROR = 12
@@ -165,10 +165,12 @@ def drive(body, sigma, pose, dt, out):
     a thousand times the vehicle's) or the Coriolis terms. A vehicle of inertia J / (1 + c)
     changes its rate by c times it more than the model (:func:`predict`)."""
     rest = restoring(pose[2, 0], pose[2, 1], pose[2, 2], body.weight_minus_buoyancy, body.arm)
-    force = np.empty(6)
+    f = np.empty(6)
     for i in range(6):
-        force[i] = sigma[i] + rest[i]
-    out[:] = dt * (body.metric_inv @ force)[3:]
+        f[i] = sigma[i] + rest[i]
+    inv = body.metric_inv
+    for i in range(3):
+        out[i] = dt * _row(inv, 3 + i, f[0], f[1], f[2], f[3], f[4], f[5])
 
 
 @njit(cache=True)
