@@ -326,6 +326,40 @@ def test_the_one_axis_gyro_with_an_identification_is_refused_where_it_capsizes()
     assert fly(planned, truth, settings, tracker).max_tracking_error["attitude_deg"] > 90.0
 
 
+def test_the_one_axis_gyro_learning_its_inertia_is_refused_where_it_capsizes():
+    """lauv-as-built, gyro1 from the sensors alone with --learn-inertia (the filter learns
+    the pitch c and hands it to the command), the table's weights, the predictor: the margin
+    takes the learnt c on pitch as it takes the observer's on the gyro's axes, (G^-1_model /
+    G^-1_vehicle)_pitch - 1 from the two vehicle files (about 8.9), and lets 50 ms with 20 ms
+    of jitter fly (mission 3 flies within 3 deg at 30 and 50 ms, bench_as_built
+    --learn-inertia); without the option nothing learns pitch and every latency is refused.
+    At 80 ms without jitter it is refused, and flown there it capsizes."""
+    from geoauv.control.flight import FlightSettings, Tracker, fly
+    from geoauv.control.lqr import Weights
+    from geoauv.control.margin import check_latency, learnt_excess
+    from geoauv.errors import InputError
+    from geoauv.runner import plan_mission_ref
+    from geoauv.vehicle import Vehicle
+
+    planned, truth = plan_mission_ref("mission3"), Vehicle.load("lauv-as-built")
+    model = Vehicle.load("lauv")
+    pitch = truth.metric_inverse[4, 4] / model.metric_inverse[4, 4] - 1.0
+    base = dict(feedback="onboard", quantize=True, latency_s=0.05, jitter_s=0.02,
+                predict=True, weights=Weights(0.005, 2, 0.05, 20, 0.3, 10))
+    learning = Tracker(planned, FlightSettings(**base, learn_inertia=True))
+    assert learnt_excess(learning, truth)[4] == pytest.approx(pitch)
+    assert check_latency(learning, truth, 0.05, 5) >= 0.05  # with 20 ms of jitter
+    alone = Tracker(planned, FlightSettings(**base))
+    assert learnt_excess(alone, truth)[4] == 0.0
+    with pytest.raises(InputError, match="beyond the delay margin 0 s"):
+        check_latency(alone, truth, 0.03, 5)
+    late = FlightSettings(**{**base, "latency_s": 0.08, "jitter_s": 0.0}, learn_inertia=True)
+    tracker = Tracker(planned, late)
+    with pytest.raises(InputError, match="latency_s = 0.08: beyond the delay margin"):
+        check_latency(tracker, truth, 0.08, 5)
+    assert fly(planned, truth, late, tracker).max_tracking_error["attitude_deg"] > 90.0
+
+
 def test_margin_gains_choose_the_stiffest_scales_the_margin_proves_stable(tmp_path, capsys):
     """mission run --margin-gains (lauv-as-built, gyro1, --identified lauv-as-built, 50 ms
     and 20 ms of jitter, the predictor, issue 28's table's scales 2 deg and 20 deg/s, whose

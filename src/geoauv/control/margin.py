@@ -79,14 +79,26 @@ def learnt_excess(tracker, vehicle: Vehicle) -> Array:
     """The responsiveness c (6, body axes) the disturbance observer learns on ``vehicle``:
     (G_vehicle^-1)_aa / (G_model^-1)_aa - 1 within EXCESS_RANGE on the axes it estimates,
     the c given it elsewhere (``settings.given_excess``; 0 without: the vehicle's own is not
-    what the flight knows); zeros without the observer."""
+    what the flight knows), and the same learnt c on the axes the Kalman filter learns it
+    and hands it to the command (``--learn-inertia``, :func:`filter_learnt`); zeros without
+    the observer."""
     observer = tracker.disturbance
     if observer is None:
         return np.zeros(6)
     low, high = EXCESS_RANGE
     c = np.diag(vehicle.metric_inverse) / np.diag(tracker.model.metric_inverse) - 1.0
     given = np.zeros(6) if observer.given is None else observer.given
-    return np.clip(c, low, high) * observer.mask + given
+    return np.clip(c, low, high) * np.maximum(observer.mask, filter_learnt(tracker)) + given
+
+
+def filter_learnt(tracker) -> Array:
+    """1.0 on the body axes (6) whose responsiveness the onboard Kalman filter learns
+    (``settings.learn_inertia``: pitch where no gyro measures it), 0 elsewhere."""
+    axes = np.zeros(6)
+    observer = getattr(tracker, "observer", None)
+    if observer is not None:
+        axes[3:] = observer.models.learn
+    return axes
 
 
 def learnt_gains(tracker, vehicle: Vehicle) -> Array:
