@@ -27,7 +27,7 @@ from geoauv.core.lie import (
     tracking_error,
 )
 from geoauv.core.onboard import GRAVITY
-from geoauv.core.rigid_body import _row, acceleration, restoring
+from geoauv.core.rigid_body import acceleration, restoring, row_times
 
 Array = NDArray[np.float64]
 ERROR = 12
@@ -170,7 +170,7 @@ def drive(body, sigma, pose, dt, out):
         f[i] = sigma[i] + rest[i]
     inv = body.metric_inv
     for i in range(3):
-        out[i] = dt * _row(inv, 3 + i, f[0], f[1], f[2], f[3], f[4], f[5])
+        out[i] = dt * row_times(inv, 3 + i, f[0], f[1], f[2], f[3], f[4], f[5])
 
 
 @njit(cache=True)

@@ -69,7 +69,7 @@ def of_vehicle(vehicle) -> Body:
 
 
 @njit(cache=True, inline="always")
-def _row(mat, r, a, b, c, d, e, f):
+def row_times(mat, r, a, b, c, d, e, f):
     """Row r of a 6x6 matrix (:data:`Mat6`) times (a..f)."""
     row = mat[r]
     return (row[0] * a + row[1] * b + row[2] * c + row[3] * d + row[4] * e + row[5] * f)
@@ -104,10 +104,12 @@ def force_balance(b, k0, k1, k2, xi, sigma, branch):
     restoring force at the down axis k (body axes)."""
     v1, v2, v3, w1, w2, w3 = xi[0], xi[1], xi[2], xi[3], xi[4], xi[5]
     m, d, lin = b.metric, b.drag, b.linear
-    p1, p2, p3 = (_row(m, 0, v1, v2, v3, w1, w2, w3), _row(m, 1, v1, v2, v3, w1, w2, w3),
-                  _row(m, 2, v1, v2, v3, w1, w2, w3))
-    h1, h2, h3 = (_row(m, 3, v1, v2, v3, w1, w2, w3), _row(m, 4, v1, v2, v3, w1, w2, w3),
-                  _row(m, 5, v1, v2, v3, w1, w2, w3))
+    p1, p2, p3 = (row_times(m, 0, v1, v2, v3, w1, w2, w3),
+                  row_times(m, 1, v1, v2, v3, w1, w2, w3),
+                  row_times(m, 2, v1, v2, v3, w1, w2, w3))
+    h1, h2, h3 = (row_times(m, 3, v1, v2, v3, w1, w2, w3),
+                  row_times(m, 4, v1, v2, v3, w1, w2, w3),
+                  row_times(m, 5, v1, v2, v3, w1, w2, w3))
     r1, r2, r3, r4, r5, r6 = restoring(k0, k1, k2, b.weight_minus_buoyancy, b.arm)
     c = branch  # each axis's branch of |x|
     return (sigma[0] + p2 * w3 - p3 * w2 + drag(d[0], lin[0], v1, c[0]) + r1,
@@ -130,7 +132,7 @@ def branch_acceleration(b, k0, k1, k2, xi, sigma, branch, out):
     f1, f2, f3, f4, f5, f6 = force_balance(b, k0, k1, k2, xi, sigma, branch)
     inv = b.metric_inv
     for i in range(6):
-        out[i] = _row(inv, i, f1, f2, f3, f4, f5, f6)
+        out[i] = row_times(inv, i, f1, f2, f3, f4, f5, f6)
 
 
 @njit(cache=True, inline="always")
