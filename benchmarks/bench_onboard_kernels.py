@@ -154,8 +154,8 @@ def _covariance(kal, state, model, ctrl, feedback, views, commands, sub):
     prior = np.zeros(12)
     for k in range(1, commands.shape[0]):
         kalman.predict(kal, state, k - 1, commands[k - 1] - ctrl.feedforward[k - 1], prior,
-                       True, np.ascontiguousarray(twists[(k - 1) * sub, 3:]), np.zeros(3),
-                       np.zeros(3))
+                       True, np.ascontiguousarray(twists[(k - 1) * sub, 3:]),
+                       (np.zeros(3), np.zeros(3)))
 
 
 @njit

@@ -141,9 +141,9 @@ class ErrorObserver:
         kalman.predict(self.models, self.state, int(k), np.ascontiguousarray(du, dtype=float),
                        np.zeros(ERROR) if prior is None else np.ascontiguousarray(prior, float),
                        prior is not None, np.ascontiguousarray(plan_rate, dtype=float),
-                       np.zeros(3) if drive is None else np.ascontiguousarray(drive, float),
-                       np.zeros(3) if dragging is None
-                       else np.ascontiguousarray(dragging, float))
+                       (np.zeros(3) if drive is None else np.ascontiguousarray(drive, float),
+                        np.zeros(3) if dragging is None
+                        else np.ascontiguousarray(dragging, float)))
 
     def correct(self, plan_pose: Array, plan_twist: Array, depth: float, rates: Array,
                 force: Array, acceleration: Array | None = None) -> Array:

@@ -119,14 +119,15 @@ def propagate(body, sigma, e, start, end, dt, out):
 
 
 @njit(cache=True)
-def predict(kal, st, k, du, prior, has_prior, plan_rate, drive, dragging):
+def predict(kal, st, k, du, prior, has_prior, plan_rate, learnt):
     """From step k to k + 1 under the correction du (N) held over the step: the error the
     nonlinear model reaches (``prior``, when ``has_prior``) or the linear model's; the
     covariance by Ad_k. On a measured axis i the rate error is held and the attitude error
     integrates it (psi_dot = -Omega_p x psi + delta_Omega, ``plan_rate`` Omega_p rad/s).
     On an axis whose responsiveness c is learnt (``kal.learn``) the body rate changes by c
-    times the model's ``drive`` (:func:`drive`) and s times the feedforward's rotational-drag
-    acceleration ``dragging`` (3, rad/s^2) beyond the model's change (:func:`_responsive`)."""
+    times the model's drive and s times the feedforward's rotational-drag acceleration beyond
+    the model's change, ``learnt`` = (drive (3, rad/s, :func:`drive`), dragging (3,
+    rad/s^2)) (:func:`_responsive`)."""
     a = kal.ad[k].copy()
     e0 = st.x.copy()
     if has_prior:
@@ -151,7 +152,7 @@ def predict(kal, st, k, du, prior, has_prior, plan_rate, drive, dragging):
         a[3 + i, 3 + i] += 1.0
         a[3 + i, 9 + i] = dt
     if kal.learn.sum() > 0.0:
-        _responsive(kal, st, e, a, drive, dragging)
+        _responsive(kal, st, e, a, learnt[0], learnt[1])
     else:
         st.p[:, :] = a @ st.p @ a.T + kal.process
     st.x[:] = e

@@ -125,13 +125,16 @@ def _seen(seen, views, feedback, i):
 
 
 @njit(cache=True)
-def _filtered(ctrl, feedback, k, i, sub, views, history, jitter, dragging):
-    """The Kalman filter's error e (12) at sample i for step k: predicted over the step
-    since the last command under the thrust applied (the planning model's flight,
-    :func:`geoauv.core.kalman.propagate`), then corrected by sample i's readings less the
-    acceleration the model expects under that thrust. Behind a latency (i before the step)
-    the step predicted is the one the readings span, [t_{k-1} - L, t_k - L], under the
-    thrust that acted over it (:func:`lagged_thrust`)."""
+def _filtered(ctrl, feedback, at, views, history, jitter, dragging):
+    """The Kalman filter's error e (12) at sample i for step k (``at`` = (k, i, sub)):
+    predicted over the step since the last command under the thrust applied (the planning
+    model's flight, :func:`geoauv.core.kalman.propagate`), then corrected by sample i's
+    readings less the acceleration the model expects under the thrust acting when they were
+    read (:func:`acting_thrust`). Behind a latency (i before the step) the step predicted is
+    the one the readings span, [t_{k-1} - L, t_k - L], under the thrust that acted over it
+    (:func:`lagged_thrust`); ``dragging`` the feedforward's rotational-drag accelerations
+    for the axes whose responsiveness the filter learns (``kal.learn``)."""
+    k, i, sub = at
     onb = feedback.onboard
     kal, fst = onb.kalman, onb.filter
     poses, twists = feedback.plan_pose, feedback.plan_twist
@@ -161,7 +164,7 @@ def _filtered(ctrl, feedback, k, i, sub, views, history, jitter, dragging):
                                                                 drag):
                 drag[:] = 0.0
         kalman.predict(kal, fst, k - 1, du, prior, ok, np.ascontiguousarray(twists[s0, 3:]),
-                       drive, np.ascontiguousarray(drag[3:]))
+                       (drive, np.ascontiguousarray(drag[3:])))
         e = fst.x
         kalman.own_acceleration(onb.model, ctrl.matrix, felt, product(poses[i], exp(e[:6])),
                                 twists[i] + e[6:], accel)
@@ -181,7 +184,7 @@ def _command(ctrl, obs, st, at, seen, views, feedback, history):
     sigma = np.empty(6)
     if ctrl.kind == LQR:
         if feedback.onboard.on:
-            e = _filtered(ctrl, feedback, k, i, sub, views, history, obs.jitter, obs.dragging)
+            e = _filtered(ctrl, feedback, at, views, history, obs.jitter, obs.dragging)
             take_excess(st, feedback.onboard.filter.excess, feedback.onboard.kalman.learn)
         else:
             e = np.empty(12)
