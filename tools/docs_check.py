@@ -10,15 +10,13 @@ killed when its block ends; the servers (``geoauv vehicle-sim``, ``station``, ``
 when they are still serving after a few seconds, and are killed then. Every other command must
 exit 0 within the time limit. ``make test`` is not run again (CI runs it just before).
 
-The files run side by side (``DOCS_CHECK_JOBS`` at a time, default 3: one more than this
-machine's two cores, since about a quarter of the check's time is spent waiting on the wall
-clock -- real-time flights over a link, servers left serving, ``sleep`` -- while the cores
-are free), each file's blocks in order in its own scratch folder. A block that talks over
-the network (a ``tcp://`` link, ``--listen``, ``--http``, a server or ``mission fly``: fixed
-ports such as 5760 and the page's 8760) holds one lock from its first such command to its
-end, so two of them never meet on a port. The files with such blocks start first
-(README.md, then the others in order): their turns at the lock are then spent beside the
-other files' work, not after it (``by_network``).
+The files run side by side (``DOCS_CHECK_JOBS`` at a time, default 2: the machine's cores), each
+file's blocks in order in its own scratch folder. A block that talks over the network (a
+``tcp://`` link, ``--listen``, ``--http``, a server or ``mission fly``: fixed ports such as 5760
+and the page's 8760) holds one lock from its first such command to its end, so two of them
+never meet on a port. The files with such blocks start first (README.md, then the others in
+order): their turns at the lock are then spent beside the other files' work, not after it
+(``by_network``).
 
 A command shown as written in more than one file runs once, in the first file (README.md,
 then docs/*.md in order), when it stands alone in each: not in the background, not
@@ -57,7 +55,7 @@ COPIED = ("firmware", "Makefile")
 SERVERS = re.compile(r"^(\S*/)?geoauv (vehicle-sim|station|replay)\b")
 NETWORKED = re.compile(
     r"tcp://|--listen|--http|\bgeoauv (vehicle-sim|station|replay|mission fly)\b")
-JOBS = max(1, int(os.environ.get("DOCS_CHECK_JOBS", "3")))
+JOBS = max(1, int(os.environ.get("DOCS_CHECK_JOBS", "2")))
 NOT_AGAIN = {"make test"}  # .ci/run runs it just before this check
 SERVE_S = 8.0  # a server still up after this long is serving
 LIMIT_S = float(os.environ.get("DOCS_CHECK_LIMIT_S", "600"))
