@@ -587,14 +587,19 @@ def test_the_filters_learnt_pitch_response_by_the_dense_augmented_filter(lauv):
 
 
 def test_learning_the_inertia_is_for_the_onboard_filter_without_an_identification():
-    """``learn_inertia`` on the truth feedback (no filter) or beside an identified vehicle
-    (whose inertia the filter already predicts with) is refused, naming the field."""
+    """``learn_inertia`` on the truth feedback (no filter), beside an identified vehicle
+    (whose inertia the filter already predicts with) or with the three-axis IMU (whose gyro
+    measures the pitch rate: the filter would learn nothing, silently) is refused, naming
+    the field."""
     with pytest.raises(InputError) as err:
         FlightSettings(feedback="truth", learn_inertia=True)
     assert err.value.field == "learn_inertia"
     with pytest.raises(InputError) as err:
         FlightSettings(feedback="onboard", learn_inertia=True,
                        identified=Vehicle.load("lauv-as-built"))
+    assert err.value.field == "learn_inertia"
+    with pytest.raises(InputError, match="imu3") as err:
+        FlightSettings(feedback="onboard", imu="imu3", learn_inertia=True)
     assert err.value.field == "learn_inertia"
 
 

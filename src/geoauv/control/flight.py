@@ -160,10 +160,11 @@ class FlightSettings:
                              f"{self.control})", field="margin_gains", value=True)
         self._check_identified()
         if self.learn_inertia and (self.control != "lqr" or self.feedback != "onboard"
-                                   or self.identified is not None):
+                                   or self.identified is not None or self.imu != "gyro1"):
             raise InputError("the filter learns the inertia for LQR on onboard feedback "
-                             "without an identified vehicle (given "
-                             f"{self.control}, {self.feedback}, identified "
+                             "with the one-axis gyro (imu3 measures the rate it would "
+                             "learn), without an identified vehicle (given "
+                             f"{self.control}, {self.feedback}, {self.imu}, identified "
                              f"{self.identified.name if self.identified else 'none'})",
                              field="learn_inertia", value=True)
         pos, att = self.tolerance
