@@ -234,8 +234,7 @@ def flight_summary(flight: Flight, tolerance: tuple[float, float] = (0.05, 2.0))
                 "tolerance": {"position_m": s.tolerance[0], "attitude_deg": s.tolerance[1]},
                 "flight": result.flight, "surfaced": result.surfaced,
                 **({"learnt": result.learnt} if result.learnt else {}),
-                **({"lqr_scales": {n: getattr(s.weights, n) for n in s.weights.FIELDS}}
-                   if s.margin_gains else {})}
+                **({"lqr_scales": s.weights.scales()} if s.margin_gains else {})}
     states = np.column_stack((flight.sim.position, flight.sim.quaternion))
     pos, att, depth = errors(flight.plan_pose, states)
     final = {"position_m": float(pos[-1]), "attitude_deg": float(att[-1]),

@@ -215,10 +215,9 @@ def print_flight(info: dict, compare: Flight | None = None) -> None:
           f"{fe['depth_m']:.4f} m; max tracking error {me['position_m']:.4f} m, "
           f"{me['attitude_deg']:.3f} deg")
     if "lqr_scales" in info:
-        scales = info["lqr_scales"]
-        print(f"  LQR scales from the delay margin: attitude {scales['attitude_deg']:g} deg, "
-              f"rate {scales['rate_deg_s']:g} deg/s (the stiffest whose margin covers the "
-              "latency and the jitter)")
+        from geoauv.control.flight import margin_scales_line
+
+        print(f"  {margin_scales_line(info['lqr_scales'])}")
     if info.get("horizontal_position", "").startswith("open loop"):
         print("  horizontal position: open loop (nothing onboard measures it); the errors "
               "above include its drift")

@@ -643,6 +643,14 @@ SOFTENING = (1.0, 1.25, 1.5, 2.0, 2.5, 3.0, 4.0)  # what margin_tracker multipli
 # issue 28's table)
 
 
+def margin_scales_line(scales: dict[str, float]) -> str:
+    """The line that says the scales :func:`margin_tracker` chose (``Weights.scales()``),
+    as ``mission run`` prints it and ``mission fly`` says it."""
+    return (f"LQR scales from the delay margin: attitude {scales['attitude_deg']:g} deg, "
+            f"rate {scales['rate_deg_s']:g} deg/s (the stiffest whose margin covers the "
+            "latency and the jitter)")
+
+
 def margin_tracker(planned, settings: FlightSettings, vehicle: Vehicle) -> Tracker:
     """The :class:`Tracker` of ``settings`` with the stiffest LQR whose delay margin on
     ``vehicle`` (:func:`geoauv.control.margin.covers`: the frozen loop of the delay margin,

@@ -44,6 +44,10 @@ class Weights:
     FIELDS = ("position_m", "attitude_deg", "velocity_m_s", "rate_deg_s", "thrust_n",
               "terminal")
 
+    def scales(self) -> dict[str, float]:
+        """The six scales by name (summary.json's ``lqr_scales``)."""
+        return {name: getattr(self, name) for name in self.FIELDS}
+
     def __post_init__(self) -> None:
         for name in self.FIELDS:
             value = getattr(self, name)

@@ -130,8 +130,7 @@ def fly_mission(planned: Planned, station: Station, control: str, folder: Path,
         result["learnt"] = learnt_summary(d.models, d.state, "" if identified is None
                                           else f"identified {identified.name}")
     if margin_gains and closed is not None:
-        w = closed[0].settings.weights
-        result["lqr_scales"] = {n: getattr(w, n) for n in w.FIELDS}
+        result["lqr_scales"] = closed[0].settings.weights.scales()
     return result
 
 
@@ -140,7 +139,7 @@ def _controller(planned: Planned, control: str, serving: Serving, timing: Timing
     """(tracker, its command schedule) of the closed loop, its gains chosen from the delay
     margin with ``margin_gains``, the latency checked against that margin on the vehicle
     flown (control/flight.checked_tracker, as ``mission run``), warmed up."""
-    from geoauv.control.flight import FlightSettings, checked_tracker
+    from geoauv.control.flight import FlightSettings, checked_tracker, margin_scales_line
     from geoauv.station.fly import closed_loop_schedule, warm_up
 
     serving.stage("preparing the controller")
@@ -150,10 +149,7 @@ def _controller(planned: Planned, control: str, serving: Serving, timing: Timing
                               identified=identified, margin_gains=margin_gains)
     tracker = checked_tracker(planned, settings, planned.vehicle)
     if margin_gains:
-        w = tracker.settings.weights
-        serving.say(f"LQR scales from the delay margin: attitude {w.attitude_deg:g} deg, "
-                    f"rate {w.rate_deg_s:g} deg/s (the stiffest whose margin covers the "
-                    "latency and the jitter)")
+        serving.say(margin_scales_line(tracker.settings.weights.scales()))
     closed = closed_loop_schedule(tracker, planned)
     warm_up(tracker)
     return tracker, closed
