@@ -548,7 +548,7 @@ def test_the_filters_learnt_pitch_response_by_the_dense_augmented_filter(lauv):
     a[11], a[5] = np.eye(12)[11], np.eye(12)[5] + dt * np.eye(12)[11]
     e = a_all[1] @ x0[:12] + b_all[1] @ du
     e[5], e[11] = x0[5] + dt * x0[11], x0[11]
-    c, s, v = x0[13], x0[16], dt * drag[1]
+    c, s, v = x0[13], x0[16], drag[1]
     e[10] += c * w[1] + s * v
     e[4] += 0.5 * dt * (c * w[1] + s * v)
     f = np.eye(18)
@@ -557,6 +557,7 @@ def test_the_filters_learnt_pitch_response_by_the_dense_augmented_filter(lauv):
     q = np.zeros((18, 18))
     q[:12, :12] = kal.process
     q[13, 13] = kal.excess_walk
+    q[12, 12] = kal.excess_walk * kal.learn[0]
     predicted = f @ full @ f.T + q
     obs.predict(1, du, None, np.zeros(3), w, drag)
     assert np.allclose(st.x, e, atol=1e-15)

@@ -582,14 +582,15 @@ class Tracker:
                         felt = acting
             prior = _predicted(self.estimator, self.allocator.matrix, observer.error, thrust,
                                plan, t0, t1)
-            drive = _drive(self.estimator, self.allocator.matrix, observer, thrust,
-                           plan.pose(t0))
-            dragging = self._filter_dragging(k, lag_s)
+            learnt = (_responses(self.estimator, self.allocator.matrix, observer.error,
+                                 thrust, plan, (t0, t1), prior)
+                      if prior is not None and observer.models.learn.sum() > 0.0 else None)
             for j in range(self.k_last, k):
+                last = j == k - 1 and learnt is not None
                 observer.predict(j, self.last - self.feedforward[j] if du is None else du,
                                  prior if j == k - 1 else None,
                                  plan.body_velocity(self.t[j] if du is None else t0)[3:],
-                                 drive if j == k - 1 else None, dragging)
+                                 learnt[:3] if last else None, learnt[3:] if last else None)
         plan_pose, plan_twist = plan.pose(t_seen), plan.body_velocity(t_seen)
         acceleration = None
         if thrust is not None:
@@ -597,18 +598,6 @@ class Tracker:
             acceleration = own_acceleration(self.estimator, self.allocator.matrix, felt,
                                             plan_pose @ se3.exp(e[:6]), plan_twist + e[6:])
         return observer.correct(plan_pose, plan_twist, *measured[1:], acceleration).copy()
-
-    def _filter_dragging(self, k: int, lag_s: float) -> Array | None:
-        """The feedforward's rotational-drag acceleration (3, rad/s^2) over the interval the
-        readings of step k span (:func:`geoauv.core.laws.expected_correction`, as the
-        compiled loop weighs it), for the filter's learnt drag share; None without it."""
-        if self.observer.models.learn.sum() == 0.0 or self.disturbance is None:
-            return None
-        models, drag = self.disturbance.models, np.zeros(6)
-        if not laws.expected_correction(models.dragging, k, max(lag_s, 0.0) / self.dt,
-                                        models.jitter, drag):
-            drag[:] = 0.0
-        return drag[3:]
 
     def powers(self, u: Array) -> tuple[Array, Array]:
         """Whole NXT powers for the forces u (error carried to the next step) and the thrust
@@ -912,18 +901,23 @@ def _predicted(model: Vehicle, matrix: Array, e: Array, u: Array, plan, t0: floa
     return out if ok else None
 
 
-def _drive(model: Vehicle, matrix: Array, observer: ErrorObserver, u: Array,
-           plan_pose: Array) -> Array | None:
-    """The rate change the model's inertia gives the thrust u (N) over a step from the
-    filter's estimate against ``plan_pose`` (:func:`geoauv.core.kalman.drive`), the kernel
-    the compiled loop runs; None when the filter learns no responsiveness."""
-    if observer.models.learn.sum() == 0.0:
-        return None
-    sigma, out = np.empty(6), np.zeros(3)
+def _responses(model: Vehicle, matrix: Array, e: Array, u: Array, plan,
+               span: tuple[float, float], prior: Array) -> Array:
+    """The regressors (w, v) (6, rad/s) of the filter's learnt responsiveness and drag share
+    over ``span`` = (t0, t1) from the error e under u (N): the model's flight without its
+    rotational drag against ``prior``, its flight with it
+    (:func:`geoauv.core.kalman.responses`), the kernel the compiled loop runs; zero where
+    that flight declines."""
+    t0, t1 = span
+    sigma, out = np.empty(6), np.zeros(6)
     mat_vec(np.ascontiguousarray(matrix, dtype=float), np.ascontiguousarray(u, dtype=float),
             sigma)
-    pose = np.ascontiguousarray(plan_pose @ se3.exp(observer.error[:6]), dtype=float)
-    kalman.drive(of_vehicle(model), sigma, pose, observer.dt, out)
+    start = (np.ascontiguousarray(plan.pose(t0), dtype=float),
+             np.ascontiguousarray(plan.body_velocity(t0), dtype=float))
+    end = (np.ascontiguousarray(plan.pose(t1), dtype=float),
+           np.ascontiguousarray(plan.body_velocity(t1), dtype=float))
+    kalman.responses(of_vehicle(model), sigma, np.ascontiguousarray(e, dtype=float), start,
+                     end, float(t1 - t0), np.ascontiguousarray(prior, dtype=float), out)
     return out
 
 

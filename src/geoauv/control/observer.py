@@ -68,7 +68,7 @@ MEASURED_ACCEL_SD = 10.0  # rad/s^2 on an axis the gyro measures: the gyro, not 
 EXCESS_PRIOR = (10.0, 1.0)  # the variances of a learnt responsiveness c (as the
 # disturbance observer's, geoauv.core.laws.EXCESS_PRIOR) and drag share s at the start
 # (both 0 there: the model)
-LEARNT_AXES = np.array([0.0, 1.0, 0.0])  # the rotation axes whose c and s the filter learns
+LEARNT_AXES = np.array([1.0, 1.0, 0.0])  # the rotation axes whose c and s the filter learns
 # when no gyro measures them: pitch (roll too: its c went to 1.2-2, truth 0.25, 7-8 deg of
 # roll on lauv-as-built's missions 1 and 3 at 30 ms; docs/control.md)
 EXCESS_WALK = 1e-4  # the variance a step adds to c (its random walk: sd 0.1 over 100 steps)
@@ -130,10 +130,10 @@ class ErrorObserver:
                 drive: Array | None = None, dragging: Array | None = None) -> None:
         """From step k to k + 1 under the correction du (N) held over the step; ``prior`` is
         the error the nonlinear model reaches (None: the linear model's); ``plan_rate`` the
-        plan's body rate Omega_p (rad/s) of the step; ``drive`` the rate change the model's
-        inertia gives the thrust (:func:`geoauv.core.kalman.drive`; None: 0) and
-        ``dragging`` the feedforward's rotational-drag acceleration over the step (3,
-        rad/s^2; None: 0), for the axes whose responsiveness is learnt. On a measured axis
+        plan's body rate Omega_p (rad/s) of the step; ``drive`` the rate change the model
+        gives without its rotational drag and ``dragging`` the rate its drag took off (3
+        each, rad/s, :func:`geoauv.core.kalman.responses`; None: 0), for the axes whose
+        responsiveness is learnt. On a measured axis
         i the rate error is held and the attitude error integrates it (psi_dot = -Omega_p x
         psi + delta_Omega); how the rate changes over the step is left to the gyro's next
         reading

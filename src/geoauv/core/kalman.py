@@ -27,7 +27,7 @@ from geoauv.core.lie import (
     tracking_error,
 )
 from geoauv.core.onboard import GRAVITY
-from geoauv.core.rigid_body import acceleration, restoring, row_times
+from geoauv.core.rigid_body import Body, acceleration
 
 Array = NDArray[np.float64]
 ERROR = 12
@@ -124,10 +124,9 @@ def predict(kal, st, k, du, prior, has_prior, plan_rate, learnt):
     nonlinear model reaches (``prior``, when ``has_prior``) or the linear model's; the
     covariance by Ad_k. On a measured axis i the rate error is held and the attitude error
     integrates it (psi_dot = -Omega_p x psi + delta_Omega, ``plan_rate`` Omega_p rad/s).
-    On an axis whose responsiveness c is learnt (``kal.learn``) the body rate changes by c
-    times the model's drive and s times the feedforward's rotational-drag acceleration beyond
-    the model's change, ``learnt`` = (drive (3, rad/s, :func:`drive`), dragging (3,
-    rad/s^2)) (:func:`_responsive`)."""
+    On an axis whose responsiveness c is learnt (``kal.learn``) the body rate changes by
+    c w + s v beyond the model's change, ``learnt`` = (w, v) (3 + 3, rad/s,
+    :func:`responses`) (:func:`_responsive`)."""
     a = kal.ad[k].copy()
     e0 = st.x.copy()
     if has_prior:
@@ -159,19 +158,34 @@ def predict(kal, st, k, du, prior, has_prior, plan_rate, learnt):
 
 
 @njit(cache=True)
-def drive(body, sigma, pose, dt, out):
-    """The rate change (rad/s, body axes, into out (3)) that the model ``body``'s inertia gives
-    over dt (s) to the body force ``sigma`` (N, N m) and the restoring force P(k) at ``pose``
-    (4x4): dt (G^-1 (sigma + P(k)))_rotation, eq. (2.2) without the drag (whose model may be
-    a thousand times the vehicle's) or the Coriolis terms. A vehicle of inertia J / (1 + c)
-    changes its rate by c times it more than the model (:func:`predict`)."""
-    rest = restoring(pose[2, 0], pose[2, 1], pose[2, 2], body.weight_minus_buoyancy, body.arm)
-    f = np.empty(6)
-    for i in range(6):
-        f[i] = sigma[i] + rest[i]
-    inv = body.metric_inv
+def undragged(body):
+    """``body`` without its rotational quadratic drag (its linear damping kept): the model a
+    learnt drag share s = 1 scales the prediction to (:func:`responses`)."""
+    d = body.drag
+    return Body(body.metric, body.metric_inv, (d[0], d[1], d[2], 0.0, 0.0, 0.0), body.linear,
+                body.weight_minus_buoyancy, body.arm)
+
+
+@njit(cache=True)
+def responses(body, sigma, e, start, end, dt, prior, out):
+    """The regressors of the learnt responsiveness and drag share over a step, into out (6):
+    (w, v) per rotation axis, rad/s. The state with error e at ``start`` is flown for dt (s)
+    under ``sigma`` (N, N m) by the model ``body`` without its rotational drag
+    (:func:`undragged`, :func:`propagate`): w is the body rate change it reaches, eq. (2.2)
+    without the drag -- the thrust, the restoring moment and the Coriolis and Munk terms,
+    which a vehicle of inertia J / (1 + c) answers 1 + c times -- and v = e_free - ``prior``
+    the rate error the model's drag took off (``prior`` its flight with the drag). A vehicle
+    with drag share s = 1 - (1 + c) D_vehicle / D_model keeps s v of it: the drag on the
+    feedforward's rates that it need not balance and the damping of the error's rates that
+    it does not have. False (out zero) when the flight without the drag declines."""
+    free = np.empty(ERROR)
+    out[:] = 0.0
+    if not propagate(undragged(body), sigma, e, start, end, dt, free):
+        return False
     for i in range(3):
-        out[i] = dt * row_times(inv, 3 + i, f[0], f[1], f[2], f[3], f[4], f[5])
+        out[i] = free[9 + i] - e[9 + i] + end[1][3 + i] - start[1][3 + i]
+        out[3 + i] = free[9 + i] - prior[9 + i]
+    return True
 
 
 @njit(cache=True)
@@ -179,9 +193,10 @@ def _responsive(kal, st, e, a, drive, dragging):
     """The prediction e (12, the model's, changed in place) and the joint covariance of
     (e, c, s) over a step, ``a`` (12, 12) the model's Jacobian. On each axis i learnt the
     body rate changes by c_i w_i + s_i v_i beyond the model's change, w_i = ``drive[i]``
-    (rad/s, :func:`drive`: what an inertia J / (1 + c) adds) and v_i = dt ``dragging[i]``
-    (the feedforward's rotational drag, which a vehicle with s = 1 - (1 + c) D_vehicle /
-    D_model does not have to balance), so e_9+i += c_i w_i + s_i v_i and the attitude
+    (rad/s: the model's rate change without its drag, which an inertia J / (1 + c) makes
+    1 + c times) and v_i = ``dragging[i]`` (rad/s: the rate the model's drag took off,
+    which a vehicle with s = 1 - (1 + c) D_vehicle / D_model keeps; :func:`responses`),
+    so e_9+i += c_i w_i + s_i v_i and the attitude
     error, the rate's integral, half that times dt. F_c (12, 6) holds the regressors; then
     P_xx <- a P_xx a^T + a P_xc F_c^T + F_c P_cx a^T + F_c P_cc F_c^T + W,
     P_xc <- a P_xc + F_c P_cc, P_cc <- P_cc + ``kal.excess_walk`` on c."""
@@ -190,7 +205,7 @@ def _responsive(kal, st, e, a, drive, dragging):
     for i in range(3):
         if kal.learn[i] == 0.0:
             continue
-        w, v = drive[i], dt * dragging[i]
+        w, v = drive[i], dragging[i]
         push = st.excess[i] * w + st.excess[3 + i] * v
         e[9 + i] += push
         e[3 + i] += 0.5 * dt * push

@@ -125,15 +125,16 @@ def _seen(seen, views, feedback, i):
 
 
 @njit(cache=True)
-def _filtered(ctrl, feedback, at, views, history, jitter, dragging):
+def _filtered(ctrl, feedback, at, views, history, jitter):
     """The Kalman filter's error e (12) at sample i for step k (``at`` = (k, i, sub)):
     predicted over the step since the last command under the thrust applied (the planning
     model's flight, :func:`geoauv.core.kalman.propagate`), then corrected by sample i's
     readings less the acceleration the model expects under the thrust acting when they were
     read (:func:`acting_thrust`). Behind a latency (i before the step) the step predicted is
     the one the readings span, [t_{k-1} - L, t_k - L], under the thrust that acted over it
-    (:func:`lagged_thrust`); ``dragging`` the feedforward's rotational-drag accelerations
-    for the axes whose responsiveness the filter learns (``kal.learn``)."""
+    (:func:`lagged_thrust`); where the filter learns a responsiveness (``kal.learn``) its
+    regressors come from the same flight without the model's rotational drag
+    (:func:`geoauv.core.kalman.responses`)."""
     k, i, sub = at
     onb = feedback.onboard
     kal, fst = onb.kalman, onb.filter
@@ -155,16 +156,13 @@ def _filtered(ctrl, feedback, at, views, history, jitter, dragging):
                     felt = acting
         sigma = np.empty(6)
         mat_vec(ctrl.matrix, last, sigma)
-        prior, drive, drag = np.empty(12), np.zeros(3), np.zeros(6)
-        ok = kalman.propagate(onb.model, sigma, fst.x, (poses[s0], twists[s0]),
-                              (poses[s1], twists[s1]), kal.dt, prior)
-        if kal.learn.sum() > 0.0:
-            kalman.drive(onb.model, sigma, product(poses[s0], exp(fst.x[:6])), kal.dt, drive)
-            if dragging.shape[0] < k or not expected_correction(dragging, k, lag / sub, jitter,
-                                                                drag):
-                drag[:] = 0.0
+        prior, learnt = np.empty(12), np.zeros(6)
+        start, end = (poses[s0], twists[s0]), (poses[s1], twists[s1])
+        ok = kalman.propagate(onb.model, sigma, fst.x, start, end, kal.dt, prior)
+        if ok and kal.learn.sum() > 0.0:
+            kalman.responses(onb.model, sigma, fst.x, start, end, kal.dt, prior, learnt)
         kalman.predict(kal, fst, k - 1, du, prior, ok, np.ascontiguousarray(twists[s0, 3:]),
-                       (drive, np.ascontiguousarray(drag[3:])))
+                       (learnt[:3], learnt[3:]))
         e = fst.x
         kalman.own_acceleration(onb.model, ctrl.matrix, felt, product(poses[i], exp(e[:6])),
                                 twists[i] + e[6:], accel)
@@ -184,7 +182,7 @@ def _command(ctrl, obs, st, at, seen, views, feedback, history):
     sigma = np.empty(6)
     if ctrl.kind == LQR:
         if feedback.onboard.on:
-            e = _filtered(ctrl, feedback, at, views, history, obs.jitter, obs.dragging)
+            e = _filtered(ctrl, feedback, at, views, history, obs.jitter)
             take_excess(st, feedback.onboard.filter.excess, feedback.onboard.kalman.learn)
         else:
             e = np.empty(12)
