@@ -12,6 +12,7 @@ import pytest
 
 from geoauv import Vehicle
 from geoauv.cli import main
+from geoauv.control.lqr import Weights
 from geoauv.identify.project import _uncertainty_tables
 from geoauv.output import OutputFolder
 from geoauv.robust import FlightOptions, Job, run_robust
@@ -227,9 +228,15 @@ def test_the_worst_sample_is_a_failure_first_then_the_largest_error():
     assert data["saturated_fraction"]["mean"] == pytest.approx(0.1)
 
 
-def test_worst_onboard_sample_with_sensor_errors_is_reproduced(tmp_path):
+@pytest.mark.parametrize("law", [{}, {"imu": "imu3", "quantize": True, "predict": True,
+                                     "latency_s": 0.03, "disturbance_gain": 0.4,
+                                     "weights": Weights(0.005, 2, 0.05, 20, 0.3, 10)}],
+                         ids=["defaults", "imu3-quantized-predicted-scales"])
+def test_worst_onboard_sample_with_sensor_errors_is_reproduced(tmp_path, law):
     """Onboard feedback: the sensors' sampled errors go to the worst vehicle's [sensors]
-    table, and the printed mission run line flies the sample again bit for bit."""
+    table, and the printed mission run line flies the sample again bit for bit, with every
+    option the samples were flown with (the IMU, whole powers, the predictor, the LQR's
+    scales, the observer's gain: a line that dropped one would fly another flight)."""
     from tests.test_truth_actuators import SHORT
 
     mission = tmp_path / "short.toml"
@@ -239,7 +246,7 @@ def test_worst_onboard_sample_with_sensor_errors_is_reproduced(tmp_path):
                     'sigma = 300.0\nscale = "absolute"\n\n[parameter."sensor.accel_bias_y"]\n'
                     'distribution = "normal"\nsigma = 5.0\nscale = "absolute"\n')
     job = Job(str(mission), None, None, load_uncertainty(spec),
-              FlightOptions(control="lqr", feedback="onboard"), 3)
+              FlightOptions(control="lqr", feedback="onboard", **law), 3)
     data = run_robust(job, 2, OutputFolder(tmp_path / "out"), paths=0, show_progress=False)
     out = tmp_path / "out"
     worst = truth_of(job, data["worst"]["index"])

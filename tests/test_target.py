@@ -214,8 +214,15 @@ def test_robust_needs_success_and_refuses_what_it_cannot_fly(heave, tmp_path, ca
                  "--out", str(tmp_path / "a")]) == 2
     assert "--robust FILE and --success P" in capsys.readouterr().err
     assert main(["mission", "run", str(mission), "--robust", str(limits), "--success", "0.9",
-                 "--quantize", "--out", str(tmp_path / "b")]) == 2
-    assert "--robust with --quantize" in capsys.readouterr().err
+                 "--identified", "lauv-as-built", "--margin-gains",
+                 "--out", str(tmp_path / "b")]) == 2
+    assert "--robust with --identified lauv-as-built --margin-gains: expected none" in \
+        capsys.readouterr().err
+    assert main(["mission", "run", str(mission), "--robust", str(limits), "--success", "0.9",
+                 "--feedback", "onboard", "--imu", "imu3", "--learn-inertia",
+                 "--out", str(tmp_path / "b")]) == 2  # checked as a flight, before sampling
+    err = capsys.readouterr().err
+    assert "--learn-inertia: " in err and "imu3" in err and len(err.strip().splitlines()) == 1
     assert main(["plan", "--from", "0,0,1,0,0,0", "--to", "0,0,1.3,0,0,0", "--robust",
                  str(limits), "--success", "0.9", "--objective", "energy",
                  "--out", str(tmp_path / "c")]) == 2

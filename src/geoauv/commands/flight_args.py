@@ -50,14 +50,8 @@ def add_flight_arguments(parser: argparse.ArgumentParser) -> None:
                    help="truth: the flown state (with --noise); onboard: gyro, accelerometer "
                    "tilt and pressure depth through the estimator, horizontal position open "
                    "loop (default truth)")
-    g.add_argument("--imu", choices=IMUS, default="gyro1",
-                   help="onboard rate sensor: gyro1 (the HiTechnic gyro, yaw rate only, as in "
-                   "the thesis) or imu3 (three-axis) (default gyro1)")
     g.add_argument("--noise", metavar="POS_M,ATT_DEG", default=None,
                    help="standard deviations of the truth feedback (default 0,0)")
-    g.add_argument("--quantize", action="store_true",
-                   help="send whole NXT powers through each motor's thrust curve (dead band, "
-                   "error diffusion)")
     g.add_argument("--latency", type=number(LATENCY_S), default=0.0, metavar="S",
                    help="age of the measurement a command is computed from (default 0)")
     g.add_argument("--jitter", type=number(LATENCY_S), default=0.0, metavar="S",
@@ -66,30 +60,13 @@ def add_flight_arguments(parser: argparse.ArgumentParser) -> None:
                    "arrives; default 0)")
     g.add_argument("--tolerance", default="0.05,2", metavar="POS_M,ATT_DEG",
                    help="final error within which the flight is on the plan (default 0.05,2)")
-    g.add_argument("--lqr-scales", metavar="POS_M,ATT_DEG,VEL_M_S,RATE_DEG_S,THRUST_N,TERMINAL",
-                   help="LQR weights as Bryson scales (tolerated error per axis; default from "
-                   "the mission file's [control] table, else "
-                   + ",".join(f"{v:g}" for v in DEFAULT_LQR_SCALES) + ")")
-    g.add_argument("--disturbance-gain", type=number(DISTURBANCE_GAIN), default=None,
-                   metavar="BETA",
-                   help="LQR's disturbance observer: each step the estimate of the "
-                   "acceleration the model lacks moves this share toward what the last step "
-                   "showed, and the force that cancels it is added (0: off; default "
-                   f"{DEFAULT_DISTURBANCE_GAIN:g}; docs/control.md)")
-    g.add_argument("--predict", action="store_true",
-                   help="LQR: act on the error predicted over the latency by the disturbance "
-                   "observer's learnt model (docs/control.md, 'Latency')")
+    add_law_arguments(g)
     g.add_argument("--identified", type=vehicle_ref, metavar="NAME|FILE",
                    help="LQR on onboard feedback: the vehicle an identification found "
                    "(`geoauv identify vehicle`'s file): the Kalman filter predicts with it and "
                    "the disturbance observer keeps its responsiveness on the axes the gyro "
                    "does not measure (the plan and gains stay the model's; docs/control.md, "
                    "'Latency')")
-    g.add_argument("--learn-inertia", action="store_true",
-                   help="LQR on onboard feedback with the one-axis gyro, no --identified: the "
-                   "Kalman filter learns the pitch responsiveness (the model's inertia over "
-                   "the vehicle's) and drag share from the tilt, written to summary.json "
-                   "(learnt.filter; docs/control.md, 'Latency')")
     g.add_argument("--margin-gains", action="store_true",
                    help="LQR: soften the attitude and rate scales of its weights (x1 to x4) "
                    "to the stiffest whose delay margin covers --latency and --jitter, chosen "
@@ -103,6 +80,35 @@ def add_flight_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--seed", type=number(SEED), default=0, help="noise seed (default 0)")
 
 
+def add_law_arguments(g: argparse._ArgumentGroup) -> None:
+    """--imu, --quantize, --lqr-scales, --disturbance-gain, --predict, --learn-inertia: how
+    every flight is sensed, sent and controlled (``mission run``, ``plan`` and ``robust``)."""
+    g.add_argument("--imu", choices=IMUS, default="gyro1",
+                   help="onboard rate sensor: gyro1 (the HiTechnic gyro, yaw rate only, as in "
+                   "the thesis) or imu3 (three-axis) (default gyro1)")
+    g.add_argument("--quantize", action="store_true",
+                   help="send whole NXT powers through each motor's thrust curve (dead band, "
+                   "error diffusion)")
+    g.add_argument("--lqr-scales", metavar="POS_M,ATT_DEG,VEL_M_S,RATE_DEG_S,THRUST_N,TERMINAL",
+                   help="LQR weights as Bryson scales (tolerated error per axis; default from "
+                   "the mission file's [control] table, else "
+                   + ",".join(f"{v:g}" for v in DEFAULT_LQR_SCALES) + ")")
+    g.add_argument("--disturbance-gain", type=number(DISTURBANCE_GAIN), default=None,
+                   metavar="BETA",
+                   help="LQR's disturbance observer: each step the estimate of the "
+                   "acceleration the model lacks moves this share toward what the last step "
+                   "showed, and the force that cancels it is added (0: off; default "
+                   f"{DEFAULT_DISTURBANCE_GAIN:g}; docs/control.md)")
+    g.add_argument("--predict", action="store_true",
+                   help="LQR: act on the error predicted over the latency by the disturbance "
+                   "observer's learnt model (docs/control.md, 'Latency')")
+    g.add_argument("--learn-inertia", action="store_true",
+                   help="LQR on onboard feedback with the one-axis gyro, no --identified: the "
+                   "Kalman filter learns the pitch responsiveness (the model's inertia over "
+                   "the vehicle's) and drag share from the tilt, written to summary.json "
+                   "(learnt.filter; docs/control.md, 'Latency')")
+
+
 def flight_settings(args: argparse.Namespace, weights: Weights | None = None) -> FlightSettings:
     """FlightSettings from the options; ``weights`` (e.g. a mission file's) unless
     --lqr-scales is given."""
@@ -112,10 +118,7 @@ def flight_settings(args: argparse.Namespace, weights: Weights | None = None) ->
     from geoauv.vehicle import Vehicle
 
     tolerance = parse_floats(args.tolerance, 2, "--tolerance", TOLERANCE)
-    if args.lqr_scales:
-        with attributed(f"--lqr-scales {args.lqr_scales}"):
-            weights = Weights(*parse_floats(args.lqr_scales, len(Weights.FIELDS),
-                                            "--lqr-scales", LQR_SCALE))
+    weights = lqr_scales(args) or weights
     noise = parse_floats(args.noise, 2, "--noise", NOISE) if args.noise else (0.0, 0.0)
     return FlightSettings(control=args.control, feedback=args.feedback, rate_hz=args.rate,
                           quantize=args.quantize, latency_s=args.latency,
@@ -128,6 +131,17 @@ def flight_settings(args: argparse.Namespace, weights: Weights | None = None) ->
                           disturbance_gain=DEFAULT_DISTURBANCE_GAIN
                           if args.disturbance_gain is None
                           else args.disturbance_gain)
+
+
+def lqr_scales(args: argparse.Namespace) -> Weights | None:
+    """The LQR weights --lqr-scales gives (None without it)."""
+    from geoauv.control.lqr import Weights
+
+    if not args.lqr_scales:
+        return None
+    with attributed(f"--lqr-scales {args.lqr_scales}"):
+        return Weights(*parse_floats(args.lqr_scales, len(Weights.FIELDS), "--lqr-scales",
+                                     LQR_SCALE))
 
 
 def check_continuous(args: argparse.Namespace) -> None:

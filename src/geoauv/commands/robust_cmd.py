@@ -13,13 +13,20 @@ from geoauv.commands.args import (
     parse_floats,
     vehicle_ref,
 )
-from geoauv.commands.flight_args import LATENCY_S, NOISE, TOLERANCE
+from geoauv.commands.flight_args import (
+    LATENCY_S,
+    NOISE,
+    TOLERANCE,
+    add_law_arguments,
+    lqr_scales,
+)
 from geoauv.errors import InputError
-from geoauv.options import CONTROLS, DEFAULT_CONTROL, FEEDBACKS
+from geoauv.options import CONTROLS, DEFAULT_CONTROL, DEFAULT_DISTURBANCE_GAIN, FEEDBACKS
 from geoauv.output import OutputFolder
 from geoauv.ranges import DURATION_S, Range
 
 if TYPE_CHECKING:
+    from geoauv.robust import FlightOptions
     from geoauv.robust.cluster import DaskOptions
 
 SAMPLES = Range("flights", 1.0, 1e6, whole=True)
@@ -77,6 +84,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "file can spread them)")
     p.add_argument("--tolerance", default="0.05,2", metavar="POS_M,ATT_DEG",
                    help="final pose error that counts as a success (default 0.05 m, 2 deg)")
+    add_law_arguments(p.add_argument_group("every sample's sensing, commands and law "
+                                           "(as mission run's; docs/control.md)"))
     p.add_argument("--paths", type=number(PATHS), default=40, metavar="M",
                    help="flown paths drawn in tube.png (default 40; 0: no figures)")
     p.add_argument("--json", action="store_true", help="print summary.json")
@@ -136,27 +145,42 @@ def dask_options(args: argparse.Namespace) -> DaskOptions | None:
     return options
 
 
+def flight_options(args: argparse.Namespace) -> FlightOptions:
+    """How every sample is flown (``robust`` and ``--robust``): --control ... --learn-inertia,
+    checked as one flight's settings (one line, before any sample is drawn)."""
+    from geoauv.robust import FlightOptions
+    from geoauv.robust.flights import flight_settings
+
+    pos, att = parse_floats(args.tolerance, 2, "--tolerance", TOLERANCE)
+    noise = parse_floats(args.noise, 2, "--noise", NOISE) if args.noise else (0.0, 0.0)
+    gain = DEFAULT_DISTURBANCE_GAIN if args.disturbance_gain is None else args.disturbance_gain
+    options = FlightOptions(args.control, args.feedback, args.rate, args.latency, (pos, att),
+                            jitter_s=args.jitter, noise=(noise[0], noise[1]), imu=args.imu,
+                            quantize=args.quantize, predict=args.predict,
+                            weights=lqr_scales(args), disturbance_gain=gain,
+                            learn_inertia=args.learn_inertia)
+    flight_settings(options)
+    return options
+
+
 def run(args: argparse.Namespace) -> int:
     if args.feedback == "onboard" and args.control == "open":
         raise InputError(f"--feedback onboard with --control {args.control}: expected "
                          "--control lqr or pd (open loop uses no feedback)")
-    from geoauv.robust import FlightOptions, Job, run_robust
+    from geoauv.robust import Job, run_robust
     from geoauv.robust.uncertainty import load_uncertainty, uncertainty_of_vehicle
 
     if args.out is None:  # '' is refused by the output folder, not replaced
         args.out = default_out(args.mission, "robust-")
     out = OutputFolder(args.out)  # checked now, written only when the run succeeded
     dask = dask_options(args)
-    pos, att = parse_floats(args.tolerance, 2, "--tolerance", TOLERANCE)
+    options = flight_options(args)
     truth = args.truth
     if args.uncertainty:
         uncertainty = load_uncertainty(args.uncertainty)
     else:
         uncertainty = uncertainty_of_vehicle(args.from_identified)
         truth = truth or args.from_identified
-    noise = parse_floats(args.noise, 2, "--noise", NOISE)
-    options = FlightOptions(args.control, args.feedback, args.rate, args.latency, (pos, att),
-                            jitter_s=args.jitter, noise=(noise[0], noise[1]))
     job = Job(args.mission, args.vehicle, truth, uncertainty, options, args.seed)
     data = run_robust(job, args.samples, out, args.workers, dask, args.paths)
     if args.json:

@@ -7,9 +7,7 @@ import argparse
 from collections.abc import Callable
 from typing import TYPE_CHECKING
 
-from geoauv.commands.args import parse_floats
-from geoauv.commands.flight_args import NOISE, TOLERANCE
-from geoauv.commands.robust_cmd import add_sampling_arguments, dask_options
+from geoauv.commands.robust_cmd import add_sampling_arguments, dask_options, flight_options
 from geoauv.errors import InputError
 from geoauv.output import OutputFolder
 from geoauv.ranges import Range
@@ -44,12 +42,9 @@ def wants_target(args: argparse.Namespace, refused: dict[str, bool]) -> bool:
         raise InputError("--robust FILE and --success P: expected both or neither")
     if args.robust is None:
         return False
-    refused = {**refused, "--rate 0": args.rate == 0, "--quantize": args.quantize,
-               f"--imu {args.imu}": args.imu != "gyro1", "--lqr-scales": bool(args.lqr_scales),
-               "--disturbance-gain": args.disturbance_gain is not None,
-               "--margin-gains": args.margin_gains,
-               "--learn-inertia": args.learn_inertia,
-               "--compare-open": args.compare_open}
+    refused = {**refused, "--rate 0": args.rate == 0,
+               f"--identified {args.identified}": bool(args.identified),
+               "--margin-gains": args.margin_gains, "--compare-open": args.compare_open}
     given = [name for name, on in refused.items() if on]
     if given:
         raise InputError(f"--robust with {' '.join(given)}: expected none of them (the "
@@ -63,16 +58,12 @@ def wants_target(args: argparse.Namespace, refused: dict[str, bool]) -> bool:
 def plan_to_target(args: argparse.Namespace, candidates: Callable[[float], Mission | None],
                    nominal: dict, vehicle: str | None, file_name: str) -> int:
     """Run the search over the margins ``candidates(F)`` builds and print the answer."""
-    from geoauv.robust import FlightOptions, Job
+    from geoauv.robust import Job
     from geoauv.robust.target import Search, SuccessRule, margin_candidates, run_target
     from geoauv.robust.uncertainty import load_uncertainty
 
     out = OutputFolder(args.out)
-    tolerance = parse_floats(args.tolerance, 2, "--tolerance", TOLERANCE)
-    noise = parse_floats(args.noise, 2, "--noise", NOISE) if args.noise else (0.0, 0.0)
-    options = FlightOptions(args.control, args.feedback, args.rate, args.latency,
-                            (tolerance[0], tolerance[1]), jitter_s=args.jitter,
-                            noise=(noise[0], noise[1]))
+    options = flight_options(args)
     job = Job("", vehicle, args.truth, load_uncertainty(args.robust), options, args.seed)
     search = Search(job, args.success, SuccessRule(final=options.tolerance), args.samples,
                     args.workers, dask_options(args))

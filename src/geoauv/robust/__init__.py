@@ -90,8 +90,21 @@ def reproduce(job: Job, truth) -> str:
             f"{o.control} --feedback {o.feedback} --rate {o.rate_hz!r} --latency "
             f"{f['command.latency_s']!r} --jitter {f['command.jitter_s']!r} --noise "
             f"{f['feedback.position_noise_m']!r},{f['feedback.attitude_noise_deg']!r} --seed "
-            f"{int(f['seed'])} --tolerance {o.tolerance[0]!r},{o.tolerance[1]!r} "
-            "--beyond-margin --out DIR")
+            f"{int(f['seed'])} --tolerance {o.tolerance[0]!r},{o.tolerance[1]!r}"
+            f"{_law_options(o)} --beyond-margin --out DIR")
+
+
+def _law_options(o: FlightOptions) -> str:
+    """The options of ``o`` beyond the defaults, as `mission run` takes them."""
+    given = [f"--imu {o.imu}" if o.imu != FlightOptions.imu else "",
+             "--quantize" if o.quantize else "",
+             "--predict" if o.predict else "",
+             "--lqr-scales " + ",".join(repr(v) for v in o.weights.scales().values())
+             if o.weights is not None else "",
+             f"--disturbance-gain {o.disturbance_gain!r}"
+             if o.disturbance_gain != FlightOptions.disturbance_gain else "",
+             "--learn-inertia" if o.learn_inertia else ""]
+    return "".join(" " + g for g in given if g)
 
 
 def _with_progress(job: Job, samples: int, workers: int, dask: str | DaskOptions | None,

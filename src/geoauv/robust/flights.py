@@ -8,14 +8,19 @@ the plan's allocated thrusts held for each step; LQR or PD: closed loop), the sa
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
+from geoauv.options import DEFAULT_DISTURBANCE_GAIN
 from geoauv.robust.uncertainty import AXES
 from geoauv.runner import Planned
 from geoauv.sensing.onboard import SensorErrors
 from geoauv.simulate import planned_samples
 from geoauv.vehicle import Vehicle
+
+if TYPE_CHECKING:  # the controller is imported when a sample is flown
+    from geoauv.control.lqr import Weights
 
 OUTCOMES = ("success", "final_position_m", "final_attitude_deg", "max_position_m",
             "max_attitude_deg", "saturated_fraction")
@@ -26,7 +31,10 @@ FIGURE_RATE = 10.0  # Hz, the plan drawn in the tube figure
 class FlightOptions:
     """How every sample is flown (issue 12's FlightSettings) and the tolerance (m, deg) of
     the final pose that counts as a success; latency, jitter and noise are the nominal values
-    an uncertainty file may spread."""
+    an uncertainty file may spread. The rest is every sample's: the onboard rate sensor, whole
+    NXT powers, the latency predictor, the LQR's Bryson scales (None: the mission file's
+    [control] table, else the defaults), the disturbance observer's gain and the filter's
+    learnt inertia (FlightSettings' fields of the same names)."""
 
     control: str = "open"
     feedback: str = "truth"
@@ -36,6 +44,12 @@ class FlightOptions:
     rtol: float = 1e-9
     jitter_s: float = 0.0
     noise: tuple[float, float] = (0.0, 0.0)  # m, deg: sd of the truth feedback
+    imu: str = "gyro1"
+    quantize: bool = False
+    predict: bool = False
+    weights: Weights | None = None
+    disturbance_gain: float = DEFAULT_DISTURBANCE_GAIN
+    learn_inertia: bool = False
 
 
 def nominal_flight(options: FlightOptions, sensors: SensorErrors) -> dict[str, float]:
@@ -77,23 +91,32 @@ class PlanContext:
         from geoauv.control.flight import Tracker
 
         if options not in self.trackers:
-            self.trackers[options] = Tracker(self.planned, flight_settings(options))
+            self.trackers[options] = Tracker(self.planned, self.settings(options))
         return self.trackers[options]
 
+    def settings(self, options: FlightOptions, flight: dict[str, float] | None = None):
+        """issue 12's FlightSettings of a sample (:func:`flight_settings`) with the mission
+        file's LQR scales."""
+        return flight_settings(options, flight, self.planned.mission.control_weights)
 
-def flight_settings(options: FlightOptions, flight: dict[str, float] | None = None):
+
+def flight_settings(options: FlightOptions, flight: dict[str, float] | None = None,
+                    weights: Weights | None = None):
     """issue 12's FlightSettings of a sample (its latency, jitter, noise, sensors and seed
-    when given; the nominal flight otherwise)."""
+    when given; the nominal flight otherwise); ``weights``: the mission file's LQR scales,
+    flown unless ``options.weights`` is given."""
     from geoauv.control.flight import FlightSettings
+    from geoauv.control.lqr import Weights
 
+    o = options
+    every = dict(control=o.control, feedback=o.feedback, rate_hz=o.rate_hz,
+                 tolerance=o.tolerance, rtol=o.rtol, imu=o.imu, quantize=o.quantize,
+                 predict=o.predict, weights=o.weights or weights or Weights(),
+                 disturbance_gain=o.disturbance_gain, learn_inertia=o.learn_inertia)
     if flight is None:
-        return FlightSettings(control=options.control, feedback=options.feedback,
-                              rate_hz=options.rate_hz, latency_s=options.latency_s,
-                              tolerance=options.tolerance, rtol=options.rtol,
-                              jitter_s=options.jitter_s, noise=options.noise)
-    return FlightSettings(control=options.control, feedback=options.feedback,
-                          rate_hz=options.rate_hz, latency_s=flight["command.latency_s"],
-                          tolerance=options.tolerance, rtol=options.rtol,
+        return FlightSettings(**every, latency_s=o.latency_s, jitter_s=o.jitter_s,
+                              noise=o.noise)
+    return FlightSettings(**every, latency_s=flight["command.latency_s"],
                           seed=int(flight["seed"]), jitter_s=flight["command.jitter_s"],
                           noise=(flight["feedback.position_noise_m"],
                                  flight["feedback.attitude_noise_deg"]),
@@ -105,7 +128,7 @@ def fly_sample(ctx: PlanContext, vehicle: Vehicle, flight: dict[str, float],
     """issue 12's FlightResult of one sample."""
     from geoauv.control.flight import fly
 
-    return fly(ctx.planned, vehicle, flight_settings(options, flight), ctx.tracker(options))
+    return fly(ctx.planned, vehicle, ctx.settings(options, flight), ctx.tracker(options))
 
 
 def outcome(ctx: PlanContext, vehicle: Vehicle, flight: dict[str, float],
