@@ -334,3 +334,20 @@ def test_shipped_uncertainty_samples_round_trip_through_the_vehicle_writer(tmp_p
                                                            truth.mass)
         np.testing.assert_array_equal(back.thrust_limits, truth.thrust_limits)
     assert written >= 30 and refused >= 1  # both kinds among the 40 draws
+
+
+def test_samples_fly_the_mission_files_lqr_scales_unless_given(tmp_path):
+    """A mission file's [control] table is the LQR's scales of every sample, as `mission run`
+    flies it; --lqr-scales (FlightOptions.weights) replaces it; without either, the defaults."""
+    from geoauv.robust.uncertainty import Uncertainty
+    from tests.test_truth_actuators import SHORT
+
+    mission = tmp_path / "short.toml"
+    mission.write_text(SHORT + "\n[control]\nposition_m = 0.02\nattitude_deg = 3.0\n")
+    ctx = context(Job(str(mission), None, None, Uncertainty(()), FlightOptions("lqr"), 0))
+    flight = {**nominal_flight(FlightOptions(), SensorErrors()), "seed": 0.0}
+    assert ctx.settings(FlightOptions("lqr"), flight).weights == Weights(
+        position_m=0.02, attitude_deg=3.0)
+    given = Weights(0.005, 2, 0.05, 20, 0.3, 10)
+    assert ctx.settings(FlightOptions("lqr", weights=given)).weights == given
+    assert flight_settings(FlightOptions("lqr")).weights == Weights()
