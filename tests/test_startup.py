@@ -68,3 +68,6 @@ def test_version():
 
 def test_the_help_texts_defaults_are_the_librarys():
     assert options.DEFAULT_LQR_SCALES == tuple(getattr(Weights(), f) for f in Weights.FIELDS)
+    from geoauv.control.flight import FlightSettings
+
+    assert options.FLIGHT_RTOL == FlightSettings().rtol  # mission run --rtol's help

@@ -11,6 +11,7 @@ FEEDBACKS = ("truth", "onboard")  # geoauv.control.flight: what the controller m
 IMUS = ("gyro1", "imu3")  # geoauv.sensing.onboard: the onboard rate sensors
 PROFILE_CHOICES = ("time-optimal", "quintic", "cubic")  # geoauv.planner: time scalings
 DEFAULT_RTOL = 1e-12  # geoauv.runner: open-loop flights amplify integration error
+FLIGHT_RTOL = 1e-9  # geoauv.control.flight.FlightSettings' default (a test keeps them equal)
 DEFAULT_DISTURBANCE_GAIN = 1.0  # geoauv.control.disturbance: the observer's share per step
 # geoauv.control.lqr.Weights' defaults (position_m, attitude_deg, velocity_m_s, rate_deg_s,
 # thrust_n, terminal): shown in --lqr-scales' help; a test keeps the two equal.

@@ -291,25 +291,28 @@ def summary(flight: Flight, tolerance: tuple[float, float] = (0.05, 2.0)) -> dic
 
 
 def write_outputs(flight: Flight, folder: str | Path, figures: bool = True,
-                  compare: Flight | None = None, extra: dict | None = None) -> list[Path]:
+                  compare: Flight | None = None, extra: dict | None = None,
+                  tolerance: tuple[float, float] = (0.05, 2.0)) -> list[Path]:
     """Write summary.json (with the entries of ``extra`` added), controls.csv,
     motor_commands.csv, trajectory.csv and figures into ``folder`` through
     :class:`~geoauv.output.OutputFolder` (staged, then renamed: a failure leaves nothing
     half-written there). ``compare`` (the open-loop flight of the same plan) is drawn beside a
-    command-rate flight. Returns the paths written."""
+    command-rate flight; ``tolerance`` (m, deg) judges the continuous proof (:func:`summary`).
+    Returns the paths written."""
     output = OutputFolder(folder)
     with output as stage:
-        write_files(flight, stage, figures, compare, extra)
+        write_files(flight, stage, figures, compare, extra, tolerance)
     return output.written
 
 
 def write_files(flight: Flight, folder: Path, figures: bool = True,
-                compare: Flight | None = None, extra: dict | None = None) -> None:
+                compare: Flight | None = None, extra: dict | None = None,
+                tolerance: tuple[float, float] = (0.05, 2.0)) -> None:
     """The files of :func:`write_outputs`, written straight into an existing ``folder``."""
     extra = extra or {}
     vehicle = flight.planned.vehicle
     n = len(vehicle.thrusters)
-    info = summary(flight)
+    info = summary(flight, tolerance)
     if compare is not None:
         info["open_loop"] = flight_summary(compare)
     write_json(folder / "summary.json", info | extra)

@@ -14,6 +14,7 @@ from geoauv.options import (
     DEFAULT_CONTROL,
     DEFAULT_DISTURBANCE_GAIN,
     DEFAULT_LQR_SCALES,
+    DEFAULT_RTOL,
     FEEDBACKS,
     IMUS,
 )
@@ -30,6 +31,7 @@ LATENCY_S = Range("s", 0.0, 10.0)
 SEED = Range("seed", 0.0, 2.0**32 - 1, whole=True)
 NOISE = Range("m and deg, standard deviations", 0.0, 1e3)
 TOLERANCE = Range("m and deg", 0.0, 1e4, open_low=True)
+DEFAULT_SAMPLE_RATE_HZ = 10.0  # samples per second of the continuous proof
 DISTURBANCE_GAIN = Range("share per step", 0.0, 1.0)
 LQR_SCALE = Range("Bryson scales, the tolerated error per axis", 0.0, 1e6)  # 0: see Weights
 
@@ -78,6 +80,20 @@ def add_flight_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--compare-open", action="store_true",
                    help="also fly the feedforward alone and draw it beside the flight")
     g.add_argument("--seed", type=number(SEED), default=0, help="noise seed (default 0)")
+    parser.set_defaults(flight_defaults={a.dest: (max(a.option_strings, key=len), a.default)
+                                         for a in g._group_actions})
+
+
+def given_flight_options(args: argparse.Namespace) -> list[str]:
+    """The flight options given a value other than their default, as typed (``--rate 0``,
+    ``--quantize``): what a command that flies nothing refuses."""
+    given = []
+    for dest, (option, default) in args.flight_defaults.items():
+        value = getattr(args, dest)
+        if value != default:
+            given.append(option if value is True else f"{option} {value:g}"
+                         if isinstance(value, float) else f"{option} {value}")
+    return given
 
 
 def add_law_arguments(g: argparse._ArgumentGroup) -> None:
@@ -117,12 +133,13 @@ def flight_settings(args: argparse.Namespace, weights: Weights | None = None) ->
     from geoauv.sensing.onboard import sensor_errors
     from geoauv.vehicle import Vehicle
 
-    tolerance = parse_floats(args.tolerance, 2, "--tolerance", TOLERANCE)
     weights = lqr_scales(args) or weights
     noise = parse_floats(args.noise, 2, "--noise", NOISE) if args.noise else (0.0, 0.0)
+    rtol = {"rtol": args.rtol} if getattr(args, "rtol", None) is not None else {}
     return FlightSettings(control=args.control, feedback=args.feedback, rate_hz=args.rate,
+                          **rtol,
                           quantize=args.quantize, latency_s=args.latency,
-                          tolerance=tuple(tolerance), weights=weights or Weights(),
+                          tolerance=tolerance(args), weights=weights or Weights(),
                           seed=args.seed, noise=tuple(noise), imu=args.imu,
                           jitter_s=args.jitter, sensors=sensor_errors(args.truth),
                           predict=args.predict, margin_gains=args.margin_gains,
@@ -142,6 +159,22 @@ def lqr_scales(args: argparse.Namespace) -> Weights | None:
     with attributed(f"--lqr-scales {args.lqr_scales}"):
         return Weights(*parse_floats(args.lqr_scales, len(Weights.FIELDS), "--lqr-scales",
                                      LQR_SCALE))
+
+
+def check_flight_args(args: argparse.Namespace) -> None:
+    """The flight options of ``mission run`` and ``plan`` checked together, before any work:
+    each given one is used by the flight asked for, or refused in one line."""
+    check_continuous(args)
+    check_applies(args)
+    check_sample_rate(args)
+    tolerance(args)
+
+
+def tolerance(args: argparse.Namespace) -> tuple[float, float]:
+    """--tolerance POS_M,ATT_DEG: the final error within which the flight is on the plan
+    (also the continuous proof's)."""
+    pos, att = parse_floats(args.tolerance, 2, "--tolerance", TOLERANCE)
+    return pos, att
 
 
 def check_continuous(args: argparse.Namespace) -> None:
@@ -169,6 +202,60 @@ def check_continuous(args: argparse.Namespace) -> None:
                          "(--rate 0 is the continuous proof: the feedforward alone)")
 
 
+def check_applies(args: argparse.Namespace, fixed_latency: bool = True) -> None:
+    """Each option reaches the flight or is refused in one line: what --control open, pd
+    and the truth feedback do not use (``fixed_latency``: --latency is the flight's own, not
+    a nominal value an uncertainty file spreads, so --predict needs it)."""
+    if args.control == "open" and args.feedback == "onboard":
+        raise InputError("--feedback onboard with --control open: expected --control lqr or "
+                         "pd (open loop uses no feedback)")
+    noise = parse_floats(args.noise, 2, "--noise", NOISE) if args.noise else (0.0, 0.0)
+    noisy = f"--noise {args.noise}" if any(noise) else ""
+    law = [f"--lqr-scales {args.lqr_scales}" if args.lqr_scales else "",
+           f"--disturbance-gain {args.disturbance_gain:g}"
+           if args.disturbance_gain is not None else ""]
+    if args.control == "open":
+        _refuse("--control open", [f"--latency {args.latency:g}" if args.latency else "",
+                                   noisy, *law],
+                "expected --control lqr or pd (the open loop plays the plan's thrusts back: "
+                "it reads no measurement, so none is late or noisy, and has no gains)")
+        if getattr(args, "compare_open", False):
+            raise InputError("--compare-open with --control open: expected --control lqr or "
+                             "pd (the flight is the open loop already)")
+    if args.control == "pd":
+        _refuse("--control pd", law, "expected --control lqr (LQR's weights and "
+                "disturbance observer; PD has its own gains)")
+    if args.feedback == "truth" and args.imu != "gyro1":
+        raise InputError(f"--imu {args.imu} with --feedback truth: expected --feedback "
+                         "onboard (the rate sensor is onboard; the truth feedback reads the "
+                         "flown state)")
+    if args.feedback == "onboard" and noisy:
+        raise InputError(f"{noisy} with --feedback onboard: expected --feedback truth "
+                         "(--noise is the truth feedback's; the onboard sensors' noise is the "
+                         "flown vehicle's [sensors] table)")
+    if fixed_latency and args.predict and not args.latency:
+        raise InputError("--predict without --latency: expected --latency S > 0 (the "
+                         "predictor acts over the latency; without one it changes nothing)")
+
+
+def _refuse(setting: str, given: list[str], expected: str) -> None:
+    """One line naming the options ``given`` (empty strings: not given) that ``setting``
+    does not use."""
+    given = [g for g in given if g]
+    if given:
+        raise InputError(f"{setting} with {' '.join(given)}: {expected}")
+
+
+def check_sample_rate(args: argparse.Namespace) -> float:
+    """--sample-rate (default 10) samples the continuous proof alone: refused at a command
+    rate, whose flight is sampled at its command steps."""
+    if args.sample_rate is not None and args.rate != 0:
+        raise InputError(f"--sample-rate {args.sample_rate:g} with --rate {args.rate:g}: "
+                         "expected --rate 0 (a command-rate flight is sampled at its command "
+                         "steps)")
+    return DEFAULT_SAMPLE_RATE_HZ if args.sample_rate is None else args.sample_rate
+
+
 def truth_vehicle(ref: str | None, failed: tuple[int, ...]) -> Vehicle | None:
     """The --truth vehicle with the plan's failed thrusters removed (None without --truth)."""
     if not ref:
@@ -186,7 +273,8 @@ def fly_from_args(args: argparse.Namespace, planned, failed: tuple[int, ...],
 
     truth = truth_vehicle(args.truth, failed)
     if args.rate == 0:
-        return fly(planned, rtol=args.rtol, sample_rate=args.sample_rate, truth=truth), None
+        rtol = DEFAULT_RTOL if args.rtol is None else args.rtol
+        return fly(planned, rtol=rtol, sample_rate=check_sample_rate(args), truth=truth), None
     settings = flight_settings(args, weights)
     tracker = None
     if settings.control == "lqr" and settings.latency_s > 0:  # before the flight, not after

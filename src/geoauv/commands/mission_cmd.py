@@ -12,16 +12,17 @@ from geoauv.commands.args import (
     default_out,
     emit_json,
     number,
-    parse_floats,
 )
 from geoauv.commands.flight_args import (
+    DEFAULT_SAMPLE_RATE_HZ,
     add_flight_arguments,
-    check_continuous,
+    check_flight_args,
     fly_from_args,
     print_flight,
+    tolerance,
 )
 from geoauv.commands.target_args import add_target_arguments, mission_to_target, wants_target
-from geoauv.options import DEFAULT_RTOL
+from geoauv.options import DEFAULT_RTOL, FLIGHT_RTOL
 from geoauv.output import OutputFolder
 from geoauv.progress import stages
 from geoauv.ranges import RTOL, SAMPLE_RATE_HZ
@@ -68,12 +69,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     run.add_argument("--json", action="store_true",
                      help="print the summary (summary.json's content) as JSON on stdout")
     add_vehicle_override(run)
-    run.add_argument("--rtol", type=number(RTOL), default=DEFAULT_RTOL,
-                     help=f"integrator relative tolerance (default {DEFAULT_RTOL:g}; "
-                     f"{RTOL.expected()})")
-    run.add_argument("--sample-rate", type=number(SAMPLE_RATE_HZ), default=10.0,
+    run.add_argument("--rtol", type=number(RTOL),
+                     help=f"relative tolerance of the flown vehicle's integration (default "
+                     f"{DEFAULT_RTOL:g} for the continuous proof, --rate 0, "
+                     f"{FLIGHT_RTOL:g} at a command rate; {RTOL.expected()})")
+    run.add_argument("--sample-rate", type=number(SAMPLE_RATE_HZ),
                      help=f"output samples per second of the continuous proof, --rate 0 "
-                     f"(default 10; {SAMPLE_RATE_HZ.expected()})")
+                     f"(default {DEFAULT_SAMPLE_RATE_HZ:g}; {SAMPLE_RATE_HZ.expected()})")
     run.add_argument("--no-figures", action="store_true", help="skip the figures")
     add_flight_arguments(run)
     add_target_arguments(run)
@@ -159,7 +161,7 @@ def run_run(args: argparse.Namespace) -> int:
     OutputFolder(args.out)  # a bad --out is refused before the work
     if wants_target(args, {}):
         return mission_to_target(args)
-    check_continuous(args)
+    check_flight_args(args)
     with stages("mission run", ("start-up", "planning", "flying", "writing")) as step:
         step("start-up")
         started = kernels.start(kernels.mission_kernels(args.rate))  # once per process
@@ -172,8 +174,9 @@ def run_run(args: argparse.Namespace) -> int:
                                         planned.mission.control_weights)
         flown_at = time.perf_counter()
         step("writing")
-        written = write_outputs(flight, args.out, figures=not args.no_figures, compare=compare)
-    info = summary(flight, tuple(parse_floats(args.tolerance, 2, "--tolerance")))
+        written = write_outputs(flight, args.out, figures=not args.no_figures, compare=compare,
+                                tolerance=tolerance(args))
+    info = summary(flight, tolerance(args))
     if args.json:
         emit_json(info | {"startup_s": started, "planning_s": planned_at - clock,
                           "flight_s": flown_at - planned_at,

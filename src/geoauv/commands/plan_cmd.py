@@ -17,15 +17,18 @@ from geoauv.commands.args import (
     parse_pose,
 )
 from geoauv.commands.flight_args import (
+    DEFAULT_SAMPLE_RATE_HZ,
     add_flight_arguments,
-    check_continuous,
+    check_flight_args,
     fly_from_args,
+    given_flight_options,
     print_flight,
+    tolerance,
 )
 from geoauv.commands.target_args import add_target_arguments, route_to_target, wants_target
-from geoauv.errors import attributed
+from geoauv.errors import InputError, attributed
 from geoauv.jsontext import write_json
-from geoauv.options import DEFAULT_RTOL, PROFILE_CHOICES
+from geoauv.options import DEFAULT_RTOL, FLIGHT_RTOL, PROFILE_CHOICES
 from geoauv.output import OutputFolder
 from geoauv.progress import stages
 from geoauv.ranges import DURATION_S, RTOL, SAMPLE_RATE_HZ, Range
@@ -35,6 +38,7 @@ if TYPE_CHECKING:  # imported when a plan is made, not for --help
     from geoauv.vehicle import Vehicle
 
 DEFAULT_OUT = "runs/plan"
+SEGMENT_DURATION_S = 30.0  # the comparison plan's fixed duration per motion
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -77,18 +81,20 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "dynamics (Radau collocation, CasADi + IPOPT, warm-started from the "
                    "decoupling route), written as DIR/optimum.csv (thrust held on each "
                    "interval) and flown open loop from its thrust table")
-    p.add_argument("--segment-duration", type=number(DURATION_S), default=30.0, metavar="S",
-                   help="fixed duration per motion of the comparison plan (default 30 s)")
-    p.add_argument("--rtol", type=number(RTOL), default=DEFAULT_RTOL,
-                   help=f"integrator relative tolerance of the simulation (default "
-                   f"{DEFAULT_RTOL:g}; long open-loop routes may need less)")
+    p.add_argument("--segment-duration", type=number(DURATION_S), default=SEGMENT_DURATION_S,
+                   metavar="S", help="fixed duration per motion of the comparison plan "
+                   f"(default {SEGMENT_DURATION_S:g} s)")
+    p.add_argument("--rtol", type=number(RTOL),
+                   help=f"relative tolerance of the flown vehicle's integration (default "
+                   f"{DEFAULT_RTOL:g} for the continuous proof, --rate 0, {FLIGHT_RTOL:g} at "
+                   "a command rate; long open-loop routes may need less)")
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
     add_out_argument(p, DEFAULT_OUT)
     p.add_argument("--json", action="store_true",
                    help="print the plan and the flight's summary as JSON on stdout")
-    p.add_argument("--sample-rate", type=number(SAMPLE_RATE_HZ), default=10.0,
+    p.add_argument("--sample-rate", type=number(SAMPLE_RATE_HZ),
                    help="output samples per second of the continuous proof, --rate 0 "
-                   "(default 10)")
+                   f"(default {DEFAULT_SAMPLE_RATE_HZ:g})")
     add_flight_arguments(p)
     add_target_arguments(p)
     p.set_defaults(run=run)
@@ -123,7 +129,18 @@ def run(args: argparse.Namespace) -> int:
         args.failed_thrusters is not None) else ()
     with attributed(f"--failed-thrusters {args.failed_thrusters}"):
         vehicle.without_thrusters(failed)  # at least one thruster left
-    check_continuous(args)
+    target = wants_target(args, {"--objective energy": args.objective == "energy",
+                                 f"--profile {args.profile}": args.profile not in (
+                                     None, "time-optimal"),
+                                 "--method collocation": args.method == "collocation"})
+    if args.total_time is not None and args.objective != "energy":
+        raise InputError(f"--total-time {args.total_time:g} with --objective "
+                         f"{args.objective}: expected --objective energy (the time objective "
+                         "flies each motion in its shortest duration)")
+    if args.method == "collocation":
+        check_collocation(args)
+    elif not target:
+        check_flight_args(args)
     margin = args.thrust_margin
     if margin is None:  # feedback needs room: 0.2 when a controller flies the plan
         margin = 0.2 if args.rate > 0 and args.control != "open" else 0.0
@@ -144,10 +161,7 @@ def run(args: argparse.Namespace) -> int:
         started = kernels.start(kernels.mission_kernels(args.rate))  # once per process
         step("planning")
         routed = route_at(margin)
-        if wants_target(args, {"--objective energy": args.objective == "energy",
-                               f"--profile {args.profile}": args.profile not in (
-                                   None, "time-optimal"),
-                               "--method collocation": args.method == "collocation"}):
+        if target:
             return route_to_target(args, route_at, routed)
         if args.method == "collocation":
             return _collocation(routed, vehicle.without_thrusters(failed), args, output)
@@ -160,9 +174,10 @@ def run(args: argparse.Namespace) -> int:
             step("flying")
             flight, compare = fly_from_args(args, planned, failed)
             step("writing")
-            write_files(flight, stage, figures=not args.no_figures, compare=compare, extra=extra)
+            write_files(flight, stage, figures=not args.no_figures, compare=compare, extra=extra,
+                        tolerance=tolerance(args))
     folder, plan_file = output.target, output.target / "plan.toml"
-    info = summary(flight)
+    info = summary(flight, tolerance(args))
     if args.json:
         emit_json({"plan": extra | {"file": str(plan_file), "candidates": routed.candidates,
                                     "total_s": routed.total,
@@ -191,6 +206,24 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def check_collocation(args: argparse.Namespace) -> None:
+    """--method collocation solves the least-time optimum and flies its thrust table open
+    loop on the model: the flight options, the energy objective and the comparison plan's
+    options are refused (one line)."""
+    given = given_flight_options(args)
+    given += [f"--objective {args.objective}"] if args.objective != "time" else []
+    given += [f"--{name.replace('_', '-')} {getattr(args, name):g}"
+              for name in ("rtol", "sample_rate", "total_time")
+              if getattr(args, name) is not None]
+    given += ([f"--segment-duration {args.segment_duration:g}"]
+              if args.segment_duration != SEGMENT_DURATION_S else [])
+    given += ["--no-figures"] if args.no_figures else []
+    if given:
+        raise InputError(f"--method collocation with {' '.join(given)}: expected none of them "
+                         "(the optimum is the least time, its thrust table flown open loop on "
+                         "the model; it writes optimum.csv and summary.json, no figures)")
+
+
 def _collocation(routed: PlannedRoute, vehicle: Vehicle, args: argparse.Namespace,
                  output: OutputFolder) -> int:
     """--method collocation: solve, write optimum.csv and summary.json, print the comparison."""
@@ -215,6 +248,9 @@ def _collocation(routed: PlannedRoute, vehicle: Vehicle, args: argparse.Namespac
             np.column_stack((best.t, best.y, best.u)))
         write_json(stage / "summary.json", info)
     folder = output.target
+    if args.json:
+        emit_json(info | {"folder": str(folder)})
+        return 0
     print(f"collocation optimum for {vehicle.name}: {best.duration:.2f} s (IPOPT: "
           f"{best.solver_status}; the decoupling route: {routed.total:.2f} s) in "
           f"{planning:.1f} s; its thrust table flown open loop ends "

@@ -18,6 +18,7 @@ from geoauv.commands.flight_args import (
     NOISE,
     TOLERANCE,
     add_law_arguments,
+    check_applies,
     lqr_scales,
 )
 from geoauv.errors import InputError
@@ -164,9 +165,7 @@ def flight_options(args: argparse.Namespace) -> FlightOptions:
 
 
 def run(args: argparse.Namespace) -> int:
-    if args.feedback == "onboard" and args.control == "open":
-        raise InputError(f"--feedback onboard with --control {args.control}: expected "
-                         "--control lqr or pd (open loop uses no feedback)")
+    check_applies(args, fixed_latency=False)  # the file may spread the latency --predict uses
     from geoauv.robust import Job, run_robust
     from geoauv.robust.uncertainty import load_uncertainty, uncertainty_of_vehicle
 

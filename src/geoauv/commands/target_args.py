@@ -7,6 +7,8 @@ import argparse
 from collections.abc import Callable
 from typing import TYPE_CHECKING
 
+from geoauv.commands.args import emit_json
+from geoauv.commands.flight_args import check_applies
 from geoauv.commands.robust_cmd import add_sampling_arguments, dask_options, flight_options
 from geoauv.errors import InputError
 from geoauv.output import OutputFolder
@@ -44,14 +46,14 @@ def wants_target(args: argparse.Namespace, refused: dict[str, bool]) -> bool:
         return False
     refused = {**refused, "--rate 0": args.rate == 0,
                f"--identified {args.identified}": bool(args.identified),
-               "--margin-gains": args.margin_gains, "--compare-open": args.compare_open}
+               "--margin-gains": args.margin_gains, "--compare-open": args.compare_open,
+               "--rtol": args.rtol is not None,
+               "--sample-rate": args.sample_rate is not None}
     given = [name for name, on in refused.items() if on]
     if given:
         raise InputError(f"--robust with {' '.join(given)}: expected none of them (the "
                          "samples are flown as `geoauv robust` flies them)")
-    if args.feedback == "onboard" and args.control == "open":
-        raise InputError("--feedback onboard with --control open: expected --control lqr or "
-                         "pd (open loop uses no feedback)")
+    check_applies(args, fixed_latency=False)  # the file may spread the latency --predict uses
     return True
 
 
@@ -67,7 +69,11 @@ def plan_to_target(args: argparse.Namespace, candidates: Callable[[float], Missi
     job = Job("", vehicle, args.truth, load_uncertainty(args.robust), options, args.seed)
     search = Search(job, args.success, SuccessRule(final=options.tolerance), args.samples,
                     args.workers, dask_options(args))
-    data = run_target(search, margin_candidates(candidates), nominal, out, file_name)
+    data = run_target(search, margin_candidates(candidates), nominal, out, file_name,
+                      figures=not args.no_figures)
+    if args.json:
+        emit_json(data)
+        return 0
     c = data["chosen"]
     low, high = c["wilson_95"]
     print(f"success {args.success:g} reached: {c['success_rate']:.1%} of {c['samples']} flights "
@@ -76,8 +82,9 @@ def plan_to_target(args: argparse.Namespace, candidates: Callable[[float], Missi
           f"{nominal['thrust_margin']:.3g}); {data['evaluation_count']} candidates, "
           f"{data['samples_used']} flights")
     print(f"  success: {data['success_definition']}")
+    figure = "" if args.no_figures else " and tradeoff.png"
     print(f"  wrote {out.target / file_name} (fly it: geoauv robust {out.target / file_name} "
-          f"...), summary.json and tradeoff.png in {out.target}/")
+          f"...), summary.json{figure} in {out.target}/")
     return 0
 
 

@@ -86,19 +86,22 @@ def reproduce(job: Job, truth) -> str:
     the [sensors] table of the vehicle file)."""
     o, f = job.options, truth.flight
     vehicle = f" --vehicle {job.vehicle}" if job.vehicle else ""
+    latency = f" --latency {f['command.latency_s']!r}" if o.control != "open" else ""
+    noise = (f" --noise {f['feedback.position_noise_m']!r},{f['feedback.attitude_noise_deg']!r}"
+             if o.control != "open" and o.feedback == "truth" else "")
     return (f"geoauv mission run {job.mission}{vehicle} --truth {WORST_FILE} --control "
-            f"{o.control} --feedback {o.feedback} --rate {o.rate_hz!r} --latency "
-            f"{f['command.latency_s']!r} --jitter {f['command.jitter_s']!r} --noise "
-            f"{f['feedback.position_noise_m']!r},{f['feedback.attitude_noise_deg']!r} --seed "
-            f"{int(f['seed'])} --tolerance {o.tolerance[0]!r},{o.tolerance[1]!r}"
-            f"{_law_options(o)} --beyond-margin --out DIR")
+            f"{o.control} --feedback {o.feedback} --rate {o.rate_hz!r}{latency} --jitter "
+            f"{f['command.jitter_s']!r}{noise} --seed {int(f['seed'])} --tolerance "
+            f"{o.tolerance[0]!r},{o.tolerance[1]!r}"
+            f"{_law_options(o, f['command.latency_s'])} --beyond-margin --out DIR")
 
 
-def _law_options(o: FlightOptions) -> str:
-    """The options of ``o`` beyond the defaults, as `mission run` takes them."""
+def _law_options(o: FlightOptions, latency_s: float) -> str:
+    """The options of ``o`` beyond the defaults, as `mission run` takes them (a sample's
+    latency the file spread to zero has nothing for --predict to predict over)."""
     given = [f"--imu {o.imu}" if o.imu != FlightOptions.imu else "",
              "--quantize" if o.quantize else "",
-             "--predict" if o.predict else "",
+             "--predict" if o.predict and latency_s else "",
              "--lqr-scales " + ",".join(repr(v) for v in o.weights.scales().values())
              if o.weights is not None else "",
              f"--disturbance-gain {o.disturbance_gain!r}"

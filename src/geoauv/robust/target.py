@@ -357,11 +357,13 @@ def load_plan_mission(ref: str) -> Mission:
 
 
 def run_target(search: Search, candidates: list[Candidate], nominal: dict,
-               out: OutputFolder, file_name: str, show_progress: bool = True) -> dict:
+               out: OutputFolder, file_name: str, show_progress: bool = True,
+               figures: bool = True) -> dict:
     """Search ``candidates`` (increasing duration) for the fastest that reaches the target
     and write into ``out``: ``file_name`` (the plan reached, a mission file), summary.json
-    and tradeoff.png (success against duration). When the target is missed, summary.json and
-    the figure are written and :class:`TargetMissed` says why, with the highest success."""
+    and with ``figures`` tradeoff.png (success against duration). When the target is missed,
+    summary.json and the figure are written and :class:`TargetMissed` says why, with the
+    highest success."""
     import tempfile
 
     from geoauv.progress import bar
@@ -392,7 +394,8 @@ def run_target(search: Search, candidates: list[Candidate], nominal: dict,
             (staging / file_name).write_text(
                 dataclasses.replace(mission, description=note).to_toml())
         write_json(staging / "summary.json", data)
-        tradeoff_figure(staging / "tradeoff.png", search, chosen, nominal)
+        if figures:
+            tradeoff_figure(staging / "tradeoff.png", search, chosen, nominal)
     if chosen is None:
         best = search.highest()
         low, high = best.interval
