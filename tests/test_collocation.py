@@ -44,10 +44,11 @@ def test_the_optimum_of_a_surge_converges_between_the_bounds(lauv):
 def test_cli_collocation_writes_the_optimum_and_its_summary(tmp_path):
     out = tmp_path / "optimum"
     run = subprocess.run([sys.executable, "-m", "geoauv", "plan", "--from", "0,0,1,0,0,0",
-                          "--to", "0.5,0,1,0,0,0", "--method", "collocation", "--out", str(out)],
-                         capture_output=True, text=True, timeout=300)
+                          "--to", "0.5,0,1,0,0,0", "--method", "collocation", "--out", str(out),
+                          "--json"], capture_output=True, text=True, timeout=300)
     assert run.returncode == 0, run.stderr
     info = json.loads((out / "summary.json").read_text())
+    assert json.loads(run.stdout) == info | {"folder": str(out)}  # --json: was the text
     assert info["method"] == "collocation" and info["ipopt_status"] == "Solve_Succeeded"
     assert info["duration_s"] < info["decoupling_route_s"] and info["nodes"] == 41
     assert info["open_loop_end_error_m"] < 0.01

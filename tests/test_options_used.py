@@ -1,0 +1,96 @@
+"""Every option given reaches what it claims (the refusals of the options a flight does not use
+are in test_error_lines' table): --rtol at a command rate, --tolerance on the continuous
+proof's summary.json, --json and --no-figures of --robust, robust's reproduce line on an open
+loop whose file spreads the latency and the feedback noise."""
+
+import io
+import json
+from contextlib import redirect_stdout
+
+import pytest
+
+from geoauv.cli import main
+from tests.test_truth_actuators import SHORT
+
+
+@pytest.fixture
+def short(tmp_path):
+    path = tmp_path / "short.toml"
+    path.write_text(SHORT)
+    return path
+
+
+def _summary(folder):
+    return json.loads((folder / "summary.json").read_text())
+
+
+def test_rtol_reaches_a_command_rate_flight(short, tmp_path):
+    """--rtol set the continuous proof's integration alone: a 20 Hz flight was integrated at
+    1e-9 whatever it said (summary.json's rtol 1e-9, the same trajectory)."""
+    assert main(["mission", "run", str(short), "--no-figures", "--out", str(tmp_path / "a")]) == 0
+    assert main(["mission", "run", str(short), "--no-figures", "--rtol", "1e-5",
+                 "--out", str(tmp_path / "b")]) == 0
+    default, loose = _summary(tmp_path / "a"), _summary(tmp_path / "b")
+    assert default["rtol"] == 1e-9 and loose["rtol"] == 1e-5
+    assert loose["final_simulated"] != default["final_simulated"]  # integrated otherwise
+    assert ((tmp_path / "a" / "trajectory.csv").read_bytes()
+            != (tmp_path / "b" / "trajectory.csv").read_bytes())
+
+
+def test_tolerance_judges_the_continuous_proof_in_summary_json(short, tmp_path):
+    """summary.json of --rate 0 held the default tolerance (0.05 m, 2 deg) and its verdict
+    while the printed line and --json used --tolerance."""
+    tight = (1e-15, 1e-15)  # below any integration's error: off the plan
+    argv = ["mission", "run", str(short), "--rate", "0", "--control", "open", "--no-figures",
+            "--tolerance", f"{tight[0]},{tight[1]}", "--out", str(tmp_path / "p")]
+    printed = io.StringIO()
+    with redirect_stdout(printed):
+        assert main([*argv, "--json"]) == 0
+    written = _summary(tmp_path / "p")
+    assert written["tolerance"] == {"position_m": tight[0], "attitude_deg": tight[1]}
+    within = (written["final_error"]["position_m"] <= tight[0]
+              and written["final_error"]["attitude_deg"] <= tight[1])
+    assert not within and written["flight"] == "off the plan"
+    assert json.loads(printed.getvalue())["flight"] == written["flight"]
+
+
+def test_robust_target_prints_json_and_skips_the_figure(tmp_path):
+    """mission run --robust printed its text and drew tradeoff.png whatever --json and
+    --no-figures said."""
+    from tests.test_target import HEAVE, LIMITS
+
+    (tmp_path / "heave.toml").write_text(HEAVE)
+    (tmp_path / "limits.toml").write_text(LIMITS)
+    out = tmp_path / "t"
+    printed = io.StringIO()
+    with redirect_stdout(printed):
+        assert main(["mission", "run", str(tmp_path / "heave.toml"), "--robust",
+                     str(tmp_path / "limits.toml"), "--success", "0.3", "--control", "open",
+                     "--samples", "100", "--json", "--no-figures", "--out", str(out)]) == 0
+    assert json.loads(printed.getvalue()) == _summary(out)
+    assert sorted(p.name for p in out.iterdir()) == ["mission.toml", "summary.json"]
+
+
+def test_an_open_loop_reproduce_line_leaves_out_what_it_does_not_use(short, tmp_path):
+    """An open-loop robust run whose file spreads the latency and the feedback noise (which
+    the open loop does not read) prints a reproduce line mission run flies, bit for bit."""
+    spread = tmp_path / "spread.toml"
+    spread.write_text('[parameter."command.latency_s"]\ndistribution = "uniform"\n'
+                      'range = [0.01, 0.05]\nscale = "absolute"\n\n'
+                      '[parameter."feedback.position_noise_m"]\ndistribution = "uniform"\n'
+                      'range = [0.001, 0.01]\nscale = "absolute"\n\n'
+                      '[parameter."drag.D1"]\ndistribution = "normal"\nsigma = 0.2\n'
+                      'scale = "relative"\n')
+    out = tmp_path / "r"
+    assert main(["robust", str(short), "--samples", "3", "--uncertainty", str(spread),
+                 "--control", "open", "--paths", "0", "--out", str(out)]) == 0
+    worst = _summary(out)["worst"]
+    line = next(x for x in (out / "worst_vehicle.toml").read_text().splitlines()
+                if x.startswith("# Reproduce: geoauv "))
+    words = line.removeprefix("# Reproduce: geoauv ").split()
+    assert "--latency" not in words and "--noise" not in words and "--jitter" in words
+    words[words.index("worst_vehicle.toml")] = str(out / "worst_vehicle.toml")
+    words[words.index("DIR")] = str(tmp_path / "again")
+    assert main([*words, "--no-figures"]) == 0
+    assert _summary(tmp_path / "again")["final_error"]["position_m"] == \
+        worst["final_position_m"]
