@@ -94,3 +94,19 @@ def test_an_open_loop_reproduce_line_leaves_out_what_it_does_not_use(short, tmp_
     assert main([*words, "--no-figures"]) == 0
     assert _summary(tmp_path / "again")["final_error"]["position_m"] == \
         worst["final_position_m"]
+
+
+def test_mission_fly_flies_the_mission_files_lqr_scales(tmp_path):
+    """A mission file's [control] table sets the LQR's weights (docs/control.md) in mission
+    run and robust; mission fly's closed loop took the defaults."""
+    from geoauv.control.lqr import Weights
+    from geoauv.runner import plan_mission_ref
+    from geoauv.station.mission_flight import Serving, Timing, _controller
+
+    mission = tmp_path / "scaled.toml"
+    mission.write_text(SHORT + "\n[control]\nposition_m = 0.02\nattitude_deg = 3.0\n")
+    tracker, _ = _controller(plan_mission_ref(str(mission)), "lqr",
+                             Serving("127.0.0.1", 0, "tcp://127.0.0.1:1"), Timing())
+    scales = tracker.settings.weights.scales()
+    assert scales["position_m"] == 0.02 and scales["attitude_deg"] == 3.0
+    assert scales["rate_deg_s"] == Weights().scales()["rate_deg_s"]  # left out: the default

@@ -136,14 +136,17 @@ def fly_mission(planned: Planned, station: Station, control: str, folder: Path,
 
 def _controller(planned: Planned, control: str, serving: Serving, timing: Timing,
                 identified: Vehicle | None = None, margin_gains: bool = False) -> tuple:
-    """(tracker, its command schedule) of the closed loop, its gains chosen from the delay
-    margin with ``margin_gains``, the latency checked against that margin on the vehicle
-    flown (control/flight.checked_tracker, as ``mission run``), warmed up."""
+    """(tracker, its command schedule) of the closed loop, on the mission file's [control]
+    LQR scales (else the defaults), its gains chosen from the delay margin with
+    ``margin_gains``, the latency checked against that margin on the vehicle flown
+    (control/flight.checked_tracker, as ``mission run``), warmed up."""
     from geoauv.control.flight import FlightSettings, checked_tracker, margin_scales_line
+    from geoauv.control.lqr import Weights
     from geoauv.station.fly import closed_loop_schedule, warm_up
 
     serving.stage("preparing the controller")
     settings = FlightSettings(control=control, feedback="onboard", rate_hz=RATE_HZ,
+                              weights=planned.mission.control_weights or Weights(),
                               quantize=True, latency_s=timing.latency_s,
                               jitter_s=timing.jitter_s, predict=timing.predict,
                               identified=identified, margin_gains=margin_gains)
