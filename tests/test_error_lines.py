@@ -92,6 +92,13 @@ CASES = [
     ("dvf check: nan", ["dvf", "check", "--xi", "nan,0,0,0,0,0"], {},
      ["--xi", "nan,0,0,0,0,0", "expected 6 numbers"]),
     ("dvf: --tol", ["dvf", "--tol", "1"], {}, ["--tol", "'1'", "expected a number in"]),
+    ("dvf: --tol of the families", ["dvf", "--tol", "1e-3"], {},
+     ["--tol 0.001", "without check", "expected dvf check"]),
+    ("dvf: catalogue of a scenario", ["dvf", "--catalogue", "--actuated", "1,2"], {},
+     ["--catalogue", "--actuated 1,2", "expected no scenario"]),
+    ("dvf check: a scenario each side", ["dvf", "--actuated", "1,2", "check", "--thrusters",
+                                         "--xi", "1,0,0,0,0,0"], {},
+     ["--actuated 1,2", "--thrusters", "expected one of"]),
     # mission files
     ("mission check: duration", ["mission", "check", "m.toml"],
      {"m.toml": toml(replaced(MISSION1, ("segment", 0, "duration_s"), math.inf))},

@@ -110,3 +110,12 @@ def test_mission_fly_flies_the_mission_files_lqr_scales(tmp_path):
     scales = tracker.settings.weights.scales()
     assert scales["position_m"] == 0.02 and scales["attitude_deg"] == 3.0
     assert scales["rate_deg_s"] == Weights().scales()["rate_deg_s"]  # left out: the default
+
+
+def test_dvf_options_before_check_are_kept():
+    """`dvf --actuated 1,2 check ...` checked the LAUV's {1,3,4,5,6}: check's own defaults
+    replaced what was given before it."""
+    printed = io.StringIO()
+    with redirect_stdout(printed):
+        assert main(["dvf", "--actuated", "1,2", "--json", "check", "--xi", "1,0,0,0,0,0"]) == 0
+    assert json.loads(printed.getvalue())["inputs"] == "{1,2}"

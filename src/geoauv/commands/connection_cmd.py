@@ -30,7 +30,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="standard: nabla_{X_i} X_j; input: nabla_{I_i} I_j with I_i = G# pi_i "
                    "(coefficients still in X1..X6)")
     p.add_argument("--symbolic", action="store_true",
-                   help="include the symbolic formulas in --json (diagonal metrics only)")
+                   help="include the symbolic formulas in --json (diagonal metrics only; the "
+                   "text shows them for a diagonal metric with or without it)")
     p.add_argument("--no-drag", action="store_true",
                    help="the Levi-Civita connection itself, without the drag term")
     p.add_argument("--json", action="store_true",

@@ -12,7 +12,7 @@ from geoauv.commands.args import (
     parse_floats,
     parse_indices,
 )
-from geoauv.errors import attributed
+from geoauv.errors import InputError, attributed
 from geoauv.options import MOTION_NAMES
 from geoauv.ranges import Range
 
@@ -21,7 +21,13 @@ if TYPE_CHECKING:  # numpy, the vehicle and the decoupling modules (scipy, sympy
     from geoauv.vehicle import Vehicle
 
 
-def _common() -> argparse.ArgumentParser:
+CHECK_TOL = 1e-9  # dvf check's relative tolerance (geoauv.decoupling.check_field's default)
+
+
+def _common(kept: bool = False) -> argparse.ArgumentParser:
+    """The scenario options of ``dvf`` and ``dvf check``; ``kept``: check's, without defaults
+    of their own, so that those given before ``check`` (``dvf --actuated 1,2 check``) are
+    kept, not replaced by check's defaults."""
     common = argparse.ArgumentParser(add_help=False)
     add_vehicle_argument(common)
     which = common.add_mutually_exclusive_group()
@@ -32,9 +38,13 @@ def _common() -> argparse.ArgumentParser:
                        help="the input distribution of the vehicle's thrusters (G^-1 T)")
     which.add_argument("--failed-thrusters", metavar="LIST",
                        help="the thrusters that remain when these (1-based) have failed")
-    common.add_argument("--tol", type=number(Range("", 1e-15, 1e-2)), default=1e-9,
-                        help="relative tolerance of the span and decoupling tests (1e-9)")
+    common.add_argument("--tol", type=number(Range("", 1e-15, 1e-2)),
+                        help=f"dvf check: relative tolerance of the span and decoupling tests "
+                        f"(default {CHECK_TOL:g})")
     common.add_argument("--json", action="store_true", help="print JSON")
+    if kept:
+        for action in common._actions:
+            action.default = argparse.SUPPRESS
     return common
 
 
@@ -56,7 +66,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(run=run_families)
     dsub = p.add_subparsers(dest="dvf_command", metavar="check")
     check = dsub.add_parser(
-        "check", parents=[common], help="is one field decoupling?",
+        "check", parents=[_common(kept=True)], help="is one field decoupling?",
         description="Check one constant field V = sum xi_i X_i: in the span of the inputs or "
         "not, decoupling or not (nabla~_V V in the span), and the residual, the G-norm of the "
         "component of nabla~_V V outside the span. Prints in_span, decoupling, residual "
@@ -64,6 +74,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     check.add_argument("--xi", required=True, metavar="x1,...,x6",
                        help="coefficients in X1..X6: body velocity nu1..3 (m/s), Omega1..3 "
                        "(rad/s)")
+
     check.set_defaults(run=run_check)
 
 
@@ -71,6 +82,10 @@ def scenario(args: argparse.Namespace, vehicle: Vehicle) -> Inputs:
     """The input distribution the arguments name (default: the LAUV's pure inputs)."""
     from geoauv.decoupling import pure_inputs, thruster_inputs
 
+    given = _scenario_options(args)
+    if len(given) > 1:  # one before `check`, one after: the group cannot see both
+        raise InputError(f"{' '.join(given)}: expected one of --actuated, --thrusters, "
+                         "--failed-thrusters")
     if args.thrusters:
         return thruster_inputs(vehicle)
     if args.failed_thrusters is not None:
@@ -84,6 +99,15 @@ def scenario(args: argparse.Namespace, vehicle: Vehicle) -> Inputs:
         return pure_inputs(actuated, vehicle.metric, vehicle.drag)
 
 
+def _scenario_options(args: argparse.Namespace) -> list[str]:
+    """The scenario options given, as typed."""
+    return [text for text, given in (
+        (f"--actuated {args.actuated}", args.actuated is not None),
+        ("--thrusters", args.thrusters),
+        (f"--failed-thrusters {args.failed_thrusters}", args.failed_thrusters is not None))
+        if given]
+
+
 def _symbolic(inputs: Inputs, vehicle: Vehicle) -> list[dict] | None:
     from geoauv.decoupling_symbolic import H, symbolic_families
 
@@ -94,6 +118,9 @@ def _symbolic(inputs: Inputs, vehicle: Vehicle) -> list[dict] | None:
 
 
 def run_families(args: argparse.Namespace) -> int:
+    if args.tol is not None:
+        raise InputError(f"--tol {args.tol:g} without check: expected dvf check (--tol is "
+                         "the tolerance of check's span and decoupling tests)")
     if args.catalogue:
         return run_catalogue(args)
     import numpy as np
@@ -130,11 +157,14 @@ def run_check(args: argparse.Namespace) -> int:
     from geoauv.decoupling import check_field
     from geoauv.vehicle import Vehicle
 
+    if args.catalogue:
+        raise InputError("--catalogue with check: expected one or the other (check tests one "
+                         "field of one scenario)")
     vehicle = Vehicle.load(args.vehicle)
     inputs = scenario(args, vehicle)
     xi = parse_floats(args.xi, 6, "--xi", Range("m and rad", -1e4, 1e4))
     with attributed(f"--xi {args.xi}"):
-        result = check_field(inputs, xi, tol=args.tol)
+        result = check_field(inputs, xi, tol=CHECK_TOL if args.tol is None else args.tol)
     out = {"vehicle": vehicle.name, "inputs": inputs.label, **result.as_dict()}
     if args.json:
         emit_json(out)
@@ -172,6 +202,9 @@ def catalogue_rows(vehicle: Vehicle) -> list[dict]:
 def run_catalogue(args: argparse.Namespace) -> int:
     from geoauv.vehicle import Vehicle
 
+    if given := _scenario_options(args):
+        raise InputError(f"--catalogue with {' '.join(given)}: expected no scenario (the "
+                         "catalogue lists all 63 pure-motion scenarios)")
     vehicle = Vehicle.load(args.vehicle)
     rows = catalogue_rows(vehicle)
     if args.json:
