@@ -272,6 +272,9 @@ CASES = [
     # station programs, their files and recordings
     ("vehicle-sim: --listen", ["vehicle-sim", "--listen", "127.0.0.1:99999"], {},
      ["--listen", "127.0.0.1:99999", "expected HOST:PORT with a port"]),
+    ("vehicle-sim: --seed, no jitter", ["vehicle-sim", "--listen", "127.0.0.1:0", "--seed",
+                                        "3"], {},
+     ["--seed 3", "without --jitter", "expected --jitter S > 0"]),
     ("maneuver map: button", ["vehicle-sim", "--listen", "127.0.0.1:0", "--maneuvers",
                               "mm.toml"],
      {"mm.toml": '[buttons]\na = 99\n[keys]\n[[maneuver]]\nname = "x"\n'},

@@ -201,6 +201,9 @@ def run_sim(args: argparse.Namespace) -> int:
     if not is_loopback(host) and not args.allow_remote:
         raise InputError(f"--listen {args.listen}: listening beyond loopback lets anyone who "
                          "can reach it command the vehicle: add --allow-remote")
+    if args.seed and not args.jitter:
+        raise InputError(f"--seed {args.seed} without --jitter: expected --jitter S > 0 (the "
+                         "seed draws the commands' random delays; nothing else is random)")
     vehicle = carried(Vehicle.load(args.vehicle))
     sim = VirtualVehicle(vehicle, load_map(args.maneuvers, vehicle),
                          tuple(parse_pose(args.start, "--start")))
