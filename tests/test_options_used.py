@@ -119,3 +119,19 @@ def test_dvf_options_before_check_are_kept():
     with redirect_stdout(printed):
         assert main(["dvf", "--actuated", "1,2", "--json", "check", "--xi", "1,0,0,0,0,0"]) == 0
     assert json.loads(printed.getvalue())["inputs"] == "{1,2}"
+
+
+def test_dask_timeouts_reach_a_scheduler_address():
+    """--dask-timeout and --dask-wait-workers reach the options of a scheduler address (their
+    defaults without them); without --dask or with --dask local they are refused
+    (test_error_lines), where they were accepted and did nothing."""
+    from geoauv.cli import build_parser
+    from geoauv.commands.robust_cmd import dask_options
+
+    base = ["robust", "mission1", "--samples", "2", "--uncertainty", "u.toml", "--dask",
+            "tcp://127.0.0.1:8786"]
+    given = dask_options(build_parser().parse_args(
+        [*base, "--dask-timeout", "5", "--dask-wait-workers", "7"]))
+    assert (given.connect_s, given.workers_s) == (5.0, 7.0)
+    default = dask_options(build_parser().parse_args(base))
+    assert (default.connect_s, default.workers_s) == (10.0, 60.0)  # the help's defaults

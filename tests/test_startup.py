@@ -71,3 +71,8 @@ def test_the_help_texts_defaults_are_the_librarys():
     from geoauv.control.flight import FlightSettings
 
     assert options.FLIGHT_RTOL == FlightSettings().rtol  # mission run --rtol's help
+    from geoauv.commands.robust_cmd import DASK_CONNECT_S, DASK_WORKERS_S
+    from geoauv.robust.cluster import DaskOptions
+
+    assert (DASK_CONNECT_S, DASK_WORKERS_S) == (DaskOptions("local").connect_s,
+                                                DaskOptions("local").workers_s)

@@ -35,6 +35,8 @@ RATE_HZ = Range("Hz", 0.0, 1000.0, open_low=True)
 SEED = Range("seed", 0.0, 2.0**63 - 1, whole=True)
 WORKERS = Range("processes", 1.0, 1024.0, whole=True)
 PATHS = Range("paths", 0.0, 10000.0, whole=True)
+DASK_CONNECT_S = 10.0  # geoauv.robust.cluster.DaskOptions' defaults (a test keeps them equal)
+DASK_WORKERS_S = 60.0
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -117,10 +119,12 @@ def add_dask_arguments(p: argparse.ArgumentParser) -> None:
                    "processes, or a scheduler tls://HOST:8786 (with --dask-ca, --dask-cert); "
                    "tcp:// only on this machine unless --dask-insecure. A cluster runs "
                    "pickled code: use only clusters you trust")
-    p.add_argument("--dask-timeout", type=number(DURATION_S), default=10.0, metavar="S",
-                   help="give up connecting to the scheduler after S seconds (default 10)")
-    p.add_argument("--dask-wait-workers", type=number(DURATION_S), default=60.0, metavar="S",
-                   help="give up when no worker has joined after S seconds (default 60)")
+    p.add_argument("--dask-timeout", type=number(DURATION_S), metavar="S",
+                   help="give up connecting to the scheduler after S seconds (default "
+                   f"{DASK_CONNECT_S:g})")
+    p.add_argument("--dask-wait-workers", type=number(DURATION_S), metavar="S",
+                   help="give up when no worker has joined the scheduler after S seconds "
+                   f"(default {DASK_WORKERS_S:g})")
     p.add_argument("--dask-ca", metavar="PEM", help="the cluster's certificate authority (tls://)")
     p.add_argument("--dask-cert", metavar="PEM",
                    help="this client's certificate (tls://; may hold the key too)")
@@ -139,11 +143,27 @@ def dask_options(args: argparse.Namespace) -> DaskOptions | None:
             if getattr(args, name):
                 raise InputError(f"--{name.replace('_', '-')} without --dask: expected "
                                  "--dask tls://HOST:PORT")
+    reaching = [f"--dask-timeout {args.dask_timeout:g}" if args.dask_timeout is not None
+                else "", f"--dask-wait-workers {args.dask_wait_workers:g}"
+                if args.dask_wait_workers is not None else "",
+                "--dask-insecure" if args.dask_insecure else ""]
+    reaching = [r for r in reaching if r]
+    if reaching and args.dask in (None, "local"):  # they reach a scheduler
+        raise InputError(f"{' '.join(reaching)} with"
+                         + (" no --dask" if args.dask is None else " --dask local")
+                         + ": expected --dask tcp://HOST:PORT or tls://HOST:PORT (how a "
+                         "scheduler is reached; --dask local starts its own cluster here)")
+    if args.dask is None:
         return None
-    options = DaskOptions(args.dask, args.dask_timeout, args.dask_wait_workers, args.dask_ca,
+    options = DaskOptions(args.dask, _or(args.dask_timeout, DASK_CONNECT_S),
+                          _or(args.dask_wait_workers, DASK_WORKERS_S), args.dask_ca,
                           args.dask_cert, args.dask_key, args.dask_insecure)
     options.check()
     return options
+
+
+def _or(value: float | None, default: float) -> float:
+    return default if value is None else value
 
 
 def flight_options(args: argparse.Namespace) -> FlightOptions:
