@@ -158,6 +158,8 @@ CASES = [
      {}, ["--noise 0.01,1", "--feedback onboard", "expected --feedback truth"]),
     ("mission run: --predict, no latency", [*RUN, "--predict"], {},
      ["--predict", "without --latency", "expected --latency S > 0"]),
+    ("mission run: --margin-gains, no delay", [*RUN, "--margin-gains"], {},
+     ["--margin-gains", "without --latency or --jitter", "expected a delay"]),
     ("mission run: --sample-rate at 20 Hz", [*RUN, "--sample-rate", "50"], {},
      ["--sample-rate 50", "--rate 20", "expected --rate 0"]),
     ("mission run: proof's --tolerance", [*RUN, "--rate", "0", "--control", "open",

@@ -236,6 +236,10 @@ def check_applies(args: argparse.Namespace, fixed_latency: bool = True) -> None:
     if fixed_latency and args.predict and not args.latency:
         raise InputError("--predict without --latency: expected --latency S > 0 (the "
                          "predictor acts over the latency; without one it changes nothing)")
+    if getattr(args, "margin_gains", False) and not (args.latency or args.jitter):
+        raise InputError("--margin-gains without --latency or --jitter: expected a delay to "
+                         "cover (without one the stiffest scales, those given, are chosen: "
+                         "it changes nothing)")
 
 
 def _refuse(setting: str, given: list[str], expected: str) -> None:
