@@ -135,3 +135,17 @@ def test_dask_timeouts_reach_a_scheduler_address():
     assert (given.connect_s, given.workers_s) == (5.0, 7.0)
     default = dask_options(build_parser().parse_args(base))
     assert (default.connect_s, default.workers_s) == (10.0, 60.0)  # the help's defaults
+
+
+def test_plan_json_has_the_comparison_plan_of_segment_duration(tmp_path):
+    """--segment-duration S: the printed comparison (the same route at S per motion) was
+    missing from --json, so the option did nothing there."""
+    argv = ["plan", "--from", "0,0,1,0,0,0", "--to", "1,0,1,0,0,0", "--rate", "0", "--control",
+            "open", "--no-figures", "--json", "--segment-duration", "12", "--out",
+            str(tmp_path / "p")]
+    printed = io.StringIO()
+    with redirect_stdout(printed):
+        assert main(argv) == 0
+    plan = json.loads(printed.getvalue())["plan"]
+    assert plan["segment_duration_s"] == 12.0
+    assert plan["fixed_duration_total_s"] == 12.0 * len(plan["segments"])

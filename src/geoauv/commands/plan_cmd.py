@@ -181,6 +181,8 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         emit_json({"plan": extra | {"file": str(plan_file), "candidates": routed.candidates,
                                     "total_s": routed.total,
+                                    "segment_duration_s": args.segment_duration,
+                                    "fixed_duration_total_s": routed.fixed_duration_total,
                                     "segments": [{"name": s.name, "duration_s": s.duration}
                                                  for s in routed.mission.segments]},
                    "flight": info, "folder": str(folder)})
