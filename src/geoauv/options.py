@@ -17,3 +17,12 @@ DEFAULT_DISTURBANCE_GAIN = 1.0  # geoauv.control.disturbance: the observer's sha
 # thrust_n, terminal): shown in --lqr-scales' help; a test keeps the two equal.
 DEFAULT_LQR_SCALES = (0.005, 0.5, 0.05, 5.0, 0.3, 10.0)
 MOTION_NAMES = ("surge", "sway", "heave", "roll", "pitch", "yaw")  # the six body axes
+
+
+def random_flight(control: str, feedback: str, jitter_s: float,
+                  noise: tuple[float, float]) -> bool:
+    """Whether a flight draws anything from its seed (geoauv.control.flight): the commands'
+    delays (jitter), the truth feedback's noise or the onboard sensors' (the open loop reads
+    neither). ``mission run --seed`` is refused without, and robust's reproduce line leaves
+    it out."""
+    return bool(jitter_s) or (control != "open" and (feedback == "onboard" or any(noise)))

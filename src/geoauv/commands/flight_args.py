@@ -17,6 +17,7 @@ from geoauv.options import (
     DEFAULT_RTOL,
     FEEDBACKS,
     IMUS,
+    random_flight,
 )
 from geoauv.ranges import Range
 
@@ -202,10 +203,11 @@ def check_continuous(args: argparse.Namespace) -> None:
                          "(--rate 0 is the continuous proof: the feedforward alone)")
 
 
-def check_applies(args: argparse.Namespace, fixed_latency: bool = True) -> None:
+def check_applies(args: argparse.Namespace, one_flight: bool = True) -> None:
     """Each option reaches the flight or is refused in one line: what --control open, pd
-    and the truth feedback do not use (``fixed_latency``: --latency is the flight's own, not
-    a nominal value an uncertainty file spreads, so --predict needs it)."""
+    and the truth feedback do not use. ``one_flight``: the options are one flight's
+    (mission run, plan), not the nominal values of samples an uncertainty file spreads
+    (robust, --robust): also :func:`_check_one_flight`."""
     if args.control == "open" and args.feedback == "onboard":
         raise InputError("--feedback onboard with --control open: expected --control lqr or "
                          "pd (open loop uses no feedback)")
@@ -233,13 +235,28 @@ def check_applies(args: argparse.Namespace, fixed_latency: bool = True) -> None:
         raise InputError(f"{noisy} with --feedback onboard: expected --feedback truth "
                          "(--noise is the truth feedback's; the onboard sensors' noise is the "
                          "flown vehicle's [sensors] table)")
-    if fixed_latency and args.predict and not args.latency:
+    if one_flight:
+        _check_one_flight(args, noise)
+
+
+def _check_one_flight(args: argparse.Namespace, noise: tuple[float, float]) -> None:
+    """What needs a delay or something random, when the latency, jitter and noise are the
+    flight's own (an uncertainty file may spread robust's)."""
+    if args.predict and not args.latency:
         raise InputError("--predict without --latency: expected --latency S > 0 (the "
                          "predictor acts over the latency; without one it changes nothing)")
-    if getattr(args, "margin_gains", False) and not (args.latency or args.jitter):
+    if args.margin_gains and not (args.latency or args.jitter):
         raise InputError("--margin-gains without --latency or --jitter: expected a delay to "
                          "cover (without one the stiffest scales, those given, are chosen: "
                          "it changes nothing)")
+    if args.beyond_margin and not (args.control == "lqr" and args.latency):
+        raise InputError("--beyond-margin without an LQR latency: expected --control lqr "
+                         "with --latency S > 0 (only an LQR latency beyond the plan's delay "
+                         "margin is refused; there is nothing to fly beyond)")
+    if args.seed and not random_flight(args.control, args.feedback, args.jitter, noise):
+        raise InputError(f"--seed {args.seed} with nothing random: expected --jitter, --noise "
+                         "or --feedback onboard (the seed draws the commands' delays, the "
+                         "truth feedback's noise and the onboard sensors' noise)")
 
 
 def _refuse(setting: str, given: list[str], expected: str) -> None:

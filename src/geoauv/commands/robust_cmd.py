@@ -185,7 +185,7 @@ def flight_options(args: argparse.Namespace) -> FlightOptions:
 
 
 def run(args: argparse.Namespace) -> int:
-    check_applies(args, fixed_latency=False)  # the file may spread the latency --predict uses
+    check_applies(args, one_flight=False)  # the file may spread the latency --predict uses
     from geoauv.robust import Job, run_robust
     from geoauv.robust.uncertainty import load_uncertainty, uncertainty_of_vehicle
 

@@ -47,13 +47,14 @@ def wants_target(args: argparse.Namespace, refused: dict[str, bool]) -> bool:
     refused = {**refused, "--rate 0": args.rate == 0,
                f"--identified {args.identified}": bool(args.identified),
                "--margin-gains": args.margin_gains, "--compare-open": args.compare_open,
+               "--beyond-margin": args.beyond_margin,
                "--rtol": args.rtol is not None,
                "--sample-rate": args.sample_rate is not None}
     given = [name for name, on in refused.items() if on]
     if given:
         raise InputError(f"--robust with {' '.join(given)}: expected none of them (the "
                          "samples are flown as `geoauv robust` flies them)")
-    check_applies(args, fixed_latency=False)  # the file may spread the latency --predict uses
+    check_applies(args, one_flight=False)  # the file may spread the latency --predict uses
     return True
 
 

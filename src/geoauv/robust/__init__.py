@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from geoauv.errors import InputError
 from geoauv.jsontext import write_json
+from geoauv.options import random_flight
 from geoauv.output import OutputFolder
 from geoauv.robust.cluster import DaskOptions
 from geoauv.robust.flights import FlightOptions, fly_sample, sensors_of
@@ -86,14 +87,19 @@ def reproduce(job: Job, truth) -> str:
     the [sensors] table of the vehicle file)."""
     o, f = job.options, truth.flight
     vehicle = f" --vehicle {job.vehicle}" if job.vehicle else ""
-    latency = f" --latency {f['command.latency_s']!r}" if o.control != "open" else ""
-    noise = (f" --noise {f['feedback.position_noise_m']!r},{f['feedback.attitude_noise_deg']!r}"
-             if o.control != "open" and o.feedback == "truth" else "")
+    latency_s, jitter_s = f["command.latency_s"], f["command.jitter_s"]
+    pos, att = f["feedback.position_noise_m"], f["feedback.attitude_noise_deg"]
+    noisy = o.control != "open" and o.feedback == "truth"
+    latency = f" --latency {latency_s!r}" if o.control != "open" else ""
+    noise = f" --noise {pos!r},{att!r}" if noisy else ""
+    seed = (f" --seed {int(f['seed'])}" if random_flight(o.control, o.feedback, jitter_s,
+                                                          (pos, att) if noisy else (0, 0))
+            else "")
+    beyond = " --beyond-margin" if o.control == "lqr" and latency_s else ""
     return (f"geoauv mission run {job.mission}{vehicle} --truth {WORST_FILE} --control "
             f"{o.control} --feedback {o.feedback} --rate {o.rate_hz!r}{latency} --jitter "
-            f"{f['command.jitter_s']!r}{noise} --seed {int(f['seed'])} --tolerance "
-            f"{o.tolerance[0]!r},{o.tolerance[1]!r}"
-            f"{_law_options(o, f['command.latency_s'])} --beyond-margin --out DIR")
+            f"{jitter_s!r}{noise}{seed} --tolerance {o.tolerance[0]!r},{o.tolerance[1]!r}"
+            f"{_law_options(o, latency_s)}{beyond} --out DIR")
 
 
 def _law_options(o: FlightOptions, latency_s: float) -> str:
