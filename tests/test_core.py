@@ -564,3 +564,30 @@ def test_the_references_kink_at_the_steps_very_end_is_located() -> None:
     y = np.zeros(13)
     y[11] = -1e-300
     assert _first_kink(Dense(), y, np.ones(6)) == (2.5, 4)
+
+
+def test_a_step_that_starts_on_the_zero_it_turns_back_from_kinks_at_its_start() -> None:
+    """A component located at a zero (its branch just flipped, its value there a rounding of
+    the old sign) that turns back: the step's interpolant is off the new branch from its start
+    to its end, -1e-17 - (t - 2). Its kink is the step's start (the branch flips back), in
+    the compiled bisection and in scipy's stepping alike; scipy's brentq had no sign change
+    there and stopped the reference flight with a ValueError."""
+    from geoauv.core.integrator import _kink
+    from geoauv.simulate import _first_kink
+
+    n, c = 13, 7 + 4
+    f_poly, y_old, y = np.zeros((7, n)), np.zeros(n), np.zeros(n)
+    y_old[c], y[c] = -1e-17, -1e-17 - 0.5  # the interpolant y_old + (y - y_old) x
+    f_poly[0, c] = y[c] - y_old[c]
+    t_kink, j = _kink(2.0, 2.5, 0.5, f_poly, y_old, y, np.ones(6))
+    assert j == 4 and 2.0 <= t_kink <= 2.0 + 1e-15
+
+    class Dense:
+        t_min, t_max = 2.0, 2.5
+
+        def __call__(self, t):
+            out = np.zeros(13)
+            out[11] = -1e-17 - (t - 2.0)
+            return out
+
+    assert _first_kink(Dense(), y, np.ones(6)) == (2.0, 4)

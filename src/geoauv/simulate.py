@@ -391,6 +391,8 @@ def _first_kink(dense, y: Array, branch: Array) -> tuple[float, int]:
     for j in np.flatnonzero(y[7:] * branch < 0.0):
         if dense(dense.t_max)[7 + j] * branch[j] >= 0.0:  # the interpolant ends on the branch
             root = dense.t_max
+        elif dense(dense.t_min)[7 + j] * branch[j] <= 0.0:  # it starts off it: a located zero
+            root = dense.t_min  # turned back from (the compiled bisection's limit too)
         else:
             root = brentq(lambda s, c=7 + j: dense(s)[c], dense.t_min, dense.t_max,
                            xtol=4 * np.finfo(float).eps, rtol=4 * np.finfo(float).eps)
