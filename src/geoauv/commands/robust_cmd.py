@@ -13,13 +13,21 @@ from geoauv.commands.args import (
     parse_floats,
     vehicle_ref,
 )
-from geoauv.commands.flight_args import LATENCY_S, NOISE, TOLERANCE
+from geoauv.commands.flight_args import (
+    LATENCY_S,
+    NOISE,
+    TOLERANCE,
+    add_law_arguments,
+    check_applies,
+    lqr_scales,
+)
 from geoauv.errors import InputError
-from geoauv.options import CONTROLS, DEFAULT_CONTROL, FEEDBACKS
+from geoauv.options import CONTROLS, DEFAULT_CONTROL, DEFAULT_DISTURBANCE_GAIN, FEEDBACKS
 from geoauv.output import OutputFolder
 from geoauv.ranges import DURATION_S, Range
 
 if TYPE_CHECKING:
+    from geoauv.robust import FlightOptions
     from geoauv.robust.cluster import DaskOptions
 
 SAMPLES = Range("flights", 1.0, 1e6, whole=True)
@@ -27,6 +35,8 @@ RATE_HZ = Range("Hz", 0.0, 1000.0, open_low=True)
 SEED = Range("seed", 0.0, 2.0**63 - 1, whole=True)
 WORKERS = Range("processes", 1.0, 1024.0, whole=True)
 PATHS = Range("paths", 0.0, 10000.0, whole=True)
+DASK_CONNECT_S = 10.0  # geoauv.robust.cluster.DaskOptions' defaults (a test keeps them equal)
+DASK_WORKERS_S = 60.0
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -77,6 +87,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "file can spread them)")
     p.add_argument("--tolerance", default="0.05,2", metavar="POS_M,ATT_DEG",
                    help="final pose error that counts as a success (default 0.05 m, 2 deg)")
+    add_law_arguments(p.add_argument_group("every sample's sensing, commands and law "
+                                           "(as mission run's; docs/control.md)"))
     p.add_argument("--paths", type=number(PATHS), default=40, metavar="M",
                    help="flown paths drawn in tube.png (default 40; 0: no figures)")
     p.add_argument("--json", action="store_true", help="print summary.json")
@@ -107,10 +119,12 @@ def add_dask_arguments(p: argparse.ArgumentParser) -> None:
                    "processes, or a scheduler tls://HOST:8786 (with --dask-ca, --dask-cert); "
                    "tcp:// only on this machine unless --dask-insecure. A cluster runs "
                    "pickled code: use only clusters you trust")
-    p.add_argument("--dask-timeout", type=number(DURATION_S), default=10.0, metavar="S",
-                   help="give up connecting to the scheduler after S seconds (default 10)")
-    p.add_argument("--dask-wait-workers", type=number(DURATION_S), default=60.0, metavar="S",
-                   help="give up when no worker has joined after S seconds (default 60)")
+    p.add_argument("--dask-timeout", type=number(DURATION_S), metavar="S",
+                   help="give up connecting to the scheduler after S seconds (default "
+                   f"{DASK_CONNECT_S:g})")
+    p.add_argument("--dask-wait-workers", type=number(DURATION_S), metavar="S",
+                   help="give up when no worker has joined the scheduler after S seconds "
+                   f"(default {DASK_WORKERS_S:g})")
     p.add_argument("--dask-ca", metavar="PEM", help="the cluster's certificate authority (tls://)")
     p.add_argument("--dask-cert", metavar="PEM",
                    help="this client's certificate (tls://; may hold the key too)")
@@ -129,34 +143,63 @@ def dask_options(args: argparse.Namespace) -> DaskOptions | None:
             if getattr(args, name):
                 raise InputError(f"--{name.replace('_', '-')} without --dask: expected "
                                  "--dask tls://HOST:PORT")
+    reaching = [f"--dask-timeout {args.dask_timeout:g}" if args.dask_timeout is not None
+                else "", f"--dask-wait-workers {args.dask_wait_workers:g}"
+                if args.dask_wait_workers is not None else "",
+                "--dask-insecure" if args.dask_insecure else ""]
+    reaching = [r for r in reaching if r]
+    if reaching and args.dask in (None, "local"):  # they reach a scheduler
+        raise InputError(f"{' '.join(reaching)} with"
+                         + (" no --dask" if args.dask is None else " --dask local")
+                         + ": expected --dask tcp://HOST:PORT or tls://HOST:PORT (how a "
+                         "scheduler is reached; --dask local starts its own cluster here)")
+    if args.dask is None:
         return None
-    options = DaskOptions(args.dask, args.dask_timeout, args.dask_wait_workers, args.dask_ca,
+    options = DaskOptions(args.dask, _or(args.dask_timeout, DASK_CONNECT_S),
+                          _or(args.dask_wait_workers, DASK_WORKERS_S), args.dask_ca,
                           args.dask_cert, args.dask_key, args.dask_insecure)
     options.check()
     return options
 
 
+def _or(value: float | None, default: float) -> float:
+    return default if value is None else value
+
+
+def flight_options(args: argparse.Namespace) -> FlightOptions:
+    """How every sample is flown (``robust`` and ``--robust``): --control ... --learn-inertia,
+    checked as one flight's settings (one line, before any sample is drawn)."""
+    from geoauv.robust import FlightOptions
+    from geoauv.robust.flights import flight_settings
+
+    pos, att = parse_floats(args.tolerance, 2, "--tolerance", TOLERANCE)
+    noise = parse_floats(args.noise, 2, "--noise", NOISE) if args.noise else (0.0, 0.0)
+    gain = DEFAULT_DISTURBANCE_GAIN if args.disturbance_gain is None else args.disturbance_gain
+    options = FlightOptions(args.control, args.feedback, args.rate, args.latency, (pos, att),
+                            jitter_s=args.jitter, noise=(noise[0], noise[1]), imu=args.imu,
+                            quantize=args.quantize, predict=args.predict,
+                            weights=lqr_scales(args), disturbance_gain=gain,
+                            learn_inertia=args.learn_inertia)
+    flight_settings(options)
+    return options
+
+
 def run(args: argparse.Namespace) -> int:
-    if args.feedback == "onboard" and args.control == "open":
-        raise InputError(f"--feedback onboard with --control {args.control}: expected "
-                         "--control lqr or pd (open loop uses no feedback)")
-    from geoauv.robust import FlightOptions, Job, run_robust
+    check_applies(args, one_flight=False)  # the file may spread the latency --predict uses
+    from geoauv.robust import Job, run_robust
     from geoauv.robust.uncertainty import load_uncertainty, uncertainty_of_vehicle
 
     if args.out is None:  # '' is refused by the output folder, not replaced
         args.out = default_out(args.mission, "robust-")
     out = OutputFolder(args.out)  # checked now, written only when the run succeeded
     dask = dask_options(args)
-    pos, att = parse_floats(args.tolerance, 2, "--tolerance", TOLERANCE)
+    options = flight_options(args)
     truth = args.truth
     if args.uncertainty:
         uncertainty = load_uncertainty(args.uncertainty)
     else:
         uncertainty = uncertainty_of_vehicle(args.from_identified)
         truth = truth or args.from_identified
-    noise = parse_floats(args.noise, 2, "--noise", NOISE)
-    options = FlightOptions(args.control, args.feedback, args.rate, args.latency, (pos, att),
-                            jitter_s=args.jitter, noise=(noise[0], noise[1]))
     job = Job(args.mission, args.vehicle, truth, uncertainty, options, args.seed)
     data = run_robust(job, args.samples, out, args.workers, dask, args.paths)
     if args.json:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from geoauv.errors import InputError
 from geoauv.jsontext import write_json
+from geoauv.options import random_flight
 from geoauv.output import OutputFolder
 from geoauv.robust.cluster import DaskOptions
 from geoauv.robust.flights import FlightOptions, fly_sample, sensors_of
@@ -86,12 +87,33 @@ def reproduce(job: Job, truth) -> str:
     the [sensors] table of the vehicle file)."""
     o, f = job.options, truth.flight
     vehicle = f" --vehicle {job.vehicle}" if job.vehicle else ""
+    latency_s, jitter_s = f["command.latency_s"], f["command.jitter_s"]
+    pos, att = f["feedback.position_noise_m"], f["feedback.attitude_noise_deg"]
+    noisy = o.control != "open" and o.feedback == "truth"
+    latency = f" --latency {latency_s!r}" if o.control != "open" else ""
+    noise = f" --noise {pos!r},{att!r}" if noisy else ""
+    seed = (f" --seed {int(f['seed'])}" if random_flight(o.control, o.feedback, jitter_s,
+                                                          (pos, att) if noisy else (0, 0))
+            else "")
+    beyond = " --beyond-margin" if o.control == "lqr" and latency_s else ""
     return (f"geoauv mission run {job.mission}{vehicle} --truth {WORST_FILE} --control "
-            f"{o.control} --feedback {o.feedback} --rate {o.rate_hz!r} --latency "
-            f"{f['command.latency_s']!r} --jitter {f['command.jitter_s']!r} --noise "
-            f"{f['feedback.position_noise_m']!r},{f['feedback.attitude_noise_deg']!r} --seed "
-            f"{int(f['seed'])} --tolerance {o.tolerance[0]!r},{o.tolerance[1]!r} "
-            "--beyond-margin --out DIR")
+            f"{o.control} --feedback {o.feedback} --rate {o.rate_hz!r}{latency} --jitter "
+            f"{jitter_s!r}{noise}{seed} --tolerance {o.tolerance[0]!r},{o.tolerance[1]!r}"
+            f"{_law_options(o, latency_s)}{beyond} --out DIR")
+
+
+def _law_options(o: FlightOptions, latency_s: float) -> str:
+    """The options of ``o`` beyond the defaults, as `mission run` takes them (a sample's
+    latency the file spread to zero has nothing for --predict to predict over)."""
+    given = [f"--imu {o.imu}" if o.imu != FlightOptions.imu else "",
+             "--quantize" if o.quantize else "",
+             "--predict" if o.predict and latency_s else "",
+             "--lqr-scales " + ",".join(repr(v) for v in o.weights.scales().values())
+             if o.weights is not None else "",
+             f"--disturbance-gain {o.disturbance_gain!r}"
+             if o.disturbance_gain != FlightOptions.disturbance_gain else "",
+             "--learn-inertia" if o.learn_inertia else ""]
+    return "".join(" " + g for g in given if g)
 
 
 def _with_progress(job: Job, samples: int, workers: int, dask: str | DaskOptions | None,
