@@ -51,6 +51,7 @@ from numpy.typing import NDArray
 from geoauv.core import kalman
 from geoauv.core.kalman import ACCEL_GATE, ERROR  # noqa: F401 (the gate is documented here)
 from geoauv.core.rigid_body import of_vehicle
+from geoauv.sensing.models import COUNTS_PER_G, SensorModel
 from geoauv.vehicle import Vehicle
 
 Array = NDArray[np.float64]
@@ -72,6 +73,14 @@ LEARNT_AXES = np.array([1.0, 1.0, 0.0])  # the rotation axes whose c and s the f
 # when no gyro measures them: pitch (roll too: its c went to 1.2-2, truth 0.25, 7-8 deg of
 # roll on lauv-as-built's missions 1 and 3 at 30 ms; docs/control.md)
 EXCESS_WALK = 1e-4  # the variance a step adds to c (its random walk: sd 0.1 over 100 steps)
+# The filter that learns c and s reads the tilt with the accelerometer's own noise, one
+# count and its rounding (1/sqrt(12) count) per component of k, about 0.0052, not
+# GRAVITY_DIRECTION_SD's half of it, and takes a smaller white model error on the axes it
+# learns: with the loop's noise understated, c soaked up the correlation between the commands
+# and the filter's own errors (docs/control.md, "Why the learnt c moves")
+LEARNING_GRAVITY_DIRECTION_SD = math.hypot(SensorModel.accel_noise, math.sqrt(1.0 / 12.0)) \
+    / COUNTS_PER_G
+LEARNT_ACCEL_SD = 0.1  # rad/s^2 of model error, white, on the axes whose c and s are learnt
 
 
 def own_acceleration(model: Vehicle, matrix: Array, thrust: Array, pose: Array,
@@ -94,18 +103,21 @@ def filter_models(a_all: Array, b_all: Array, imu: str, dt: float,
     ("gyro1": yaw, "imu3": all three), and the process noise W = G diag(sd^2) G^T of an
     acceleration held over a step, G = (dt^2/2 I, dt I); with ``learn`` the LEARNT_AXES no
     gyro measures learn their responsiveness c and drag share s
-    (:func:`geoauv.core.kalman.predict`)."""
+    (:func:`geoauv.core.kalman.predict`), with the sensors' own tilt noise and
+    LEARNT_ACCEL_SD on those axes."""
     rates = (0, 1, 2) if imu == "imu3" else (2,)
     g = np.vstack((0.5 * dt * dt * np.eye(6), dt * np.eye(6)))
     accel = np.array([LINEAR_ACCEL_SD] * 3 + [ANGULAR_ACCEL_SD] * 3)
     accel[[3 + i for i in rates]] = MEASURED_ACCEL_SD
     mask = np.zeros(3)
     mask[list(rates)] = 1.0
+    learnt = (1.0 - mask) * LEARNT_AXES * float(learn)
+    accel[3:][learnt > 0.0] = LEARNT_ACCEL_SD
+    tilt = LEARNING_GRAVITY_DIRECTION_SD if learnt.any() else GRAVITY_DIRECTION_SD
     return kalman.Kalman(np.ascontiguousarray(a_all, dtype=float),
                          np.ascontiguousarray(b_all, dtype=float), mask, float(dt),
                          g @ np.diag(np.square(accel)) @ g.T,
-                         np.array([GRAVITY_DIRECTION_SD, DEPTH_SD, RATE_SD]),
-                         (1.0 - mask) * LEARNT_AXES * float(learn), EXCESS_WALK)
+                         np.array([tilt, DEPTH_SD, RATE_SD]), learnt, EXCESS_WALK)
 
 
 class ErrorObserver:
