@@ -467,7 +467,7 @@ class Tracker:
         return laws.Controller(LAWS[self.settings.control], kernel_array(self.feedforward),
                                kernel_array(gain), kernel_array(self.allocator.matrix),
                                kernel_array(self.model.metric), alloc,
-                               self.settings.pd.array(), bool(self.settings.quantize),
+                               self.settings.pd.values(), bool(self.settings.quantize),
                                curves(self.model.thrusters), kernel_array(inertial))
 
     def _new_flight(self) -> None:
@@ -781,8 +781,8 @@ def _onboard(tracker: Tracker, settings: FlightSettings, y0: Array,
         models = tracker.observer.models
     else:
         n = tracker.feedforward.shape[1]
-        models = kalman.Kalman(np.zeros((1, 12, 12)), np.zeros((1, 12, n)), np.zeros(3),
-                               tracker.dt, np.zeros((12, 12)), np.zeros(3))
+        models = kalman.Kalman(np.zeros((1, 12, 12)), np.zeros((1, 12, n)), (0.0, 0.0, 0.0),
+                               tracker.dt, np.zeros((12, 12)), (0.0, 0.0, 0.0))
     return loop.Onboard(on, sensors, onboard.sensor_state(), models,
                         kalman.kalman_state(models.learn, EXCESS_PRIOR),
                         of_vehicle(tracker.estimator))

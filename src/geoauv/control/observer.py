@@ -102,9 +102,10 @@ def filter_models(a_all: Array, b_all: Array, imu: str, dt: float,
     mask = np.zeros(3)
     mask[list(rates)] = 1.0
     return kalman.Kalman(np.ascontiguousarray(a_all, dtype=float),
-                         np.ascontiguousarray(b_all, dtype=float), mask, float(dt),
+                         np.ascontiguousarray(b_all, dtype=float),
+                         tuple(float(v) for v in mask), float(dt),
                          g @ np.diag(np.square(accel)) @ g.T,
-                         np.array([GRAVITY_DIRECTION_SD, DEPTH_SD, RATE_SD]),
+                         (float(GRAVITY_DIRECTION_SD), float(DEPTH_SD), float(RATE_SD)),
                          (1.0 - mask) * LEARNT_AXES * float(learn), EXCESS_WALK)
 
 

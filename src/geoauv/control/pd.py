@@ -42,9 +42,10 @@ class PDGains:
             if not (math.isfinite(value) and value > 0):
                 raise InputError(f"PD gain {name} = {value}: expected a positive number")
 
-    def array(self) -> Array:
-        """(attitude, depth, surge, damping) as the kernels read them."""
-        return np.array([self.attitude, self.depth, self.surge, self.damping])
+    def values(self) -> tuple[float, float, float, float]:
+        """(attitude, depth, surge, damping) as the kernels read them (floats: passed by
+        value, with no reference count)."""
+        return float(self.attitude), float(self.depth), float(self.surge), float(self.damping)
 
 
 def pd_force(vehicle: Vehicle, gains: PDGains, plan_pose: Array, plan_twist: Array,
@@ -52,7 +53,7 @@ def pd_force(vehicle: Vehicle, gains: PDGains, plan_pose: Array, plan_twist: Arr
     """The PD correction to sigma (6, body axes) of a measured pose and twist
     (:func:`geoauv.core.laws.pd_force`)."""
     out = np.empty(6)
-    laws.pd_force(np.ascontiguousarray(vehicle.metric, dtype=float), gains.array(),
+    laws.pd_force(np.ascontiguousarray(vehicle.metric, dtype=float), gains.values(),
                   *(np.ascontiguousarray(x, dtype=float)
                     for x in (plan_pose, plan_twist, pose, twist)), out)
     return out

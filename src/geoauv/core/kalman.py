@@ -38,14 +38,16 @@ FILTER_DRAG_RANGE = (-2.0, 2.0)  # s of the filter: 1 - (1 + c) D_vehicle / D_mo
 
 
 class Kalman(NamedTuple):
-    """The filter's models and noise levels over the command steps."""
+    """The filter's models and noise levels over the command steps (the fixed settings as
+    tuples of floats: numba passes them by value, with no reference count)."""
 
     ad: Array  # Ad_k (K, 12, 12)
     bd: Array  # Bd_k (K, 12, n)
-    rates: Array  # (3,) 1.0 on the body axes a gyro measures
+    rates: tuple[float, float, float]  # 1.0 on the body axes a gyro measures
     dt: float  # s, the command period
     process: Array  # W (12, 12), the process noise of a step
-    sd: Array  # (gravity direction, depth m, rate rad/s) 1 sigma of the measurements
+    sd: tuple[float, float, float]  # (gravity direction, depth m, rate rad/s) 1 sigma of the
+    # measurements
     learn: Array = np.zeros(3)  # (3,) 1.0 on the rotation axes whose responsiveness c the
     # filter learns (:func:`predict`; zeros: none, the filter of the model alone)
     excess_walk: float = 0.0  # the variance a step adds to each learnt c (a random walk)
@@ -214,7 +216,7 @@ def correct(kal, st, plan_pose, plan_twist, depth, rates, force, accel):
     gravity = force - accel
     norm = np.sqrt(gravity[0] ** 2 + gravity[1] ** 2 + gravity[2] ** 2)
     use_gravity = abs(norm - GRAVITY) <= ACCEL_GATE * GRAVITY
-    measured = int(kal.rates.sum())
+    measured = int(kal.rates[0] + kal.rates[1] + kal.rates[2])
     rows = (3 if use_gravity else 0) + 1 + measured
     c, y, sd = np.zeros((rows, ERROR)), np.empty(rows), np.empty(rows)
     r = 0

@@ -105,22 +105,25 @@ def perturb(rot, position, wiggle):
 
 
 @njit(cache=True)
-def _seen_pose(y, feedback, i):
-    """The pose (R, p) the controller sees of the sampled state y (sample i)."""
+def _seen_pose(y, wiggles, i):
+    """The pose (R, p) the controller sees of the sampled state y (sample i), with its pose
+    noise ``wiggles`` (:class:`Feedback`)."""
     rot, position = quat_matrix(y[3:7]), y[:3].copy()
-    if feedback.wiggles.shape[0] > 0:
-        rot, position = perturb(rot, position, feedback.wiggles[i])
+    if wiggles.shape[0] > 0:
+        rot, position = perturb(rot, position, wiggles[i])
     return rot, position
 
 
 @njit(cache=True)
-def _seen(seen, views, feedback, i):
-    """(R, p, body twist) the controller sees at sample i: the truth's (with its pose
-    noise), or the onboard estimate (``views``)."""
-    if feedback.onboard.on:
+def _seen(onboard_on, seen, views, wiggles, i):
+    """(R, p, body twist) the controller sees at sample i: the onboard estimate (``views``,
+    ``onboard_on``), or the truth's with its pose noise ``wiggles``. Handed only what it
+    reads, not the whole :class:`Feedback`: each array handed to a kernel counts a
+    reference (issue 25)."""
+    if onboard_on:
         pose = views[0][i]
         return (np.ascontiguousarray(pose[:3, :3]), pose[:3, 3].copy(), views[1][i].copy())
-    rot, position = _seen_pose(seen[i], feedback, i)
+    rot, position = _seen_pose(seen[i], wiggles, i)
     return rot, position, seen[i, 7:13].copy()
 
 
@@ -180,7 +183,7 @@ def _command(ctrl, obs, st, at, seen, views, feedback, history):
     u = ctrl.feedforward[k].copy()
     if ctrl.kind == OPEN:
         return u
-    rot, position, twist = _seen(seen, views, feedback, i)
+    rot, position, twist = _seen(feedback.onboard.on, seen, views, feedback.wiggles, i)
     sigma = np.empty(6)
     if ctrl.kind == LQR:
         if feedback.onboard.on:
@@ -309,6 +312,7 @@ def fly(y0, schedule, feedback, truth, ctrl, obs, st, tol):
     onb = (feedback.onboard.sensors, feedback.onboard.state)
     plan = (feedback.plan_pose, feedback.plan_twist)
     flown, sensed = (truth.body, truth.held), (truth.body, truth.held.sigma)
+    acting = truth.held.sigma  # read once: a read inside the loop counts a reference a step
     y = y0.copy()
     sigma, held = np.empty(6), np.zeros(6)  # nothing arrives before the first command
     t_eval = np.empty(sub)
@@ -332,7 +336,7 @@ def fly(y0, schedule, feedback, truth, ctrl, obs, st, tol):
         if arrive > t[k]:
             while early < sub and t_eval[early] <= arrive:
                 early += 1
-            truth.held.sigma[:] = held
+            acting[:] = held
             ok, y = _hold(y, (t[k], arrive), t_eval[:early], flown, tol, seen, k * sub + 1)
             if not ok:
                 return states, commands, delivered, saturated, powers, k + 1
@@ -340,7 +344,7 @@ def fly(y0, schedule, feedback, truth, ctrl, obs, st, tol):
                 _sense(onb, plan, seen, views, (k * sub + 1, k * sub + 1 + early, sub, lag),
                        t_eval, sensed)
         if arrive < t[k + 1]:
-            truth.held.sigma[:] = sigma
+            acting[:] = sigma
             ok, y = _hold(y, (arrive, t[k + 1]), t_eval[early:], flown, tol, seen,
                           k * sub + 1 + early)
             if not ok:

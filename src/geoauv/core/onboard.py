@@ -199,15 +199,15 @@ def read(sensors, y, nu_dot, z, readings):
     """The readings of the true state y (r, q, xi) with body acceleration nu_dot and the
     draws z (NOISE) into ``readings`` (3, 3): the three gyro rates (deg/s, rounded to 0.1),
     the accelerometer's counts (row 2: the specific force it reads, scratch); returns the
-    pressure (Pa)."""
-    rates, counts, force = readings[0], readings[1], readings[2]
+    pressure (Pa). Its rows are indexed where they are used, not held as views: a view held
+    over a branch counts a reference (7,200 samples a flight, issue 25)."""
     for i in range(3):
-        rates[i] = np.round(np.degrees(y[10 + i]) + sensors.gyro_bias
-                            + sensors.gyro_noise * z[i], 1)
-    specific_force(y, nu_dot, force)
+        readings[0, i] = np.round(np.degrees(y[10 + i]) + sensors.gyro_bias
+                                  + sensors.gyro_noise * z[i], 1)
+    specific_force(y, nu_dot, readings[2])
     for i in range(3):
-        force[i] += sensors.accel_bias[i]
-    accel_counts(force, z[3:6], sensors.accel_noise, counts)
+        readings[2, i] += sensors.accel_bias[i]
+    accel_counts(readings[2], z[3:6], sensors.accel_noise, readings[1])
     return pressure_reading(y[2] + sensors.depth_bias, z[6], sensors.pressure)
 
 
@@ -218,56 +218,55 @@ def update(sensors, st, t, y, nu_dot, row):
     heading from the plan's start (``start_yaw``), the yaw gyro integrated over the vehicle's
     clock, roll and pitch by atan2 of the accelerometer (gyro1) or the Mahony filter (imu3),
     depth from pressure, and the differentiated tilt for the rates no gyro measures."""
-    # the tuples' fields read once, and only arrays handed on: each copy of a tuple (a read
-    # of st after a branch, a tuple handed to a function) counts a reference to each of its
-    # arrays (issue 25: 7,200 samples a flight)
-    rot, omega, gyro, bias3, force = st.rot, st.omega, st.gyro, st.bias3, st.force
-    sc, readings = st.scalars, st.readings
+    # st's arrays are read where they are used (st.scalars[1], st.readings[0, i]), not held
+    # in names: an array held over a branch counts a reference at each sample, one read and
+    # used at once does not (issue 25: 7,200 samples a flight)
     calibration, imu3, start_yaw = sensors.calibration, sensors.imu3, sensors.start_yaw
-    pressure = read(sensors, y, nu_dot, sensors.noise[row], readings)
-    rates, counts = readings[0], readings[1]
+    pressure = read(sensors, y, nu_dot, sensors.noise[row], st.readings)
     ms = int(np.round(t * 1000.0)) & 0xFFFFFFFF
-    step = clock_step(ms, int(sc[5]))
-    sc[5] = ms
-    calibrating = sc[3] < calibration
-    yaw_seen = sc[1]  # the estimator's yaw before this sample's calibration, if any
+    step = clock_step(ms, int(st.scalars[5]))
+    st.scalars[5] = ms
+    calibrating = st.scalars[3] < calibration
+    yaw_seen = st.scalars[1]  # the estimator's yaw before this sample's calibration, if any
     if calibrating:
-        sc[3] += 1.0
-        sc[4] += rates[2]
+        st.scalars[3] += 1.0
+        st.scalars[4] += st.readings[0, 2]
         for i in range(3):
-            bias3[i] += rates[i]
-        if sc[3] >= calibration:
-            sc[2] = sc[4] / sc[3]
+            st.bias3[i] += st.readings[0, i]
+        if st.scalars[3] >= calibration:
+            st.scalars[2] = st.scalars[4] / st.scalars[3]
     elif step >= 0.0:
-        sc[1] = wrap180(sc[1] + (rates[2] - sc[2]) * step)
-        yaw_seen = sc[1]
-    roll, pitch = tilt(float(counts[0]), float(counts[1]), float(counts[2]))
-    if calibrating and sc[3] >= calibration:  # the flight begins: heading from the plan
-        sc[1] = np.degrees(start_yaw) % 360.0
+        st.scalars[1] = wrap180(st.scalars[1] + (st.readings[0, 2] - st.scalars[2]) * step)
+        yaw_seen = st.scalars[1]
+    roll, pitch = tilt(float(st.readings[1, 0]), float(st.readings[1, 1]),
+                       float(st.readings[1, 2]))
+    if calibrating and st.scalars[3] >= calibration:  # the flight begins: heading from the plan
+        st.scalars[1] = np.degrees(start_yaw) % 360.0
         for i in range(3):
-            bias3[i] = bias3[i] / sc[3]
+            st.bias3[i] = st.bias3[i] / st.scalars[3]
         r0, r1, r2 = euler_rows(np.radians(roll), np.radians(pitch), start_yaw)
-        fill3(rot, r0, r1, r2)
-    held = sc[3] >= calibration  # the biases measured (before: none subtracted)
+        fill3(st.rot, r0, r1, r2)
+    held = st.scalars[3] >= calibration  # the biases measured (before: none subtracted)
     for i in range(3):
-        gyro[i] = np.radians(rates[i] - (bias3[i] if held else 0.0))
-        force[i] = counts[i] * GRAVITY / COUNTS_PER_G
+        bias = st.bias3[i] if held else 0.0
+        st.gyro[i] = np.radians(st.readings[0, i] - bias)
+        st.force[i] = st.readings[1, i] * GRAVITY / COUNTS_PER_G
     if not imu3:
-        gyro[2] = np.radians(rates[2] - sc[2])
+        st.gyro[2] = np.radians(st.readings[0, 2] - st.scalars[2])
     if pressure != 0:  # 0: outside the sensor's range, keep the last
-        sc[0] = depth_from_pressure(pressure, sensors.pressure[0], sensors.pressure[1])
+        st.scalars[0] = depth_from_pressure(pressure, sensors.pressure[0], sensors.pressure[1])
     if imu3:
-        dt = 0.0 if np.isnan(sc[9]) else t - sc[9]
-        _mahony(rot, omega, dt, gyro, counts)
+        dt = 0.0 if np.isnan(st.scalars[9]) else t - st.scalars[9]
+        _mahony(st.rot, st.omega, dt, st.gyro, st.readings[1])
     else:
         r0, r1, r2 = euler_rows(np.radians(roll), np.radians(pitch), np.radians(yaw_seen))
-        fill3(rot, r0, r1, r2)
-        omega[2] = np.radians(rates[2] - sc[2])
-    tilt_omega = st.tilt_omega
-    _tilt_rates((sc, st.euler_rate, tilt_omega, st.last_euler), t, rot, sc[0])
+        fill3(st.rot, r0, r1, r2)
+        st.omega[2] = np.radians(st.readings[0, 2] - st.scalars[2])
+    _tilt_rates((st.scalars, st.euler_rate, st.tilt_omega, st.last_euler), t, st.rot,
+                st.scalars[0])
     if not imu3:  # roll and pitch rates from the tilt, yaw from the gyro
-        omega[0], omega[1] = tilt_omega[0], tilt_omega[1]
-    sc[9] = t
+        st.omega[0], st.omega[1] = st.tilt_omega[0], st.tilt_omega[1]
+    st.scalars[9] = t
 
 
 @njit(cache=True, inline="always")
