@@ -228,9 +228,10 @@ def _sense(onb, plan, seen, views, span, times, flown):
     row = sensors.calibration + first
     for j in range(end - first):
         s = first + j
-        y = seen[s]
-        dynamics(y, body, sigma, rate)
-        onboard.update(sensors, state, times[j], y, rate[7:10], row + j)
+        dynamics(seen[s], body, sigma, rate)
+        # nu_dot as floats, the sample read where it is used: held in a name over update's
+        # branches, an array counts a reference at each sample
+        onboard.update(sensors, state, times[j], seen[s], (rate[7], rate[8], rate[9]), row + j)
         if (s + lag) % sub == 0:
             _view(state, plan, views, s)
 
@@ -252,7 +253,7 @@ def _calibrate(feedback, y0, views):
     onb = feedback.onboard
     if not onb.on:
         return
-    still = np.zeros(3)
+    still = (0.0, 0.0, 0.0)  # nu_dot, as floats (:func:`_sense`)
     n = onb.sensors.calibration
     for j in range(n):
         onboard.update(onb.sensors, onb.state, j / onboard.TELEMETRY_HZ - n / onboard.TELEMETRY_HZ,
