@@ -47,7 +47,8 @@ class Controller(NamedTuple):
     matrix: Array  # the model's thruster matrix T (6, n)
     metric: Array  # the model's G (6, 6)
     allocation: Allocation  # the model's limits
-    pd: Array  # PD natural frequencies (attitude, depth, surge) rad/s and damping ratio
+    pd: tuple[float, float, float, float]  # PD natural frequencies (attitude, depth, surge)
+    # rad/s and damping ratio (floats: passed by value, with no reference count)
     quantize: bool  # send whole NXT powers (error diffusion through the model's curves)
     curves: Curves  # the model's motor curves
     inertial: Array  # LQR: M a_k (K, 6), the model's force for the plan's mean acceleration
