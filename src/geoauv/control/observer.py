@@ -115,9 +115,11 @@ def filter_models(a_all: Array, b_all: Array, imu: str, dt: float,
     accel[3:][learnt > 0.0] = LEARNT_ACCEL_SD
     tilt = LEARNING_GRAVITY_DIRECTION_SD if learnt.any() else GRAVITY_DIRECTION_SD
     return kalman.Kalman(np.ascontiguousarray(a_all, dtype=float),
-                         np.ascontiguousarray(b_all, dtype=float), mask, float(dt),
+                         np.ascontiguousarray(b_all, dtype=float),
+                         tuple(float(v) for v in mask), float(dt),
                          g @ np.diag(np.square(accel)) @ g.T,
-                         np.array([tilt, DEPTH_SD, RATE_SD]), learnt, EXCESS_WALK)
+                         (float(tilt), float(DEPTH_SD), float(RATE_SD)), learnt,
+                         EXCESS_WALK)
 
 
 class ErrorObserver:
