@@ -368,14 +368,14 @@ def test_onboard_flight_matches_the_python_loop(lauv, monkeypatch, control, imu,
 
 
 def test_the_filters_learnt_inertia_flies_alike_in_both_loops(monkeypatch, tmp_path):
-    """``learn_inertia`` (the Kalman filter learns pitch's responsiveness c and drag share
-    s) in the compiled loop against the Python loop: gyro1 at 30 ms with 20 ms of jitter,
-    quantised, issue 28's LQR scales, a 0.5 m surge in 12 s planned on lauv and flown on
-    lauv-as-built. The same states and commands throughout (to 1e-9), and by the end the
-    filter's c has left the model's 0 for the vehicle's side (its pitch inertia a tenth of
-    the model's: c = 8.88 by the identification; above 2 here). The summary's ``filter``
-    entry holds it, the observer's pitch c is the same number, and without the option
-    there is no such entry."""
+    """``learn_inertia`` (the Kalman filter learns roll's and pitch's responsiveness c and
+    drag share s) in the compiled loop against the Python loop: gyro1 at 30 ms with 20 ms
+    of jitter, quantised, issue 28's LQR scales, a 0.5 m surge in 12 s planned on lauv and
+    flown on lauv-as-built. The same states and commands throughout (to 1e-9), and by the
+    end the filter's pitch c has left the model's 0 for the vehicle's side (its pitch
+    inertia a tenth of the model's: c = 8.88 by the identification; above 2 here). The
+    summary's ``filter`` entry holds roll's and pitch's c, the observer's c of those axes
+    are the same numbers, and without the option there is no such entry."""
     from geoauv.control.flight import FlightSettings, fly
     from geoauv.control.lqr import Weights
     from geoauv.runner import plan_mission_ref
@@ -397,9 +397,9 @@ def test_the_filters_learnt_inertia_flies_alike_in_both_loops(monkeypatch, tmp_p
     assert np.abs(fast.commands - ref.commands).max() <= 1e-9
     for flown in (fast, ref):
         learnt = flown.learnt["filter"]
-        assert learnt["axes"] == [4]
-        assert learnt["excess"][0] == flown.learnt["excess"][4]
-        assert learnt["excess"][0] > 2.0
+        assert learnt["axes"] == [3, 4]
+        assert learnt["excess"] == flown.learnt["excess"][3:5]
+        assert learnt["excess"][1] > 2.0
     plain = fly(planned, truth, FlightSettings(**{**settings.__dict__, "learn_inertia": False}))
     assert "filter" not in plain.learnt
 
