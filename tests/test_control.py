@@ -587,6 +587,31 @@ def test_the_filters_learnt_pitch_response_by_the_dense_augmented_filter(lauv):
     assert np.allclose(st.p_cc, corrected[12:, 12:], atol=1e-13)
 
 
+def test_the_learning_filter_reads_the_tilt_with_the_accelerometers_own_noise(lauv):
+    """The filter that learns c and s weighs the direction of gravity k = -f/|f| with the
+    accelerometer's own noise (a biased noise model let c soak up the loop's errors,
+    docs/control.md): the spread of k's level components read by the sensor model (one
+    count of noise, whole counts; a tilt of a random fraction of a count, so the rounding
+    is uniform) against the filter's sd. The filter without learning keeps its own."""
+    from geoauv.control.observer import GRAVITY_DIRECTION_SD, ErrorObserver
+    from geoauv.sensing.models import COUNTS_PER_G, SensorModel
+    from geoauv.vehicle import GRAVITY
+
+    rng = np.random.default_rng(4)
+    sensor = SensorModel(rng=np.random.default_rng(5))
+    errors = []
+    for _ in range(20000):
+        tilt = rng.uniform(-1.0, 1.0, 2) / COUNTS_PER_G
+        force = GRAVITY * np.r_[tilt, -1.0] / np.linalg.norm(np.r_[tilt, -1.0])
+        read = np.array(sensor.accel_counts(force), float)
+        errors.append((-read / np.linalg.norm(read) + force / GRAVITY)[:2])
+    spread = float(np.std(errors))
+    a_all, b_all, _ = linear_models(lauv, np.eye(3)[None], np.zeros((1, 6)), 0.05)
+    learning = ErrorObserver(a_all, b_all, "gyro1", 0.05, learn=True).models
+    assert learning.sd[0] == pytest.approx(spread, rel=0.02)
+    assert ErrorObserver(a_all, b_all, "gyro1", 0.05).models.sd[0] == GRAVITY_DIRECTION_SD
+
+
 def test_learning_the_inertia_is_for_the_onboard_filter_without_an_identification():
     """``learn_inertia`` on the truth feedback (no filter), beside an identified vehicle
     (whose inertia the filter already predicts with) or with the three-axis IMU (whose gyro
