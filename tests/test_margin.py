@@ -335,7 +335,8 @@ def test_the_one_axis_gyro_learning_its_inertia_is_refused_where_it_capsizes():
     G^-1_vehicle)_pitch - 1 from the two vehicle files (about 8.9), and lets 50 ms with 20 ms
     of jitter fly (mission 3 flies within 3 deg at 30 and 50 ms, bench_as_built
     --learn-inertia); without the option nothing learns pitch and every latency is refused.
-    At 80 ms without jitter it is refused, and flown there it capsizes."""
+    At 80 ms without jitter it is refused, and flown there it misses the table's 3 deg (it
+    capsized there until the filter's regressors of issue 28's thirteenth session)."""
     from geoauv.control.flight import FlightSettings, Tracker, fly
     from geoauv.control.lqr import Weights
     from geoauv.control.margin import check_latency, learnt_excess
@@ -359,7 +360,7 @@ def test_the_one_axis_gyro_learning_its_inertia_is_refused_where_it_capsizes():
     tracker = Tracker(planned, late)
     with pytest.raises(InputError, match="latency_s = 0.08: beyond the delay margin"):
         check_latency(tracker, truth, 0.08, 5)
-    assert fly(planned, truth, late, tracker).max_tracking_error["attitude_deg"] > 90.0
+    assert fly(planned, truth, late, tracker).max_tracking_error["attitude_deg"] > 3.0
 
 
 def test_margin_gains_choose_the_stiffest_scales_the_margin_proves_stable(tmp_path, capsys):
