@@ -328,7 +328,7 @@ def test_the_one_axis_gyro_with_an_identification_is_refused_where_it_capsizes()
     assert fly(planned, truth, settings, tracker).max_tracking_error["attitude_deg"] > 90.0
 
 
-def test_the_one_axis_gyro_learning_its_inertia_is_refused_where_it_capsizes():
+def test_the_one_axis_gyro_learning_its_inertia_is_refused_where_it_misses_the_target():
     """lauv-as-built, gyro1 from the sensors alone with --learn-inertia (the filter learns
     the pitch c and hands it to the command), the table's weights, the predictor: the margin
     takes the learnt c on pitch as it takes the observer's on the gyro's axes, (G^-1_model /
