@@ -121,8 +121,8 @@ def add_law_arguments(g: argparse._ArgumentGroup) -> None:
                    "observer's learnt model (docs/control.md, 'Latency')")
     g.add_argument("--learn-inertia", action="store_true",
                    help="LQR on onboard feedback with the one-axis gyro, no --identified: the "
-                   "Kalman filter learns the pitch responsiveness (the model's inertia over "
-                   "the vehicle's) and drag share from the tilt, written to summary.json "
+                   "Kalman filter learns the roll and pitch responsiveness (the model's inertia "
+                   "over the vehicle's) and drag shares from the tilt, written to summary.json "
                    "(learnt.filter; docs/control.md, 'Latency')")
 
 

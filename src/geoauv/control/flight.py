@@ -130,7 +130,7 @@ class FlightSettings:
     predict: bool = False  # LQR: act on the error predicted over the latency
     identified: Vehicle | None = None
     learn_inertia: bool = False  # LQR on onboard feedback without an identification: the
-    # Kalman filter learns the pitch responsiveness and drag share no gyro measures
+    # Kalman filter learns the roll and pitch responsiveness and drag shares no gyro measures
     margin_gains: bool = False  # LQR: its attitude and rate scales chosen before the flight
     # from the delay margin (margin_tracker; ``weights`` then holds the scales chosen)
 
@@ -753,8 +753,13 @@ def fly(planned, truth: Vehicle, settings: FlightSettings | None = None,
     return _result(settings, truth, tracker,
                    _Flown(states, commands, delivered, saturated, powers),
                    learnt_summary(observer.models, observer.state, _given_from(settings),
-                                  tracker.observer)
+                                  _filtered(tracker.observer))
                    if observer else None)
+
+
+def _filtered(observer: ErrorObserver | None) -> tuple | None:
+    """The Kalman filter's models and state of the Python loop's observer (None without)."""
+    return None if observer is None else (observer.models, observer.state)
 
 
 def _onboard(tracker: Tracker, settings: FlightSettings, y0: Array,
@@ -794,9 +799,10 @@ def _fly_compiled(tracker: Tracker, truth: Vehicle, y: Array, schedule: loop.Sch
     tol = flight_tolerance(rtol, feedback.onboard.on)
     *out, stopped = loop.fly(np.ascontiguousarray(y, dtype=float), schedule, feedback, flown,
                              tracker.controller, models, state, tol)
+    filtered = (feedback.onboard.kalman, feedback.onboard.filter)
     return None if stopped else (*out, learnt_summary(models, state,
                                                       _given_from(tracker.settings),
-                                                      feedback.onboard))
+                                                      filtered))
 
 
 def flight_tolerance(rtol: float, onboard: bool) -> Tolerance:
@@ -810,17 +816,18 @@ def flight_tolerance(rtol: float, onboard: bool) -> Tolerance:
 
 
 def learnt_summary(models: laws.Disturbance, state: laws.DisturbanceState,
-                   given_from: str = "", filtered=None) -> dict | None:
+                   given_from: str = "",
+                   filtered: tuple[kalman.Kalman, kalman.KalmanState] | None = None
+                   ) -> dict | None:
     """What LQR's disturbance observer learnt of the model error by the flight's end, per
     body axis (surge, sway, heave, roll, pitch, yaw; ``axes``: those it estimates):
     ``excess`` c (the vehicle answers 1 + c times what the model predicts: the inertia the
     model has over the vehicle's, less one; on the other axes the c it was given, 0 unless
     ``given_from`` names where from: then ``given`` = {"from", "axes"}) and ``disturbance``
     d (m/s^2, rad/s^2; 0 off the axes estimated); None without the observer. ``filtered``
-    (a Kalman filter's models and state, as ``kalman`` and ``filter`` or ``models`` and
-    ``state``): where it learns the responsiveness (``learn_inertia``), ``filter`` =
-    {"axes", "excess" c, "drag_share" s, "excess_sd"} of those axes (their ``excess`` above is
-    that c)."""
+    (the Kalman filter's models and state at the end): where it learns the responsiveness
+    (``learn_inertia``), ``filter`` = {"axes", "excess" c, "drag_share" s, "excess_sd"} of
+    those axes (their ``excess`` above is that c)."""
     if models.gain <= 0.0:
         return None
     summary = {"axes": [int(a) for a in np.flatnonzero(models.mask)],
@@ -831,8 +838,7 @@ def learnt_summary(models: laws.Disturbance, state: laws.DisturbanceState,
         summary["given"] = {"from": given_from,
                             "axes": [int(a) for a in np.flatnonzero(models.mask == 0.0)]}
     if filtered is not None:
-        kal, fst = ((filtered.kalman, filtered.filter) if hasattr(filtered, "kalman")
-                    else (filtered.models, filtered.state))
+        kal, fst = filtered
         axes = [int(i) for i in np.flatnonzero(kal.learn)]
         if axes:
             summary["filter"] = {"axes": [3 + i for i in axes],
