@@ -895,16 +895,25 @@ def _predicted(model: Vehicle, matrix: Array, e: Array, u: Array, plan, t0: floa
     by the model (thruster matrix ``matrix``) under u (N), the kernel the compiled loop runs
     (:func:`geoauv.core.kalman.propagate`, RK4); None when it declines (a diverged
     estimate)."""
-    sigma, out = np.empty(6), np.empty(12)
+    sigma, start, end = _step_inputs(matrix, u, plan, t0, t1)
+    out = np.empty(12)
+    ok = kalman.propagate(of_vehicle(model), sigma, np.ascontiguousarray(e, dtype=float), start,
+                          end, float(t1 - t0), out)
+    return out if ok else None
+
+
+def _step_inputs(matrix: Array, u: Array, plan, t0: float,
+                 t1: float) -> tuple[Array, tuple[Array, Array], tuple[Array, Array]]:
+    """What the filter's kernels take of a step from t0 to t1 (s): the body force T u (N,
+    N m) and the plan's (pose 4x4, body twist) at both ends, as kernel arrays."""
+    sigma = np.empty(6)
     mat_vec(np.ascontiguousarray(matrix, dtype=float), np.ascontiguousarray(u, dtype=float),
             sigma)
     start = (np.ascontiguousarray(plan.pose(t0), dtype=float),
              np.ascontiguousarray(plan.body_velocity(t0), dtype=float))
     end = (np.ascontiguousarray(plan.pose(t1), dtype=float),
            np.ascontiguousarray(plan.body_velocity(t1), dtype=float))
-    ok = kalman.propagate(of_vehicle(model), sigma, np.ascontiguousarray(e, dtype=float), start,
-                          end, float(t1 - t0), out)
-    return out if ok else None
+    return sigma, start, end
 
 
 def _responses(model: Vehicle, matrix: Array, e: Array, u: Array, plan,
@@ -915,13 +924,8 @@ def _responses(model: Vehicle, matrix: Array, e: Array, u: Array, plan,
     (:func:`geoauv.core.kalman.responses`), the kernel the compiled loop runs; zero where
     that flight declines."""
     t0, t1 = span
-    sigma, out = np.empty(6), np.zeros(6)
-    mat_vec(np.ascontiguousarray(matrix, dtype=float), np.ascontiguousarray(u, dtype=float),
-            sigma)
-    start = (np.ascontiguousarray(plan.pose(t0), dtype=float),
-             np.ascontiguousarray(plan.body_velocity(t0), dtype=float))
-    end = (np.ascontiguousarray(plan.pose(t1), dtype=float),
-           np.ascontiguousarray(plan.body_velocity(t1), dtype=float))
+    sigma, start, end = _step_inputs(matrix, u, plan, t0, t1)
+    out = np.zeros(6)
     kalman.responses(of_vehicle(model), sigma, np.ascontiguousarray(e, dtype=float), start,
                      end, float(t1 - t0), np.ascontiguousarray(prior, dtype=float), out)
     return out

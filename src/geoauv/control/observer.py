@@ -70,8 +70,9 @@ EXCESS_PRIOR = (10.0, 1.0)  # the variances of a learnt responsiveness c (as the
 # disturbance observer's, geoauv.core.laws.EXCESS_PRIOR) and drag share s at the start
 # (both 0 there: the model)
 LEARNT_AXES = np.array([1.0, 1.0, 0.0])  # the rotation axes whose c and s the filter learns
-# when no gyro measures them: pitch (roll too: its c went to 1.2-2, truth 0.25, 7-8 deg of
-# roll on lauv-as-built's missions 1 and 3 at 30 ms; docs/control.md)
+# when no gyro measures them: roll and pitch (roll since its regressors come from the
+# model's flight without rotational drag, kalman.responses; before that, learning roll
+# cost 7-8 deg of roll on lauv-as-built's missions 1 and 3 at 30 ms; docs/control.md)
 EXCESS_WALK = 1e-4  # the variance a step adds to c (its random walk: sd 0.1 over 100 steps)
 # The filter that learns c and s reads the tilt with the accelerometer's own noise, one
 # count and its rounding (1/sqrt(12) count) per component of k, about 0.0052, not
