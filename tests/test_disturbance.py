@@ -13,6 +13,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
+from scipy.optimize import minimize_scalar
 
 from geoauv import se3
 from geoauv.control.disturbance import (
@@ -152,9 +153,13 @@ def test_observer_learns_a_vehicle_ten_times_as_responsive_as_the_model():
     r = 0.4 + 9 x. The changes from step to step give dr = 9 dx (the disturbance drops
     out); c is their least squares with forgetting lambda and the prior c = 0 of variance
     P0, in batch form c = 9 S / (lambda^n / P0 + S), S = sum lambda^(n-i) dx_i^2 (about 9
-    after 200 steps); then d = r - c x, and the acceleration to cancel is d / (1 + c): the
-    force -M d / (1 + c) the vehicle turns into about -0.4. Taking all of r for d instead
-    would have read 0.4 + 9 x."""
+    after 200 steps); then d = r - c x, and the acceleration to cancel is
+    d (1 + c) / ((1 + c)^2 + V), about d / (1 + c): the force the vehicle turns into about
+    -0.4. V, the variance of c, is the batch spread 1 / (lambda^n / P0 + S) times the
+    forgotten mean of the innovations err_i^2 / den_i, err_i = (9 - c_{i-1}) dx_i (no
+    noise: all of it is c's error), den_i = lambda + P_{i-1} dx_i^2, c_{i-1} and P_{i-1} the
+    batch values of the steps before. Taking all of r for d instead would have read
+    0.4 + 9 x."""
     from geoauv.core.laws import EXCESS_FORGETTING as lam
     from geoauv.core.laws import EXCESS_PRIOR as p0
 
@@ -179,7 +184,17 @@ def test_observer_learns_a_vehicle_ten_times_as_responsive_as_the_model():
     assert c == pytest.approx(9.0, rel=2e-3)
     d = 0.4 + 9.0 * xs[-1] - c * xs[-1]
     assert obs.estimate[0] == pytest.approx(d, rel=1e-9)
-    assert cancel[0] == pytest.approx(d / (1.0 + c), rel=1e-9)
+    info = lam ** np.arange(dx.size + 1) / p0  # lambda^i / P0 before step i + 1 ...
+    for i in range(dx.size):  # ... plus the forgotten sum of dx^2 so far
+        info[i + 1:] += lam ** np.arange(dx.size - i) * dx[i] ** 2
+    before_c = 9.0 * (1.0 - lam ** np.arange(dx.size + 1) / p0 / info)
+    err = (9.0 - before_c[:-1]) * dx
+    den = lam + dx * dx / info[:-1]
+    noise = np.sum(weights * err * err / den) / np.sum(weights)
+    doubt = noise / info[-1]
+    assert obs.state.doubt[0] == pytest.approx(doubt, rel=1e-9)
+    assert cancel[0] == pytest.approx(d * (1.0 + c) / ((1.0 + c) ** 2 + doubt), rel=1e-9)
+    assert cancel[0] == pytest.approx(d / (1.0 + c), rel=1e-5)  # c is sure by then
     assert (1.0 + 9.0) * cancel[0] == pytest.approx(0.4, rel=5e-3)  # what the vehicle makes of it
     assert np.all(obs.excess[1:] == 0.0)
 
@@ -531,7 +546,8 @@ def test_observer_learns_the_scale_of_the_feedforwards_drag_with_the_responsiven
     variances EXCESS_PRIOR = 10, no covariance, on dr = c dx + s da by hand:
     den = lambda + 10 dx^2 + 10 da^2, c = 10 dx dr / den, s = 10 da dr / den; after 120
     steps (c, s) is (9, 0.9) to 2 %, d = r - c x - s a, and the acceleration cancelled at
-    step k is (d + s a_k) / (1 + c)."""
+    step k is d (1 + c) / ((1 + c)^2 + V) + s a_k / (1 + c), V the variance of c: by then
+    (d + s a_k) / (1 + c)."""
     from geoauv.core.laws import EXCESS_FORGETTING as lam
 
     steps = 600
@@ -561,7 +577,10 @@ def test_observer_learns_the_scale_of_the_feedforwards_drag_with_the_responsiven
     assert s == pytest.approx(0.9, abs=0.03)  # s unforgotten: c's early error fades as 1 / n
     d = 0.4 + 9.0 * xs[-1] + 0.9 * a[steps - 1, 0] - c * xs[-1] - s * a[steps - 1, 0]
     assert obs.estimate[0] == pytest.approx(d, rel=1e-9)
-    assert cancel[0] == pytest.approx((d + s * a[steps, 0]) / (1.0 + c), rel=1e-9)
+    doubt = obs.state.doubt[0]  # c's variance (checked by batch in the test above)
+    assert cancel[0] == pytest.approx(d * (1.0 + c) / ((1.0 + c) ** 2 + doubt)
+                                      + s * a[steps, 0] / (1.0 + c), rel=1e-9)
+    assert cancel[0] == pytest.approx((d + s * a[steps, 0]) / (1.0 + c), rel=1e-5)  # c sure
     assert np.all(obs.drag_scale[1:] == 0.0)
 
 
@@ -620,3 +639,54 @@ def test_the_drag_scale_is_learnt_over_the_commands_interval(latency):
     assert (c, s) == pytest.approx((9.0, 0.9), abs=0.3)
     if latency > 0.0:
         assert abs(_dragged_scale(False, latency)[1] - 0.9) > 0.3
+
+
+def test_the_doubt_is_the_least_squares_variance_of_the_responsiveness():
+    """y = c phi + n, c = 2, n white of sd 0.3, phi white of sd 0.5, through the observer's
+    least squares (forgetting lambda) 300 steps on 200 runs: by hand its covariance is
+    sigma^2 P, P = (1 - lambda) / E[phi^2] once the prior is forgotten: 0.0072; the doubt
+    is that. The spread of c over the runs is the forgotten weights' sigma^2 sum(w^2 phi^2)
+    / sum(w phi^2)^2 = sigma^2 (1 - lambda) / ((1 + lambda) E[phi^2]) = 0.00364: the doubt
+    is conservative by 1 + lambda. An axis not observed has none."""
+    from geoauv.core.laws import EXCESS_FORGETTING as lam
+
+    rng = np.random.default_rng(7)
+    mask = np.zeros(6)
+    mask[0] = 1.0
+    learnt, doubts = [], []
+    for _ in range(200):
+        st = disturbance_state()
+        for phi in rng.normal(0.0, 0.5, 300):
+            laws._least_squares(st, 0, 2.0 * phi + rng.normal(0.0, 0.3), phi, 0.0)
+        laws.excess_doubt(st, mask)
+        learnt.append(st.excess[0])
+        doubts.append(st.doubt[0])
+        assert np.all(st.doubt[1:] == 0.0)
+    p = (1.0 - lam) / 0.25
+    assert np.mean(doubts) == pytest.approx(0.09 * p, rel=0.1)
+    assert np.var(learnt) == pytest.approx(0.09 * p / (1.0 + lam), rel=0.2)
+
+
+def test_the_disturbance_is_cancelled_with_the_share_that_minimises_the_expected_miss(
+        planned):  # noqa: F811
+    """A vehicle that answers (1 + c) times the model's acceleration to the force -M f d
+    is left with d (1 - (1 + c) f). Over c of mean 0.5 and variance V = 2 (normal draws),
+    the f that minimises the mean square of that (scipy's bounded search) is the command's share of
+    d: (1 + 0.5) / (1.5^2 + 2) = 0.353, not 1 / 1.5 = 0.667; with V = 0 it is 1 / 1.5. The
+    share is read off the LQR force of the short mission's tracker with and without d."""
+    tracker = Tracker(planned, FlightSettings(control="lqr"))
+    metric = planned.vehicle.metric
+    rng = np.random.default_rng(3)
+    for doubt in (2.0, 0.0):
+        c = 0.5 + np.sqrt(doubt) * rng.standard_normal(20000)
+        best = minimize_scalar(lambda f, c=c: np.mean((1.0 - (1.0 + c) * f) ** 2),
+                               bounds=(0.0, 1.0), method="bounded", options={"xatol": 1e-6}).x
+        sigma = {}
+        for d in (0.0, 0.3):
+            st = disturbance_state()
+            st.excess[4], st.doubt[4], st.estimate[4] = 0.5, doubt, d
+            sigma[d] = np.empty(6)
+            laws.lqr_force(tracker.controller, 10, np.zeros(12), st, True, sigma[d])
+        share = np.linalg.solve(metric, sigma[0.0] - sigma[0.3])[4] / 0.3
+        assert share == pytest.approx(best, abs=2e-3)
+    assert share == pytest.approx(1.0 / 1.5, rel=1e-12)

@@ -27,7 +27,11 @@ observer that took it for d would cancel its own command, and with gain beta it 
 once beta (1 + c) > 2 (make demo capsized). So c is estimated too, per axis, by least
 squares on the step-to-step changes of the residual, in which a slowly varying d drops out
 (:meth:`DisturbanceObserver.update`); d is the residual less c x, and the force that
-cancels it is -M d / (1 + c). The LQR's rate feedback is scaled by 1 / sqrt(1 + c) too
+cancels it is -M d / (1 + c) once c is sure; while it is learnt, -M d (1 + c) / ((1 + c)^2
++ V) with V the variance of c (:func:`geoauv.core.laws.excess_doubt`): the same residual
+that has not yet taught c shows the cancel's own answer, and a certain cancel on a c
+learnt from 0 where the vehicle has 8.88 diverged (:func:`geoauv.core.laws.lqr_force`).
+The LQR's rate feedback is scaled by 1 / sqrt(1 + c) too
 (:attr:`DisturbanceObserver.scale`): its gains are designed on the model, and on a vehicle
 that answers ten times as hard they make a bang-bang limit cycle. The prediction uses the
 design model (:func:`geoauv.control.lqr.design_model`, no rotational drag).
@@ -152,10 +156,13 @@ class DisturbanceObserver:
 
     @property
     def cancel(self) -> Array:
-        """(d + s a_k) / (1 + c) (6, m/s^2 and rad/s^2), a_k the rotational-drag acceleration
-        of the last step observed: the acceleration whose force -M (d + s a_k) / (1 + c) gives
-        the vehicle -(d + s a_k)."""
-        return (self.estimate + self.state.ahead) / (1.0 + self.excess)
+        """d (1 + c) / ((1 + c)^2 + V) + s a_k / (1 + c) (6, m/s^2 and rad/s^2), a_k the
+        rotational-drag acceleration of the last step observed, V the variance of c
+        (:func:`geoauv.core.laws.excess_doubt`): the acceleration whose force -M times it
+        gives the vehicle -(d + s a_k) when c is sure (V = 0), less of d while it is not
+        (:func:`geoauv.core.laws.lqr_force`)."""
+        one = 1.0 + self.excess
+        return self.estimate * one / (one * one + self.state.doubt) + self.state.ahead / one
 
     def update(self, k: int, e: Array, du: Array | None, lag_steps: float = 0.0) -> Array:
         """Take the error e (12) seen at step k, ``lag_steps`` late, and the correction du

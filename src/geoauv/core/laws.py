@@ -7,7 +7,8 @@ u_ff the plan's feedforward (docs/control.md):
 
 * LQR: sigma_fb = -T K_k e, e = (log(g_p^-1 g), xi - xi_p); with the disturbance observer
   (:func:`observe`) -T K_eta eta - (T K_delta delta) / sqrt(1 + max(c, 0))
-  - M (d + s a_k) / (1 + c) - M alpha_k c / (1 + c) (a_k the feedforward's rotational-drag
+  - M d (1 + c) / ((1 + c)^2 + V) - M s a_k / (1 + c) - M alpha_k c / (1 + c) (V the
+  variance of c, :func:`excess_doubt`; a_k the feedforward's rotational-drag
   acceleration, alpha_k the plan's mean acceleration over step k; c >= 0 in the last);
 * PD (:func:`pd_force`): attitude on the SO(3) log error, depth and surge, each a critically
   damped loop on the vehicle's own inertia.
@@ -83,6 +84,10 @@ class DisturbanceState(NamedTuple):
     drag_spread: Array  # the least-squares variance of s (6)
     ahead: Array  # s a_k (6) of the step k last observed: cancelled with d
     cross: Array  # the least-squares covariance of c and s (6)
+    noise: Array  # (2, 6): the forgotten sum of the squared innovations over their
+    # predicted share (err^2 / den of :func:`_least_squares`) and the sum of the weights: the
+    # least squares' noise scale, by which its spread is c's variance
+    doubt: Array  # the variance of c the command is cautious with (6; :func:`excess_doubt`)
 
 
 def disturbance_state(given: Array | None = None) -> DisturbanceState:
@@ -92,7 +97,8 @@ def disturbance_state(given: Array | None = None) -> DisturbanceState:
     excess = np.zeros(6) if given is None else np.array(given, dtype=float)
     return DisturbanceState(np.zeros(6), excess, np.full(6, EXCESS_PRIOR),
                             np.zeros((3, 6)), np.zeros(12), np.array([-2.0, 0.0]),
-                            np.zeros(6), np.full(6, EXCESS_PRIOR), np.zeros(6), np.zeros(6))
+                            np.zeros(6), np.full(6, EXCESS_PRIOR), np.zeros(6), np.zeros(6),
+                            np.zeros((2, 6)), np.zeros(6))
 
 
 @njit(cache=True)
@@ -235,6 +241,27 @@ def observe(obs, st, k, e, du, du_known, lag_steps):
             - st.estimate[a])
     st.steps[1] = 1.0
     st.ahead[:] = st.drag_scale * now
+    excess_doubt(st, obs.mask)
+
+
+@njit(cache=True)
+def excess_doubt(st, mask):
+    """c's variance on each axis into ``st.doubt``, what :func:`lqr_force` is cautious with:
+    the least squares' spread P times its noise scale, the forgotten mean of err^2 / den
+    over its steps (:func:`_least_squares` is the Kalman filter of c whose measurement
+    noise is that scale times the forgetting factor, and err^2 / den is its innovation
+    over the innovation's predicted variance). While c is being learnt the innovations
+    hold c's error too, so the doubt is large exactly then: on the as-built LAUV's pitch
+    (c = 8.88, learnt from 0) 10-50 over the first steps, on a vehicle that is the model
+    about 1e-3 of (1 + c)^2. With forgetting lambda, P times the noise is (1 + lambda)
+    times the spread of c itself over white regressors (conservative). 0 off the axes
+    observed (c given, or the Kalman filter's: :func:`take_excess`) and before the
+    first least-squares step (nothing to scale P by: the command is as before)."""
+    for a in range(6):
+        if mask[a] == 0.0 or st.noise[1, a] <= 0.0:
+            st.doubt[a] = 0.0
+        else:
+            st.doubt[a] = st.spread[a] * st.noise[0, a] / st.noise[1, a]
 
 
 @njit(cache=True)
@@ -274,6 +301,8 @@ def _least_squares(st, a, y, phi, psi):
     st.spread[a] = min((pcc - kc * kc / den) / EXCESS_FORGETTING, EXCESS_SPREAD_MAX)
     st.drag_spread[a] = min(pss - ks * ks / den, DRAG_SPREAD_MAX)
     st.cross[a] = (pcs - kc * ks / den) / np.sqrt(EXCESS_FORGETTING)
+    st.noise[0, a] = EXCESS_FORGETTING * st.noise[0, a] + err * err / den
+    st.noise[1, a] = EXCESS_FORGETTING * st.noise[1, a] + 1.0
 
 
 @njit(cache=True)
@@ -300,10 +329,18 @@ def predicted_error(obs, st, e, j, du, fraction):
 @njit(cache=True)
 def lqr_force(ctrl, k, e, st, observed, sigma):
     """sigma (6) = T u_ff - T K_k e of step k; with the disturbance observer (``observed``,
-    its state ``st``) the rate part scaled by 1 / sqrt(1 + max(c, 0)), -M (d + s a_k) / (1 + c)
-    added and c / (1 + c) (c >= 0) of the plan's inertial force M alpha_k taken off (what a
-    vehicle answering 1 + c times overdoes; :attr:`geoauv.control.disturbance.
-    DisturbanceObserver.scale` says why the square root)."""
+    its state ``st``) the rate part scaled by 1 / sqrt(1 + max(c, 0)), -M s a_k / (1 + c)
+    and the cautious cancel of d, -M d (1 + c) / ((1 + c)^2 + V), added, and c / (1 + c)
+    (c >= 0) of the plan's inertial force M alpha_k taken off (what a vehicle answering
+    1 + c times overdoes; :attr:`geoauv.control.disturbance.DisturbanceObserver.scale` says
+    why the square root). The share (1 + c) / ((1 + c)^2 + V) of d, V = ``st.doubt`` the
+    variance of c, is the one that minimises the expected square of what the vehicle is
+    left with, E[(d - (1 + c_true) f d)^2] (f = E[1 + c] / E[(1 + c)^2]); with V = 0 it is
+    1 / (1 + c). d is measured through the vehicle's answer to its own cancel, so a wrong c
+    feeds back: d_{k+1} = d_true - f (c_true - c) d_k, which certainty (f = 1 / (1 + c))
+    makes diverge when c_true - c > 1 + c (as-built pitch learnt from 0: 8.88), and the
+    doubt keeps f (c_true - c) below 1 while c is learnt (docs/control.md, "The
+    disturbance cancelled with caution")."""
     u_ff = ctrl.feedforward[k]
     gain = np.ascontiguousarray(ctrl.gain[k])
     if not observed:
@@ -314,7 +351,8 @@ def lqr_force(ctrl, k, e, st, observed, sigma):
     mat_vec(ctrl.matrix, np.ascontiguousarray(gain[:, :6]) @ e[:6], pose_part)
     mat_vec(ctrl.matrix, np.ascontiguousarray(gain[:, 6:]) @ e[6:], rate_part)
     mat_vec(ctrl.matrix, u_ff, plan_part)
-    cancel = ctrl.metric @ ((st.estimate + st.ahead) / (1.0 + st.excess))
+    one = 1.0 + st.excess
+    cancel = ctrl.metric @ (st.estimate * one / (one * one + st.doubt) + st.ahead / one)
     for a in range(6):
         c = max(st.excess[a], 0.0)
         scale = 1.0 / np.sqrt(1.0 + c)
