@@ -351,3 +351,46 @@ def test_samples_fly_the_mission_files_lqr_scales_unless_given(tmp_path):
     given = Weights(0.005, 2, 0.05, 20, 0.3, 10)
     assert ctx.settings(FlightOptions("lqr", weights=given)).weights == given
     assert flight_settings(FlightOptions("lqr")).weights == Weights()
+
+
+@pytest.mark.parametrize("control,feedback", [("open", "truth"), ("lqr", "truth"),
+                                              ("lqr", "onboard"), ("pd", "onboard")])
+def test_the_columns_said_unread_change_no_flight_and_the_others_do(tmp_path, control,
+                                                                     feedback):
+    """Each sampled flight or sensor column moved off its nominal value, one at a time, on
+    the short mission: the flight's final error stays bit for bit where
+    robust.flights.unread says the flight never reads the column, and moves where it says it
+    does; the summary ranks only the columns read (a correlation of an unread one would rank
+    noise: the truth feedback once ranked an accelerometer bias eighth, 0.35) and lists the
+    rest."""
+    from geoauv.robust.flights import unread
+    from geoauv.robust.report import summary
+    from tests.test_truth_actuators import SHORT
+
+    mission = tmp_path / "short.toml"
+    mission.write_text(SHORT)
+    options = FlightOptions(control=control, feedback=feedback, jitter_s=0.01)
+    job = Job(str(mission), None, None, load_uncertainty(SHIPPED), options, 3)
+    ctx = context(job)
+    nominal = {**nominal_flight(options, SensorErrors()), "seed": 3.0}
+    lauv = Vehicle.load("lauv")
+    base = outcome(ctx, lauv, nominal, options)["final_position_m"]
+    moved = {"command.latency_s": 0.04, "command.jitter_s": 0.03,
+             "feedback.position_noise_m": 0.01, "feedback.attitude_noise_deg": 0.5,
+             "sensor.gyro_bias_deg_s": 2.0, "sensor.gyro_noise_deg_s": 3.0,
+             "sensor.accel_noise_counts": 4.0, "sensor.accel_bias_x": 6.0,
+             "sensor.accel_bias_y": -6.0, "sensor.accel_bias_z": 6.0,
+             "sensor.pressure_noise_pa": 300.0, "sensor.pressure_bias_pa": 500.0}
+    assert set(moved) == set(nominal) - {"seed"}  # every flight and sensor column
+    for column, value in moved.items():
+        flown = outcome(ctx, lauv, {**nominal, column: value}, options)["final_position_m"]
+        assert (flown == base) == unread(options, column), column
+    rows = [SimpleNamespace(index=i, values={"drag.D1": i, **nominal},
+                            outcome={"success": 1.0, "final_position_m": 0.1 * i,
+                                     "final_attitude_deg": 0.0, "max_position_m": 0.0,
+                                     "max_attitude_deg": 0.0, "saturated_fraction": 0.0})
+            for i in range(4)]
+    data = summary(job, rows, ["drag.D1", *moved], "w.toml", "short")
+    read = [c for c in moved if not unread(options, c)]
+    assert set(data["importance_spearman_final_position"]) == {"drag.D1", *read}
+    assert data["unread_by_the_flight"] == [c for c in moved if c not in read]

@@ -52,6 +52,18 @@ class FlightOptions:
     learn_inertia: bool = False
 
 
+def unread(options: FlightOptions, column: str) -> bool:
+    """Whether the flights of ``options`` never read the sampled ``column``: the truth
+    feedback's noise on onboard feedback or in open loop, the onboard sensors' errors
+    without onboard feedback, the latency (when the feedback is read) in open loop. Such a
+    column changes no outcome; its rank correlation would only rank the noise."""
+    if column.startswith("sensor."):
+        return options.feedback != "onboard" or options.control == "open"
+    if column.startswith("feedback."):
+        return options.feedback != "truth" or options.control == "open"
+    return column == "command.latency_s" and options.control == "open"
+
+
 def nominal_flight(options: FlightOptions, sensors: SensorErrors) -> dict[str, float]:
     """The flight and sensor parameters of the uncertainty file at their nominal values."""
     out = {"command.latency_s": options.latency_s, "command.jitter_s": options.jitter_s,

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from geoauv.robust.flights import OUTCOMES
+from geoauv.robust.flights import OUTCOMES, unread
 from geoauv.robust.montecarlo import Job, Row
 from geoauv.sensing.onboard import SensorErrors
 from geoauv.tomlwrite import dumps
@@ -56,7 +56,8 @@ def importance(rows: list[Row], columns: list[str]) -> dict[str, float]:
 
 def summary(job: Job, rows: list[Row], columns: list[str], worst_file: str,
             mission: str) -> dict:
-    """summary.json: success rate, percentiles, saturation, the worst sample, importance."""
+    """summary.json: success rate, percentiles, saturation, the worst sample, importance
+    (of the sampled columns the flight reads; the others, kept in samples.csv, listed)."""
     data = {name: np.array([r.outcome[name] for r in rows]) for name in OUTCOMES}
     worst = worst_index(rows)
     by_index = {r.index: r for r in rows}
@@ -77,7 +78,9 @@ def summary(job: Job, rows: list[Row], columns: list[str], worst_file: str,
                   "seed_sequence": f"numpy.random.SeedSequence({job.seed}, "
                                    f"spawn_key=({worst},))",
                   **by_index[worst].outcome, "vehicle_file": worst_file},
-        "importance_spearman_final_position": importance(rows, columns),
+        "importance_spearman_final_position": importance(
+            rows, [c for c in columns if not unread(job.options, c)]),
+        "unread_by_the_flight": [c for c in columns if unread(job.options, c)],
     }
 
 
@@ -124,7 +127,8 @@ def figures(folder: Path, rows: list[Row], paths: list, plan_pose: np.ndarray,
             shown: int = 15) -> list[Path]:
     """tube.png (flown paths around the plan), errors.png (histograms of the final and
     largest errors against the success ``tolerance``, m and deg), importance.png (the
-    ``shown`` parameters of largest |Spearman| correlation, out of all sampled)."""
+    ``shown`` parameters of largest |Spearman| correlation, out of the sampled ones the
+    flight reads)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -164,9 +168,9 @@ def figures(folder: Path, rows: list[Row], paths: list, plan_pose: np.ndarray,
     fig, ax = plt.subplots(figsize=(8, 0.35 * len(names) + 1.5))
     ax.barh(names[::-1], [ranking[n] for n in names[::-1]], color="tab:green")
     ax.set_xlabel("Spearman rank correlation with the final position error")
-    ax.set_title(f"The {len(names)} of {len(ranking)} sampled parameters most correlated "
+    ax.set_title(f"The {len(names)} of {len(ranking)} sampled parameters read most correlated "
                  "with the final position error" if len(names) < len(ranking) else
-                 f"All {len(ranking)} sampled parameters: correlation with the final "
+                 f"All {len(ranking)} sampled parameters read: correlation with the final "
                  "position error", fontsize=9)
     fig.tight_layout()
     out.append(_save(fig, folder / "importance.png"))
