@@ -155,7 +155,7 @@ def _covariance(kal, state, model, ctrl, feedback, views, commands, sub):
     for k in range(1, commands.shape[0]):
         kalman.predict(kal, state, k - 1, commands[k - 1] - ctrl.feedforward[k - 1], prior,
                        True, np.ascontiguousarray(twists[(k - 1) * sub, 3:]),
-                       (np.zeros(3), np.zeros(3)))
+                       (np.zeros(3), np.zeros(3), np.zeros(3)))
 
 
 @njit

@@ -226,7 +226,7 @@ def _filtered_growth(tracker, truth, k: int, lag: int, steps: int = 300) -> floa
         one = kalman.kalman_state()
         one.x[:] = e
         kalman.predict(kal, one, k - 1, du, np.zeros(12), False, rate,
-                       (np.zeros(3), np.zeros(3)))
+                       (np.zeros(3), np.zeros(3), np.zeros(3)))
         return one.x.copy()
 
     a_f = np.column_stack([predicted(np.eye(12)[i], np.zeros(n)) for i in range(12)])
@@ -242,7 +242,7 @@ def _filtered_growth(tracker, truth, k: int, lag: int, steps: int = 300) -> floa
         k_gain = state.p @ c.T @ np.linalg.inv(c @ state.p @ c.T + noise)
         state.p[:, :] = state.p - k_gain @ c @ state.p
         kalman.predict(kal, state, k - 1, np.zeros(n), np.zeros(12), False, rate,
-                       (np.zeros(3), np.zeros(3)))
+                       (np.zeros(3), np.zeros(3), np.zeros(3)))
         if last is not None and np.abs(k_gain - last).max() < 1e-10:
             break
     rows = np.zeros((6, 5))

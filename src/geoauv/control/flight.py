@@ -590,7 +590,8 @@ class Tracker:
                 observer.predict(j, self.last - self.feedforward[j] if du is None else du,
                                  prior if j == k - 1 else None,
                                  plan.body_velocity(self.t[j] if du is None else t0)[3:],
-                                 learnt[:3] if last else None, learnt[3:] if last else None)
+                                 *((learnt[:3], learnt[3:6], learnt[6:]) if last
+                                   else (None, None, None)))
         plan_pose, plan_twist = plan.pose(t_seen), plan.body_velocity(t_seen)
         acceleration = None
         if thrust is not None:
@@ -918,14 +919,14 @@ def _step_inputs(matrix: Array, u: Array, plan, t0: float,
 
 def _responses(model: Vehicle, matrix: Array, e: Array, u: Array, plan,
                span: tuple[float, float], prior: Array) -> Array:
-    """The regressors (w, v) (6, rad/s) of the filter's learnt responsiveness and drag share
-    over ``span`` = (t0, t1) from the error e under u (N): the model's flight without its
-    rotational drag against ``prior``, its flight with it
+    """The regressors (w, v, u) (9, rad/s) of the filter's learnt responsiveness and drag
+    share over ``span`` = (t0, t1) from the error e under u (N): the model's flight without
+    its rotational drag against ``prior``, its flight with it, and the plan's drag
     (:func:`geoauv.core.kalman.responses`), the kernel the compiled loop runs; zero where
     that flight declines."""
     t0, t1 = span
     sigma, start, end = _step_inputs(matrix, u, plan, t0, t1)
-    out = np.zeros(6)
+    out = np.zeros(9)
     kalman.responses(of_vehicle(model), sigma, np.ascontiguousarray(e, dtype=float), start,
                      end, float(t1 - t0), np.ascontiguousarray(prior, dtype=float), out)
     return out

@@ -142,12 +142,14 @@ class ErrorObserver:
         return self.state.x
 
     def predict(self, k: int, du: Array, prior: Array | None, plan_rate: Array,
-                drive: Array | None = None, dragging: Array | None = None) -> None:
+                drive: Array | None = None, dragging: Array | None = None,
+                damping: Array | None = None) -> None:
         """From step k to k + 1 under the correction du (N) held over the step; ``prior`` is
         the error the nonlinear model reaches (None: the linear model's); ``plan_rate`` the
         plan's body rate Omega_p (rad/s) of the step; ``drive`` the rate change the model
-        gives without its rotational drag and ``dragging`` the rate its drag took off (3
-        each, rad/s, :func:`geoauv.core.kalman.responses`; None: 0), for the axes whose
+        gives without its rotational drag, ``dragging`` the rate its drag takes off the
+        plan's rates and ``damping`` off the error's (3 each, rad/s,
+        :func:`geoauv.core.kalman.responses`; None: 0), for the axes whose
         responsiveness is learnt. On a measured axis
         i the rate error is held and the attitude error integrates it (psi_dot = -Omega_p x
         psi + delta_Omega); how the rate changes over the step is left to the gyro's next
@@ -156,9 +158,8 @@ class ErrorObserver:
         kalman.predict(self.models, self.state, int(k), np.ascontiguousarray(du, dtype=float),
                        np.zeros(ERROR) if prior is None else np.ascontiguousarray(prior, float),
                        prior is not None, np.ascontiguousarray(plan_rate, dtype=float),
-                       (np.zeros(3) if drive is None else np.ascontiguousarray(drive, float),
-                        np.zeros(3) if dragging is None
-                        else np.ascontiguousarray(dragging, float)))
+                       tuple(np.zeros(3) if r is None else np.ascontiguousarray(r, float)
+                             for r in (drive, dragging, damping)))
 
     def correct(self, plan_pose: Array, plan_twist: Array, depth: float, rates: Array,
                 force: Array, acceleration: Array | None = None) -> Array:

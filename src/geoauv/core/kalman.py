@@ -127,7 +127,8 @@ def predict(kal, st, k, du, prior, has_prior, plan_rate, learnt):
     covariance by Ad_k. On a measured axis i the rate error is held and the attitude error
     integrates it (psi_dot = -Omega_p x psi + delta_Omega, ``plan_rate`` Omega_p rad/s).
     On an axis whose responsiveness c is learnt (``kal.learn``) the body rate changes by
-    c w + s v beyond the model's change, ``learnt`` = (w, v) (3 + 3, rad/s,
+    c w + s v beyond the model's change, and the model's drag does not damp the error's own
+    rate (u of it is given back), ``learnt`` = (w, v, u) (3 + 3 + 3, rad/s,
     :func:`responses`) (:func:`_responsive`)."""
     a = kal.ad[k].copy()
     e0 = st.x.copy()
@@ -153,7 +154,7 @@ def predict(kal, st, k, du, prior, has_prior, plan_rate, learnt):
         a[3 + i, 3 + i] += 1.0
         a[3 + i, 9 + i] = dt
     if kal.learn.sum() > 0.0:
-        _responsive(kal, st, e, a, learnt[0], learnt[1])
+        _responsive(kal, st, e, a, learnt)
     else:
         st.p[:, :] = a @ st.p @ a.T + kal.process
     st.x[:] = e
@@ -170,35 +171,53 @@ def undragged(body):
 
 @njit(cache=True)
 def responses(body, sigma, e, start, end, dt, prior, out):
-    """The regressors of the learnt responsiveness and drag share over a step, into out (6):
-    (w, v) per rotation axis, rad/s. The state with error e at ``start`` is flown for dt (s)
-    under ``sigma`` (N, N m) by the model ``body`` without its rotational drag
+    """The regressors of the learnt responsiveness and drag share over a step, into out (9):
+    (w, v, u) per rotation axis, rad/s. The state with error e at ``start`` is flown for dt
+    (s) under ``sigma`` (N, N m) by the model ``body`` without its rotational drag
     (:func:`undragged`, :func:`propagate`): w is the body rate change it reaches, eq. (2.2)
     without the drag -- the thrust, the restoring moment and the Coriolis and Munk terms,
-    which a vehicle of inertia J / (1 + c) answers 1 + c times -- and v = e_free - ``prior``
-    the rate error the model's drag took off (``prior`` its flight with the drag). A vehicle
-    with drag share s = 1 - (1 + c) D_vehicle / D_model keeps s v of it: the drag on the
-    feedforward's rates that it need not balance and the damping of the error's rates that
-    it does not have. False (out zero) when the flight without the drag declines."""
+    which a vehicle of inertia J / (1 + c) answers 1 + c times. v is the rate the model's
+    drag takes off the plan's own rates over the step, dt G^-1 (D |Omega_p| Omega_p) (the
+    mean of its two ends), which a vehicle with drag share s = 1 - (1 + c) D_vehicle /
+    D_model keeps s of: the drag on the feedforward's rates that it need not balance. v
+    is the plan's, known before the flight, not the estimate's: the drag at the estimated
+    rate carries the estimate's own error (errors in the variables), and on the route's heave
+    that error, as large as the rate, drove pitch's s from 1.9 to -0.9 before its pitch
+    ramp (docs/control.md). u = e_free - ``prior`` - v is the rest of what the drag took
+    off (``prior`` the flight with the drag): the damping of the error's own rates, which
+    the filter gives back (:func:`_responsive`). False (out zero) when the flight without
+    the drag declines."""
     free = np.empty(ERROR)
     out[:] = 0.0
     if not propagate(undragged(body), sigma, e, start, end, dt, free):
         return False
+    drag = np.zeros(3)  # D |Omega_p| Omega_p, the mean of the step's two ends (N m)
+    for j in range(3):
+        a, b = start[1][3 + j], end[1][3 + j]
+        drag[j] = 0.5 * body.drag[3 + j] * (abs(a) * a + abs(b) * b)
     for i in range(3):
         out[i] = free[9 + i] - e[9 + i] + end[1][3 + i] - start[1][3 + i]
-        out[3 + i] = free[9 + i] - prior[9 + i]
+        taken = 0.0
+        for j in range(3):
+            taken += body.metric_inv[3 + i][3 + j] * drag[j]
+        out[3 + i] = dt * taken
+        out[6 + i] = free[9 + i] - prior[9 + i] - out[3 + i]
     return True
 
 
 @njit(cache=True)
-def _responsive(kal, st, e, a, drive, dragging):
+def _responsive(kal, st, e, a, learnt):
     """The prediction e (12, the model's, changed in place) and the joint covariance of
     (e, c, s) over a step, ``a`` (12, 12) the model's Jacobian. On each axis i learnt the
-    body rate changes by c_i w_i + s_i v_i beyond the model's change, w_i = ``drive[i]``
-    (rad/s: the model's rate change without its drag, which an inertia J / (1 + c) makes
-    1 + c times) and v_i = ``dragging[i]`` (rad/s: the rate the model's drag took off,
-    which a vehicle with s = 1 - (1 + c) D_vehicle / D_model keeps; :func:`responses`),
-    so e_9+i += c_i w_i + s_i v_i and the attitude
+    body rate changes by c_i w_i + s_i v_i beyond the model's change and keeps what the
+    model's drag took off the error's own rate, ``learnt`` = (w, v, u) (:func:`responses`):
+    w_i the model's rate change without its drag (rad/s), which an inertia J / (1 + c)
+    makes 1 + c times; v_i the rate the model's drag takes off the plan's rates, which a
+    vehicle with s = 1 - (1 + c) D_vehicle / D_model keeps; u_i the damping of the error's
+    rate by the model's drag, which the vehicle (D_vehicle a thousandth of D_model on
+    lauv-as-built) does not have and the filter's covariance (Ad_k,
+    :data:`geoauv.control.lqr.DESIGN_ROTATIONAL_DRAG` 0) does not count on. So
+    e_9+i += u_i + c_i w_i + s_i v_i and the attitude
     error, the rate's integral, half that times dt. F_c (12, 6) holds the regressors; then
     P_xx <- a P_xx a^T + a P_xc F_c^T + F_c P_cx a^T + F_c P_cc F_c^T + W,
     P_xc <- a P_xc + F_c P_cc, P_cc <- P_cc + ``kal.excess_walk`` on c."""
@@ -207,8 +226,8 @@ def _responsive(kal, st, e, a, drive, dragging):
     for i in range(3):
         if kal.learn[i] == 0.0:
             continue
-        w, v = drive[i], dragging[i]
-        push = st.excess[i] * w + st.excess[3 + i] * v
+        w, v = learnt[0][i], learnt[1][i]
+        push = learnt[2][i] + st.excess[i] * w + st.excess[3 + i] * v
         e[9 + i] += push
         e[3 + i] += 0.5 * dt * push
         f_c[9 + i, i], f_c[9 + i, 3 + i] = w, v

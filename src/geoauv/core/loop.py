@@ -159,13 +159,13 @@ def _filtered(ctrl, feedback, at, views, history, jitter):
                     felt = acting
         sigma = np.empty(6)
         mat_vec(ctrl.matrix, last, sigma)
-        prior, learnt = np.empty(12), np.zeros(6)
+        prior, learnt = np.empty(12), np.zeros(9)
         start, end = (poses[s0], twists[s0]), (poses[s1], twists[s1])
         ok = kalman.propagate(onb.model, sigma, fst.x, start, end, kal.dt, prior)
         if ok and kal.learn.sum() > 0.0:
             kalman.responses(onb.model, sigma, fst.x, start, end, kal.dt, prior, learnt)
         kalman.predict(kal, fst, k - 1, du, prior, ok, np.ascontiguousarray(twists[s0, 3:]),
-                       (learnt[:3], learnt[3:]))
+                       (learnt[:3], learnt[3:6], learnt[6:]))
         e = fst.x
         kalman.own_acceleration(onb.model, ctrl.matrix, felt, product(poses[i], exp(e[:6])),
                                 twists[i] + e[6:], accel)
