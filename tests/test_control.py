@@ -660,3 +660,32 @@ def test_mission_fly_chooses_its_gains_from_the_margin_as_mission_run(tmp_path):
                     "latency and the jitter)"]
     plain, _ = _controller(planned, "lqr", serving, timing)
     assert plain.settings.weights == given
+
+
+def test_the_drag_share_is_learnt_from_the_plans_own_rates(lauv):
+    """kalman.responses' drag regressor v is what lauv's pitch drag (D 4 kg m^2, G 0.2213
+    kg m^2 in lauv.toml) takes off the plan's pitch rate q_p over a step, dt D q_p^2 / G
+    (by hand: 0.05 x 4 x 0.1^2 / 0.2213 = 9.0375e-3 rad/s), whatever the error's own rate
+    (the estimate's error must not enter the regressor: errors in the variables); u, the
+    rest of what the drag took off, is the damping of the error's rate that the learning
+    filter gives back, so u + v is the pitch rate lost to the drag over the step by the
+    exact solution of q' = -D q |q| / G from q0 = q_p + dq: q0 - q0 / (1 + D q0 dt / G)."""
+    from geoauv.core import kalman
+    from geoauv.core.rigid_body import of_vehicle
+
+    body, dt, q_p = of_vehicle(lauv), 0.05, 0.1
+    twist = np.r_[0.0, 0.0, 0.0, 0.0, q_p, 0.0]
+    start = (se3.pose_matrix([0, 0, 1.0], np.eye(3)), twist)
+    end = (se3.pose_matrix([0, 0, 1.0], se3.rot_y(q_p * dt)), twist)
+    sigma = np.r_[0.0, 0.0, lauv.buoyancy - lauv.weight, 0.0, 0.0, 0.0]  # trimmed heave
+    for dq in (0.0, 0.05, -0.08):
+        e = np.zeros(12)
+        e[10] = dq
+        prior, out = np.empty(12), np.empty(9)
+        assert kalman.propagate(body, sigma, e, start, end, dt, prior)
+        assert kalman.responses(body, sigma, e, start, end, dt, prior, out)
+        assert out[4] == pytest.approx(0.05 * 4.0 * 0.1 ** 2 / 0.2213, rel=1e-12)
+        q0 = q_p + dq
+        lost = q0 - q0 / (1.0 + 4.0 * abs(q0) * dt / 0.2213)
+        assert out[4] + out[7] == pytest.approx(lost, rel=5e-4)
+        assert out[3] == out[5] == 0.0  # no plan rate about roll and yaw
