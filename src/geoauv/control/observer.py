@@ -68,7 +68,12 @@ ANGULAR_ACCEL_SD = 0.3  # rad/s^2 of model error, white
 MEASURED_ACCEL_SD = 10.0  # rad/s^2 on an axis the gyro measures: the gyro, not the model
 EXCESS_PRIOR = (10.0, 1.0)  # the variances of a learnt responsiveness c (as the
 # disturbance observer's, geoauv.core.laws.EXCESS_PRIOR) and drag share s at the start
-# (both 0 there: the model)
+LEARNT_DRAG_SHARE = 1.0  # s at the start (c starts at 0, the model's): none of the model's
+# rotational drag, which the LQR and the filter's covariance already do not count on
+# (geoauv.control.lqr.DESIGN_ROTATIONAL_DRAG) and the filter no longer damps the error's
+# rate by (kalman.responses); s is learnt from the plan's own rates only, so from 0 the route
+# met its first pitch ramp, 36 s in, believing the thesis's drag and overshot it by 3.2-3.5
+# deg at 50 ms (docs/control.md)
 LEARNT_AXES = np.array([1.0, 1.0, 0.0])  # the rotation axes whose c and s the filter learns
 # when no gyro measures them: roll and pitch (roll since its regressors come from the
 # model's flight without rotational drag, kalman.responses; before that, learning roll
@@ -134,7 +139,7 @@ class ErrorObserver:
         self.models = filter_models(a_all, b_all, imu, dt, learn)
         self.rates = tuple(int(i) for i in np.flatnonzero(self.models.rates))
         self.dt = dt
-        self.state = kalman.kalman_state(self.models.learn, EXCESS_PRIOR)
+        self.state = kalman.kalman_state(self.models.learn, EXCESS_PRIOR, LEARNT_DRAG_SHARE)
 
     @property
     def error(self) -> Array:

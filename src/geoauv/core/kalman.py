@@ -66,14 +66,15 @@ class KalmanState(NamedTuple):
     p_cc: Array = np.zeros((6, 6))  # the covariance of (c, s)
 
 
-def kalman_state(learn: Array | None = None, prior: tuple[float, float] = (0.0, 0.0)
-                 ) -> KalmanState:
-    """No error, covariance 1e-6 on each component; c = s = 0 with variances ``prior`` on
-    the rotation axes ``learn`` (3, 1.0 where learnt; None: none)."""
+def kalman_state(learn: Array | None = None, prior: tuple[float, float] = (0.0, 0.0),
+                 share: float = 0.0) -> KalmanState:
+    """No error, covariance 1e-6 on each component; c = 0 and s = ``share`` with variances
+    ``prior`` on the rotation axes ``learn`` (3, 1.0 where learnt; None: none)."""
     mask = np.zeros(3) if learn is None else np.asarray(learn, dtype=float)
     spread = np.concatenate((prior[0] * mask, prior[1] * mask))
-    return KalmanState(np.zeros(ERROR), np.diag(np.full(ERROR, 1e-6)), np.zeros(6),
-                       np.zeros((ERROR, 6)), np.diag(spread))
+    return KalmanState(np.zeros(ERROR), np.diag(np.full(ERROR, 1e-6)),
+                       np.concatenate((np.zeros(3), share * mask)), np.zeros((ERROR, 6)),
+                       np.diag(spread))
 
 
 @njit(cache=True)
