@@ -55,7 +55,12 @@ from geoauv.control.margin import (
     refusal,
     warn_beyond_margin,
 )
-from geoauv.control.observer import EXCESS_PRIOR, ErrorObserver, own_acceleration
+from geoauv.control.observer import (
+    EXCESS_PRIOR,
+    LEARNT_DRAG_SHARE,
+    ErrorObserver,
+    own_acceleration,
+)
 from geoauv.control.pd import PDGains, pd_force
 from geoauv.core import kalman, laws, lie, loop, onboard, reference_only
 from geoauv.core.allocation import allocation, curves, mat_vec, powers_thrust, quantise
@@ -590,7 +595,8 @@ class Tracker:
                 observer.predict(j, self.last - self.feedforward[j] if du is None else du,
                                  prior if j == k - 1 else None,
                                  plan.body_velocity(self.t[j] if du is None else t0)[3:],
-                                 learnt[:3] if last else None, learnt[3:] if last else None)
+                                 *((learnt[:3], learnt[3:6], learnt[6:]) if last
+                                   else (None, None, None)))
         plan_pose, plan_twist = plan.pose(t_seen), plan.body_velocity(t_seen)
         acceleration = None
         if thrust is not None:
@@ -778,7 +784,7 @@ def _onboard(tracker: Tracker, settings: FlightSettings, y0: Array,
         models = kalman.Kalman(np.zeros((1, 12, 12)), np.zeros((1, 12, n)), (0.0, 0.0, 0.0),
                                tracker.dt, np.zeros((12, 12)), (0.0, 0.0, 0.0))
     return loop.Onboard(on, sensors, onboard.sensor_state(), models,
-                        kalman.kalman_state(models.learn, EXCESS_PRIOR),
+                        kalman.kalman_state(models.learn, EXCESS_PRIOR, LEARNT_DRAG_SHARE),
                         of_vehicle(tracker.estimator))
 
 
@@ -918,14 +924,14 @@ def _step_inputs(matrix: Array, u: Array, plan, t0: float,
 
 def _responses(model: Vehicle, matrix: Array, e: Array, u: Array, plan,
                span: tuple[float, float], prior: Array) -> Array:
-    """The regressors (w, v) (6, rad/s) of the filter's learnt responsiveness and drag share
-    over ``span`` = (t0, t1) from the error e under u (N): the model's flight without its
-    rotational drag against ``prior``, its flight with it
+    """The regressors (w, v, u) (9, rad/s) of the filter's learnt responsiveness and drag
+    share over ``span`` = (t0, t1) from the error e under u (N): the model's flight without
+    its rotational drag against ``prior``, its flight with it, and the plan's drag
     (:func:`geoauv.core.kalman.responses`), the kernel the compiled loop runs; zero where
     that flight declines."""
     t0, t1 = span
     sigma, start, end = _step_inputs(matrix, u, plan, t0, t1)
-    out = np.zeros(6)
+    out = np.zeros(9)
     kalman.responses(of_vehicle(model), sigma, np.ascontiguousarray(e, dtype=float), start,
                      end, float(t1 - t0), np.ascontiguousarray(prior, dtype=float), out)
     return out

@@ -68,7 +68,12 @@ ANGULAR_ACCEL_SD = 0.3  # rad/s^2 of model error, white
 MEASURED_ACCEL_SD = 10.0  # rad/s^2 on an axis the gyro measures: the gyro, not the model
 EXCESS_PRIOR = (10.0, 1.0)  # the variances of a learnt responsiveness c (as the
 # disturbance observer's, geoauv.core.laws.EXCESS_PRIOR) and drag share s at the start
-# (both 0 there: the model)
+LEARNT_DRAG_SHARE = 1.0  # s at the start (c starts at 0, the model's): none of the model's
+# rotational drag, which the LQR and the filter's covariance already do not count on
+# (geoauv.control.lqr.DESIGN_ROTATIONAL_DRAG) and the filter no longer damps the error's
+# rate by (kalman.responses); s is learnt from the plan's own rates only, so from 0 the route
+# met its first pitch ramp, 36 s in, believing the thesis's drag and overshot it by 3.2-3.5
+# deg at 50 ms (docs/control.md)
 LEARNT_AXES = np.array([1.0, 1.0, 0.0])  # the rotation axes whose c and s the filter learns
 # when no gyro measures them: roll and pitch (roll since its regressors come from the
 # model's flight without rotational drag, kalman.responses; before that, learning roll
@@ -134,7 +139,7 @@ class ErrorObserver:
         self.models = filter_models(a_all, b_all, imu, dt, learn)
         self.rates = tuple(int(i) for i in np.flatnonzero(self.models.rates))
         self.dt = dt
-        self.state = kalman.kalman_state(self.models.learn, EXCESS_PRIOR)
+        self.state = kalman.kalman_state(self.models.learn, EXCESS_PRIOR, LEARNT_DRAG_SHARE)
 
     @property
     def error(self) -> Array:
@@ -142,12 +147,14 @@ class ErrorObserver:
         return self.state.x
 
     def predict(self, k: int, du: Array, prior: Array | None, plan_rate: Array,
-                drive: Array | None = None, dragging: Array | None = None) -> None:
+                drive: Array | None = None, dragging: Array | None = None,
+                damping: Array | None = None) -> None:
         """From step k to k + 1 under the correction du (N) held over the step; ``prior`` is
         the error the nonlinear model reaches (None: the linear model's); ``plan_rate`` the
         plan's body rate Omega_p (rad/s) of the step; ``drive`` the rate change the model
-        gives without its rotational drag and ``dragging`` the rate its drag took off (3
-        each, rad/s, :func:`geoauv.core.kalman.responses`; None: 0), for the axes whose
+        gives without its rotational drag, ``dragging`` the rate its drag takes off the
+        plan's rates and ``damping`` off the error's (3 each, rad/s,
+        :func:`geoauv.core.kalman.responses`; None: 0), for the axes whose
         responsiveness is learnt. On a measured axis
         i the rate error is held and the attitude error integrates it (psi_dot = -Omega_p x
         psi + delta_Omega); how the rate changes over the step is left to the gyro's next
@@ -156,9 +163,8 @@ class ErrorObserver:
         kalman.predict(self.models, self.state, int(k), np.ascontiguousarray(du, dtype=float),
                        np.zeros(ERROR) if prior is None else np.ascontiguousarray(prior, float),
                        prior is not None, np.ascontiguousarray(plan_rate, dtype=float),
-                       (np.zeros(3) if drive is None else np.ascontiguousarray(drive, float),
-                        np.zeros(3) if dragging is None
-                        else np.ascontiguousarray(dragging, float)))
+                       tuple(np.zeros(3) if r is None else np.ascontiguousarray(r, float)
+                             for r in (drive, dragging, damping)))
 
     def correct(self, plan_pose: Array, plan_twist: Array, depth: float, rates: Array,
                 force: Array, acceleration: Array | None = None) -> Array:
