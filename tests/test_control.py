@@ -307,6 +307,70 @@ def test_mission_fly_predicts_over_the_links_latency(tmp_path, table6, monkeypat
     assert info["max_tracking_error"]["attitude_deg"] < 3.0
 
 
+@pytest.mark.realtime
+def test_mission_fly_learns_the_inertia_of_the_as_built_lauv_over_the_link(tmp_path, table6):
+    """``mission fly --learn-inertia --lqr-scales ...`` to a virtual LAUV built as the parts
+    give it (lauv-as-built: pitch inertia a tenth of the plan's model) behind a link 30 ms
+    late with 20 ms of jitter, as issue 28's table flies it in simulation: the closed loop
+    over the link learns roll and pitch in its Kalman filter (``learnt.filter`` in the
+    summary) and stays within 3 deg and 5 cm of depth."""
+    import json
+
+    from geoauv.cli import main
+    from geoauv.station.headless import serve_vehicle, stop_serving
+    from geoauv.station.virtual import LinkDelay, VirtualVehicle
+    from geoauv.vehicle import Vehicle
+
+    mission = tmp_path / "short.toml"
+    mission.write_text(SHORT)
+    port, loop, _ = serve_vehicle(VirtualVehicle(Vehicle.load("lauv-as-built"), table6),
+                                  delay=LinkDelay(0.03, 0.02, 1))
+    out = tmp_path / "fly"
+    try:
+        assert main(["mission", "fly", str(mission), "--control", "lqr", "--latency", "0.03",
+                     "--jitter", "0.02", "--predict", "--lqr-scales", "0.005,2,0.05,20,0.3,10",
+                     "--learn-inertia", "--link", f"tcp://127.0.0.1:{port}",
+                     "--http", "127.0.0.1:0", "--out", str(out)]) == 0
+    finally:
+        stop_serving(loop)
+    info = json.loads((out / "summary.json").read_text())
+    assert info["learnt"]["filter"]["axes"] == [3, 4]
+    assert len(info["learnt"]["filter"]["excess_sd"]) == 2
+    assert info["max_tracking_error"]["attitude_deg"] < 3.0
+    assert info["max_tracking_error"]["depth_m"] < 0.05
+
+
+@pytest.mark.realtime
+def test_mission_fly_stops_a_closed_loop_that_has_lost_its_attitude(tmp_path, table6):
+    """The station cannot know the vehicle is not its model: lauv-as-built behind a 30 ms
+    link, flown with lauv's default LQR (no learning), passes the margin check on the model
+    and capsizes (180 deg at most on examples/surge-15s.toml before the stop). Once the
+    estimate is LOST_ATTITUDE_DEG off the plan the flight stops, motors off, and says why;
+    the vehicle ends near that angle, not upside down."""
+    import json
+
+    from geoauv.cli import main
+    from geoauv.station.fly import LOST_ATTITUDE_DEG
+    from geoauv.station.headless import serve_vehicle, stop_serving
+    from geoauv.station.virtual import LinkDelay, VirtualVehicle
+    from geoauv.vehicle import Vehicle
+
+    mission = Path(__file__).resolve().parents[1] / "examples" / "surge-15s.toml"
+    port, loop, _ = serve_vehicle(VirtualVehicle(Vehicle.load("lauv-as-built"), table6),
+                                  delay=LinkDelay(0.03, 0.02, 1))
+    out = tmp_path / "fly"
+    try:
+        assert main(["mission", "fly", str(mission), "--control", "lqr", "--latency", "0.03",
+                     "--jitter", "0.02", "--predict", "--link", f"tcp://127.0.0.1:{port}",
+                     "--http", "127.0.0.1:0", "--out", str(out)]) == 0
+    finally:
+        stop_serving(loop)
+    info = json.loads((out / "summary.json").read_text())
+    assert "control lost, flight stopped" in info["stopped_why"]
+    assert info["duration_s"] < 14.0  # stopped before the 15 s plan's end
+    assert LOST_ATTITUDE_DEG < info["max_tracking_error"]["attitude_deg"] < 60.0
+
+
 def test_mission_fly_refuses_before_the_flight(tmp_path, capsys):
     """A latency beyond the plan's delay margin (0.5 s on lauv), the predictor under PD and
     an identified vehicle without LQR: one line each, exit 2, nothing written, before the link
@@ -325,7 +389,12 @@ def test_mission_fly_refuses_before_the_flight(tmp_path, capsys):
                             "identified vehicle is for LQR"),
                            (["--control", "lqr", "--identified", "bluerov2-heavy"],
                             "expected an identification of lauv"),
-                           (["--control", "open", "--margin-gains"], "--margin-gains")):
+                           (["--control", "open", "--margin-gains"], "--margin-gains"),
+                           (["--control", "open", "--learn-inertia"], "--learn-inertia"),
+                           (["--control", "pd", "--learn-inertia"],
+                            "learns the inertia for LQR"),
+                           (["--control", "pd", "--lqr-scales", "0.005,2,0.05,20,0.3,10"],
+                            "--lqr-scales")):
         out = tmp_path / "fly"
         assert main(["mission", "fly", str(mission), *extra, "--link", link, "--http",
                      "127.0.0.1:0", "--out", str(out)]) == 2
@@ -488,7 +557,7 @@ def test_mission_fly_builds_its_lqr_on_the_identified_vehicle(tmp_path):
     with the identified vehicle and keeps its pitch responsiveness 0.2213 / 0.0224 - 1 (the
     two files' inertias) off the yaw gyro's axis."""
     from geoauv.runner import plan_mission_ref
-    from geoauv.station.mission_flight import Serving, Timing, _controller
+    from geoauv.station.mission_flight import Law, Serving, Timing, _controller
     from geoauv.vehicle import Vehicle
 
     mission = tmp_path / "short.toml"
@@ -496,7 +565,7 @@ def test_mission_fly_builds_its_lqr_on_the_identified_vehicle(tmp_path):
     identified = Vehicle.load("lauv-as-built")
     tracker, _ = _controller(plan_mission_ref(str(mission)), "lqr",
                              Serving("127.0.0.1", 0, "tcp://127.0.0.1:1"), Timing(),
-                             identified)
+                             Law(identified))
     assert tracker.estimator is identified
     assert tracker.settings.identified is identified
     assert tracker.disturbance.given[4] == pytest.approx(0.2213 / 0.0224 - 1, rel=1e-12)
@@ -638,7 +707,7 @@ def test_mission_fly_chooses_its_gains_from_the_margin_as_mission_run(tmp_path):
 
     from geoauv.control.flight import SOFTENING, FlightSettings, margin_tracker
     from geoauv.runner import plan_mission_ref
-    from geoauv.station.mission_flight import Serving, Timing, _controller
+    from geoauv.station.mission_flight import Law, Serving, Timing, _controller
 
     mission = tmp_path / "short.toml"
     mission.write_text(SHORT)
@@ -646,7 +715,7 @@ def test_mission_fly_chooses_its_gains_from_the_margin_as_mission_run(tmp_path):
     said: list[str] = []
     serving = Serving("127.0.0.1", 0, "tcp://127.0.0.1:1", say=said.append)
     timing = Timing(0.03, 0.02, True)  # 50 ms to cover: the given scales' margin does not
-    tracker, _ = _controller(planned, "lqr", serving, timing, None, True)
+    tracker, _ = _controller(planned, "lqr", serving, timing, Law(margin_gains=True))
     settings = FlightSettings(control="lqr", feedback="onboard", rate_hz=20.0, quantize=True,
                               latency_s=0.03, jitter_s=0.02, predict=True, margin_gains=True)
     chosen = margin_tracker(planned, settings, planned.vehicle).settings.weights

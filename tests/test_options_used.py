@@ -112,6 +112,30 @@ def test_mission_fly_flies_the_mission_files_lqr_scales(tmp_path):
     assert scales["rate_deg_s"] == Weights().scales()["rate_deg_s"]  # left out: the default
 
 
+def test_mission_fly_flies_the_given_lqr_scales_and_learns_the_inertia(tmp_path):
+    """mission fly's --lqr-scales (over the mission file's [control] table) and
+    --learn-inertia reach the closed loop's tracker, as mission run's do: its Kalman filter
+    learns roll and pitch, and what it learnt is in the summary's ``learnt.filter``."""
+    from geoauv.control.lqr import Weights
+    from geoauv.runner import plan_mission_ref
+    from geoauv.station.fly import warm_up
+    from geoauv.station.mission_flight import Law, Serving, Timing, _controller
+
+    mission = tmp_path / "scaled.toml"
+    mission.write_text(SHORT + "\n[control]\nposition_m = 0.02\nattitude_deg = 3.0\n")
+    given = Weights(0.005, 2, 0.05, 20, 0.3, 10)
+    tracker, _ = _controller(plan_mission_ref(str(mission)), "lqr",
+                             Serving("127.0.0.1", 0, "tcp://127.0.0.1:1"), Timing(),
+                             Law(learn_inertia=True, weights=given))
+    assert tracker.settings.weights == given and tracker.settings.learn_inertia
+    assert list(tracker.observer.models.learn) == [1.0, 1.0, 0.0]  # roll, pitch; not yaw
+    warm_up(tracker)  # leaves the tracker as it was (a twin flies two commands)
+    assert tracker.learnt()["filter"]["axes"] == [3, 4]
+    plain, _ = _controller(plan_mission_ref(str(mission)), "lqr",
+                           Serving("127.0.0.1", 0, "tcp://127.0.0.1:1"), Timing())
+    assert not plain.settings.learn_inertia and "filter" not in plain.learnt()
+
+
 def test_dvf_options_before_check_are_kept():
     """`dvf --actuated 1,2 check ...` checked the LAUV's {1,3,4,5,6}: check's own defaults
     replaced what was given before it."""

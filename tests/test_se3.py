@@ -117,3 +117,15 @@ def test_euler_rates_match_rotation_derivative(rng):
         jac = se3.kinematics_matrix(euler)
         assert np.allclose(jac[3:, 3:] @ omega, rates, atol=1e-6)
         assert np.allclose(jac[:3, :3], rot)
+
+
+def test_attitude_angle_is_the_rotation_angle_between_the_two():
+    """The angle of R_p^T R: a rotation by a about any axis from any start is a (by hand),
+    over leading axes, and exactly 0 for the same matrix; near pi it stays pi."""
+    start = se3.euler_to_matrix([0.3, -0.2, 1.1])
+    angles = np.array([0.0, 1e-6, 0.7, 3.0])
+    turned = np.array([start @ se3.rot_y(a) for a in angles])
+    assert se3.attitude_angle(start, start) == 0.0
+    np.testing.assert_allclose(se3.attitude_angle(np.broadcast_to(start, turned.shape), turned),
+                               angles, rtol=1e-9, atol=0.0)
+    assert float(se3.attitude_angle(np.eye(3), se3.rot_x(np.pi))) == pytest.approx(np.pi)

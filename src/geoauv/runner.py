@@ -153,9 +153,8 @@ class Flight:
 
     @property
     def attitude_error(self) -> Array:
-        """Angle (rad) of R_plan^T R_sim, from the chord 2 sqrt(2) sin(angle/2) (no arccos)."""
-        diff = np.linalg.norm(self.plan_pose[:, :3, :3] - self.sim.rotation, axis=(1, 2))
-        return 2.0 * np.arcsin(np.clip(diff / (2.0 * math.sqrt(2.0)), 0.0, 1.0))
+        """Angle (rad) of R_plan^T R_sim (:func:`geoauv.se3.attitude_angle`)."""
+        return se3.attitude_angle(self.plan_pose[:, :3, :3], self.sim.rotation)
 
 
 def _sample_times(plan: Plan, rate: float) -> list[Array]:

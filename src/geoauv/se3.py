@@ -9,6 +9,8 @@ holds the body-frame linear velocity (m/s) then the body-frame angular velocity 
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -150,6 +152,13 @@ def log(g: ArrayLike) -> Array:
     """Twist xi with exp(xi) = g, rotation angle in [0, pi]; inverse of :func:`exp` (at a
     rotation by exactly pi, one of the two logs; :func:`geoauv.core.lie.log`)."""
     return lie.log(np.ascontiguousarray(g, dtype=float))
+
+
+def attitude_angle(plan_rot: ArrayLike, rot: ArrayLike) -> Array:
+    """Angle (rad) of plan_rot^T rot, over any leading axes, from the chord
+    |plan_rot - rot|_F = 2 sqrt(2) sin(angle / 2) (no arccos round-off near 0)."""
+    chord = np.linalg.norm(np.asarray(plan_rot) - np.asarray(rot), axis=(-2, -1))
+    return 2.0 * np.arcsin(np.clip(chord / (2.0 * math.sqrt(2.0)), 0.0, 1.0))
 
 
 def ad(xi: ArrayLike) -> Array:

@@ -98,18 +98,15 @@ def given_flight_options(args: argparse.Namespace) -> list[str]:
 
 
 def add_law_arguments(g: argparse._ArgumentGroup) -> None:
-    """--imu, --quantize, --lqr-scales, --disturbance-gain, --predict, --learn-inertia: how
-    every flight is sensed, sent and controlled (``mission run``, ``plan`` and ``robust``)."""
+    """--imu, --quantize, --disturbance-gain, --predict and :func:`add_learning_arguments`:
+    how every flight is sensed, sent and controlled (``mission run``, ``plan`` and
+    ``robust``)."""
     g.add_argument("--imu", choices=IMUS, default="gyro1",
                    help="onboard rate sensor: gyro1 (the HiTechnic gyro, yaw rate only, as in "
                    "the thesis) or imu3 (three-axis) (default gyro1)")
     g.add_argument("--quantize", action="store_true",
                    help="send whole NXT powers through each motor's thrust curve (dead band, "
                    "error diffusion)")
-    g.add_argument("--lqr-scales", metavar="POS_M,ATT_DEG,VEL_M_S,RATE_DEG_S,THRUST_N,TERMINAL",
-                   help="LQR weights as Bryson scales (tolerated error per axis; default from "
-                   "the mission file's [control] table, else "
-                   + ",".join(f"{v:g}" for v in DEFAULT_LQR_SCALES) + ")")
     g.add_argument("--disturbance-gain", type=number(DISTURBANCE_GAIN), default=None,
                    metavar="BETA",
                    help="LQR's disturbance observer: each step the estimate of the "
@@ -119,6 +116,16 @@ def add_law_arguments(g: argparse._ArgumentGroup) -> None:
     g.add_argument("--predict", action="store_true",
                    help="LQR: act on the error predicted over the latency by the disturbance "
                    "observer's learnt model (docs/control.md, 'Latency')")
+    add_learning_arguments(g)
+
+
+def add_learning_arguments(g: argparse._ArgumentGroup | argparse.ArgumentParser) -> None:
+    """--lqr-scales and --learn-inertia: LQR's weights and what its Kalman filter learns
+    (``mission run``, ``plan``, ``robust`` and ``mission fly``)."""
+    g.add_argument("--lqr-scales", metavar="POS_M,ATT_DEG,VEL_M_S,RATE_DEG_S,THRUST_N,TERMINAL",
+                   help="LQR weights as Bryson scales (tolerated error per axis; default from "
+                   "the mission file's [control] table, else "
+                   + ",".join(f"{v:g}" for v in DEFAULT_LQR_SCALES) + ")")
     g.add_argument("--learn-inertia", action="store_true",
                    help="LQR on onboard feedback with the one-axis gyro, no --identified: the "
                    "Kalman filter learns the roll and pitch responsiveness (the model's inertia "

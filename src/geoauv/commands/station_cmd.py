@@ -15,7 +15,7 @@ from geoauv.commands.args import (
     parse_pose,
     vehicle_ref,
 )
-from geoauv.commands.flight_args import LATENCY_S, SEED
+from geoauv.commands.flight_args import LATENCY_S, SEED, add_learning_arguments, lqr_scales
 from geoauv.errors import InputError, attributed
 from geoauv.ranges import Range
 
@@ -384,6 +384,7 @@ def add_fly_parser(msub: argparse._SubParsersAction) -> None:
                     "to the stiffest whose delay margin covers --latency and --jitter, chosen "
                     "before the link is used and printed, as mission run --margin-gains "
                     "(docs/control.md, 'Latency')")
+    add_learning_arguments(fl)
     fl.set_defaults(run=run_fly)
 
 
@@ -401,22 +402,30 @@ def _fly(args: argparse.Namespace, folder: Path) -> int:
     from geoauv.station.mission_flight import STAGES, Serving, Timing, fly_mission
 
     host, port, _ = http_access(args)
+    law = _law(args)
     with stages("mission fly", STAGES) as stage:
         stage("planning")
         planned = plan_mission_ref(args.mission, args.vehicle)
         station = make_station(args, planned.vehicle, folder / "session.mcap", force=True)
         serving = Serving(host, port, args.link, stage, lambda line: write(line, sys.stdout))
-        identified = None
-        if args.identified:
-            from geoauv.vehicle import Vehicle
-
-            identified = Vehicle.load(args.identified)
         result = fly_mission(planned, station, args.control, folder, serving,
-                             Timing(args.latency, args.jitter, args.predict), identified,
-                             args.margin_gains)
+                             Timing(args.latency, args.jitter, args.predict), law)
         write_json(folder / "summary.json", result)
     _print_flight(args, result)
     return 0
+
+
+def _law(args: argparse.Namespace):
+    """LQR's law over the link (station.mission_flight.Law) from the options, read before
+    the link is opened."""
+    from geoauv.station.mission_flight import Law
+
+    identified = None
+    if args.identified:
+        from geoauv.vehicle import Vehicle
+
+        identified = Vehicle.load(args.identified)
+    return Law(identified, args.margin_gains, args.learn_inertia, lqr_scales(args))
 
 
 def _print_flight(args: argparse.Namespace, result: dict) -> None:

@@ -252,12 +252,11 @@ class FlightResult:
 def errors(plan_pose: Array, states: Array) -> tuple[Array, Array, Array]:
     """Position (m), attitude (deg) and depth (m) error of each flown state against the plan.
 
-    The attitude error is the angle of R_p^T R from its chord (no arccos round-off)."""
+    The attitude error is the angle of R_p^T R (:func:`geoauv.se3.attitude_angle`)."""
     position = states[:, :3]
     rot = lie.quat_matrices(np.ascontiguousarray(states[:, 3:7], dtype=float))
     pos_err = np.linalg.norm(position - plan_pose[:, :3, 3], axis=1)
-    chord = np.linalg.norm(plan_pose[:, :3, :3] - rot, axis=(1, 2))
-    att_err = np.degrees(2.0 * np.arcsin(np.clip(chord / (2.0 * math.sqrt(2.0)), 0.0, 1.0)))
+    att_err = np.degrees(se3.attitude_angle(plan_pose[:, :3, :3], rot))
     depth_err = np.abs(position[:, 2] - plan_pose[:, 2, 3])
     return pos_err, att_err, depth_err
 
@@ -507,6 +506,17 @@ class Tracker:
         twin._new_flight()
         return twin
 
+    def learnt(self) -> dict | None:
+        """What LQR's disturbance observer and Kalman filter have learnt of the model error
+        so far (:func:`learnt_summary`); None without the observer."""
+        observer = self.disturbance
+        if observer is None:
+            return None
+        filtered = None if self.observer is None else (self.observer.models,
+                                                       self.observer.state)
+        return learnt_summary(observer.models, observer.state, _given_from(self.settings),
+                              filtered)
+
     def command(self, k: int, t_seen: float, pose: Array, twist: Array,
                 measured: tuple[Array, float, Array, Array] | None = None) -> Array:
         """The thruster forces (N) of step k (:mod:`geoauv.core.laws`); with ``predict``
@@ -755,17 +765,8 @@ def fly(planned, truth: Vehicle, settings: FlightSettings | None = None,
                       settings.rtol, feedback)
         held = delivered[k]
         states[k + 1] = y
-    observer = tracker.disturbance
     return _result(settings, truth, tracker,
-                   _Flown(states, commands, delivered, saturated, powers),
-                   learnt_summary(observer.models, observer.state, _given_from(settings),
-                                  _filtered(tracker.observer))
-                   if observer else None)
-
-
-def _filtered(observer: ErrorObserver | None) -> tuple | None:
-    """The Kalman filter's models and state of the Python loop's observer (None without)."""
-    return None if observer is None else (observer.models, observer.state)
+                   _Flown(states, commands, delivered, saturated, powers), tracker.learnt())
 
 
 def _onboard(tracker: Tracker, settings: FlightSettings, y0: Array,

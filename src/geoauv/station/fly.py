@@ -49,6 +49,8 @@ COMMAND_HZ = 20.0
 MIN_HOLD_S = 1.2  # the start's commands are held at least this long (and until calibrated)
 CALIBRATION_WAIT_S = 10.0  # the gyro not calibrated after this long of holding: refused
 TELEMETRY_GAP_S = 0.5  # telemetry older than this stops the flight (the station's LINK_LOST_S)
+LOST_ATTITUDE_DEG = 30.0  # the closed loop's estimate this far off the plan's attitude:
+# control is lost (a flight on its plan stays within a few deg), the flight is stopped
 START_DEPTH_M = 0.10  # the vehicle's depth within this of the mission's start,
 START_ANGLE_DEG = 3.0  # its roll and pitch (and, from a virtual vehicle, yaw) within this,
 START_POSITION_M = 0.10  # and (virtual vehicle) its horizontal position within this
@@ -281,7 +283,11 @@ async def track(station: Station, tracker: Tracker, plan: Schedule) -> tuple:
         index = max(last[0] + 1, min(int(now / tracker.dt), len(plan.t) - 1))
         last[0] = index
         seen = max(0.0, now - measurement_age(station, tracker.settings.latency_s))
-        u = tracker.command(index, seen, *_seen(station, tracker, seen, rates))
+        pose, twist, measured = _seen(station, tracker, seen, rates)
+        if lost := _lost_attitude(tracker, seen, pose):
+            timer.stopped_why = lost
+            return None
+        u = tracker.command(index, seen, pose, twist, measured)
         powers, _ = tracker.powers(u)
         return tuple(int(v) for v in powers)
 
@@ -289,6 +295,17 @@ async def track(station: Station, tracker: Tracker, plan: Schedule) -> tuple:
     await _fly(station, timer, step)
     station.on_telemetry.remove(sample)
     return plan, samples, timer
+
+
+def _lost_attitude(tracker: Tracker, t: float, pose: np.ndarray) -> str:
+    """Why the closed loop stops at ``t`` (s, when ``pose`` was measured): the estimated
+    attitude beyond LOST_ATTITUDE_DEG off the plan's (a capsizing vehicle, under commands
+    that assume it is near its plan, is driven further off); "" while it is not."""
+    angle = math.degrees(float(se3.attitude_angle(tracker.plan.pose(t)[:3, :3], pose[:3, :3])))
+    if angle <= LOST_ATTITUDE_DEG:
+        return ""
+    return (f"the estimated attitude {angle:.0f} deg off the plan at {t:.2f} s (beyond "
+            f"{LOST_ATTITUDE_DEG:g} deg): control lost, flight stopped, motors off")
 
 
 async def _hold(station: Station, plan: Schedule) -> None:

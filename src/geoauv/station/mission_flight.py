@@ -21,6 +21,7 @@ from geoauv.runner import Planned
 from geoauv.station.server import Station
 
 if TYPE_CHECKING:
+    from geoauv.control.lqr import Weights
     from geoauv.vehicle import Vehicle
 
 SWITCH_INTERVAL_S = 0.001
@@ -57,6 +58,28 @@ class Timing:
 
 
 @dataclass(frozen=True)
+class Law:
+    """How LQR's closed loop is controlled over the link, with the meaning of ``mission
+    run``'s options (control/flight.FlightSettings): ``identified``, the vehicle an
+    identification found (the Kalman filter predicts with it; the disturbance observer
+    keeps its responsiveness off the gyro's axis); ``margin_gains``, the attitude and rate
+    scales the stiffest whose delay margin covers the latency and the jitter
+    (control/flight.margin_tracker); ``learn_inertia``, the Kalman filter learns the roll
+    and pitch responsiveness and drag shares from the tilt; ``weights``, the LQR's Bryson
+    scales (None: the mission file's [control] table, else the defaults)."""
+
+    identified: Vehicle | None = None
+    margin_gains: bool = False
+    learn_inertia: bool = False
+    weights: Weights | None = None
+
+    def given(self) -> bool:
+        """Whether any of them is asked for (each is the closed loop's)."""
+        return (self.identified is not None or self.margin_gains or self.learn_inertia
+                or self.weights is not None)
+
+
+@dataclass(frozen=True)
 class Serving:
     """Where the station's page is served and how the flight talks to its user."""
 
@@ -76,8 +99,7 @@ def described(control: str) -> str:
 
 
 def fly_mission(planned: Planned, station: Station, control: str, folder: Path,
-                serving: Serving, timing: Timing = Timing(),
-                identified: Vehicle | None = None, margin_gains: bool = False) -> dict:
+                serving: Serving, timing: Timing = Timing(), law: Law = Law()) -> dict:
     """Fly ``planned`` through ``station``'s link under ``control`` (open, lqr or pd) and
     write flight.csv and flight.png into ``folder`` (the station records session.mcap);
     returns the summary (errors against the plan, command timing, why it stopped, what the
@@ -85,12 +107,10 @@ def fly_mission(planned: Planned, station: Station, control: str, folder: Path,
 
     Refuses in one line, before any command, a vehicle that is not at the mission's start
     (depth, attitude), and an LQR latency beyond the plan's delay margin
-    (control/flight.checked_tracker, as ``mission run``). ``identified``: LQR's Kalman filter
-    predicts with it and its disturbance observer keeps its responsiveness off the gyro's
-    axis (``mission run --identified``). ``margin_gains``: LQR's attitude and rate scales
-    the stiffest whose delay margin covers the latency and the jitter (``mission run
-    --margin-gains``, control/flight.margin_tracker), written to the summary
-    (``lqr_scales``). The controller is prepared before
+    (control/flight.checked_tracker, as ``mission run``). ``law``: LQR's identified
+    vehicle, gains from the margin (written to the summary, ``lqr_scales``), learnt inertia
+    (written to the summary, ``learnt.filter``) and weights (:class:`Law`). The controller
+    is prepared before
     the link is up (the gains and the schedule take seconds on a loaded machine) and warmed
     up (no compile during the flight).
     """
@@ -103,14 +123,20 @@ def fly_mission(planned: Planned, station: Station, control: str, folder: Path,
     station.show_mission(mission.name, [(s.name, s.duration) for s in mission.segments],
                          plan.plan_position[::step].round(4).tolist(), flown)
     if control == "open" and (timing.latency_s or timing.jitter_s or timing.predict
-                              or identified is not None or margin_gains):
-        raise InputError("the latency, its predictor, an identified vehicle and the gains from "
-                         "the margin are the closed loop's: expected control lqr (or pd, "
-                         "without predict, identified or margin_gains)",
+                              or law.given()):
+        raise InputError("the latency, its predictor, an identified vehicle, the gains from "
+                         "the margin, the learnt inertia and the LQR scales are the closed "
+                         "loop's: expected control lqr (or pd, without predict, identified, "
+                         "margin_gains, learn_inertia or lqr_scales)",
                          field="control", value=control,
-                         mentions=("control", "predict", "identified", "margin_gains"))
+                         mentions=("control", "predict", "identified", "margin_gains",
+                                   "learn_inertia", "lqr_scales"))
+    if control == "pd" and law.weights is not None:
+        raise InputError("the LQR scales weigh LQR's errors: expected control lqr",
+                         field="lqr_scales", mentions=("control",),
+                         value=",".join(f"{v:g}" for v in law.weights.scales().values()))
     closed = (None if control == "open"
-              else _controller(planned, control, serving, timing, identified, margin_gains))
+              else _controller(planned, control, serving, timing, law))
     result: dict = {}
     try:
         settle_memory()
@@ -123,35 +149,33 @@ def fly_mission(planned: Planned, station: Station, control: str, folder: Path,
                   control=control, feedback="none" if control == "open" else "onboard",
                   rate_hz=RATE_HZ, latency_s=timing.latency_s, jitter_s=timing.jitter_s,
                   predict=timing.predict)
-    if closed is not None and closed[0].disturbance is not None:
-        from geoauv.control.flight import learnt_summary
-
-        d = closed[0].disturbance
-        result["learnt"] = learnt_summary(d.models, d.state, "" if identified is None
-                                          else f"identified {identified.name}")
-    if margin_gains and closed is not None:
+    if closed is not None and (learnt := closed[0].learnt()) is not None:
+        result["learnt"] = learnt
+    if law.margin_gains and closed is not None:
         result["lqr_scales"] = closed[0].settings.weights.scales()
     return result
 
 
 def _controller(planned: Planned, control: str, serving: Serving, timing: Timing,
-                identified: Vehicle | None = None, margin_gains: bool = False) -> tuple:
-    """(tracker, its command schedule) of the closed loop, on the mission file's [control]
-    LQR scales (else the defaults), its gains chosen from the delay margin with
-    ``margin_gains``, the latency checked against that margin on the vehicle flown
-    (control/flight.checked_tracker, as ``mission run``), warmed up."""
+                law: Law = Law()) -> tuple:
+    """(tracker, its command schedule) of the closed loop, on ``law``'s LQR scales (else the
+    mission file's [control] table, else the defaults), its gains chosen from the delay
+    margin with ``law.margin_gains``, the latency checked against that margin on the vehicle
+    flown (control/flight.checked_tracker, as ``mission run``), warmed up."""
     from geoauv.control.flight import FlightSettings, checked_tracker, margin_scales_line
     from geoauv.control.lqr import Weights
     from geoauv.station.fly import closed_loop_schedule, warm_up
 
     serving.stage("preparing the controller")
     settings = FlightSettings(control=control, feedback="onboard", rate_hz=RATE_HZ,
-                              weights=planned.mission.control_weights or Weights(),
+                              weights=(law.weights or planned.mission.control_weights
+                                       or Weights()),
                               quantize=True, latency_s=timing.latency_s,
                               jitter_s=timing.jitter_s, predict=timing.predict,
-                              identified=identified, margin_gains=margin_gains)
+                              identified=law.identified, margin_gains=law.margin_gains,
+                              learn_inertia=law.learn_inertia)
     tracker = checked_tracker(planned, settings, planned.vehicle)
-    if margin_gains:
+    if law.margin_gains:
         serving.say(margin_scales_line(tracker.settings.weights.scales()))
     closed = closed_loop_schedule(tracker, planned)
     warm_up(tracker)
