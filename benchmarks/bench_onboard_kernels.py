@@ -6,8 +6,9 @@ flies them (CPU time, the minimum of ``repeats``), then times each kernel of the
 on the flight's own inputs, in compiled loops: the truth's integration (the states flown,
 step by step, under the thrust delivered), the sensors and estimator at every sample, and
 the Kalman filter's prediction (state, covariance), correction and model acceleration at
-every command. Together they are a little less than the loop (the control law, allocation
-and bookkeeping are the rest). The timing loops compile when it starts (about a minute).
+every command, and the whole command (loop._command: those four, the law, the observer and
+the allocation). Truth, sensing and the whole command are the loop less its bookkeeping.
+The timing loops compile when it starts (a few minutes).
 """
 
 from __future__ import annotations
@@ -106,6 +107,14 @@ def main() -> None:
         def run(kernel_loop=kernel_loop):
             kernel_loop(kal, kalman.kalman_state(), model, ctrl, feedback, views, commands, sub)
         print(f"  {name + f' at {steps} commands':<58}{cpu_ms(run, repeats):7.1f}")
+    history = (commands - ctrl.feedforward, commands)
+
+    def commanding():
+        y0_, _, fb, _, ctrl_, obs_, st_, _ = fresh(args)
+        _commands(ctrl_, obs_, st_, seen, views, fb, history, sub)
+
+    print(f"  {f'the whole command (filter, law, observer) at {steps} commands':<58}"
+          f"{cpu_ms(commanding, repeats):7.1f}")
 
 
 @njit
@@ -135,6 +144,15 @@ def _sensing(fb, y0, views, seen, sigmas, schedule, flown):
             t_eval[j] = min(t[k] + schedule.dt * (j + 1) / sub, t[k + 1])
         loop._sense(onb, plan, seen, views, (k * sub + 1, (k + 1) * sub + 1, sub, fb.lag),
                     t_eval, (flown.body, flown.held.sigma))
+
+
+@njit
+def _commands(ctrl, obs, st, seen, views, feedback, history, sub):
+    """Every command of the flight from its own samples and estimates (loop._command: the
+    Kalman filter's prediction and correction, the law, the observer, the allocation)."""
+    for k in range(ctrl.feedforward.shape[0]):
+        loop._command(ctrl, obs, st, (k, max(0, k * sub - feedback.lag), sub), seen, views,
+                      feedback, history)
 
 
 @njit
