@@ -1,8 +1,8 @@
 """Where an onboard-feedback LQR flight of mission 3 spends its CPU time, kernel by kernel.
 
 Run: ``PYTHONPATH=src python benchmarks/bench_onboard_kernels.py [--imu gyro1|imu3]
-[--repeats N]``. It records the arguments :func:`geoauv.core.loop.fly` is called with,
-flies them (CPU time, the minimum of ``repeats``), then times each kernel of the loop alone
+[--repeats N] [--flights N]``. It records the arguments :func:`geoauv.core.loop.fly` is
+called with, flies them (CPU time, the minimum of ``repeats``), then times each kernel alone
 on the flight's own inputs, in compiled loops: the truth's integration (the states flown,
 step by step, under the thrust delivered), the sensors and estimator at every sample, and
 the Kalman filter's prediction (state, covariance), correction and model acceleration at
@@ -70,9 +70,19 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--imu", default="gyro1", choices=("gyro1", "imu3"))
     parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--flights", type=int, default=0,
+                        help="only the CPU time of this many whole flights: least, median, "
+                             "mean (issue 25's 'mean of 25 flights'; nothing compiles)")
     options = parser.parse_args()
     repeats = options.repeats
     planned, truth, settings, tracker, args = recorded(options.imu)
+    if options.flights > 0:
+        times = np.array([cpu_ms(lambda: fly(planned, truth, settings, tracker), 1)
+                          for _ in range(options.flights)])
+        print(f"LQR, onboard feedback ({options.imu}), mission 3, {options.flights} flights, "
+              f"CPU ms: least {times.min():.1f}, median {np.median(times):.1f}, "
+              f"mean {times.mean():.1f}")
+        return
     print(f"LQR, onboard feedback ({options.imu}), mission 3, CPU ms, least of {repeats}")
     flight = cpu_ms(lambda: fly(planned, truth, settings, tracker), repeats)
     print(f"  geoauv.control.flight.fly (whole flight, with its set-up): {flight:7.1f}")
