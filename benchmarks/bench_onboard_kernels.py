@@ -1,13 +1,14 @@
 """Where an onboard-feedback LQR flight of mission 3 spends its CPU time, kernel by kernel.
 
 Run: ``PYTHONPATH=src python benchmarks/bench_onboard_kernels.py [--imu gyro1|imu3]
-[--repeats N]``. It records the arguments :func:`geoauv.core.loop.fly` is called with,
-flies them (CPU time, the minimum of ``repeats``), then times each kernel of the loop alone
+[--repeats N] [--flights N]``. It records the arguments :func:`geoauv.core.loop.fly` is
+called with, flies them (CPU time, the minimum of ``repeats``), then times each kernel alone
 on the flight's own inputs, in compiled loops: the truth's integration (the states flown,
 step by step, under the thrust delivered), the sensors and estimator at every sample, and
 the Kalman filter's prediction (state, covariance), correction and model acceleration at
-every command. Together they are a little less than the loop (the control law, allocation
-and bookkeeping are the rest). The timing loops compile when it starts (about a minute).
+every command, and the whole command (loop._command: those four, the law, the observer and
+the allocation). Truth, sensing and the whole command are the loop less its bookkeeping.
+The timing loops compile when it starts (a few minutes).
 """
 
 from __future__ import annotations
@@ -69,9 +70,19 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--imu", default="gyro1", choices=("gyro1", "imu3"))
     parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--flights", type=int, default=0,
+                        help="only the CPU time of this many whole flights: least, median, "
+                             "mean (issue 25's 'mean of 25 flights'; nothing compiles)")
     options = parser.parse_args()
     repeats = options.repeats
     planned, truth, settings, tracker, args = recorded(options.imu)
+    if options.flights > 0:
+        times = np.array([cpu_ms(lambda: fly(planned, truth, settings, tracker), 1)
+                          for _ in range(options.flights)])
+        print(f"LQR, onboard feedback ({options.imu}), mission 3, {options.flights} flights, "
+              f"CPU ms: least {times.min():.1f}, median {np.median(times):.1f}, "
+              f"mean {times.mean():.1f}")
+        return
     print(f"LQR, onboard feedback ({options.imu}), mission 3, CPU ms, least of {repeats}")
     flight = cpu_ms(lambda: fly(planned, truth, settings, tracker), repeats)
     print(f"  geoauv.control.flight.fly (whole flight, with its set-up): {flight:7.1f}")
@@ -106,6 +117,14 @@ def main() -> None:
         def run(kernel_loop=kernel_loop):
             kernel_loop(kal, kalman.kalman_state(), model, ctrl, feedback, views, commands, sub)
         print(f"  {name + f' at {steps} commands':<58}{cpu_ms(run, repeats):7.1f}")
+    history = (commands - ctrl.feedforward, commands)
+
+    def commanding():
+        y0_, _, fb, _, ctrl_, obs_, st_, _ = fresh(args)
+        _commands(ctrl_, obs_, st_, seen, views, fb, history, sub)
+
+    print(f"  {f'the whole command (filter, law, observer) at {steps} commands':<58}"
+          f"{cpu_ms(commanding, repeats):7.1f}")
 
 
 @njit
@@ -135,6 +154,15 @@ def _sensing(fb, y0, views, seen, sigmas, schedule, flown):
             t_eval[j] = min(t[k] + schedule.dt * (j + 1) / sub, t[k + 1])
         loop._sense(onb, plan, seen, views, (k * sub + 1, (k + 1) * sub + 1, sub, fb.lag),
                     t_eval, (flown.body, flown.held.sigma))
+
+
+@njit
+def _commands(ctrl, obs, st, seen, views, feedback, history, sub):
+    """Every command of the flight from its own samples and estimates (loop._command: the
+    Kalman filter's prediction and correction, the law, the observer, the allocation)."""
+    for k in range(ctrl.feedforward.shape[0]):
+        loop._command(ctrl, obs, st, (k, max(0, k * sub - feedback.lag), sub), seen, views,
+                      feedback, history)
 
 
 @njit
