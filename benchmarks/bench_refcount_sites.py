@@ -26,6 +26,7 @@ import tempfile
 from pathlib import Path
 
 _ENV = "GEOAUV_REFCOUNT_SITES"  # the scratch folder the two sides share (set by main)
+_CHILD = "GEOAUV_REFCOUNT_SITES_FLIGHT"  # the flight gdb runs: control|feedback|imu
 
 
 def _child(control: str, feedback: str, imu: str, folder: Path) -> None:
@@ -144,9 +145,9 @@ def main() -> None:
     parser.add_argument("--sites", type=int, default=30)
     options = parser.parse_args()
     with tempfile.TemporaryDirectory() as folder:
-        env = dict(os.environ, **{_ENV: f"{folder}|{options.sites}"})
-        child = [sys.executable, __file__, "--child", options.control, options.feedback,
-                 options.imu]
+        env = dict(os.environ, **{_ENV: f"{folder}|{options.sites}",
+                                  _CHILD: f"{options.control}|{options.feedback}|{options.imu}"})
+        child = [sys.executable, __file__]
         run = subprocess.run(["gdb", "-batch", "-x", __file__, "--args", *child], env=env,
                              capture_output=True, text=True)
         table = run.stdout[run.stdout.find("increfs in one flight"):]
@@ -157,10 +158,10 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    if len(sys.argv) == 5 and sys.argv[1] == "--child":
-        _child(*sys.argv[2:5], Path(os.environ[_ENV].split("|")[0]))
-    elif os.environ.get(_ENV) and "gdb" in sys.modules:
+    if os.environ.get(_ENV) and "gdb" in sys.modules:
         shared, count = os.environ[_ENV].split("|")
         _gdb_side(Path(shared), int(count))
+    elif os.environ.get(_CHILD):  # the flight gdb runs (control|feedback|imu)
+        _child(*os.environ[_CHILD].split("|"), Path(os.environ[_ENV].split("|")[0]))
     else:
         main()
