@@ -257,6 +257,30 @@ def test_mission_fly_closed_loop_over_tcp(tmp_path, table6):
     assert info["final_error"]["depth_m"] < 0.05 and info["final_error"]["attitude_deg"] < 3.0
 
 
+def _fly_late_link(tmp_path: Path, table6, vehicle: str, mission: Path,
+                   *options: str) -> dict:
+    """``mission fly MISSION --control lqr --latency 0.03 --jitter 0.02 --predict OPTIONS``
+    to a virtual ``vehicle`` behind a link 30 ms late with 20 ms of command jitter
+    (vehicle-sim --latency/--jitter, mission run's meaning); the flight's summary.json."""
+    import json
+
+    from geoauv.cli import main
+    from geoauv.station.headless import serve_vehicle, stop_serving
+    from geoauv.station.virtual import LinkDelay, VirtualVehicle
+
+    port, loop, _ = serve_vehicle(VirtualVehicle(Vehicle.load(vehicle), table6),
+                                  delay=LinkDelay(0.03, 0.02, 1))
+    out = tmp_path / "fly"
+    try:
+        assert main(["mission", "fly", str(mission), "--control", "lqr", "--latency", "0.03",
+                     "--jitter", "0.02", "--predict", *options, "--link",
+                     f"tcp://127.0.0.1:{port}", "--http", "127.0.0.1:0", "--out",
+                     str(out)]) == 0
+    finally:
+        stop_serving(loop)
+    return json.loads((out / "summary.json").read_text())
+
+
 @pytest.mark.realtime
 def test_mission_fly_predicts_over_the_links_latency(tmp_path, table6, monkeypatch):
     """``mission fly --latency 0.03 --predict`` to the virtual LAUV behind a link 30 ms late
@@ -266,14 +290,9 @@ def test_mission_fly_predicts_over_the_links_latency(tmp_path, table6, monkeypat
     how late the step was computed (it predicts to the step's deadline) -- at nearly every
     step; the summary reports the latency, the predictor and what the
     observer learnt; the flight stays on the plan (3 deg, 5 cm)."""
-    import json
     import sys
 
-    from geoauv.cli import main
     from geoauv.core import laws
-    from geoauv.station.headless import serve_vehicle, stop_serving
-    from geoauv.station.virtual import LinkDelay, VirtualVehicle
-    from geoauv.vehicle import Vehicle
 
     fractions: list[float] = []
     kernel = laws.predicted_error
@@ -286,16 +305,7 @@ def test_mission_fly_predicts_over_the_links_latency(tmp_path, table6, monkeypat
     monkeypatch.setattr(laws, "predicted_error", counted)
     mission = tmp_path / "short.toml"
     mission.write_text(SHORT)
-    port, loop, _ = serve_vehicle(VirtualVehicle(Vehicle.load("lauv"), table6),
-                                  delay=LinkDelay(0.03, 0.02, 1))
-    out = tmp_path / "fly"
-    try:
-        assert main(["mission", "fly", str(mission), "--control", "lqr", "--latency", "0.03",
-                     "--jitter", "0.02", "--predict", "--link", f"tcp://127.0.0.1:{port}",
-                     "--http", "127.0.0.1:0", "--out", str(out)]) == 0
-    finally:
-        stop_serving(loop)
-    info = json.loads((out / "summary.json").read_text())
+    info = _fly_late_link(tmp_path, table6, "lauv", mission)
     assert (info["latency_s"], info["jitter_s"], info["predict"]) == (0.03, 0.02, True)
     assert info["learnt"]["axes"] and len(info["learnt"]["excess"]) == 6
     flown = np.array(fractions[1:])  # [0]: the warm-up's second command (t_seen 0, 1 step)
@@ -314,26 +324,12 @@ def test_mission_fly_learns_the_inertia_of_the_as_built_lauv_over_the_link(tmp_p
     late with 20 ms of jitter, as issue 28's table flies it in simulation: the closed loop
     over the link learns roll and pitch in its Kalman filter (``learnt.filter`` in the
     summary) and stays within 3 deg and 5 cm of depth."""
-    import json
 
-    from geoauv.cli import main
-    from geoauv.station.headless import serve_vehicle, stop_serving
-    from geoauv.station.virtual import LinkDelay, VirtualVehicle
-    from geoauv.vehicle import Vehicle
 
     mission = tmp_path / "short.toml"
     mission.write_text(SHORT)
-    port, loop, _ = serve_vehicle(VirtualVehicle(Vehicle.load("lauv-as-built"), table6),
-                                  delay=LinkDelay(0.03, 0.02, 1))
-    out = tmp_path / "fly"
-    try:
-        assert main(["mission", "fly", str(mission), "--control", "lqr", "--latency", "0.03",
-                     "--jitter", "0.02", "--predict", "--lqr-scales", "0.005,2,0.05,20,0.3,10",
-                     "--learn-inertia", "--link", f"tcp://127.0.0.1:{port}",
-                     "--http", "127.0.0.1:0", "--out", str(out)]) == 0
-    finally:
-        stop_serving(loop)
-    info = json.loads((out / "summary.json").read_text())
+    info = _fly_late_link(tmp_path, table6, "lauv-as-built", mission,
+                          "--lqr-scales", "0.005,2,0.05,20,0.3,10", "--learn-inertia")
     assert info["learnt"]["filter"]["axes"] == [3, 4]
     assert len(info["learnt"]["filter"]["excess_sd"]) == 2
     assert info["max_tracking_error"]["attitude_deg"] < 3.0
@@ -347,28 +343,16 @@ def test_mission_fly_stops_a_closed_loop_that_has_lost_its_attitude(tmp_path, ta
     and capsizes (180 deg at most on examples/surge-15s.toml before the stop). Once the
     estimate is LOST_ATTITUDE_DEG off the plan the flight stops, motors off, and says why;
     the vehicle ends near that angle, not upside down."""
-    import json
 
-    from geoauv.cli import main
     from geoauv.station.fly import LOST_ATTITUDE_DEG
-    from geoauv.station.headless import serve_vehicle, stop_serving
-    from geoauv.station.virtual import LinkDelay, VirtualVehicle
-    from geoauv.vehicle import Vehicle
 
     mission = Path(__file__).resolve().parents[1] / "examples" / "surge-15s.toml"
-    port, loop, _ = serve_vehicle(VirtualVehicle(Vehicle.load("lauv-as-built"), table6),
-                                  delay=LinkDelay(0.03, 0.02, 1))
-    out = tmp_path / "fly"
-    try:
-        assert main(["mission", "fly", str(mission), "--control", "lqr", "--latency", "0.03",
-                     "--jitter", "0.02", "--predict", "--link", f"tcp://127.0.0.1:{port}",
-                     "--http", "127.0.0.1:0", "--out", str(out)]) == 0
-    finally:
-        stop_serving(loop)
-    info = json.loads((out / "summary.json").read_text())
+    info = _fly_late_link(tmp_path, table6, "lauv-as-built", mission)
     assert "control lost, flight stopped" in info["stopped_why"]
     assert info["duration_s"] < 14.0  # stopped before the 15 s plan's end
-    assert LOST_ATTITUDE_DEG < info["max_tracking_error"]["attitude_deg"] < 60.0
+    # the truth (sent by the virtual vehicle, never used by the loop) lost it too, by about
+    # as much as the estimate that stopped it (their difference: the estimate's own error)
+    assert LOST_ATTITUDE_DEG - 10.0 < info["max_tracking_error"]["attitude_deg"] < 60.0
 
 
 def test_mission_fly_refuses_before_the_flight(tmp_path, capsys):
