@@ -20,6 +20,7 @@ from geoauv.errors import InputError, attributed
 from geoauv.ranges import Range
 
 if TYPE_CHECKING:  # asyncio, the vehicle (numpy) and the station: imported by the runs
+    from geoauv.station.mission_flight import Law
     from geoauv.vehicle import Vehicle
 
 DOCS = "Guide: docs/station.md; the byte protocol: docs/protocol.md."
@@ -415,7 +416,7 @@ def _fly(args: argparse.Namespace, folder: Path) -> int:
     return 0
 
 
-def _law(args: argparse.Namespace):
+def _law(args: argparse.Namespace) -> Law:
     """LQR's law over the link (station.mission_flight.Law) from the options, read before
     the link is opened."""
     from geoauv.station.mission_flight import Law

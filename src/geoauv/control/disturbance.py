@@ -160,9 +160,9 @@ class DisturbanceObserver:
         rotational-drag acceleration of the last step observed, V the variance of c
         (:func:`geoauv.core.laws.excess_doubt`): the acceleration whose force -M times it
         gives the vehicle -(d + s a_k) when c is sure (V = 0), less of d while it is not
-        (:func:`geoauv.core.laws.lqr_force`)."""
-        one = 1.0 + self.excess
-        return self.estimate * one / (one * one + self.state.doubt) + self.state.ahead / one
+        (:func:`geoauv.core.laws.cancelled`, the kernel :func:`geoauv.core.laws.lqr_force`
+        adds)."""
+        return laws.cancelled(self.state)
 
     def update(self, k: int, e: Array, du: Array | None, lag_steps: float = 0.0) -> Array:
         """Take the error e (12) seen at step k, ``lag_steps`` late, and the correction du

@@ -55,12 +55,7 @@ from geoauv.control.margin import (
     refusal,
     warn_beyond_margin,
 )
-from geoauv.control.observer import (
-    EXCESS_PRIOR,
-    LEARNT_DRAG_SHARE,
-    ErrorObserver,
-    own_acceleration,
-)
+from geoauv.control.observer import ErrorObserver, learning_state, own_acceleration
 from geoauv.control.pd import PDGains, pd_force
 from geoauv.core import kalman, laws, lie, loop, onboard, reference_only
 from geoauv.core.allocation import allocation, curves, mat_vec, powers_thrust, quantise
@@ -785,7 +780,7 @@ def _onboard(tracker: Tracker, settings: FlightSettings, y0: Array,
         models = kalman.Kalman(np.zeros((1, 12, 12)), np.zeros((1, 12, n)), (0.0, 0.0, 0.0),
                                tracker.dt, np.zeros((12, 12)), (0.0, 0.0, 0.0))
     return loop.Onboard(on, sensors, onboard.sensor_state(), models,
-                        kalman.kalman_state(models.learn, EXCESS_PRIOR, LEARNT_DRAG_SHARE),
+                        learning_state(models.learn),
                         of_vehicle(tracker.estimator))
 
 

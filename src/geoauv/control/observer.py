@@ -128,6 +128,12 @@ def filter_models(a_all: Array, b_all: Array, imu: str, dt: float,
                          EXCESS_WALK)
 
 
+def learning_state(learn: Array) -> kalman.KalmanState:
+    """The filter's state at the start: no error, and on the rotation axes ``learn`` (3,
+    1.0 where learnt) c = 0 and s = LEARNT_DRAG_SHARE with the variances EXCESS_PRIOR."""
+    return kalman.kalman_state(learn, EXCESS_PRIOR, LEARNT_DRAG_SHARE)
+
+
 class ErrorObserver:
     """Predict with (Ad_k, Bd_k) and the applied du; correct with the onboard measurement
     (:mod:`geoauv.core.kalman`)."""
@@ -139,7 +145,7 @@ class ErrorObserver:
         self.models = filter_models(a_all, b_all, imu, dt, learn)
         self.rates = tuple(int(i) for i in np.flatnonzero(self.models.rates))
         self.dt = dt
-        self.state = kalman.kalman_state(self.models.learn, EXCESS_PRIOR, LEARNT_DRAG_SHARE)
+        self.state = learning_state(self.models.learn)
 
     @property
     def error(self) -> Array:

@@ -326,6 +326,15 @@ def predicted_error(obs, st, e, j, du, fraction):
     return e + fraction * (step - e)
 
 
+@njit(cache=True, inline="always")
+def cancelled(st):
+    """The acceleration (6, m/s^2 and rad/s^2) whose force, -M times it, :func:`lqr_force`
+    adds to cancel what the disturbance observer ``st`` found: d (1 + c) / ((1 + c)^2 + V)
+    + s a_k / (1 + c) (V = ``st.doubt``, a_k = ``st.ahead``'s drag acceleration)."""
+    one = 1.0 + st.excess
+    return st.estimate * one / (one * one + st.doubt) + st.ahead / one
+
+
 @njit(cache=True)
 def lqr_force(ctrl, k, e, st, observed, sigma):
     """sigma (6) = T u_ff - T K_k e of step k; with the disturbance observer (``observed``,
@@ -351,8 +360,7 @@ def lqr_force(ctrl, k, e, st, observed, sigma):
     mat_vec(ctrl.matrix, np.ascontiguousarray(gain[:, :6]) @ e[:6], pose_part)
     mat_vec(ctrl.matrix, np.ascontiguousarray(gain[:, 6:]) @ e[6:], rate_part)
     mat_vec(ctrl.matrix, u_ff, plan_part)
-    one = 1.0 + st.excess
-    cancel = ctrl.metric @ (st.estimate * one / (one * one + st.doubt) + st.ahead / one)
+    cancel = ctrl.metric @ cancelled(st)
     for a in range(6):
         c = max(st.excess[a], 0.0)
         scale = 1.0 / np.sqrt(1.0 + c)
