@@ -22,7 +22,7 @@ import argparse
 import time
 
 import numpy as np
-from bench_control import plans
+from bench_control import PLANS_HELP, chosen_plans
 
 from geoauv.control.flight import FlightSettings, Tracker, fly, margin_tracker
 from geoauv.control.lqr import Weights
@@ -40,7 +40,7 @@ def main() -> None:
     parser.add_argument("--jitter", type=float, default=0.02,
                         help="largest extra delay of a command within its step (s)")
     parser.add_argument("--imus", default="gyro1,imu3")
-    parser.add_argument("--plans", default="")
+    parser.add_argument("--plans", default="", help=PLANS_HELP)
     parser.add_argument("--predict", action="store_true", help="the latency predictor on")
     parser.add_argument("--lqr-scales", default="",
                         help="LQR Bryson scales POS_M,ATT_DEG,VEL_M_S,RATE_DEG_S,THRUST_N,TERMINAL "
@@ -58,8 +58,7 @@ def main() -> None:
     truth = Vehicle.load("lauv-as-built")
     weights = (Weights(*(float(v) for v in args.lqr_scales.split(","))) if args.lqr_scales
                else Weights())
-    chosen = {name: p for name, p in plans().items()
-              if not args.plans or any(s in name for s in args.plans.split(","))}
+    chosen = chosen_plans(parser, args.plans)
     print(f"LQR on onboard feedback, quantised, jitter {args.jitter:g} s, truth lauv-as-built, "
           f"seeds 0..{args.seeds - 1}, predictor {'on' if args.predict else 'off'}, LQR scales "
           f"{','.join(f'{getattr(weights, n):g}' for n in Weights.FIELDS)}")

@@ -25,6 +25,7 @@ from geoauv.runner import Planned, plan_mission
 from geoauv.vehicle import Vehicle
 
 ROUTE = ((0.0, 0.0, 1.0), (0.0, 0.0, 0.0)), ((3.0, -2.0, 2.5), (0.0, 10.0, 120.0))
+ROUTE_PREFIX = "plan "  # the route's name in the tables: plan FROM -> TO, as typed
 ROUTE_MARGIN = 0.2  # what `geoauv plan` keeps free for feedback when a controller flies it
 
 
@@ -52,8 +53,24 @@ def plans() -> dict[str, Planned]:
     (p0, e0), (p1, e1) = ROUTE
     routed = plan_route(vehicle, (p0, np.radians(e0)), (p1, np.radians(e1)),
                         RouteSettings(margin=ROUTE_MARGIN))
-    out["plan 0,0,1,0,0,0 -> 3,-2,2.5,0,10,120"] = plan_mission(routed.mission)
+    out[f"{ROUTE_PREFIX}0,0,1,0,0,0 -> 3,-2,2.5,0,10,120"] = plan_mission(routed.mission)
     return out
+
+
+PLANS_HELP = ("the plans to fly, comma-separated parts of their names: mission1, mission3, "
+              "route (the planner's route, 'plan 0,0,1,0,0,0 -> 3,-2,2.5,0,10,120'); default all")
+
+
+def chosen_plans(parser: argparse.ArgumentParser, selection: str) -> dict[str, Planned]:
+    """The plans whose names hold a part of the comma-separated ``selection`` ("route": the
+    planner's route), all for an empty one; a selection that matches none is a usage error."""
+    wanted = [ROUTE_PREFIX if s == "route" else s for s in selection.split(",") if s]
+    chosen = {name: p for name, p in plans().items()
+              if not wanted or any(s in name for s in wanted)}
+    if not chosen:
+        parser.error(f"--plans {selection}: no plan has that in its name (expected mission1, "
+                     "mission3 or route)")
+    return chosen
 
 
 def verdict(mode: str, fe: dict, me: dict) -> str:
@@ -70,20 +87,17 @@ def verdict(mode: str, fe: dict, me: dict) -> str:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--modes", default="lqr+truth,lqr+onboard,open+truth")
-    parser.add_argument("--plans", default="")
+    parser.add_argument("--plans", default="", help=PLANS_HELP)
     parser.add_argument("--truths", default="")
     parser.add_argument("--imu", default="gyro1")
     parser.add_argument("--seeds", type=int, default=1,
                         help="onboard flights: one per sensor-noise seed 0..N-1 (default 1)")
     args = parser.parse_args()
-    all_plans = plans()
-    chosen = [p for p in all_plans if not args.plans or any(s in p for s in
-                                                            args.plans.split(","))]
+    all_plans = chosen_plans(parser, args.plans)
     print("| plan | truth | control + feedback | seed | final m | final deg | max m | max deg | "
           "max depth m | saturated | peak/limit | target | run s |")
     print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
-    for plan_name in chosen:
-        planned = all_plans[plan_name]
+    for plan_name, planned in all_plans.items():
         low, high = planned.vehicle.thrust_limits
         for truth_name, truth in truths(planned.vehicle).items():
             if args.truths and not any(s in truth_name for s in args.truths.split(",")):

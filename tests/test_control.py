@@ -258,10 +258,11 @@ def test_mission_fly_closed_loop_over_tcp(tmp_path, table6):
 
 
 def _fly_late_link(tmp_path: Path, table6, vehicle: str, mission: Path,
-                   *options: str) -> dict:
+                   *options: str, status: int = 0) -> dict:
     """``mission fly MISSION --control lqr --latency 0.03 --jitter 0.02 --predict OPTIONS``
     to a virtual ``vehicle`` behind a link 30 ms late with 20 ms of command jitter
-    (vehicle-sim --latency/--jitter, mission run's meaning); the flight's summary.json."""
+    (vehicle-sim --latency/--jitter, mission run's meaning), whose exit code must be
+    ``status``; the flight's summary.json."""
     import json
 
     from geoauv.cli import main
@@ -275,10 +276,55 @@ def _fly_late_link(tmp_path: Path, table6, vehicle: str, mission: Path,
         assert main(["mission", "fly", str(mission), "--control", "lqr", "--latency", "0.03",
                      "--jitter", "0.02", "--predict", *options, "--link",
                      f"tcp://127.0.0.1:{port}", "--http", "127.0.0.1:0", "--out",
-                     str(out)]) == 0
+                     str(out)]) == status
     finally:
         stop_serving(loop)
     return json.loads((out / "summary.json").read_text())
+
+
+@pytest.mark.realtime
+def test_mission_fly_stops_when_the_vehicle_goes_quiet_and_exits_1(tmp_path, table6, capsys):
+    """The virtual vehicle's server ends 1 s into the flight (after 20 motor commands): the
+    telemetry stops, and beyond TELEMETRY_GAP_S the flight stops with the reason on stdout,
+    in summary.json and, for scripts, exit code 1 with one line on stderr."""
+    import json
+    import threading
+
+    from geoauv.cli import main
+    from geoauv.station import protocol as p
+    from geoauv.station.fly import TELEMETRY_GAP_S
+    from geoauv.station.headless import serve_vehicle, stop_serving
+    from geoauv.station.virtual import VirtualVehicle
+
+    mission = tmp_path / "short.toml"
+    mission.write_text(SHORT)
+    commands, quiet = [], threading.Event()
+
+    def counted(seq: int, message: p.Message) -> None:
+        if isinstance(message, p.Powers) and any(message.powers):
+            commands.append(seq)
+            if len(commands) == 20:
+                quiet.set()
+
+    port, loop, _ = serve_vehicle(VirtualVehicle(Vehicle.load("lauv"), table6),
+                                  on_frame=counted)
+    ender = threading.Thread(target=lambda: quiet.wait(60) and stop_serving(loop))
+    ender.start()
+    out = tmp_path / "fly"
+    try:
+        code = main(["mission", "fly", str(mission), "--control", "lqr", "--link",
+                     f"tcp://127.0.0.1:{port}", "--http", "127.0.0.1:0", "--out", str(out)])
+    finally:
+        quiet.set()
+        ender.join()
+    info = json.loads((out / "summary.json").read_text())
+    captured = capsys.readouterr()
+    assert code == 1, captured
+    assert info["stopped_why"].startswith("no telemetry for")
+    gap = float(info["stopped_why"].split()[3])
+    assert TELEMETRY_GAP_S <= gap < TELEMETRY_GAP_S + 0.5  # printed to 0.01 s
+    assert info["stopped_why"] in captured.out
+    assert captured.err.count("the flight was stopped at") == 1
 
 
 @pytest.mark.realtime
@@ -337,18 +383,19 @@ def test_mission_fly_learns_the_inertia_of_the_as_built_lauv_over_the_link(tmp_p
 
 
 @pytest.mark.realtime
-def test_mission_fly_stops_a_closed_loop_that_has_lost_its_attitude(tmp_path, table6):
+def test_mission_fly_stops_a_closed_loop_that_has_lost_its_attitude(tmp_path, table6, capsys):
     """The station cannot know the vehicle is not its model: lauv-as-built behind a 30 ms
     link, flown with lauv's default LQR (no learning), passes the margin check on the model
     and capsizes (180 deg at most on examples/surge-15s.toml before the stop). Once the
-    estimate is LOST_ATTITUDE_DEG off the plan the flight stops, motors off, and says why;
-    the vehicle ends near that angle, not upside down."""
+    estimate is LOST_ATTITUDE_DEG off the plan the flight stops, motors off, says why and
+    exits 1; the vehicle ends near that angle, not upside down."""
 
     from geoauv.station.fly import LOST_ATTITUDE_DEG
 
     mission = Path(__file__).resolve().parents[1] / "examples" / "surge-15s.toml"
-    info = _fly_late_link(tmp_path, table6, "lauv-as-built", mission)
+    info = _fly_late_link(tmp_path, table6, "lauv-as-built", mission, status=1)
     assert "control lost, flight stopped" in info["stopped_why"]
+    assert "the flight was stopped at" in capsys.readouterr().err
     assert info["duration_s"] < 14.0  # stopped before the 15 s plan's end
     # the truth (sent by the virtual vehicle, never used by the loop) lost it too, by about
     # as much as the estimate that stopped it (their difference: the estimate's own error)
@@ -567,7 +614,9 @@ def _learning_filter(lauv, seed=3):
     obs = ErrorObserver(a_all, b_all, "gyro1", dt, learn=True)
     root = rng.standard_normal((18, 18)) * 0.05
     full = root @ root.T + 1e-3 * np.eye(18)
-    full[12:, :12][[0, 2, 3, 5]] = 0.0  # roll and yaw are not learnt: no covariance
+    # roll's and yaw's (c, s) rows and columns zero: known exactly, as on an axis not
+    # learnt (gyro1 learns roll too; this special case keeps the check to pitch's)
+    full[12:, :12][[0, 2, 3, 5]] = 0.0
     full[:12, 12:][:, [0, 2, 3, 5]] = 0.0
     full[12:, 12:][[0, 2, 3, 5]] = 0.0
     full[12:, 12:][:, [0, 2, 3, 5]] = 0.0

@@ -350,7 +350,9 @@ def add_fly_parser(msub: argparse._SubParsersAction) -> None:
                          "DIR/flight.csv, flight.png, summary.json, session.mcap. The station "
                          "page is served meanwhile, with a STOP button; the vehicle's watchdog "
                          "stops it if the station goes quiet. Start the virtual vehicle at the "
-                         "mission's start pose (vehicle-sim --start). " + DOCS,
+                         "mission's start pose (vehicle-sim --start). Exit code 1 when the flight "
+                         "was stopped before the plan's end (STOP, lost telemetry, a restarted "
+                         "vehicle, an attitude lost beyond 30 deg). " + DOCS,
                          epilog="example: geoauv vehicle-sim --listen 127.0.0.1:5760 & "
                          "geoauv mission fly mission1 --link tcp://127.0.0.1:5760 --out runs/fly1")
     fl.add_argument("mission", metavar="NAME|FILE")
@@ -413,7 +415,18 @@ def _fly(args: argparse.Namespace, folder: Path) -> int:
                              Timing(args.latency, args.jitter, args.predict), law)
         write_json(folder / "summary.json", result)
     _print_flight(args, result)
-    return 0
+    return _flight_status(result)
+
+
+def _flight_status(result: dict) -> int:
+    """0 when the whole plan was flown; 1, with one line on stderr, when the flight was
+    stopped before its end (STOP, lost telemetry, a restarted vehicle, lost attitude)."""
+    if not (result["stopped"] or result.get("stopped_why")):
+        return 0
+    why, at = result.get("stopped_why") or "STOP", result.get("duration_s", 0.0)
+    sys.stderr.write(f"geoauv: mission fly: the flight was stopped at {at:.1f} s, before the "
+                     f"plan's end ({why}): exit code 1\n")
+    return 1
 
 
 def _law(args: argparse.Namespace) -> Law:
