@@ -233,26 +233,45 @@ def test_decay_fit_of_buoyancy_offset(tmp_path) -> None:
 # --- project and CLI ---------------------------------------------------------------------------
 
 def _same_up_to_round_off(made, shipped) -> bool:
-    """Equal files, or TOML files whose values agree to 1e-12 (a standard deviation's last
-    digit differs between numpy releases: 0.0899741401513082 and 0.08997414015130832)."""
+    """Equal files, or TOML files whose values agree to 1e-12 of their scale: a number's own,
+    a vector's largest component for a vector's (numpy releases sum in other orders: a
+    standard deviation 0.0899741401513082 or 0.08997414015130832, the centre of buoyancy's
+    y 0.0 or 1.9e-19 m beside its 0.014 m of z)."""
     if filecmp.cmp(made, shipped, shallow=False):
         return True
     if not str(made).endswith(".toml"):
         return False
     import tomllib
 
-    def same(a, b) -> bool:
+    def same(a, b, scale: float = 0.0) -> bool:
         if isinstance(a, dict):
             return isinstance(b, dict) and a.keys() == b.keys() and all(same(a[k], b[k])
                                                                         for k in a)
         if isinstance(a, list):
-            return isinstance(b, list) and len(a) == len(b) and all(map(same, a, b))
+            if not (isinstance(b, list) and len(a) == len(b)):
+                return False
+            top = max((abs(v) for v in a + b if isinstance(v, float)), default=0.0)
+            return all(same(u, v, top) for u, v in zip(a, b, strict=True))
         if isinstance(a, float) and isinstance(b, float):
-            return a == pytest.approx(b, rel=1e-12, abs=1e-300)
+            return a == pytest.approx(b, rel=1e-12, abs=1e-12 * scale + 1e-300)
         return a == b
 
     with open(made, "rb") as f, open(shipped, "rb") as g:
         return same(tomllib.load(f), tomllib.load(g))
+
+
+def test_round_off_is_measured_on_the_vectors_scale(tmp_path) -> None:
+    """A zero component may come out as 1.9e-19 beside 0.014 (round-off, another numpy's sum);
+    a change of 1e-9 of the vector's scale, or of a lone number, is a different file."""
+    shipped = tmp_path / "a.toml"
+    shipped.write_text("c = [0.0005, 0.0, -0.0144]\nsigma = 0.09\n")
+    for text, same in (("c = [0.0005, 1.9e-19, -0.0144]\nsigma = 0.09\n", True),
+                       ("c = [0.0005, 1.44e-11, -0.0144]\nsigma = 0.09\n", False),
+                       ("c = [0.0005, 0.0, -0.0144]\nsigma = 0.09000000009\n", False),
+                       ("c = [0.0005, 0.0]\nsigma = 0.09\n", False)):
+        made = tmp_path / "b.toml"
+        made.write_text(text)
+        assert _same_up_to_round_off(made, shipped) is same, text
 
 
 def test_examples_are_the_seed_1_synthesis(tmp_path) -> None:
