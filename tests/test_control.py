@@ -355,6 +355,43 @@ def test_mission_fly_stops_a_closed_loop_that_has_lost_its_attitude(tmp_path, ta
     assert LOST_ATTITUDE_DEG - 10.0 < info["max_tracking_error"]["attitude_deg"] < 60.0
 
 
+@pytest.mark.realtime
+def test_mission_fly_stops_once_the_station_disarms(tmp_path, table6):
+    """One telemetry frame no sensor gives (accelerometer z = -900 counts, beyond the 10-bit
+    sensor) disarms the station, which then sends heartbeats, motors off, for every command
+    of the flight: the flight stops there and says why, instead of flying the rest of the
+    4 s plan with the motors off and an empty stopped_why."""
+    import json
+
+    from geoauv.cli import main
+    from geoauv.station.headless import serve_vehicle, stop_serving
+    from geoauv.station.virtual import VirtualVehicle
+
+    mission = tmp_path / "short.toml"
+    mission.write_text(SHORT)
+    sim = VirtualVehicle(Vehicle.load("lauv"), table6)
+    good, driven = sim.telemetry, []
+
+    def telemetry():  # the 50th frame (0.5 s) with the motors driven is a bad one
+        frame = good()
+        driven.append(any(sim.powers))
+        return (dataclasses.replace(frame, accel=(0, 0, -900)) if sum(driven) == 50
+                else frame)
+
+    sim.telemetry = telemetry
+    port, loop, _ = serve_vehicle(sim)
+    out = tmp_path / "fly"
+    try:
+        assert main(["mission", "fly", str(mission), "--link", f"tcp://127.0.0.1:{port}",
+                     "--http", "127.0.0.1:0", "--out", str(out)]) == 0
+    finally:
+        stop_serving(loop)
+    info = json.loads((out / "summary.json").read_text())
+    assert info["stopped_why"] == ("disarmed (vehicle state unknown (Telemetry accel[2] = -900:"
+                                   " expected within +-512)): flight stopped, motors off")
+    assert info["duration_s"] < 2.0  # the bad frame came 0.5 s after the motors started
+
+
 def test_mission_fly_refuses_before_the_flight(tmp_path, capsys):
     """A latency beyond the plan's delay margin (0.5 s on lauv), the predictor under PD and
     an identified vehicle without LQR: one line each, exit 2, nothing written, before the link

@@ -143,13 +143,17 @@ class CommandLoop:
 
 def _still_flying(station: Station, loop: CommandLoop, restarts: int) -> bool:
     """False, with the reason in ``loop.stopped_why``, once the telemetry is older than
-    TELEMETRY_GAP_S or the vehicle restarted."""
+    TELEMETRY_GAP_S, the vehicle restarted or the station disarmed (a bad telemetry frame,
+    the link called lost, a page's disarm: a disarmed station sends heartbeats, motors off,
+    for the flight's commands, and the flight is not re-armed)."""
     age = time.monotonic() - (station.last_telemetry or 0.0)
     if age > TELEMETRY_GAP_S:
         loop.stopped_why = (f"no telemetry for {age:.2f} s (beyond {TELEMETRY_GAP_S:g} s): "
                             "flight stopped")
     elif station.estimator.restarts != restarts:
         loop.stopped_why = "the vehicle restarted during the flight: flight stopped"
+    elif not station.armed and not station.stopped:  # STOP: the loop's own end
+        loop.stopped_why = f"disarmed ({station.disarm_reason}): flight stopped, motors off"
     return not loop.stopped_why
 
 
