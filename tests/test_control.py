@@ -392,6 +392,80 @@ def test_mission_fly_stops_once_the_station_disarms(tmp_path, table6):
     assert info["duration_s"] < 2.0  # the bad frame came 0.5 s after the motors started
 
 
+def _fly_beside_another_station(tmp_path: Path, table6, claim_after: int | None) -> tuple:
+    """``mission fly SHORT`` to a virtual LAUV that a second connection claims (Claim, then
+    silence: a station --take-over with no page) before the flight (``claim_after`` None) or
+    once the motors have been driven for ``claim_after`` telemetry frames; (exit code, the
+    summary)."""
+    import json
+    import socket
+
+    from geoauv.cli import main
+    from geoauv.station import protocol as p
+    from geoauv.station.headless import serve_vehicle, stop_serving
+    from geoauv.station.virtual import VirtualVehicle
+
+    mission = tmp_path / "short.toml"
+    mission.write_text(SHORT)
+    sim = VirtualVehicle(Vehicle.load("lauv"), table6)
+    good, driven = sim.telemetry, []
+    port, loop, _ = serve_vehicle(sim)
+    other = socket.create_connection(("127.0.0.1", port))
+    claim = p.Sequencer().frame(p.Claim(0))
+
+    def telemetry():
+        driven.append(any(sim.powers))
+        if sum(driven) == claim_after and driven[-1]:
+            other.sendall(claim)
+        return good()
+
+    sim.telemetry = telemetry
+    if claim_after is None:
+        other.sendall(claim)
+    out = tmp_path / "fly"
+    try:
+        code = main(["mission", "fly", str(mission), "--link", f"tcp://127.0.0.1:{port}",
+                     "--http", "127.0.0.1:0", "--out", str(out)])
+    finally:
+        other.close()
+        stop_serving(loop)
+    return code, json.loads((out / "summary.json").read_text())
+
+
+@pytest.mark.realtime
+def test_mission_fly_stops_once_another_station_takes_command(tmp_path, table6):
+    """A second station takes the virtual vehicle (Claim) 0.5 s into the motors and sends
+    nothing: the vehicle drops mission fly's commands, its watchdog stops the motors and the
+    positively buoyant LAUV rises (it reached the surface from 1 m on the 4 s plan before).
+    The flight stops once the newest command the vehicle echoes is ECHO_AGE_S old (the link
+    has no latency here) and says so; the vehicle is then still near its 1 m."""
+    from geoauv.station.fly import ECHO_AGE_S
+
+    code, info = _fly_beside_another_station(tmp_path, table6, claim_after=50)
+    assert code == 0
+    assert info["stopped_why"].startswith("the vehicle takes none of this station's commands")
+    assert "another station commands it (close it, or fly with --take-over)" in info[
+        "stopped_why"]
+    # driven 0.5 s, then ECHO_AGE_S without its commands taken (to a couple of 50 ms steps:
+    # the last telemetry sample and the step that stops)
+    assert 0.5 + ECHO_AGE_S - 0.1 < info["duration_s"] < 0.5 + ECHO_AGE_S + 0.5
+
+
+@pytest.mark.realtime
+def test_mission_fly_stops_when_another_station_commands_from_the_start(tmp_path, table6):
+    """Another station commands the vehicle before the flight: it takes none of mission
+    fly's commands, and the flight stops ECHO_AGE_S after its first; the virtual vehicle,
+    held at its start until it takes a command, never moved."""
+    from geoauv.station.fly import ECHO_AGE_S
+
+    code, info = _fly_beside_another_station(tmp_path, table6, claim_after=None)
+    assert code == 0
+    assert info["stopped_why"].startswith("the vehicle takes none of this station's commands")
+    assert ECHO_AGE_S - 0.1 < info["duration_s"] < ECHO_AGE_S + 0.5
+    flown = np.genfromtxt(tmp_path / "fly" / "flight.csv", delimiter=",", names=True)
+    assert np.all(flown["z"] == 1.0)  # held where it started (vehicle-sim's 1 m): not driven
+
+
 def test_mission_fly_refuses_before_the_flight(tmp_path, capsys):
     """A latency beyond the plan's delay margin (0.5 s on lauv), the predictor under PD and
     an identified vehicle without LQR: one line each, exit 2, nothing written, before the link

@@ -49,6 +49,9 @@ COMMAND_HZ = 20.0
 MIN_HOLD_S = 1.2  # the start's commands are held at least this long (and until calibrated)
 CALIBRATION_WAIT_S = 10.0  # the gyro not calibrated after this long of holding: refused
 TELEMETRY_GAP_S = 0.5  # telemetry older than this stops the flight (the station's LINK_LOST_S)
+ECHO_AGE_S = 1.0  # the newest of the flight's commands the vehicle echoes older than this
+# (beyond the link's latency and jitter): they do not reach it (another station commands it
+# or took command: station --take-over), the flight is stopped
 LOST_ATTITUDE_DEG = 30.0  # the closed loop's estimate this far off the plan's attitude:
 # control is lost (a flight on its plan stays within a few deg), the flight is stopped
 START_DEPTH_M = 0.10  # the vehicle's depth within this of the mission's start,
@@ -141,11 +144,14 @@ class CommandLoop:
                 "skipped_steps": self.skipped, "steps": len(self.computed_late_ms)}
 
 
-def _still_flying(station: Station, loop: CommandLoop, restarts: int) -> bool:
+def _still_flying(station: Station, loop: CommandLoop, restarts: int, flying_s: float,
+                  delay_s: float = 0.0) -> bool:
     """False, with the reason in ``loop.stopped_why``, once the telemetry is older than
-    TELEMETRY_GAP_S, the vehicle restarted or the station disarmed (a bad telemetry frame,
+    TELEMETRY_GAP_S, the vehicle restarted, the station disarmed (a bad telemetry frame,
     the link called lost, a page's disarm: a disarmed station sends heartbeats, motors off,
-    for the flight's commands, and the flight is not re-armed)."""
+    for the flight's commands, and the flight is not re-armed) or the vehicle does not take
+    the flight's commands (:func:`untaken`; ``flying_s``: s since the first command,
+    ``delay_s``: the link's latency and jitter, s)."""
     age = time.monotonic() - (station.last_telemetry or 0.0)
     if age > TELEMETRY_GAP_S:
         loop.stopped_why = (f"no telemetry for {age:.2f} s (beyond {TELEMETRY_GAP_S:g} s): "
@@ -154,7 +160,34 @@ def _still_flying(station: Station, loop: CommandLoop, restarts: int) -> bool:
         loop.stopped_why = "the vehicle restarted during the flight: flight stopped"
     elif not station.armed and not station.stopped:  # STOP: the loop's own end
         loop.stopped_why = f"disarmed ({station.disarm_reason}): flight stopped, motors off"
+    elif why := untaken(station, flying_s, delay_s):
+        loop.stopped_why = f"{why}: flight stopped"
     return not loop.stopped_why
+
+
+def echo_age(station: Station) -> float:
+    """How old (s, on the station's clock) the newest of the station's commands is that the
+    vehicle says it took: its telemetry's ``echo_ms`` (the ``sent_ms`` of the last command
+    it took, heartbeats included; docs/protocol.md) against now, modulo the clock's 2^32 ms.
+    Another station's command, stamped on that station's clock, reads as its clock's offset
+    (ahead of this one: about 49 days)."""
+    return (station.now_ms() - station.state["telemetry"]["echo_ms"]) % 2**32 / 1000.0
+
+
+def untaken(station: Station, flying_s: float, delay_s: float) -> str:
+    """Why the vehicle is not taking the flight's commands, in one line, or "": none it
+    echoes of the last ECHO_AGE_S beyond ``delay_s`` (the link's latency and jitter, s), once
+    the flight has sent them that long (``flying_s``: s since its first command; the
+    vehicle-sim takes no heartbeat before a station's first command). A virtual vehicle
+    takes one station's commands at a time (docs/protocol.md, "Several connections"):
+    another that commands it, or took command (station --take-over), leaves the flight's
+    dropped."""
+    limit, age = ECHO_AGE_S + delay_s, min(echo_age(station), flying_s)
+    if age <= limit:
+        return ""
+    return (f"the vehicle takes none of this station's commands (none of the last {age:.2f} "
+            f"s, beyond {limit:g} s): another station commands it (close it, or fly with "
+            "--take-over)")
 
 
 async def stream(station: Station, plan: Schedule) -> tuple[list[dict], CommandLoop]:
@@ -174,7 +207,7 @@ async def stream(station: Station, plan: Schedule) -> tuple[list[dict], CommandL
     restarts = station.estimator.restarts
 
     def step(k: int, now: float) -> tuple[int, ...] | None:
-        if not _still_flying(station, timer, restarts):
+        if not _still_flying(station, timer, restarts, now):
             return None
         index = min(int(round(now * timer.rate_hz)), len(plan.t) - 1)
         return tuple(int(v) for v in plan.powers[index])
@@ -277,12 +310,13 @@ async def track(station: Station, tracker: Tracker, plan: Schedule) -> tuple:
                             "depth": o.get("depth"), "truth": station.state["truth"]})
 
     station.on_telemetry.append(sample)
+    delay = latency + tracker.settings.jitter_s
     await _hold(station, plan)
     restarts = station.estimator.restarts
     last = [-1]
 
     def step(k: int, now: float) -> tuple[int, ...] | None:
-        if not _still_flying(station, timer, restarts):
+        if not _still_flying(station, timer, restarts, now, delay):
             return None
         index = max(last[0] + 1, min(int(now / tracker.dt), len(plan.t) - 1))
         last[0] = index
