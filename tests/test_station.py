@@ -530,6 +530,33 @@ def test_mission_fly_streams_a_plan(tmp_path, vehicle, table6, monkeypatch, caps
     assert any(t == "/command" for t, _, _ in read_log(out / "session.mcap"))
 
 
+@pytest.mark.realtime
+def test_a_station_that_stalls_beyond_the_watchdog_ends_the_flight() -> None:
+    """The command loop stalled 0.7 s in its fourth step (a frozen process: SIGSTOP, a
+    swap-out), beyond the vehicle's 0.5 s watchdog, which stopped the motors meanwhile: the
+    flight ends there and says why, instead of resuming the plan where its clock is now on a
+    vehicle that drifted (the telemetry buffered meanwhile can arrive first, and then looks
+    fresh). Four commands written, none after the stall."""
+    from types import SimpleNamespace
+
+    from geoauv.station.fly import CommandLoop
+
+    sent: list[tuple[int, ...]] = []
+    station = SimpleNamespace(stopped=False,
+                              send_powers_now=lambda powers, loop: sent.append(powers) or True)
+
+    def step(k: int, now: float) -> tuple[int, ...]:
+        if k == 3:
+            time.sleep(0.7)
+        return (k,) * 6
+
+    timer = CommandLoop(station, steps=40)
+    asyncio.run(timer.run(step))
+    assert [s[0] for s in sent] == [0, 1, 2, 3]
+    assert timer.stopped_why.startswith("no command for 0.7")
+    assert "beyond the vehicle's 0.5 s watchdog" in timer.stopped_why
+
+
 @pytest.mark.parametrize(("argv", "message"), [
     (["station", "--link", "ftp://x"], "expected tcp://HOST:PORT"),
     (["station", "--link", "tcp://127.0.0.1:1", "--http", "0.0.0.0:8000"], "--allow-remote"),

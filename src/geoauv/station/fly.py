@@ -43,6 +43,7 @@ from geoauv.errors import InputError
 from geoauv.runner import Planned, fly
 from geoauv.sensing.onboard import TiltRates, specific_force_reading
 from geoauv.station import protocol as p
+from geoauv.station.executor import WATCHDOG_S
 from geoauv.station.server import Station
 
 COMMAND_HZ = 20.0
@@ -83,11 +84,13 @@ class CommandLoop:
 
     ``run(step)`` calls ``step(k, t)`` at each deadline k / ``rate_hz`` (t: the measured time
     since the start, s) until ``steps`` deadlines have passed or ``step`` returns None; what
-    it returns (NXT powers) is sent to the vehicle. A deadline already
-    missed is skipped. ``computed_late_ms``: how late each step began; ``written_late_ms``:
-    how late its frame was written to the link (both against the deadline). The frame is
-    written from the thread where the link can (``Station.send_powers_now``), else on the
-    event loop."""
+    it returns (NXT powers) is sent to the vehicle. A deadline already missed is skipped; a
+    step begun more than the vehicle's watchdog (executor.WATCHDOG_S) after the one before
+    (the station stalled: the vehicle stopped its motors meanwhile) ends the flight, the
+    reason in ``stopped_why``. ``computed_late_ms``: how late each step began;
+    ``written_late_ms``: how late its frame was written to the link (both against the
+    deadline). The frame is written from the thread where the link can
+    (``Station.send_powers_now``), else on the event loop."""
 
     station: Station
     steps: int
@@ -109,12 +112,18 @@ class CommandLoop:
             halt.set()  # cancelled (Ctrl-C, the station ends): the thread stops at its next tick
 
     def _timer(self, step, loop: asyncio.AbstractEventLoop, halt: threading.Event) -> None:
-        period, k = 1.0 / self.rate_hz, 0
+        period, k, previous = 1.0 / self.rate_hz, 0, None
         while k < self.steps and not halt.is_set() and not self.station.stopped:
             deadline = self.started + k * period
             if halt.wait(max(0.0, deadline - time.monotonic())):
                 return
             now = time.monotonic() - self.started
+            if previous is not None and now - previous > WATCHDOG_S:
+                self.stopped_why = (f"no command for {now - previous:.2f} s (the station "
+                                    f"stalled; beyond the vehicle's {WATCHDOG_S:g} s watchdog, "
+                                    "which stopped its motors): flight stopped")
+                return
+            previous = now
             self.computed_late_ms.append(1000.0 * (now - k * period))
             powers = step(k, now)
             if powers is None:
