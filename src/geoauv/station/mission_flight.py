@@ -131,6 +131,10 @@ def fly_mission(planned: Planned, station: Station, control: str, folder: Path,
                          field="control", value=control,
                          mentions=("control", "predict", "identified", "margin_gains",
                                    "learn_inertia", "lqr_scales"))
+    if law.margin_gains and not (timing.latency_s or timing.jitter_s):
+        raise InputError("without latency or jitter: expected a delay to cover (without one "
+                         "the stiffest scales, those given, are chosen: it changes nothing)",
+                         field="margin_gains", value=True, mentions=("latency", "jitter"))
     if control == "pd" and law.weights is not None:
         raise InputError("the LQR scales weigh LQR's errors: expected control lqr",
                          field="lqr_scales", mentions=("control",),
