@@ -530,6 +530,37 @@ def test_mission_fly_streams_a_plan(tmp_path, vehicle, table6, monkeypatch, caps
     assert any(t == "/command" for t, _, _ in read_log(out / "session.mcap"))
 
 
+def test_a_flight_without_depth_sensor_or_truth_is_summarised(tmp_path, capsys) -> None:
+    """The thesis's LAUV over its radio: no depth sensor (pressure 0) and no Truth frames.
+    mission fly's summary has no depth and no position error (None), and its lines say n/a
+    (they raised a TypeError after the flight, inside the output folder's staging: the
+    flight's recording and summary were thrown away). The attitude error is the estimate's:
+    roll, pitch, yaw 0.5, 0.2, 0.1 deg off a level plan, about sqrt(0.5^2 + 0.2^2 + 0.1^2)
+    = 0.548 deg (small angles)."""
+    import argparse
+    import warnings
+
+    from geoauv.commands.station_cmd import _print_flight
+    from geoauv.station.fly import Schedule, compare
+
+    t = np.arange(0.0, 2.0, 0.05)
+    plan = Schedule(t, np.zeros((t.size, 6)), np.zeros((t.size, 3)),
+                    np.tile([0.0, 0.0, 1.0], (t.size, 1)))
+    samples = [{"t": x, "roll": 0.5, "pitch": 0.2, "yaw": 0.1, "depth": None, "truth": None}
+               for x in t]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no "All-NaN slice" on the terminal
+        result = compare(plan, samples, tmp_path, "closed loop (LQR)")
+    assert result["final_error"]["depth_m"] is None
+    assert result["max_tracking_error"]["depth_m"] is None
+    assert result["final_error"]["attitude_deg"] == pytest.approx(0.548, abs=1e-3)
+    result.update(duration_s=1.95, stopped=False, stopped_why="", command_timing={})
+    _print_flight(argparse.Namespace(out="o", control="lqr"), result)
+    out = capsys.readouterr().out
+    assert ("lqr control: final error position n/a, attitude 0.55 deg, depth n/a; max "
+            "attitude 0.55 deg, depth n/a") in out
+
+
 @pytest.mark.realtime
 def test_a_station_that_stalls_beyond_the_watchdog_ends_the_flight() -> None:
     """The command loop stalled 0.7 s in its fourth step (a frozen process: SIGSTOP, a

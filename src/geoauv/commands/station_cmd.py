@@ -393,10 +393,13 @@ def run_fly(args: argparse.Namespace) -> int:
     from geoauv.output import OutputFolder
 
     with OutputFolder(args.out) as folder:  # staged: a failed flight leaves no --out behind
-        return _fly(args, folder)
+        result = _fly(args, folder)
+    _print_flight(args, result)  # once the files are in --out
+    return 0
 
 
-def _fly(args: argparse.Namespace, folder: Path) -> int:
+def _fly(args: argparse.Namespace, folder: Path) -> dict:
+    """Plan, fly and write the flight into ``folder``; its summary."""
     from geoauv.jsontext import write_json
     from geoauv.progress import stages, write
     from geoauv.runner import plan_mission_ref
@@ -412,8 +415,7 @@ def _fly(args: argparse.Namespace, folder: Path) -> int:
         result = fly_mission(planned, station, args.control, folder, serving,
                              Timing(args.latency, args.jitter, args.predict), law)
         write_json(folder / "summary.json", result)
-    _print_flight(args, result)
-    return 0
+    return result
 
 
 def _law(args: argparse.Namespace) -> Law:
@@ -448,8 +450,14 @@ def _print_flight(args: argparse.Namespace, result: dict) -> None:
               f"{result['command_timing']['skipped_steps']} steps skipped")
     if result.get("final_error"):
         fe, me = result["final_error"], result["max_tracking_error"]
-        where = "n/a" if fe["position_m"] is None else f"{fe['position_m']:.3f} m"
-        print(f"  {args.control} control: final error position {where}, attitude "
-              f"{fe['attitude_deg']:.2f} deg, depth {fe['depth_m']:.3f} m; max attitude "
-              f"{me['attitude_deg']:.2f} deg, depth {me['depth_m']:.3f} m (from the "
-              f"{result['measured_from']})")
+        print(f"  {args.control} control: final error position "
+              f"{_shown(fe['position_m'], 'm', 3)}, attitude {_shown(fe['attitude_deg'], 'deg', 2)}"
+              f", depth {_shown(fe['depth_m'], 'm', 3)}; max attitude "
+              f"{_shown(me['attitude_deg'], 'deg', 2)}, depth {_shown(me['depth_m'], 'm', 3)} "
+              f"(from the {result['measured_from']})")
+
+
+def _shown(value: float | None, unit: str, digits: int) -> str:
+    """A summary's error with its unit, or n/a where it was not measured (None: no truth
+    frames for the position, no depth sensor for the depth)."""
+    return "n/a" if value is None else f"{value:.{digits}f} {unit}"

@@ -468,7 +468,8 @@ def _flight_errors(t: np.ndarray, plan: Schedule, measured: np.ndarray, samples:
     return {"final_error": {"position_m": _num(pos[-1]), "attitude_deg": _num(att[-1]),
                             "depth_m": _num(dep[-1])},
             "max_tracking_error": {"position_m": _num(np.max(pos)), "attitude_deg":
-                                   _num(np.max(att)), "depth_m": _num(np.nanmax(dep))},
+                                   _num(np.max(att)), "depth_m": _num(
+                                       np.nanmax(dep) if np.isfinite(dep).any() else np.nan)},
             "measured_from": source}
 
 
