@@ -5,7 +5,8 @@ Run: ``PYTHONPATH=$PWD/src .venv/bin/python benchmarks/fuzz_cli.py [COUNT_PER_CO
 (default 12). Each command has a table of its options and files, each with a kind (a number,
 a vector of n numbers, thruster indices, a choice, an address, a link, a vehicle, mission,
 obstacle, uncertainty, maneuver-map, pad-profile, identification or CSV file, a recording,
-an output path); a case takes the command's valid arguments and spoils one of them. Each case
+an output path, a flag given to a flight that does not use it); a case takes the command's
+valid arguments and spoils one of them. Each case
 runs in a forked child with a short time limit and is classified as in issue 11's table:
 
 - one-line exit 2, and of those, whether the line **names** the option or file and the value
@@ -254,7 +255,8 @@ FLIGHT = {"--rate": "num", "--latency": "num", "--jitter": "num", "--seed": "num
           "--rtol": "num",
           "--sample-rate": "num", "--tolerance": ("vec", 2), "--noise": ("vec", 2),
           "--lqr-scales": ("vec", 6), "--control": "choice", "--feedback": "choice",
-          "--imu": "choice", "--truth": "vehicle", "--rate 0": "continuous"}
+          "--imu": "choice", "--truth": "vehicle", "--rate 0": "continuous",
+          "--identified": "vehicle", "--disturbance-gain": "num", "--learn-inertia": "misused"}
 HTTP = {"--http": "addr", "--token": "token"}
 
 COMMANDS: dict[str, tuple[list[str], dict]] = {
@@ -288,7 +290,8 @@ COMMANDS: dict[str, tuple[list[str], dict]] = {
                 "--jitter": "num", "--noise": ("vec", 2),
                 "--tolerance": ("vec", 2), "--seed": "num", "--workers": "num",
                 "--paths": "num", "--dask": "dask", "@mission": "mission-pos",
-                "--out": "out"}),
+                "--lqr-scales": ("vec", 6), "--imu": "choice", "--disturbance-gain": "num",
+                "--learn-inertia": "misused", "--out": "out"}),
     "identify drag-tow": (["identify", "drag-tow", "@ident", "--vehicle",
                            str(EXAMPLES / "lauv-truth.toml")],
                           {"@ident": "lauv-drag-tow.toml", "--friction": "num",
@@ -314,7 +317,9 @@ COMMANDS: dict[str, tuple[list[str], dict]] = {
                      "@out", "--http", "127.0.0.1:0"],
                     {"@mission": "mission-pos", "--link": "link", "--vehicle": "vehicle",
                      "--maneuvers": "maneuvers", "--control": "choice", "--out": "out",
-                     **HTTP}),
+                     "--latency": "num", "--jitter": "num", "--lqr-scales": ("vec", 6),
+                     "--identified": "vehicle", "--learn-inertia": "misused",
+                     "--tilt": "choice", **HTTP}),
     "replay": (["replay", "@mcap", "--http", "127.0.0.1:0"],
                {"@mcap": "mcap", "--speed": "num", **HTTP}),
     "log export": (["log", "export", "@mcap", "--out", "@out"],
@@ -387,6 +392,15 @@ def _spoiled(command: str, argv: list[str], option: str, kind, folder: Path) -> 
     if kind == "choice":
         value = random.choice(BAD_CHOICES)
         return Case(set_option(argv, option, value), names=(option, value))
+    if kind == "misused":  # a flag given to a flight that does not use it
+        flag = random.choice([["--control", "open"], ["--control", "pd"],
+                              ["--feedback", "truth"], ["--imu", "imu3"]])
+        if command == "mission fly" and flag[0] in ("--feedback", "--imu"):
+            flag = ["--control", "pd"]  # mission fly: onboard feedback, the one-axis gyro
+        argv = [*set_option(argv, *flag), option]
+        if flag[0] == "--imu":
+            argv = set_option(argv, "--feedback", "onboard")
+        return Case(argv, names=(option,), note=" ".join(flag))
     if kind == "continuous":
         flag = random.choice([["--control", "lqr"], ["--control", "pd"], ["--quantize"],
                               ["--latency", "0.1"], ["--noise", "0.1,1"], ["--compare-open"],
