@@ -356,6 +356,33 @@ def test_mission_fly_stops_a_closed_loop_that_has_lost_its_attitude(tmp_path, ta
 
 
 @pytest.mark.realtime
+def test_mission_fly_stops_an_open_loop_that_has_lost_its_attitude(tmp_path, table6):
+    """examples/surge-15s.toml's powers streamed open loop to lauv-as-built (no latency)
+    capsized it (180 deg of roll at most, 2026-12-21) and were streamed to the end: the
+    open loop stops at LOST_ATTITUDE_DEG off the plan too, the truth near that angle."""
+    import json
+
+    from geoauv.cli import main
+    from geoauv.station.fly import LOST_ATTITUDE_DEG
+    from geoauv.station.headless import serve_vehicle, stop_serving
+    from geoauv.station.virtual import VirtualVehicle
+
+    mission = Path(__file__).resolve().parents[1] / "examples" / "surge-15s.toml"
+    port, loop, _ = serve_vehicle(VirtualVehicle(Vehicle.load("lauv-as-built"), table6))
+    out = tmp_path / "fly"
+    try:
+        assert main(["mission", "fly", str(mission), "--control", "open", "--link",
+                     f"tcp://127.0.0.1:{port}", "--http", "127.0.0.1:0", "--out",
+                     str(out)]) == 0
+    finally:
+        stop_serving(loop)
+    info = json.loads((out / "summary.json").read_text())
+    assert "control lost, flight stopped" in info["stopped_why"]
+    assert info["duration_s"] < 14.0  # stopped before the 15 s plan's end
+    assert LOST_ATTITUDE_DEG - 10.0 < info["max_tracking_error"]["attitude_deg"] < 60.0
+
+
+@pytest.mark.realtime
 def test_mission_fly_stops_once_the_station_disarms(tmp_path, table6):
     """One telemetry frame no sensor gives (accelerometer z = -900 counts, beyond the 10-bit
     sensor) disarms the station, which then sends heartbeats, motors off, for every command

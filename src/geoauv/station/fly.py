@@ -53,8 +53,8 @@ TELEMETRY_GAP_S = 0.5  # telemetry older than this stops the flight (the station
 ECHO_AGE_S = 1.0  # the newest of the flight's commands the vehicle echoes older than this
 # (beyond the link's latency and jitter): they do not reach it (another station commands it
 # or took command: station --take-over), the flight is stopped
-LOST_ATTITUDE_DEG = 30.0  # the closed loop's estimate this far off the plan's attitude:
-# control is lost (a flight on its plan stays within a few deg), the flight is stopped
+LOST_ATTITUDE_DEG = 30.0  # the estimate this far off the plan's attitude: control is lost (a
+# flight on its plan stays within a few deg, open loop on lauv too), the flight is stopped
 START_DEPTH_M = 0.10  # the vehicle's depth within this of the mission's start,
 START_ANGLE_DEG = 3.0  # its roll and pitch (and, from a virtual vehicle, yaw) within this,
 START_POSITION_M = 0.10  # and (virtual vehicle) its horizontal position within this
@@ -201,7 +201,8 @@ def untaken(station: Station, flying_s: float, delay_s: float) -> str:
 
 async def stream(station: Station, plan: Schedule) -> tuple[list[dict], CommandLoop]:
     """Send the schedule in real time (``CommandLoop``: the plan's powers at the measured
-    time); return one sample per telemetry received meanwhile, and the loop (its timing)."""
+    time) while the estimated attitude stays within LOST_ATTITUDE_DEG of the plan's; return
+    one sample per telemetry received meanwhile, and the loop (its timing)."""
     samples: list[dict] = []
     timer = CommandLoop(station, len(plan.t))
 
@@ -219,6 +220,10 @@ async def stream(station: Station, plan: Schedule) -> tuple[list[dict], CommandL
         if not _still_flying(station, timer, restarts, now):
             return None
         index = min(int(round(now * timer.rate_hz)), len(plan.t) - 1)
+        planned = se3.euler_to_matrix(np.radians(plan.plan_euler[index]))
+        if lost := _lost_attitude(planned, now, _attitude_depth(station, 0.0)[0]):
+            timer.stopped_why = lost
+            return None
         return tuple(int(v) for v in plan.powers[index])
 
     station.mission_started(time.monotonic() + 0.05)  # the page's mission clock
@@ -331,7 +336,7 @@ async def track(station: Station, tracker: Tracker, plan: Schedule) -> tuple:
         last[0] = index
         seen = max(0.0, now - measurement_age(station, tracker.settings.latency_s))
         pose, twist, measured = _seen(station, tracker, seen, rates)
-        if lost := _lost_attitude(tracker, seen, pose):
+        if lost := _lost_attitude(tracker.plan.pose(seen)[:3, :3], seen, pose[:3, :3]):
             timer.stopped_why = lost
             return None
         u = tracker.command(index, seen, pose, twist, measured)
@@ -344,11 +349,12 @@ async def track(station: Station, tracker: Tracker, plan: Schedule) -> tuple:
     return plan, samples, timer
 
 
-def _lost_attitude(tracker: Tracker, t: float, pose: np.ndarray) -> str:
-    """Why the closed loop stops at ``t`` (s, when ``pose`` was measured): the estimated
-    attitude beyond LOST_ATTITUDE_DEG off the plan's (a capsizing vehicle, under commands
-    that assume it is near its plan, is driven further off); "" while it is not."""
-    angle = math.degrees(float(se3.attitude_angle(tracker.plan.pose(t)[:3, :3], pose[:3, :3])))
+def _lost_attitude(planned: np.ndarray, t: float, estimated: np.ndarray) -> str:
+    """Why the flight stops at ``t`` (s, when the attitude was measured): the ``estimated``
+    attitude (rotation matrix, body to world) beyond LOST_ATTITUDE_DEG off the ``planned``
+    one (a capsizing vehicle, under commands that assume it is near its plan, is driven
+    further off: the closed loop's, and the open loop's plan powers); "" while it is not."""
+    angle = math.degrees(float(se3.attitude_angle(planned, estimated)))
     if angle <= LOST_ATTITUDE_DEG:
         return ""
     return (f"the estimated attitude {angle:.0f} deg off the plan at {t:.2f} s (beyond "
