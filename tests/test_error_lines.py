@@ -350,6 +350,20 @@ def test_the_error_line_names_source_field_value_and_expectation(argv, files, pi
     assert snapshot(tmp_path) == before
 
 
+@pytest.mark.parametrize("scales", ["1,2,3", "nan,1,1,1,1,1", "-1,1,1,1,1,1"])
+def test_a_bad_lqr_scales_value_names_the_option_once(scales, tmp_path, capsys, monkeypatch):
+    """--lqr-scales X: one line naming the option once (it read "--lqr-scales X:
+    --lqr-scales = 'X': ..."), for mission run and mission fly, before any work."""
+    monkeypatch.chdir(tmp_path)
+    for argv in ([*RUN, "--lqr-scales", scales],
+                 ["mission", "fly", "mission1", "--link", "tcp://127.0.0.1:1", "--http",
+                  "127.0.0.1:0", "--out", "o", "--lqr-scales", scales]):
+        assert main(argv) == 2
+        line = capsys.readouterr().err
+        assert line.count("\n") == 1 and line.count("--lqr-scales") == 1, line
+        assert scales in line
+
+
 def test_one_case_per_sub_command():
     """The table reaches every sub-command the parser knows."""
     from geoauv.cli import build_parser

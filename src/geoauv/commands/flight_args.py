@@ -164,9 +164,9 @@ def lqr_scales(args: argparse.Namespace) -> Weights | None:
 
     if not args.lqr_scales:
         return None
-    with attributed(f"--lqr-scales {args.lqr_scales}"):
-        return Weights(*parse_floats(args.lqr_scales, len(Weights.FIELDS), "--lqr-scales",
-                                     LQR_SCALE))
+    scales = parse_floats(args.lqr_scales, len(Weights.FIELDS), "--lqr-scales", LQR_SCALE)
+    with attributed(f"--lqr-scales {args.lqr_scales}"):  # a scale Weights refuses (0 thrust)
+        return Weights(*scales)
 
 
 def check_flight_args(args: argparse.Namespace) -> None:
