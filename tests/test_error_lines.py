@@ -488,3 +488,27 @@ def test_every_field_option_is_an_option_the_parser_has():
     assert error.as_option(by_dest[error.field]) == "--rate -1.0: expected a positive number of Hz"
     flag = InputError("needs --control lqr", field="predict", value=True)  # a flag: no value
     assert flag.as_option(by_dest["predict"]) == "--predict: needs --control lqr"
+
+
+@pytest.mark.parametrize("argv", [
+    [*RUN, "--learn-inertia"],  # truth feedback: nothing to learn from
+    [*RUN, "--identified", "lauv-as-built"],  # the identified vehicle is onboard feedback's
+    [*PLAN, "--control", "pd", "--feedback", "onboard", "--learn-inertia"],
+])
+def test_what_the_flight_settings_refuse_is_refused_before_the_planning(argv, tmp_path,
+                                                                         monkeypatch, capsys):
+    """FlightSettings' own refusals (--learn-inertia, --identified where the flight cannot
+    use them) come before the plan is made (they came after it: 3 s of CPU for mission 3
+    instead of 2, most of it the imports), as check_flight_args' do."""
+    import geoauv.planner
+    import geoauv.runner
+
+    def planned(*_, **__):
+        raise AssertionError("planned before the options were checked")
+
+    monkeypatch.setattr(geoauv.runner, "plan_mission_ref", planned)
+    monkeypatch.setattr(geoauv.planner, "plan_route", planned)
+    monkeypatch.chdir(tmp_path)
+    assert main(argv) == 2
+    line = capsys.readouterr().err
+    assert line.count("\n") == 1 and ("--learn-inertia" in line or "--identified" in line)

@@ -171,11 +171,15 @@ def lqr_scales(args: argparse.Namespace) -> Weights | None:
 
 def check_flight_args(args: argparse.Namespace) -> None:
     """The flight options of ``mission run`` and ``plan`` checked together, before any work:
-    each given one is used by the flight asked for, or refused in one line."""
+    each given one is used by the flight asked for, or refused in one line (at a command
+    rate, also by FlightSettings' own checks: --learn-inertia, --identified, --predict and
+    --margin-gains where the flight cannot use them; they came after the planning)."""
     check_continuous(args)
     check_applies(args)
     check_sample_rate(args)
     tolerance(args)
+    if args.rate:
+        flight_settings(args)
 
 
 def tolerance(args: argparse.Namespace) -> tuple[float, float]:
