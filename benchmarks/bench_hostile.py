@@ -7,7 +7,8 @@ Each case runs ``geoauv`` in a fresh child process (``python -m geoauv ...``), s
 memory is the child's own (``ru_maxrss``); the figures printed are the wall time of the
 command and its peak memory above that of the same command on a good input (the imports and
 the interpreter). Cases: compression bombs (zstd declaring 200 MiB, zstd and lz4 lying about
-their size) through ``log export``; a 100 MiB TOML file through ``vehicle show``; a Dask
+their size) through ``log export``; a 100 MiB TOML file through ``vehicle show`` and as
+``mission fly --identified`` (refused before the link is tried); a Dask
 "scheduler" that accepts and never speaks, through ``robust --dask`` (1 s timeout); a stiff
 vehicle through ``simulate`` (the step-size collapse). The machine is shared: wall times are
 noisy; the memory figures are not.
@@ -67,6 +68,9 @@ def main() -> None:
         _, v_wall, v_rss, _ = child(["vehicle", "show", "lauv"], here)
         report("100 MiB TOML (vehicle show)", child(["vehicle", "show", str(big)], here), v_rss)
         print(f"|   the refusal itself (read_toml in this process) | | {toml_time(big):.3f} | | |")
+        report("100 MiB TOML (mission fly --identified, before the link)", child(
+            ["mission", "fly", "mission1", "--identified", str(big), "--link",
+             "tcp://127.0.0.1:1", "--http", "127.0.0.1:0", "--out", "f"], here), v_rss)
         with silent_server() as address:
             report("silent Dask scheduler (--dask-timeout 1)", child(
                 ["robust", "mission1", "--samples", "1", "--uncertainty",

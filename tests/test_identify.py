@@ -234,21 +234,26 @@ def test_decay_fit_of_buoyancy_offset(tmp_path) -> None:
 
 def _same_up_to_round_off(made, shipped) -> bool:
     """Equal files, or TOML files whose values agree to 1e-12 (a standard deviation's last
-    digit differs between numpy releases: 0.0899741401513082 and 0.08997414015130832)."""
+    digit differs between numpy releases: 0.0899741401513082 and 0.08997414015130832), a
+    vector's entries to 1e-12 of its largest (a component zero by symmetry comes out as
+    round-off of the others: the centre of buoyancy's y 1.9e-19 m beside its 0.014 m with
+    numpy 2.4.6 and scipy-openblas 0.3.31, 0.0 in the shipped file)."""
     if filecmp.cmp(made, shipped, shallow=False):
         return True
     if not str(made).endswith(".toml"):
         return False
     import tomllib
 
-    def same(a, b) -> bool:
+    def same(a, b, scale: float = 0.0) -> bool:
         if isinstance(a, dict):
             return isinstance(b, dict) and a.keys() == b.keys() and all(same(a[k], b[k])
                                                                         for k in a)
         if isinstance(a, list):
-            return isinstance(b, list) and len(a) == len(b) and all(map(same, a, b))
+            size = max((abs(v) for v in a if isinstance(v, float)), default=0.0)
+            return (isinstance(b, list) and len(a) == len(b)
+                    and all(same(x, y, size) for x, y in zip(a, b, strict=True)))
         if isinstance(a, float) and isinstance(b, float):
-            return a == pytest.approx(b, rel=1e-12, abs=1e-300)
+            return a == pytest.approx(b, rel=1e-12, abs=max(1e-12 * scale, 1e-300))
         return a == b
 
     with open(made, "rb") as f, open(shipped, "rb") as g:
