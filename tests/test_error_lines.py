@@ -309,6 +309,10 @@ CASES = [
                                   "tcp://127.0.0.1:99999", "--out", "o", "--http",
                                   "127.0.0.1:0"], {},
      ["--link", "tcp://127.0.0.1:99999", "expected tcp://HOST:PORT with a port"]),
+    ("mission fly: --margin-gains, no delay", ["mission", "fly", "mission1", "--link",
+                                               "tcp://127.0.0.1:1", "--out", "o", "--http",
+                                               "127.0.0.1:0", "--margin-gains"], {},
+     ["--margin-gains", "without --latency or --jitter", "expected a delay"]),
     ("replay: not a recording", ["replay", "x.mcap", "--http", "127.0.0.1:0"],
      {"x.mcap": "garbage"}, ["x.mcap", "not an MCAP recording"]),
     ("replay: --speed", ["replay", "x.mcap", "--speed", "0", "--http", "127.0.0.1:0"],
@@ -344,6 +348,20 @@ def test_the_error_line_names_source_field_value_and_expectation(argv, files, pi
     missing = [piece for piece in pieces if piece not in line]
     assert not missing, f"{line!r} lacks {missing}"
     assert snapshot(tmp_path) == before
+
+
+@pytest.mark.parametrize("scales", ["1,2,3", "nan,1,1,1,1,1", "-1,1,1,1,1,1"])
+def test_a_bad_lqr_scales_value_names_the_option_once(scales, tmp_path, capsys, monkeypatch):
+    """--lqr-scales X: one line naming the option once (it read "--lqr-scales X:
+    --lqr-scales = 'X': ..."), for mission run and mission fly, before any work."""
+    monkeypatch.chdir(tmp_path)
+    for argv in ([*RUN, "--lqr-scales", scales],
+                 ["mission", "fly", "mission1", "--link", "tcp://127.0.0.1:1", "--http",
+                  "127.0.0.1:0", "--out", "o", "--lqr-scales", scales]):
+        assert main(argv) == 2
+        line = capsys.readouterr().err
+        assert line.count("\n") == 1 and line.count("--lqr-scales") == 1, line
+        assert scales in line
 
 
 def test_one_case_per_sub_command():
@@ -470,3 +488,27 @@ def test_every_field_option_is_an_option_the_parser_has():
     assert error.as_option(by_dest[error.field]) == "--rate -1.0: expected a positive number of Hz"
     flag = InputError("needs --control lqr", field="predict", value=True)  # a flag: no value
     assert flag.as_option(by_dest["predict"]) == "--predict: needs --control lqr"
+
+
+@pytest.mark.parametrize("argv", [
+    [*RUN, "--learn-inertia"],  # truth feedback: nothing to learn from
+    [*RUN, "--identified", "lauv-as-built"],  # the identified vehicle is onboard feedback's
+    [*PLAN, "--control", "pd", "--feedback", "onboard", "--learn-inertia"],
+])
+def test_what_the_flight_settings_refuse_is_refused_before_the_planning(argv, tmp_path,
+                                                                         monkeypatch, capsys):
+    """FlightSettings' own refusals (--learn-inertia, --identified where the flight cannot
+    use them) come before the plan is made (they came after it: 3 s of CPU for mission 3
+    instead of 2, most of it the imports), as check_flight_args' do."""
+    import geoauv.planner
+    import geoauv.runner
+
+    def planned(*_, **__):
+        raise AssertionError("planned before the options were checked")
+
+    monkeypatch.setattr(geoauv.runner, "plan_mission_ref", planned)
+    monkeypatch.setattr(geoauv.planner, "plan_route", planned)
+    monkeypatch.chdir(tmp_path)
+    assert main(argv) == 2
+    line = capsys.readouterr().err
+    assert line.count("\n") == 1 and ("--learn-inertia" in line or "--identified" in line)

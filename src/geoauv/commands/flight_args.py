@@ -164,18 +164,22 @@ def lqr_scales(args: argparse.Namespace) -> Weights | None:
 
     if not args.lqr_scales:
         return None
-    with attributed(f"--lqr-scales {args.lqr_scales}"):
-        return Weights(*parse_floats(args.lqr_scales, len(Weights.FIELDS), "--lqr-scales",
-                                     LQR_SCALE))
+    scales = parse_floats(args.lqr_scales, len(Weights.FIELDS), "--lqr-scales", LQR_SCALE)
+    with attributed(f"--lqr-scales {args.lqr_scales}"):  # a scale Weights refuses (0 thrust)
+        return Weights(*scales)
 
 
 def check_flight_args(args: argparse.Namespace) -> None:
     """The flight options of ``mission run`` and ``plan`` checked together, before any work:
-    each given one is used by the flight asked for, or refused in one line."""
+    each given one is used by the flight asked for, or refused in one line (at a command
+    rate, also by FlightSettings' own checks: --learn-inertia, --identified, --predict and
+    --margin-gains where the flight cannot use them; they came after the planning)."""
     check_continuous(args)
     check_applies(args)
     check_sample_rate(args)
     tolerance(args)
+    if args.rate:
+        flight_settings(args)
 
 
 def tolerance(args: argparse.Namespace) -> tuple[float, float]:

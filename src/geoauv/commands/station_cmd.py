@@ -351,8 +351,9 @@ def add_fly_parser(msub: argparse._SubParsersAction) -> None:
                          "page is served meanwhile, with a STOP button; the vehicle's watchdog "
                          "stops it if the station goes quiet. Start the virtual vehicle at the "
                          "mission's start pose (vehicle-sim --start). Exit code 1 when the flight "
-                         "was stopped before the plan's end (STOP, lost telemetry, a restarted "
-                         "vehicle, an attitude lost beyond 30 deg). " + DOCS,
+                         "was stopped before the plan's end (STOP, a disarm, lost telemetry, a "
+                         "restarted vehicle, commands not taken, an attitude lost beyond 30 "
+                         "deg). " + DOCS,
                          epilog="example: geoauv vehicle-sim --listen 127.0.0.1:5760 & "
                          "geoauv mission fly mission1 --link tcp://127.0.0.1:5760 --out runs/fly1")
     fl.add_argument("mission", metavar="NAME|FILE")
@@ -395,10 +396,13 @@ def run_fly(args: argparse.Namespace) -> int:
     from geoauv.output import OutputFolder
 
     with OutputFolder(args.out) as folder:  # staged: a failed flight leaves no --out behind
-        return _fly(args, folder)
+        result = _fly(args, folder)
+    _print_flight(args, result)  # once the files are in --out
+    return _flight_status(result)
 
 
-def _fly(args: argparse.Namespace, folder: Path) -> int:
+def _fly(args: argparse.Namespace, folder: Path) -> dict:
+    """Plan, fly and write the flight into ``folder``; its summary."""
     from geoauv.jsontext import write_json
     from geoauv.progress import stages, write
     from geoauv.runner import plan_mission_ref
@@ -414,13 +418,13 @@ def _fly(args: argparse.Namespace, folder: Path) -> int:
         result = fly_mission(planned, station, args.control, folder, serving,
                              Timing(args.latency, args.jitter, args.predict), law)
         write_json(folder / "summary.json", result)
-    _print_flight(args, result)
-    return _flight_status(result)
+    return result
 
 
 def _flight_status(result: dict) -> int:
     """0 when the whole plan was flown; 1, with one line on stderr, when the flight was
-    stopped before its end (STOP, lost telemetry, a restarted vehicle, lost attitude)."""
+    stopped before its end (STOP, a disarm, lost telemetry, a restarted vehicle, a stall
+    beyond the watchdog, commands not taken, a lost attitude: ``stopped_why``)."""
     if not (result["stopped"] or result.get("stopped_why")):
         return 0
     why, at = result.get("stopped_why") or "STOP", result.get("duration_s", 0.0)
@@ -461,8 +465,14 @@ def _print_flight(args: argparse.Namespace, result: dict) -> None:
               f"{result['command_timing']['skipped_steps']} steps skipped")
     if result.get("final_error"):
         fe, me = result["final_error"], result["max_tracking_error"]
-        where = "n/a" if fe["position_m"] is None else f"{fe['position_m']:.3f} m"
-        print(f"  {args.control} control: final error position {where}, attitude "
-              f"{fe['attitude_deg']:.2f} deg, depth {fe['depth_m']:.3f} m; max attitude "
-              f"{me['attitude_deg']:.2f} deg, depth {me['depth_m']:.3f} m (from the "
-              f"{result['measured_from']})")
+        print(f"  {args.control} control: final error position "
+              f"{_shown(fe['position_m'], 'm', 3)}, attitude {_shown(fe['attitude_deg'], 'deg', 2)}"
+              f", depth {_shown(fe['depth_m'], 'm', 3)}; max attitude "
+              f"{_shown(me['attitude_deg'], 'deg', 2)}, depth {_shown(me['depth_m'], 'm', 3)} "
+              f"(from the {result['measured_from']})")
+
+
+def _shown(value: float | None, unit: str, digits: int) -> str:
+    """A summary's error with its unit, or n/a where it was not measured (None: no truth
+    frames for the position, no depth sensor for the depth)."""
+    return "n/a" if value is None else f"{value:.{digits}f} {unit}"

@@ -43,14 +43,18 @@ from geoauv.errors import InputError
 from geoauv.runner import Planned, fly
 from geoauv.sensing.onboard import TiltRates, specific_force_reading
 from geoauv.station import protocol as p
+from geoauv.station.executor import WATCHDOG_S
 from geoauv.station.server import Station
 
 COMMAND_HZ = 20.0
 MIN_HOLD_S = 1.2  # the start's commands are held at least this long (and until calibrated)
 CALIBRATION_WAIT_S = 10.0  # the gyro not calibrated after this long of holding: refused
 TELEMETRY_GAP_S = 0.5  # telemetry older than this stops the flight (the station's LINK_LOST_S)
-LOST_ATTITUDE_DEG = 30.0  # the closed loop's estimate this far off the plan's attitude:
-# control is lost (a flight on its plan stays within a few deg), the flight is stopped
+ECHO_AGE_S = 1.0  # the newest of the flight's commands the vehicle echoes older than this
+# (beyond the link's latency and jitter): they do not reach it (another station commands it
+# or took command: station --take-over), the flight is stopped
+LOST_ATTITUDE_DEG = 30.0  # the estimate this far off the plan's attitude: control is lost (a
+# flight on its plan stays within a few deg, open loop on lauv too), the flight is stopped
 START_DEPTH_M = 0.10  # the vehicle's depth within this of the mission's start,
 START_ANGLE_DEG = 3.0  # its roll and pitch (and, from a virtual vehicle, yaw) within this,
 START_POSITION_M = 0.10  # and (virtual vehicle) its horizontal position within this
@@ -80,11 +84,13 @@ class CommandLoop:
 
     ``run(step)`` calls ``step(k, t)`` at each deadline k / ``rate_hz`` (t: the measured time
     since the start, s) until ``steps`` deadlines have passed or ``step`` returns None; what
-    it returns (NXT powers) is sent to the vehicle. A deadline already
-    missed is skipped. ``computed_late_ms``: how late each step began; ``written_late_ms``:
-    how late its frame was written to the link (both against the deadline). The frame is
-    written from the thread where the link can (``Station.send_powers_now``), else on the
-    event loop."""
+    it returns (NXT powers) is sent to the vehicle. A deadline already missed is skipped; a
+    step begun more than the vehicle's watchdog (executor.WATCHDOG_S) after the one before
+    (the station stalled: the vehicle stopped its motors meanwhile) ends the flight, the
+    reason in ``stopped_why``. ``computed_late_ms``: how late each step began;
+    ``written_late_ms``: how late its frame was written to the link (both against the
+    deadline). The frame is written from the thread where the link can
+    (``Station.send_powers_now``), else on the event loop."""
 
     station: Station
     steps: int
@@ -106,12 +112,18 @@ class CommandLoop:
             halt.set()  # cancelled (Ctrl-C, the station ends): the thread stops at its next tick
 
     def _timer(self, step, loop: asyncio.AbstractEventLoop, halt: threading.Event) -> None:
-        period, k = 1.0 / self.rate_hz, 0
+        period, k, previous = 1.0 / self.rate_hz, 0, None
         while k < self.steps and not halt.is_set() and not self.station.stopped:
             deadline = self.started + k * period
             if halt.wait(max(0.0, deadline - time.monotonic())):
                 return
             now = time.monotonic() - self.started
+            if previous is not None and now - previous > WATCHDOG_S:
+                self.stopped_why = (f"no command for {now - previous:.2f} s (the station "
+                                    f"stalled; beyond the vehicle's {WATCHDOG_S:g} s watchdog, "
+                                    "which stopped its motors): flight stopped")
+                return
+            previous = now
             self.computed_late_ms.append(1000.0 * (now - k * period))
             powers = step(k, now)
             if powers is None:
@@ -141,21 +153,56 @@ class CommandLoop:
                 "skipped_steps": self.skipped, "steps": len(self.computed_late_ms)}
 
 
-def _still_flying(station: Station, loop: CommandLoop, restarts: int) -> bool:
+def _still_flying(station: Station, loop: CommandLoop, restarts: int, flying_s: float,
+                  delay_s: float = 0.0) -> bool:
     """False, with the reason in ``loop.stopped_why``, once the telemetry is older than
-    TELEMETRY_GAP_S or the vehicle restarted."""
+    TELEMETRY_GAP_S, the vehicle restarted, the station disarmed (a bad telemetry frame,
+    the link called lost, a page's disarm: a disarmed station sends heartbeats, motors off,
+    for the flight's commands, and the flight is not re-armed) or the vehicle does not take
+    the flight's commands (:func:`untaken`; ``flying_s``: s since the first command,
+    ``delay_s``: the link's latency and jitter, s)."""
     age = time.monotonic() - (station.last_telemetry or 0.0)
     if age > TELEMETRY_GAP_S:
         loop.stopped_why = (f"no telemetry for {age:.2f} s (beyond {TELEMETRY_GAP_S:g} s): "
                             "flight stopped")
     elif station.estimator.restarts != restarts:
         loop.stopped_why = "the vehicle restarted during the flight: flight stopped"
+    elif not station.armed and not station.stopped:  # STOP: the loop's own end
+        loop.stopped_why = f"disarmed ({station.disarm_reason}): flight stopped, motors off"
+    elif why := untaken(station, flying_s, delay_s):
+        loop.stopped_why = f"{why}: flight stopped"
     return not loop.stopped_why
+
+
+def echo_age(station: Station) -> float:
+    """How old (s, on the station's clock) the newest of the station's commands is that the
+    vehicle says it took: its telemetry's ``echo_ms`` (the ``sent_ms`` of the last command
+    it took, heartbeats included; docs/protocol.md) against now, modulo the clock's 2^32 ms.
+    Another station's command, stamped on that station's clock, reads as its clock's offset
+    (ahead of this one: about 49 days)."""
+    return (station.now_ms() - station.state["telemetry"]["echo_ms"]) % 2**32 / 1000.0
+
+
+def untaken(station: Station, flying_s: float, delay_s: float) -> str:
+    """Why the vehicle is not taking the flight's commands, in one line, or "": none it
+    echoes of the last ECHO_AGE_S beyond ``delay_s`` (the link's latency and jitter, s), once
+    the flight has sent them that long (``flying_s``: s since its first command; the
+    vehicle-sim takes no heartbeat before a station's first command). A virtual vehicle
+    takes one station's commands at a time (docs/protocol.md, "Several connections"):
+    another that commands it, or took command (station --take-over), leaves the flight's
+    dropped."""
+    limit, age = ECHO_AGE_S + delay_s, min(echo_age(station), flying_s)
+    if age <= limit:
+        return ""
+    return (f"the vehicle takes none of this station's commands (none of the last {age:.2f} "
+            f"s, beyond {limit:g} s): another station commands it (close it, or fly with "
+            "--take-over)")
 
 
 async def stream(station: Station, plan: Schedule) -> tuple[list[dict], CommandLoop]:
     """Send the schedule in real time (``CommandLoop``: the plan's powers at the measured
-    time); return one sample per telemetry received meanwhile, and the loop (its timing)."""
+    time) while the estimated attitude stays within LOST_ATTITUDE_DEG of the plan's; return
+    one sample per telemetry received meanwhile, and the loop (its timing)."""
     samples: list[dict] = []
     timer = CommandLoop(station, len(plan.t))
 
@@ -170,9 +217,13 @@ async def stream(station: Station, plan: Schedule) -> tuple[list[dict], CommandL
     restarts = station.estimator.restarts
 
     def step(k: int, now: float) -> tuple[int, ...] | None:
-        if not _still_flying(station, timer, restarts):
+        if not _still_flying(station, timer, restarts, now):
             return None
         index = min(int(round(now * timer.rate_hz)), len(plan.t) - 1)
+        planned = se3.euler_to_matrix(np.radians(plan.plan_euler[index]))
+        if lost := _lost_attitude(planned, now, _attitude_depth(station, 0.0)[0]):
+            timer.stopped_why = lost
+            return None
         return tuple(int(v) for v in plan.powers[index])
 
     station.mission_started(time.monotonic() + 0.05)  # the page's mission clock
@@ -273,18 +324,19 @@ async def track(station: Station, tracker: Tracker, plan: Schedule) -> tuple:
                             "depth": o.get("depth"), "truth": station.state["truth"]})
 
     station.on_telemetry.append(sample)
+    delay = latency + tracker.settings.jitter_s
     await _hold(station, plan)
     restarts = station.estimator.restarts
     last = [-1]
 
     def step(k: int, now: float) -> tuple[int, ...] | None:
-        if not _still_flying(station, timer, restarts):
+        if not _still_flying(station, timer, restarts, now, delay):
             return None
         index = max(last[0] + 1, min(int(now / tracker.dt), len(plan.t) - 1))
         last[0] = index
         seen = max(0.0, now - measurement_age(station, tracker.settings.latency_s))
         pose, twist, measured = _seen(station, tracker, seen, rates)
-        if lost := _lost_attitude(tracker, seen, pose):
+        if lost := _lost_attitude(tracker.plan.pose(seen)[:3, :3], seen, pose[:3, :3]):
             timer.stopped_why = lost
             return None
         u = tracker.command(index, seen, pose, twist, measured)
@@ -297,11 +349,12 @@ async def track(station: Station, tracker: Tracker, plan: Schedule) -> tuple:
     return plan, samples, timer
 
 
-def _lost_attitude(tracker: Tracker, t: float, pose: np.ndarray) -> str:
-    """Why the closed loop stops at ``t`` (s, when ``pose`` was measured): the estimated
-    attitude beyond LOST_ATTITUDE_DEG off the plan's (a capsizing vehicle, under commands
-    that assume it is near its plan, is driven further off); "" while it is not."""
-    angle = math.degrees(float(se3.attitude_angle(tracker.plan.pose(t)[:3, :3], pose[:3, :3])))
+def _lost_attitude(planned: np.ndarray, t: float, estimated: np.ndarray) -> str:
+    """Why the flight stops at ``t`` (s, when the attitude was measured): the ``estimated``
+    attitude (rotation matrix, body to world) beyond LOST_ATTITUDE_DEG off the ``planned``
+    one (a capsizing vehicle, under commands that assume it is near its plan, is driven
+    further off: the closed loop's, and the open loop's plan powers); "" while it is not."""
+    angle = math.degrees(float(se3.attitude_angle(planned, estimated)))
     if angle <= LOST_ATTITUDE_DEG:
         return ""
     return (f"the estimated attitude {angle:.0f} deg off the plan at {t:.2f} s (beyond "
@@ -421,7 +474,8 @@ def _flight_errors(t: np.ndarray, plan: Schedule, measured: np.ndarray, samples:
     return {"final_error": {"position_m": _num(pos[-1]), "attitude_deg": _num(att[-1]),
                             "depth_m": _num(dep[-1])},
             "max_tracking_error": {"position_m": _num(np.max(pos)), "attitude_deg":
-                                   _num(np.max(att)), "depth_m": _num(np.nanmax(dep))},
+                                   _num(np.max(att)), "depth_m": _num(
+                                       np.nanmax(dep) if np.isfinite(dep).any() else np.nan)},
             "measured_from": source}
 
 
