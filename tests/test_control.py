@@ -285,8 +285,10 @@ def _fly_late_link(tmp_path: Path, table6, vehicle: str, mission: Path,
 @pytest.mark.realtime
 def test_mission_fly_stops_when_the_vehicle_goes_quiet_and_exits_1(tmp_path, table6, capsys):
     """The virtual vehicle's server ends 1 s into the flight (after 20 motor commands): the
-    telemetry stops, and beyond TELEMETRY_GAP_S the flight stops with the reason on stdout,
-    in summary.json and, for scripts, exit code 1 with one line on stderr."""
+    link is lost (the station disarms) or, should the close not reach it, the telemetry
+    stops beyond TELEMETRY_GAP_S; either way the flight stops within TELEMETRY_GAP_S of the
+    end, with the reason on stdout, in summary.json and, for scripts, exit code 1 with one
+    line on stderr."""
     import json
     import threading
 
@@ -320,10 +322,12 @@ def test_mission_fly_stops_when_the_vehicle_goes_quiet_and_exits_1(tmp_path, tab
     info = json.loads((out / "summary.json").read_text())
     captured = capsys.readouterr()
     assert code == 1, captured
-    assert info["stopped_why"].startswith("no telemetry for")
-    gap = float(info["stopped_why"].split()[3])
-    assert TELEMETRY_GAP_S <= gap < TELEMETRY_GAP_S + 0.5  # printed to 0.01 s
-    assert info["stopped_why"] in captured.out
+    why = info["stopped_why"]
+    assert why == "disarmed (link lost): flight stopped, motors off" or (
+        why.startswith("no telemetry for")
+        and TELEMETRY_GAP_S <= float(why.split()[3]) < TELEMETRY_GAP_S + 0.5), why
+    assert 1.0 < info["duration_s"] < 1.0 + TELEMETRY_GAP_S + 0.5  # 20 commands, then gone
+    assert why in captured.out
     assert captured.err.count("the flight was stopped at") == 1
 
 
