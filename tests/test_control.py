@@ -326,7 +326,8 @@ def test_mission_fly_stops_when_the_vehicle_goes_quiet_and_exits_1(tmp_path, tab
     assert why == "disarmed (link lost): flight stopped, motors off" or (
         why.startswith("no telemetry for")
         and TELEMETRY_GAP_S <= float(why.split()[3]) < TELEMETRY_GAP_S + 0.5), why
-    assert 1.0 < info["duration_s"] < 1.0 + TELEMETRY_GAP_S + 0.5  # 20 commands, then gone
+    # the 20th command at 19 steps of 0.05 s, then gone: stopped no sooner, and soon after
+    assert 0.95 - 0.01 < info["duration_s"] < 0.95 + TELEMETRY_GAP_S + 0.5
     assert why in captured.out
     assert captured.err.count("the flight was stopped at") == 1
 
