@@ -115,7 +115,7 @@ class DisturbanceObserver:
                                     (ad_all, bd_all, response_inverse, drift, mask)),
                                   float(gain), np.ascontiguousarray(dragging, dtype=float),
                                   float(jitter_steps))
-        self.state = disturbance_state(self.given)
+        self.state = disturbance_state(self.given, mask)
 
     @property
     def mask(self) -> Array:

@@ -796,8 +796,9 @@ def _fly_compiled(tracker: Tracker, truth: Vehicle, y: Array, schedule: loop.Sch
                        curves(truth.thrusters))
     rtol = float(tracker.settings.rtol)
     models = tracker.disturbance_models(jitter_s)
-    state = laws.disturbance_state(None if tracker.disturbance is None
-                                   else tracker.disturbance.given)
+    observer = tracker.disturbance
+    state = (laws.disturbance_state() if observer is None
+             else laws.disturbance_state(observer.given, observer.mask))
     tol = flight_tolerance(rtol, feedback.onboard.on)
     *out, stopped = loop.fly(np.ascontiguousarray(y, dtype=float), schedule, feedback, flown,
                              tracker.controller, models, state, tol)

@@ -48,7 +48,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from geoauv.core import kalman
+from geoauv.core import kalman, laws
 from geoauv.core.kalman import ACCEL_GATE, ERROR  # noqa: F401 (the gate is documented here)
 from geoauv.core.rigid_body import of_vehicle
 from geoauv.sensing.models import COUNTS_PER_G, SensorModel
@@ -66,9 +66,11 @@ RATE_SD = math.radians(0.3)  # rad/s, the gyro's white noise
 LINEAR_ACCEL_SD = 0.02  # m/s^2 of model error, white
 ANGULAR_ACCEL_SD = 0.3  # rad/s^2 of model error, white
 MEASURED_ACCEL_SD = 10.0  # rad/s^2 on an axis the gyro measures: the gyro, not the model
-EXCESS_PRIOR = (10.0, 1.0)  # the variances of a learnt responsiveness c (as the
-# disturbance observer's, geoauv.core.laws.EXCESS_PRIOR) and drag share s at the start
-LEARNT_DRAG_SHARE = 1.0  # s at the start (c starts at 0, the model's): none of the model's
+EXCESS_PRIOR = (laws.EXCESS_PRIOR, laws.DRAG_SCALE_START[1])  # the variances of a learnt
+# responsiveness c and drag share s at the start (the disturbance observer's on the rotation
+# axes it learns, where its s = (1 + c) times this one's starts at 1 too)
+LEARNT_DRAG_SHARE = laws.DRAG_SCALE_START[0]  # s at the start (c starts at 0, the model's):
+# none of the model's
 # rotational drag, which the LQR and the filter's covariance already do not count on
 # (geoauv.control.lqr.DESIGN_ROTATIONAL_DRAG) and the filter no longer damps the error's
 # rate by (kalman.responses); s is learnt from the plan's own rates only, so from 0 the route

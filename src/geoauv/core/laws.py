@@ -35,8 +35,14 @@ EXCESS_PRIOR = 10.0  # the least-squares variance of c at the start
 EXCESS_SPREAD_MAX = 1e3  # its bound while nothing excites an axis
 EXCESS_RANGE = (-0.9, 20.0)  # c: the vehicle responds 0.1 to 21 times as the model says
 DRAG_SCALE_RANGE = (-20.0, 21.0)  # s: (1 + c) (1 - D_vehicle / D_model) within it
-DRAG_SPREAD_MAX = 3.0  # the least-squares variance of s after its first step (from
-# EXCESS_PRIOR; not forgotten: s is a constant of the vehicle)
+DRAG_SCALE_START = (1.0, 1.0)  # s and its least-squares variance at the start on a rotation
+# axis the observer learns: none of the model's rotational drag, which the LQR and the filter
+# do not count on either (the Kalman filter's start, geoauv.control.observer.EXCESS_PRIOR and
+# LEARNT_DRAG_SHARE); from s = 0 with EXCESS_PRIOR the route's first turn taught the yaw
+# c = -0.90 in four steps on lauv-as-built (docs/control.md, "The drag share starts as the
+# filter's")
+DRAG_SPREAD_MAX = 3.0  # the least-squares variance of s after its first step on the other
+# axes (from EXCESS_PRIOR; not forgotten: s is a constant of the vehicle)
 
 
 class Controller(NamedTuple):
@@ -90,14 +96,22 @@ class DisturbanceState(NamedTuple):
     doubt: Array  # the variance of c the command is cautious with (6; :func:`excess_doubt`)
 
 
-def disturbance_state(given: Array | None = None) -> DisturbanceState:
+def disturbance_state(given: Array | None = None,
+                      observed: Array | None = None) -> DisturbanceState:
     """A disturbance observer that has seen nothing; ``given`` (6): the responsiveness c it
     starts from (0 without), kept on the axes it does not observe (e.g. from an
-    identification) and learnt from on the others."""
+    identification) and learnt from on the others; ``observed`` (6, 1 on the body axes it
+    learns; None: none): there the drag share s starts at 1 with variance 1 on the rotation
+    axes (DRAG_SCALE_START: none of the model's rotational drag), at 0 with EXCESS_PRIOR
+    elsewhere."""
     excess = np.zeros(6) if given is None else np.array(given, dtype=float)
+    scale, spread = np.zeros(6), np.full(6, EXCESS_PRIOR)
+    if observed is not None:
+        rotation = (np.arange(6) >= 3) & (np.asarray(observed) != 0.0)
+        scale[rotation], spread[rotation] = DRAG_SCALE_START
     return DisturbanceState(np.zeros(6), excess, np.full(6, EXCESS_PRIOR),
                             np.zeros((3, 6)), np.zeros(12), np.array([-2.0, 0.0]),
-                            np.zeros(6), np.full(6, EXCESS_PRIOR), np.zeros(6), np.zeros(6),
+                            scale, spread, np.zeros(6), np.zeros(6),
                             np.zeros((2, 6)), np.zeros(6))
 
 
@@ -285,8 +299,9 @@ def _least_squares(st, a, y, phi, psi):
     P <- Lambda^-1/2 (P - k (phi, psi) P) Lambda^-1/2 with Lambda = diag(lambda, 1):
     forgetting (lambda = EXCESS_FORGETTING) in c's direction only, c's variance at most
     EXCESS_SPREAD_MAX. s, the vehicle's rotational drag against the model's, is a constant
-    of the vehicle: its variance starts as c's (EXCESS_PRIOR), is at most DRAG_SPREAD_MAX
-    after the first step and only shrinks as turns excite it, so
+    of the vehicle: its variance starts at DRAG_SCALE_START's on a rotation axis (1, with s
+    at 1) and as c's elsewhere (EXCESS_PRIOR), is at most DRAG_SPREAD_MAX after the first
+    step and only shrinks as turns excite it, so
     the long straight stretch between two turns does not wind it up, and the next turn's
     first step (a reversal changes a by twice the turn's) cannot throw s off. Without a
     (psi = 0, cross 0) it is c's one-parameter least squares as before."""
