@@ -584,6 +584,44 @@ def test_observer_learns_the_scale_of_the_feedforwards_drag_with_the_responsiven
     assert np.all(obs.drag_scale[1:] == 0.0)
 
 
+def test_the_drag_share_starts_as_the_filters_on_a_rotation_axis():
+    """On a rotation axis it learns (yaw) the observer starts believing the vehicle has none
+    of the model's rotational drag: s = 1 with variance 1 (the Kalman filter's start), so its
+    first command cancels the whole drag acceleration a_0 (c = 0, nothing learnt: d = 0,
+    V = 0); an axis it does not learn, and a translational one it learns, keep s = 0 with
+    EXCESS_PRIOR. The first least-squares step from that prior is the regularised least
+    squares of the one step, solved here by numpy's lstsq on the whitened stack
+    (dr = c dx + s da with noise variance lambda; c ~ (0, 10), s ~ (1, 1)); the vehicle
+    answers 1 + c = 10 times, lacks 0.9 of the drag and has 0.4 rad/s^2 the model lacks."""
+    from geoauv.core.laws import EXCESS_FORGETTING as lam
+
+    steps = 4
+    ad, bd, inverse = _double_integrator(steps + 1, n=6)
+    a = np.zeros((steps + 1, 6))
+    a[:, 5] = [0.2, 1.0, 2.4, 4.4, 6.0]  # a turn's start: the model's drag grows
+    obs = DisturbanceObserver((ad, bd), inverse, axes=(0, 5), gain=1.0, dragging=a)
+    assert obs.drag_scale.tolist() == [0.0, 0.0, 0.0, 0.0, 0.0, 1.0]
+    assert obs.state.drag_spread.tolist() == [10.0] * 5 + [1.0]
+    g = np.vstack((0.5 * DT * DT * np.eye(6), DT * np.eye(6)))
+    e = np.zeros(12)
+    assert obs.update(0, e, None)[5] == pytest.approx(0.2, rel=1e-12)  # a_0 cancelled
+    xs = []
+    for k in range(1, 3):
+        du = np.zeros(6)
+        du[5] = 0.5 if k % 2 else -0.3
+        xs.append(du[5])
+        push = np.zeros(6)
+        push[5] = 0.4 + 0.9 * a[k - 1, 5]
+        e = ad[0] @ e + 10.0 * (bd[0] @ du) + g @ push
+        obs.update(k, e, du)
+    dx, da = xs[1] - xs[0], a[1, 5] - a[0, 5]
+    dr = 9.0 * dx + 0.9 * da
+    rows = np.array([[dx, da] / np.sqrt(lam), [1.0 / np.sqrt(10.0), 0.0], [0.0, 1.0]])
+    (c, s), *_ = np.linalg.lstsq(rows, np.array([dr / np.sqrt(lam), 0.0, 1.0]), rcond=None)
+    assert obs.excess[5] == pytest.approx(c, rel=1e-9)
+    assert obs.drag_scale[5] == pytest.approx(s, rel=1e-9)
+
+
 def test_the_drag_scale_is_not_forgotten_between_turns():
     """s is a constant of the vehicle: over 300 steps in which a does not change (a straight
     stretch, da = 0) c's variance grows by 1 / lambda a step up to EXCESS_SPREAD_MAX while
