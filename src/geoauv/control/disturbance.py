@@ -43,7 +43,10 @@ a the feedforward's rotational-drag acceleration (M^-1 of sigma less sigma witho
 rotational drag, per step), s its scale on the vehicle ((1 + c)(1 - D_vehicle / D_model)),
 learnt with c by the same least squares (not forgotten: a constant of the vehicle), and the
 command cancels s a_k of its own step with d (docs/control.md, "Learning the feedforward's
-rotational drag").
+rotational drag"). On a rotation axis s starts at 1 with variance 1, the Kalman filter's
+start (none of the model's rotational drag: :data:`geoauv.core.laws.DRAG_SCALE_START`); from
+0 with c's variance 10 a turn's first steps, which change x and a together, threw c to -0.9
+(docs/control.md, "The drag share starts as the filter's").
 
 Behind a link's latency L the errors of steps k - 1 and k were seen at t_{k-1} - L and
 t_k - L, and du is the correction over that interval (:func:`interval_correction`); with
