@@ -411,7 +411,9 @@ def test_mission_fly_stops_a_closed_loop_that_has_lost_its_attitude(tmp_path, ta
 def test_mission_fly_stops_an_open_loop_that_has_lost_its_attitude(tmp_path, table6):
     """examples/surge-15s.toml's powers streamed open loop to lauv-as-built (no latency)
     capsized it (180 deg of roll at most, 2026-12-21) and were streamed to the end: the
-    open loop stops at LOST_ATTITUDE_DEG off the plan too, the truth near that angle."""
+    open loop stops at LOST_ATTITUDE_DEG off the plan too, the truth near that angle (the
+    surge flown twice over, so that the stop falls within the plan however late the
+    departure comes)."""
     import json
 
     from geoauv.cli import main
@@ -419,7 +421,12 @@ def test_mission_fly_stops_an_open_loop_that_has_lost_its_attitude(tmp_path, tab
     from geoauv.station.headless import serve_vehicle, stop_serving
     from geoauv.station.virtual import VirtualVehicle
 
-    mission = Path(__file__).resolve().parents[1] / "examples" / "surge-15s.toml"
+    # examples/surge-15s.toml and the same surge again: the vehicle-sim runs on the wall
+    # clock, so when the unstable open loop departs varies (11.75 s and 14.4 s seen, within
+    # the first surge); the second gives it room, the stop ends the flight soon after
+    surges = (Path(__file__).resolve().parents[1] / "examples" / "surge-15s.toml").read_text()
+    mission = tmp_path / "two-surges.toml"
+    mission.write_text(surges + surges[surges.index("[[segment]]"):])
     port, loop, _ = serve_vehicle(VirtualVehicle(Vehicle.load("lauv-as-built"), table6))
     out = tmp_path / "fly"
     try:
@@ -430,7 +437,7 @@ def test_mission_fly_stops_an_open_loop_that_has_lost_its_attitude(tmp_path, tab
         stop_serving(loop)
     info = json.loads((out / "summary.json").read_text())
     assert "control lost, flight stopped" in info["stopped_why"]
-    assert info["duration_s"] < 14.0  # stopped before the 15 s plan's end
+    assert info["duration_s"] < 29.0  # stopped before the 30 s plan's end
     assert LOST_ATTITUDE_DEG - 10.0 < info["max_tracking_error"]["attitude_deg"] < 60.0
 
 
